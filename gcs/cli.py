@@ -1,0 +1,214 @@
+"""The `formation` command: run, check, plot, sim, gcs, schema.
+
+Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
+one line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+from types import FrameType
+
+import numpy as np
+
+EXIT_USAGE = 2
+
+
+def _fail(message: str) -> int:
+    print(f"formation: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _load(path: str):
+    from gcs.mission import load_mission
+
+    return load_mission(Path(path))
+
+
+def _sigterm_as_interrupt() -> None:
+    def handler(signum: int, frame: FrameType | None) -> None:
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, handler)
+
+
+def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
+    from gcs.mission import MissionError
+    from gcs.runner import ProgressLine, fly
+
+    try:
+        mission = _load(args.mission)
+    except MissionError as exc:
+        return _fail(str(exc))
+    if station_only:
+        spawned = [v.id for v in mission.vehicles if v.connection == "spawn"]
+        if spawned:
+            return _fail(
+                f"{args.mission}: vehicles: gcs flies external vehicles only; "
+                f"{spawned} have connection 'spawn' (use formation run)"
+            )
+    out = (
+        Path(args.out)
+        if args.out
+        else Path("runs") / f"{mission.name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    )
+    duration = args.duration
+    if duration is not None and not duration > 0:
+        return _fail(f"--duration: expected > 0 s, got {duration:g}")
+    if args.speed is not None and not args.speed > 0:
+        return _fail(f"--speed: expected > 0, got {args.speed:g}")
+    progress = None if args.quiet else ProgressLine(duration or mission.duration)
+    _sigterm_as_interrupt()
+    result = fly(mission, out, args.clock, args.speed, duration, progress)
+    if result.status == "refused":
+        return _fail(f"{args.mission}: {result.reason}")
+    if result.summary and not args.quiet:
+        _print_summary(result.summary)
+    if result.status == "finished":
+        _maybe_plot(out, args.quiet)
+    print(f"{result.status}: {result.reason}; record in {out}", file=sys.stderr)
+    return result.exit_code
+
+
+def _print_summary(summary: dict) -> None:
+    agents = summary.get("agents", {})
+    print(f"{'agent':>6} {'role':>8} {'t<5cm s':>8} {'t<1cm s':>8} {'rms mm':>9} {'max mm':>9}")
+    for aid, a in agents.items():
+
+        def fmt(v: float | None, spec: str) -> str:
+            return "-" if v is None else format(v, spec)
+
+        print(
+            f"{aid:>6} {a.get('role', ''):>8} {fmt(a.get('convergence_time_5cm_s'), '8.2f')} "
+            f"{fmt(a.get('convergence_time_1cm_s'), '8.2f')} "
+            f"{fmt(a.get('rms_error_mm'), '9.3f')} {fmt(a.get('max_error_mm'), '9.3f')}"
+        )
+
+
+def _maybe_plot(out: Path, quiet: bool) -> None:
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return
+    from gcs.plots import plot_run
+
+    paths = plot_run(out)
+    if not quiet:
+        print(f"figures: {', '.join(p.name for p in paths)}", file=sys.stderr)
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from gcs.mission import MissionError
+    from gcs.stability import check_stability
+
+    try:
+        mission = _load(args.mission)
+        graph = mission.graph()
+        gains = [mission.gains_for(i)[0] for i in graph.vertices]
+        eig = check_stability(graph, gains)
+    except (MissionError, ValueError) as exc:
+        return _fail(str(exc))
+    print(f"mission {mission.name}: {len(mission.vehicles)} vehicles, leader {graph.leader}")
+    print(
+        f"trajectory: {mission.trajectory.kind}, duration {mission.duration:g} s, "
+        f"{mission.rate_hz:g} Hz, mapping {mission.mapping}, clock {mission.clock.mode}"
+    )
+    print(
+        "formation graph (edge j -> i: agent i follows j, label c_ji in the leader's yaw "
+        "frame, ENU m):"
+    )
+    for (j, i), c in sorted(graph.labels.items()):
+        print(f"  {j} -> {i}: [{c[0]:+.4f}, {c[1]:+.4f}, {c[2]:+.4f}]")
+    print("Laplacian (8):")
+    for row in graph.laplacian():
+        print("  " + " ".join(f"{v:+.0f}" for v in row))
+    print("gains (position kp, kd per axis; attitude kp, kd roll/pitch/yaw):")
+    for i in graph.vertices:
+        pos, akp, akd = mission.gains_for(i)
+        print(
+            f"  agent {i}: kp {list(pos.kp)} kd {list(pos.kd)}  attitude kp {list(akp)} "
+            f"kd {list(akd)}"
+        )
+    uniq = np.unique(np.round(eig, 6))
+    print(
+        f"closed-loop eigenvalues of M (43)-(45), {len(eig)} in all, distinct: "
+        + ", ".join(f"{z.real:+.4f}{z.imag:+.4f}j" for z in uniq)
+    )
+    print(f"stable: max real part {eig.real.max():+.4f} < 0")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    run_dir = Path(args.run_dir)
+    if not (run_dir / "log.csv").is_file():
+        return _fail(f"{run_dir}: not a run folder (no log.csv)")
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        return _fail("plotting needs matplotlib: pip install 'formation-sitl[plot]'")
+    from gcs.plots import plot_run
+
+    for p in plot_run(run_dir):
+        print(p)
+    return 0
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    from gcs.mission import mission_json_schema
+
+    print(json.dumps(mission_json_schema(), indent=2))
+    return 0
+
+
+def _run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("mission", help="mission YAML file")
+    p.add_argument("--out", help="run folder (default runs/<name>-<time>)")
+    p.add_argument("--clock", choices=["realtime", "lockstep"], help="override the mission clock")
+    p.add_argument("--speed", type=float, help="realtime speed-up factor of the vehicles")
+    p.add_argument("--duration", type=float, help="override the flight duration, s")
+    p.add_argument("--quiet", action="store_true", help="no progress, no summary table")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from vehicle_sim import cli as sim_cli
+
+    parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    _run_options(sub.add_parser("run", help="spawn vehicles, fly a mission, write its record"))
+    _run_options(sub.add_parser("gcs", help="station only, against vehicles already running"))
+    p = sub.add_parser("check", help="validate a mission; print graph, gains, eigenvalues")
+    p.add_argument("mission")
+    p = sub.add_parser("plot", help="the paper's figures from a run folder")
+    p.add_argument("run_dir")
+    sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
+    sim_cli.add_arguments(sub.add_parser("sim", help="simulated PX4-like vehicles"))
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command == "sim":
+        from vehicle_sim import cli as sim_cli
+
+        return sim_cli.run(args)
+    handlers = {
+        "run": cmd_run,
+        "gcs": lambda a: cmd_run(a, station_only=True),
+        "check": cmd_check,
+        "plot": cmd_plot,
+        "schema": cmd_schema,
+    }
+    try:
+        return handlers[args.command](args)
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,78 @@
+"""From telemetry to the paper's agent state: each vehicle placed in the mission ENU frame.
+
+Every vehicle reports LOCAL_POSITION_NED relative to its own origin (GPS_GLOBAL_ORIGIN), as
+separate autopilots do. The station converts each one, exactly, through geodetic coordinates
+into the tangent plane at the mission origin, never assuming a shared origin (MAVLINK.md,
+Frames).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.control import AgentState
+from gcs.frames import geodetic_to_ned, ned_to_enu, ned_to_geodetic, yaw_enu_from_ned
+
+
+@dataclass(frozen=True)
+class GeodeticPoint:
+    """WGS-84 latitude and longitude in degrees, altitude (AMSL) in metres."""
+
+    lat: float
+    lon: float
+    alt: float
+
+    @classmethod
+    def from_origin_message(cls, msg: object) -> GeodeticPoint:
+        """GPS_GLOBAL_ORIGIN / HOME_POSITION: degE7 and mm."""
+        return cls(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)  # type: ignore[attr-defined]
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """One agent's state at one vehicle timestamp."""
+
+    time: float  # vehicle time (time_boot_ms of LOCAL_POSITION_NED), s
+    state: AgentState  # ENU world of the mission
+    roll: float  # ENU/FLU Euler angles, rad (for the records)
+    pitch: float
+
+
+class Placement:
+    """Maps one vehicle's local NED into the mission's ENU frame."""
+
+    def __init__(self, origin: GeodeticPoint, mission_origin: GeodeticPoint) -> None:
+        self.origin = origin
+        self.mission_origin = mission_origin
+        self.shared = origin == mission_origin
+
+    def position_enu(self, local_ned: np.ndarray) -> np.ndarray:
+        """Local NED position (m, about the vehicle's origin) -> mission ENU position (m)."""
+        if self.shared:
+            return ned_to_enu(local_ned)
+        o, m = self.origin, self.mission_origin
+        lat, lon, alt = ned_to_geodetic(local_ned, o.lat, o.lon, o.alt)
+        return ned_to_enu(geodetic_to_ned(lat, lon, alt, m.lat, m.lon, m.alt))
+
+    def measure(self, local_position: object, attitude: object) -> Measurement:
+        """LOCAL_POSITION_NED + ATTITUDE (NED/FRD) -> Measurement in ENU/FLU.
+
+        Yaw rate is the Euler yaw rate, psi' = (q sin(phi) + r cos(phi)) / cos(theta) from the
+        FRD body rates, with the sign flipped for ENU (yaw counter-clockwise).
+        """
+        lp, att = local_position, attitude
+        p = self.position_enu(np.array([lp.x, lp.y, lp.z], dtype=float))  # type: ignore[attr-defined]
+        v = ned_to_enu(np.array([lp.vx, lp.vy, lp.vz], dtype=float))  # type: ignore[attr-defined]
+        phi, theta = att.roll, att.pitch  # type: ignore[attr-defined]
+        q, r = att.pitchspeed, att.yawspeed  # type: ignore[attr-defined]
+        psi_dot_ned = (q * math.sin(phi) + r * math.cos(phi)) / math.cos(theta)
+        state = AgentState(
+            position=p,
+            velocity=v,
+            yaw=yaw_enu_from_ned(att.yaw),  # type: ignore[attr-defined]
+            yaw_rate=-psi_dot_ned,
+        )
+        return Measurement(time=lp.time_boot_ms * 1e-3, state=state, roll=phi, pitch=-theta)  # type: ignore[attr-defined]

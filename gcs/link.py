@@ -1,0 +1,348 @@
+"""MAVLink links of the ground station: one connection per vehicle, owned by a `Network`.
+
+The network owns the system ids, the connections and the request/response bookkeeping
+(COMMAND_ACK matched by command id, PARAM_VALUE by name) with timeouts and retries, in the
+manner of Skybrush's MAVLink network. Nothing here sleeps: every wait pumps all links, and a
+caller-supplied ``on_idle`` hook runs while waiting so that setpoint streams keep flowing.
+
+Telemetry is kept as the latest message of each type per vehicle (bounded memory), with the
+vehicle's own timestamp (``time_boot_ms``), never the station's receive time.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import struct
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+os.environ.setdefault("MAVLINK20", "1")
+
+import contextlib
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
+
+STATION_SYSID = 255
+STATION_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
+VEHICLE_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
+
+INT_PARAM_TYPES = {
+    mavlink.MAV_PARAM_TYPE_UINT8,
+    mavlink.MAV_PARAM_TYPE_INT8,
+    mavlink.MAV_PARAM_TYPE_UINT16,
+    mavlink.MAV_PARAM_TYPE_INT16,
+    mavlink.MAV_PARAM_TYPE_UINT32,
+    mavlink.MAV_PARAM_TYPE_INT32,
+}
+
+
+class LinkError(RuntimeError):
+    """A link-level failure a user can cause or fix (no answer, refused command); one line."""
+
+
+class FrameSink(Protocol):
+    """Where raw frames go for the telemetry log (``record.TlogWriter``)."""
+
+    def write(self, frame: bytes, t_unix: float | None = None) -> None: ...
+
+
+@dataclass
+class LinkStats:
+    """Per-link counters, reported in the run summary."""
+
+    rx: int = 0
+    tx: int = 0
+    bad: int = 0
+    command_retries: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return {"rx": self.rx, "tx": self.tx, "bad": self.bad, "retries": self.command_retries}
+
+
+@dataclass
+class VehicleLink:
+    """One vehicle's connection (pymavlink connection string) and its latest telemetry."""
+
+    sysid: int
+    url: str
+    sink: FrameSink | None = None
+    latest: dict[str, Any] = field(default_factory=dict)
+    stats: LinkStats = field(default_factory=LinkStats)
+    statustext: list[str] = field(default_factory=list)
+    last_heartbeat_wall: float | None = None
+
+    def __post_init__(self) -> None:
+        try:
+            self.conn = mavutil.mavlink_connection(
+                self.url,
+                source_system=STATION_SYSID,
+                source_component=STATION_COMPID,
+                dialect="common",
+                autoreconnect=True,
+            )
+        except OSError as exc:
+            raise LinkError(
+                f"{self.url}: cannot open link for vehicle {self.sysid}: {exc}"
+            ) from exc
+        except Exception as exc:  # pymavlink raises bare Exceptions for bad strings
+            raise LinkError(f"{self.url}: not a usable connection string: {exc}") from exc
+        self.conn.mav.set_send_callback(self._on_send)
+
+    @property
+    def mav(self) -> mavlink.MAVLink:
+        """The pymavlink encoder of this link (``link.mav.<message>_send(...)``)."""
+        return self.conn.mav
+
+    def fileno(self) -> int | None:
+        port = getattr(self.conn, "port", None)
+        return port.fileno() if port is not None and hasattr(port, "fileno") else None
+
+    def _on_send(self, msg: mavlink.MAVLink_message) -> None:
+        self.stats.tx += 1
+        if self.sink is not None:
+            self.sink.write(bytes(msg.get_msgbuf()))
+
+    def poll(self) -> list[mavlink.MAVLink_message]:
+        """Read everything pending; keep the latest message of each type from our vehicle."""
+        out: list[mavlink.MAVLink_message] = []
+        while True:
+            try:
+                msg = self.conn.recv_msg()
+            except (OSError, ConnectionError):
+                break
+            if msg is None:
+                break
+            if msg.get_type() == "BAD_DATA":
+                self.stats.bad += 1
+                continue
+            if msg.get_srcSystem() != self.sysid:
+                continue
+            self.stats.rx += 1
+            if self.sink is not None:
+                self.sink.write(bytes(msg.get_msgbuf()))
+            kind = msg.get_type()
+            self.latest[kind] = msg
+            if kind == "HEARTBEAT" and msg.get_srcComponent() == VEHICLE_COMPID:
+                self.last_heartbeat_wall = time.monotonic()
+            elif kind == "STATUSTEXT":
+                self.statustext.append(msg.text)
+                del self.statustext[:-50]
+            out.append(msg)
+        return out
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            self.conn.close()
+
+
+class Network:
+    """All the station's links, keyed by the vehicles' system ids."""
+
+    def __init__(self, urls: dict[int, str], sink: FrameSink | None = None) -> None:
+        self.links: dict[int, VehicleLink] = {}
+        try:
+            for sysid, url in urls.items():
+                self.links[sysid] = VehicleLink(sysid, url, sink)
+        except LinkError:
+            self.close()
+            raise
+        self.on_idle: Callable[[], None] | None = None
+        self.on_message: Callable[[int, mavlink.MAVLink_message], None] | None = None
+        self._next_heartbeat = 0.0
+
+    def __getitem__(self, sysid: int) -> VehicleLink:
+        return self.links[sysid]
+
+    def close(self) -> None:
+        for link in self.links.values():
+            link.close()
+
+    # -- pumping --------------------------------------------------------------------------
+
+    def poll(self, timeout: float = 0.0) -> None:
+        """Wait up to ``timeout`` s for traffic on any link, then read all links."""
+        fds = [fd for fd in (link.fileno() for link in self.links.values()) if fd is not None]
+        if timeout > 0 and fds:
+            select.select(fds, [], [], timeout)
+        elif timeout > 0:
+            time.sleep(timeout)
+        for sysid, link in self.links.items():
+            for msg in link.poll():
+                if self.on_message is not None:
+                    self.on_message(sysid, msg)
+        self.heartbeat()
+
+    def heartbeat(self, force: bool = False) -> None:
+        """The station's own HEARTBEAT, 1 Hz of wall time (a GCS, MAV_TYPE_GCS)."""
+        now = time.monotonic()
+        if not force and now < self._next_heartbeat:
+            return
+        self._next_heartbeat = now + 1.0
+        for link in self.links.values():
+            link.mav.heartbeat_send(
+                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+            )
+
+    def wait_for(
+        self, done: Callable[[], bool], timeout: float, poll_interval: float = 0.002
+    ) -> bool:
+        """Pump links (and ``on_idle``) until ``done()`` or ``timeout`` s of wall time."""
+        deadline = time.monotonic() + timeout
+        while True:
+            if done():
+                return True
+            if time.monotonic() >= deadline:
+                return False
+            if self.on_idle is not None:
+                self.on_idle()
+            self.poll(poll_interval)
+
+    # -- discovery ------------------------------------------------------------------------
+
+    def discover(self, timeout: float) -> None:
+        """Wait for a HEARTBEAT from every vehicle; name every silent one in one line."""
+        self.heartbeat(force=True)
+        ok = self.wait_for(
+            lambda: all(link.last_heartbeat_wall is not None for link in self.links.values()),
+            timeout,
+        )
+        if not ok:
+            missing = [
+                f"vehicle {sysid} at {link.url}"
+                for sysid, link in self.links.items()
+                if link.last_heartbeat_wall is None
+            ]
+            raise LinkError(f"no heartbeat within {timeout:g} s from: {', '.join(missing)}")
+
+    # -- request / response ---------------------------------------------------------------
+
+    def command_long(
+        self,
+        sysids: Iterable[int],
+        command: int,
+        params: Iterable[float] = (),
+        timeout: float = 0.5,
+        retries: int = 3,
+    ) -> dict[int, int]:
+        """Send a COMMAND_LONG to each vehicle and collect its COMMAND_ACK result.
+
+        Resends (with the confirmation field counting up) every ``timeout`` s, at most
+        ``retries`` times, like MAVSDK. Returns {sysid: MAV_RESULT}; raises LinkError naming
+        the vehicles that never acknowledged.
+        """
+        p = [float(x) for x in params] + [0.0] * 7
+        targets = list(sysids)
+        results: dict[int, int] = {}
+        for attempt in range(retries + 1):
+            pending = [s for s in targets if s not in results]
+            if not pending:
+                break
+            for sysid in pending:
+                link = self.links[sysid]
+                link.latest.pop("COMMAND_ACK", None)
+                if attempt:
+                    link.stats.command_retries += 1
+                link.mav.command_long_send(sysid, VEHICLE_COMPID, command, attempt, *p[:7])
+
+            def acked(pending: list[int] = pending) -> bool:
+                for sysid in pending:
+                    ack = self.links[sysid].latest.get("COMMAND_ACK")
+                    if ack is not None and ack.command == command:
+                        results[sysid] = ack.result
+                return all(s in results for s in pending)
+
+            self.wait_for(acked, timeout)
+        missing = [s for s in targets if s not in results]
+        if missing:
+            names = ", ".join(f"vehicle {s} at {self.links[s].url}" for s in missing)
+            raise LinkError(f"no COMMAND_ACK for command {command} from: {names}")
+        return results
+
+    def require_accepted(self, results: dict[int, int], what: str) -> None:
+        """Raise LinkError naming each vehicle that did not accept ``what``."""
+        refused = {s: r for s, r in results.items() if r != mavlink.MAV_RESULT_ACCEPTED}
+        if refused:
+            enum = mavlink.enums["MAV_RESULT"]
+            names = ", ".join(f"vehicle {s}: {enum[r].name}" for s, r in refused.items())
+            raise LinkError(f"{what} refused by {names}")
+
+    def param_read(
+        self, sysid: int, name: str, bytewise: bool, timeout: float = 0.5, retries: int = 3
+    ) -> float:
+        """PARAM_REQUEST_READ by name, decoding PX4's bytewise integer encoding if asked."""
+
+        def send(link: VehicleLink) -> None:
+            link.mav.param_request_read_send(sysid, VEHICLE_COMPID, name.encode(), -1)
+
+        return self._param_exchange(sysid, name, send, bytewise, timeout, retries)
+
+    def param_set(
+        self,
+        sysid: int,
+        name: str,
+        value: float,
+        param_type: int,
+        bytewise: bool,
+        timeout: float = 0.5,
+        retries: int = 3,
+    ) -> float:
+        """PARAM_SET and wait for the PARAM_VALUE echo; returns the echoed value."""
+        wire = encode_param(value, param_type, bytewise)
+
+        def send(link: VehicleLink) -> None:
+            link.mav.param_set_send(sysid, VEHICLE_COMPID, name.encode(), wire, param_type)
+
+        return self._param_exchange(sysid, name, send, bytewise, timeout, retries)
+
+    def _param_exchange(
+        self,
+        sysid: int,
+        name: str,
+        send: Callable[[VehicleLink], None],
+        bytewise: bool,
+        timeout: float,
+        retries: int,
+    ) -> float:
+        """Send, then wait for the PARAM_VALUE naming ``name``; resend on timeout."""
+        link = self.links[sysid]
+        got: list[float] = []
+
+        def answered() -> bool:
+            msg = link.latest.get("PARAM_VALUE")
+            if msg is not None and msg.param_id == name and not got:
+                got.append(decode_param(msg.param_value, msg.param_type, bytewise))
+            return bool(got)
+
+        for attempt in range(retries + 1):
+            if attempt:
+                link.stats.command_retries += 1
+            link.latest.pop("PARAM_VALUE", None)
+            send(link)
+            if self.wait_for(answered, timeout):
+                return got[0]
+        raise LinkError(f"vehicle {sysid} at {link.url}: no PARAM_VALUE for {name}")
+
+    def request_message(self, sysids: Iterable[int], message_id: int) -> dict[int, int]:
+        """MAV_CMD_REQUEST_MESSAGE (512) for one message id."""
+        return self.command_long(sysids, mavlink.MAV_CMD_REQUEST_MESSAGE, [message_id])
+
+    def stats(self) -> dict[int, dict[str, int]]:
+        return {sysid: link.stats.as_dict() for sysid, link in self.links.items()}
+
+
+def decode_param(value: float, param_type: int, bytewise: bool) -> float:
+    """PARAM_VALUE's float field to a number: PX4 puts integers' bytes in the float."""
+    if bytewise and param_type in INT_PARAM_TYPES:
+        return float(struct.unpack("<i", struct.pack("<f", value))[0])
+    return float(value)
+
+
+def encode_param(value: float, param_type: int, bytewise: bool) -> float:
+    """The inverse of `decode_param`."""
+    if bytewise and param_type in INT_PARAM_TYPES:
+        return struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    return float(value)

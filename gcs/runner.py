@@ -1,0 +1,211 @@
+"""`formation run` / `formation gcs`: fly a mission end to end and leave its run record.
+
+The runner spawns the simulated vehicles the mission asks for (one vehicle_sim process),
+builds the paper's laws from the mission, opens one link per vehicle, flies with the station,
+and always closes the record: a finished, failed or interrupted run leaves mission.yaml,
+telemetry.tlog, log.csv and summary.json on disk.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from gcs.autopilots import make_profile
+from gcs.control import FollowerFormation, LeaderTracking
+from gcs.estimation import GeodeticPoint
+from gcs.link import LinkError, Network
+from gcs.mission import Mission
+from gcs.record import RunRecorder
+from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
+from gcs.station import Law, Progress, Station, StationConfig, StationStop
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+ATTITUDE_PARAMS = ("SIM_ATT_KP_R", "SIM_ATT_KP_P", "SIM_ATT_KP_Y",
+                   "SIM_ATT_KD_R", "SIM_ATT_KD_P", "SIM_ATT_KD_Y")  # fmt: skip
+
+
+@dataclass
+class RunResult:
+    """How a run ended: status word, exit code, one-line reason, and the summary."""
+
+    status: str
+    exit_code: int
+    reason: str
+    summary: dict
+
+
+def build_laws(mission: Mission) -> dict[int, Law]:
+    """Leader: tracking law (17) on m(t); followers: formation law (23) per graph edge."""
+    graph = mission.graph()
+    laws: dict[int, Law] = {
+        graph.leader: LeaderTracking(mission.build_trajectory(), mission.gains_for(graph.leader)[0])
+    }
+    for i in graph.vertices:
+        if i != graph.leader:
+            labels = {j: graph.labels[(j, i)] for j in graph.neighbours(i)}
+            laws[i] = FollowerFormation(labels, mission.gains_for(i)[0])
+    return laws
+
+
+def station_config(mission: Mission, clock: str, speed: float, duration: float) -> StationConfig:
+    o = mission.origin
+    return StationConfig(
+        rate_hz=mission.rate_hz,
+        duration=duration,
+        clock=clock,
+        speed=speed,
+        mapping=mission.mapping,
+        hover_thrust=mission.hover_thrust,
+        neighbour_acceleration=mission.neighbour_acceleration,
+        end_action=mission.end_action,
+        origin=GeodeticPoint(o.lat, o.lon, o.alt),
+    )
+
+
+def _sim_params(mission: Mission) -> dict[str, float]:
+    """Boot parameters of spawned vehicles: airframe and default attitude gains."""
+    v = mission.vehicle
+    params: dict[str, float] = {"SIM_MASS": v.mass}
+    if v.inertia is not None:
+        params |= dict(zip(("SIM_JXX", "SIM_JYY", "SIM_JZZ"), v.inertia, strict=True))
+    if v.max_thrust is not None:
+        params["SIM_THRUST_MAX"] = v.max_thrust
+    att = mission.gains.attitude
+    params |= dict(zip(ATTITUDE_PARAMS, (*att.kp, *att.kd), strict=True))
+    return params
+
+
+@contextlib.contextmanager
+def _vehicles(mission: Mission, clock: str, speed: float) -> Iterator[SimProcess | None]:
+    spawned = [
+        SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg)
+        for v in mission.vehicles
+        if v.connection == "spawn"
+    ]
+    if not spawned:
+        yield None
+        return
+    o = mission.origin
+    with spawn_vehicles(spawned, clock, speed, (o.lat, o.lon, o.alt), _sim_params(mission)) as sim:
+        yield sim
+
+
+def _set_agent_attitude_gains(net: Network, mission: Mission, spawned: list[int]) -> None:
+    """Per-agent attitude gain overrides go to the simulated vehicles as parameters."""
+    for sysid in spawned:
+        if sysid not in mission.gains.per_agent:
+            continue
+        _, kp, kd = mission.gains_for(sysid)
+        for name, value in zip(ATTITUDE_PARAMS, (*kp, *kd), strict=True):
+            net.param_set(sysid, name, float(value), 9, bytewise=True)  # REAL32
+
+
+def fly(
+    mission: Mission,
+    out_dir: Path,
+    clock: str | None = None,
+    speed: float | None = None,
+    duration: float | None = None,
+    progress: Callable[[Progress], None] | None = None,
+) -> RunResult:
+    """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures."""
+    clock = clock or mission.clock.mode
+    speed = speed or mission.clock.speed
+    duration = duration or mission.duration
+    external = [v.id for v in mission.vehicles if v.connection != "spawn"]
+    if clock == "lockstep" and external:
+        return RunResult(
+            "refused",
+            EXIT_USAGE,
+            f"clock lockstep needs simulated vehicles; {external} are external",
+            {},
+        )
+    laws = build_laws(mission)
+    graph = mission.graph()
+    recorder = RunRecorder(
+        out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration)
+    )
+    resolved = mission.resolved()
+    resolved["duration"] = duration
+    resolved["clock"] = {"mode": clock, "speed": speed}
+    recorder.write_mission(resolved)
+    status, code, reason = "finished", EXIT_OK, "mission flown as planned"
+    net: Network | None = None
+    station: Station | None = None
+    try:
+        with _vehicles(mission, clock, speed) as sim:
+            urls = {
+                v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
+                for v in mission.vehicles
+            }
+            net = Network(urls, sink=recorder.tlog())
+            station = Station(
+                station_config(mission, clock, speed, duration),
+                graph,
+                laws,
+                net,
+                make_profile(mission.autopilot),
+                recorder,
+                progress,
+            )
+            try:
+                net.discover(station.cfg.discovery_timeout)
+            except LinkError as exc:
+                failure = sim.failure() if sim else None
+                raise LinkError(failure or str(exc)) from exc
+            _set_agent_attitude_gains(
+                net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
+            )
+            station.run()
+    except StationStop as stop:
+        status, code, reason = stop.status, EXIT_FAILED, stop.reason
+    except LinkError as exc:
+        status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
+    except KeyboardInterrupt:
+        status, code, reason = "interrupted", EXIT_INTERRUPTED, "interrupted"
+    finally:
+        stats = net.stats() if net is not None else {}
+        failsafes = station.failsafes if station is not None else []
+        if net is not None:
+            net.close()
+        if status != "finished":
+            recorder.event(time.monotonic(), f"{status}: {reason}")
+        summary = recorder.close(status, {str(k): v for k, v in stats.items()}, failsafes)
+    return RunResult(status, code, reason, summary)
+
+
+class ProgressLine:
+    """Sim time, wall time and worst formation error: a live line on a TTY, plain lines
+    (every 10 s of sim time) otherwise."""
+
+    def __init__(self, duration: float, stream=sys.stderr) -> None:
+        self.duration = duration
+        self.stream = stream
+        self.tty = stream.isatty()
+        self._next = 0.0
+
+    def __call__(self, p: Progress) -> None:
+        if p.t < self._next and p.t < self.duration - 1e-9:
+            return
+        if self.tty:
+            self._next = p.t + 0.25
+            frac = min(1.0, max(0.0, p.t / self.duration))
+            bar = "#" * int(30 * frac)
+            self.stream.write(
+                f"\r[{bar:<30}] sim {p.t:7.2f} s  wall {p.wall:6.1f} s  "
+                f"worst error {1000 * p.worst_error:8.2f} mm"
+            )
+            if p.t >= self.duration - 1e-9:
+                self.stream.write("\n")
+        else:
+            self._next = p.t + 10.0
+            self.stream.write(
+                f"sim {p.t:7.2f} s  wall {p.wall:6.1f} s  worst error "
+                f"{1000 * p.worst_error:8.2f} mm\n"
+            )
+        self.stream.flush()

@@ -1,0 +1,403 @@
+"""The ground station loop: the paper's outer position loop for every agent, over MAVLink.
+
+Sequence: connect -> discover -> read hover thrust and origins -> stream setpoints ->
+OFFBOARD/GUIDED -> arm -> fly for the duration -> end action (land or hold) -> disarm.
+
+Each tick (default 50 Hz) computes, in `FormationGraph.order()` (leader first), the auxiliary
+acceleration r_i of every agent from its own state and its graph neighbours' states only,
+maps it to attitude + thrust (eq. 6 or the exact thrust vector) and sends SET_ATTITUDE_TARGET.
+The reference is evaluated at the telemetry's own timestamp, so link latency does not shift it.
+
+Clock: in ``lockstep`` the station is the clock master of vehicle_sim: after computing the
+setpoints for time T it grants the vehicles T + dt with SYSTEM_TIME(time_boot_ms) and waits
+for each vehicle's SYSTEM_TIME acknowledgement, which follows that vehicle's telemetry at
+T + dt. In ``realtime`` it ticks on the wall clock (divided by the vehicle speed-up factor).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs.autopilots import AutopilotProfile
+from gcs.control import (
+    Command,
+    FollowerFormation,
+    LeaderTracking,
+    MeasuredDerivatives,
+    NeighbourState,
+)
+from gcs.estimation import GeodeticPoint, Measurement, Placement
+from gcs.formation import FormationGraph
+from gcs.link import LinkError, Network
+from gcs.mapping import AttitudeTarget, HoverThrustEstimator, attitude_from_acceleration
+from gcs.record import AgentSample, RunRecorder
+
+LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
+
+
+class StationStop(Exception):
+    """The mission ended early for a reason a user should read (status, one-line reason)."""
+
+    def __init__(self, status: str, reason: str) -> None:
+        super().__init__(reason)
+        self.status = status
+        self.reason = reason
+
+
+@dataclass
+class StationConfig:
+    """Options of one station run (the mission file fills these)."""
+
+    rate_hz: float = 50.0
+    duration: float = 100.0
+    clock: str = "lockstep"  # lockstep | realtime
+    speed: float = 1.0  # vehicle speed-up factor in realtime
+    mapping: str = "paper"  # paper | exact
+    hover_thrust: str = "param"  # param | estimate
+    neighbour_acceleration: str = "commanded"  # commanded | measured
+    end_action: str = "land"  # land | hold
+    origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(47.397742, 8.545594, 488.0))
+    discovery_timeout: float = 10.0
+    lockstep_timeout: float = 5.0  # wall s to wait for a grant's acknowledgement
+    land_timeout: float = 30.0  # vehicle s for the end action to finish
+
+
+@dataclass
+class Progress:
+    """What a progress display shows after each tick."""
+
+    t: float  # mission time, s
+    wall: float  # wall time since start of flight, s
+    worst_error: float  # largest |e_i| now, m
+    phase: str
+
+
+Law = LeaderTracking | FollowerFormation
+
+
+class Station:
+    """Flies one formation mission with one MAVLink link per agent."""
+
+    def __init__(
+        self,
+        config: StationConfig,
+        graph: FormationGraph,
+        laws: dict[int, Law],
+        network: Network,
+        profile: AutopilotProfile,
+        recorder: RunRecorder | None = None,
+        progress: Callable[[Progress], None] | None = None,
+    ) -> None:
+        self.cfg = config
+        self.graph = graph
+        self.laws = laws
+        self.net = network
+        self.profile = profile
+        self.recorder = recorder
+        self.progress = progress
+        self.order = graph.order()
+        self.dt = 1.0 / config.rate_hz
+        self.dt_ms = round(1000.0 * self.dt)
+        if abs(self.dt_ms - 1000.0 * self.dt) > 1e-9:
+            raise ValueError(f"rate_hz {config.rate_hz:g}: the period must be whole milliseconds")
+        self.placement: dict[int, Placement] = {}
+        self.hover: dict[int, float] = {}
+        self.estimators: dict[int, HoverThrustEstimator] = {}
+        self.derivatives: dict[int, MeasuredDerivatives] = {}
+        self.measured: dict[int, NeighbourState] = {}
+        self.commands: dict[int, Command] = {}
+        self.targets: dict[int, AttitudeTarget] = {}
+        self.grant_ms = 0
+        self.t0: dict[int, float] = {}
+        self.failsafes: list[dict[str, object]] = []
+        self.armed_once = False
+
+    # -- setup ----------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Discover, read hover thrust and origins, prepare the autopilots."""
+        sysids = list(self.net.links)
+        self.net.discover(self.cfg.discovery_timeout)
+        if self.cfg.clock == "lockstep":
+            self._grant(0)
+        self.profile.prepare(self.net, sysids)
+        for sysid in sysids:
+            try:
+                hover = self.profile.read_hover_thrust(self.net, sysid)
+            except LinkError:
+                if self.cfg.hover_thrust != "estimate":
+                    raise
+                hover = 0.5
+            self.hover[sysid] = hover
+            if self.cfg.hover_thrust == "estimate":
+                self.estimators[sysid] = HoverThrustEstimator(hover)
+            self.derivatives[sysid] = MeasuredDerivatives(dt=self.dt)
+        link_of = self.net.links
+        ok = self.net.wait_for(
+            lambda: all("GPS_GLOBAL_ORIGIN" in link_of[s].latest for s in sysids), 3.0
+        )
+        if not ok:
+            missing = [s for s in sysids if "GPS_GLOBAL_ORIGIN" not in link_of[s].latest]
+            raise LinkError(f"no GPS_GLOBAL_ORIGIN from vehicles {missing}")
+        for sysid in sysids:
+            origin = GeodeticPoint.from_origin_message(link_of[sysid].latest["GPS_GLOBAL_ORIGIN"])
+            self.placement[sysid] = Placement(origin, self.cfg.origin)
+        self._wait_telemetry(0)
+
+    # -- clock ----------------------------------------------------------------------------
+
+    def _grant(self, t_ms: int) -> None:
+        """Lockstep: let every vehicle run to ``t_ms`` and wait for all acknowledgements."""
+        self.grant_ms = t_ms
+        for _sysid, link in self.net.links.items():
+            link.latest.pop("SYSTEM_TIME", None)
+            link.mav.system_time_send(LOCKSTEP_EPOCH_US + 1000 * t_ms, t_ms)
+
+        def acked() -> bool:
+            for link in self.net.links.values():
+                msg = link.latest.get("SYSTEM_TIME")
+                if msg is None or msg.time_boot_ms < t_ms:
+                    return False
+            return True
+
+        if not self.net.wait_for(acked, self.cfg.lockstep_timeout, poll_interval=0.0005):
+            late = [
+                f"vehicle {s} at {link.url}"
+                for s, link in self.net.links.items()
+                if "SYSTEM_TIME" not in link.latest
+            ]
+            raise StationStop("vehicle_lost", f"no lockstep acknowledgement from {', '.join(late)}")
+
+    def _wait_telemetry(self, t_ms: int) -> None:
+        """Wait until every vehicle has sent position and attitude (stamped >= t_ms)."""
+
+        def fresh() -> bool:
+            for link in self.net.links.values():
+                lp, att = link.latest.get("LOCAL_POSITION_NED"), link.latest.get("ATTITUDE")
+                if lp is None or att is None or lp.time_boot_ms < t_ms:
+                    return False
+            return True
+
+        if not self.net.wait_for(fresh, 3.0):
+            raise LinkError("no LOCAL_POSITION_NED/ATTITUDE telemetry from every vehicle")
+
+    # -- control --------------------------------------------------------------------------
+
+    def measure(self) -> dict[int, Measurement]:
+        out = {}
+        for sysid, link in self.net.links.items():
+            out[sysid] = self.placement[sysid].measure(
+                link.latest["LOCAL_POSITION_NED"], link.latest["ATTITUDE"]
+            )
+        return out
+
+    def mission_time(self, sysid: int, m: Measurement) -> float:
+        return m.time - self.t0.get(sysid, m.time)
+
+    def compute(self, meas: dict[int, Measurement]) -> dict[int, AgentSample]:
+        """All agents' commands for one tick, leader first (graph order)."""
+        samples: dict[int, AgentSample] = {}
+        for sysid in self.order:
+            m = meas[sysid]
+            t = self.mission_time(sysid, m)
+            law = self.laws[sysid]
+            if isinstance(law, LeaderTracking):
+                cmd = law.command(t, m.state)
+            else:
+                neighbours = {j: self._neighbour(j, meas[j]) for j in self.graph.neighbours(sysid)}
+                cmd = law.command(t, m.state, neighbours)
+            # the law's error is the paper's (35)/(36), with the measured neighbour yaw
+            reference = m.state.position - cmd.error
+            self.commands[sysid] = cmd
+            target = attitude_from_acceleration(
+                cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, self._hover(sysid), self.cfg.mapping
+            )
+            self.targets[sysid] = target
+            euler = np.array([m.roll, m.pitch, m.state.yaw])
+            samples[sysid] = AgentSample(
+                position=m.state.position,
+                velocity=m.state.velocity,
+                euler=euler,
+                euler_d=np.array([target.roll, target.pitch, target.yaw]),
+                reference=reference,
+                error=cmd.error,
+                r=cmd.r,
+                thrust=target.thrust,
+            )
+        return samples
+
+    def _neighbour(self, j: int, m: Measurement) -> NeighbourState:
+        """Neighbour j for the law (23): measured position, velocity, yaw and yaw rate;
+        acceleration, jerk and yaw acceleration either from j's own command this tick (the
+        paper's "calculated mathematically") or by filtered differentiation of telemetry."""
+        if self.cfg.neighbour_acceleration == "measured" and j in self.measured:
+            return self.measured[j]
+        cmd = self.commands[j]
+        return NeighbourState(m.state, cmd.r, cmd.r_dot, cmd.yaw_acceleration, cmd.yaw_jerk)
+
+    def _hover(self, sysid: int) -> float:
+        est = self.estimators.get(sysid)
+        return est.value if est is not None else self.hover[sysid]
+
+    def _update_estimates(self, meas: dict[int, Measurement]) -> None:
+        for sysid, m in meas.items():
+            self.measured[sysid] = self.derivatives[sysid].update(m.state)
+            est = self.estimators.get(sysid)
+            imu = self.net.links[sysid].latest.get("HIGHRES_IMU")
+            target = self.targets.get(sysid)
+            if est is not None and imu is not None and target is not None:
+                airborne = m.state.position[2] > 0.2
+                est.update(self.dt, target.thrust, -imu.zacc, airborne)
+
+    def send(self, t_ms: int, idle: bool = False) -> None:
+        """SET_ATTITUDE_TARGET to every vehicle (thrust 0 while not yet flying)."""
+        for sysid, target in self.targets.items():
+            q = target.q
+            rates = target.body_rates
+            self.net.links[sysid].mav.set_attitude_target_send(
+                t_ms,
+                sysid,
+                1,
+                0,
+                [float(q[0]), float(q[1]), float(q[2]), float(q[3])],
+                float(rates[0]),
+                float(rates[1]),
+                float(rates[2]),
+                0.0 if idle else float(target.thrust),
+            )
+
+    # -- the flight -----------------------------------------------------------------------
+
+    def run(self) -> dict[int, AgentSample]:
+        """Fly the mission; raises StationStop on failsafe/loss, KeyboardInterrupt passes."""
+        sysids = list(self.net.links)
+        lockstep = self.cfg.clock == "lockstep"
+        self.connect()
+        meas = self.measure()
+        self.compute(meas)
+        self._idle_t_ms = self.grant_ms
+
+        def stream() -> None:
+            # keeps the proof-of-life stream going while commands wait for their ACKs
+            now = time.monotonic()
+            if now >= self._next_idle:
+                self._next_idle = now + self.dt / self.cfg.speed
+                self.send(self._stream_ms(), idle=True)
+
+        self._next_idle = 0.0
+        if self.profile.stream_before_engage:
+            self.send(self.grant_ms, idle=True)
+            if not lockstep:
+                self.net.on_idle = stream
+                self.net.wait_for(lambda: False, 0.5)
+        if not lockstep:
+            self.net.on_idle = stream
+        self.profile.engage(self.net, sysids)
+        self.profile.arm(self.net, sysids)
+        self.armed_once = True
+        self.net.on_idle = None
+        for link in self.net.links.values():
+            # judge the mode only from heartbeats sent after engaging
+            link.latest.pop("HEARTBEAT", None)
+        meas = self.measure()
+        for sysid, m in meas.items():
+            self.t0[sysid] = m.time
+        samples = self.fly(meas, lockstep)
+        self.end(lockstep)
+        return samples
+
+    def _stream_ms(self) -> int:
+        lp = next(iter(self.net.links.values())).latest.get("LOCAL_POSITION_NED")
+        return lp.time_boot_ms if lp is not None else 0
+
+    def fly(self, meas: dict[int, Measurement], lockstep: bool) -> dict[int, AgentSample]:
+        steps = round(self.cfg.duration * self.cfg.rate_hz)
+        wall0 = time.monotonic()
+        next_tick = wall0
+        samples: dict[int, AgentSample] = {}
+        for k in range(steps + 1):
+            self._check_vehicles(lockstep)
+            samples = self.compute(meas)
+            t = self.mission_time(self.order[0], meas[self.order[0]])
+            if self.recorder is not None:
+                self.recorder.log(t, samples)
+            if self.progress is not None:
+                worst = max(float(np.linalg.norm(s.error)) for s in samples.values())
+                self.progress(Progress(t, time.monotonic() - wall0, worst, "fly"))
+            if k == steps:
+                break
+            stamp = self.grant_ms if lockstep else self._stream_ms()
+            self.send(stamp)
+            if lockstep:
+                self._grant(self.grant_ms + self.dt_ms)
+            else:
+                next_tick += self.dt / self.cfg.speed
+                self.net.wait_for(lambda: False, max(0.0, next_tick - time.monotonic()))
+                self.net.poll()
+            meas = self.measure()
+            self._update_estimates(meas)
+        return samples
+
+    def _check_vehicles(self, lockstep: bool) -> None:
+        for sysid, link in self.net.links.items():
+            hb = link.latest.get("HEARTBEAT")
+            if hb is not None and not self.profile.in_control_mode(hb):
+                text = link.statustext[-1] if link.statustext else "mode changed"
+                self.failsafes.append({"vehicle": sysid, "text": text})
+                raise StationStop("failsafe", f"vehicle {sysid} left the control mode: {text}")
+            if hb is not None and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+                raise StationStop("failsafe", f"vehicle {sysid} disarmed in flight")
+            if not lockstep and link.last_heartbeat_wall is not None:
+                age = time.monotonic() - link.last_heartbeat_wall
+                if age > max(3.0 / self.cfg.speed, 1.5):
+                    raise StationStop(
+                        "vehicle_lost", f"vehicle {sysid} at {link.url}: no heartbeat"
+                    )
+
+    def end(self, lockstep: bool) -> None:
+        """The end action: land and wait for disarm, or switch to hold."""
+        sysids = list(self.net.links)
+        if self.cfg.end_action == "hold":
+            self.profile.hold(self.net, sysids)
+            return
+        self.profile.land(self.net, sysids)
+
+        def all_disarmed() -> bool:
+            for link in self.net.links.values():
+                hb = link.latest.get("HEARTBEAT")
+                if hb is None or hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+                    return False
+            return True
+
+        deadline_ms = self.grant_ms + round(1000 * self.cfg.land_timeout)
+        if lockstep:
+            while not all_disarmed():
+                if self.grant_ms >= deadline_ms:
+                    raise StationStop("land_timeout", "vehicles did not land and disarm in time")
+                self._grant(self.grant_ms + 100)
+        elif not self.net.wait_for(all_disarmed, self.cfg.land_timeout / self.cfg.speed):
+            raise StationStop("land_timeout", "vehicles did not land and disarm in time")
+
+
+def build_laws(
+    graph: FormationGraph, leader_law: LeaderTracking, follower_gains: dict[int, object]
+) -> dict[int, Law]:
+    """The paper's laws per agent: (17) for the leader, (23) per edge for followers."""
+    laws: dict[int, Law] = {graph.leader: leader_law}
+    for i in graph.vertices:
+        if i == graph.leader:
+            continue
+        labels = {j: graph.labels[(j, i)] for j in graph.neighbours(i)}
+        laws[i] = FollowerFormation(labels, follower_gains[i])  # type: ignore[arg-type]
+    return laws
+
+
+def wrap(angle: float) -> float:
+    """Angle to [-pi, pi)."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
