@@ -112,6 +112,7 @@ def fly(
     speed: float | None = None,
     duration: float | None = None,
     progress: Callable[[Progress], None] | None = None,
+    connect_timeout: float = 10.0,
 ) -> RunResult:
     """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures."""
     clock = clock or mission.clock.mode
@@ -153,6 +154,7 @@ def fly(
                 recorder,
                 progress,
             )
+            station.cfg.discovery_timeout = connect_timeout
             try:
                 net.discover(station.cfg.discovery_timeout)
             except LinkError as exc:

@@ -1,0 +1,160 @@
+"""End-to-end flights: `formation run` as a subprocess, vehicle_sim as a subprocess, real UDP.
+
+The paper's mission (section 5) is the acceptance test of the whole chain: the leader's
+tracking error over the second period (50-100 s) under 1 mm and each follower's formation
+error under 1 cm with the paper's mapping (6), every error under 5 cm by t = 10 s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from gcs.record import load_log
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = ROOT / "missions"
+
+
+def formation(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "gcs.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        env={**os.environ, "MAVLINK20": "1"},
+    )
+
+
+def fly(mission: Path, out: Path, *extra: str) -> dict:
+    proc = formation("run", str(mission), "--out", str(out), "--quiet", *extra)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads((out / "summary.json").read_text())
+
+
+def with_changes(tmp_path: Path, name: str, **changes: object) -> Path:
+    data = yaml.safe_load((MISSIONS / name).read_text())
+    data.update(changes)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    out = tmp_path_factory.mktemp("paper") / "run"
+    return out, fly(MISSIONS / "paper_lemniscate.yaml", out)
+
+
+def test_paper_mission_meets_the_paper_accuracy(paper_run: tuple[Path, dict]) -> None:
+    out, summary = paper_run
+    assert summary["status"] == "finished"
+    agents = {int(k): v for k, v in summary["agents"].items()}
+    print({k: (a["rms_error_mm"], a["max_error_mm"], a["convergence_time_5cm_s"])
+           for k, a in agents.items()})
+    assert agents[3]["max_error_mm"] < 1.0  # leader, second period
+    assert agents[1]["max_error_mm"] < 10.0
+    assert agents[2]["max_error_mm"] < 10.0
+    for a in agents.values():
+        assert a["convergence_time_5cm_s"] is not None and a["convergence_time_5cm_s"] <= 10.0
+    # the record is complete: tlog readable by pymavlink, mission resolved
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(out / "telemetry.tlog"))
+    kinds = set()
+    while (msg := log.recv_match()) is not None:
+        kinds.add(msg.get_type())
+    assert {"SET_ATTITUDE_TARGET", "LOCAL_POSITION_NED", "HEARTBEAT", "COMMAND_ACK"} <= kinds
+    assert yaml.safe_load((out / "mission.yaml").read_text())["leader"] == 3
+
+
+def test_formation_turns_with_the_leader(paper_run: tuple[Path, dict]) -> None:
+    """Follower offsets in the leader's yaw frame stay at c31, c32 within 1 cm."""
+    out, _ = paper_run
+    log = load_log(out)
+    t = log["t"]
+    late = t > 20.0
+    psi = log["a3_euler"][late, 2]
+    c = {1: np.array([-1.4 * math.sin(math.pi / 4), 1.4 * math.cos(math.pi / 4)]),
+         2: np.array([-1.4 * math.sin(math.pi / 4), -1.4 * math.cos(math.pi / 4)])}
+    for i in (1, 2):
+        d = log[f"a{i}_position"][late, :2] - log["a3_position"][late, :2]
+        # R(psi)^T d: the offset seen in the leader's yaw frame
+        body = np.stack([np.cos(psi) * d[:, 0] + np.sin(psi) * d[:, 1],
+                         -np.sin(psi) * d[:, 0] + np.cos(psi) * d[:, 1]], axis=1)
+        worst = np.max(np.linalg.norm(body - c[i], axis=1))
+        assert worst < 0.01, f"agent {i}: offset off by {1000 * worst:.1f} mm"
+    # and the leader really turned: its yaw covers more than a half turn
+    assert np.ptp(np.unwrap(psi)) > math.pi
+
+
+def test_exact_mapping_is_at_least_as_accurate(tmp_path: Path, paper_run: tuple[Path, dict]) -> None:
+    _, paper = paper_run
+    mission = with_changes(tmp_path, "paper_lemniscate.yaml", mapping="exact")
+    exact = fly(mission, tmp_path / "run")
+    for k in ("1", "2"):
+        print(k, paper["agents"][k]["max_error_mm"], exact["agents"][k]["max_error_mm"])
+        assert exact["agents"][k]["max_error_mm"] <= paper["agents"][k]["max_error_mm"] + 0.05
+    assert exact["agents"]["3"]["max_error_mm"] < 1.0
+
+
+@pytest.mark.parametrize("name", ["chain.yaml", "hexagon_circle.yaml"])
+def test_other_formations_converge(tmp_path: Path, name: str) -> None:
+    summary = fly(MISSIONS / name, tmp_path / "run", "--duration", "40", "--clock", "lockstep")
+    for aid, a in summary["agents"].items():
+        assert a["final_error_mm"] < 10.0, (aid, a)
+
+
+def test_a_vehicle_that_never_answers_is_named(tmp_path: Path) -> None:
+    mission = tmp_path / "silent.yaml"
+    data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
+    data["vehicles"][1]["connection"] = "udpin:127.0.0.1:9"  # nobody sends from there
+    for v in data["vehicles"]:
+        if v["id"] != 2:
+            v["connection"] = "udpin:127.0.0.1:10"
+    mission.write_text(yaml.safe_dump(data))
+    proc = formation("gcs", str(mission), "--out", str(tmp_path / "run"), "--quiet",
+                     "--connect-timeout", "1")
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert "vehicle 2 at udpin:127.0.0.1:9" in lines[0]
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "vehicle_lost"
+
+
+def test_sigint_mid_flight_leaves_a_readable_record(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "run", str(MISSIONS / "paper_lemniscate.yaml"),
+         "--out", str(out), "--quiet", "--clock", "realtime", "--speed", "2"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        log = out / "log.csv"
+        if log.exists() and log.read_text().count("\n") > 100:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    log = load_log(out)
+    assert len(log["t"]) > 100
+    from pymavlink import mavutil
+
+    tlog = mavutil.mavlink_connection(str(out / "telemetry.tlog"))
+    assert tlog.recv_match(type="LOCAL_POSITION_NED") is not None
