@@ -99,7 +99,9 @@ def test_formation_turns_with_the_leader(paper_run: tuple[Path, dict]) -> None:
     assert np.ptp(np.unwrap(psi)) > math.pi
 
 
-def test_exact_mapping_is_at_least_as_accurate(tmp_path: Path, paper_run: tuple[Path, dict]) -> None:
+def test_exact_mapping_is_at_least_as_accurate(
+    tmp_path: Path, paper_run: tuple[Path, dict]
+) -> None:
     _, paper = paper_run
     mission = with_changes(tmp_path, "paper_lemniscate.yaml", mapping="exact")
     exact = fly(mission, tmp_path / "run")
