@@ -1,0 +1,721 @@
+"""Mission files: the YAML schema (pydantic v2), the loader, and one-line errors.
+
+A mission is one YAML mapping; every key is described (with its default) in the Field
+descriptions below, and ``formation schema`` prints the JSON schema for editors. Frames are
+the paper's: ENU world (x east, y north, z up, m) and yaw counter-clockwise from east.
+Unknown keys anywhere are errors. ``load_mission`` checks, in order: YAML syntax, the schema,
+the cross references (unique sysids, the leader is a vehicle, every vehicle is in the
+formation graph), the formation graph (Definition 1), the trajectory, and the closed-loop
+stability of the gains (45). Any failure is a :class:`MissionError` whose str() is one line,
+``<file>: <field.path>: <what was expected>``.
+"""
+
+from __future__ import annotations
+
+import difflib
+import itertools
+import math
+import re
+from pathlib import Path
+from typing import Annotated, Any, Literal, get_args, get_origin
+
+import numpy as np
+import yaml
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    WithJsonSchema,
+    field_validator,
+    model_validator,
+)
+
+from gcs.control import Gains
+from gcs.formation import FormationError, FormationGraph
+from gcs.stability import check_stability
+from gcs.trajectory import Trajectory, make_trajectory
+
+G = 9.81
+"""Gravity, m/s^2 (the paper's value), for the thrust-to-weight check."""
+
+PX4_SITL_HOME = (47.397742, 8.545594, 488.0)
+"""PX4 SITL's default home: lat, lon (deg), alt (m, AMSL)."""
+
+
+class MissionError(Exception):
+    """A mission that cannot be flown; str() is one line: ``<file>: <where>: <what>``."""
+
+
+class _Problem(Exception):
+    """A check failed at a field path (turned into a MissionError naming the file)."""
+
+    def __init__(self, path: str, message: str) -> None:
+        super().__init__(f"{path}: {message}")
+
+
+# ------------------------------------------------------------------------------------------
+# Value types
+# ------------------------------------------------------------------------------------------
+def _is_number(value: Any) -> bool:
+    # bool is an int in Python; "true" for a gain is a mistake, not 1.
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _as_vector(value: Any, size: int, positive: bool = False) -> tuple[float, ...]:
+    """A list of `size` finite numbers (each > 0 if positive) as a tuple; else ValueError."""
+    shape = "[x, y]" if size == 2 else "[x, y, z]"
+    need = f"a list of {size} finite numbers {shape}" + (", each > 0" if positive else "")
+    if not isinstance(value, list | tuple) or len(value) != size:
+        raise ValueError(f"must be {need}, got {value!r}")
+    if not all(_is_number(v) and math.isfinite(v) for v in value):
+        raise ValueError(f"must be {need}, got {value!r}")
+    if positive and not all(v > 0 for v in value):
+        raise ValueError(f"must be > 0 (each of {shape}), got {list(value)!r}")
+    return tuple(float(v) for v in value)
+
+
+def _vector(size: int, positive: bool = False) -> BeforeValidator:
+    return BeforeValidator(lambda value: _as_vector(value, size, positive))
+
+
+def _gain(value: Any) -> tuple[float, ...]:
+    """A gain: one number for all three axes, or [x, y, z]; every entry > 0 (Theorem 1)."""
+    if _is_number(value):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"must be > 0, got {value!r}")
+        return (float(value),) * 3
+    if isinstance(value, list | tuple):
+        return _as_vector(value, 3, positive=True)
+    raise ValueError(f"must be a number > 0 or a list [x, y, z] of numbers > 0, got {value!r}")
+
+
+Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
+Positive = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
+Vec2 = Annotated[tuple[float, float], _vector(2)]
+Vec3 = Annotated[tuple[float, float, float], _vector(3)]
+PositiveVec3 = Annotated[tuple[float, float, float], _vector(3, positive=True)]
+SysId = Annotated[int, Field(strict=True, ge=1, le=254)]
+GainValue = Annotated[
+    tuple[float, float, float],
+    BeforeValidator(_gain),
+    WithJsonSchema(
+        {
+            "anyOf": [
+                {"type": "number", "exclusiveMinimum": 0},
+                {
+                    "type": "array",
+                    "items": {"type": "number", "exclusiveMinimum": 0},
+                    "minItems": 3,
+                    "maxItems": 3,
+                },
+            ]
+        }
+    ),
+]
+
+_CONNECTION = re.compile(
+    r"^(?:(?P<scheme>udpin|udpout|udp|udpbcast|tcp|tcpin):(?P<host>[A-Za-z0-9_.\-]+):"
+    r"(?P<port>\d+)|(?P<serial>(?:/dev/\S+|COM\d+)(?:,\d+)?))$"
+)
+
+
+class _Block(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_default=True)
+
+
+# ------------------------------------------------------------------------------------------
+# Blocks
+# ------------------------------------------------------------------------------------------
+class Origin(_Block):
+    """Geodetic origin of the mission's ENU frame (the local tangent plane's origin)."""
+
+    lat: Annotated[Number, Field(ge=-90, le=90)] = Field(
+        PX4_SITL_HOME[0], description="Latitude, deg (WGS-84). Default PX4 SITL home."
+    )
+    lon: Annotated[Number, Field(ge=-180, le=180)] = Field(
+        PX4_SITL_HOME[1], description="Longitude, deg (WGS-84). Default PX4 SITL home."
+    )
+    alt: Number = Field(PX4_SITL_HOME[2], description="Altitude, m AMSL. Default 488.0.")
+
+
+class Start(_Block):
+    """Where a vehicle starts, in the mission's ENU frame."""
+
+    x: Number = Field(0.0, description="East, m. Default 0.")
+    y: Number = Field(0.0, description="North, m. Default 0.")
+    z: Annotated[Number, Field(ge=0)] = Field(0.0, description="Up, m; 0 is on the ground.")
+    yaw_deg: Number = Field(0.0, description="Heading, deg, counter-clockwise from east.")
+
+
+class Vehicle(_Block):
+    """One agent R_i: its MAVLink system id, start and link."""
+
+    id: SysId = Field(description="MAVLink system id, 1..254, unique; the agent's name R<id>.")
+    start: Start = Field(default_factory=Start, description="Start pose (ENU). Default origin.")
+    connection: str = Field(
+        "spawn",
+        description="'spawn' (default: a simulated vehicle started by the runner) or a "
+        "pymavlink connection string: udpin:127.0.0.1:14541, udpout:HOST:PORT, "
+        "tcp:127.0.0.1:5762, /dev/ttyUSB0,57600.",
+    )
+
+    @field_validator("connection")
+    @classmethod
+    def _connection(cls, value: str) -> str:
+        match = _CONNECTION.match(value)
+        if value != "spawn" and match is None:
+            raise ValueError(
+                f"must be 'spawn' or a pymavlink connection string such as "
+                f"udpin:127.0.0.1:14540 or tcp:127.0.0.1:5760, got {value!r}"
+            )
+        if match is not None and match["port"] is not None and not 0 < int(match["port"]) < 65536:
+            raise ValueError(f"port must be 1..65535, got {value!r}")
+        return value
+
+
+class Edge(_Block):
+    """Edge (R_j R_i) of the formation graph: agent i (`to`) follows agent j (`from`)."""
+
+    from_: int = Field(alias="from", strict=True, description="j: the agent being followed.")
+    to: int = Field(strict=True, description="i: the follower.")
+    offset: Vec3 = Field(
+        description="c_ji = R_i - R_j, m, in the leader's yaw frame (x ahead, y left, z up)."
+    )
+
+
+class Formation(_Block):
+    """The formation graph (Definition 1): give exactly one of `offsets` or `edges`."""
+
+    offsets: dict[int, Vec3] | None = Field(
+        None,
+        description="Leader-centred graph (Fig. 2): follower id -> c_ni, m, in the leader's "
+        "yaw frame (x ahead, y left, z up).",
+    )
+    edges: list[Edge] | None = Field(
+        None,
+        description="General graph: edges {from: j, to: i, offset: c_ji}. Trees (a follower "
+        "following a follower) and extra edges whose labels are consistent are allowed.",
+    )
+
+    @model_validator(mode="after")
+    def _one_form(self) -> Formation:
+        if (self.offsets is None) == (self.edges is None):
+            raise ValueError("give exactly one of 'offsets' (leader-centred) or 'edges'")
+        return self
+
+
+class _TrajectoryBase(_Block):
+    yaw_mode: Literal["heading", "fixed"] = Field(
+        "heading",
+        description="'heading' (default): psi_nd = atan2(m'_y, m'_x); 'fixed': psi = yaw.",
+    )
+    yaw: Number = Field(
+        0.0, description="Constant yaw, rad, ENU: used in 'fixed' mode and while at rest."
+    )
+    min_heading_speed: Positive = Field(
+        1e-3, description="Horizontal speed, m/s, below which the heading is undefined."
+    )
+
+
+class Lemniscate(_TrajectoryBase):
+    """Gerono lemniscate m(t) = [c_x + A_x cos(wt), c_y + A_y sin(2wt), h], w = 2 pi / T."""
+
+    kind: Literal["lemniscate"]
+    amplitude_x: Positive = Field(3.0, description="A_x, m. Default 3 (paper).")
+    amplitude_y: Positive = Field(1.5, description="A_y, m. Default 1.5 (paper).")
+    altitude: Positive = Field(1.5, description="h, m above the origin. Default 1.5 (paper).")
+    period: Positive = Field(50.0, description="T, s. Default 50 (paper).")
+    center: Vec2 = Field((0.0, 0.0), description="[c_x, c_y], m ENU. Default [0, 0].")
+
+
+class Circle(_TrajectoryBase):
+    """Circle of radius r about `center` at altitude h, period T."""
+
+    kind: Literal["circle"]
+    radius: Positive = Field(1.0, description="r, m. Default 1.")
+    altitude: Positive = Field(1.5, description="h, m. Default 1.5.")
+    period: Positive = Field(20.0, description="T, s. Default 20.")
+    center: Vec2 = Field((0.0, 0.0), description="[c_x, c_y], m ENU. Default [0, 0].")
+    clockwise: bool = Field(False, strict=True, description="Seen from above. Default false.")
+    phase: Number = Field(0.0, description="Start angle about the centre, rad. Default 0.")
+
+
+class Hover(_TrajectoryBase):
+    """Hold `position` with the constant yaw `yaw`."""
+
+    kind: Literal["hover"]
+    position: Vec3 = Field((0.0, 0.0, 1.5), description="m, ENU. Default [0, 0, 1.5].")
+
+
+class Line(_TrajectoryBase):
+    """Constant velocity m(t) = start + velocity t."""
+
+    kind: Literal["line"]
+    start: Vec3 = Field((0.0, 0.0, 1.5), description="m, ENU. Default [0, 0, 1.5].")
+    velocity: Vec3 = Field((0.5, 0.0, 0.0), description="m/s, ENU. Default [0.5, 0, 0].")
+
+
+class Waypoints(_TrajectoryBase):
+    """Quintic spline through waypoints at times, at rest at both ends."""
+
+    kind: Literal["waypoints"]
+    waypoints: list[Vec3] = Field(min_length=2, description="Points [x, y, z], m ENU (>= 2).")
+    times: list[Annotated[Number, Field(ge=0)]] = Field(
+        description="Time of each waypoint, s, strictly increasing."
+    )
+
+    @field_validator("times")
+    @classmethod
+    def _times(cls, times: list[float], info: ValidationInfo) -> list[float]:
+        waypoints = info.data.get("waypoints")
+        if waypoints is not None and len(times) != len(waypoints):
+            raise ValueError(
+                f"expected {len(waypoints)} times (one per waypoint), got {len(times)}"
+            )
+        if any(b <= a for a, b in itertools.pairwise(times)):
+            raise ValueError(f"must be strictly increasing, got {times}")
+        return times
+
+
+TrajectoryConfig = Annotated[
+    Lemniscate | Circle | Hover | Line | Waypoints, Field(discriminator="kind")
+]
+_KIND_MODELS: dict[str, type[BaseModel]] = {
+    "lemniscate": Lemniscate,
+    "circle": Circle,
+    "hover": Hover,
+    "line": Line,
+    "waypoints": Waypoints,
+}
+TRAJECTORY_KINDS: tuple[str, ...] = tuple(_KIND_MODELS)
+
+
+class PositionGains(_Block):
+    """Outer loop (17)/(23): K_P xi, K_D xi, diagonal (a number or [x, y, z])."""
+
+    kp: GainValue = Field(1.0, description="k_p, 1/s^2, > 0. Default 1 (paper).")
+    kd: GainValue = Field(1.0, description="k_d, 1/s, > 0. Default 1 (paper).")
+
+
+class AttitudeGains(_Block):
+    """Vehicle attitude loop (26): K_P eta, K_D eta for roll, pitch, yaw."""
+
+    kp: GainValue = Field(2.0, description="k_p, 1/s^2, > 0. Default 2 (paper).")
+    kd: GainValue = Field(3.0, description="k_d, 1/s, > 0. Default 3 (paper).")
+
+
+class GainOverride(_Block):
+    """Per-agent override; a missing kp or kd keeps the default."""
+
+    kp: GainValue | None = Field(None, description="Replaces the default kp.")
+    kd: GainValue | None = Field(None, description="Replaces the default kd.")
+
+
+class AgentGains(_Block):
+    position: GainOverride = Field(default_factory=GainOverride)
+    attitude: GainOverride = Field(default_factory=GainOverride)
+
+
+class GainsConfig(_Block):
+    """Default gains of every agent, and per-agent overrides."""
+
+    position: PositionGains = Field(default_factory=PositionGains)
+    attitude: AttitudeGains = Field(default_factory=AttitudeGains)
+    per_agent: dict[int, AgentGains] = Field(
+        default_factory=dict, description="Agent id -> {position: ..., attitude: ...}."
+    )
+
+
+class Clock(_Block):
+    mode: Literal["realtime", "lockstep"] = Field(
+        "realtime",
+        description="'realtime' (default): vehicles keep their own clocks; 'lockstep': the "
+        "station steps every spawned vehicle (deterministic, faster than real time).",
+    )
+    speed: Positive = Field(1.0, description="Sim seconds per wall second (realtime). Default 1.")
+
+
+class VehicleParams(_Block):
+    """Airframe of spawned (simulated) vehicles; unset values keep the simulator's defaults."""
+
+    mass: Positive = Field(0.42, description="m, kg. Default 0.42 (paper).")
+    inertia: PositiveVec3 | None = Field(
+        None, description="Diagonal of J, kg m^2 [Jxx, Jyy, Jzz]. Default: simulator's."
+    )
+    max_thrust: Positive | None = Field(
+        None, description="Collective thrust at full throttle, N (> m g). Default: simulator's."
+    )
+
+
+class Takeoff(_Block):
+    """Optional climb before the formation law starts (by default the law itself lifts the
+    vehicles off the ground)."""
+
+    altitude: Positive = Field(description="Climb to this height above the start, m.")
+    speed: Positive = Field(0.5, description="Climb rate, m/s. Default 0.5.")
+
+
+class Link(_Block):
+    """Reserved for link impairments (loss, delay); takes no keys yet."""
+
+
+class Mission(_Block):
+    """A formation flight: who flies, in what formation, along which m(t), with which gains."""
+
+    name: str = Field(min_length=1, description="Short name, used for the run folder.")
+    description: str = Field("", description="Free text.")
+    origin: Origin = Field(default_factory=Origin, description="Geodetic origin of ENU.")
+    vehicles: list[Vehicle] = Field(min_length=1, description="The agents.")
+    leader: int = Field(strict=True, description="Id of the leader R_n (tracks m(t)).")
+    formation: Formation
+    trajectory: TrajectoryConfig = Field(description="The leader's reference m(t); by kind.")
+    gains: GainsConfig = Field(default_factory=GainsConfig)
+    mapping: Literal["paper", "exact"] = Field(
+        "paper",
+        description="r -> attitude+thrust: 'paper' (default) the linearised (6); 'exact' the "
+        "thrust-vector mapping F = m|r + g e3|.",
+    )
+    rate_hz: Annotated[Positive, Field(le=1000)] = Field(
+        50.0, description="Outer loop rate, Hz. Default 50."
+    )
+    duration: Positive = Field(description="Flight time, s (> 0).")
+    clock: Clock = Field(default_factory=Clock)
+    autopilot: Literal["px4", "ardupilot"] = Field(
+        "px4", description="Wire profile: 'px4' (default; also vehicle_sim) or 'ardupilot'."
+    )
+    hover_thrust: Literal["param", "estimate"] = Field(
+        "param",
+        description="'param' (default): read MPC_THR_HOVER/MOT_THST_HOVER; 'estimate': learn "
+        "it in flight from commanded thrust vs measured specific force.",
+    )
+    neighbour_acceleration: Literal["commanded", "measured"] = Field(
+        "commanded",
+        description="xi_j'' in (23): 'commanded' (default) the neighbour's r_j; 'measured' "
+        "from its telemetry.",
+    )
+    end_action: Literal["land", "hold"] = Field(
+        "land", description="After `duration`: 'land' (default) or 'hold'."
+    )
+    vehicle: VehicleParams = Field(default_factory=VehicleParams)
+    takeoff: Takeoff | None = Field(None, description="Optional climb first. Default none.")
+    link: Link = Field(default_factory=Link)
+    signing: None = Field(None, description="Reserved for MAVLink 2 signing; must be null.")
+
+    @field_validator("signing", mode="before")
+    @classmethod
+    def _signing(cls, value: Any) -> None:
+        if value is not None:
+            raise ValueError("must be null (reserved for MAVLink signing)")
+        return None
+
+    # -- derived ---------------------------------------------------------------------------
+    @property
+    def ids(self) -> list[int]:
+        """Vehicle sysids in file order."""
+        return [v.id for v in self.vehicles]
+
+    def graph(self) -> FormationGraph:
+        """The formation graph, validated (raises FormationError)."""
+        if self.formation.offsets is not None:
+            return FormationGraph.leader_centred(self.leader, dict(self.formation.offsets))
+        labels = {(e.from_, e.to): np.array(e.offset) for e in self.formation.edges or []}
+        graph = FormationGraph(sorted(self.ids), self.leader, labels)
+        graph.validate()
+        return graph
+
+    def build_trajectory(self) -> Trajectory:
+        """The leader's reference m(t) (raises ValueError on parameters it rejects)."""
+        params = self.trajectory.model_dump()
+        return make_trajectory(params.pop("kind"), **params)
+
+    def evaluation_window(self) -> float:
+        """Final stretch the RMS/max errors are taken over, s: one period for periodic
+        trajectories, else 10 s; never longer than the flight."""
+        period = getattr(self.trajectory, "period", 10.0)
+        return min(float(period), self.duration)
+
+    def gains_for(self, agent: int) -> tuple[Gains, np.ndarray, np.ndarray]:
+        """(position Gains, attitude kp, attitude kd) of one agent, defaults overridden by
+        gains.per_agent; attitude gains as arrays (roll, pitch, yaw)."""
+        if agent not in self.ids:
+            raise KeyError(f"agent {agent} is not a vehicle of mission {self.name!r}")
+        over = self.gains.per_agent.get(agent, AgentGains())
+        pos, att = self.gains.position, self.gains.attitude
+        kp = over.position.kp or pos.kp
+        kd = over.position.kd or pos.kd
+        att_kp = np.array(over.attitude.kp or att.kp)
+        att_kd = np.array(over.attitude.kd or att.kd)
+        return Gains(kp=np.array(kp), kd=np.array(kd)), att_kp, att_kd
+
+    def resolved(self) -> dict:
+        """The mission with every default filled in (plain lists and dicts, YAML-safe);
+        loading it again gives the same mission."""
+        return _plain(self.model_dump(mode="python", by_alias=True))
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def mission_json_schema() -> dict:
+    """JSON schema of mission files (for editors)."""
+    schema = Mission.model_json_schema(by_alias=True)
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "Formation flight mission"
+    return schema
+
+
+# ------------------------------------------------------------------------------------------
+# Loading
+# ------------------------------------------------------------------------------------------
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """safe_load that refuses duplicate keys (PyYAML would silently keep the last one)."""
+
+
+def _mapping_without_duplicates(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        seen.add(key)
+    return loader.construct_mapping(node)
+
+
+_UniqueKeyLoader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping_without_duplicates
+)
+
+
+def _read_yaml(path: Path) -> Any:
+    if not path.exists():
+        raise MissionError(f"{path}: no such mission file")
+    if not path.is_file():
+        raise MissionError(f"{path}: not a file (expected a mission YAML file)")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise MissionError(f"{path}: not UTF-8 text (expected a mission YAML file)") from None
+    except OSError as exc:
+        raise MissionError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        # yaml.safe_load with duplicate keys refused: the loader is a SafeLoader subclass.
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise MissionError(f"{path}: {where}: invalid YAML: {' '.join(problem.split())}") from None
+
+
+def _location(loc: tuple[int | str, ...]) -> str:
+    parts = [str(p) for p in loc]
+    # A discriminated union puts the chosen kind in the path: trajectory.circle.radius.
+    if len(parts) >= 2 and parts[0] == "trajectory" and parts[1] in TRAJECTORY_KINDS:
+        del parts[1]
+    parts = [p for p in parts if p != "[key]"]
+    return ".".join(parts) or "mission"
+
+
+def _allowed_keys(loc: tuple[int | str, ...]) -> list[str] | None:
+    """Keys the block at loc accepts (for an unknown key inside it), if it can be found."""
+    node: Any = Mission
+    skip_index = False
+    for part in loc:
+        if skip_index:  # a list index or dict key: stay on the element's model
+            skip_index = False
+            continue
+        if isinstance(node, tuple):  # the trajectory union: the next part is the kind
+            node = _KIND_MODELS.get(str(part))
+            continue
+        if not (isinstance(node, type) and issubclass(node, BaseModel)):
+            return None
+        fields = {f.alias or name: f for name, f in node.model_fields.items()}
+        if str(part) not in fields:
+            return None
+        node, skip_index = _element(fields[str(part)].annotation)
+    if isinstance(node, type) and issubclass(node, BaseModel):
+        return [f.alias or name for name, f in node.model_fields.items()]
+    return None
+
+
+def _element(annotation: Any) -> tuple[Any, bool]:
+    """(model behind an annotation, whether a list index / dict key comes next); the
+    trajectory union is returned as a tuple of its models."""
+    origin = get_origin(annotation)
+    args = [a for a in get_args(annotation) if a is not type(None)]
+    if origin in (list, dict):
+        return _element(args[-1])[0], True
+    if args and origin is not None and origin not in (list, dict, tuple):
+        models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+        if len(models) > 1:
+            return tuple(models), False
+        if len(args) == 1:
+            return _element(args[0])
+    return annotation, False
+
+
+def _describe(error: dict[str, Any]) -> str:
+    kind, msg, ctx = error["type"], error["msg"], error.get("ctx", {})
+    got = error.get("input")
+    tail = f", got {got!r}" if isinstance(got, int | float | str | bool) else ""
+    if kind == "missing":
+        return "required"
+    if kind == "extra_forbidden":
+        allowed = _allowed_keys(tuple(error["loc"][:-1]))
+        if allowed == []:
+            return "unknown key (this block takes no keys yet)"
+        if not allowed:
+            return "unknown key"
+        close = difflib.get_close_matches(str(error["loc"][-1]), allowed, n=1)
+        if close:
+            return f"unknown key (did you mean {close[0]!r}?)"
+        return f"unknown key (expected one of: {', '.join(allowed)})"
+    if kind == "union_tag_invalid":
+        tag = ctx.get("tag")
+        return f"unknown trajectory kind {tag!r} (expected one of: {', '.join(TRAJECTORY_KINDS)})"
+    if kind == "union_tag_not_found":
+        return f"required (one of: {', '.join(TRAJECTORY_KINDS)})"
+    if kind == "greater_than":
+        return f"must be > {ctx['gt']:g}{tail}"
+    if kind == "greater_than_equal":
+        return f"must be >= {ctx['ge']:g}{tail}"
+    if kind == "less_than_equal":
+        return f"must be <= {ctx['le']:g}{tail}"
+    if kind in ("float_type", "float_parsing"):
+        return f"must be a number{tail}"
+    if kind in ("int_type", "int_parsing", "int_from_float"):
+        return f"must be an integer{tail}"
+    if kind == "finite_number":
+        return "must be a finite number"
+    if kind in ("model_type", "dict_type", "model_attributes_type"):
+        return f"must be a mapping of keys{tail}"
+    if kind == "list_type":
+        return f"must be a list{tail}"
+    if kind == "too_short":
+        return f"must have at least {ctx.get('min_length')} items"
+    if kind == "string_too_short":
+        return "must not be empty"
+    if kind == "value_error":
+        return msg.removeprefix("Value error, ")
+    if kind == "none_required":
+        return "must be null"
+    return msg.replace("Input should be", "must be", 1) + tail
+
+
+def _format_validation(error: ValidationError) -> str:
+    errors = error.errors()
+    first = errors[0]
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    loc = tuple(first["loc"])
+    if first["type"] in ("union_tag_invalid", "union_tag_not_found"):
+        loc = (*loc, "kind")  # the tag is the field at fault
+    return f"{_location(loc)}: {_describe(first)}{more}"
+
+
+def _check(mission: Mission) -> None:
+    """Cross references the schema cannot see; raises _Problem at the offending field."""
+    first: dict[int, int] = {}
+    for k, v in enumerate(mission.vehicles):
+        if v.id in first:
+            raise _Problem(
+                f"vehicles.{k}.id", f"duplicate sysid {v.id} (also vehicles.{first[v.id]})"
+            )
+        first[v.id] = k
+    ids = mission.ids
+    if mission.leader not in ids:
+        raise _Problem("leader", f"{mission.leader} is not a vehicle id (vehicles: {ids})")
+    used: dict[str, int] = {}
+    for k, v in enumerate(mission.vehicles):
+        if v.connection != "spawn":
+            if v.connection in used:
+                raise _Problem(
+                    f"vehicles.{k}.connection",
+                    f"{v.connection} is already used by vehicle {used[v.connection]}",
+                )
+            used[v.connection] = v.id
+    formation = mission.formation
+    in_graph = {mission.leader}
+    if formation.offsets is not None:
+        for i in formation.offsets:
+            if i == mission.leader:
+                raise _Problem(f"formation.offsets.{i}", "the leader has no offset")
+            if i not in ids:
+                raise _Problem(f"formation.offsets.{i}", f"{i} is not a vehicle id ({ids})")
+            in_graph.add(i)
+    for k, edge in enumerate(formation.edges or []):
+        for name, agent in (("from", edge.from_), ("to", edge.to)):
+            if agent not in ids:
+                raise _Problem(
+                    f"formation.edges.{k}.{name}", f"{agent} is not a vehicle id ({ids})"
+                )
+            in_graph.add(agent)
+    missing = [i for i in ids if i not in in_graph]
+    if missing:
+        raise _Problem(
+            "formation",
+            f"vehicle {missing[0]} is not in the formation graph (give it an offset or an edge)",
+        )
+    for i in mission.gains.per_agent:
+        if i not in ids:
+            raise _Problem(f"gains.per_agent.{i}", f"{i} is not a vehicle id ({ids})")
+    if mission.clock.mode == "lockstep" and mission.autopilot == "ardupilot":
+        raise _Problem(
+            "clock.mode",
+            "lockstep needs vehicles the station can step; "
+            "ArduPilot SITL runs on its own clock: use realtime",
+        )
+    weight = mission.vehicle.mass * G
+    if mission.vehicle.max_thrust is not None and mission.vehicle.max_thrust <= weight:
+        raise _Problem(
+            "vehicle.max_thrust",
+            f"must exceed the weight m g = {weight:.3f} N, got {mission.vehicle.max_thrust}",
+        )
+    try:
+        graph = mission.graph()
+    except FormationError as exc:
+        raise _Problem("formation", " ".join(str(exc).split())) from None
+    try:
+        mission.build_trajectory()
+    except ValueError as exc:
+        raise _Problem("trajectory", " ".join(str(exc).split())) from None
+    gains = {i: mission.gains_for(i)[0] for i in ids}
+    try:
+        check_stability(graph, gains)
+    except ValueError as exc:
+        raise _Problem("gains", " ".join(str(exc).split())) from None
+
+
+def parse_mission(data: Any, source: str = "<mission>") -> Mission:
+    """Validate an already parsed mission mapping (as from YAML); errors name `source`."""
+    if data is None:
+        raise MissionError(f"{source}: mission: the file is empty")
+    if not isinstance(data, dict):
+        raise MissionError(
+            f"{source}: mission: must be a mapping of keys (name: ..., "
+            f"vehicles: ...), got a {type(data).__name__}"
+        )
+    try:
+        mission = Mission.model_validate(data)
+    except ValidationError as exc:
+        raise MissionError(f"{source}: {_format_validation(exc)}") from None
+    try:
+        _check(mission)
+    except _Problem as exc:
+        raise MissionError(f"{source}: {exc}") from None
+    return mission
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read, validate and cross-check a mission file; raises MissionError (one line)."""
+    path = Path(path)
+    return parse_mission(_read_yaml(path), str(path))
