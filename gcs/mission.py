@@ -154,7 +154,11 @@ class Vehicle(_Block):
     """One agent R_i: its MAVLink system id, start and link."""
 
     id: SysId = Field(description="MAVLink system id, 1..254, unique; the agent's name R<id>.")
-    start: Start = Field(default_factory=Start, description="Start pose (ENU). Default origin.")
+    start: Start = Field(
+        default_factory=Start,
+        description="Start pose (ENU), default the origin: where a spawned vehicle is put; for "
+        "an external one, where it is expected (the station uses its reported position).",
+    )
     connection: str = Field(
         "spawn",
         description="'spawn' (default: a simulated vehicle started by the runner) or a "
@@ -370,9 +374,12 @@ class Mission(_Block):
     origin: Origin = Field(default_factory=Origin, description="Geodetic origin of ENU.")
     vehicles: list[Vehicle] = Field(min_length=1, description="The agents.")
     leader: int = Field(strict=True, description="Id of the leader R_n (tracks m(t)).")
-    formation: Formation
+    formation: Formation = Field(description="The formation graph: offsets or edges.")
     trajectory: TrajectoryConfig = Field(description="The leader's reference m(t); by kind.")
-    gains: GainsConfig = Field(default_factory=GainsConfig)
+    gains: GainsConfig = Field(
+        default_factory=GainsConfig,
+        description="Position and attitude gains; defaults are the paper's (1, 1; 2, 3).",
+    )
     mapping: Literal["paper", "exact"] = Field(
         "paper",
         description="r -> attitude+thrust: 'paper' (default) the linearised (6); 'exact' the "
@@ -382,7 +389,7 @@ class Mission(_Block):
         50.0, description="Outer loop rate, Hz. Default 50."
     )
     duration: Positive = Field(description="Flight time, s (> 0).")
-    clock: Clock = Field(default_factory=Clock)
+    clock: Clock = Field(default_factory=Clock, description="Real time (default) or lockstep.")
     autopilot: Literal["px4", "ardupilot"] = Field(
         "px4", description="Wire profile: 'px4' (default; also vehicle_sim) or 'ardupilot'."
     )
@@ -399,9 +406,11 @@ class Mission(_Block):
     end_action: Literal["land", "hold"] = Field(
         "land", description="After `duration`: 'land' (default) or 'hold'."
     )
-    vehicle: VehicleParams = Field(default_factory=VehicleParams)
+    vehicle: VehicleParams = Field(
+        default_factory=VehicleParams, description="Airframe of spawned vehicles."
+    )
     takeoff: Takeoff | None = Field(None, description="Optional climb first. Default none.")
-    link: Link = Field(default_factory=Link)
+    link: Link = Field(default_factory=Link, description="Reserved; must be empty.")
     signing: None = Field(None, description="Reserved for MAVLink 2 signing; must be null.")
 
     @field_validator("signing", mode="before")
@@ -668,11 +677,18 @@ def _check(mission: Mission) -> None:
     for i in mission.gains.per_agent:
         if i not in ids:
             raise _Problem(f"gains.per_agent.{i}", f"{i} is not a vehicle id ({ids})")
+    external = [v.id for v in mission.vehicles if v.connection != "spawn"]
+    if mission.clock.mode == "lockstep" and external:
+        raise _Problem(
+            "clock.mode",
+            f"lockstep needs vehicles the station can step; vehicles {external} are external "
+            "autopilots on their own clocks: use realtime",
+        )
     if mission.clock.mode == "lockstep" and mission.autopilot == "ardupilot":
         raise _Problem(
             "clock.mode",
-            "lockstep needs vehicles the station can step; "
-            "ArduPilot SITL runs on its own clock: use realtime",
+            "lockstep needs vehicles the station can step; ArduPilot runs on its own clock: "
+            "use realtime",
         )
     weight = mission.vehicle.mass * G
     if mission.vehicle.max_thrust is not None and mission.vehicle.max_thrust <= weight:

@@ -180,6 +180,10 @@ MALFORMED: list[tuple[str, Any, str, str]] = [
     ("lockstep with ardupilot", lambda d: d.update(autopilot="ardupilot",
                                                    clock={"mode": "lockstep"}),
      "clock.mode", "use realtime"),
+    ("lockstep with an external vehicle",
+     lambda d: d.update(vehicles=[*d["vehicles"][:2], {"id": 3, "connection": "tcp:h:5760"}],
+                        clock={"mode": "lockstep"}),
+     "clock.mode", "vehicles [3] are external"),
 ]  # fmt: skip
 
 
