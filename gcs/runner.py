@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import sys
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -176,7 +175,7 @@ def fly(
         if net is not None:
             net.close()
         if status != "finished":
-            recorder.event(time.monotonic(), f"{status}: {reason}")
+            recorder.event(station.last_t if station is not None else 0.0, f"{status}: {reason}")
         summary = recorder.close(status, {str(k): v for k, v in stats.items()}, failsafes)
     return RunResult(status, code, reason, summary)
 

@@ -117,6 +117,7 @@ class Station:
         self.t0: dict[int, float] = {}
         self.failsafes: list[dict[str, object]] = []
         self.armed_once = False
+        self.last_t = 0.0  # mission time of the latest tick, s
 
     # -- setup ----------------------------------------------------------------------------
 
@@ -325,6 +326,7 @@ class Station:
             self._check_vehicles(lockstep)
             samples = self.compute(meas)
             t = self.mission_time(self.order[0], meas[self.order[0]])
+            self.last_t = t
             if self.recorder is not None:
                 self.recorder.log(t, samples)
             if self.progress is not None:
