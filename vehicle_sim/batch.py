@@ -1,0 +1,130 @@
+"""One physics step for the whole fleet: choose each vehicle's command, run the inner loop,
+integrate the rigid bodies.
+
+Per vehicle the command comes from one of three places, chosen by array masks the autopilots
+keep up to date (no per-vehicle Python in the step):
+
+- armed in OFFBOARD: the setpoint stream (:class:`AttitudeSetpoints`, extrapolated to the
+  step's time);
+- armed in a hold or land mode: the vehicle's own position controller (:mod:`hold`), with
+  zero reference rates and accelerations; idle (no thrust, no torque) when on the ground;
+- disarmed: nothing, zero thrust and torque.
+
+The inner loop is the paper's computed torque (26) or the PX4-like rate PID, per vehicle by
+SIM_ATT_MODE; the second is evaluated only when some vehicle uses it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from vehicle_sim.attitude import AttitudeSetpoints, ComputedTorque, RatePid
+from vehicle_sim.dynamics import Fleet
+from vehicle_sim.hold import HoldController
+from vehicle_sim.params import VehicleParams
+from vehicle_sim.telemetry import CommandState
+
+HOLD_RATE_HZ = 100.0
+"""Rate of the vehicle's own position controller, Hz (PX4 runs it at the estimator rate)."""
+
+
+class BatchPhysics:
+    """Fleet, inner attitude loops and hold controller of n vehicles, stepped together."""
+
+    def __init__(self, params: VehicleParams, n: int, rate_hz: int) -> None:
+        self.params = params
+        self.n = n
+        self.dt = 1.0 / rate_hz
+        self.fleet = Fleet(params, n)
+        self.setpoints = AttitudeSetpoints(n)
+        self.hold = HoldController(n, params.gravity)
+        self.kp = np.full((n, 3), 2.0)
+        """(n, 3) eq. (26) K_P per vehicle and axis (roll, pitch, yaw), 1/s^2."""
+        self.kd = np.full((n, 3), 3.0)
+        """(n, 3) eq. (26) K_D per vehicle and axis, 1/s."""
+        self.kp_att = np.tile([6.5, 6.5, 2.8], (n, 1))
+        """(n, 3) PX4-like attitude P (MC_ROLL_P, MC_PITCH_P, MC_YAW_P), 1/s."""
+        self.px4_rate_gains = {
+            "p": np.tile([0.15, 0.15, 0.2], (n, 1)),
+            "i": np.tile([0.2, 0.2, 0.1], (n, 1)),
+            "d": np.tile([0.003, 0.003, 0.0], (n, 1)),
+        }
+        """(n, 3) each: PX4's normalised MC_*RATE_P/I/D (see :meth:`rebuild_controllers`)."""
+        self.use_pid = np.zeros(n, dtype=bool)
+        """(n,) SIM_ATT_MODE = 1: the PX4-like rate PID instead of computed torque."""
+        self.flies_setpoints = np.zeros(n, dtype=bool)
+        self.holds = np.zeros(n, dtype=bool)
+        self.command = CommandState(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
+        """What each vehicle tracked in the last step (for ATTITUDE_TARGET)."""
+        self._hold_every = max(1, round(rate_hz / HOLD_RATE_HZ))
+        self._hold_eta = np.zeros((n, 3))
+        self._hold_thrust = np.zeros(n)
+        self._hold_fresh = False
+        self.rebuild_controllers()
+
+    def rebuild_controllers(self) -> None:
+        """Take the gain arrays and the airframe in (after a parameter change).
+
+        PX4's rate controller outputs torque as a share of each axis' authority, so its
+        MC_*RATE gains are (share of max torque) per (rad/s); times max_torque / J they become
+        the angular acceleration per (rad/s) that the physical-unit RatePid takes."""
+        p = self.params
+        scale = np.asarray(p.max_torque) / np.asarray(p.inertia)
+        self.computed_torque = ComputedTorque(p, kp=self.kp.copy(), kd=self.kd.copy())
+        self.rate_pid = RatePid(
+            p, kp_att=self.kp_att.copy(), kp_rate=self.px4_rate_gains["p"] * scale,
+            ki_rate=self.px4_rate_gains["i"] * scale, kd_rate=self.px4_rate_gains["d"] * scale,
+            dt=self.dt)
+
+    def set_airframe(self, params: VehicleParams) -> None:
+        """Change the simulated airframe of every vehicle, keeping the state of motion."""
+        old = self.fleet
+        new = Fleet(params, self.n)
+        new.position = old.position
+        new.velocity = old.velocity
+        new.quaternion = old.quaternion
+        new.rates = old.rates
+        new.landed = old.landed.copy()
+        new.external_force = old.external_force.copy()
+        new.specific_force = old.specific_force.copy()
+        self.fleet = new
+        self.params = params
+        self.rebuild_controllers()
+
+    def capture_hold(self, i: int, landing: bool) -> None:
+        """Hold (or land from) vehicle ``i``'s present position and heading."""
+        yaw = float(self.fleet.euler()[i, 2])
+        self.hold.capture(i, self.fleet.position[i].copy(), yaw, landing)
+        self._hold_fresh = False
+
+    def step(self, k: int) -> None:
+        """Advance every vehicle from step ``k`` to ``k + 1`` (the references are those of
+        vehicle time k dt)."""
+        fleet = self.fleet
+        t = k * self.dt
+        eta, eta_dot, eta_ddot = self.setpoints.reference(t)
+        thrust = self.setpoints.thrust.copy()
+        holds = self.holds
+        idle = np.zeros(self.n, dtype=bool)
+        if holds.any():
+            if not self._hold_fresh or k % self._hold_every == 0:
+                dt_hold = self.dt * self._hold_every
+                self._hold_eta, self._hold_thrust = self.hold.command(
+                    fleet.position, fleet.velocity, dt_hold
+                )
+                self._hold_fresh = True
+            h = holds[:, None]
+            eta = np.where(h, self._hold_eta, eta)
+            eta_dot = np.where(h, 0.0, eta_dot)
+            eta_ddot = np.where(h, 0.0, eta_ddot)
+            thrust = np.where(holds, self._hold_thrust, thrust)
+            idle = holds & self.hold.idle_on_ground(fleet.landed)
+        active = (self.flies_setpoints | holds) & ~idle
+        torque = self.computed_torque.torque(fleet, eta, eta_dot, eta_ddot)
+        if self.use_pid.any():
+            pid = self.rate_pid.torque(fleet, eta, eta_dot, eta_ddot, self.dt)
+            torque = np.where(self.use_pid[:, None], pid, torque)
+        thrust = np.where(active, thrust, 0.0)
+        torque = np.where(active[:, None], torque, 0.0)
+        fleet.step(self.dt, thrust * self.params.max_thrust, torque)
+        self.command = CommandState(eta, eta_dot, thrust)

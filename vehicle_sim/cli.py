@@ -1,0 +1,182 @@
+"""Command line of the simulator: ``python -m vehicle_sim`` and ``formation sim``.
+
+Vehicle i (0-based) is sysid ``sysid_base + i`` (or the i-th of ``--sysids``), listens on
+host:(listen_base + i) and sends to host:(target_base + i), as PX4 SITL multi-vehicle does.
+Mistakes a user can make end in one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from collections.abc import Sequence
+
+import yaml
+
+from vehicle_sim.origins import DEFAULT_HOME
+from vehicle_sim.server import SimConfig, Simulation, UsageError
+
+EXIT_USAGE = 2
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The simulator's options (shared with ``formation sim``)."""
+    parser.add_argument("--count", type=int, default=1, help="number of vehicles (default 1)")
+    parser.add_argument("--sysid-base", type=int, default=1,
+                        help="MAVLink system id of the first vehicle (default 1)")
+    parser.add_argument("--sysids", default=None,
+                        help="explicit comma-separated system ids, one per vehicle")
+    parser.add_argument("--host", default="127.0.0.1", help="address to bind and send to")
+    parser.add_argument("--listen-base", type=int, default=14580,
+                        help="UDP port vehicle 0 listens on; vehicle i uses base + i")
+    parser.add_argument("--target-base", type=int, default=14540,
+                        help="UDP port vehicle 0 sends to; vehicle i uses base + i")
+    parser.add_argument("--spawn", default=None,
+                        help="'north,east,down,yaw_deg;...' per vehicle, NED m and deg from home")
+    parser.add_argument("--spawn-file", default=None,
+                        help="YAML list of {north, east, down, yaw_deg} per vehicle")
+    parser.add_argument("--home", default=None,
+                        help="lat,lon,alt of home (deg, deg, m); default PX4's "
+                             f"{DEFAULT_HOME[0]},{DEFAULT_HOME[1]},{DEFAULT_HOME[2]}")
+    parser.add_argument("--distinct-origins", action="store_true",
+                        help="each vehicle's local origin is the point under its spawn position")
+    parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                        help="set a parameter on every vehicle at boot (repeatable)")
+    parser.add_argument("--physics-rate", type=int, default=500, help="physics rate, Hz")
+    parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
+                        help="realtime (with --speed) or lockstep (SYSTEM_TIME grants)")
+    parser.add_argument("--speed", type=float, default=1.0,
+                        help="realtime speed-up factor (vehicle time / wall time)")
+    parser.add_argument("--quiet", action="store_true", help="no start-up line")
+
+
+def _floats(text: str, count: int, what: str) -> list[float]:
+    parts = text.split(",")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        values = []
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise UsageError(f"{what}: expected {count} comma-separated numbers, got {text!r}")
+    return values
+
+
+def _spawn(args: argparse.Namespace) -> list[tuple[float, float, float, float]]:
+    if args.spawn and args.spawn_file:
+        raise UsageError("--spawn and --spawn-file: give one of them")
+    poses: list[tuple[float, float, float, float]] = []
+    if args.spawn:
+        for k, item in enumerate(p for p in args.spawn.split(";") if p.strip()):
+            n, e, d, y = _floats(item, 4, f"--spawn entry {k + 1} (north,east,down,yaw_deg)")
+            poses.append((n, e, d, y))
+    elif args.spawn_file:
+        try:
+            with open(args.spawn_file, encoding="utf-8") as f:
+                data = yaml.safe_load(f)
+        except (OSError, yaml.YAMLError) as e:
+            raise UsageError(f"--spawn-file {args.spawn_file}: {e}") from None
+        if not isinstance(data, list):
+            raise UsageError(f"{args.spawn_file}: expected a list of poses")
+        for k, item in enumerate(data):
+            where = f"{args.spawn_file}: entry {k + 1}"
+            if not isinstance(item, dict):
+                raise UsageError(f"{where}: expected a mapping with north, east, down, yaw_deg")
+            try:
+                pose = tuple(float(item.get(key, 0.0)) for key in
+                             ("north", "east", "down", "yaw_deg"))
+            except (TypeError, ValueError):
+                raise UsageError(f"{where}: north, east, down, yaw_deg must be numbers") from None
+            extra = set(item) - {"north", "east", "down", "yaw_deg"}
+            if extra:
+                raise UsageError(f"{where}: unknown field {sorted(extra)[0]!r}")
+            poses.append(pose)  # type: ignore[arg-type]
+    else:
+        return []
+    if len(poses) != args.count:
+        raise UsageError(f"spawn poses: expected {args.count} (--count), got {len(poses)}")
+    return poses
+
+
+def _params(items: Sequence[str]) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items:
+        name, _, value = item.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = math.nan
+        if not name.strip() or not math.isfinite(number):
+            raise UsageError(f"--param {item!r}: expected NAME=VALUE with a number")
+        out[name.strip()] = number
+    return out
+
+
+def config_from_args(args: argparse.Namespace) -> SimConfig:
+    """Validated configuration; raises UsageError with a one-line message."""
+    if args.count < 1:
+        raise UsageError(f"--count: expected at least 1 vehicle, got {args.count}")
+    if args.sysids:
+        try:
+            sysids = [int(s) for s in args.sysids.split(",")]
+        except ValueError:
+            raise UsageError(f"--sysids: expected comma-separated integers, got "
+                             f"{args.sysids!r}") from None
+        if len(sysids) != args.count:
+            raise UsageError(f"--sysids: expected {args.count} ids (--count), got {len(sysids)}")
+    else:
+        sysids = [args.sysid_base + i for i in range(args.count)]
+    if not all(1 <= s <= 254 for s in sysids) or len(set(sysids)) != len(sysids):
+        raise UsageError(f"system ids: expected distinct values in 1..254, got {sysids}")
+    for opt, base in (("--listen-base", args.listen_base), ("--target-base", args.target_base)):
+        if not base >= 1 or base + args.count - 1 > 65535:
+            raise UsageError(f"{opt}: ports {base}..{base + args.count - 1} are not all valid")
+    home = tuple(_floats(args.home, 3, "--home (lat,lon,alt)")) if args.home else DEFAULT_HOME
+    if not (-90 <= home[0] <= 90 and -180 <= home[1] <= 180):
+        raise UsageError(f"--home: latitude/longitude out of range: {home}")
+    if args.physics_rate < 50:
+        raise UsageError(f"--physics-rate: expected at least 50 Hz, got {args.physics_rate}")
+    if not args.speed > 0:
+        raise UsageError(f"--speed: expected a positive factor, got {args.speed}")
+    return SimConfig(
+        count=args.count, sysids=sysids, host=args.host, listen_base=args.listen_base,
+        target_base=args.target_base, spawn=_spawn(args), home=home,  # type: ignore[arg-type]
+        distinct_origins=args.distinct_origins, params=_params(args.param),
+        physics_rate=args.physics_rate, clock=args.clock, speed=args.speed, quiet=args.quiet,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the simulator until SIGINT/SIGTERM; 0 on a clean stop, 2 on a usage error."""
+    try:
+        config = config_from_args(args)
+        sim = Simulation(config)
+        sim.open()
+    except UsageError as e:
+        print(f"vehicle_sim: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    sim.install_signal_handlers()
+    if not config.quiet:
+        last = config.count - 1
+        print(f"vehicle_sim: {config.count} vehicles ready, {config.clock} clock, listening "
+              f"{config.host}:{config.listen_base}..{config.listen_base + last}, sending to "
+              f"{config.target_base}..{config.target_base + last}", flush=True)
+    try:
+        sim.run()
+    finally:
+        summary = sim.rejected_summary()
+        sim.close()
+    print(summary, file=sys.stderr, flush=True)
+    return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit code 2, as for every usage error
+        self.exit(EXIT_USAGE, f"vehicle_sim: {message}\n")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _Parser(prog="python -m vehicle_sim",
+                     description="Simulated PX4-like quad-rotors speaking MAVLink over UDP.")
+    add_arguments(parser)
+    return run(parser.parse_args(argv))

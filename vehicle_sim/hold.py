@@ -1,0 +1,117 @@
+"""The vehicle's own position controller: hold (AUTO.LOITER, POSCTL, failsafes) and land.
+
+Vectorised over the fleet, PX4-like cascade in the shared world NED frame:
+
+    v_sp = K_p (p_target - p)         (limited: horizontal speed, climb/descent speed)
+    a_sp = K_v (v_sp - v) + I_z        (integral on the vertical velocity error only)
+
+then the attitude and collective that produce a_sp on the rigid body m p'' = F R(-e3) + m g e3:
+the body z axis (FRD, down) is along g e3 - a_sp, tilted at most MPC_TILTMAX_AIR, the heading
+is the held yaw, and the normalised collective is |g e3 - a_sp| / g times the hover thrust the
+autopilot believes (MPC_THR_HOVER), as PX4 scales it. The integral absorbs a wrong belief (a
+payload, SIM_MASS changed). Landing replaces the vertical speed setpoint by MPC_LAND_SPEED
+down. The output is an attitude target with zero rates and accelerations for the inner loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+MIN_THRUST = 0.05
+"""Normalised collective floor in flight (keeps the vehicle controllable while descending)."""
+MAX_DOWN_ACCEL = 0.7
+"""Largest downward acceleration asked for, in g (the thrust axis must keep pointing up)."""
+GROUND_TARGET_M = 0.1
+"""A hold target this close to the ground (m) while landed means: stay on the ground, idle."""
+
+
+class HoldController:
+    """Hold targets, gains and integrators for n vehicles (arrays; one row per vehicle)."""
+
+    def __init__(self, n: int, gravity: float) -> None:
+        self.n = n
+        self.gravity = gravity
+        self.target = np.zeros((n, 3))
+        """(n, 3) held position, world NED, m."""
+        self.yaw = np.zeros(n)
+        """(n,) held heading, rad (NED, clockwise from north)."""
+        self.landing = np.zeros(n, dtype=bool)
+        """(n,) descend at the landing speed instead of holding altitude."""
+        self.vz_integral = np.zeros(n)
+        """(n,) integral of the vertical velocity error, m/s^2 (NED z)."""
+        ones = np.ones(n)
+        # Gains and limits, per vehicle (the autopilot copies its parameters in).
+        self.xy_p = 0.95 * ones
+        self.z_p = 1.0 * ones
+        self.xy_vel_p = 1.8 * ones
+        self.z_vel_p = 4.0 * ones
+        self.z_vel_i = 2.0 * ones
+        self.xy_vel_max = 5.0 * ones
+        self.z_vel_max_up = 3.0 * ones
+        self.z_vel_max_dn = 1.5 * ones
+        self.tilt_max = np.radians(45.0) * ones
+        self.land_speed = 0.7 * ones
+        self.hover_thrust = 0.5 * ones
+
+    def capture(self, i: int, position_ned: np.ndarray, yaw: float, landing: bool) -> None:
+        """Hold vehicle ``i`` where it is now (world NED, m; yaw rad), or land from there."""
+        self.target[i] = position_ned
+        self.yaw[i] = yaw
+        self.landing[i] = landing
+        self.vz_integral[i] = 0.0
+
+    def idle_on_ground(self, landed: np.ndarray) -> np.ndarray:
+        """(n,) bool: landed and either landing or holding a target on the ground."""
+        return landed & (self.landing | (self.target[:, 2] > -GROUND_TARGET_M))
+
+    def command(
+        self, position: np.ndarray, velocity: np.ndarray, dt: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(eta_d (n, 3) ZYX roll/pitch/yaw rad, thrust (n,) 0..1) for world NED position (m)
+        and velocity (m/s); ``dt`` s since the last call advances the integrators."""
+        g = self.gravity
+        err = self.target - position
+        v_sp = np.empty((self.n, 3))
+        v_sp[:, :2] = self.xy_p[:, None] * err[:, :2]
+        speed = np.hypot(v_sp[:, 0], v_sp[:, 1])
+        scale = np.minimum(1.0, self.xy_vel_max / np.maximum(speed, 1e-9))
+        v_sp[:, :2] *= scale[:, None]
+        v_sp[:, 2] = np.clip(self.z_p * err[:, 2], -self.z_vel_max_up, self.z_vel_max_dn)
+        v_sp[:, 2] = np.where(self.landing, self.land_speed, v_sp[:, 2])
+
+        v_err = v_sp - velocity
+        self.vz_integral = np.clip(
+            self.vz_integral + self.z_vel_i * v_err[:, 2] * dt, -0.5 * g, 0.5 * g
+        )
+        acc = np.empty((self.n, 3))
+        acc[:, :2] = self.xy_vel_p[:, None] * v_err[:, :2]
+        acc[:, 2] = np.minimum(self.z_vel_p * v_err[:, 2] + self.vz_integral, MAX_DOWN_ACCEL * g)
+
+        # The rotors must provide the specific force a - g e3 along body -z, so the body z axis
+        # (FRD, down) lies along g e3 - a; its z share stays positive by the clip above.
+        lift = np.empty((self.n, 3))
+        lift[:, :2] = -acc[:, :2]
+        lift[:, 2] = g - acc[:, 2]
+        horizontal = np.hypot(lift[:, 0], lift[:, 1])
+        limit = np.tan(self.tilt_max) * lift[:, 2]
+        shrink = np.minimum(1.0, limit / np.maximum(horizontal, 1e-9))
+        lift[:, :2] *= shrink[:, None]
+        magnitude = np.linalg.norm(lift, axis=1)
+        thrust = np.clip(magnitude / g * self.hover_thrust, MIN_THRUST, 1.0)
+        return attitude_from_body_z(lift / magnitude[:, None], self.yaw), thrust
+
+
+def attitude_from_body_z(z_body: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """(n, 3) ZYX (roll, pitch, yaw) rad whose body z axis (FRD, down; thrust acts along its
+    opposite) is ``z_body`` (n, 3) unit NED vectors, with heading ``yaw`` (n,) rad.
+
+    The body axes are z_b, y_b = z_b x x_c / |.|, x_b = y_b x z_b with x_c = (cos yaw,
+    sin yaw, 0), the heading's horizontal direction; scipy turns the matrix into ZYX angles."""
+    z_b = np.asarray(z_body, dtype=float)
+    x_c = np.stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)], axis=1)
+    y_b = np.cross(z_b, x_c)
+    y_b /= np.linalg.norm(y_b, axis=1, keepdims=True)
+    x_b = np.cross(y_b, z_b)
+    rot = np.stack([x_b, y_b, z_b], axis=2)  # columns: body axes in NED
+    return Rotation.from_matrix(rot).as_euler("ZYX")[:, ::-1]

@@ -1,0 +1,368 @@
+"""One vehicle's MAVLink face: its UDP socket and codec, what it accepts, what it answers.
+
+Each vehicle owns a UDP socket bound to its listen port and sends everything, from that same
+socket, to its target port, so a station with ``udpin:<host>:<target>`` answers it. The codec
+is pymavlink's generated MAVLink 2 ``common`` parser/packer; each datagram is parsed on its own
+(a frame cut off at the end of a datagram is garbage, not the start of the next one).
+
+Rejected input never changes state and is counted in four classes, reported in SYS_STATUS
+(errors_count1..4, their sum in errors_comm) and SIM_RX_BAD: unparseable bytes and bad-CRC
+frames; messages for another system or component; invalid setpoints; unknown commands,
+parameters and mode requests.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import socket
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from vehicle_sim.autopilot import Autopilot, custom_mode
+from vehicle_sim.parameters import ParamTable
+from vehicle_sim.telemetry import DATA_STREAM_GROUPS, StreamSchedule
+
+M = mavlink
+COMPONENT_ID = M.MAV_COMP_ID_AUTOPILOT1
+CLOCK_MASTER_SYSID = 255
+QUATERNION_TOLERANCE = 1e-3
+"""Largest | |q| - 1 | accepted in a setpoint (the same bound ArduPilot applies)."""
+MAX_STATUSTEXT = 50
+PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+)
+
+
+@dataclass
+class RxCounts:
+    """Rejected input of one vehicle, by class."""
+
+    garbage: int = 0
+    wrong_target: int = 0
+    bad_setpoint: int = 0
+    unknown: int = 0
+
+    def as_tuple(self) -> tuple[int, int, int, int]:
+        return (self.garbage, self.wrong_target, self.bad_setpoint, self.unknown)
+
+    @property
+    def total(self) -> int:
+        return sum(self.as_tuple())
+
+
+class World(Protocol):
+    """What a link needs from the simulation around it."""
+
+    lockstep: bool
+    schedule: StreamSchedule
+
+    def step(self) -> int: ...
+    def now(self) -> float: ...
+    def landed(self, i: int) -> bool: ...
+    def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
+                        thrust: float) -> None: ...
+    def grant(self, i: int, t_ms: int, unix_us: int) -> None: ...
+    def message(self, i: int, msg_id: int) -> mavlink.MAVLink_message | None: ...
+    def autopilot_changed(self, i: int) -> None: ...
+
+
+@dataclass
+class _LastSetpoint:
+    q: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0, 0.0])
+    thrust: float = 0.0
+
+
+class VehicleLink:
+    """Socket, codec, parameters, autopilot and input handling of vehicle ``index``."""
+
+    def __init__(
+        self,
+        index: int,
+        sysid: int,
+        sock: socket.socket,
+        target: tuple[str, int],
+        params: ParamTable,
+        make_autopilot: Callable[[VehicleLink], Autopilot],
+        world: World,
+    ) -> None:
+        self.index = index
+        self.sysid = sysid
+        self.sock = sock
+        self.target = target
+        self.params = params
+        self.world = world
+        self.rx = RxCounts()
+        self.codec = M.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
+        self.codec.robust_parsing = True
+        self.sent = 0
+        self._last = _LastSetpoint()
+        self.autopilot = make_autopilot(self)
+
+    # -- output ------------------------------------------------------------------------------
+    def send(self, msg: mavlink.MAVLink_message) -> None:
+        """Pack with this vehicle's ids and sequence, send to the target port."""
+        data = msg.pack(self.codec)
+        self.codec.seq = (self.codec.seq + 1) % 256
+        try:
+            self.sock.sendto(data, self.target)
+            self.sent += 1
+        except OSError:
+            # Nobody listening yet (ICMP port unreachable) or a full buffer: UDP drops it.
+            pass
+
+    def statustext(self, severity: int, text: str) -> None:
+        self.send(M.MAVLink_statustext_message(severity, text[:MAX_STATUSTEXT].encode()))
+
+    def _ack(self, msg: mavlink.MAVLink_message, command: int, result: int) -> None:
+        self.send(M.MAVLink_command_ack_message(
+            command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
+
+    # -- input -------------------------------------------------------------------------------
+    def receive(self, data: bytes) -> None:
+        """Handle one datagram: every complete frame in it, garbage counted."""
+        try:
+            msgs = self.codec.parse_buffer(data) or []
+        except Exception:  # pymavlink raises several types on malformed input
+            msgs = []
+            self.rx.garbage += 1
+        if self.codec.buf_len() > 0:
+            # A frame cut off at the datagram's end: drop it, or it would swallow the next one.
+            self.rx.garbage += 1
+            self.codec.buf = bytearray()
+            self.codec.buf_index = 0
+        for msg in msgs:
+            self.handle(msg)
+
+    def _for_me(self, msg: mavlink.MAVLink_message) -> bool:
+        ok = (msg.target_system in (0, self.sysid)
+              and msg.target_component in (0, COMPONENT_ID))
+        if not ok:
+            self.rx.wrong_target += 1
+        return ok
+
+    def handle(self, msg: mavlink.MAVLink_message) -> None:
+        """Dispatch one parsed message."""
+        kind = msg.get_type()
+        if kind == "BAD_DATA":
+            self.rx.garbage += 1
+            return
+        handler = _HANDLERS.get(kind)
+        if handler is not None:
+            handler(self, msg)
+
+    def _on_set_attitude_target(self, msg: mavlink.MAVLink_set_attitude_target_message) -> None:
+        if not self._for_me(msg):
+            return
+        parsed = self._parse_setpoint(msg)
+        if parsed is None:
+            self.rx.bad_setpoint += 1
+            return
+        q, rates, thrust = parsed
+        self._last = _LastSetpoint(q, thrust)
+        self.autopilot.setpoint_accepted(self.world.now())
+        self.world.accept_setpoint(self.index, q, rates, thrust)
+
+    def _parse_setpoint(
+        self, msg: mavlink.MAVLink_set_attitude_target_message
+    ) -> tuple[list[float], list[float] | None, float] | None:
+        """(q, body rates or None, thrust 0..1) from the fields the type_mask uses, or None."""
+        mask = msg.type_mask
+        if mask & M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
+            q = self._last.q
+        else:
+            q = [float(x) for x in msg.q]
+            if not all(math.isfinite(x) for x in q):
+                return None
+            norm = math.sqrt(sum(x * x for x in q))
+            if abs(norm - 1.0) > QUATERNION_TOLERANCE:
+                return None
+            q = [x / norm for x in q]
+        rate_bits = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+        rates: list[float] | None = None
+        if not mask & rate_bits:
+            rates = [msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate]
+            if not all(math.isfinite(x) for x in rates):
+                return None
+        if mask & M.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
+            thrust = self._last.thrust
+        elif mask & 32:  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET: collective = -thrust_body z
+            body = getattr(msg, "thrust_body", None)
+            if body is None or not math.isfinite(body[2]):
+                return None  # the codec's dialect has no thrust_body extension to read
+            thrust = -float(body[2])
+        else:
+            thrust = float(msg.thrust)
+            if not math.isfinite(thrust):
+                return None
+        return q, rates, min(1.0, max(0.0, thrust))
+
+    def _on_system_time(self, msg: mavlink.MAVLink_system_time_message) -> None:
+        if self.world.lockstep and msg.get_srcSystem() == CLOCK_MASTER_SYSID:
+            self.world.grant(self.index, msg.time_boot_ms, msg.time_unix_usec)
+
+    def _on_timesync(self, msg: mavlink.MAVLink_timesync_message) -> None:
+        if msg.tc1 == 0:
+            now_ns = round(self.world.now() * 1e9)
+            self.send(M.MAVLink_timesync_message(now_ns, msg.ts1))
+
+    def _on_ping(self, msg: mavlink.MAVLink_ping_message) -> None:
+        if msg.target_system == 0 and msg.target_component == 0:
+            self.send(M.MAVLink_ping_message(
+                msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
+
+    def _on_set_mode(self, msg: mavlink.MAVLink_set_mode_message) -> None:
+        if msg.target_system not in (0, self.sysid):
+            self.rx.wrong_target += 1
+            return
+        if not msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            self.rx.unknown += 1
+            result = M.MAV_RESULT_UNSUPPORTED
+        else:
+            result = self._set_mode(msg.custom_mode)
+        self._ack(msg, M.MAV_CMD_DO_SET_MODE, result)
+
+    def _set_mode(self, mode: int) -> int:
+        result = self.autopilot.set_mode(mode, self.world.now())
+        if result == M.MAV_RESULT_UNSUPPORTED:
+            self.rx.unknown += 1
+        self.world.autopilot_changed(self.index)
+        return result
+
+    def _on_command_long(self, msg: mavlink.MAVLink_message) -> None:
+        if not self._for_me(msg):
+            return
+        p = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
+        self._command(msg, msg.command, p)
+
+    def _on_command_int(self, msg: mavlink.MAVLink_message) -> None:
+        if not self._for_me(msg):
+            return
+        p = [msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z]
+        self._command(msg, msg.command, p)
+
+    def _command(self, msg: mavlink.MAVLink_message, command: int, p: list[float]) -> None:
+        """Every command gets exactly one COMMAND_ACK to its sender, then any reply."""
+        reply: mavlink.MAVLink_message | None = None
+        if command == M.MAV_CMD_DO_SET_MODE:
+            mode = custom_mode(p[1], p[2])
+            if not (math.isfinite(p[0]) and int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
+                result = M.MAV_RESULT_UNSUPPORTED
+                self.rx.unknown += 1
+            elif mode is None:
+                result = M.MAV_RESULT_DENIED
+            else:
+                result = self._set_mode(mode)
+        elif command == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            i = self.index
+            result = self.autopilot.arm_disarm(p[0], p[1], self.world.now(), self.world.landed(i))
+            self.world.autopilot_changed(i)
+        elif command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+            result = self._set_interval(p[0], p[1])
+        elif command == M.MAV_CMD_GET_MESSAGE_INTERVAL:
+            msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+            if msg_id in self.world.schedule:
+                interval = self.world.schedule.interval_us(self.index, msg_id)
+                reply = M.MAVLink_message_interval_message(msg_id, interval)
+                result = M.MAV_RESULT_ACCEPTED
+            else:
+                result = M.MAV_RESULT_DENIED
+        elif command in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+                         M.MAV_CMD_GET_HOME_POSITION):
+            wanted = {M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+                      M.MAV_CMD_GET_HOME_POSITION: M.MAVLINK_MSG_ID_HOME_POSITION}.get(command)
+            if wanted is None:
+                wanted = int(p[0]) if math.isfinite(p[0]) else -1
+            reply = self._requested(wanted)
+            result = M.MAV_RESULT_ACCEPTED if reply is not None else M.MAV_RESULT_DENIED
+        else:
+            result = M.MAV_RESULT_UNSUPPORTED
+            self.rx.unknown += 1
+        self._ack(msg, command, result)
+        if reply is not None:
+            self.send(reply)
+
+    def _set_interval(self, msg_id_f: float, interval_us: float) -> int:
+        if not (math.isfinite(msg_id_f) and math.isfinite(interval_us)):
+            return M.MAV_RESULT_DENIED
+        msg_id = int(msg_id_f)
+        if msg_id not in self.world.schedule or interval_us < -1:
+            return M.MAV_RESULT_DENIED
+        if self.world.lockstep and msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+            # In lockstep SYSTEM_TIME is the grant acknowledgement, never a stream.
+            return M.MAV_RESULT_DENIED
+        self.world.schedule.set_interval_us(self.index, msg_id, interval_us, self.world.step())
+        return M.MAV_RESULT_ACCEPTED
+
+    def _requested(self, msg_id: int) -> mavlink.MAVLink_message | None:
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return M.MAVLink_autopilot_version_message(
+                CAPABILITIES, PX4_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid)
+        return self.world.message(self.index, msg_id)
+
+    def _on_request_data_stream(self, msg: mavlink.MAVLink_message) -> None:
+        if not self._for_me(msg):
+            return
+        ids = DATA_STREAM_GROUPS.get(msg.req_stream_id)
+        if ids is None:
+            self.rx.unknown += 1
+            return
+        k = self.world.step()
+        for msg_id in ids:
+            if self.world.lockstep and msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+                continue
+            if msg.start_stop == 0:
+                self.world.schedule.set_interval_us(self.index, msg_id, -1, k)
+            elif msg.req_message_rate > 0:
+                self.world.schedule.set_rate_hz(self.index, msg_id, msg.req_message_rate, k)
+            else:
+                self.world.schedule.set_interval_us(self.index, msg_id, 0, k)
+
+    def _on_param_request_list(self, msg: mavlink.MAVLink_message) -> None:
+        if self._for_me(msg):
+            for reply in self.params.request_list():
+                self.send(reply)
+
+    def _on_param_request_read(self, msg: mavlink.MAVLink_message) -> None:
+        if not self._for_me(msg):
+            return
+        reply = self.params.request_read(msg.param_id, msg.param_index)
+        if reply is None:
+            self.rx.unknown += 1
+        else:
+            self.send(reply)
+
+    def _on_param_set(self, msg: mavlink.MAVLink_message) -> None:
+        if not self._for_me(msg):
+            return
+        reply, ok = self.params.request_set(msg.param_id, msg.param_value, msg.param_type)
+        if not ok:
+            self.rx.unknown += 1
+        if reply is not None:
+            self.send(reply)
+
+
+_HANDLERS: dict[str, Callable[[VehicleLink, mavlink.MAVLink_message], None]] = {
+    "SET_ATTITUDE_TARGET": VehicleLink._on_set_attitude_target,
+    "SYSTEM_TIME": VehicleLink._on_system_time,
+    "TIMESYNC": VehicleLink._on_timesync,
+    "PING": VehicleLink._on_ping,
+    "SET_MODE": VehicleLink._on_set_mode,
+    "COMMAND_LONG": VehicleLink._on_command_long,
+    "COMMAND_INT": VehicleLink._on_command_int,
+    "REQUEST_DATA_STREAM": VehicleLink._on_request_data_stream,
+    "PARAM_REQUEST_LIST": VehicleLink._on_param_request_list,
+    "PARAM_REQUEST_READ": VehicleLink._on_param_request_read,
+    "PARAM_SET": VehicleLink._on_param_set,
+}

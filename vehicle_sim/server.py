@@ -1,0 +1,357 @@
+"""The vehicle_sim process: N vehicles, their sockets, one loop.
+
+One selector watches every vehicle's socket. The loop alternates between handling whatever
+datagrams have arrived (at the current vehicle time) and advancing the batched physics
+(:class:`BatchPhysics`) step by step to the time the clock allows, emitting each step's due
+telemetry stamped with that step's time. Per-vehicle Python runs only for MAVLink I/O and the
+autopilot's timers (every ``TICK_S`` of vehicle time), never inside the physics step.
+
+Lockstep: physics runs to the smallest grant over the vehicles (no socket is read while it
+runs, so the run depends only on what arrived before the grants); when a vehicle reaches a
+grant it sends, after the telemetry due at that step, one SYSTEM_TIME(time_boot_ms = T). Before
+the first grant each vehicle sends a HEARTBEAT every wall second so it can be discovered; the
+first grant restarts every vehicle's MAVLink sequence at 0, so the bytes from then on depend
+only on the grants and commands.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import selectors
+import signal
+import socket
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+os.environ["MAVLINK20"] = "1"
+
+import contextlib
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from vehicle_sim.autopilot import Autopilot
+from vehicle_sim.batch import BatchPhysics
+from vehicle_sim.clock import LockstepClock, RealtimeClock, StepTime
+from vehicle_sim.link import VehicleLink
+from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
+from vehicle_sim.param_effects import ParamEffects
+from vehicle_sim.parameters import ParamTable, default_specs
+from vehicle_sim.params import VehicleParams
+from vehicle_sim.telemetry import BUILDERS, Snapshot, StreamSchedule
+
+M = mavlink
+TICK_S = 0.01
+"""Autopilot timer period, s of vehicle time (offboard loss, auto-disarm)."""
+DISCOVERY_HEARTBEAT_WALL_S = 1.0
+MAX_STEPS_PER_PASS = 25
+"""Realtime: physics steps run before the sockets are looked at again (bounds the latency)."""
+RECV_BYTES = 4096
+
+
+class UsageError(Exception):
+    """A configuration a user can get wrong (one line, exit code 2)."""
+
+
+@dataclass
+class SimConfig:
+    """Everything the process needs; CLI options map one to one."""
+
+    count: int = 1
+    sysids: Sequence[int] = ()
+    host: str = "127.0.0.1"
+    listen_base: int = 14580
+    target_base: int = 14540
+    spawn: Sequence[tuple[float, float, float, float]] = ()
+    """Per vehicle (north, east, down m, yaw deg) NED, relative to the home."""
+    home: tuple[float, float, float] = DEFAULT_HOME
+    distinct_origins: bool = False
+    params: dict[str, float] = field(default_factory=dict)
+    physics_rate: int = 500
+    clock: str = "realtime"
+    speed: float = 1.0
+    quiet: bool = False
+
+
+class Simulation:
+    """Owns the fleet, the links and the loop."""
+
+    def __init__(self, config: SimConfig, vehicle: VehicleParams | None = None) -> None:
+        self.config = config
+        n = config.count
+        self.n = n
+        self.steps = StepTime(config.physics_rate)
+        self.lockstep = config.clock == "lockstep"
+        self.k = 0
+        sysids = list(config.sysids) or list(range(1, n + 1))
+        spawn = np.array(config.spawn if config.spawn else
+                         [(0.0, 2.0 * i, 0.0, 0.0) for i in range(n)], dtype=float)
+        base = vehicle or VehicleParams()
+        self.effects = ParamEffects(base, config.params)
+        self.physics = BatchPhysics(self.effects.vehicle, n, config.physics_rate)
+        self.physics.fleet.reset(slice(None), spawn[:, :3], np.radians(spawn[:, 3]))
+        self.origins = VehicleOrigins(config.home, spawn[:, :3], config.distinct_origins)
+        self.schedule = StreamSchedule(n, self.steps)
+        self.clock: LockstepClock | RealtimeClock = (
+            LockstepClock(self.steps, n) if self.lockstep
+            else RealtimeClock(self.steps, config.speed))
+        self.links: list[VehicleLink] = []
+        self._sysids = sysids
+        self._selector = selectors.DefaultSelector()
+        self._stop = False
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._tick_every = self.steps.steps_in_seconds(TICK_S)
+        self._next_ack = None  # lockstep: smallest pending grant step, or None
+        self._snapshot: Snapshot | None = None
+        self._unix_t0_us = int(time.time() * 1e6)
+        self._last_grant_unix: list[int] = [0] * n
+        self._restarted = False
+
+    # -- setup -------------------------------------------------------------------------------
+    def open(self) -> None:
+        """Bind every vehicle's socket; a port in use raises UsageError naming host:port."""
+        host = self.config.host
+        for i in range(self.n):
+            port = self.config.listen_base + i
+            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            try:
+                sock.bind((host, port))
+            except OSError as e:
+                sock.close()
+                self.close()
+                what = "address already in use" if e.errno == errno.EADDRINUSE else e.strerror
+                raise UsageError(f"cannot bind UDP {host}:{port}: {what}") from None
+            sock.setblocking(False)
+            target = (host, self.config.target_base + i)
+            params = ParamTable(default_specs(self.effects.base, self._sysids[i]))
+            link = VehicleLink(i, self._sysids[i], sock, target, params, self._autopilot_for,
+                               self)
+            params.live["SIM_RX_BAD"] = lambda link=link: link.rx.total
+            try:
+                self.effects.attach(i, params, self.physics)
+            except ValueError as e:
+                sock.close()
+                self.close()
+                raise UsageError(str(e)) from None
+            self.links.append(link)
+            self._selector.register(sock, selectors.EVENT_READ, link)
+        self._selector.register(self._wake_r, selectors.EVENT_READ, None)
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
+
+    def _autopilot_for(self, link: VehicleLink) -> Autopilot:
+        i = link.index
+        return Autopilot(link.params, link.statustext,
+                         lambda landing: self.physics.capture_hold(i, landing))
+
+    def close(self) -> None:
+        for link in self.links:
+            self._selector.unregister(link.sock)
+            link.sock.close()
+        self.links = []
+
+    def install_signal_handlers(self) -> None:
+        """SIGINT/SIGTERM end the loop cleanly (the wake-up socket interrupts select)."""
+        signal.set_wakeup_fd(self._wake_w.fileno(), warn_on_full_buffer=False)
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        self._stop = True
+
+    def stop(self) -> None:
+        self._stop = True
+
+    # -- World (what links ask) ----------------------------------------------------------------
+    def step(self) -> int:
+        return self.k
+
+    def now(self) -> float:
+        return self.steps.seconds(self.k)
+
+    def landed(self, i: int) -> bool:
+        return bool(self.physics.fleet.landed[i])
+
+    def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
+                        thrust: float) -> None:
+        self.physics.setpoints.update(
+            i, self.now(), np.asarray(q), None if rates is None else np.asarray(rates), thrust)
+
+    def grant(self, i: int, t_ms: int, unix_us: int) -> None:
+        assert isinstance(self.clock, LockstepClock)
+        if not self.clock.started:
+            # The deterministic part of the run starts here: sequences restart at 0.
+            for link in self.links:
+                link.codec.seq = 0
+        self.clock.grant(i, t_ms)
+        self._last_grant_unix[i] = unix_us
+        k = self.steps.steps_in_ms(t_ms)
+        self._next_ack = k if self._next_ack is None else min(self._next_ack, k)
+
+    def message(self, i: int, msg_id: int) -> mavlink.MAVLink_message | None:
+        """A requested message, from the state at the current step."""
+        if msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+            return self._system_time(i, self.steps.millis(self.k))
+        builder = BUILDERS.get(msg_id)
+        if builder is None:
+            return None
+        return builder(self._current_snapshot(), i, self._status(i))
+
+    def autopilot_changed(self, i: int) -> None:
+        ap = self.links[i].autopilot
+        self.physics.flies_setpoints[i] = ap.flies_setpoints
+        self.physics.holds[i] = ap.holds
+
+    # -- telemetry -----------------------------------------------------------------------------
+    def _current_snapshot(self) -> Snapshot:
+        if self._snapshot is None or self._snapshot.k != self.k:
+            f = self.physics.fleet
+            self._snapshot = Snapshot(self.k, self.steps, f.position, f.velocity, f.quaternion,
+                                      f.rates, f.specific_force, self.origins,
+                                      self.physics.command)
+        return self._snapshot
+
+    def _status(self, i: int) -> _Status:
+        link = self.links[i]
+        ap = link.autopilot
+        return _Status(ap.base_mode, ap.custom_mode, ap.system_status,
+                       ap.landed_state(self.landed(i)), link.rx.as_tuple())
+
+    def _system_time(self, i: int, t_ms: int) -> mavlink.MAVLink_message:
+        if self.lockstep:
+            unix = self._last_grant_unix[i]
+        else:
+            unix = self._unix_t0_us + self.steps.micros(self.k)
+        return M.MAVLink_system_time_message(unix, t_ms)
+
+    def _emit_due(self) -> None:
+        due = self.schedule.due(self.k)
+        if not due:
+            return
+        snap = self._current_snapshot()
+        links = self.links
+        for i, msg_id in due:
+            if msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+                if not self.lockstep:
+                    links[i].send(self._system_time(i, snap.time_boot_ms))
+                continue
+            links[i].send(BUILDERS[msg_id](snap, i, self._status(i)))
+
+    def _send_acks(self) -> None:
+        """Lockstep: SYSTEM_TIME(T) for every grant reached at the current step."""
+        if self._next_ack is None or self._next_ack > self.k:
+            return
+        assert isinstance(self.clock, LockstepClock)
+        nxt = None
+        for link in self.links:
+            i = link.index
+            for t_ms in self.clock.reached(i, self.k):
+                link.send(M.MAVLink_system_time_message(self._last_grant_unix[i], t_ms))
+            if self.clock.has_pending(i):
+                k = self.clock.pending_step(i)
+                nxt = k if nxt is None else min(nxt, k)
+        self._next_ack = nxt
+
+    def _tick_autopilots(self) -> None:
+        t = self.now()
+        landed = self.physics.fleet.landed.tolist()
+        for link in self.links:
+            ap = link.autopilot
+            before = (ap.armed, ap.mode, ap.failsafe)
+            ap.tick(t, landed[link.index])
+            if (ap.armed, ap.mode, ap.failsafe) != before:
+                self.autopilot_changed(link.index)
+
+    # -- loop ----------------------------------------------------------------------------------
+    def _advance(self, target: int) -> None:
+        """Run the physics from the current step to ``target``, with telemetry and timers."""
+        while self.k < target and not self._stop:
+            self.physics.step(self.k)
+            self.k += 1
+            if self.k % self._tick_every == 0:
+                self._tick_autopilots()
+            self._emit_due()
+            if self.lockstep:
+                self._send_acks()
+
+    def _poll(self, timeout: float) -> None:
+        for key, _ in self._selector.select(timeout):
+            link = key.data
+            if link is None:
+                with contextlib.suppress(OSError):
+                    self._wake_r.recv(512)
+                continue
+            sock = key.fileobj
+            while True:
+                try:
+                    data = sock.recv(RECV_BYTES)  # type: ignore[union-attr]
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:
+                    # ICMP port unreachable from an earlier send surfaces here: not input.
+                    continue
+                link.receive(data)
+
+    def run(self) -> None:
+        """Loop until stopped (signal or :meth:`stop`)."""
+        if self.lockstep:
+            self._run_lockstep()
+        else:
+            self._run_realtime()
+
+    def _run_realtime(self) -> None:
+        clock = self.clock
+        assert isinstance(clock, RealtimeClock)
+        clock.start()
+        self._emit_due()
+        while not self._stop:
+            due = clock.due_step()
+            if self.k < due:
+                self._advance(min(due, self.k + MAX_STEPS_PER_PASS))
+                self._poll(0.0)
+            else:
+                self._poll(max(0.0, clock.wall_until(self.k + 1)))
+
+    def _run_lockstep(self) -> None:
+        clock = self.clock
+        assert isinstance(clock, LockstepClock)
+        next_beat = time.monotonic()
+        while not self._stop:
+            if not clock.started:
+                now = time.monotonic()
+                if now >= next_beat:
+                    for link in self.links:
+                        link.send(BUILDERS[M.MAVLINK_MSG_ID_HEARTBEAT](
+                            self._current_snapshot(), link.index, self._status(link.index)))
+                    next_beat = now + DISCOVERY_HEARTBEAT_WALL_S
+                self._poll(max(0.0, next_beat - time.monotonic()))
+                if clock.started:
+                    self._emit_due()  # the telemetry of t = 0 comes with the first grant
+                    self._send_acks()
+                continue
+            target = clock.due_step()
+            if self.k < target:
+                self._advance(target)
+            else:
+                self._send_acks()
+                self._poll(0.5)
+
+    # -- end -----------------------------------------------------------------------------------
+    def rejected_summary(self) -> str:
+        """One line: rejected input by class, over all vehicles."""
+        tot = [sum(link.rx.as_tuple()[c] for link in self.links) for c in range(4)]
+        return (f"vehicle_sim: rejected input: {tot[0]} garbage/bad-CRC, {tot[1]} wrong target, "
+                f"{tot[2]} bad setpoints, {tot[3]} unknown commands/params")
+
+
+@dataclass
+class _Status:
+    base_mode: int
+    custom_mode: int
+    system_status: int
+    landed_state: int
+    rx_counts: tuple[int, int, int, int]

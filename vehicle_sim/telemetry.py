@@ -1,0 +1,355 @@
+"""Telemetry streams: which messages each vehicle sends, how often, and their contents.
+
+Rates are held as whole physics steps per vehicle and stream, so scheduling is one array
+comparison per step for the whole fleet, and in lockstep the schedule is exact and the same on
+every run. Message contents come from a :class:`Snapshot` of the fleet taken at the step the
+messages fall due (stamped with that step's vehicle time), built lazily so that a step where
+only attitude is due does not pay for geodesy.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from vehicle_sim.clock import StepTime
+from vehicle_sim.dynamics import body_rates_from_euler_rates
+from vehicle_sim.origins import VehicleOrigins
+
+M = mavlink
+DEFAULT_RATES_HZ: dict[int, float] = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
+    M.MAVLINK_MSG_ID_SYS_STATUS: 5.0,
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: 1.0,
+    M.MAVLINK_MSG_ID_ATTITUDE: 50.0,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 50.0,
+    M.MAVLINK_MSG_ID_HIGHRES_IMU: 50.0,
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: 10.0,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 5.0,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
+    M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.5,
+}
+"""Default stream rates, Hz, by message id (MAVLINK.md)."""
+
+STREAM_IDS: list[int] = list(DEFAULT_RATES_HZ)
+
+# REQUEST_DATA_STREAM groups (as MAVProxy asks for them) -> our streams.
+DATA_STREAM_GROUPS: dict[int, list[int]] = {
+    M.MAV_DATA_STREAM_RAW_SENSORS: [M.MAVLINK_MSG_ID_HIGHRES_IMU],
+    M.MAV_DATA_STREAM_EXTENDED_STATUS: [M.MAVLINK_MSG_ID_SYS_STATUS,
+                                        M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE],
+    M.MAV_DATA_STREAM_RAW_CONTROLLER: [M.MAVLINK_MSG_ID_ATTITUDE_TARGET],
+    M.MAV_DATA_STREAM_POSITION: [M.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                                 M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT],
+    M.MAV_DATA_STREAM_EXTRA1: [M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION],
+    M.MAV_DATA_STREAM_EXTRA2: [M.MAVLINK_MSG_ID_ATTITUDE_TARGET],
+    M.MAV_DATA_STREAM_EXTRA3: [M.MAVLINK_MSG_ID_SYSTEM_TIME, M.MAVLINK_MSG_ID_HOME_POSITION,
+                               M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN],
+}
+DATA_STREAM_GROUPS[M.MAV_DATA_STREAM_ALL] = sorted(
+    {m for ids in DATA_STREAM_GROUPS.values() for m in ids}
+)
+
+SENSORS = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | M.MAV_SYS_STATUS_SENSOR_GPS
+    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | M.MAV_SYS_STATUS_SENSOR_YAW_POSITION
+    | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+    | M.MAV_SYS_STATUS_PREARM_CHECK
+)
+"""Sensors reported present, enabled and healthy in SYS_STATUS (a simulated vehicle is)."""
+
+EARTH_FIELD_NED_GAUSS = np.array([0.216, 0.011, 0.425])
+"""Magnetic field at PX4's default home (WMM, about 2024), NED, gauss."""
+BATTERY_MV = 16200  # a full 4S pack; the simulation has no battery model
+TEMPERATURE_C = 25.0
+
+
+def pressure_hpa(alt_amsl_m: float) -> float:
+    """International Standard Atmosphere static pressure at ``alt_amsl_m`` m, hPa."""
+    return 1013.25 * (1.0 - 2.25577e-5 * alt_amsl_m) ** 5.25588
+
+
+class StreamSchedule:
+    """Stream intervals and next due steps for n vehicles; 0 interval means off."""
+
+    def __init__(self, n: int, steps: StepTime) -> None:
+        self.steps = steps
+        self._col = {mid: c for c, mid in enumerate(STREAM_IDS)}
+        self.default_interval = np.array(
+            [steps.steps_in_seconds(1.0 / DEFAULT_RATES_HZ[mid]) for mid in STREAM_IDS]
+        )
+        self.interval = np.tile(self.default_interval, (n, 1))
+        """(n, S) steps between sends; 0 = off."""
+        self.next_due = np.zeros((n, len(STREAM_IDS)), dtype=np.int64)
+        """(n, S) step at which each stream is next sent (all due at step 0)."""
+
+    def __contains__(self, msg_id: int) -> bool:
+        return msg_id in self._col
+
+    def set_interval_us(self, i: int, msg_id: int, interval_us: float, k: int) -> None:
+        """MAV_CMD_SET_MESSAGE_INTERVAL semantics: -1 off, 0 default, > 0 interval in µs.
+
+        The stream restarts at step ``k`` (sent at once) so a client sees the change."""
+        c = self._col[msg_id]
+        if interval_us < 0:
+            self.interval[i, c] = 0
+            return
+        if interval_us == 0:
+            self.interval[i, c] = self.default_interval[c]
+        else:
+            self.interval[i, c] = self.steps.steps_in_seconds(interval_us * 1e-6)
+        self.next_due[i, c] = k
+
+    def set_rate_hz(self, i: int, msg_id: int, rate_hz: float, k: int) -> None:
+        """REQUEST_DATA_STREAM semantics: rate in Hz, 0 = off."""
+        self.set_interval_us(i, msg_id, 1e6 / rate_hz if rate_hz > 0 else -1, k)
+
+    def interval_us(self, i: int, msg_id: int) -> int:
+        """Current interval in µs, -1 when off (MESSAGE_INTERVAL semantics)."""
+        steps = int(self.interval[i, self._col[msg_id]])
+        return -1 if steps == 0 else steps * 1_000_000 // self.steps.rate_hz
+
+    def due(self, k: int) -> list[tuple[int, int]]:
+        """(vehicle, message id) pairs due at step ``k``, in vehicle then stream order; each
+        due stream is rescheduled one interval later (or from ``k`` if it fell behind)."""
+        on = self.interval > 0
+        hit = on & (self.next_due <= k)
+        if not hit.any():
+            return []
+        rows, cols = np.nonzero(hit)
+        nxt = self.next_due[rows, cols] + self.interval[rows, cols]
+        behind = nxt <= k
+        nxt[behind] = k + self.interval[rows, cols][behind]
+        self.next_due[rows, cols] = nxt
+        return [(int(r), STREAM_IDS[c]) for r, c in zip(rows.tolist(), cols.tolist(), strict=True)]
+
+
+@dataclass
+class CommandState:
+    """What the inner loop tracks per vehicle: (n, 3) ZYX (roll, pitch, yaw) rad and their
+    rates rad/s, (n,) normalised collective 0..1 (zero when disarmed)."""
+
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    thrust: np.ndarray
+
+
+class Snapshot:
+    """Fleet state at one step, converted once for all vehicles and read per message."""
+
+    def __init__(
+        self,
+        k: int,
+        steps: StepTime,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        quaternion: np.ndarray,
+        rates: np.ndarray,
+        specific_force: np.ndarray,
+        origins: VehicleOrigins,
+        command: CommandState,
+    ) -> None:
+        self.k = k
+        self.time_boot_ms = steps.millis(k)
+        self.time_usec = steps.micros(k)
+        self._position = position.copy()
+        self._velocity = velocity.copy()
+        self._quaternion = quaternion.copy()
+        self._rates = rates.copy()
+        self._specific_force = specific_force.copy()
+        self._origins = origins
+        self._command = CommandState(command.eta.copy(), command.eta_dot.copy(),
+                                     command.thrust.copy())
+
+    @cached_property
+    def local_position(self) -> list[list[float]]:
+        """Per vehicle, position in its local NED, m."""
+        return self._origins.local_position(self._position).tolist()
+
+    @cached_property
+    def local_velocity(self) -> list[list[float]]:
+        """Per vehicle, velocity in its local NED, m/s."""
+        return self._origins.local_velocity(self._velocity).tolist()
+
+    @cached_property
+    def quaternion(self) -> list[list[float]]:
+        """Per vehicle, (w, x, y, z) FRD -> NED."""
+        return self._quaternion.tolist()
+
+    @cached_property
+    def _rotation(self) -> Rotation:
+        return Rotation.from_quat(self._quaternion, scalar_first=True)
+
+    @cached_property
+    def euler(self) -> list[list[float]]:
+        """Per vehicle, ZYX (roll, pitch, yaw) rad, yaw in [-pi, pi]."""
+        return self._rotation.as_euler("ZYX")[:, ::-1].tolist()
+
+    @cached_property
+    def rates(self) -> list[list[float]]:
+        """Per vehicle, body FRD rates (p, q, r), rad/s."""
+        return self._rates.tolist()
+
+    @cached_property
+    def specific_force(self) -> list[list[float]]:
+        """Per vehicle, accelerometer reading in FRD, m/s^2."""
+        return self._specific_force.tolist()
+
+    @cached_property
+    def magnetic_field(self) -> list[list[float]]:
+        """Per vehicle, the earth field in body FRD, gauss."""
+        return self._rotation.apply(EARTH_FIELD_NED_GAUSS, inverse=True).tolist()
+
+    @cached_property
+    def geodetic(self) -> list[tuple[int, int, int]]:
+        """Per vehicle, (lat degE7, lon degE7, alt mm) of the world position."""
+        lat, lon, alt = self._origins.geodetic(self._position)
+        return [
+            (round(a * 1e7), round(b * 1e7), round(c * 1e3))
+            for a, b, c in zip(lat.tolist(), lon.tolist(), alt.tolist(), strict=True)
+        ]
+
+    @cached_property
+    def target_quaternion(self) -> list[list[float]]:
+        """Per vehicle, the tracked attitude as (w, x, y, z)."""
+        eta = self._command.eta
+        return Rotation.from_euler("ZYX", eta[:, ::-1]).as_quat(scalar_first=True).tolist()
+
+    @cached_property
+    def target_rates(self) -> list[list[float]]:
+        """Per vehicle, the tracked body rates, rad/s (W(eta_d) eta_d')."""
+        return body_rates_from_euler_rates(self._command.eta, self._command.eta_dot).tolist()
+
+    @cached_property
+    def target_thrust(self) -> list[float]:
+        return self._command.thrust.tolist()
+
+
+class VehicleStatus:
+    """What telemetry needs from a vehicle's autopilot and link (see autopilot.Autopilot)."""
+
+    base_mode: int
+    custom_mode: int
+    system_status: int
+    landed_state: int
+    rx_counts: tuple[int, int, int, int]
+
+
+def _att(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    r, p, y = s.euler[i]
+    w = s.rates[i]
+    return M.MAVLink_attitude_message(s.time_boot_ms, r, p, y, w[0], w[1], w[2])
+
+
+def _attq(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    q = s.quaternion[i]
+    w = s.rates[i]
+    return M.MAVLink_attitude_quaternion_message(
+        s.time_boot_ms, q[0], q[1], q[2], q[3], w[0], w[1], w[2]
+    )
+
+
+def _lpn(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    p = s.local_position[i]
+    u = s.local_velocity[i]
+    return M.MAVLink_local_position_ned_message(s.time_boot_ms, p[0], p[1], p[2], u[0], u[1], u[2])
+
+
+def _imu(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    a = s.specific_force[i]
+    w = s.rates[i]
+    m = s.magnetic_field[i]
+    alt = s._origins.origins[i].alt_m - s.local_position[i][2]
+    return M.MAVLink_highres_imu_message(
+        s.time_usec, a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2],
+        pressure_hpa(alt), 0.0, alt, TEMPERATURE_C, 0x1FFF,
+    )
+
+
+def _gpi(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    lat, lon, alt = s.geodetic[i]
+    u = s.local_velocity[i]
+    yaw = s.euler[i][2]
+    hdg = round(math.degrees(yaw) * 100.0) % 36000
+    rel = alt - s._origins.origins[i].alt_mm
+    return M.MAVLink_global_position_int_message(
+        s.time_boot_ms, lat, lon, alt, rel,
+        round(u[0] * 100), round(u[1] * 100), round(u[2] * 100), hdg,
+    )
+
+
+def _target(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    w = s.target_rates[i]
+    return M.MAVLink_attitude_target_message(
+        s.time_boot_ms, 0, s.target_quaternion[i], w[0], w[1], w[2], s.target_thrust[i]
+    )
+
+
+def _heartbeat(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    return M.MAVLink_heartbeat_message(
+        M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, v.base_mode, v.custom_mode,
+        v.system_status, 3,
+    )
+
+
+def _sys_status(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    c = [min(x, 65535) for x in v.rx_counts]
+    return M.MAVLink_sys_status_message(
+        SENSORS, SENSORS, SENSORS, 0, BATTERY_MV, -1, 100, 0, min(sum(v.rx_counts), 65535),
+        c[0], c[1], c[2], c[3],
+    )
+
+
+def _ext_state(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, v.landed_state)
+
+
+def _home(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    o = s._origins.origins[i]
+    return M.MAVLink_home_position_message(
+        o.lat_e7, o.lon_e7, o.alt_mm, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+        s.time_usec,
+    )
+
+
+def _origin(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    o = s._origins.origins[i]
+    return M.MAVLink_gps_global_origin_message(o.lat_e7, o.lon_e7, o.alt_mm, s.time_usec)
+
+
+BUILDERS: dict[int, Callable[[Snapshot, int, VehicleStatus], mavlink.MAVLink_message]] = {
+    M.MAVLINK_MSG_ID_HEARTBEAT: _heartbeat,
+    M.MAVLINK_MSG_ID_SYS_STATUS: _sys_status,
+    M.MAVLINK_MSG_ID_ATTITUDE: _att,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _attq,
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _lpn,
+    M.MAVLINK_MSG_ID_HIGHRES_IMU: _imu,
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: _target,
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: _ext_state,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: _gpi,
+    M.MAVLINK_MSG_ID_HOME_POSITION: _home,
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: _origin,
+}
+"""Builders for the state-derived messages (SYSTEM_TIME depends on the clock: the server)."""
