@@ -6,8 +6,8 @@ keep up to date (no per-vehicle Python in the step):
 
 - armed in OFFBOARD: the setpoint stream (:class:`AttitudeSetpoints`, extrapolated to the
   step's time);
-- armed in a hold or land mode: the vehicle's own position controller (:mod:`hold`), with
-  zero reference rates and accelerations; idle (no thrust, no torque) when on the ground;
+- armed in a hold or land mode: the vehicle's own position controller (:mod:`hold`); idle
+  (no thrust, no torque) when on the ground;
 - disarmed: nothing, zero thrust and torque.
 
 The inner loop is the paper's computed torque (26) or the PX4-like rate PID, per vehicle by
@@ -57,7 +57,6 @@ class BatchPhysics:
         self.command = CommandState(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
         """What each vehicle tracked in the last step (for ATTITUDE_TARGET)."""
         self._hold_every = max(1, round(rate_hz / HOLD_RATE_HZ))
-        self._hold_eta = np.zeros((n, 3))
         self._hold_thrust = np.zeros(n)
         self._hold_fresh = False
         self.rebuild_controllers()
@@ -109,14 +108,12 @@ class BatchPhysics:
         if holds.any():
             if not self._hold_fresh or k % self._hold_every == 0:
                 dt_hold = self.dt * self._hold_every
-                self._hold_eta, self._hold_thrust = self.hold.command(
-                    fleet.position, fleet.velocity, dt_hold
-                )
+                self._hold_thrust = self.hold.command(fleet.position, fleet.velocity, dt_hold)
                 self._hold_fresh = True
             h = holds[:, None]
-            eta = np.where(h, self._hold_eta, eta)
-            eta_dot = np.where(h, 0.0, eta_dot)
-            eta_ddot = np.where(h, 0.0, eta_ddot)
+            eta = np.where(h, self.hold.eta, eta)
+            eta_dot = np.where(h, self.hold.eta_dot, eta_dot)
+            eta_ddot = np.where(h, self.hold.eta_ddot, eta_ddot)
             thrust = np.where(holds, self._hold_thrust, thrust)
             idle = holds & self.hold.idle_on_ground(fleet.landed)
         active = (self.flies_setpoints | holds) & ~idle

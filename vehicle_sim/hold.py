@@ -10,7 +10,13 @@ the body z axis (FRD, down) is along g e3 - a_sp, tilted at most MPC_TILTMAX_AIR
 is the held yaw, and the normalised collective is |g e3 - a_sp| / g times the hover thrust the
 autopilot believes (MPC_THR_HOVER), as PX4 scales it. The integral absorbs a wrong belief (a
 payload, SIM_MASS changed). Landing replaces the vertical speed setpoint by MPC_LAND_SPEED
-down. The output is an attitude target with zero rates and accelerations for the inner loop.
+down.
+
+The output is an attitude reference with its first two derivatives, estimated by filtered
+differencing of the successive attitude targets (as the setpoint stream's are): the paper's
+inner loop (26) tracks a reference exactly only when given eta_d' and eta_d''; without them
+its default gains (k_p = 2, k_d = 3) act as a slow low-pass that would make this cascade
+unstable at PX4's position gains.
 """
 
 from __future__ import annotations
@@ -24,6 +30,8 @@ MAX_DOWN_ACCEL = 0.7
 """Largest downward acceleration asked for, in g (the thrust axis must keep pointing up)."""
 GROUND_TARGET_M = 0.1
 """A hold target this close to the ground (m) while landed means: stay on the ground, idle."""
+DERIVATIVE_TAU_S = 0.02
+"""Time constant of the first-order filters on the differenced attitude reference, s."""
 
 
 class HoldController:
@@ -40,6 +48,13 @@ class HoldController:
         """(n,) descend at the landing speed instead of holding altitude."""
         self.vz_integral = np.zeros(n)
         """(n,) integral of the vertical velocity error, m/s^2 (NED z)."""
+        self.eta = np.zeros((n, 3))
+        """(n, 3) last attitude reference, ZYX (roll, pitch, yaw) rad."""
+        self.eta_dot = np.zeros((n, 3))
+        """(n, 3) its filtered rate, rad/s."""
+        self.eta_ddot = np.zeros((n, 3))
+        """(n, 3) its filtered acceleration, rad/s^2."""
+        self._has_eta = np.zeros(n, dtype=bool)
         ones = np.ones(n)
         # Gains and limits, per vehicle (the autopilot copies its parameters in).
         self.xy_p = 0.95 * ones
@@ -60,16 +75,18 @@ class HoldController:
         self.yaw[i] = yaw
         self.landing[i] = landing
         self.vz_integral[i] = 0.0
+        self.eta_dot[i] = 0.0
+        self.eta_ddot[i] = 0.0
+        self._has_eta[i] = False
 
     def idle_on_ground(self, landed: np.ndarray) -> np.ndarray:
         """(n,) bool: landed and either landing or holding a target on the ground."""
         return landed & (self.landing | (self.target[:, 2] > -GROUND_TARGET_M))
 
-    def command(
-        self, position: np.ndarray, velocity: np.ndarray, dt: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(eta_d (n, 3) ZYX roll/pitch/yaw rad, thrust (n,) 0..1) for world NED position (m)
-        and velocity (m/s); ``dt`` s since the last call advances the integrators."""
+    def command(self, position: np.ndarray, velocity: np.ndarray, dt: float) -> np.ndarray:
+        """Update the attitude reference (``eta``, ``eta_dot``, ``eta_ddot``) for world NED
+        position (m) and velocity (m/s), ``dt`` s after the previous call; returns the
+        normalised collective (n,) 0..1."""
         g = self.gravity
         err = self.target - position
         v_sp = np.empty((self.n, 3))
@@ -99,7 +116,21 @@ class HoldController:
         lift[:, :2] *= shrink[:, None]
         magnitude = np.linalg.norm(lift, axis=1)
         thrust = np.clip(magnitude / g * self.hover_thrust, MIN_THRUST, 1.0)
-        return attitude_from_body_z(lift / magnitude[:, None], self.yaw), thrust
+        self._differentiate(attitude_from_body_z(lift / magnitude[:, None], self.yaw), dt)
+        return thrust
+
+    def _differentiate(self, eta: np.ndarray, dt: float) -> None:
+        """Filtered first and second differences of the reference (zero on a fresh capture)."""
+        step = eta - self.eta
+        step[:, 2] = (step[:, 2] + np.pi) % (2.0 * np.pi) - np.pi  # yaw across +-pi
+        fresh = ~self._has_eta[:, None]
+        alpha = 1.0 - np.exp(-dt / DERIVATIVE_TAU_S)
+        rate = self.eta_dot + alpha * (step / dt - self.eta_dot)
+        accel = self.eta_ddot + alpha * ((rate - self.eta_dot) / dt - self.eta_ddot)
+        self.eta_dot = np.where(fresh, 0.0, rate)
+        self.eta_ddot = np.where(fresh, 0.0, accel)
+        self.eta = eta
+        self._has_eta[:] = True
 
 
 def attitude_from_body_z(z_body: np.ndarray, yaw: np.ndarray) -> np.ndarray:
