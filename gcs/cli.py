@@ -76,7 +76,7 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
 
 
 def _print_summary(summary: dict) -> None:
-    agents = summary.get("agents", {})
+    agents = summary.get("per_agent", {})
     print(f"{'agent':>6} {'role':>8} {'t<5cm s':>8} {'t<1cm s':>8} {'rms mm':>9} {'max mm':>9}")
     for aid, a in agents.items():
 

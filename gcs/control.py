@@ -75,6 +75,16 @@ class AgentState:
     """psi_i, rad, ENU (counter-clockwise from east)."""
     yaw_rate: float = 0.0
     """psi_i', rad/s."""
+    acceleration: np.ndarray | None = None
+    """xi_i'' as measured (specific force rotated to ENU, plus gravity), m/s^2; None when
+    unknown. The laws' r_i' then uses it instead of assuming xi_i'' = r_i (7): while the
+    attitude loop lags, that assumption makes the rate feed-forward disagree with the actual
+    derivative of the desired attitude, and with the paper's slow attitude gains the
+    disagreement alone destabilises the loop."""
+
+    def own_acceleration(self, r: np.ndarray) -> np.ndarray:
+        """xi_i'' for r_i': the measured one when known, else r_i (7)."""
+        return r if self.acceleration is None else np.asarray(self.acceleration, dtype=float)
 
 
 @dataclass(frozen=True)
@@ -188,7 +198,7 @@ class LeaderTracking:
         e = np.asarray(state.position, dtype=float) - m.position
         e_dot = np.asarray(state.velocity, dtype=float) - m.velocity
         r = -kd * e_dot - kp * e + m.acceleration
-        r_dot = -kd * (r - m.acceleration) - kp * e_dot + m.jerk
+        r_dot = -kd * (state.own_acceleration(r) - m.acceleration) - kp * e_dot + m.jerk
         yaw = unwrap(state.yaw if self._last_yaw is None else self._last_yaw, m.yaw)
         self._last_yaw = yaw
         return Command(r, r_dot, yaw, m.yaw_rate, m.yaw_acceleration, m.yaw_jerk, e, e_dot)
@@ -241,7 +251,7 @@ class FollowerFormation:
             rest += (-kp * e_dot + np.asarray(nb.jerk, dtype=float) + big_c3) / n
             e_mean += e / n
             e_dot_mean += e_dot / n
-        r_dot = -kd * (r - feed) + rest
+        r_dot = -kd * (state.own_acceleration(r) - feed) + rest
         yaw, yaw1, yaw2, yaw3 = self._desired_yaw(state, neighbours)
         return Command(r, r_dot, yaw, yaw1, yaw2, yaw3, e_mean, e_dot_mean)
 

@@ -12,9 +12,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from gcs.control import AgentState
 from gcs.frames import geodetic_to_ned, ned_to_enu, ned_to_geodetic, yaw_enu_from_ned
+
+G = 9.81  # gravity, m/s^2 (the simulator's; a real IMU's error is far larger)
 
 
 @dataclass(frozen=True)
@@ -57,11 +60,15 @@ class Placement:
         lat, lon, alt = ned_to_geodetic(local_ned, o.lat, o.lon, o.alt)
         return ned_to_enu(geodetic_to_ned(lat, lon, alt, m.lat, m.lon, m.alt))
 
-    def measure(self, local_position: object, attitude: object) -> Measurement:
-        """LOCAL_POSITION_NED + ATTITUDE (NED/FRD) -> Measurement in ENU/FLU.
+    def measure(
+        self, local_position: object, attitude: object, imu: object | None = None
+    ) -> Measurement:
+        """LOCAL_POSITION_NED + ATTITUDE (+ HIGHRES_IMU) (NED/FRD) -> Measurement in ENU/FLU.
 
         Yaw rate is the Euler yaw rate, psi' = (q sin(phi) + r cos(phi)) / cos(theta) from the
-        FRD body rates, with the sign flipped for ENU (yaw counter-clockwise).
+        FRD body rates, with the sign flipped for ENU (yaw counter-clockwise). The
+        acceleration is the accelerometer's specific force rotated into NED plus gravity:
+        measured, not differentiated.
         """
         lp, att = local_position, attitude
         p = self.position_enu(np.array([lp.x, lp.y, lp.z], dtype=float))  # type: ignore[attr-defined]
@@ -69,10 +76,16 @@ class Placement:
         phi, theta = att.roll, att.pitch  # type: ignore[attr-defined]
         q, r = att.pitchspeed, att.yawspeed  # type: ignore[attr-defined]
         psi_dot_ned = (q * math.sin(phi) + r * math.cos(phi)) / math.cos(theta)
+        acceleration = None
+        if imu is not None:
+            f_frd = np.array([imu.xacc, imu.yacc, imu.zacc], dtype=float)  # type: ignore[attr-defined]
+            r_ned_frd = Rotation.from_euler("ZYX", [att.yaw, theta, phi])  # type: ignore[attr-defined]
+            acceleration = ned_to_enu(r_ned_frd.apply(f_frd) + np.array([0.0, 0.0, G]))
         state = AgentState(
             position=p,
             velocity=v,
             yaw=yaw_enu_from_ned(att.yaw),  # type: ignore[attr-defined]
             yaw_rate=-psi_dot_ned,
+            acceleration=acceleration,
         )
         return Measurement(time=lp.time_boot_ms * 1e-3, state=state, roll=phi, pitch=-theta)  # type: ignore[attr-defined]

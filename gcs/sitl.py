@@ -112,8 +112,7 @@ def spawn_vehicles(
         str(listen),
         "--target-base",
         str(target),
-        "--spawn",
-        spawn_arguments(vehicles),
+        f"--spawn={spawn_arguments(vehicles)}",  # '=': poses may start with '-'
         "--home",
         ",".join(f"{h:.7f}" for h in home),
         "--clock",

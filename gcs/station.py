@@ -194,7 +194,9 @@ class Station:
         out = {}
         for sysid, link in self.net.links.items():
             out[sysid] = self.placement[sysid].measure(
-                link.latest["LOCAL_POSITION_NED"], link.latest["ATTITUDE"]
+                link.latest["LOCAL_POSITION_NED"],
+                link.latest["ATTITUDE"],
+                link.latest.get("HIGHRES_IMU"),
             )
         return out
 

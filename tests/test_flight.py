@@ -60,7 +60,7 @@ def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
 def test_paper_mission_meets_the_paper_accuracy(paper_run: tuple[Path, dict]) -> None:
     out, summary = paper_run
     assert summary["status"] == "finished"
-    agents = {int(k): v for k, v in summary["agents"].items()}
+    agents = {int(k): v for k, v in summary["per_agent"].items()}
     print({k: (a["rms_error_mm"], a["max_error_mm"], a["convergence_time_5cm_s"])
            for k, a in agents.items()})
     assert agents[3]["max_error_mm"] < 1.0  # leader, second period
@@ -106,15 +106,15 @@ def test_exact_mapping_is_at_least_as_accurate(
     mission = with_changes(tmp_path, "paper_lemniscate.yaml", mapping="exact")
     exact = fly(mission, tmp_path / "run")
     for k in ("1", "2"):
-        print(k, paper["agents"][k]["max_error_mm"], exact["agents"][k]["max_error_mm"])
-        assert exact["agents"][k]["max_error_mm"] <= paper["agents"][k]["max_error_mm"] + 0.05
-    assert exact["agents"]["3"]["max_error_mm"] < 1.0
+        print(k, paper["per_agent"][k]["max_error_mm"], exact["per_agent"][k]["max_error_mm"])
+        assert exact["per_agent"][k]["max_error_mm"] <= paper["per_agent"][k]["max_error_mm"] + 0.05
+    assert exact["per_agent"]["3"]["max_error_mm"] < 1.0
 
 
 @pytest.mark.parametrize("name", ["chain.yaml", "hexagon_circle.yaml"])
 def test_other_formations_converge(tmp_path: Path, name: str) -> None:
     summary = fly(MISSIONS / name, tmp_path / "run", "--duration", "40", "--clock", "lockstep")
-    for aid, a in summary["agents"].items():
+    for aid, a in summary["per_agent"].items():
         assert a["final_error_mm"] < 10.0, (aid, a)
 
 
