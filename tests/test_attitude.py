@@ -265,17 +265,39 @@ def test_rate_pid_step_rises_within_its_bandwidth() -> None:
     times = np.arange(1, len(roll) + 1) * DT
     for response in (np.array(roll), np.array(pitch)):
         t90 = times[np.argmax(response >= 0.9 * 0.3)]
-        assert 0.15 < t90 < 0.3, t90  # measured 0.28 s
+        assert 0.15 < t90 < 0.3, t90  # measured 0.27 s
         assert response.max() < 0.3 * 1.05  # overshoot under 5 %
         assert abs(response[-1] - 0.3) < 3e-3
 
 
 def test_rate_pid_tracks_the_stream_with_feed_forward() -> None:
     pid = RatePid(VehicleParams())
-    times, errors = track_stream(pid, e0=0.0)
+    times, errors = track_stream(pid, e0=0.0, duration=3.0)
     late = np.abs(errors[times > 1.0]).max(axis=0)
-    _, errors_none = track_stream(RatePid(VehicleParams()), e0=0.0, feed_forward="none")
+    _, errors_none = track_stream(
+        RatePid(VehicleParams()), e0=0.0, feed_forward="none", duration=3.0
+    )
     late_none = np.abs(errors_none[times > 1.0]).max(axis=0)
-    # Measured: 0.05, 0.05, 0.03 mrad with feed-forward; 102, 106, 122 mrad without.
+    # Measured: 0.04, 0.05, 0.04 mrad with feed-forward; 99, 102, 122 mrad without.
     assert (late < 2e-4).all(), late
     assert (late_none > 0.05).all(), late_none
+
+
+def test_rate_pid_integrator_rejects_a_constant_disturbance_and_resets() -> None:
+    p = VehicleParams()
+    fleet = hovering(p, np.zeros(3))
+    sp = AttitudeSetpoints(1)
+    sp.hold(0, quaternion_from_euler(np.zeros(3)), p.hover_thrust, t=0.0)
+    pid = RatePid(p)
+    disturbance = np.array([[0.01, -0.01, 0.005]])  # N m, e.g. an off-centre payload
+    for j in range(round(4.0 / DT)):
+        fleet.step(DT, np.full(1, p.weight), pid.torque(fleet, *sp.reference(j * DT)) + disturbance)
+    # Without the integrator roll would settle at d / (J kp_rate kp_att) = 28 mrad. After 4 s
+    # the integral carries the disturbance (measured: 99.5 % roll/pitch, 87 % on the slower
+    # yaw axis) and roll/pitch are back within 0.18 mrad.
+    assert np.abs(fleet.euler()[0, :2]).max() < 5e-4
+    integral_share = pid.ki_rate * pid._integral[0] * np.asarray(p.inertia) / -disturbance[0]
+    np.testing.assert_allclose(integral_share[:2], 1.0, atol=0.01)
+    assert 0.8 < integral_share[2] < 0.95
+    pid.reset(0)
+    np.testing.assert_array_equal(pid._integral, 0.0)

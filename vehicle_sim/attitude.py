@@ -270,7 +270,8 @@ class RatePid:
     tau = J omega'_cmd + omega x J omega, with alpha_d the reference's angular acceleration.
     Gains are in physical units (rate P in 1/s is the rate-loop bandwidth, about 18 rad/s by
     default) rather than PX4's normalised ones; the attitude P defaults are PX4's MC_ROLL_P,
-    MC_PITCH_P, MC_YAW_P (6.5, 6.5, 2.8) and the rate limits its 220/220/200 deg/s.
+    MC_PITCH_P, MC_YAW_P (6.5, 6.5, 2.8), the integral gains keep PX4's I/P ratios (1.33 and
+    0.5 1/s) and the rate limits are its 220/220/200 deg/s.
     The integrator is clamped and held at zero while landed, as PX4 does.
     """
 
@@ -279,7 +280,7 @@ class RatePid:
         params: VehicleParams,
         kp_att: float | np.ndarray = (6.5, 6.5, 2.8),
         kp_rate: float | np.ndarray = (18.0, 18.0, 12.0),
-        ki_rate: float | np.ndarray = (10.0, 10.0, 5.0),
+        ki_rate: float | np.ndarray = (24.0, 24.0, 6.0),
         kd_rate: float | np.ndarray = 0.0,
         rate_max: float | np.ndarray = PX4_RATE_MAX,
         dt: float = 0.002,
@@ -297,10 +298,13 @@ class RatePid:
         self._integral: np.ndarray | None = None
         self._last_rates: np.ndarray | None = None
 
-    def reset(self) -> None:
-        """Forget the integrator and derivative memory of every vehicle."""
-        self._integral = None
-        self._last_rates = None
+    def reset(self, i: int | slice | np.ndarray | None = None) -> None:
+        """Forget the integrator of vehicles ``i`` (all when None), e.g. on arming."""
+        if i is None or self._integral is None:
+            self._integral = None
+            self._last_rates = None
+        else:
+            self._integral[i] = 0.0
 
     def torque(
         self,
