@@ -100,6 +100,9 @@ class BatchPhysics:
         """Advance every vehicle from step ``k`` to ``k + 1`` (the references are those of
         vehicle time k dt)."""
         fleet = self.fleet
+        if not (self.flies_setpoints.any() or self.holds.any()):
+            self._step_unpowered()
+            return
         t = k * self.dt
         eta, eta_dot, eta_ddot = self.setpoints.reference(t)
         thrust = self.setpoints.thrust.copy()
@@ -116,6 +119,7 @@ class BatchPhysics:
             eta_ddot = np.where(h, self.hold.eta_ddot, eta_ddot)
             thrust = np.where(holds, self._hold_thrust, thrust)
             idle = holds & self.hold.idle_on_ground(fleet.landed)
+            self.hold.rest(idle)
         active = (self.flies_setpoints | holds) & ~idle
         torque = self.computed_torque.torque(fleet, eta, eta_dot, eta_ddot)
         if self.use_pid.any():
@@ -125,3 +129,13 @@ class BatchPhysics:
         torque = np.where(active[:, None], torque, 0.0)
         fleet.step(self.dt, thrust * self.params.max_thrust, torque)
         self.command = CommandState(eta, eta_dot, thrust)
+
+    def _step_unpowered(self) -> None:
+        """Every vehicle disarmed: no thrust, no torque. Vehicles all sitting on the ground
+        with no external force stay exactly as they are, so the step is skipped."""
+        fleet = self.fleet
+        sp = self.setpoints
+        self.command = CommandState(sp.eta, np.zeros((self.n, 3)), np.zeros(self.n))
+        if fleet.landed.all() and not fleet.external_force.any():
+            return
+        fleet.step(self.dt, np.zeros(self.n), np.zeros((self.n, 3)))

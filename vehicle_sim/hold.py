@@ -74,10 +74,15 @@ class HoldController:
         self.target[i] = position_ned
         self.yaw[i] = yaw
         self.landing[i] = landing
-        self.vz_integral[i] = 0.0
+        # The vertical integral (the hover belief's error) is the vehicle's, not the target's:
+        # it carries over to the new target and is cleared on the ground (see ``rest``).
         self.eta_dot[i] = 0.0
         self.eta_ddot[i] = 0.0
         self._has_eta[i] = False
+
+    def rest(self, idle: np.ndarray) -> None:
+        """Vehicles idle on the ground: clear their integrators, as PX4 does when landed."""
+        self.vz_integral[idle] = 0.0
 
     def idle_on_ground(self, landed: np.ndarray) -> np.ndarray:
         """(n,) bool: landed and either landing or holding a target on the ground."""
@@ -135,14 +140,15 @@ class HoldController:
 
 def attitude_from_body_z(z_body: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """(n, 3) ZYX (roll, pitch, yaw) rad whose body z axis (FRD, down; thrust acts along its
-    opposite) is ``z_body`` (n, 3) unit NED vectors, with heading ``yaw`` (n,) rad.
+    opposite) is ``z_body`` (n, 3) unit NED vectors and whose ZYX yaw is ``yaw`` (n,) rad.
 
-    The body axes are z_b, y_b = z_b x x_c / |.|, x_b = y_b x z_b with x_c = (cos yaw,
-    sin yaw, 0), the heading's horizontal direction; scipy turns the matrix into ZYX angles."""
+    The body axes are x_b = y_c x z_b / |.| with y_c = (-sin yaw, cos yaw, 0), so that x_b
+    lies in the vertical plane of the heading (its ground projection points along yaw), and
+    y_b = z_b x x_b; scipy turns the matrix into ZYX angles."""
     z_b = np.asarray(z_body, dtype=float)
-    x_c = np.stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)], axis=1)
-    y_b = np.cross(z_b, x_c)
-    y_b /= np.linalg.norm(y_b, axis=1, keepdims=True)
-    x_b = np.cross(y_b, z_b)
+    y_c = np.stack([-np.sin(yaw), np.cos(yaw), np.zeros_like(yaw)], axis=1)
+    x_b = np.cross(y_c, z_b)
+    x_b /= np.linalg.norm(x_b, axis=1, keepdims=True)
+    y_b = np.cross(z_b, x_b)
     rot = np.stack([x_b, y_b, z_b], axis=2)  # columns: body axes in NED
     return Rotation.from_matrix(rot).as_euler("ZYX")[:, ::-1]

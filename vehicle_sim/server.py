@@ -199,7 +199,7 @@ class Simulation:
         builder = BUILDERS.get(msg_id)
         if builder is None:
             return None
-        return builder(self._current_snapshot(), i, self._status(i))
+        return builder(self._current_snapshot(), i, self.links[i])
 
     def autopilot_changed(self, i: int) -> None:
         ap = self.links[i].autopilot
@@ -211,15 +211,9 @@ class Simulation:
         if self._snapshot is None or self._snapshot.k != self.k:
             f = self.physics.fleet
             self._snapshot = Snapshot(self.k, self.steps, f.position, f.velocity, f.quaternion,
-                                      f.rates, f.specific_force, self.origins,
+                                      f.rates, f.specific_force, f.landed, self.origins,
                                       self.physics.command)
         return self._snapshot
-
-    def _status(self, i: int) -> _Status:
-        link = self.links[i]
-        ap = link.autopilot
-        return _Status(ap.base_mode, ap.custom_mode, ap.system_status,
-                       ap.landed_state(self.landed(i)), link.rx.as_tuple())
 
     def _system_time(self, i: int, t_ms: int) -> mavlink.MAVLink_message:
         if self.lockstep:
@@ -239,7 +233,8 @@ class Simulation:
                 if not self.lockstep:
                     links[i].send(self._system_time(i, snap.time_boot_ms))
                 continue
-            links[i].send(BUILDERS[msg_id](snap, i, self._status(i)))
+            link = links[i]
+            link.send(BUILDERS[msg_id](snap, i, link))
 
     def _send_acks(self) -> None:
         """Lockstep: SYSTEM_TIME(T) for every grant reached at the current step."""
@@ -326,7 +321,7 @@ class Simulation:
                 if now >= next_beat:
                     for link in self.links:
                         link.send(BUILDERS[M.MAVLINK_MSG_ID_HEARTBEAT](
-                            self._current_snapshot(), link.index, self._status(link.index)))
+                            self._current_snapshot(), link.index, link))
                     next_beat = now + DISCOVERY_HEARTBEAT_WALL_S
                 self._poll(max(0.0, next_beat - time.monotonic()))
                 if clock.started:
@@ -346,12 +341,3 @@ class Simulation:
         tot = [sum(link.rx.as_tuple()[c] for link in self.links) for c in range(4)]
         return (f"vehicle_sim: rejected input: {tot[0]} garbage/bad-CRC, {tot[1]} wrong target, "
                 f"{tot[2]} bad setpoints, {tot[3]} unknown commands/params")
-
-
-@dataclass
-class _Status:
-    base_mode: int
-    custom_mode: int
-    system_status: int
-    landed_state: int
-    rx_counts: tuple[int, int, int, int]

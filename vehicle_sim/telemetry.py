@@ -14,6 +14,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Protocol
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -168,6 +169,7 @@ class Snapshot:
         quaternion: np.ndarray,
         rates: np.ndarray,
         specific_force: np.ndarray,
+        landed: np.ndarray,
         origins: VehicleOrigins,
         command: CommandState,
     ) -> None:
@@ -179,19 +181,21 @@ class Snapshot:
         self._quaternion = quaternion.copy()
         self._rates = rates.copy()
         self._specific_force = specific_force.copy()
-        self._origins = origins
+        self.landed: list[bool] = landed.tolist()
+        """Per vehicle, on the ground."""
+        self.origins = origins
         self._command = CommandState(command.eta.copy(), command.eta_dot.copy(),
                                      command.thrust.copy())
 
     @cached_property
     def local_position(self) -> list[list[float]]:
         """Per vehicle, position in its local NED, m."""
-        return self._origins.local_position(self._position).tolist()
+        return self.origins.local_position(self._position).tolist()
 
     @cached_property
     def local_velocity(self) -> list[list[float]]:
         """Per vehicle, velocity in its local NED, m/s."""
-        return self._origins.local_velocity(self._velocity).tolist()
+        return self.origins.local_velocity(self._velocity).tolist()
 
     @cached_property
     def quaternion(self) -> list[list[float]]:
@@ -225,7 +229,7 @@ class Snapshot:
     @cached_property
     def geodetic(self) -> list[tuple[int, int, int]]:
         """Per vehicle, (lat degE7, lon degE7, alt mm) of the world position."""
-        lat, lon, alt = self._origins.geodetic(self._position)
+        lat, lon, alt = self.origins.geodetic(self._position)
         return [
             (round(a * 1e7), round(b * 1e7), round(c * 1e3))
             for a, b, c in zip(lat.tolist(), lon.tolist(), alt.tolist(), strict=True)
@@ -247,14 +251,23 @@ class Snapshot:
         return self._command.thrust.tolist()
 
 
-class VehicleStatus:
-    """What telemetry needs from a vehicle's autopilot and link (see autopilot.Autopilot)."""
-
+class _AutopilotState(Protocol):
     base_mode: int
     custom_mode: int
     system_status: int
-    landed_state: int
-    rx_counts: tuple[int, int, int, int]
+
+    def landed_state(self, landed: bool) -> int: ...
+
+
+class _RxCounts(Protocol):
+    def as_tuple(self) -> tuple[int, int, int, int]: ...
+
+
+class VehicleStatus(Protocol):
+    """What telemetry reads from a vehicle besides the fleet state (a VehicleLink)."""
+
+    autopilot: _AutopilotState
+    rx: _RxCounts
 
 
 def _att(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
@@ -281,7 +294,7 @@ def _imu(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
     a = s.specific_force[i]
     w = s.rates[i]
     m = s.magnetic_field[i]
-    alt = s._origins.origins[i].alt_m - s.local_position[i][2]
+    alt = s.origins.origins[i].alt_m - s.local_position[i][2]
     return M.MAVLink_highres_imu_message(
         s.time_usec, a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2],
         pressure_hpa(alt), 0.0, alt, TEMPERATURE_C, 0x1FFF,
@@ -293,7 +306,7 @@ def _gpi(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
     u = s.local_velocity[i]
     yaw = s.euler[i][2]
     hdg = round(math.degrees(yaw) * 100.0) % 36000
-    rel = alt - s._origins.origins[i].alt_mm
+    rel = alt - s.origins.origins[i].alt_mm
     return M.MAVLink_global_position_int_message(
         s.time_boot_ms, lat, lon, alt, rel,
         round(u[0] * 100), round(u[1] * 100), round(u[2] * 100), hdg,
@@ -309,25 +322,27 @@ def _target(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
 
 def _heartbeat(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
     return M.MAVLink_heartbeat_message(
-        M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, v.base_mode, v.custom_mode,
-        v.system_status, 3,
+        M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, v.autopilot.base_mode, v.autopilot.custom_mode,
+        v.autopilot.system_status, 3,
     )
 
 
 def _sys_status(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    c = [min(x, 65535) for x in v.rx_counts]
+    counts = v.rx.as_tuple()
+    c = [min(x, 65535) for x in counts]
     return M.MAVLink_sys_status_message(
-        SENSORS, SENSORS, SENSORS, 0, BATTERY_MV, -1, 100, 0, min(sum(v.rx_counts), 65535),
+        SENSORS, SENSORS, SENSORS, 0, BATTERY_MV, -1, 100, 0, min(sum(counts), 65535),
         c[0], c[1], c[2], c[3],
     )
 
 
 def _ext_state(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, v.landed_state)
+    landed_state = v.autopilot.landed_state(s.landed[i])
+    return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed_state)
 
 
 def _home(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    o = s._origins.origins[i]
+    o = s.origins.origins[i]
     return M.MAVLink_home_position_message(
         o.lat_e7, o.lon_e7, o.alt_mm, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
         s.time_usec,
@@ -335,7 +350,7 @@ def _home(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
 
 
 def _origin(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    o = s._origins.origins[i]
+    o = s.origins.origins[i]
     return M.MAVLink_gps_global_origin_message(o.lat_e7, o.lon_e7, o.alt_mm, s.time_usec)
 
 
