@@ -106,6 +106,7 @@ class VehicleLink:
         self.codec.robust_parsing = True
         self.sent = 0
         self._last = _LastSetpoint()
+        self._notices: list[tuple[int, str]] = []
         self.autopilot = make_autopilot(self)
 
     # -- output ------------------------------------------------------------------------------
@@ -121,7 +122,13 @@ class VehicleLink:
             pass
 
     def statustext(self, severity: int, text: str) -> None:
-        self.send(M.MAVLink_statustext_message(severity, text[:MAX_STATUSTEXT].encode()))
+        """Queue a STATUSTEXT; sent by :meth:`flush_notices`, after any COMMAND_ACK."""
+        self._notices.append((severity, text))
+
+    def flush_notices(self) -> None:
+        for severity, text in self._notices:
+            self.send(M.MAVLink_statustext_message(severity, text[:MAX_STATUSTEXT].encode()))
+        self._notices.clear()
 
     def _ack(self, msg: mavlink.MAVLink_message, command: int, result: int) -> None:
         self.send(M.MAVLink_command_ack_message(
@@ -159,6 +166,8 @@ class VehicleLink:
         handler = _HANDLERS.get(kind)
         if handler is not None:
             handler(self, msg)
+            if self._notices:
+                self.flush_notices()
 
     def _on_set_attitude_target(self, msg: mavlink.MAVLink_set_attitude_target_message) -> None:
         if not self._for_me(msg):

@@ -260,6 +260,7 @@ class Simulation:
             ap.tick(t, landed[link.index])
             if (ap.armed, ap.mode, ap.failsafe) != before:
                 self.autopilot_changed(link.index)
+                link.flush_notices()
 
     # -- loop ----------------------------------------------------------------------------------
     def _advance(self, target: int) -> None:
