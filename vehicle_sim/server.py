@@ -21,6 +21,7 @@ import os
 import selectors
 import signal
 import socket
+import sys
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -50,6 +51,8 @@ TICK_S = 0.01
 DISCOVERY_HEARTBEAT_WALL_S = 1.0
 MAX_STEPS_PER_PASS = 25
 """Realtime: physics steps run before the sockets are looked at again (bounds the latency)."""
+LAG_WARNING_S = 0.5
+"""Realtime: warn (once) when vehicle time falls this far behind the clock, s."""
 RECV_BYTES = 4096
 
 
@@ -203,8 +206,11 @@ class Simulation:
 
     def autopilot_changed(self, i: int) -> None:
         ap = self.links[i].autopilot
+        was_active = self.physics.flies_setpoints[i] or self.physics.holds[i]
         self.physics.flies_setpoints[i] = ap.flies_setpoints
         self.physics.holds[i] = ap.holds
+        if ap.armed and not was_active:
+            self.physics.rate_pid.reset(i)  # a fresh integrator for every flight
 
     # -- telemetry -----------------------------------------------------------------------------
     def _current_snapshot(self) -> Snapshot:
@@ -304,8 +310,15 @@ class Simulation:
         assert isinstance(clock, RealtimeClock)
         clock.start()
         self._emit_due()
+        lag_steps = self.steps.steps_in_seconds(LAG_WARNING_S)
+        warned = False
         while not self._stop:
             due = clock.due_step()
+            if due - self.k > lag_steps and not warned:
+                warned = True
+                print(f"vehicle_sim: running {LAG_WARNING_S:g} s behind real time: "
+                      f"{self.n} vehicles at x{self.config.speed:g} need more CPU than this "
+                      "process gets", file=sys.stderr, flush=True)
             if self.k < due:
                 self._advance(min(due, self.k + MAX_STEPS_PER_PASS))
                 self._poll(0.0)

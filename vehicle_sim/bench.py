@@ -1,0 +1,286 @@
+"""Benchmark of the simulator: ``python -m vehicle_sim.bench`` prints a table.
+
+- physics steps per second of the batched step (reference extrapolation, inner loop, RK4)
+  for 1, 10, 100, 1000 vehicles flying the setpoint stream;
+- real-time factor in lockstep (vehicle s per wall s) over UDP, with a trivial hover client
+  that streams one setpoint and one 20 ms grant per vehicle and waits for every ack;
+- MAVLink messages encoded and decoded per second by pymavlink (the telemetry mix);
+- CPU share of one core of the simulator process with 100 vehicles at 500 Hz in real time,
+  all telemetry streaming to bound (not reading) station sockets: once with the vehicles
+  holding position by themselves, once flying a 50 Hz setpoint stream from a client.
+
+Each figure is the median of several runs. Not a test: numbers depend on the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import selectors
+import socket
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from vehicle_sim.batch import BatchPhysics
+from vehicle_sim.params import VehicleParams
+
+M = mavlink
+HOST = "127.0.0.1"
+SYSTEM_TIME_ID = M.MAVLINK_MSG_ID_SYSTEM_TIME
+
+
+def median_of(runs: int, fn: Callable[[], float]) -> float:
+    return statistics.median(fn() for _ in range(runs))
+
+
+# -- physics --------------------------------------------------------------------------------
+def physics_steps_per_second(n: int, seconds: float = 0.5) -> float:
+    """Steps/s of BatchPhysics.step with n vehicles hovering on a setpoint stream."""
+    b = BatchPhysics(VehicleParams(), n, 500)
+    b.fleet.reset(slice(None), np.tile([0.0, 0.0, -5.0], (n, 1)), np.zeros(n))
+    b.flies_setpoints[:] = True
+    b.setpoints.thrust[:] = b.params.hover_thrust
+    k = 0
+    for k in range(50):  # warm up
+        b.step(k)
+    steps = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(20):
+            k += 1
+            b.step(k)
+        steps += 20
+    return steps / (time.perf_counter() - t0)
+
+
+# -- codec ----------------------------------------------------------------------------------
+def _telemetry_mix() -> list[mavlink.MAVLink_message]:
+    return [
+        M.MAVLink_attitude_message(1000, 0.01, -0.02, 1.5, 0.001, 0.002, 0.003),
+        M.MAVLink_attitude_quaternion_message(1000, 0.99, 0.01, 0.02, 0.1, 0.001, 0.002, 0.0),
+        M.MAVLink_local_position_ned_message(1000, 1.0, 2.0, -3.0, 0.1, 0.2, 0.0),
+        M.MAVLink_highres_imu_message(1000000, 0.1, 0.2, -9.81, 0.0, 0.0, 0.0, 0.2, 0.0, 0.4,
+                                      954.6, 0.0, 491.0, 25.0, 0x1FFF),
+        M.MAVLink_set_attitude_target_message(1000, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.5),
+    ]
+
+
+def codec_rates(seconds: float = 0.5) -> tuple[float, float]:
+    """(messages encoded per s, messages decoded per s) with pymavlink's MAVLink 2 codec."""
+    tx = M.MAVLink(None, 1, 1)
+    mix = _telemetry_mix()
+    count = 0
+    t0 = time.perf_counter()
+    frames = []
+    while time.perf_counter() - t0 < seconds:
+        for msg in mix:
+            frames.append(msg.pack(tx))
+            tx.seq = (tx.seq + 1) % 256
+        count += len(mix)
+    enc = count / (time.perf_counter() - t0)
+    rx = M.MAVLink(None, 255, 190)
+    frames = frames[:20000]
+    t0 = time.perf_counter()
+    for data in frames:
+        rx.parse_buffer(data)
+    dec = len(frames) / (time.perf_counter() - t0)
+    return enc, dec
+
+
+# -- processes ------------------------------------------------------------------------------
+def _free_base(count: int, avoid: Sequence[int] = ()) -> int:
+    rng = random.Random()
+    for _ in range(500):
+        base = rng.randrange(20000, 60000 - count)
+        if any(base <= p < base + count for p in avoid):
+            continue
+        socks = []
+        try:
+            for p in range(base, base + count):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind((HOST, p))
+            return base
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise OSError(f"no {count} free consecutive UDP ports")
+
+
+class _Fleet:
+    """A simulator subprocess and one bound station socket per vehicle."""
+
+    def __init__(self, n: int, clock: str) -> None:
+        self.n = n
+        self.listen = _free_base(n)
+        self.target = _free_base(n, range(self.listen, self.listen + n))
+        spawn = ";".join(f"{3.0 * (i // 10)},{3.0 * (i % 10)},-10,0" for i in range(n))
+        self.socks = []
+        for i in range(n):
+            s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            s.bind((HOST, self.target + i))
+            s.setblocking(False)
+            self.socks.append(s)
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "vehicle_sim", "--count", str(n), "--clock", clock,
+             "--listen-base", str(self.listen), "--target-base", str(self.target),
+             "--spawn", spawn],
+            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        assert self.proc.stdout is not None
+        self.proc.stdout.readline()  # ready
+        self.codecs = [M.MAVLink(None, 255, 190) for _ in range(n)]
+
+    def send(self, i: int, msg: mavlink.MAVLink_message) -> None:
+        codec = self.codecs[i]
+        data = msg.pack(codec)
+        codec.seq = (codec.seq + 1) % 256
+        self.socks[i].sendto(data, (HOST, self.listen + i))
+
+    def drain(self) -> None:
+        for s in self.socks:
+            while True:
+                try:
+                    s.recv(4096)
+                except BlockingIOError:
+                    break
+
+    def cpu_seconds(self) -> float:
+        with open(f"/proc/{self.proc.pid}/stat", encoding="ascii") as f:
+            parts = f.read().rsplit(")", 1)[1].split()
+        return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+
+    def close(self) -> None:
+        self.proc.terminate()
+        try:
+            self.proc.wait(5)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        for s in self.socks:
+            s.close()
+
+
+def _hover(i: int, t_ms: int) -> mavlink.MAVLink_set_attitude_target_message:
+    return M.MAVLink_set_attitude_target_message(t_ms, i + 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.5)
+
+
+def _engage(fleet: _Fleet, offboard: bool) -> None:
+    for i in range(fleet.n):
+        if offboard:
+            fleet.send(i, M.MAVLink_command_long_message(
+                i + 1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0))
+        fleet.send(i, M.MAVLink_command_long_message(
+            i + 1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 21196, 0, 0, 0, 0, 0))
+
+
+def lockstep_realtime_factor(n: int, vehicle_seconds: float = 4.0, step_ms: int = 20) -> float:
+    """Vehicle s per wall s, a hover client granting ``step_ms`` at a time."""
+    fleet = _Fleet(n, "lockstep")
+    sel = selectors.DefaultSelector()
+    for i, s in enumerate(fleet.socks):
+        sel.register(s, selectors.EVENT_READ, i)
+    try:
+        time.sleep(1.2)  # the discovery heartbeats
+        fleet.drain()
+        t_ms = 0
+        wall = 0.0
+        while t_ms < vehicle_seconds * 1000:
+            t0 = time.perf_counter()
+            for i in range(n):
+                fleet.send(i, _hover(i, t_ms))
+            if t_ms == step_ms:
+                _engage(fleet, offboard=True)
+            for i in range(n):
+                fleet.send(i, M.MAVLink_system_time_message(0, t_ms + step_ms))
+            waiting = set(range(n))
+            while waiting:
+                for key, _ in sel.select(5.0):
+                    i = key.data
+                    while True:
+                        try:
+                            data = key.fileobj.recv(4096)  # type: ignore[union-attr]
+                        except BlockingIOError:
+                            break
+                        # The ack is the SYSTEM_TIME (message id in bytes 7..9 of a v2 frame).
+                        if len(data) > 10 and data[0] == 0xFD and data[7] == SYSTEM_TIME_ID \
+                                and data[8] == 0 and data[9] == 0:
+                            waiting.discard(i)
+            t_ms += step_ms
+            if t_ms > 200:  # after take-off transients and the first snapshot
+                wall += time.perf_counter() - t0
+        return (t_ms - 220) / 1000.0 / wall
+    finally:
+        sel.close()
+        fleet.close()
+
+
+def realtime_cpu_share(n: int, offboard: bool, seconds: float = 6.0) -> float:
+    """CPU seconds per wall second of the simulator with ``n`` vehicles in real time."""
+    fleet = _Fleet(n, "realtime")
+    try:
+        if offboard:
+            for i in range(n):
+                fleet.send(i, _hover(i, 0))
+        _engage(fleet, offboard)
+        time.sleep(1.0)
+        c0, t0 = fleet.cpu_seconds(), time.monotonic()
+        next_send = t0
+        while time.monotonic() - t0 < seconds:
+            if offboard and time.monotonic() >= next_send:
+                t_ms = int((time.monotonic() - t0) * 1000)
+                for i in range(n):
+                    fleet.send(i, _hover(i, t_ms))
+                next_send += 0.02
+            fleet.drain()
+            time.sleep(0.002)
+        return (fleet.cpu_seconds() - c0) / (time.monotonic() - t0)
+    finally:
+        fleet.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m vehicle_sim.bench", description=__doc__)
+    parser.add_argument("--runs", type=int, default=3, help="runs per figure (median)")
+    args = parser.parse_args(argv)
+    runs = args.runs
+    rows: list[tuple[str, str]] = []
+    for n in (1, 10, 100, 1000):
+        rate = median_of(runs, lambda n=n: physics_steps_per_second(n))
+        rows.append((f"physics steps/s, {n} vehicles", f"{rate:,.0f}  ({rate / 500:.1f}x 500 Hz)"))
+        print(*rows[-1], sep=": ", flush=True)
+    enc = statistics.median(codec_rates()[0] for _ in range(runs))
+    dec = statistics.median(codec_rates()[1] for _ in range(runs))
+    rows.append(("MAVLink messages encoded/s", f"{enc:,.0f}"))
+    rows.append(("MAVLink messages decoded/s", f"{dec:,.0f}"))
+    print(*rows[-2], sep=": ", flush=True)
+    print(*rows[-1], sep=": ", flush=True)
+    for n in (3, 100):
+        rtf = median_of(runs, lambda n=n: lockstep_realtime_factor(n))
+        rows.append((f"lockstep real-time factor, {n} vehicles, hover client", f"{rtf:.2f}"))
+        print(*rows[-1], sep=": ", flush=True)
+    for offboard, what in ((False, "holding position"), (True, "OFFBOARD, 50 Hz setpoints")):
+        share = median_of(runs, lambda o=offboard: realtime_cpu_share(100, o))
+        rows.append((f"CPU of one core, 100 vehicles at 500 Hz real time, {what}",
+                     f"{share:.2f}"))
+        print(*rows[-1], sep=": ", flush=True)
+    width = max(len(r[0]) for r in rows)
+    print()
+    for name, value in rows:
+        print(f"{name:<{width}}  {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
