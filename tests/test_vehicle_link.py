@@ -137,7 +137,9 @@ def test_modes_arming_and_offboard_gate_with_their_acks() -> None:
         text = wait_message(conn, "STATUSTEXT", condition=lambda m: "POSCTL" in m.text)
         assert text.severity == M.MAV_SEVERITY_INFO
         assert _heartbeat_after(conn, _now_ms(conn)).custom_mode == POSCTL
-        conn.mav.set_mode_send(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, LOITER)
+        conn.mav.set_mode_send(1, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, POSCTL)
+        assert _ack(conn, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_ACCEPTED
+        conn.mav.command_int_send(1, 1, 0, M.MAV_CMD_DO_SET_MODE, 0, 0, 1, 4, 3, 0, 0, 0, 0)
         assert _ack(conn, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_ACCEPTED
         # Arm with NaN in the unused parameters (as MAVSDK sends them), then disarm.
         ack = _command(conn, M.MAV_CMD_COMPONENT_ARM_DISARM, 1, NAN, NAN, NAN, NAN, NAN, NAN)

@@ -265,3 +265,50 @@ def test_arming_disarming_rules() -> None:
     assert ap.armed
     ap.tick(12.0, landed=True)  # COM_DISARM_PRFLT = 10 s without take-off
     assert not ap.armed
+
+
+def test_offboard_loss_with_action_7_disarms_on_the_ground_and_lands_in_the_air() -> None:
+    ap, ev = _autopilot(COM_OBL_RC_ACT=7)
+    ap.setpoint_accepted(0.0)
+    ap.set_mode(Mode.OFFBOARD, 0.0)
+    ap.arm_disarm(1.0, 0.0, 0.0, landed=True)
+    ap.tick(1.5, landed=True)
+    assert not ap.armed and ap.failsafe
+    ap, ev = _autopilot(COM_OBL_RC_ACT=7)
+    ap.setpoint_accepted(0.0)
+    ap.set_mode(Mode.OFFBOARD, 0.0)
+    ap.arm_disarm(1.0, 0.0, 0.0, landed=True)
+    ap.tick(1.5, landed=False)
+    assert ap.armed and ap.mode == Mode.AUTO_LAND and ev.captures[-1] is True
+
+
+# -- parameter effects ----------------------------------------------------------------------------
+def test_physical_and_gain_parameters_reach_the_physics_and_leave_the_hover_belief() -> None:
+    from vehicle_sim.param_effects import ParamEffects
+
+    base = VehicleParams()
+    effects = ParamEffects(base, {"SIM_ATT_KP_R": 4.0})
+    b = BatchPhysics(effects.vehicle, 2, 500)
+    tables = [ParamTable(default_specs(base, i + 1)) for i in range(2)]
+    for i, t in enumerate(tables):
+        effects.attach(i, t, b)
+    assert b.computed_torque.kp[0, 0] == 4.0 and b.computed_torque.kp[1, 1] == 2.0
+    assert tables[1].set("SIM_ATT_MODE", 1) and b.use_pid.tolist() == [False, True]
+    assert tables[0].set("MC_ROLLRATE_P", 0.3)
+    scale = base.max_torque[0] / base.inertia[0]
+    assert b.rate_pid.kp_rate[0, 0] == pytest.approx(0.3 * scale)
+    assert tables[0].set("MPC_XY_P", 0.5) and b.hold.xy_p.tolist() == [0.5, 0.95]
+    # A 10 % heavier airframe: every vehicle's table shows it, the hover belief stays.
+    heavy = 1.1 * base.mass
+    assert tables[1].set("SIM_MASS", heavy)
+    assert [t["SIM_MASS"] for t in tables] == [heavy, heavy]
+    assert b.fleet.params.mass == heavy
+    assert tables[0]["MPC_THR_HOVER"] == pytest.approx(0.5)
+    # Hover thrust for the old mass now sinks the vehicle at g (1 - m0 / m1).
+    b.fleet.reset(slice(None), np.array([[0.0, 0.0, -5.0]] * 2), np.zeros(2))
+    b.flies_setpoints[0] = True
+    b.setpoints.update(0, 0.0, np.array([1.0, 0.0, 0.0, 0.0]), None, 0.5)
+    for k in range(50):
+        b.step(k)
+    assert b.fleet.velocity[0, 2] == pytest.approx(0.1 * 9.81 * (1 - 1 / 1.1), rel=1e-6)
+    assert not tables[0].set("SIM_MASS", -1.0) and b.fleet.params.mass == heavy

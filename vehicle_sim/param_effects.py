@@ -15,9 +15,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
-from vehicle_sim.parameters import INT32, ParamTable
+from vehicle_sim.parameters import INT32, ParamSpec, ParamTable
 from vehicle_sim.params import VehicleParams, rotor_limited_torque
 
 if TYPE_CHECKING:
@@ -70,11 +71,9 @@ class ParamEffects:
         self._physics: BatchPhysics | None = None
         self._syncing = False
 
-    def attach(self, i: int, table: ParamTable, physics: BatchPhysics) -> None:
-        """Vehicle ``i``'s table: apply the boot values, push every value to the physics,
-        then follow changes. Raises ValueError naming a boot parameter that is refused."""
-        self._physics = physics
-        self.tables.append(table)
+    def check_boot(self, specs: Iterable[ParamSpec]) -> None:
+        """Raise ValueError naming the first boot value a fresh table refuses."""
+        table = ParamTable(specs)
         for name, value in self.boot.items():
             if name not in table:
                 raise ValueError(f"--param {name}: no such parameter")
@@ -84,6 +83,14 @@ class ParamEffects:
                     f"expected {spec.minimum:g}..{spec.maximum:g}"
                     + (", a whole number" if spec.kind == INT32 else ""))
                 raise ValueError(f"--param {name}={value:g}: {what}")
+
+    def attach(self, i: int, table: ParamTable, physics: BatchPhysics) -> None:
+        """Vehicle ``i``'s table: apply the boot values (checked by :meth:`check_boot`), push
+        every value to the physics, then follow changes."""
+        self._physics = physics
+        self.tables.append(table)
+        for name, value in self.boot.items():
+            table.set(name, value)
         for name in table.names():
             if name not in PHYSICAL:
                 self._apply(i, table, name, table[name])

@@ -95,6 +95,10 @@ class Simulation:
                          [(0.0, 2.0 * i, 0.0, 0.0) for i in range(n)], dtype=float)
         base = vehicle or VehicleParams()
         self.effects = ParamEffects(base, config.params)
+        try:
+            self.effects.check_boot(default_specs(base, sysids[0]))
+        except ValueError as e:
+            raise UsageError(str(e)) from None
         self.physics = BatchPhysics(self.effects.vehicle, n, config.physics_rate)
         self.physics.fleet.reset(slice(None), spawn[:, :3], np.radians(spawn[:, 3]))
         self.origins = VehicleOrigins(config.home, spawn[:, :3], config.distinct_origins)
@@ -134,12 +138,7 @@ class Simulation:
             link = VehicleLink(i, self._sysids[i], sock, target, params, self._autopilot_for,
                                self)
             params.live["SIM_RX_BAD"] = lambda link=link: link.rx.total
-            try:
-                self.effects.attach(i, params, self.physics)
-            except ValueError as e:
-                sock.close()
-                self.close()
-                raise UsageError(str(e)) from None
+            self.effects.attach(i, params, self.physics)
             self.links.append(link)
             self._selector.register(sock, selectors.EVENT_READ, link)
         self._selector.register(self._wake_r, selectors.EVENT_READ, None)
