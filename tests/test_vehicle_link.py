@@ -263,7 +263,7 @@ def test_bad_input_is_counted_and_changes_nothing() -> None:
         raw.close()
         code, err = sim.stop()
         assert code == 0
-        assert "3 garbage/bad-CRC, 3 wrong target, 4 bad setpoints, 2 unknown" in err
+        assert "3 garbage/bad-CRC/unsigned, 3 wrong target, 4 bad setpoints, 2 unknown" in err
 
 
 def test_a_port_in_use_is_one_line_and_exit_code_2() -> None:
@@ -279,3 +279,29 @@ def test_a_port_in_use_is_one_line_and_exit_code_2() -> None:
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert lines == [f"vehicle_sim: cannot bind UDP {HOST}:{base + 1}: address already in use"]
+
+
+def test_with_a_signing_key_only_signed_commands_count_and_replays_are_rejected() -> None:
+    key = bytes(range(32))
+    with spawn_vehicles(count=1, extra_args=["--signing-key", key.hex()]) as sim:
+        conn = sim.connect(0)
+        conn.setup_signing(key, sign_outgoing=False)  # check what arrives, send unsigned
+        hb = wait_message(conn, "HEARTBEAT")
+        assert hb._signed and wait_message(conn, "ATTITUDE")._signed
+        conn.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 3, 0, 0, 0, 0, 0)
+        with pytest.raises(AssertionError):
+            _ack(conn, M.MAV_CMD_DO_SET_MODE, timeout=0.5)
+        conn.mav.signing.sign_outgoing = True
+        assert _command(conn, M.MAV_CMD_DO_SET_MODE, 1, 3, 0).result == M.MAV_RESULT_ACCEPTED
+        # A signed frame sent twice: the copy's timestamp is not newer, so it is a replay.
+        frame = M.MAVLink_command_long_message(1, 1, M.MAV_CMD_DO_SET_MODE, 0,
+                                               1, 4, 3, 0, 0, 0, 0).pack(conn.mav)
+        raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        raw.sendto(frame, (HOST, sim.ports[0]))
+        assert _ack(conn, M.MAV_CMD_DO_SET_MODE).result == M.MAV_RESULT_ACCEPTED
+        raw.sendto(frame, (HOST, sim.ports[0]))
+        raw.close()
+        with pytest.raises(AssertionError):
+            _ack(conn, M.MAV_CMD_DO_SET_MODE, timeout=0.5)
+        status = wait_message(conn, "SYS_STATUS")
+        assert status.errors_count1 == 2  # the unsigned command and the replay

@@ -8,6 +8,7 @@ Mistakes a user can make end in one line on stderr and exit code 2.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import math
 import sys
 from collections.abc import Sequence
@@ -49,6 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", type=float, default=1.0,
                         help="realtime speed-up factor (vehicle time / wall time)")
     parser.add_argument("--quiet", action="store_true", help="no start-up line")
+    parser.add_argument("--signing-key", default=None, metavar="KEY",
+                        help="MAVLink 2 signing: 64 hex digits, or a passphrase (its SHA-256)")
 
 
 def _floats(text: str, count: int, what: str) -> list[float]:
@@ -112,6 +115,20 @@ def _params(items: Sequence[str]) -> dict[str, float]:
     return out
 
 
+def signing_key(text: str | None) -> bytes | None:
+    """32-byte secret from 64 hex digits, else the SHA-256 of the passphrase (as MAVProxy)."""
+    if text is None:
+        return None
+    if not text:
+        raise UsageError("--signing-key: expected 64 hex digits or a passphrase, got ''")
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    return hashlib.sha256(text.encode()).digest()
+
+
 def config_from_args(args: argparse.Namespace) -> SimConfig:
     """Validated configuration; raises UsageError with a one-line message."""
     if args.count < 1:
@@ -143,6 +160,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         target_base=args.target_base, spawn=_spawn(args), home=home,  # type: ignore[arg-type]
         distinct_origins=args.distinct_origins, params=_params(args.param),
         physics_rate=args.physics_rate, clock=args.clock, speed=args.speed, quiet=args.quiet,
+        signing_key=signing_key(args.signing_key),
     )
 
 

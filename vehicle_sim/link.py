@@ -6,9 +6,13 @@ is pymavlink's generated MAVLink 2 ``common`` parser/packer; each datagram is pa
 (a frame cut off at the end of a datagram is garbage, not the start of the next one).
 
 Rejected input never changes state and is counted in four classes, reported in SYS_STATUS
-(errors_count1..4, their sum in errors_comm) and SIM_RX_BAD: unparseable bytes and bad-CRC
-frames; messages for another system or component; invalid setpoints; unknown commands,
-parameters and mode requests.
+(errors_count1..4, their sum in errors_comm) and SIM_RX_BAD: unparseable bytes, bad-CRC
+frames and (with a signing key) unsigned or replayed frames; messages for another system or
+component; invalid setpoints; unknown commands, parameters and mode requests.
+
+MAVLink 2 signing (optional): with a key, everything sent is signed and only signed frames
+are accepted, except HEARTBEAT and RADIO_STATUS; pymavlink's parser rejects bad signatures
+and old timestamps (replays) per (link, system, component) stream.
 """
 
 from __future__ import annotations
@@ -35,6 +39,9 @@ QUATERNION_TOLERANCE = 1e-3
 """Largest | |q| - 1 | accepted in a setpoint (the same bound ArduPilot applies)."""
 MAX_STATUSTEXT = 50
 PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL
+UNSIGNED_ALLOWED = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
+SIGNING_EPOCH_US = 1_420_070_400_000_000
+"""2015-01-01T00:00:00Z in Unix µs: the origin of MAVLink 2 signing timestamps (10 µs units)."""
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -108,6 +115,22 @@ class VehicleLink:
         self._last = _LastSetpoint()
         self._notices: list[tuple[int, str]] = []
         self.autopilot = make_autopilot(self)
+
+    def enable_signing(self, key: bytes, unix_us: int) -> None:
+        """Sign everything sent with ``key`` (32 bytes); accept only signed input (but
+        HEARTBEAT and RADIO_STATUS). Outgoing timestamps start at ``unix_us``."""
+        signing = self.codec.signing
+        signing.secret_key = key
+        signing.sign_outgoing = True
+        signing.link_id = 0
+        signing.timestamp = max(0, (unix_us - SIGNING_EPOCH_US) // 10)
+        signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
+
+    def signing_clock(self, unix_us: int) -> None:
+        """Move the outgoing signing timestamp up to ``unix_us`` (never back)."""
+        signing = self.codec.signing
+        if signing.secret_key is not None and unix_us > 0:
+            signing.timestamp = max(signing.timestamp, (unix_us - SIGNING_EPOCH_US) // 10)
 
     # -- output ------------------------------------------------------------------------------
     def send(self, msg: mavlink.MAVLink_message) -> None:

@@ -78,6 +78,8 @@ class SimConfig:
     clock: str = "realtime"
     speed: float = 1.0
     quiet: bool = False
+    signing_key: bytes | None = None
+    """MAVLink 2 signing secret (32 bytes), or None for unsigned operation."""
 
 
 class Simulation:
@@ -139,6 +141,10 @@ class Simulation:
                                self)
             params.live["SIM_RX_BAD"] = lambda link=link: link.rx.total
             self.effects.attach(i, params, self.physics)
+            if self.config.signing_key is not None:
+                # Lockstep: timestamps follow the master's clock (first grant), not the wall.
+                start = 0 if self.lockstep else self._unix_t0_us
+                link.enable_signing(self.config.signing_key, start)
             self.links.append(link)
             self._selector.register(sock, selectors.EVENT_READ, link)
         self._selector.register(self._wake_r, selectors.EVENT_READ, None)
@@ -189,6 +195,7 @@ class Simulation:
             # The deterministic part of the run starts here: sequences restart at 0.
             for link in self.links:
                 link.codec.seq = 0
+                link.signing_clock(unix_us)
         self.clock.grant(i, t_ms)
         self._last_grant_unix[i] = unix_us
         k = self.steps.steps_in_ms(t_ms)
@@ -352,5 +359,6 @@ class Simulation:
     def rejected_summary(self) -> str:
         """One line: rejected input by class, over all vehicles."""
         tot = [sum(link.rx.as_tuple()[c] for link in self.links) for c in range(4)]
-        return (f"vehicle_sim: rejected input: {tot[0]} garbage/bad-CRC, {tot[1]} wrong target, "
+        return (f"vehicle_sim: rejected input: {tot[0]} garbage/bad-CRC/unsigned, "
+                f"{tot[1]} wrong target, "
                 f"{tot[2]} bad setpoints, {tot[3]} unknown commands/params")
