@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import os
 import random
+import select
 import socket
 import subprocess
 import sys
@@ -108,7 +109,10 @@ def sim_command(count: int, listen_base: int, target_base: int, clock: str,
 def spawn_vehicles(
     count: int = 1, clock: str = "realtime", extra_args: Sequence[str] = ()
 ) -> Iterator[Sim]:
-    """Start the simulator with ``count`` vehicles; always stopped on exit."""
+    """Start the simulator with ``count`` vehicles; always stopped on exit.
+
+    ``--quiet`` is dropped from ``extra_args``: the start-up line is how readiness is known."""
+    extra_args = [a for a in extra_args if a != "--quiet"]
     for _attempt in range(3):
         listen = free_port_range(count)
         target = free_port_range(count, avoid=[range(listen, listen + count)])
@@ -139,12 +143,13 @@ def _wait_ready(proc: subprocess.Popen[str]) -> str | None:
     assert proc.stdout is not None
     deadline = time.monotonic() + START_TIMEOUT_S
     while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if line:
-            return line
+        ready, _, _ = select.select([proc.stdout], [], [], 0.1)
+        if ready:
+            line = proc.stdout.readline()
+            return line if line else None  # "" is EOF: the process ended
         if proc.poll() is not None:
             return None
-    raise TimeoutError("vehicle_sim printed no start-up line")
+    raise TimeoutError(f"vehicle_sim printed no start-up line in {START_TIMEOUT_S} s")
 
 
 def wait_message(conn: mavutil.mavudp, kind: str | Sequence[str], timeout: float = 3.0,

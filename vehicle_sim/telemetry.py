@@ -302,6 +302,7 @@ def _imu(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
 
 
 def _gpi(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+    # The simulation has no geoid: heights above the WGS-84 ellipsoid are reported as AMSL.
     lat, lon, alt = s.geodetic[i]
     u = s.local_velocity[i]
     yaw = s.euler[i][2]
