@@ -12,12 +12,17 @@ keep up to date (no per-vehicle Python in the step):
 
 The inner loop is the paper's computed torque (26) or the PX4-like rate PID, per vehicle by
 SIM_ATT_MODE; the second is evaluated only when some vehicle uses it.
+
+:meth:`step_many` runs several steps in one call through the compiled twin of this step
+(:mod:`vehicle_sim.kernel`) when every vehicle is either flying the setpoint stream with the
+computed torque or unpowered, and through :meth:`step` otherwise; both give the same flight.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from vehicle_sim import attitude
 from vehicle_sim.attitude import AttitudeSetpoints, ComputedTorque, RatePid
 from vehicle_sim.dynamics import Fleet
 from vehicle_sim.hold import HoldController
@@ -130,6 +135,47 @@ class BatchPhysics:
         fleet.step(self.dt, thrust * self.params.max_thrust, torque)
         self.command = CommandState(eta, eta_dot, thrust)
 
+    def step_many(self, k: int, steps: int) -> None:
+        """Advance every vehicle from step ``k`` to ``k + steps`` (inputs between the calls
+        are those of the setpoint stream and the masks as they are now)."""
+        advance = _kernel()
+        if advance is None or not self._kernel_covers():
+            for j in range(k, k + steps):
+                self.step(j)
+            return
+        fleet = self.fleet
+        sp = self.setpoints
+        p = self.params
+        active = self.flies_setpoints.copy()
+        eta = self.command.eta.copy()
+        eta_dot = self.command.eta_dot.copy()
+        # The kernel works on the fleet's and the stream's own arrays, in place: it is the
+        # compiled form of Fleet.step, AttitudeSetpoints.reference and ComputedTorque.torque.
+        advance(
+            fleet._state, fleet.landed, fleet.specific_force, fleet.thrust, fleet.torque,
+            eta, eta_dot, active,
+            sp.time, sp.eta, sp.eta_dot, sp.eta_ddot, sp.jerk, sp.snap, sp.delay, sp.interval,
+            sp._accel_count, sp.thrust, sp.lead_order, attitude.MAX_EXTRAPOLATION,
+            np.ascontiguousarray(self.kp, dtype=float), np.ascontiguousarray(self.kd, dtype=float),
+            np.asarray(p.inertia, dtype=float), np.asarray(p.max_torque, dtype=float),
+            p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
+        )
+        if not active.any():
+            self.command = CommandState(sp.eta.copy(), np.zeros((self.n, 3)), np.zeros(self.n))
+            return
+        if not active.all():
+            # What the numpy step reports for vehicles not flying: the stream's reference.
+            ref_eta, ref_eta_dot, _ = sp.reference((k + steps - 1) * self.dt)
+            eta[~active] = ref_eta[~active]
+            eta_dot[~active] = ref_eta_dot[~active]
+        self.command = CommandState(eta, eta_dot, np.where(active, sp.thrust, 0.0))
+
+    def _kernel_covers(self) -> bool:
+        """The compiled path covers setpoint flight with computed torque and unpowered
+        vehicles, without external forces."""
+        return not (self.holds.any() or (self.use_pid & self.flies_setpoints).any()
+                    or self.fleet.external_force.any())
+
     def _step_unpowered(self) -> None:
         """Every vehicle disarmed: no thrust, no torque. Vehicles all sitting on the ground
         with no external force stay exactly as they are, so the step is skipped."""
@@ -139,3 +185,18 @@ class BatchPhysics:
         if fleet.landed.all() and not fleet.external_force.any():
             return
         fleet.step(self.dt, np.zeros(self.n), np.zeros((self.n, 3)))
+
+
+_ADVANCE: object = None
+
+
+def _kernel():  # the numba dispatcher, or None
+    """The compiled ``advance`` (compiled once, cached on disk), None where numba is missing."""
+    global _ADVANCE
+    if _ADVANCE is None:
+        try:
+            from vehicle_sim.kernel import advance
+        except ImportError:
+            advance = False
+        _ADVANCE = advance
+    return _ADVANCE or None

@@ -4,7 +4,8 @@ One selector watches every vehicle's socket. The loop alternates between handlin
 datagrams have arrived (at the current vehicle time) and advancing the batched physics
 (:class:`BatchPhysics`) step by step to the time the clock allows, emitting each step's due
 telemetry stamped with that step's time. Per-vehicle Python runs only for MAVLink I/O and the
-autopilot's timers (every ``TICK_S`` of vehicle time), never inside the physics step.
+autopilot's timers (every ``TICK_S`` of vehicle time), never inside the physics step; the steps
+between two such events run as one batch (:meth:`BatchPhysics.step_many`).
 
 Lockstep: physics runs to the smallest grant over the vehicles (no socket is read while it
 runs, so the run depends only on what arrived before the grants); when a vehicle reaches a
@@ -46,8 +47,8 @@ from vehicle_sim.params import VehicleParams
 from vehicle_sim.telemetry import BUILDERS, Snapshot, StreamSchedule
 
 M = mavlink
-TICK_S = 0.01
-"""Autopilot timer period, s of vehicle time (offboard loss, auto-disarm)."""
+TICK_S = 0.02
+"""Autopilot timer period, s of vehicle time (offboard loss, auto-disarm are this exact)."""
 DISCOVERY_HEARTBEAT_WALL_S = 1.0
 MAX_STEPS_PER_PASS = 25
 """Realtime: physics steps run before the sockets are looked at again (bounds the latency)."""
@@ -275,11 +276,24 @@ class Simulation:
                 link.flush_notices()
 
     # -- loop ----------------------------------------------------------------------------------
+    def _next_event(self) -> int:
+        """The next step at which something besides physics happens: an autopilot tick, a
+        telemetry message, a lockstep acknowledgement."""
+        nxt = (self.k // self._tick_every + 1) * self._tick_every
+        due = self.schedule.next_step()
+        if due is not None:
+            nxt = min(nxt, max(due, self.k + 1))
+        if self._next_ack is not None:
+            nxt = min(nxt, max(self._next_ack, self.k + 1))
+        return nxt
+
     def _advance(self, target: int) -> None:
-        """Run the physics from the current step to ``target``, with telemetry and timers."""
+        """Run the physics from the current step to ``target``, with telemetry and timers;
+        the steps between two events run as one batch (compiled where it covers the fleet)."""
         while self.k < target and not self._stop:
-            self.physics.step(self.k)
-            self.k += 1
+            nxt = min(target, self._next_event())
+            self.physics.step_many(self.k, nxt - self.k)
+            self.k = nxt
             if self.k % self._tick_every == 0:
                 self._tick_autopilots()
             self._emit_due()

@@ -132,6 +132,13 @@ class StreamSchedule:
         steps = int(self.interval[i, self._col[msg_id]])
         return -1 if steps == 0 else steps * 1_000_000 // self.steps.rate_hz
 
+    def next_step(self) -> int | None:
+        """The earliest step any enabled stream of any vehicle is due, None if all are off."""
+        on = self.interval > 0
+        if not on.any():
+            return None
+        return int(self.next_due[on].min())
+
     def due(self, k: int) -> list[tuple[int, int]]:
         """(vehicle, message id) pairs due at step ``k``, in vehicle then stream order; each
         due stream is rescheduled one interval later (or from ``k`` if it fell behind)."""
