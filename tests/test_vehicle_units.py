@@ -312,3 +312,32 @@ def test_physical_and_gain_parameters_reach_the_physics_and_leave_the_hover_beli
         b.step(k)
     assert b.fleet.velocity[0, 2] == pytest.approx(0.1 * 9.81 * (1 - 1 / 1.1), rel=1e-6)
     assert not tables[0].set("SIM_MASS", -1.0) and b.fleet.params.mass == heavy
+
+
+def test_batched_steps_fly_the_same_hold_and_stream_as_single_steps() -> None:
+    def make() -> BatchPhysics:
+        b = BatchPhysics(VehicleParams(), 3, 500)
+        b.fleet.reset(slice(None), np.array([[0.0, 0.0, -2.0], [1.0, 0.0, -3.0], [0, 5, 0]]),
+                      np.array([0.2, -0.4, 0.0]))
+        b.holds[0] = True
+        b.capture_hold(0, landing=False)
+        b.hold.target[0] = [0.5, 0.3, -2.4]
+        b.flies_setpoints[1] = True
+        return b
+
+    single, batched = make(), make()
+    for sample in range(100):  # 2 s of a 50 Hz stream for vehicle 1; vehicle 2 stays parked
+        t = sample * 0.02
+        q = Rotation.from_euler("ZYX", [0.3 * t, 0.05 * math.sin(t), 0.0]).as_quat(
+            scalar_first=True)
+        for b in (single, batched):
+            b.setpoints.update(1, t, q, None, 0.52)
+        for j in range(10):
+            single.step(sample * 10 + j)
+        batched.step_many(sample * 10, 10)
+    for name in ("position", "velocity", "quaternion", "rates", "specific_force"):
+        np.testing.assert_allclose(getattr(batched.fleet, name), getattr(single.fleet, name),
+                                   atol=1e-9, err_msg=name)
+    np.testing.assert_allclose(batched.command.eta, single.command.eta, atol=1e-9)
+    np.testing.assert_allclose(batched.command.thrust, single.command.thrust, atol=1e-12)
+    assert single.fleet.position[0, 2] < -2.2 and single.fleet.landed[2]

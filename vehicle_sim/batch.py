@@ -20,6 +20,8 @@ computed torque or unpowered, and through :meth:`step` otherwise; both give the 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from vehicle_sim import attitude
@@ -29,8 +31,8 @@ from vehicle_sim.hold import HoldController
 from vehicle_sim.params import VehicleParams
 from vehicle_sim.telemetry import CommandState
 
-HOLD_RATE_HZ = 100.0
-"""Rate of the vehicle's own position controller, Hz (PX4 runs it at the estimator rate)."""
+HOLD_RATE_HZ = 50.0
+"""Rate of the vehicle's own position controller, Hz (as PX4's mc_pos_control long ran)."""
 
 
 class BatchPhysics:
@@ -101,6 +103,18 @@ class BatchPhysics:
         self.hold.capture(i, self.fleet.position[i].copy(), yaw, landing)
         self._hold_fresh = False
 
+    def _update_hold(self, k: int) -> np.ndarray:
+        """Run the hold controller when due (every ``HOLD_RATE_HZ``, or right after a
+        capture); returns the (n,) mask of holding vehicles idle on the ground."""
+        fleet = self.fleet
+        if not self._hold_fresh or k % self._hold_every == 0:
+            dt_hold = self.dt * self._hold_every
+            self._hold_thrust = self.hold.command(fleet.position, fleet.velocity, dt_hold)
+            self._hold_fresh = True
+        idle = self.holds & self.hold.idle_on_ground(fleet.landed)
+        self.hold.rest(idle)
+        return idle
+
     def step(self, k: int) -> None:
         """Advance every vehicle from step ``k`` to ``k + 1`` (the references are those of
         vehicle time k dt)."""
@@ -114,17 +128,12 @@ class BatchPhysics:
         holds = self.holds
         idle = np.zeros(self.n, dtype=bool)
         if holds.any():
-            if not self._hold_fresh or k % self._hold_every == 0:
-                dt_hold = self.dt * self._hold_every
-                self._hold_thrust = self.hold.command(fleet.position, fleet.velocity, dt_hold)
-                self._hold_fresh = True
+            idle = self._update_hold(k)
             h = holds[:, None]
             eta = np.where(h, self.hold.eta, eta)
             eta_dot = np.where(h, self.hold.eta_dot, eta_dot)
             eta_ddot = np.where(h, self.hold.eta_ddot, eta_ddot)
             thrust = np.where(holds, self._hold_thrust, thrust)
-            idle = holds & self.hold.idle_on_ground(fleet.landed)
-            self.hold.rest(idle)
         active = (self.flies_setpoints | holds) & ~idle
         torque = self.computed_torque.torque(fleet, eta, eta_dot, eta_ddot)
         if self.use_pid.any():
@@ -136,45 +145,75 @@ class BatchPhysics:
         self.command = CommandState(eta, eta_dot, thrust)
 
     def step_many(self, k: int, steps: int) -> None:
-        """Advance every vehicle from step ``k`` to ``k + steps`` (inputs between the calls
-        are those of the setpoint stream and the masks as they are now)."""
+        """Advance every vehicle from step ``k`` to ``k + steps``: the same flight as
+        ``steps`` calls of :meth:`step`, compiled where the kernel covers the fleet.
+
+        With vehicles holding, the batch is cut at every run of the hold controller (its
+        output is constant in between); which holding vehicles idle on the ground is
+        decided at the start of each piece."""
         advance = _kernel()
         if advance is None or not self._kernel_covers():
             for j in range(k, k + steps):
                 self.step(j)
             return
+        end = k + steps
+        while k < end:
+            piece = end
+            if self.holds.any():
+                every = self._hold_every
+                piece = min(end, (k // every + 1) * every)
+            self._advance_compiled(advance, k, piece - k)
+            k = piece
+
+    def _advance_compiled(self, advance: Callable[..., None], k: int, steps: int) -> None:
         fleet = self.fleet
         sp = self.setpoints
         p = self.params
+        holds = self.holds
+        # The stream's arrays, with the hold controller's reference in the rows that hold: a
+        # sample "in the future" (time +inf) so that it is used as is, without extrapolation.
+        src = [sp.time, sp.eta, sp.eta_dot, sp.eta_ddot, sp.jerk, sp.snap, sp.delay,
+               sp.interval, sp._accel_count, sp.thrust]
         active = self.flies_setpoints.copy()
+        if holds.any():
+            idle = self._update_hold(k)
+            active |= holds & ~idle
+            h, h3 = holds, holds[:, None]
+            hold = self.hold
+            src = [np.where(h, np.inf, sp.time), np.where(h3, hold.eta, sp.eta),
+                   np.where(h3, hold.eta_dot, sp.eta_dot), np.where(h3, hold.eta_ddot, sp.eta_ddot),
+                   np.where(h3, 0.0, sp.jerk), np.where(h3, 0.0, sp.snap),
+                   np.where(h, 0.0, sp.delay), np.where(h, 0.0, sp.interval),
+                   np.where(h, 0, sp._accel_count), np.where(h, self._hold_thrust, sp.thrust)]
         eta = self.command.eta.copy()
         eta_dot = self.command.eta_dot.copy()
-        # The kernel works on the fleet's and the stream's own arrays, in place: it is the
-        # compiled form of Fleet.step, AttitudeSetpoints.reference and ComputedTorque.torque.
+        # The kernel works on the fleet's own state arrays, in place: it is the compiled form
+        # of Fleet.step, AttitudeSetpoints.reference and ComputedTorque.torque.
         advance(
             fleet._state, fleet.landed, fleet.specific_force, fleet.thrust, fleet.torque,
-            eta, eta_dot, active,
-            sp.time, sp.eta, sp.eta_dot, sp.eta_ddot, sp.jerk, sp.snap, sp.delay, sp.interval,
-            sp._accel_count, sp.thrust, sp.lead_order, attitude.MAX_EXTRAPOLATION,
+            eta, eta_dot, active, *src, sp.lead_order, attitude.MAX_EXTRAPOLATION,
             np.ascontiguousarray(self.kp, dtype=float), np.ascontiguousarray(self.kd, dtype=float),
             np.asarray(p.inertia, dtype=float), np.asarray(p.max_torque, dtype=float),
             p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
         )
-        if not active.any():
+        if not (self.flies_setpoints.any() or holds.any()):
             self.command = CommandState(sp.eta.copy(), np.zeros((self.n, 3)), np.zeros(self.n))
             return
         if not active.all():
-            # What the numpy step reports for vehicles not flying: the stream's reference.
+            # What the numpy step reports for vehicles not flying: the reference they have.
             ref_eta, ref_eta_dot, _ = sp.reference((k + steps - 1) * self.dt)
+            if holds.any():
+                ref_eta = np.where(holds[:, None], self.hold.eta, ref_eta)
+                ref_eta_dot = np.where(holds[:, None], self.hold.eta_dot, ref_eta_dot)
             eta[~active] = ref_eta[~active]
             eta_dot[~active] = ref_eta_dot[~active]
-        self.command = CommandState(eta, eta_dot, np.where(active, sp.thrust, 0.0))
+        self.command = CommandState(eta, eta_dot, np.where(active, src[-1], 0.0))
 
     def _kernel_covers(self) -> bool:
-        """The compiled path covers setpoint flight with computed torque and unpowered
-        vehicles, without external forces."""
-        return not (self.holds.any() or (self.use_pid & self.flies_setpoints).any()
-                    or self.fleet.external_force.any())
+        """The compiled path covers the computed torque (26) flying the stream or holding,
+        and unpowered vehicles, without external forces."""
+        powered = self.flies_setpoints | self.holds
+        return not ((self.use_pid & powered).any() or self.fleet.external_force.any())
 
     def _step_unpowered(self) -> None:
         """Every vehicle disarmed: no thrust, no torque. Vehicles all sitting on the ground
