@@ -1,0 +1,81 @@
+"""The compiled physics path flies the same flight as the numpy reference implementation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vehicle_sim.batch import BatchPhysics
+from vehicle_sim.dynamics import quaternion_from_euler
+from vehicle_sim.params import VehicleParams
+
+
+def _stream(t: float, i: int) -> tuple[np.ndarray, np.ndarray, float]:
+    """A smooth attitude stream (q, body rates FRD, thrust) different for each vehicle."""
+    w = 0.5 + 0.2 * i
+    roll, pitch, yaw = 0.15 * math.sin(w * t), 0.1 * math.cos(1.3 * w * t), 0.3 * t + i
+    rates = np.array([0.15 * w * math.cos(w * t), -0.13 * w * math.sin(1.3 * w * t), 0.3])
+    q = quaternion_from_euler(np.array([roll, pitch, yaw]))
+    return q, rates, 0.52 + 0.05 * math.sin(t + i)
+
+
+def _make(n: int) -> BatchPhysics:
+    b = BatchPhysics(VehicleParams(), n, 500)
+    for i in range(n):
+        b.fleet.reset(i, np.array([i, -i, 0.0]), 0.3 * i)
+    b.flies_setpoints[:] = True
+    if n > 1:
+        b.flies_setpoints[n - 1] = False  # one vehicle stays unpowered on the ground
+    b.kp[:] = [2.0, 2.5, 2.0]
+    b.kd[:] = [3.0, 3.0, 3.5]
+    b.rebuild_controllers()
+    return b
+
+
+@pytest.mark.parametrize("n", [1, 4])
+def test_kernel_matches_the_numpy_step(n: int) -> None:
+    reference, fast = _make(n), _make(n)
+    k = 0
+    for sample in range(150):  # 3 s of a 50 Hz stream, 10 physics steps per sample
+        t = sample * 0.02
+        for b in (reference, fast):
+            for i in range(n):
+                q, rates, thrust = _stream(t, i)
+                b.setpoints.update(i, t, q, rates, thrust)
+        for step in range(10):
+            reference.step(k + step)
+        fast.step_many(k, 10)
+        k += 10
+    ref, got = reference.fleet, fast.fleet
+    flying = 1 if n == 1 else n - 1
+    assert not ref.landed[:flying].any()
+    assert n == 1 or ref.landed[n - 1]
+    assert np.max(np.abs(got.position - ref.position)) < 1e-9
+    assert np.max(np.abs(got.velocity - ref.velocity)) < 1e-9
+    assert np.max(np.abs(got.quaternion - ref.quaternion)) < 1e-9
+    assert np.max(np.abs(got.rates - ref.rates)) < 1e-9
+    assert np.array_equal(got.landed, ref.landed)
+    assert np.max(np.abs(got.specific_force - ref.specific_force)) < 1e-9
+    assert np.max(np.abs(fast.command.eta - reference.command.eta)) < 1e-9
+    # and it really flew: a climb of metres, tilts of a tenth of a radian
+    assert -ref.position[0, 2] > 1.0
+
+
+def test_kernel_falls_back_for_modes_it_does_not_cover() -> None:
+    """A vehicle in hold (or with the rate PID) makes step_many take the numpy path."""
+    reference, fast = _make(2), _make(2)
+    for b in (reference, fast):
+        b.use_pid[0] = True
+        b.flies_setpoints[1] = True
+    for sample in range(50):
+        t = sample * 0.02
+        for b in (reference, fast):
+            for i in range(2):
+                q, rates, thrust = _stream(t, i)
+                b.setpoints.update(i, t, q, rates, thrust)
+        for step in range(10):
+            reference.step(sample * 10 + step)
+        fast.step_many(sample * 10, 10)
+    assert np.array_equal(fast.fleet.position, reference.fleet.position)

@@ -1,0 +1,176 @@
+"""Compiled fast path of the physics step: many steps of many vehicles in one call.
+
+The numpy implementation (`dynamics.Fleet`, `attitude.AttitudeSetpoints.reference`,
+`attitude.ComputedTorque`) is the reference: legible, vectorised over vehicles. For small
+fleets its cost is numpy's per-call overhead (about 0.4 ms a step whatever n), which caps
+lockstep at a few times real time. This module runs the same equations, written out per
+vehicle, compiled with numba, for as many steps as there are until the next event (a
+telemetry message or a lockstep grant), so that the Python loop runs at message rate, not
+at the 500 Hz physics rate. `tests/test_kernel.py` checks that both give the same flight.
+
+Covered: vehicles flying the setpoint stream with the paper's computed torque (26), and
+unpowered ones. The rest (hold and land modes, the PX4-like rate PID, external forces) use
+the numpy path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+_CACHE = True  # compiled code is cached beside this file, so only the first run compiles
+
+
+@numba.njit(cache=_CACHE)
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=_CACHE)
+def _derivative(s: np.ndarray, ds: np.ndarray, f: float, tau: np.ndarray, mass: float,
+                g: float, inertia: np.ndarray) -> None:
+    """d/dt of one vehicle's 13-state (as `Fleet._derivative`, no external force)."""
+    qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+    p, q, r = s[10], s[11], s[12]
+    inv = 1.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
+    a = f / mass
+    ds[0], ds[1], ds[2] = s[3], s[4], s[5]
+    ds[3] = -2.0 * (qx * qz + qw * qy) * inv * a
+    ds[4] = -2.0 * (qy * qz - qw * qx) * inv * a
+    ds[5] = -(qw * qw - qx * qx - qy * qy + qz * qz) * inv * a + g
+    ds[6] = 0.5 * (-qx * p - qy * q - qz * r)
+    ds[7] = 0.5 * (qw * p + qy * r - qz * q)
+    ds[8] = 0.5 * (qw * q + qz * p - qx * r)
+    ds[9] = 0.5 * (qw * r + qx * q - qy * p)
+    jx, jy, jz = inertia[0], inertia[1], inertia[2]
+    ds[10] = (tau[0] - (jz - jy) * q * r) / jx
+    ds[11] = (tau[1] - (jx - jz) * r * p) / jy
+    ds[12] = (tau[2] - (jy - jx) * p * q) / jz
+
+
+@numba.njit(cache=_CACHE)
+def advance(
+    state: np.ndarray, landed: np.ndarray, specific_force: np.ndarray,
+    applied_thrust: np.ndarray, applied_torque: np.ndarray,
+    cmd_eta: np.ndarray, cmd_eta_dot: np.ndarray, active: np.ndarray,
+    sp_time: np.ndarray, sp_eta: np.ndarray, sp_eta_dot: np.ndarray, sp_eta_ddot: np.ndarray,
+    sp_jerk: np.ndarray, sp_snap: np.ndarray, sp_delay: np.ndarray, sp_interval: np.ndarray,
+    sp_count: np.ndarray, sp_thrust: np.ndarray, lead_order: int, max_extrapolation: float,
+    kp: np.ndarray, kd: np.ndarray, inertia: np.ndarray, max_torque: np.ndarray,
+    mass: float, g: float, max_thrust: float, k0: int, steps: int, dt: float,
+) -> None:
+    """Advance every vehicle from step k0 to k0 + steps (in place).
+
+    Per step and vehicle: the setpoint reference extrapolated to t = k dt
+    (`AttitudeSetpoints.reference`), the computed torque (26) (`ComputedTorque.torque`), RK4
+    under held inputs with saturation, quaternion renormalisation, ground contact and the
+    accelerometer reading (`Fleet.step`). Inactive vehicles get zero thrust and torque.
+    """
+    n = state.shape[0]
+    tau = np.zeros(3)
+    k1 = np.zeros(13)
+    k2 = np.zeros(13)
+    k3 = np.zeros(13)
+    k4 = np.zeros(13)
+    tmp = np.zeros(13)
+    for k in range(k0, k0 + steps):
+        t = k * dt
+        for i in range(n):
+            s = state[i]
+            f = 0.0
+            tau[0] = tau[1] = tau[2] = 0.0
+            if active[i]:
+                # -- reference (AttitudeSetpoints.reference) --
+                sx = min(max(t - sp_time[i], 0.0), max_extrapolation)
+                order = min(lead_order, sp_count[i] - 1)
+                d = sp_delay[i]
+                for ax in range(3):
+                    snap = sp_snap[i, ax] if order >= 2 else 0.0
+                    jerk = sp_jerk[i, ax] + snap * sp_interval[i] / 2.0 if order >= 1 else 0.0
+                    a0 = sp_eta_ddot[i, ax] + jerk * d + snap * d * d / 2.0
+                    j0 = jerk + snap * d
+                    cmd_eta[i, ax] = (sp_eta[i, ax] + sp_eta_dot[i, ax] * sx + a0 * sx**2 / 2.0
+                                      + j0 * sx**3 / 6.0 + snap * sx**4 / 24.0)
+                    cmd_eta_dot[i, ax] = (sp_eta_dot[i, ax] + a0 * sx + j0 * sx**2 / 2.0
+                                          + snap * sx**3 / 6.0)
+                    tmp[ax] = a0 + j0 * sx + snap * sx**2 / 2.0  # eta_d''
+                # -- computed torque (26) --
+                qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+                phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
+                sin_th = min(max(2.0 * (qw * qy - qz * qx), -1.0), 1.0)
+                th = math.asin(sin_th)
+                psi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+                p, q, r = s[10], s[11], s[12]
+                sph, cph = math.sin(phi), math.cos(phi)
+                sth, cth = math.sin(th), math.cos(th)
+                tth = sth / cth
+                phd = p + tth * (sph * q + cph * r)
+                thd = cph * q - sph * r
+                psd = (sph * q + cph * r) / cth
+                e0 = phi - cmd_eta[i, 0]
+                e1 = th - cmd_eta[i, 1]
+                e2 = _wrap(psi - cmd_eta[i, 2])
+                t0 = -kd[i, 0] * (phd - cmd_eta_dot[i, 0]) - kp[i, 0] * e0 + tmp[0]
+                t1 = -kd[i, 1] * (thd - cmd_eta_dot[i, 1]) - kp[i, 1] * e1 + tmp[1]
+                t2 = -kd[i, 2] * (psd - cmd_eta_dot[i, 2]) - kp[i, 2] * e2 + tmp[2]
+                # omega' = W tau~ + W' eta'
+                w0 = t0 - sth * t2 - cth * thd * psd
+                w1 = (cph * t1 + sph * cth * t2 - sph * phd * thd
+                      + (cph * cth * phd - sph * sth * thd) * psd)
+                w2 = (-sph * t1 + cph * cth * t2 - cph * phd * thd
+                      + (-sph * cth * phd - cph * sth * thd) * psd)
+                jx, jy, jz = inertia[0], inertia[1], inertia[2]
+                tau[0] = jx * w0 + (q * jz * r - r * jy * q)
+                tau[1] = jy * w1 + (r * jx * p - p * jz * r)
+                tau[2] = jz * w2 + (p * jy * q - q * jx * p)
+                f = sp_thrust[i] * max_thrust
+            # -- Fleet.step: saturation, RK4, contact, accelerometer --
+            f = min(max(f, 0.0), max_thrust)
+            for ax in range(3):
+                tau[ax] = min(max(tau[ax], -max_torque[ax]), max_torque[ax])
+            if not active[i] and landed[i]:
+                applied_thrust[i] = 0.0
+                for ax in range(3):
+                    applied_torque[i, ax] = 0.0
+                continue  # sitting unpowered on the ground: nothing moves
+            x0, y0 = s[0], s[1]
+            _derivative(s, k1, f, tau, mass, g, inertia)
+            for j in range(13):
+                tmp[j] = s[j] + 0.5 * dt * k1[j]
+            _derivative(tmp, k2, f, tau, mass, g, inertia)
+            for j in range(13):
+                tmp[j] = s[j] + 0.5 * dt * k2[j]
+            _derivative(tmp, k3, f, tau, mass, g, inertia)
+            for j in range(13):
+                tmp[j] = s[j] + dt * k3[j]
+            _derivative(tmp, k4, f, tau, mass, g, inertia)
+            for j in range(13):
+                s[j] += (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+            norm = math.sqrt(s[6] ** 2 + s[7] ** 2 + s[8] ** 2 + s[9] ** 2)
+            for j in range(6, 10):
+                s[j] /= norm
+            applied_thrust[i] = f
+            for ax in range(3):
+                applied_torque[i, ax] = tau[ax]
+            sits = False
+            if s[2] >= 0.0:
+                qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+                axis_z = -(qw * qw - qx * qx - qy * qy + qz * qz) / (
+                    qw * qw + qx * qx + qy * qy + qz * qz)
+                sits = mass * g + f * axis_z >= 0.0
+                s[2] = 0.0
+                s[5] = min(s[5], 0.0)
+                if sits:
+                    s[0], s[1] = x0, y0
+                    for j in range(3, 6):
+                        s[j] = 0.0
+                    for j in range(10, 13):
+                        s[j] = 0.0
+                    psi = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+                    s[6], s[7], s[8], s[9] = math.cos(psi / 2.0), 0.0, 0.0, math.sin(psi / 2.0)
+            landed[i] = sits
+            specific_force[i, 0] = 0.0
+            specific_force[i, 1] = 0.0
+            specific_force[i, 2] = -g if sits else -f / mass
