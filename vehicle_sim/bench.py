@@ -1,7 +1,8 @@
 """Benchmark of the simulator: ``python -m vehicle_sim.bench`` prints a table.
 
 - physics steps per second of the batched step (reference extrapolation, inner loop, RK4)
-  for 1, 10, 100, 1000 vehicles flying the setpoint stream;
+  for 1, 10, 100, 1000 vehicles flying the setpoint stream, numpy step by step and compiled
+  in batches of 10 steps (as the server runs it between telemetry events);
 - real-time factor in lockstep (vehicle s per wall s) over UDP, with a trivial hover client
   that streams one setpoint and one 20 ms grant per vehicle and waits for every ack;
 - MAVLink messages encoded and decoded per second by pymavlink (the telemetry mix);
@@ -44,8 +45,10 @@ def median_of(runs: int, fn: Callable[[], float]) -> float:
 
 
 # -- physics --------------------------------------------------------------------------------
-def physics_steps_per_second(n: int, seconds: float = 0.5) -> float:
-    """Steps/s of BatchPhysics.step with n vehicles hovering on a setpoint stream."""
+def physics_steps_per_second(n: int, batch: int, seconds: float = 0.5) -> float:
+    """Steps/s of the batched physics with n vehicles hovering on a setpoint stream, run
+    ``batch`` steps a call (the server runs the steps between two events in one call; 1 is
+    the numpy reference path, step by step)."""
     b = BatchPhysics(VehicleParams(), n, 500)
     b.fleet.reset(slice(None), np.tile([0.0, 0.0, -5.0], (n, 1)), np.zeros(n))
     b.flies_setpoints[:] = True
@@ -53,13 +56,18 @@ def physics_steps_per_second(n: int, seconds: float = 0.5) -> float:
     k = 0
     for k in range(50):  # warm up
         b.step(k)
+    b.step_many(k, batch)
+    k += batch
     steps = 0
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < seconds:
-        for _ in range(20):
-            k += 1
-            b.step(k)
-        steps += 20
+        for _ in range(max(1, 20 // batch)):
+            if batch == 1:
+                b.step(k)
+            else:
+                b.step_many(k, batch)
+            k += batch
+            steps += batch
     return steps / (time.perf_counter() - t0)
 
 
@@ -257,9 +265,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     runs = args.runs
     rows: list[tuple[str, str]] = []
     for n in (1, 10, 100, 1000):
-        rate = median_of(runs, lambda n=n: physics_steps_per_second(n))
-        rows.append((f"physics steps/s, {n} vehicles", f"{rate:,.0f}  ({rate / 500:.1f}x 500 Hz)"))
-        print(*rows[-1], sep=": ", flush=True)
+        for batch, how in ((1, "numpy, 1 step a call"), (10, "compiled, 10 steps a call")):
+            rate = median_of(runs, lambda n=n, b=batch: physics_steps_per_second(n, b))
+            rows.append((f"physics steps/s, {n} vehicles, {how}",
+                         f"{rate:,.0f}  ({rate / 500:.1f}x 500 Hz)"))
+            print(*rows[-1], sep=": ", flush=True)
     enc = statistics.median(codec_rates()[0] for _ in range(runs))
     dec = statistics.median(codec_rates()[1] for _ in range(runs))
     rows.append(("MAVLink messages encoded/s", f"{enc:,.0f}"))

@@ -343,7 +343,9 @@ class Simulation:
                 self._advance(min(due, self.k + MAX_STEPS_PER_PASS))
                 self._poll(0.0)
             else:
-                self._poll(max(0.0, clock.wall_until(self.k + 1)))
+                # Sleep until the next step where something is sent or timed, or until a
+                # datagram arrives; the steps in between then run as one batch.
+                self._poll(max(0.0, clock.wall_until(self._next_event())))
 
     def _run_lockstep(self) -> None:
         clock = self.clock
