@@ -119,20 +119,28 @@ def test_other_formations_converge(tmp_path: Path, name: str) -> None:
 
 
 def test_a_vehicle_that_never_answers_is_named(tmp_path: Path) -> None:
-    mission = tmp_path / "silent.yaml"
-    data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
-    data["vehicles"][1]["connection"] = "udpin:127.0.0.1:9"  # nobody sends from there
-    for v in data["vehicles"]:
-        if v["id"] != 2:
-            v["connection"] = "udpin:127.0.0.1:10"
-    mission.write_text(yaml.safe_dump(data))
-    proc = formation("gcs", str(mission), "--out", str(tmp_path / "run"), "--quiet",
-                     "--connect-timeout", "1")
+    """Vehicles 1 and 3 answer (a real vehicle_sim); vehicle 2 never does."""
+    from gcs.sitl import free_port_range
+    from tests.simproc import spawn_vehicles
+
+    silent_port = free_port_range(1)
+    with spawn_vehicles(count=2, extra_args=["--sysids", "1,3"]) as sim:
+        data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
+        urls = {1: f"udpin:127.0.0.1:{sim.target_ports[0]}",
+                2: f"udpin:127.0.0.1:{silent_port}",
+                3: f"udpin:127.0.0.1:{sim.target_ports[1]}"}
+        for v in data["vehicles"]:
+            v["connection"] = urls[v["id"]]
+        mission = tmp_path / "silent.yaml"
+        mission.write_text(yaml.safe_dump(data))
+        proc = formation("gcs", str(mission), "--out", str(tmp_path / "run"), "--quiet",
+                         "--connect-timeout", "2")
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, proc.stderr
-    assert "vehicle 2 at udpin:127.0.0.1:9" in lines[0]
+    assert f"vehicle 2 at udpin:127.0.0.1:{silent_port}" in lines[0]
+    assert "vehicle 1" not in lines[0] and "vehicle 3" not in lines[0]
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "vehicle_lost"
 
 
