@@ -131,8 +131,8 @@ def cmd_check(args: argparse.Namespace) -> int:
     for i in graph.vertices:
         pos, akp, akd = mission.gains_for(i)
         print(
-            f"  agent {i}: kp {list(pos.kp)} kd {list(pos.kd)}  attitude kp {list(akp)} "
-            f"kd {list(akd)}"
+            f"  agent {i}: kp {_vec(pos.kp)} kd {_vec(pos.kd)}  attitude kp {_vec(akp)} "
+            f"kd {_vec(akd)}"
         )
     uniq = np.unique(np.round(eig, 6))
     print(
@@ -141,6 +141,10 @@ def cmd_check(args: argparse.Namespace) -> int:
     )
     print(f"stable: max real part {eig.real.max():+.4f} < 0")
     return 0
+
+
+def _vec(v: np.ndarray) -> str:
+    return "[" + ", ".join(f"{x:g}" for x in np.asarray(v, dtype=float)) + "]"
 
 
 def cmd_plot(args: argparse.Namespace) -> int:

@@ -348,6 +348,11 @@ class VehicleParams(_Block):
     max_thrust: Positive | None = Field(
         None, description="Collective thrust at full throttle, N (> m g). Default: simulator's."
     )
+    origins: Literal["shared", "distinct"] = Field(
+        "shared",
+        description="Local NED origin each spawned vehicle reports: 'shared' (default) the "
+        "mission origin; 'distinct' the point under its own start, as separate autopilots have.",
+    )
 
 
 class Takeoff(_Block):

@@ -90,7 +90,9 @@ def _vehicles(mission: Mission, clock: str, speed: float) -> Iterator[SimProcess
         yield None
         return
     o = mission.origin
-    with spawn_vehicles(spawned, clock, speed, (o.lat, o.lon, o.alt), _sim_params(mission)) as sim:
+    distinct = mission.vehicle.origins == "distinct"
+    home = (o.lat, o.lon, o.alt)
+    with spawn_vehicles(spawned, clock, speed, home, _sim_params(mission), distinct) as sim:
         yield sim
 
 
