@@ -15,9 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-import random
 import select
-import socket
 import subprocess
 import sys
 import time
@@ -29,32 +27,11 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-HOST = "127.0.0.1"
+from gcs.sitl import HOST, free_port_range
+
 STATION_SYSID = 255
 STATION_COMPID = 190
 START_TIMEOUT_S = 20.0
-
-
-def _free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind((HOST, port))
-        except OSError:
-            return False
-    return True
-
-
-def free_port_range(count: int, avoid: Sequence[range] = ()) -> int:
-    """A base port with base .. base + count - 1 free for UDP on loopback."""
-    rng = random.Random()
-    for _ in range(500):
-        base = rng.randrange(20000, 60000 - count)
-        span = range(base, base + count)
-        if any(p in r for r in avoid for p in span):
-            continue
-        if all(_free(p) for p in span):
-            return base
-    raise OSError(f"no {count} consecutive free UDP ports on {HOST}")
 
 
 @dataclass
