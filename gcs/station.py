@@ -118,6 +118,16 @@ class Station:
         self.failsafes: list[dict[str, object]] = []
         self.armed_once = False
         self.last_t = 0.0  # mission time of the latest tick, s
+        network.on_message = self._on_message
+
+    def _event(self, text: str) -> None:
+        if self.recorder is not None:
+            self.recorder.event(self.last_t, text)
+
+    def _on_message(self, sysid: int, msg: mavlink.MAVLink_message) -> None:
+        """Vehicles' STATUSTEXT (mode changes, failsafes) go into the record's events."""
+        if msg.get_type() == "STATUSTEXT":
+            self._event(f"vehicle {sysid}: {msg.text}")
 
     # -- setup ----------------------------------------------------------------------------
 
@@ -302,7 +312,9 @@ class Station:
         if not lockstep:
             self.net.on_idle = stream
         self.profile.engage(self.net, sysids)
+        self._event(f"station: {self.profile.name} control mode engaged")
         self.profile.arm(self.net, sysids)
+        self._event("station: armed")
         self.armed_once = True
         self.net.on_idle = None
         for link in self.net.links.values():
@@ -369,8 +381,10 @@ class Station:
         sysids = list(self.net.links)
         if self.cfg.end_action == "hold":
             self.profile.hold(self.net, sysids)
+            self._event("station: end action hold")
             return
         self.profile.land(self.net, sysids)
+        self._event("station: end action land")
 
         def all_disarmed() -> bool:
             for link in self.net.links.values():
@@ -385,6 +399,7 @@ class Station:
                 if self.grant_ms >= deadline_ms:
                     raise StationStop("land_timeout", "vehicles did not land and disarm in time")
                 self._grant(self.grant_ms + 100)
+                self.last_t += 0.1
         elif not self.net.wait_for(all_disarmed, self.cfg.land_timeout / self.cfg.speed):
             raise StationStop("land_timeout", "vehicles did not land and disarm in time")
 
