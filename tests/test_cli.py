@@ -1,0 +1,56 @@
+"""The `formation` command's own behaviour: one-line errors with exit code 2, schema, check."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.test_flight import MISSIONS, formation
+
+
+def _one_line_error(proc: subprocess.CompletedProcess[str], *fragments: str) -> None:
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]
+
+
+@pytest.mark.parametrize("command", ["run", "check", "gcs"])
+def test_a_malformed_mission_is_one_line_and_exit_2(tmp_path: Path, command: str) -> None:
+    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    data["gains"]["position"]["kp"] = -1.0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    out = tmp_path / "run"
+    proc = formation(command, str(bad), *(["--out", str(out)] if command != "check" else []))
+    _one_line_error(proc, str(bad), "gains.position.kp")
+    assert not out.exists()  # nothing started, nothing half-written
+
+
+def test_bad_options_and_folders_are_one_line(tmp_path: Path) -> None:
+    mission = str(MISSIONS / "paper_lemniscate.yaml")
+    _one_line_error(formation("run", mission, "--duration", "0"), "--duration")
+    _one_line_error(formation("run", mission, "--speed", "-2"), "--speed")
+    _one_line_error(formation("plot", str(tmp_path)), str(tmp_path), "log.csv")
+    _one_line_error(formation("check", str(tmp_path / "missing.yaml")), "missing.yaml")
+
+
+def test_schema_is_json_for_editors() -> None:
+    proc = formation("schema")
+    assert proc.returncode == 0
+    schema = json.loads(proc.stdout)
+    assert {"vehicles", "leader", "formation", "trajectory"} <= set(schema["properties"])
+    assert schema.get("additionalProperties") is False
+
+
+def test_check_prints_graph_and_eigenvalues() -> None:
+    proc = formation("check", str(MISSIONS / "chain.yaml"))
+    assert proc.returncode == 0, proc.stderr
+    assert "Laplacian (8):" in proc.stdout
+    assert "-0.5000+0.8660j" in proc.stdout
