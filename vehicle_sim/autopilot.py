@@ -6,9 +6,15 @@ nothing). Every timeout is in vehicle time (s).
 
 Modes (PX4 custom_mode = main << 16 | sub << 24): POSCTL and AUTO.LOITER hold position when
 armed and airborne, AUTO.LAND descends and disarms COM_DISARM_LAND s after touchdown, OFFBOARD
-flies the SET_ATTITUDE_TARGET stream. Offboard loss (no accepted setpoint for COM_OF_LOSS_T s
-in OFFBOARD, armed) is a failsafe chosen by COM_OBL_RC_ACT, reported as system_status CRITICAL
-until the next accepted mode command.
+flies the SET_ATTITUDE_TARGET stream, AUTO.TAKEOFF (only when the owner can climb: the
+``takeoff`` callback) climbs MIS_TAKEOFF_ALT m from where it is armed and holds there. Offboard
+loss (no accepted setpoint for COM_OF_LOSS_T s in OFFBOARD, armed) is a failsafe chosen by
+COM_OBL_RC_ACT, reported as system_status CRITICAL until the next accepted mode command.
+
+Navigation commands as PX4's commander takes them (:meth:`Autopilot.command`):
+MAV_CMD_NAV_LAND lands where the vehicle is (MAVSDK ``action.land``), MAV_CMD_NAV_TAKEOFF
+switches to AUTO.TAKEOFF (MAVSDK ``action.takeoff``; its altitude param7 is ignored, the climb
+is MIS_TAKEOFF_ALT, as PX4 does for the NaN that MAVSDK sends).
 """
 
 from __future__ import annotations
@@ -33,14 +39,16 @@ class Mode(IntEnum):
     """Supported PX4 modes as HEARTBEAT custom_mode values."""
 
     POSCTL = 3 << 16
+    AUTO_TAKEOFF = (4 << 16) | (2 << 24)
     AUTO_LOITER = (4 << 16) | (3 << 24)
     AUTO_LAND = (4 << 16) | (6 << 24)
     OFFBOARD = 6 << 16
 
     @property
     def label(self) -> str:
-        return {Mode.POSCTL: "POSCTL", Mode.AUTO_LOITER: "AUTO.LOITER",
-                Mode.AUTO_LAND: "AUTO.LAND", Mode.OFFBOARD: "OFFBOARD"}[self]
+        return {Mode.POSCTL: "POSCTL", Mode.AUTO_TAKEOFF: "AUTO.TAKEOFF",
+                Mode.AUTO_LOITER: "AUTO.LOITER", Mode.AUTO_LAND: "AUTO.LAND",
+                Mode.OFFBOARD: "OFFBOARD"}[self]
 
 
 HOLD_MODES = (Mode.POSCTL, Mode.AUTO_LOITER)
@@ -62,7 +70,10 @@ class Autopilot:
     """Mode, arming and failsafe state of one vehicle.
 
     ``notify(severity, text)`` receives STATUSTEXT-worthy events; ``capture(landing)`` asks
-    the owner to hold (or land from) the vehicle's current position now.
+    the owner to hold (or land from) the vehicle's current position now; ``takeoff(height)``,
+    if given, to climb ``height`` m straight up from the current position and hold there.
+    Without ``takeoff`` the vehicle has no AUTO.TAKEOFF (the mode and MAV_CMD_NAV_TAKEOFF are
+    unsupported).
     """
 
     def __init__(
@@ -70,10 +81,12 @@ class Autopilot:
         params: ParamTable,
         notify: Callable[[int, str], None],
         capture: Callable[[bool], None],
+        takeoff: Callable[[float], None] | None = None,
     ) -> None:
         self.params = params
         self._notify = notify
         self._capture = capture
+        self._takeoff = takeoff
         self.mode = Mode.AUTO_LOITER
         self.armed = False
         self.failsafe = False
@@ -132,6 +145,8 @@ class Autopilot:
             new = Mode(mode)
         except ValueError:
             return M.MAV_RESULT_UNSUPPORTED
+        if new == Mode.AUTO_TAKEOFF and self._takeoff is None:
+            return M.MAV_RESULT_UNSUPPORTED
         if new == Mode.OFFBOARD and not self.stream_alive(t):
             self._notify(M.MAV_SEVERITY_WARNING, "Switching to OFFBOARD denied: no setpoints")
             return M.MAV_RESULT_TEMPORARILY_REJECTED
@@ -143,9 +158,37 @@ class Autopilot:
 
     def _enter(self, mode: Mode) -> None:
         self.mode = mode
-        if mode in HOLD_MODES or mode == Mode.AUTO_LAND:
+        if mode == Mode.AUTO_TAKEOFF:
+            if self.armed:
+                self._begin_takeoff()
+        elif mode in HOLD_MODES or mode == Mode.AUTO_LAND:
             self._capture(mode == Mode.AUTO_LAND)
         self._notify(M.MAV_SEVERITY_INFO, f"Mode: {mode.label}")
+
+    def _begin_takeoff(self) -> None:
+        """Climb MIS_TAKEOFF_ALT m from here (armed; entered disarmed, arming starts it)."""
+        assert self._takeoff is not None
+        self._takeoff(self.params["MIS_TAKEOFF_ALT"])
+
+    def command(self, command: int, p: list[float], t: float, landed: bool) -> int | None:
+        """A navigation COMMAND_LONG/COMMAND_INT (params ``p[0..6]``, NaN where unused) at
+        vehicle time ``t`` s; the MAV_RESULT, or None for a command this autopilot does not
+        know (the caller answers UNSUPPORTED)."""
+        if command == M.MAV_CMD_NAV_LAND:
+            # PX4: "land at the current position" whatever the position params say.
+            result = self.set_mode(Mode.AUTO_LAND, t)
+            if result == M.MAV_RESULT_ACCEPTED:
+                self._notify(M.MAV_SEVERITY_INFO, "Landing at current position")
+            return result
+        if command == M.MAV_CMD_NAV_TAKEOFF:
+            if self._takeoff is None:
+                return M.MAV_RESULT_UNSUPPORTED
+            if self.armed and not landed:
+                # Already flying: PX4 climbs only if below the take-off altitude; here the
+                # vehicle holds where it is (the altitude above home is not known here).
+                return self.set_mode(Mode.AUTO_LOITER, t)
+            return self.set_mode(Mode.AUTO_TAKEOFF, t)
+        return None
 
     def arm_disarm(self, param1: float, param2: float, t: float, landed: bool) -> int:
         """MAV_CMD_COMPONENT_ARM_DISARM: param1 1 arm / 0 disarm, param2 21196 forces."""
@@ -178,7 +221,9 @@ class Autopilot:
         self._armed_t = t
         self._flown = not landed
         self._landed_since = t if landed else None
-        if self.mode != Mode.OFFBOARD:
+        if self.mode == Mode.AUTO_TAKEOFF:
+            self._begin_takeoff()
+        elif self.mode != Mode.OFFBOARD:
             self._capture(self.mode == Mode.AUTO_LAND)
         self._notify(M.MAV_SEVERITY_INFO, "Armed" + (" (forced)" if force else ""))
         return M.MAV_RESULT_ACCEPTED

@@ -81,6 +81,7 @@ def default_specs(params: VehicleParams, sysid: int) -> list[ParamSpec]:
         ParamSpec("MPC_Z_VEL_MAX_UP", f, 3.0, 0.1, 8.0, "Hold: climb speed limit, m/s"),
         ParamSpec("MPC_Z_VEL_MAX_DN", f, 1.5, 0.1, 4.0, "Hold: descent speed limit, m/s"),
         ParamSpec("MPC_TILTMAX_AIR", f, 45.0, 20.0, 89.0, "Hold: tilt limit, deg"),
+        ParamSpec("MIS_TAKEOFF_ALT", f, 2.5, 0.5, 100.0, "AUTO.TAKEOFF climb, m above arming"),
         ParamSpec("COM_OF_LOSS_T", f, 1.0, 0.0, 60.0, "Offboard loss timeout, s (vehicle time)"),
         ParamSpec("COM_OBL_RC_ACT", i, 0, 0, 7, "Offboard loss action: 0/5 hold, 4 land, 7 disarm"),
         ParamSpec("COM_DISARM_LAND", f, 2.0, -1.0, 20.0, "Disarm after landing, s (<0: never)"),
