@@ -268,13 +268,18 @@ class Station:
                 airborne = m.state.position[2] > 0.2
                 est.update(self.dt, target.thrust, -imu.zacc, airborne)
 
-    def send(self, t_ms: int, idle: bool = False) -> None:
-        """SET_ATTITUDE_TARGET to every vehicle (thrust 0 while not yet flying)."""
+    def send(self, idle: bool = False) -> None:
+        """SET_ATTITUDE_TARGET to every vehicle (thrust 0 while not yet flying).
+
+        Each setpoint is stamped with the vehicle time of the telemetry it was computed from
+        (that vehicle's own clock), so that its receiver can tell sample spacing from link
+        jitter."""
         for sysid, target in self.targets.items():
-            q = target.q
-            rates = target.body_rates
-            self.net.links[sysid].mav.set_attitude_target_send(
-                t_ms,
+            link = self.net.links[sysid]
+            lp = link.latest.get("LOCAL_POSITION_NED")
+            q, rates = target.q, target.body_rates
+            link.mav.set_attitude_target_send(
+                lp.time_boot_ms if lp is not None else 0,
                 sysid,
                 1,
                 0,
@@ -294,18 +299,17 @@ class Station:
         self.connect()
         meas = self.measure()
         self.compute(meas)
-        self._idle_t_ms = self.grant_ms
 
         def stream() -> None:
             # keeps the proof-of-life stream going while commands wait for their ACKs
             now = time.monotonic()
             if now >= self._next_idle:
                 self._next_idle = now + self.dt / self.cfg.speed
-                self.send(self._stream_ms(), idle=True)
+                self.send(idle=True)
 
         self._next_idle = 0.0
         if self.profile.stream_before_engage:
-            self.send(self.grant_ms, idle=True)
+            self.send(idle=True)
             if not lockstep:
                 self.net.on_idle = stream
                 self.net.wait_for(lambda: False, 0.5)
@@ -327,14 +331,9 @@ class Station:
         self.end(lockstep)
         return samples
 
-    def _stream_ms(self) -> int:
-        lp = next(iter(self.net.links.values())).latest.get("LOCAL_POSITION_NED")
-        return lp.time_boot_ms if lp is not None else 0
-
     def fly(self, meas: dict[int, Measurement], lockstep: bool) -> dict[int, AgentSample]:
         steps = round(self.cfg.duration * self.cfg.rate_hz)
         wall0 = time.monotonic()
-        next_tick = wall0
         samples: dict[int, AgentSample] = {}
         for k in range(steps + 1):
             self._check_vehicles(lockstep)
@@ -348,17 +347,29 @@ class Station:
                 self.progress(Progress(t, time.monotonic() - wall0, worst, "fly"))
             if k == steps:
                 break
-            stamp = self.grant_ms if lockstep else self._stream_ms()
-            self.send(stamp)
+            self.send()
             if lockstep:
                 self._grant(self.grant_ms + self.dt_ms)
             else:
-                next_tick += self.dt / self.cfg.speed
-                self.net.wait_for(lambda: False, max(0.0, next_tick - time.monotonic()))
-                self.net.poll()
+                self._wait_next_sample(meas)
             meas = self.measure()
             self._update_estimates(meas)
         return samples
+
+    def _wait_next_sample(self, meas: dict[int, Measurement]) -> None:
+        """Realtime: tick on the vehicles' own clocks. Wait until every vehicle's position is
+        stamped at least one period after the one just used (each vehicle on its own clock),
+        or for 3 periods of wall time at most (then fly with the freshest there is)."""
+        due = {s: round(1000 * m.time) + self.dt_ms for s, m in meas.items()}
+
+        def fresh() -> bool:
+            for sysid, link in self.net.links.items():
+                lp = link.latest.get("LOCAL_POSITION_NED")
+                if lp is None or lp.time_boot_ms < due[sysid]:
+                    return False
+            return True
+
+        self.net.wait_for(fresh, 3.0 * self.dt / self.cfg.speed, poll_interval=0.001)
 
     def _check_vehicles(self, lockstep: bool) -> None:
         for sysid, link in self.net.links.items():
