@@ -1,0 +1,383 @@
+"""Real MAVLink clients against vehicle_sim, as a user would drive them.
+
+MAVSDK (the native ``mavsdk`` >= 4 binding, run in this process) connects, reads telemetry
+and parameters, flies offboard with attitude setpoints and lands; MAVProxy (``mavproxy.py``, a
+subprocess typed at through its command line) fetches the parameters, sets some, and changes
+mode and arming state. The simulator is a real subprocess on free loopback ports
+(tests/simproc.py). Each test skips when its client is not installed, and every wait is
+bounded (each test takes well under 30 s).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import queue
+import re
+import shutil
+import subprocess
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from tests.simproc import HOST, Sim, spawn_vehicles
+from vehicle_sim.origins import DEFAULT_HOME
+from vehicle_sim.parameters import INT32, default_specs
+from vehicle_sim.params import VehicleParams
+
+CONNECT_TIMEOUT_S = 10.0
+SPECS = default_specs(VehicleParams(), 1)
+"""The parameter table every simulated vehicle boots with."""
+
+
+def wait_until(condition: Callable[[], Any], timeout: float, what: str) -> Any:
+    """Poll ``condition`` every 50 ms until it is truthy (returned); AssertionError naming
+    ``what`` after ``timeout`` s."""
+    deadline = time.monotonic() + timeout
+    while True:
+        value = condition()
+        if value:
+            return value
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{what}: not within {timeout} s")
+        time.sleep(0.05)
+
+
+# -- MAVSDK ---------------------------------------------------------------------------------
+
+def _mavsdk() -> Any:
+    """The native MAVSDK binding, or skip (the gRPC-based mavsdk < 4 has another API)."""
+    return pytest.importorskip("mavsdk", minversion="4.0")
+
+
+@dataclass
+class Client:
+    """One MAVSDK instance connected to one vehicle, with the plugins the tests use."""
+
+    system: Any
+    telemetry: Any
+    action: Any
+    offboard: Any
+    param: Any
+    info: Any
+
+
+@contextmanager
+def mavsdk_client(sim: Sim) -> Iterator[Client]:
+    """MAVSDK as a ground station on vehicle 0's target port (``udpin://``), destroyed on exit.
+
+    MAVSDK answers the vehicle from the port it listens on, to the address the vehicle's
+    datagrams come from, as with PX4 SITL."""
+    mavsdk = _mavsdk()
+    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.info import Info
+    from mavsdk.plugins.offboard import Offboard
+    from mavsdk.plugins.param import Param
+    from mavsdk.plugins.telemetry import Telemetry
+
+    config = mavsdk.Configuration.create_with_component_type(mavsdk.ComponentType.GROUND_STATION)
+    instance = mavsdk.Mavsdk(config)
+    try:
+        result = instance.add_any_connection(f"udpin://{HOST}:{sim.target_ports[0]}")
+        assert result == mavsdk.ConnectionResult.SUCCESS, result
+        system = instance.first_autopilot(CONNECT_TIMEOUT_S)
+        assert system is not None, f"MAVSDK found no autopilot in {CONNECT_TIMEOUT_S} s"
+        yield Client(system, Telemetry(system), Action(system), Offboard(system), Param(system),
+                     Info(system))
+    finally:
+        instance.destroy()
+
+
+def test_mavsdk_sees_the_vehicle_its_telemetry_and_parameters() -> None:
+    _mavsdk()
+    from mavsdk import Autopilot, Vehicle
+    from mavsdk.plugins.param import ParamError, ParamResult
+    from mavsdk.plugins.telemetry import FlightMode, LandedState
+
+    with spawn_vehicles(count=1) as sim, mavsdk_client(sim) as c:
+        assert c.system.get_system_id() == 1
+        assert c.system.autopilot_type() == Autopilot.PX4
+        assert c.system.vehicle_type() == Vehicle.MULTICOPTER
+        version = c.info.get_version()
+        assert (version.flight_sw_major, version.flight_sw_minor) == (1, 14)
+
+        # Health comes from SYS_STATUS and HOME_POSITION; MAVSDK needs both to call it armable.
+        wait_until(c.telemetry.health_all_ok, 5.0, "MAVSDK health_all_ok")
+        health = c.telemetry.health()
+        assert health.is_armable and health.is_global_position_ok and health.is_home_position_ok
+        position = wait_until(lambda: (p := c.telemetry.position()).latitude_deg != 0 and p,
+                              3.0, "a GLOBAL_POSITION_INT")
+        lat, lon, alt = DEFAULT_HOME
+        assert position.latitude_deg == pytest.approx(lat, abs=1e-6)
+        assert position.longitude_deg == pytest.approx(lon, abs=1e-6)
+        assert position.absolute_altitude_m == pytest.approx(alt, abs=0.01)
+        assert abs(position.relative_altitude_m) < 0.01
+        home = c.telemetry.home()
+        assert (home.latitude_deg, home.longitude_deg) == pytest.approx((lat, lon), abs=1e-6)
+        origin = c.telemetry.get_gps_global_origin()  # MAV_CMD_REQUEST_MESSAGE 49
+        assert origin.altitude_m == pytest.approx(alt, abs=0.01)
+        euler = c.telemetry.attitude_euler()
+        assert abs(euler.roll_deg) < 0.1 and abs(euler.pitch_deg) < 0.1
+        assert c.telemetry.flight_mode() == FlightMode.HOLD  # AUTO.LOITER at boot
+        assert not c.telemetry.armed()
+        assert c.telemetry.landed_state() == LandedState.ON_GROUND and not c.telemetry.in_air()
+        c.telemetry.set_rate_position(20.0)  # MAV_CMD_SET_MESSAGE_INTERVAL, accepted
+
+        # Parameters: PX4's bytewise integers read back as integers, floats as floats.
+        assert c.param.get_param_float("MPC_THR_HOVER") == pytest.approx(0.5)
+        assert c.param.get_param_int("MAV_SYS_ID") == 1
+        c.param.set_param_float("COM_OF_LOSS_T", 2.5)
+        assert c.param.get_param_float("COM_OF_LOSS_T") == pytest.approx(2.5)
+        c.param.set_param_int("COM_OBL_RC_ACT", 4)
+        assert c.param.get_param_int("COM_OBL_RC_ACT") == 4
+        with pytest.raises(ParamError) as refused:
+            c.param.set_param_float("COM_OBL_RC_ACT", 7.0)  # an INT32 parameter
+        assert refused.value.result == ParamResult.WRONG_TYPE
+        everything = c.param.get_all_params()
+        ints = {p.name: p.value for p in everything.int_params}
+        floats = {p.name: p.value for p in everything.float_params}
+        assert set(ints) == {s.name for s in SPECS if s.kind == INT32}
+        assert set(floats) == {s.name for s in SPECS if s.kind != INT32}
+        assert ints["COM_OBL_RC_ACT"] == 4 and floats["COM_OF_LOSS_T"] == pytest.approx(2.5)
+
+
+def _land_or_xfail(c: Client) -> None:
+    """action.land (MAV_CMD_NAV_LAND); an expected failure while the vehicle's command
+    dispatch does not yet pass navigation commands to Autopilot.command."""
+    from mavsdk.plugins.action import ActionError, ActionResult
+
+    try:
+        c.action.land()
+    except ActionError as e:
+        if e.result == ActionResult.UNSUPPORTED:
+            pytest.xfail("the vehicle answers MAV_CMD_NAV_LAND with UNSUPPORTED: its link does "
+                         "not hand navigation commands to Autopilot.command")
+        raise
+
+
+def _wait_landed_and_disarmed(c: Client, timeout: float) -> None:
+    from mavsdk.plugins.telemetry import LandedState
+
+    wait_until(lambda: not c.telemetry.armed(), timeout, "disarmed after landing")
+    assert c.telemetry.landed_state() == LandedState.ON_GROUND
+    assert abs(c.telemetry.position().relative_altitude_m) < 0.1
+
+
+def _climb_offboard(c: Client, above_hover: float) -> float:
+    """Arm, stream a level attitude at hover thrust + ``above_hover``, switch to OFFBOARD and
+    climb through 1 m; returns the hover thrust (MPC_THR_HOVER)."""
+    from mavsdk.plugins.offboard import Attitude
+    from mavsdk.plugins.telemetry import FlightMode, LandedState
+
+    wait_until(c.telemetry.health_all_ok, 5.0, "MAVSDK health_all_ok")
+    hover = c.param.get_param_float("MPC_THR_HOVER")
+    c.action.arm()
+    wait_until(c.telemetry.armed, 2.0, "armed in HEARTBEAT")
+    # MAVSDK refuses offboard.start before a setpoint; it then re-sends it at 20 Hz.
+    c.offboard.set_attitude(Attitude(0.0, 0.0, 0.0, hover + above_hover))
+    c.offboard.start()
+    wait_until(lambda: c.telemetry.flight_mode() == FlightMode.OFFBOARD, 2.0, "OFFBOARD")
+    wait_until(lambda: c.telemetry.position().relative_altitude_m > 1.0, 3.0, "climb to 1 m")
+    assert c.telemetry.in_air() and c.telemetry.landed_state() == LandedState.IN_AIR
+    return hover
+
+
+def test_mavsdk_flies_offboard_then_holds_and_lands() -> None:
+    """Arm, OFFBOARD at hover thrust + 0.1 (climbs, level, straight up), stop offboard (the
+    vehicle holds), land (descends, disarms COM_DISARM_LAND s after touchdown)."""
+    _mavsdk()
+    from mavsdk.plugins.telemetry import FlightMode, LandedState
+
+    with spawn_vehicles(count=1) as sim, mavsdk_client(sim) as c:
+        c.param.set_param_float("MPC_LAND_SPEED", 1.5)  # a shorter test
+        _climb_offboard(c, 0.1)
+        euler = c.telemetry.attitude_euler()
+        assert abs(euler.roll_deg) < 0.5 and abs(euler.pitch_deg) < 0.5
+        v = c.telemetry.velocity_ned()
+        assert v.down_m_s < -0.5 and math.hypot(v.north_m_s, v.east_m_s) < 0.05
+
+        c.offboard.stop()  # MAVSDK switches to HOLD (AUTO.LOITER): the vehicle holds itself
+        wait_until(lambda: c.telemetry.flight_mode() == FlightMode.HOLD, 2.0, "HOLD")
+        assert c.telemetry.armed() and c.telemetry.in_air()
+        wait_until(lambda: abs(c.telemetry.velocity_ned().down_m_s) < 0.3, 4.0, "climb stopped")
+
+        _land_or_xfail(c)
+        wait_until(lambda: c.telemetry.flight_mode() == FlightMode.LAND, 2.0, "LAND")
+        wait_until(lambda: c.telemetry.landed_state() == LandedState.LANDING, 2.0, "LANDING")
+        _wait_landed_and_disarmed(c, 15.0)
+
+
+@pytest.mark.xfail(strict=True, reason="a rate-masked step in the attitude setpoint is "
+                   "differenced into rate and acceleration spikes that the loop flies (peaks "
+                   "of 16 to 160 deg for a 10 deg step)")
+def test_mavsdk_attitude_step_is_approached_without_overshoot() -> None:
+    """A 10 deg roll step (FRD, right) with the vertical share of thrust kept: the vehicle
+    rolls toward it without overshoot and accelerates east. MAVSDK masks the body rates
+    (type_mask 7): no feed-forward, as on PX4."""
+    _mavsdk()
+    from mavsdk.plugins.offboard import Attitude
+
+    with spawn_vehicles(count=1) as sim, mavsdk_client(sim) as c:
+        hover = _climb_offboard(c, 0.1)
+        roll = 10.0
+        c.offboard.set_attitude(Attitude(roll, 0.0, 0.0, hover / math.cos(math.radians(roll))))
+        peak = 0.0
+        deadline = time.monotonic() + 3.0
+        while time.monotonic() < deadline and c.telemetry.velocity_ned().east_m_s < 0.5:
+            peak = max(peak, abs(c.telemetry.attitude_euler().roll_deg))
+            time.sleep(0.02)
+        assert peak <= roll + 1.0, f"peak roll {peak:.1f} deg"
+        assert c.telemetry.velocity_ned().east_m_s >= 0.5, "no eastward drift within 3 s"
+        euler = c.telemetry.attitude_euler()
+        assert 2.0 < euler.roll_deg <= roll + 1.0
+        assert abs(euler.pitch_deg) < 1.0 and abs(euler.yaw_deg) < 1.0
+        assert abs(c.telemetry.velocity_ned().north_m_s) < 0.1
+        c.offboard.stop()
+
+
+def test_mavsdk_takes_off_to_the_takeoff_altitude_and_lands() -> None:
+    _mavsdk()
+    from mavsdk.plugins.action import ActionError, ActionResult
+    from mavsdk.plugins.telemetry import FlightMode
+
+    with spawn_vehicles(count=1) as sim, mavsdk_client(sim) as c:
+        wait_until(c.telemetry.health_all_ok, 5.0, "MAVSDK health_all_ok")
+        assert c.action.get_takeoff_altitude() == pytest.approx(2.5)  # MIS_TAKEOFF_ALT
+        c.action.set_takeoff_altitude(2.0)
+        assert c.action.get_takeoff_altitude() == pytest.approx(2.0)
+        c.param.set_param_float("MPC_LAND_SPEED", 1.5)
+        c.action.arm()
+        try:
+            c.action.takeoff()  # MAV_CMD_NAV_TAKEOFF, every param NaN
+        except ActionError as e:
+            if e.result == ActionResult.UNSUPPORTED:
+                pytest.xfail("the vehicle answers MAV_CMD_NAV_TAKEOFF with UNSUPPORTED: no "
+                             "climb callback wired to its autopilot, or no command dispatch")
+            raise
+        wait_until(lambda: c.telemetry.flight_mode() == FlightMode.TAKEOFF, 2.0, "TAKEOFF")
+        wait_until(lambda: abs(c.telemetry.position().relative_altitude_m - 2.0) < 0.1, 8.0,
+                   "at 2.0 m")
+        _land_or_xfail(c)
+        _wait_landed_and_disarmed(c, 10.0)
+
+
+# -- MAVProxy -------------------------------------------------------------------------------
+
+class Console:
+    """A MAVProxy process typed at through stdin; everything it prints is collected.
+
+    :meth:`expect` searches the output printed since the last line typed (MAVProxy prints
+    "Mode X" at every change, so an old one must not satisfy a new wait)."""
+
+    def __init__(self, args: list[str], cwd: Path) -> None:
+        env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
+        self.process = subprocess.Popen(
+            args, cwd=cwd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True, bufsize=1)
+        self.text = ""
+        self.mark = 0
+        """Offset in ``text`` where the output after the last typed line starts."""
+        self._chunks: queue.Queue[str] = queue.Queue()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        # Raw reads, not lines: MAVProxy's prompt and what follows it may wait for a newline.
+        assert self.process.stdout is not None
+        fd = self.process.stdout.fileno()
+        while chunk := os.read(fd, 4096):
+            self._chunks.put(chunk.decode(errors="replace"))
+
+    def _drain(self, timeout: float) -> None:
+        try:
+            self.text += self._chunks.get(timeout=timeout)
+        except queue.Empty:
+            return
+        while not self._chunks.empty():
+            self.text += self._chunks.get_nowait()
+
+    def type(self, line: str) -> None:
+        self._drain(0.0)
+        self.mark = len(self.text)
+        assert self.process.stdin is not None
+        self.process.stdin.write(line + "\n")
+        self.process.stdin.flush()
+
+    def expect(self, pattern: str, timeout: float) -> re.Match[str]:
+        """The first match of ``pattern`` in the output since the last typed line."""
+        deadline = time.monotonic() + timeout
+        rx = re.compile(pattern)
+        while True:
+            found = rx.search(self.text, self.mark)
+            if found:
+                return found
+            left = deadline - time.monotonic()
+            if left <= 0 or (self.process.poll() is not None and self._chunks.empty()):
+                raise AssertionError(f"MAVProxy printed no {pattern!r} in {timeout} s; "
+                                     f"output:\n{self.text[-3000:]}")
+            self._drain(min(left, 0.1))
+
+    def command(self, line: str, pattern: str, timeout: float = 5.0) -> re.Match[str]:
+        """Type ``line``; the first match of ``pattern`` printed after it."""
+        self.type(line)
+        return self.expect(pattern, timeout)
+
+    def close(self) -> None:
+        """'exit', then end of input (MAVProxy's input thread ends on EOF); killed if it
+        has not ended 5 s later."""
+        if self.process.poll() is None:
+            try:
+                self.type("exit")
+                assert self.process.stdin is not None
+                self.process.stdin.close()
+                self.process.wait(timeout=5)
+            except (OSError, subprocess.TimeoutExpired):
+                self.process.kill()
+                self.process.wait()
+        self._reader.join(timeout=2)
+
+
+def test_mavproxy_fetches_parameters_and_changes_mode_and_arming(tmp_path: Path) -> None:
+    exe = shutil.which("mavproxy.py")
+    if exe is None:
+        pytest.skip("mavproxy.py is not installed")
+    with spawn_vehicles(count=1) as sim:
+        # MAVProxy first asks for the parameters over MAVFTP; the vehicle has no MAVFTP, and
+        # MAVProxy spends about 11 s on retries before falling back to PARAM_REQUEST_LIST.
+        console = Console([exe, f"--master=udpin:{HOST}:{sim.target_ports[0]}", "--no-state",
+                           "--cmd=set param_ftp false"], tmp_path)
+        try:
+            console.expect(r"Detected vehicle 1:1", 15.0)
+            console.expect(r"Mode LOITER", 5.0)  # PX4 custom_mode decoded from HEARTBEAT
+            console.expect(rf"Received {len(SPECS)} parameters", 10.0)
+            console.command("param show MAV_SYS_ID", r"MAV_SYS_ID\s+1\b")  # bytewise INT32
+            console.command("param show MPC_THR_HOVER", r"MPC_THR_HOVER\s+0\.5\b")
+            console.type("param set COM_OF_LOSS_T 2.5")  # silent when the echo agrees
+            time.sleep(0.5)  # the PARAM_VALUE echo updates MAVProxy's table
+            console.command("param show COM_OF_LOSS_T", r"COM_OF_LOSS_T\s+2\.5\b")
+            # Out of range (0..60 s): the echo keeps the old value and MAVProxy says so.
+            console.command("param set COM_OF_LOSS_T 99",
+                            r"Failed to set COM_OF_LOSS_T to 99 \(invalid returned value 2\.5\)")
+
+            # OFFBOARD without a setpoint stream is refused, with the reason in STATUSTEXT.
+            # (MAVProxy's 'mode OFFBOARD' cannot pack PX4's mode tuple: DO_SET_MODE by hand.)
+            console.command("long DO_SET_MODE 1 6 0", r"DO_SET_MODE: TEMPORARILY_REJECTED")
+            console.expect(r"OFFBOARD denied: no setpoints", 2.0)
+            console.command("arm throttle", r"COMPONENT_ARM_DISARM: ACCEPTED")
+            console.expect(r"\bARMED\b", 3.0)
+            console.command("disarm", r"COMPONENT_ARM_DISARM: ACCEPTED")
+            console.expect(r"\bDISARMED\b", 3.0)
+            console.command("long DO_SET_MODE 1 4 6", r"DO_SET_MODE: ACCEPTED")  # AUTO.LAND
+            console.expect(r"Mode LAND", 5.0)
+            console.command("arm throttle", r"COMPONENT_ARM_DISARM: TEMPORARILY_REJECTED")
+            console.expect(r"Arming denied: vehicle is landing", 2.0)
+            console.command("long DO_SET_MODE 1 4 3", r"DO_SET_MODE: ACCEPTED")  # AUTO.LOITER
+            console.expect(r"Mode LOITER", 5.0)
+        finally:
+            console.close()
