@@ -1,4 +1,5 @@
-"""Real MAVLink clients against vehicle_sim, as a user would drive them.
+"""Real MAVLink clients against vehicle_sim, as a user would drive them, and the autopilot's
+side of the navigation commands they send.
 
 MAVSDK (the native ``mavsdk`` >= 4 binding, run in this process) connects, reads telemetry
 and parameters, flies offboard with attitude setpoints and lands; MAVProxy (``mavproxy.py``, a
@@ -25,12 +26,16 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from pymavlink.dialects.v20 import common as mavlink
 
 from tests.simproc import HOST, Sim, spawn_vehicles
+from vehicle_sim.autopilot import Autopilot, Mode, custom_mode
 from vehicle_sim.origins import DEFAULT_HOME
-from vehicle_sim.parameters import INT32, default_specs
+from vehicle_sim.parameters import INT32, ParamTable, default_specs
 from vehicle_sim.params import VehicleParams
 
+M = mavlink
+NAN = math.nan
 CONNECT_TIMEOUT_S = 10.0
 SPECS = default_specs(VehicleParams(), 1)
 """The parameter table every simulated vehicle boots with."""
@@ -47,6 +52,84 @@ def wait_until(condition: Callable[[], Any], timeout: float, what: str) -> Any:
         if time.monotonic() > deadline:
             raise AssertionError(f"{what}: not within {timeout} s")
         time.sleep(0.05)
+
+
+# -- the autopilot's side of the clients' navigation commands ---------------------------------
+
+@dataclass
+class Recorder:
+    """What an Autopilot asked its owner for: STATUSTEXTs, captures (landing?), climbs (m)."""
+
+    texts: list[str]
+    captures: list[bool]
+    climbs: list[float]
+
+
+def _autopilot(can_climb: bool = True) -> tuple[Autopilot, Recorder]:
+    rec = Recorder([], [], [])
+    ap = Autopilot(ParamTable(SPECS), lambda severity, text: rec.texts.append(text),
+                   rec.captures.append, rec.climbs.append if can_climb else None)
+    return ap, rec
+
+
+def _params(**given: float) -> list[float]:
+    """COMMAND_LONG params 1..7 as MAVSDK sends them: NaN where unused."""
+    p = [NAN] * 7
+    for k, v in given.items():
+        p[int(k[1:]) - 1] = v
+    return p
+
+
+def test_nav_land_lands_where_the_vehicle_is_whatever_the_position_params() -> None:
+    ap, rec = _autopilot()
+    assert ap.arm_disarm(1.0, NAN, 0.0, True) == M.MAV_RESULT_ACCEPTED
+    ap.tick(0.5, False)  # airborne
+    result = ap.command(M.MAV_CMD_NAV_LAND, _params(p5=47.0, p6=8.0, p7=500.0), 1.0, False)
+    assert result == M.MAV_RESULT_ACCEPTED
+    assert ap.mode == Mode.AUTO_LAND and ap.armed and rec.captures[-1] is True
+    assert rec.texts[-2:] == ["Mode: AUTO.LAND", "Landing at current position"]
+    assert ap.landed_state(False) == M.MAV_LANDED_STATE_LANDING
+    # Touchdown: disarmed COM_DISARM_LAND (2 s) later, on vehicle time.
+    ap.tick(3.0, True)
+    ap.tick(4.98, True)
+    assert ap.armed
+    ap.tick(5.0, True)
+    assert not ap.armed and rec.texts[-1] == "Disarmed (landed)"
+    # Landing on the ground and disarmed: accepted, and arming is refused while in it.
+    assert ap.command(M.MAV_CMD_NAV_LAND, _params(), 6.0, True) == M.MAV_RESULT_ACCEPTED
+    assert ap.arm_disarm(1.0, NAN, 6.5, True) == M.MAV_RESULT_TEMPORARILY_REJECTED
+
+
+def test_nav_takeoff_climbs_mis_takeoff_alt_once_armed() -> None:
+    assert custom_mode(4, 2) == 0x02040000 == Mode.AUTO_TAKEOFF
+    ap, rec = _autopilot()
+    assert ap.params.set("MIS_TAKEOFF_ALT", 4.0)
+    # Disarmed: the mode changes, nothing climbs until arming (PX4 takes off on arming).
+    result = ap.command(M.MAV_CMD_NAV_TAKEOFF, _params(p7=1234.0), 0.0, True)
+    assert result == M.MAV_RESULT_ACCEPTED and ap.mode == Mode.AUTO_TAKEOFF and rec.climbs == []
+    assert ap.custom_mode == 0x02040000 and rec.texts[-1] == "Mode: AUTO.TAKEOFF"
+    assert ap.arm_disarm(1.0, NAN, 1.0, True) == M.MAV_RESULT_ACCEPTED
+    assert rec.climbs == [4.0] and rec.captures == [] and ap.holds  # param7 ignored
+    # Armed on the ground (any mode): climbs at once.
+    ap2, rec2 = _autopilot()
+    ap2.arm_disarm(1.0, NAN, 0.0, True)
+    assert ap2.command(M.MAV_CMD_NAV_TAKEOFF, _params(), 0.5, True) == M.MAV_RESULT_ACCEPTED
+    assert rec2.climbs == [2.5] and ap2.mode == Mode.AUTO_TAKEOFF
+    # Already flying: holds where it is instead.
+    ap2.tick(1.0, False)
+    assert ap2.command(M.MAV_CMD_NAV_TAKEOFF, _params(), 2.0, False) == M.MAV_RESULT_ACCEPTED
+    assert ap2.mode == Mode.AUTO_LOITER and rec2.captures[-1] is False and rec2.climbs == [2.5]
+
+
+def test_without_a_climb_the_vehicle_has_no_takeoff_and_unknown_commands_are_not_its() -> None:
+    ap, rec = _autopilot(can_climb=False)
+    assert ap.command(M.MAV_CMD_NAV_TAKEOFF, _params(), 0.0, True) == M.MAV_RESULT_UNSUPPORTED
+    assert ap.set_mode(Mode.AUTO_TAKEOFF, 0.0) == M.MAV_RESULT_UNSUPPORTED
+    assert ap.mode == Mode.AUTO_LOITER and rec.texts == []
+    for command in (M.MAV_CMD_NAV_RETURN_TO_LAUNCH, M.MAV_CMD_DO_REPOSITION,
+                    M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN):
+        assert ap.command(command, _params(), 0.0, True) is None
+    assert ap.mode == Mode.AUTO_LOITER and not ap.armed
 
 
 # -- MAVSDK ---------------------------------------------------------------------------------
