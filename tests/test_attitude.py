@@ -2,12 +2,20 @@
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from vehicle_sim.attitude import AttitudeSetpoints, ComputedTorque, RatePid, wrap_angle
+from vehicle_sim.attitude import (
+    AttitudeSetpoints,
+    ComputedTorque,
+    RatePid,
+    euler_from_wxyz,
+    wrap_angle,
+)
 from vehicle_sim.dynamics import (
     PHYSICS_RATE_HZ,
     Fleet,
     body_rates_from_euler_rates,
+    euler_rates_from_body_rates,
     quaternion_from_euler,
 )
 from vehicle_sim.params import VehicleParams
@@ -97,6 +105,41 @@ def deviation_from_decay(times: np.ndarray, errors: np.ndarray, e0: float = 0.1)
 
 
 # AttitudeSetpoints ------------------------------------------------------------------------
+
+
+def test_closed_form_euler_equals_scipy() -> None:
+    """The per-setpoint conversion agrees with scipy's ZYX to 1e-12 rad: quaternions of any
+    norm and sign, pitch up to 89.9 deg, and the yaw = +-pi boundary."""
+    rng = np.random.default_rng(7)
+    quats = [rng.normal(size=4) * rng.uniform(0.3, 3.0) for _ in range(3000)]
+    for pitch_deg in (-89.9, -60.0, 0.0, 45.0, 89.9):
+        for _ in range(300):
+            eta = [rng.uniform(-np.pi, np.pi), np.radians(pitch_deg), rng.uniform(-np.pi, np.pi)]
+            quats.append(quaternion_from_euler(np.array(eta)) * rng.choice([-1.0, 1.0]))
+    quats += [quaternion_from_euler(np.array([0.1, -0.2, np.pi])),
+              quaternion_from_euler(np.array([np.pi, 0.0, 0.0]))]
+    got = np.array([euler_from_wxyz(*q) for q in quats])
+    ref = Rotation.from_quat(np.array(quats), scalar_first=True).as_euler("ZYX")[:, ::-1]
+    assert np.max(np.abs(got - ref)) < 1e-12
+
+
+def test_setpoint_derivatives_follow_the_array_formulas() -> None:
+    """eta_d' from body rates is W(eta)^-1 omega as dynamics computes it, and masked rates
+    are differenced; both to 1e-12."""
+    rng = np.random.default_rng(3)
+    sp = AttitudeSetpoints(1)
+    last = None
+    for k in range(50):
+        eta = np.array([0.4 * np.sin(0.3 * k), -0.3 * np.cos(0.2 * k), 0.1 * k])
+        rates = rng.normal(size=3) if k % 2 else None
+        sp.update(0, 0.02 * k, quaternion_from_euler(eta), rates, 0.5)
+        np.testing.assert_allclose(sp.eta[0], eta, atol=1e-12)
+        if rates is not None:
+            expected = euler_rates_from_body_rates(eta, rates)
+        else:
+            expected = np.zeros(3) if last is None else (eta - last) / 0.02
+        np.testing.assert_allclose(sp.eta_dot[0], expected, atol=1e-10)
+        last = eta
 
 
 def test_setpoint_rates_and_yaw_unwrapping() -> None:

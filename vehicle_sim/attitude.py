@@ -17,6 +17,8 @@ over the vehicles of a :class:`~vehicle_sim.dynamics.Fleet`.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -24,7 +26,6 @@ from vehicle_sim.dynamics import (
     Fleet,
     body_accel_from_euler,
     body_rates_from_euler_rates,
-    euler_from_quaternion,
     euler_rates_from_body_rates,
     quaternion_from_euler,
 )
@@ -44,6 +45,40 @@ PX4_RATE_MAX = (float(np.radians(220.0)), float(np.radians(220.0)), float(np.rad
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
     """Angle wrapped to [-pi, pi), rad."""
     return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _wrap(angle: float) -> float:
+    """One angle wrapped to [-pi, pi), rad (the float twin of :func:`wrap_angle`)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def euler_from_wxyz(w: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    """ZYX (roll, pitch, yaw), rad, of one quaternion (w, x, y, z) FRD -> NED (any norm).
+
+    The closed form from the rotation matrix R (the kernel's): what
+    ``Rotation.from_quat(q, scalar_first=True).as_euler("ZYX")[::-1]`` gives to about 1e-14
+    (yaw and roll in (-pi, pi]), at a fiftieth of the cost for one rotation:
+    roll = atan2(R21, R22), yaw = atan2(R10, R00), pitch = atan2(-R20, hypot(R21, R22)) (the
+    hypot form keeps pitch accurate near +-90 deg, where asin(-R20) loses digits). Within
+    about 1e-7 rad of pitch +-90 deg roll and yaw are not separable; scipy then reports roll
+    0, this formula splits them as the rounding falls.
+    """
+    s = 1.0 / (w * w + x * x + y * y + z * z)
+    r21 = 2.0 * (w * x + y * z) * s
+    r22 = 1.0 - 2.0 * (x * x + y * y) * s
+    r10 = 2.0 * (w * z + x * y) * s
+    r00 = 1.0 - 2.0 * (y * y + z * z) * s
+    r20 = 2.0 * (x * z - w * y) * s
+    return math.atan2(r21, r22), math.atan2(-r20, math.hypot(r21, r22)), math.atan2(r10, r00)
+
+
+def _euler_rates(roll: float, pitch: float, p: float, q: float, r: float
+                 ) -> tuple[float, float, float]:
+    """W(eta)^-1 omega for one vehicle: (roll', pitch', yaw') rad/s from body FRD rates
+    (the float twin of :func:`~vehicle_sim.dynamics.euler_rates_from_body_rates`)."""
+    sph, cph = math.sin(roll), math.cos(roll)
+    cth, tth = math.cos(pitch), math.tan(pitch)
+    return p + tth * (sph * q + cph * r), cph * q - sph * r, (sph * q + cph * r) / cth
 
 
 def _gain(value: float | np.ndarray, name: str) -> np.ndarray:
@@ -112,11 +147,13 @@ class AttitudeSetpoints:
         self._has_sample = np.zeros(n, dtype=bool)
         self._differentiable = np.zeros(n, dtype=bool)
 
-    def _unwrapped(self, i: int, q_wxyz: np.ndarray) -> np.ndarray:
-        eta = euler_from_quaternion(np.asarray(q_wxyz, dtype=float))
+    def _unwrapped(self, i: int, q_wxyz: np.ndarray) -> tuple[float, float, float]:
+        w, x, y, z = (float(v) for v in q_wxyz)
+        roll, pitch, yaw = euler_from_wxyz(w, x, y, z)
         if self._has_sample[i]:
-            eta[2] = self.eta[i, 2] + wrap_angle(eta[2] - self.eta[i, 2])
-        return eta
+            last = float(self.eta[i, 2])
+            yaw = last + _wrap(yaw - last)
+        return roll, pitch, yaw
 
     def _forget_derivatives(self, i: int) -> None:
         self.eta_ddot[i] = 0.0
@@ -137,48 +174,63 @@ class AttitudeSetpoints:
 
         ``q_wxyz`` attitude FRD -> NED; ``body_rates`` (p, q, r) FRD rad/s, or None when the
         setpoint masks them; ``thrust`` normalised collective, clipped to 0..1.
+
+        One vehicle's sample is a handful of numbers, so this runs on Python floats (numpy's
+        per-call cost on 3-vectors would be most of the work): the same arithmetic as the
+        array formulas of :mod:`vehicle_sim.dynamics`, checked against them in the tests.
         """
         eta = self._unwrapped(i, q_wxyz)
-        dt = t - self.time[i]
+        thrust = min(max(float(thrust), 0.0), 1.0)
+        rates = None if body_rates is None else [float(v) for v in body_rates]
+        dt = t - float(self.time[i])
         if self._has_sample[i] and dt <= 0.0:
             # Same instant (or a clock step back): the newer setpoint replaces the last one.
             self.eta[i] = eta
-            if body_rates is not None:
-                self.eta_dot[i] = euler_rates_from_body_rates(eta, body_rates)
-            self.thrust[i] = np.clip(thrust, 0.0, 1.0)
+            if rates is not None:
+                self.eta_dot[i] = _euler_rates(eta[0], eta[1], *rates)
+            self.thrust[i] = thrust
             return
-        differentiate = self._differentiable[i] and dt <= MAX_DIFFERENCING_GAP
-        if body_rates is not None:
-            eta_dot = euler_rates_from_body_rates(eta, np.asarray(body_rates, dtype=float))
+        differentiate = bool(self._differentiable[i]) and dt <= MAX_DIFFERENCING_GAP
+        eta_dot: tuple[float, float, float] | list[float]
+        if rates is not None:
+            eta_dot = _euler_rates(eta[0], eta[1], *rates)
         elif differentiate:
-            eta_dot = (eta - self.eta[i]) / dt
+            last = self.eta[i].tolist()
+            eta_dot = [(a - b) / dt for a, b in zip(eta, last, strict=True)]
         else:
-            eta_dot = np.zeros(3)
+            eta_dot = (0.0, 0.0, 0.0)
         if differentiate:
-            self._differentiate(i, (eta_dot - self.eta_dot[i]) / dt, dt)
+            last_dot = self.eta_dot[i].tolist()
+            self._differentiate(i, [(a - b) / dt for a, b in zip(eta_dot, last_dot, strict=True)],
+                                dt)
         else:
             self._forget_derivatives(i)
         self.eta[i] = eta
         self.eta_dot[i] = eta_dot
         self.time[i] = t
-        self.thrust[i] = np.clip(thrust, 0.0, 1.0)
+        self.thrust[i] = thrust
         self._has_sample[i] = True
         self._differentiable[i] = True
 
-    def _differentiate(self, i: int, raw: np.ndarray, dt: float) -> None:
+    def _differentiate(self, i: int, raw: list[float], dt: float) -> None:
         """Fold a difference quotient ``raw`` of eta_d' (rad/s^2) over ``dt`` s into the filter."""
         tau = self.rate_filter_tau
-        alpha = 1.0 - np.exp(-dt / tau) if tau > 0 else 1.0
-        count = self._accel_count[i]
+        alpha = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
+        count = int(self._accel_count[i])
         if count == 0:
             # Start the filter at the first quotient rather than at zero: a stream that begins
             # mid-manoeuvre would otherwise see a large false jerk.
             self.eta_ddot[i] = raw
             self.delay[i] = 0.5 * dt
         else:
-            filtered = self.eta_ddot[i] + alpha * (raw - self.eta_ddot[i])
-            jerk = (filtered - self.eta_ddot[i]) / dt
-            self.snap[i] = (jerk - self.jerk[i]) / dt if count >= 2 else 0.0
+            last = self.eta_ddot[i].tolist()
+            filtered = [a + alpha * (r - a) for a, r in zip(last, raw, strict=True)]
+            jerk = [(f - a) / dt for f, a in zip(filtered, last, strict=True)]
+            if count >= 2:
+                self.snap[i] = [(j - j0) / dt
+                                for j, j0 in zip(jerk, self.jerk[i].tolist(), strict=True)]
+            else:
+                self.snap[i] = 0.0
             self.jerk[i] = jerk
             self.eta_ddot[i] = filtered
             # Lag of a difference quotient (dt / 2) plus that of the discrete first-order
@@ -198,7 +250,7 @@ class AttitudeSetpoints:
         self._forget_derivatives(i)
         if t is not None:
             self.time[i] = t
-        self.thrust[i] = np.clip(thrust, 0.0, 1.0)
+        self.thrust[i] = min(max(float(thrust), 0.0), 1.0)
         self._has_sample[i] = True
         self._differentiable[i] = False
 

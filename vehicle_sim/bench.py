@@ -4,7 +4,9 @@
   for 1, 10, 100, 1000 vehicles flying the setpoint stream, numpy step by step and compiled
   in batches of 10 steps (as the server runs it between telemetry events);
 - real-time factor in lockstep (vehicle s per wall s) over UDP, with a trivial hover client
-  that streams one setpoint and one 20 ms grant per vehicle and waits for every ack;
+  that streams one setpoint and one 20 ms grant per vehicle and waits for every ack, and the
+  simulator process's own CPU time per vehicle second (read from /proc, so the client's work
+  is left out);
 - MAVLink messages encoded and decoded per second by pymavlink (the telemetry mix);
 - CPU share of one core of the simulator process with 100 vehicles at 500 Hz in real time,
   all telemetry streaming to bound (not reading) station sockets: once with the vehicles
@@ -38,6 +40,12 @@ from vehicle_sim.params import VehicleParams
 M = mavlink
 HOST = "127.0.0.1"
 SYSTEM_TIME_ID = M.MAVLINK_MSG_ID_SYSTEM_TIME
+SETTLE_MS = 200
+"""Lockstep runs are timed from this vehicle time on (after arming and take-off), ms."""
+
+
+PARTS = ("physics", "codec", "lockstep", "realtime")
+"""Sections of the table, in order (``--only`` picks some)."""
 
 
 def median_of(runs: int, fn: Callable[[], float]) -> float:
@@ -127,6 +135,24 @@ def _free_base(count: int, avoid: Sequence[int] = ()) -> int:
     raise OSError(f"no {count} free consecutive UDP ports")
 
 
+def process_cpu_seconds(pid: int) -> float:
+    """CPU time of process ``pid`` so far, s: the sum over its threads of the scheduler's
+    nanosecond run time (``/proc/<pid>/task/*/schedstat``), or, where that is missing, user +
+    system time from ``/proc/<pid>/stat`` in clock ticks (10 ms, too coarse for short runs)."""
+    try:
+        total = 0
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            with open(f"/proc/{pid}/task/{tid}/schedstat", encoding="ascii") as f:
+                total += int(f.read().split()[0])
+        if total > 0:
+            return total * 1e-9
+    except (OSError, ValueError, IndexError):
+        pass
+    with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+        parts = f.read().rsplit(")", 1)[1].split()
+    return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+
+
 class _Fleet:
     """A simulator subprocess and one bound station socket per vehicle."""
 
@@ -165,9 +191,8 @@ class _Fleet:
                     break
 
     def cpu_seconds(self) -> float:
-        with open(f"/proc/{self.proc.pid}/stat", encoding="ascii") as f:
-            parts = f.read().rsplit(")", 1)[1].split()
-        return (int(parts[11]) + int(parts[12])) / os.sysconf("SC_CLK_TCK")
+        """CPU time (user + system) of the simulator process so far, s."""
+        return process_cpu_seconds(self.proc.pid)
 
     def close(self) -> None:
         self.proc.terminate()
@@ -193,8 +218,13 @@ def _engage(fleet: _Fleet, offboard: bool) -> None:
             i + 1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 21196, 0, 0, 0, 0, 0))
 
 
-def lockstep_realtime_factor(n: int, vehicle_seconds: float = 4.0, step_ms: int = 20) -> float:
-    """Vehicle s per wall s, a hover client granting ``step_ms`` at a time."""
+def lockstep_realtime_factor(
+    n: int, vehicle_seconds: float = 4.0, step_ms: int = 20
+) -> tuple[float, float]:
+    """(vehicle s per wall s, simulator CPU s per vehicle s) with a hover client granting
+    ``step_ms`` at a time. The first is what the client sees (its own work included); the
+    second is the simulator's share alone, the inverse of the real-time factor it would
+    reach with a client that cost nothing."""
     fleet = _Fleet(n, "lockstep")
     sel = selectors.DefaultSelector()
     for i, s in enumerate(fleet.socks):
@@ -204,7 +234,10 @@ def lockstep_realtime_factor(n: int, vehicle_seconds: float = 4.0, step_ms: int 
         fleet.drain()
         t_ms = 0
         wall = 0.0
+        cpu0 = 0.0
         while t_ms < vehicle_seconds * 1000:
+            if t_ms == SETTLE_MS:  # after take-off transients and the first snapshot
+                cpu0 = fleet.cpu_seconds()
             t0 = time.perf_counter()
             for i in range(n):
                 fleet.send(i, _hover(i, t_ms))
@@ -226,9 +259,10 @@ def lockstep_realtime_factor(n: int, vehicle_seconds: float = 4.0, step_ms: int 
                                 and data[8] == 0 and data[9] == 0:
                             waiting.discard(i)
             t_ms += step_ms
-            if t_ms > 200:  # after take-off transients and the first snapshot
+            if t_ms > SETTLE_MS:
                 wall += time.perf_counter() - t0
-        return (t_ms - 220) / 1000.0 / wall
+        vehicle_s = (t_ms - SETTLE_MS) / 1000.0
+        return vehicle_s / wall, (fleet.cpu_seconds() - cpu0) / vehicle_s
     finally:
         sel.close()
         fleet.close()
@@ -261,26 +295,36 @@ def realtime_cpu_share(n: int, offboard: bool, seconds: float = 6.0) -> float:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m vehicle_sim.bench", description=__doc__)
     parser.add_argument("--runs", type=int, default=3, help="runs per figure (median)")
+    parser.add_argument("--only", choices=PARTS, action="append",
+                        help="run only this part (repeatable; default all)")
     args = parser.parse_args(argv)
     runs = args.runs
+    parts = set(args.only or PARTS)
     rows: list[tuple[str, str]] = []
-    for n in (1, 10, 100, 1000):
+    for n in (1, 10, 100, 1000) if "physics" in parts else ():
         for batch, how in ((1, "numpy, 1 step a call"), (10, "compiled, 10 steps a call")):
             rate = median_of(runs, lambda n=n, b=batch: physics_steps_per_second(n, b))
             rows.append((f"physics steps/s, {n} vehicles, {how}",
                          f"{rate:,.0f}  ({rate / 500:.1f}x 500 Hz)"))
             print(*rows[-1], sep=": ", flush=True)
-    enc = statistics.median(codec_rates()[0] for _ in range(runs))
-    dec = statistics.median(codec_rates()[1] for _ in range(runs))
-    rows.append(("MAVLink messages encoded/s", f"{enc:,.0f}"))
-    rows.append(("MAVLink messages decoded/s", f"{dec:,.0f}"))
-    print(*rows[-2], sep=": ", flush=True)
-    print(*rows[-1], sep=": ", flush=True)
-    for n in (3, 100):
-        rtf = median_of(runs, lambda n=n: lockstep_realtime_factor(n))
+    if "codec" in parts:
+        enc = statistics.median(codec_rates()[0] for _ in range(runs))
+        dec = statistics.median(codec_rates()[1] for _ in range(runs))
+        rows.append(("MAVLink messages encoded/s", f"{enc:,.0f}"))
+        rows.append(("MAVLink messages decoded/s", f"{dec:,.0f}"))
+        print(*rows[-2], sep=": ", flush=True)
+        print(*rows[-1], sep=": ", flush=True)
+    for n, vehicle_s in ((3, 20.0), (100, 4.0)) if "lockstep" in parts else ():
+        runs_n = [lockstep_realtime_factor(n, vehicle_s) for _ in range(runs)]
+        rtf = statistics.median(r[0] for r in runs_n)
+        cpu = statistics.median(r[1] for r in runs_n)
         rows.append((f"lockstep real-time factor, {n} vehicles, hover client", f"{rtf:.2f}"))
         print(*rows[-1], sep=": ", flush=True)
-    for offboard, what in ((False, "holding position"), (True, "OFFBOARD, 50 Hz setpoints")):
+        rows.append((f"lockstep simulator CPU per vehicle s, {n} vehicles",
+                     f"{cpu * 1e3:.2f} ms  (x{1.0 / cpu:.0f} real time without the client)"))
+        print(*rows[-1], sep=": ", flush=True)
+    realtime = ((False, "holding position"), (True, "OFFBOARD, 50 Hz setpoints"))
+    for offboard, what in realtime if "realtime" in parts else ():
         share = median_of(runs, lambda o=offboard: realtime_cpu_share(100, o))
         rows.append((f"CPU of one core, 100 vehicles at 500 Hz real time, {what}",
                      f"{share:.2f}"))
