@@ -194,7 +194,7 @@ def _lockstep_bytes(extra: list[str]) -> list[list[bytes]]:
             socks.append(s)
         codecs = [M.MAVLink(None, 255, 190) for _ in range(2)]
         for s in socks:
-            s.recv(4096)  # the discovery heartbeat: wall-clock driven, not compared
+            s.recv(4096)  # a discovery heartbeat
 
         def send(i: int, msg: mavlink.MAVLink_message) -> None:
             data = msg.pack(codecs[i])
@@ -216,9 +216,14 @@ def _lockstep_bytes(extra: list[str]) -> list[list[bytes]]:
             for i in range(2):
                 while True:
                     data = socks[i].recv(4096)
+                    msgs = rx.parse_buffer(data) or []
+                    if t_ms == 0 and [m.get_type() for m in msgs] == ["HEARTBEAT"]:
+                        # Discovery heartbeats go out every wall second until the first grant:
+                        # how many a socket holds is timing, not simulation, so not compared.
+                        continue
                     got[i].append(data)
-                    msg = rx.parse_buffer(data)[0]
-                    if msg.get_type() == "SYSTEM_TIME" and msg.time_boot_ms == t_ms:
+                    if any(m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == t_ms
+                           for m in msgs):
                         break
         for s in socks:
             s.close()
@@ -231,9 +236,9 @@ def test_lockstep_gives_the_same_bytes_for_the_same_grants_and_commands() -> Non
     assert [len(v) for v in first] == [len(v) for v in second]
     assert first == second
     rx = M.MAVLink(None, 255, 190)
-    kinds = {rx.parse_buffer(d)[0].get_type() for d in first[0]}
+    kinds = {m.get_type() for d in first[0] for m in rx.parse_buffer(d) or []}
     assert {"COMMAND_ACK", "HEARTBEAT", "LOCAL_POSITION_NED", "ATTITUDE_TARGET"} <= kinds
-    lp = [m for m in (rx.parse_buffer(d)[0] for d in first[1])
+    lp = [m for d in first[1] for m in rx.parse_buffer(d) or []
           if m.get_type() == "LOCAL_POSITION_NED"]
     assert lp[-1].z < -0.5  # they flew: the bytes are of a real flight, not of a parked fleet
 

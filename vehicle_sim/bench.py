@@ -205,6 +205,19 @@ class _Fleet:
             s.close()
 
 
+def frame_ids(data: bytes) -> list[int]:
+    """Message ids of the MAVLink 2 frames of one datagram, read from their headers only
+    (a client that merely waits for an id need not decode): 10 header bytes with the payload
+    length at 1, the incompatibility flags at 2 (bit 0: 13 signature bytes follow) and the
+    24-bit id at 7..9, then the payload and 2 CRC bytes."""
+    ids = []
+    at = 0
+    while at + 12 <= len(data) and data[at] == 0xFD:
+        ids.append(data[at + 7] | data[at + 8] << 8 | data[at + 9] << 16)
+        at += 12 + data[at + 1] + (13 if data[at + 2] & 1 else 0)
+    return ids
+
+
 def _hover(i: int, t_ms: int) -> mavlink.MAVLink_set_attitude_target_message:
     return M.MAVLink_set_attitude_target_message(t_ms, i + 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.5)
 
@@ -254,9 +267,7 @@ def lockstep_realtime_factor(
                             data = key.fileobj.recv(4096)  # type: ignore[union-attr]
                         except BlockingIOError:
                             break
-                        # The ack is the SYSTEM_TIME (message id in bytes 7..9 of a v2 frame).
-                        if len(data) > 10 and data[0] == 0xFD and data[7] == SYSTEM_TIME_ID \
-                                and data[8] == 0 and data[9] == 0:
+                        if SYSTEM_TIME_ID in frame_ids(data):  # the ack
                             waiting.discard(i)
             t_ms += step_ms
             if t_ms > SETTLE_MS:

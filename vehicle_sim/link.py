@@ -5,6 +5,12 @@ socket, to its target port, so a station with ``udpin:<host>:<target>`` answers 
 is pymavlink's generated MAVLink 2 ``common`` parser/packer; each datagram is parsed on its own
 (a frame cut off at the end of a datagram is garbage, not the start of the next one).
 
+Output is queued and sent by :meth:`VehicleLink.flush` as few datagrams as fit (whole frames,
+in order, at most ``MAX_DATAGRAM`` bytes each), as ArduPilot's UDP link does: the frames a
+vehicle emits at one step, or in answer to one datagram, travel together. Every MAVLink parser
+reads all the frames of a datagram, and one send per vehicle and event instead of one per
+message is most of what the process saves in system calls and wake-ups of the receiver.
+
 Rejected input never changes state and is counted in four classes, reported in SYS_STATUS
 (errors_count1..4, their sum in errors_comm) and SIM_RX_BAD: unparseable bytes, bad-CRC
 frames and (with a signing key) unsigned or replayed frames; messages for another system or
@@ -38,6 +44,8 @@ CLOCK_MASTER_SYSID = 255
 QUATERNION_TOLERANCE = 1e-3
 """Largest | |q| - 1 | accepted in a setpoint (the same bound ArduPilot applies)."""
 MAX_STATUSTEXT = 50
+MAX_DATAGRAM = 1472
+"""Largest datagram sent, bytes: an Ethernet MTU (1500) less the IPv4 and UDP headers."""
 PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL
 UNSIGNED_ALLOWED = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
 SIGNING_EPOCH_US = 1_420_070_400_000_000
@@ -112,6 +120,8 @@ class VehicleLink:
         self.codec = M.MAVLink(None, srcSystem=sysid, srcComponent=COMPONENT_ID)
         self.codec.robust_parsing = True
         self.sent = 0
+        """Frames handed to the socket so far."""
+        self._out: list[bytes] = []
         self._last = _LastSetpoint()
         self._notices: list[tuple[int, str]] = []
         self.autopilot = make_autopilot(self)
@@ -134,12 +144,32 @@ class VehicleLink:
 
     # -- output ------------------------------------------------------------------------------
     def send(self, msg: mavlink.MAVLink_message) -> None:
-        """Pack with this vehicle's ids and sequence, send to the target port."""
-        data = msg.pack(self.codec)
+        """Pack with this vehicle's ids and sequence and queue it for :meth:`flush`."""
+        self._out.append(msg.pack(self.codec))
         self.codec.seq = (self.codec.seq + 1) % 256
+
+    def flush(self) -> None:
+        """Send the queued frames to the target port: in order, whole frames, as few
+        datagrams of at most ``MAX_DATAGRAM`` bytes as hold them."""
+        out = self._out
+        if not out:
+            return
+        if len(out) == 1:
+            self._sendto(out[0], 1)
+        else:
+            start, size = 0, 0
+            for j, frame in enumerate(out):
+                if size + len(frame) > MAX_DATAGRAM and j > start:
+                    self._sendto(b"".join(out[start:j]), j - start)
+                    start, size = j, 0
+                size += len(frame)
+            self._sendto(b"".join(out[start:]), len(out) - start)
+        out.clear()
+
+    def _sendto(self, data: bytes, frames: int) -> None:
         try:
             self.sock.sendto(data, self.target)
-            self.sent += 1
+            self.sent += frames
         except OSError:
             # Nobody listening yet (ICMP port unreachable) or a full buffer: UDP drops it.
             pass
@@ -172,6 +202,7 @@ class VehicleLink:
             self.codec.buf_index = 0
         for msg in msgs:
             self.handle(msg)
+        self.flush()
 
     def _for_me(self, msg: mavlink.MAVLink_message) -> bool:
         ok = (msg.target_system in (0, self.sysid)
@@ -246,7 +277,8 @@ class VehicleLink:
 
     def _on_timesync(self, msg: mavlink.MAVLink_timesync_message) -> None:
         if msg.tc1 == 0:
-            now_ns = round(self.world.now() * 1e9)
+            # tc1 = 0 marks a request: at vehicle time 0 answer 1 ns, or it would read as one.
+            now_ns = max(1, round(self.world.now() * 1e9))
             self.send(M.MAVLink_timesync_message(now_ns, msg.ts1))
 
     def _on_ping(self, msg: mavlink.MAVLink_ping_message) -> None:

@@ -5,7 +5,9 @@ datagrams have arrived (at the current vehicle time) and advancing the batched p
 (:class:`BatchPhysics`) step by step to the time the clock allows, emitting each step's due
 telemetry stamped with that step's time. Per-vehicle Python runs only for MAVLink I/O and the
 autopilot's timers (every ``TICK_S`` of vehicle time), never inside the physics step; the steps
-between two such events run as one batch (:meth:`BatchPhysics.step_many`).
+between two such events run as one batch (:meth:`BatchPhysics.step_many`). What a vehicle
+sends at one step (telemetry, notices, the lockstep acknowledgement), or in answer to one
+datagram, leaves as one datagram (:meth:`VehicleLink.flush`).
 
 Lockstep: physics runs to the smallest grant over the vehicles (no socket is read while it
 runs, so the run depends only on what arrived before the grants); when a vehicle reaches a
@@ -299,6 +301,12 @@ class Simulation:
             self._emit_due()
             if self.lockstep:
                 self._send_acks()
+            self._flush()
+
+    def _flush(self) -> None:
+        """Send what every vehicle queued at this step (one datagram per vehicle)."""
+        for link in self.links:
+            link.flush()
 
     def _poll(self, timeout: float) -> None:
         for key, _ in self._selector.select(timeout):
@@ -330,6 +338,7 @@ class Simulation:
         assert isinstance(clock, RealtimeClock)
         clock.start()
         self._emit_due()
+        self._flush()
         lag_steps = self.steps.steps_in_seconds(LAG_WARNING_S)
         warned = False
         while not self._stop:
@@ -358,17 +367,24 @@ class Simulation:
                     for link in self.links:
                         link.send(BUILDERS[M.MAVLINK_MSG_ID_HEARTBEAT](
                             self._current_snapshot(), link.index, link))
+                    self._flush()
                     next_beat = now + DISCOVERY_HEARTBEAT_WALL_S
                 self._poll(max(0.0, next_beat - time.monotonic()))
                 if clock.started:
-                    self._emit_due()  # the telemetry of t = 0 comes with the first grant
+                    # The telemetry of t = 0 comes with the first grant, in a datagram of its
+                    # own: the acks of grants that arrive now or later then travel alone
+                    # whatever the timing, so the datagrams are as reproducible as the bytes.
+                    self._emit_due()
+                    self._flush()
                     self._send_acks()
+                    self._flush()
                 continue
             target = clock.due_step()
             if self.k < target:
                 self._advance(target)
             else:
                 self._send_acks()
+                self._flush()
                 self._poll(0.5)
 
     # -- end -----------------------------------------------------------------------------------
