@@ -79,3 +79,29 @@ def test_kernel_falls_back_for_modes_it_does_not_cover() -> None:
             reference.step(sample * 10 + step)
         fast.step_many(sample * 10, 10)
     assert np.array_equal(fast.fleet.position, reference.fleet.position)
+
+
+def test_telemetry_conversions_equal_scipy() -> None:
+    """ATTITUDE's angles, HIGHRES_IMU's field and ATTITUDE_TARGET's quaternion and rates from
+    the compiled conversions equal scipy's and dynamics' (unwrapped yaws, any quaternion
+    norm, +0.0 for a level attitude as scipy gives)."""
+    from scipy.spatial.transform import Rotation
+
+    from vehicle_sim.dynamics import body_rates_from_euler_rates
+    from vehicle_sim.kernel import attitude_telemetry, target_telemetry
+
+    rng = np.random.default_rng(11)
+    q = np.vstack([rng.normal(size=(2000, 4)), [[0.8, 0.0, 0.0, 0.6], [1.0, 0.0, 0.0, 0.0]]])
+    field = np.array([0.216, 0.011, 0.425])
+    got = attitude_telemetry(q, field)
+    rot = Rotation.from_quat(q, scalar_first=True)
+    assert np.max(np.abs(got[:, :3] - rot.as_euler("ZYX")[:, ::-1])) < 1e-12
+    assert np.max(np.abs(got[:, 3:] - rot.apply(field, inverse=True))) < 1e-14
+    assert not np.signbit(got[-2:, :2]).any()  # level: roll and pitch +0.0, not -0.0
+    eta = np.column_stack([rng.uniform(-1, 1, 2000), rng.uniform(-1.5, 1.5, 2000),
+                           rng.uniform(-12, 12, 2000)])
+    eta_dot = rng.normal(size=(2000, 3))
+    target = target_telemetry(eta, eta_dot)
+    expected_q = Rotation.from_euler("ZYX", eta[:, ::-1]).as_quat(scalar_first=True)
+    assert np.max(np.abs(target[:, :4] - expected_q)) < 1e-15
+    assert np.max(np.abs(target[:, 4:] - body_rates_from_euler_rates(eta, eta_dot))) < 1e-14

@@ -18,6 +18,7 @@ over the vehicles of a :class:`~vehicle_sim.dynamics.Fleet`.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -69,7 +70,9 @@ def euler_from_wxyz(w: float, x: float, y: float, z: float) -> tuple[float, floa
     r10 = 2.0 * (w * z + x * y) * s
     r00 = 1.0 - 2.0 * (y * y + z * z) * s
     r20 = 2.0 * (x * z - w * y) * s
-    return math.atan2(r21, r22), math.atan2(-r20, math.hypot(r21, r22)), math.atan2(r10, r00)
+    # + 0.0 turns atan2's -0.0 into the +0.0 scipy gives (a level attitude, bit for bit).
+    return (math.atan2(r21, r22) + 0.0, math.atan2(-r20, math.hypot(r21, r22)) + 0.0,
+            math.atan2(r10, r00) + 0.0)
 
 
 def _euler_rates(roll: float, pitch: float, p: float, q: float, r: float
@@ -147,7 +150,8 @@ class AttitudeSetpoints:
         self._has_sample = np.zeros(n, dtype=bool)
         self._differentiable = np.zeros(n, dtype=bool)
 
-    def _unwrapped(self, i: int, q_wxyz: np.ndarray) -> tuple[float, float, float]:
+    def _unwrapped(self, i: int, q_wxyz: Sequence[float] | np.ndarray
+                   ) -> tuple[float, float, float]:
         w, x, y, z = (float(v) for v in q_wxyz)
         roll, pitch, yaw = euler_from_wxyz(w, x, y, z)
         if self._has_sample[i]:
@@ -166,8 +170,8 @@ class AttitudeSetpoints:
         self,
         i: int,
         t: float,
-        q_wxyz: np.ndarray,
-        body_rates: np.ndarray | None,
+        q_wxyz: Sequence[float] | np.ndarray,
+        body_rates: Sequence[float] | np.ndarray | None,
         thrust: float,
     ) -> None:
         """Store the setpoint vehicle ``i`` accepted at vehicle time ``t`` (s).

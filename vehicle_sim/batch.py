@@ -165,6 +165,16 @@ class BatchPhysics:
             self._advance_compiled(advance, k, piece - k)
             k = piece
 
+    def warm_up(self) -> None:
+        """Load the compiled kernel (compile it, the first time on a machine) now, with
+        zero steps, rather than at the first step: a realtime clock that has started would
+        fall a few hundred ms behind while it loads."""
+        advance = _kernel()
+        if advance is not None:
+            command = self.command
+            self._advance_compiled(advance, 0, 0)
+            self.command = command
+
     def _advance_compiled(self, advance: Callable[..., None], k: int, steps: int) -> None:
         fleet = self.fleet
         sp = self.setpoints

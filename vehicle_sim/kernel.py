@@ -174,3 +174,60 @@ def advance(
             specific_force[i, 0] = 0.0
             specific_force[i, 1] = 0.0
             specific_force[i, 2] = -g if sits else -f / mass
+
+
+# -- telemetry ------------------------------------------------------------------------------
+@numba.njit(cache=_CACHE)
+def attitude_telemetry(quaternion: np.ndarray, field_ned: np.ndarray) -> np.ndarray:
+    """(n, 6) per vehicle: ZYX (roll, pitch, yaw) rad as scipy's ``as_euler("ZYX")`` gives
+    them (roll and yaw in (-pi, pi], the closed form of `attitude.euler_from_wxyz`), then the
+    NED vector ``field_ned`` (3,) seen in body FRD axes, R(q)^T b, for quaternions (n, 4)
+    (w, x, y, z) FRD -> NED of any norm."""
+    n = quaternion.shape[0]
+    out = np.empty((n, 6))
+    bx, by, bz = field_ned[0], field_ned[1], field_ned[2]
+    for i in range(n):
+        w, x, y, z = quaternion[i, 0], quaternion[i, 1], quaternion[i, 2], quaternion[i, 3]
+        s = 1.0 / (w * w + x * x + y * y + z * z)
+        r00 = 1.0 - 2.0 * (y * y + z * z) * s
+        r01 = 2.0 * (x * y - w * z) * s
+        r02 = 2.0 * (x * z + w * y) * s
+        r10 = 2.0 * (x * y + w * z) * s
+        r11 = 1.0 - 2.0 * (x * x + z * z) * s
+        r12 = 2.0 * (y * z - w * x) * s
+        r20 = 2.0 * (x * z - w * y) * s
+        r21 = 2.0 * (y * z + w * x) * s
+        r22 = 1.0 - 2.0 * (x * x + y * y) * s
+        # + 0.0 turns atan2's -0.0 into the +0.0 scipy reports (level vehicles, on the wire)
+        out[i, 0] = math.atan2(r21, r22) + 0.0
+        out[i, 1] = math.atan2(-r20, math.hypot(r21, r22)) + 0.0
+        out[i, 2] = math.atan2(r10, r00) + 0.0
+        out[i, 3] = r00 * bx + r10 * by + r20 * bz
+        out[i, 4] = r01 * bx + r11 * by + r21 * bz
+        out[i, 5] = r02 * bx + r12 * by + r22 * bz
+    return out
+
+
+@numba.njit(cache=_CACHE)
+def target_telemetry(eta: np.ndarray, eta_dot: np.ndarray) -> np.ndarray:
+    """(n, 7) per vehicle: the quaternion (w, x, y, z) of ZYX angles ``eta`` (n, 3) (roll,
+    pitch, yaw) rad, as scipy's ``from_euler("ZYX", (yaw, pitch, roll))`` composes it (no
+    sign change for yaw beyond +-pi), then the body rates W(eta) eta' rad/s of ``eta_dot``."""
+    n = eta.shape[0]
+    out = np.empty((n, 7))
+    for i in range(n):
+        ph, th, ps = eta[i, 0], eta[i, 1], eta[i, 2]
+        cr, sr = math.cos(0.5 * ph), math.sin(0.5 * ph)
+        cp, sp = math.cos(0.5 * th), math.sin(0.5 * th)
+        cy, sy = math.cos(0.5 * ps), math.sin(0.5 * ps)
+        out[i, 0] = cy * cp * cr + sy * sp * sr
+        out[i, 1] = cy * cp * sr - sy * sp * cr
+        out[i, 2] = cy * sp * cr + sy * cp * sr
+        out[i, 3] = sy * cp * cr - cy * sp * sr
+        phd, thd, psd = eta_dot[i, 0], eta_dot[i, 1], eta_dot[i, 2]
+        sph, cph = math.sin(ph), math.cos(ph)
+        sth, cth = math.sin(th), math.cos(th)
+        out[i, 4] = phd - sth * psd
+        out[i, 5] = cph * thd + sph * cth * psd
+        out[i, 6] = -sph * thd + cph * cth * psd
+    return out

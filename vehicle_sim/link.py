@@ -26,15 +26,16 @@ from __future__ import annotations
 import math
 import os
 import socket
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.autopilot import Autopilot, custom_mode
+from vehicle_sim.codec import FrameDecoder, encoder
 from vehicle_sim.parameters import ParamTable
 from vehicle_sim.telemetry import DATA_STREAM_GROUPS, StreamSchedule
 
@@ -50,6 +51,9 @@ PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICI
 UNSIGNED_ALLOWED = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
 SIGNING_EPOCH_US = 1_420_070_400_000_000
 """2015-01-01T00:00:00Z in Unix µs: the origin of MAVLink 2 signing timestamps (10 µs units)."""
+_FAST_INPUT = FrameDecoder([M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SYSTEM_TIME,
+                            M.MAVLINK_MSG_ID_HEARTBEAT])
+"""What a station sends every vehicle at the stream rate (and its heartbeat)."""
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -148,6 +152,17 @@ class VehicleLink:
         self._out.append(msg.pack(self.codec))
         self.codec.seq = (self.codec.seq + 1) % 256
 
+    def send_fields(self, msg_id: int, fields: Sequence[Any]) -> None:
+        """Queue message ``msg_id`` from its field values (in the order of its pymavlink
+        constructor): framed by the lean encoder, or by pymavlink on a signing link."""
+        enc = encoder(msg_id)
+        codec = self.codec
+        if codec.signing.sign_outgoing:
+            self.send(enc.message(fields))
+            return
+        self._out.append(enc.frame(codec.seq, codec.srcSystem, codec.srcComponent, fields))
+        codec.seq = (codec.seq + 1) % 256
+
     def flush(self) -> None:
         """Send the queued frames to the target port: in order, whole frames, as few
         datagrams of at most ``MAX_DATAGRAM`` bytes as hold them."""
@@ -190,6 +205,14 @@ class VehicleLink:
     # -- input -------------------------------------------------------------------------------
     def receive(self, data: bytes) -> None:
         """Handle one datagram: every complete frame in it, garbage counted."""
+        if self.codec.signing.secret_key is None:
+            # The setpoint stream and the lockstep grants: one frame a datagram, decoded
+            # without the parser's per-byte bookkeeping; the rest takes the parser's path.
+            msg = _FAST_INPUT.decode(data)
+            if msg is not None:
+                self.handle(msg)
+                self.flush()
+                return
         try:
             msgs = self.codec.parse_buffer(data) or []
         except Exception:  # pymavlink raises several types on malformed input

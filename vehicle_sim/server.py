@@ -41,6 +41,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import LockstepClock, RealtimeClock, StepTime
+from vehicle_sim.codec import encoder
 from vehicle_sim.link import VehicleLink
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
@@ -49,6 +50,8 @@ from vehicle_sim.params import VehicleParams
 from vehicle_sim.telemetry import BUILDERS, Snapshot, StreamSchedule
 
 M = mavlink
+SYSTEM_TIME = M.MAVLINK_MSG_ID_SYSTEM_TIME
+HEARTBEAT = M.MAVLINK_MSG_ID_HEARTBEAT
 TICK_S = 0.02
 """Autopilot timer period, s of vehicle time (offboard loss, auto-disarm are this exact)."""
 DISCOVERY_HEARTBEAT_WALL_S = 1.0
@@ -153,6 +156,15 @@ class Simulation:
         self._selector.register(self._wake_r, selectors.EVENT_READ, None)
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Load the compiled physics and telemetry code before the clock starts (a load
+        after it would put vehicle time behind by the load time, then catch up in a burst)."""
+        self.physics.warm_up()
+        snap = self._current_snapshot()
+        _ = snap.euler, snap.target_quaternion
+        self._snapshot = None
 
     def _autopilot_for(self, link: VehicleLink) -> Autopilot:
         i = link.index
@@ -189,8 +201,7 @@ class Simulation:
 
     def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
                         thrust: float) -> None:
-        self.physics.setpoints.update(
-            i, self.now(), np.asarray(q), None if rates is None else np.asarray(rates), thrust)
+        self.physics.setpoints.update(i, self.now(), q, rates, thrust)
 
     def grant(self, i: int, t_ms: int, unix_us: int) -> None:
         assert isinstance(self.clock, LockstepClock)
@@ -207,11 +218,13 @@ class Simulation:
     def message(self, i: int, msg_id: int) -> mavlink.MAVLink_message | None:
         """A requested message, from the state at the current step."""
         if msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
-            return self._system_time(i, self.steps.millis(self.k))
-        builder = BUILDERS.get(msg_id)
-        if builder is None:
-            return None
-        return builder(self._current_snapshot(), i, self.links[i])
+            fields = self._system_time(i, self.steps.millis(self.k))
+        else:
+            builder = BUILDERS.get(msg_id)
+            if builder is None:
+                return None
+            fields = builder(self._current_snapshot(), i, self.links[i])
+        return encoder(msg_id).message(fields)
 
     def autopilot_changed(self, i: int) -> None:
         ap = self.links[i].autopilot
@@ -230,12 +243,13 @@ class Simulation:
                                       self.physics.command)
         return self._snapshot
 
-    def _system_time(self, i: int, t_ms: int) -> mavlink.MAVLink_message:
+    def _system_time(self, i: int, t_ms: int) -> tuple[int, int]:
+        """SYSTEM_TIME's fields (time_unix_usec, time_boot_ms) of vehicle ``i``."""
         if self.lockstep:
             unix = self._last_grant_unix[i]
         else:
             unix = self._unix_t0_us + self.steps.micros(self.k)
-        return M.MAVLink_system_time_message(unix, t_ms)
+        return unix, t_ms
 
     def _emit_due(self) -> None:
         due = self.schedule.due(self.k)
@@ -244,12 +258,12 @@ class Simulation:
         snap = self._current_snapshot()
         links = self.links
         for i, msg_id in due:
-            if msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+            if msg_id == SYSTEM_TIME:
                 if not self.lockstep:
-                    links[i].send(self._system_time(i, snap.time_boot_ms))
+                    links[i].send_fields(SYSTEM_TIME, self._system_time(i, snap.time_boot_ms))
                 continue
             link = links[i]
-            link.send(BUILDERS[msg_id](snap, i, link))
+            link.send_fields(msg_id, BUILDERS[msg_id](snap, i, link))
 
     def _send_acks(self) -> None:
         """Lockstep: SYSTEM_TIME(T) for every grant reached at the current step."""
@@ -260,7 +274,7 @@ class Simulation:
         for link in self.links:
             i = link.index
             for t_ms in self.clock.reached(i, self.k):
-                link.send(M.MAVLink_system_time_message(self._last_grant_unix[i], t_ms))
+                link.send_fields(SYSTEM_TIME, (self._last_grant_unix[i], t_ms))
             if self.clock.has_pending(i):
                 k = self.clock.pending_step(i)
                 nxt = k if nxt is None else min(nxt, k)
@@ -365,7 +379,7 @@ class Simulation:
                 now = time.monotonic()
                 if now >= next_beat:
                     for link in self.links:
-                        link.send(BUILDERS[M.MAVLINK_MSG_ID_HEARTBEAT](
+                        link.send_fields(HEARTBEAT, BUILDERS[HEARTBEAT](
                             self._current_snapshot(), link.index, link))
                     self._flush()
                     next_beat = now + DISCOVERY_HEARTBEAT_WALL_S

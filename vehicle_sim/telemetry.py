@@ -14,17 +14,16 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.clock import StepTime
-from vehicle_sim.dynamics import body_rates_from_euler_rates
+from vehicle_sim.kernel import attitude_telemetry, target_telemetry
 from vehicle_sim.origins import VehicleOrigins
 
 M = mavlink
@@ -165,7 +164,11 @@ class CommandState:
 
 
 class Snapshot:
-    """Fleet state at one step, converted once for all vehicles and read per message."""
+    """Fleet state at one step, converted once for all vehicles and read per message.
+
+    Conversions run when a message first needs them, on the arrays given here, not on
+    copies: a snapshot describes the step it was taken at only until the physics steps
+    again (the server takes one per step that sends anything)."""
 
     def __init__(
         self,
@@ -183,16 +186,19 @@ class Snapshot:
         self.k = k
         self.time_boot_ms = steps.millis(k)
         self.time_usec = steps.micros(k)
-        self._position = position.copy()
-        self._velocity = velocity.copy()
-        self._quaternion = quaternion.copy()
-        self._rates = rates.copy()
-        self._specific_force = specific_force.copy()
-        self.landed: list[bool] = landed.tolist()
-        """Per vehicle, on the ground."""
+        self._position = position
+        self._velocity = velocity
+        self._quaternion = quaternion
+        self._rates = rates
+        self._specific_force = specific_force
+        self._landed = landed
         self.origins = origins
-        self._command = CommandState(command.eta.copy(), command.eta_dot.copy(),
-                                     command.thrust.copy())
+        self._command = command
+
+    @cached_property
+    def landed(self) -> list[bool]:
+        """Per vehicle, on the ground."""
+        return self._landed.tolist()
 
     @cached_property
     def local_position(self) -> list[list[float]]:
@@ -210,13 +216,15 @@ class Snapshot:
         return self._quaternion.tolist()
 
     @cached_property
-    def _rotation(self) -> Rotation:
-        return Rotation.from_quat(self._quaternion, scalar_first=True)
+    def _attitude(self) -> list[list[float]]:
+        # One compiled pass for the fleet: scipy's Rotation costs tens of µs a call, more
+        # than everything else a telemetry step does for a few vehicles.
+        return attitude_telemetry(self._quaternion, EARTH_FIELD_NED_GAUSS).tolist()
 
     @cached_property
     def euler(self) -> list[list[float]]:
-        """Per vehicle, ZYX (roll, pitch, yaw) rad, yaw in [-pi, pi]."""
-        return self._rotation.as_euler("ZYX")[:, ::-1].tolist()
+        """Per vehicle, ZYX (roll, pitch, yaw) rad, yaw in (-pi, pi]."""
+        return [row[:3] for row in self._attitude]
 
     @cached_property
     def rates(self) -> list[list[float]]:
@@ -231,7 +239,7 @@ class Snapshot:
     @cached_property
     def magnetic_field(self) -> list[list[float]]:
         """Per vehicle, the earth field in body FRD, gauss."""
-        return self._rotation.apply(EARTH_FIELD_NED_GAUSS, inverse=True).tolist()
+        return [row[3:] for row in self._attitude]
 
     @cached_property
     def geodetic(self) -> list[tuple[int, int, int]]:
@@ -243,15 +251,18 @@ class Snapshot:
         ]
 
     @cached_property
+    def _target(self) -> list[list[float]]:
+        return target_telemetry(self._command.eta, self._command.eta_dot).tolist()
+
+    @cached_property
     def target_quaternion(self) -> list[list[float]]:
         """Per vehicle, the tracked attitude as (w, x, y, z)."""
-        eta = self._command.eta
-        return Rotation.from_euler("ZYX", eta[:, ::-1]).as_quat(scalar_first=True).tolist()
+        return [row[:4] for row in self._target]
 
     @cached_property
     def target_rates(self) -> list[list[float]]:
         """Per vehicle, the tracked body rates, rad/s (W(eta_d) eta_d')."""
-        return body_rates_from_euler_rates(self._command.eta, self._command.eta_dot).tolist()
+        return [row[4:] for row in self._target]
 
     @cached_property
     def target_thrust(self) -> list[float]:
@@ -277,92 +288,72 @@ class VehicleStatus(Protocol):
     rx: _RxCounts
 
 
-def _att(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    r, p, y = s.euler[i]
-    w = s.rates[i]
-    return M.MAVLink_attitude_message(s.time_boot_ms, r, p, y, w[0], w[1], w[2])
+Fields = tuple[Any, ...]
+"""A message's field values in the order of its pymavlink constructor (see codec)."""
 
 
-def _attq(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    q = s.quaternion[i]
-    w = s.rates[i]
-    return M.MAVLink_attitude_quaternion_message(
-        s.time_boot_ms, q[0], q[1], q[2], q[3], w[0], w[1], w[2]
-    )
+def _att(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
+    return (s.time_boot_ms, *s.euler[i], *s.rates[i])
 
 
-def _lpn(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    p = s.local_position[i]
-    u = s.local_velocity[i]
-    return M.MAVLink_local_position_ned_message(s.time_boot_ms, p[0], p[1], p[2], u[0], u[1], u[2])
+def _attq(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
+    return (s.time_boot_ms, *s.quaternion[i], *s.rates[i])
 
 
-def _imu(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    a = s.specific_force[i]
-    w = s.rates[i]
-    m = s.magnetic_field[i]
+def _lpn(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
+    return (s.time_boot_ms, *s.local_position[i], *s.local_velocity[i])
+
+
+def _imu(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
     alt = s.origins.origins[i].alt_m - s.local_position[i][2]
-    return M.MAVLink_highres_imu_message(
-        s.time_usec, a[0], a[1], a[2], w[0], w[1], w[2], m[0], m[1], m[2],
-        pressure_hpa(alt), 0.0, alt, TEMPERATURE_C, 0x1FFF,
-    )
+    return (s.time_usec, *s.specific_force[i], *s.rates[i], *s.magnetic_field[i],
+            pressure_hpa(alt), 0.0, alt, TEMPERATURE_C, 0x1FFF)
 
 
-def _gpi(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+def _gpi(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
     # The simulation has no geoid: heights above the WGS-84 ellipsoid are reported as AMSL.
     lat, lon, alt = s.geodetic[i]
     u = s.local_velocity[i]
     yaw = s.euler[i][2]
     hdg = round(math.degrees(yaw) * 100.0) % 36000
     rel = alt - s.origins.origins[i].alt_mm
-    return M.MAVLink_global_position_int_message(
-        s.time_boot_ms, lat, lon, alt, rel,
-        round(u[0] * 100), round(u[1] * 100), round(u[2] * 100), hdg,
-    )
+    return (s.time_boot_ms, lat, lon, alt, rel,
+            round(u[0] * 100), round(u[1] * 100), round(u[2] * 100), hdg)
 
 
-def _target(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    w = s.target_rates[i]
-    return M.MAVLink_attitude_target_message(
-        s.time_boot_ms, 0, s.target_quaternion[i], w[0], w[1], w[2], s.target_thrust[i]
-    )
+def _target(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
+    return (s.time_boot_ms, 0, s.target_quaternion[i], *s.target_rates[i], s.target_thrust[i])
 
 
-def _heartbeat(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    return M.MAVLink_heartbeat_message(
-        M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, v.autopilot.base_mode, v.autopilot.custom_mode,
-        v.autopilot.system_status, 3,
-    )
+def _heartbeat(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
+    ap = v.autopilot
+    return (M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, ap.base_mode, ap.custom_mode,
+            ap.system_status, 3)
 
 
-def _sys_status(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+def _sys_status(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
     counts = v.rx.as_tuple()
     c = [min(x, 65535) for x in counts]
-    return M.MAVLink_sys_status_message(
-        SENSORS, SENSORS, SENSORS, 0, BATTERY_MV, -1, 100, 0, min(sum(counts), 65535),
-        c[0], c[1], c[2], c[3],
-    )
+    return (SENSORS, SENSORS, SENSORS, 0, BATTERY_MV, -1, 100, 0, min(sum(counts), 65535),
+            c[0], c[1], c[2], c[3])
 
 
-def _ext_state(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
-    landed_state = v.autopilot.landed_state(s.landed[i])
-    return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, landed_state)
+def _ext_state(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
+    return (M.MAV_VTOL_STATE_UNDEFINED, v.autopilot.landed_state(s.landed[i]))
 
 
-def _home(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+def _home(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
     o = s.origins.origins[i]
-    return M.MAVLink_home_position_message(
-        o.lat_e7, o.lon_e7, o.alt_mm, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
-        s.time_usec,
-    )
+    return (o.lat_e7, o.lon_e7, o.alt_mm, 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+            s.time_usec)
 
 
-def _origin(s: Snapshot, i: int, v: VehicleStatus) -> mavlink.MAVLink_message:
+def _origin(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
     o = s.origins.origins[i]
-    return M.MAVLink_gps_global_origin_message(o.lat_e7, o.lon_e7, o.alt_mm, s.time_usec)
+    return (o.lat_e7, o.lon_e7, o.alt_mm, s.time_usec)
 
 
-BUILDERS: dict[int, Callable[[Snapshot, int, VehicleStatus], mavlink.MAVLink_message]] = {
+BUILDERS: dict[int, Callable[[Snapshot, int, VehicleStatus], Fields]] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: _heartbeat,
     M.MAVLINK_MSG_ID_SYS_STATUS: _sys_status,
     M.MAVLINK_MSG_ID_ATTITUDE: _att,
@@ -375,4 +366,5 @@ BUILDERS: dict[int, Callable[[Snapshot, int, VehicleStatus], mavlink.MAVLink_mes
     M.MAVLINK_MSG_ID_HOME_POSITION: _home,
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: _origin,
 }
-"""Builders for the state-derived messages (SYSTEM_TIME depends on the clock: the server)."""
+"""Field values of the state-derived messages, by id, for ``codec.encoder(id)`` (SYSTEM_TIME
+depends on the clock: the server builds it)."""
