@@ -105,3 +105,26 @@ def test_telemetry_conversions_equal_scipy() -> None:
     expected_q = Rotation.from_euler("ZYX", eta[:, ::-1]).as_quat(scalar_first=True)
     assert np.max(np.abs(target[:, :4] - expected_q)) < 1e-15
     assert np.max(np.abs(target[:, 4:] - body_rates_from_euler_rates(eta, eta_dot))) < 1e-14
+
+
+def test_telemetry_geodesy_equals_the_origins_conversion() -> None:
+    """GLOBAL_POSITION_INT's latitude, longitude (degE7) and altitude (mm) from the compiled
+    pass are the integers the numpy conversion of the origins gives, kilometres around."""
+    from vehicle_sim.clock import StepTime
+    from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
+    from vehicle_sim.telemetry import CommandState, Snapshot
+
+    rng = np.random.default_rng(2)
+    n = 5000
+    world = np.column_stack([rng.uniform(-3000, 3000, n), rng.uniform(-3000, 3000, n),
+                             rng.uniform(-800, 0, n)])
+    for home in (DEFAULT_HOME, (-33.9, 151.2, 20.0)):
+        origins = VehicleOrigins(home, world, distinct=False)
+        zeros = np.zeros((n, 3))
+        snap = Snapshot(0, StepTime(500), world, zeros, np.tile([1.0, 0, 0, 0], (n, 1)), zeros,
+                        zeros, np.zeros(n, bool), origins,
+                        CommandState(zeros, zeros, np.zeros(n)))
+        lat, lon, alt = origins.geodetic(world)
+        expected = [(round(a * 1e7), round(b * 1e7), round(c * 1e3))
+                    for a, b, c in zip(lat.tolist(), lon.tolist(), alt.tolist(), strict=True)]
+        assert snap.geodetic == expected

@@ -104,7 +104,9 @@ def test_streams_run_at_their_rates_and_follow_set_message_interval() -> None:
                          ("ATTITUDE_TARGET", 10), ("GLOBAL_POSITION_INT", 10),
                          ("SYS_STATUS", 5), ("EXTENDED_SYS_STATE", 5)):
             assert rates[name] == pytest.approx(hz, rel=0.2), name
-        assert 1 <= rates["HEARTBEAT"] * 1.5 <= 3
+        # One or two 1 Hz heartbeats fall in a window of 1.5 s of vehicle time (a little more
+        # when the first datagrams were read late): about 1 Hz, not the exact count.
+        assert rates["HEARTBEAT"] == pytest.approx(1.0, abs=0.45)
         ack = _command(conn, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 50_000)
         assert ack.result == M.MAV_RESULT_ACCEPTED
         ack = _command(conn, M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HIGHRES_IMU, -1)

@@ -152,10 +152,10 @@ class AttitudeSetpoints:
 
     def _unwrapped(self, i: int, q_wxyz: Sequence[float] | np.ndarray
                    ) -> tuple[float, float, float]:
-        w, x, y, z = (float(v) for v in q_wxyz)
+        w, x, y, z = map(float, q_wxyz)
         roll, pitch, yaw = euler_from_wxyz(w, x, y, z)
-        if self._has_sample[i]:
-            last = float(self.eta[i, 2])
+        if self._has_sample.item(i):
+            last = self.eta.item(i, 2)
             yaw = last + _wrap(yaw - last)
         return roll, pitch, yaw
 
@@ -185,28 +185,27 @@ class AttitudeSetpoints:
         """
         eta = self._unwrapped(i, q_wxyz)
         thrust = min(max(float(thrust), 0.0), 1.0)
-        rates = None if body_rates is None else [float(v) for v in body_rates]
-        dt = t - float(self.time[i])
-        if self._has_sample[i] and dt <= 0.0:
+        dt = t - self.time.item(i)
+        if dt <= 0.0 and self._has_sample.item(i):
             # Same instant (or a clock step back): the newer setpoint replaces the last one.
             self.eta[i] = eta
-            if rates is not None:
-                self.eta_dot[i] = _euler_rates(eta[0], eta[1], *rates)
+            if body_rates is not None:
+                self.eta_dot[i] = _euler_rates(eta[0], eta[1], *map(float, body_rates))
             self.thrust[i] = thrust
             return
-        differentiate = bool(self._differentiable[i]) and dt <= MAX_DIFFERENCING_GAP
-        eta_dot: tuple[float, float, float] | list[float]
-        if rates is not None:
-            eta_dot = _euler_rates(eta[0], eta[1], *rates)
+        differentiate = self._differentiable.item(i) and dt <= MAX_DIFFERENCING_GAP
+        e0, e1, e2 = eta
+        if body_rates is not None:
+            eta_dot = _euler_rates(e0, e1, *map(float, body_rates))
         elif differentiate:
-            last = self.eta[i].tolist()
-            eta_dot = [(a - b) / dt for a, b in zip(eta, last, strict=True)]
+            l0, l1, l2 = self.eta[i].tolist()
+            eta_dot = ((e0 - l0) / dt, (e1 - l1) / dt, (e2 - l2) / dt)
         else:
             eta_dot = (0.0, 0.0, 0.0)
         if differentiate:
-            last_dot = self.eta_dot[i].tolist()
-            self._differentiate(i, [(a - b) / dt for a, b in zip(eta_dot, last_dot, strict=True)],
-                                dt)
+            d0, d1, d2 = self.eta_dot[i].tolist()
+            self._differentiate(
+                i, ((eta_dot[0] - d0) / dt, (eta_dot[1] - d1) / dt, (eta_dot[2] - d2) / dt), dt)
         else:
             self._forget_derivatives(i)
         self.eta[i] = eta
@@ -216,27 +215,28 @@ class AttitudeSetpoints:
         self._has_sample[i] = True
         self._differentiable[i] = True
 
-    def _differentiate(self, i: int, raw: list[float], dt: float) -> None:
+    def _differentiate(self, i: int, raw: tuple[float, float, float], dt: float) -> None:
         """Fold a difference quotient ``raw`` of eta_d' (rad/s^2) over ``dt`` s into the filter."""
         tau = self.rate_filter_tau
         alpha = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
-        count = int(self._accel_count[i])
+        count = self._accel_count.item(i)
         if count == 0:
             # Start the filter at the first quotient rather than at zero: a stream that begins
             # mid-manoeuvre would otherwise see a large false jerk.
             self.eta_ddot[i] = raw
             self.delay[i] = 0.5 * dt
         else:
-            last = self.eta_ddot[i].tolist()
-            filtered = [a + alpha * (r - a) for a, r in zip(last, raw, strict=True)]
-            jerk = [(f - a) / dt for f, a in zip(filtered, last, strict=True)]
+            a0, a1, a2 = self.eta_ddot[i].tolist()
+            r0, r1, r2 = raw
+            f0, f1, f2 = a0 + alpha * (r0 - a0), a1 + alpha * (r1 - a1), a2 + alpha * (r2 - a2)
+            jerk = ((f0 - a0) / dt, (f1 - a1) / dt, (f2 - a2) / dt)
             if count >= 2:
-                self.snap[i] = [(j - j0) / dt
-                                for j, j0 in zip(jerk, self.jerk[i].tolist(), strict=True)]
+                j0, j1, j2 = self.jerk[i].tolist()
+                self.snap[i] = ((jerk[0] - j0) / dt, (jerk[1] - j1) / dt, (jerk[2] - j2) / dt)
             else:
                 self.snap[i] = 0.0
             self.jerk[i] = jerk
-            self.eta_ddot[i] = filtered
+            self.eta_ddot[i] = (f0, f1, f2)
             # Lag of a difference quotient (dt / 2) plus that of the discrete first-order
             # filter (dt (1 - alpha) / alpha) for an acceleration changing at a steady rate.
             self.delay[i] = 0.5 * dt + dt * (1.0 - alpha) / alpha

@@ -75,6 +75,8 @@ class BatchPhysics:
         MC_*RATE gains are (share of max torque) per (rad/s); times max_torque / J they become
         the angular acceleration per (rad/s) that the physical-unit RatePid takes."""
         p = self.params
+        self._inertia = np.asarray(p.inertia, dtype=float)
+        self._max_torque = np.asarray(p.max_torque, dtype=float)
         scale = np.asarray(p.max_torque) / np.asarray(p.inertia)
         self.computed_torque = ComputedTorque(p, kp=self.kp.copy(), kd=self.kd.copy())
         self.rate_pid = RatePid(
@@ -156,13 +158,14 @@ class BatchPhysics:
             for j in range(k, k + steps):
                 self.step(j)
             return
+        if not self.holds.any():
+            self._advance_compiled(advance, k, steps, holding=False)
+            return
         end = k + steps
+        every = self._hold_every
         while k < end:
-            piece = end
-            if self.holds.any():
-                every = self._hold_every
-                piece = min(end, (k // every + 1) * every)
-            self._advance_compiled(advance, k, piece - k)
+            piece = min(end, (k // every + 1) * every)
+            self._advance_compiled(advance, k, piece - k, holding=True)
             k = piece
 
     def warm_up(self) -> None:
@@ -172,20 +175,24 @@ class BatchPhysics:
         advance = _kernel()
         if advance is not None:
             command = self.command
-            self._advance_compiled(advance, 0, 0)
+            self._advance_compiled(advance, 0, 0, holding=False)
             self.command = command
 
-    def _advance_compiled(self, advance: Callable[..., None], k: int, steps: int) -> None:
+    def _advance_compiled(self, advance: Callable[..., None], k: int, steps: int,
+                          holding: bool) -> None:
+        """``steps`` compiled steps from ``k``; ``holding``: some vehicle holds (the caller
+        cuts the batch at the hold controller's runs)."""
         fleet = self.fleet
         sp = self.setpoints
         p = self.params
-        holds = self.holds
         # The stream's arrays, with the hold controller's reference in the rows that hold: a
         # sample "in the future" (time +inf) so that it is used as is, without extrapolation.
         src = [sp.time, sp.eta, sp.eta_dot, sp.eta_ddot, sp.jerk, sp.snap, sp.delay,
                sp.interval, sp._accel_count, sp.thrust]
-        active = self.flies_setpoints.copy()
-        if holds.any():
+        flies = self.flies_setpoints
+        active = flies.copy()
+        if holding:
+            holds = self.holds
             idle = self._update_hold(k)
             active |= holds & ~idle
             h, h3 = holds, holds[:, None]
@@ -203,18 +210,17 @@ class BatchPhysics:
             fleet._state, fleet.landed, fleet.specific_force, fleet.thrust, fleet.torque,
             eta, eta_dot, active, *src, sp.lead_order, attitude.MAX_EXTRAPOLATION,
             np.ascontiguousarray(self.kp, dtype=float), np.ascontiguousarray(self.kd, dtype=float),
-            np.asarray(p.inertia, dtype=float), np.asarray(p.max_torque, dtype=float),
-            p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
+            self._inertia, self._max_torque, p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
         )
-        if not (self.flies_setpoints.any() or holds.any()):
+        if not (holding or flies.any()):
             self.command = CommandState(sp.eta.copy(), np.zeros((self.n, 3)), np.zeros(self.n))
             return
         if not active.all():
             # What the numpy step reports for vehicles not flying: the reference they have.
             ref_eta, ref_eta_dot, _ = sp.reference((k + steps - 1) * self.dt)
-            if holds.any():
-                ref_eta = np.where(holds[:, None], self.hold.eta, ref_eta)
-                ref_eta_dot = np.where(holds[:, None], self.hold.eta_dot, ref_eta_dot)
+            if holding:
+                ref_eta = np.where(self.holds[:, None], self.hold.eta, ref_eta)
+                ref_eta_dot = np.where(self.holds[:, None], self.hold.eta_dot, ref_eta_dot)
             eta[~active] = ref_eta[~active]
             eta_dot[~active] = ref_eta_dot[~active]
         self.command = CommandState(eta, eta_dot, np.where(active, src[-1], 0.0))
@@ -222,8 +228,9 @@ class BatchPhysics:
     def _kernel_covers(self) -> bool:
         """The compiled path covers the computed torque (26) flying the stream or holding,
         and unpowered vehicles, without external forces."""
-        powered = self.flies_setpoints | self.holds
-        return not ((self.use_pid & powered).any() or self.fleet.external_force.any())
+        if self.use_pid.any() and (self.use_pid & (self.flies_setpoints | self.holds)).any():
+            return False
+        return not self.fleet.external_force.any()
 
     def _step_unpowered(self) -> None:
         """Every vehicle disarmed: no thrust, no torque. Vehicles all sitting on the ground

@@ -231,3 +231,32 @@ def target_telemetry(eta: np.ndarray, eta_dot: np.ndarray) -> np.ndarray:
         out[i, 5] = cph * thd + sph * cth * psd
         out[i, 6] = -sph * thd + cph * cth * psd
     return out
+
+
+@numba.njit(cache=_CACHE)
+def geodetic_telemetry(world_ned: np.ndarray, ned_to_ecef: np.ndarray, home_ecef: np.ndarray,
+                       a: float, b: float, e2: float, ep2: float, f: float) -> np.ndarray:
+    """(n, 3) (lat deg, lon deg, alt m) of world NED positions (n, 3) m: ECEF = p R + home
+    (``ned_to_ecef`` R (3, 3) with rows N, E, D in ECEF), then Bowring's iteration on the
+    ellipsoid (a, b, e^2, e'^2, f); `gcs.frames.ned_to_geodetic` step for step."""
+    n = world_ned.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        xyz = np.empty(3)
+        for j in range(3):
+            xyz[j] = (world_ned[i, 0] * ned_to_ecef[0, j] + world_ned[i, 1] * ned_to_ecef[1, j]
+                      + world_ned[i, 2] * ned_to_ecef[2, j]) + home_ecef[j]
+        x, y, z = xyz[0], xyz[1], xyz[2]
+        lon = math.atan2(y, x)
+        p = math.hypot(x, y)
+        beta = math.atan2(z * a, p * b)
+        lat = beta
+        for _ in range(4):
+            lat = math.atan2(z + ep2 * b * math.sin(beta) ** 3, p - e2 * a * math.cos(beta) ** 3)
+            beta = math.atan2((1.0 - f) * math.sin(lat), math.cos(lat))
+        sin_lat, cos_lat = math.sin(lat), math.cos(lat)
+        nu = a / math.sqrt(1.0 - e2 * sin_lat**2)
+        out[i, 0] = math.degrees(lat)
+        out[i, 1] = math.degrees(lon)
+        out[i, 2] = p * cos_lat + z * sin_lat - a**2 / nu
+    return out

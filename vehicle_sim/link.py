@@ -27,7 +27,7 @@ import math
 import os
 import socket
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 os.environ["MAVLINK20"] = "1"
@@ -54,6 +54,9 @@ SIGNING_EPOCH_US = 1_420_070_400_000_000
 _FAST_INPUT = FrameDecoder([M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SYSTEM_TIME,
                             M.MAVLINK_MSG_ID_HEARTBEAT])
 """What a station sends every vehicle at the stream rate (and its heartbeat)."""
+RATE_IGNORE_BITS = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
+                    | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
+                    | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
     | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -95,12 +98,6 @@ class World(Protocol):
     def autopilot_changed(self, i: int) -> None: ...
 
 
-@dataclass
-class _LastSetpoint:
-    q: list[float] = field(default_factory=lambda: [1.0, 0.0, 0.0, 0.0])
-    thrust: float = 0.0
-
-
 class VehicleLink:
     """Socket, codec, parameters, autopilot and input handling of vehicle ``index``."""
 
@@ -126,7 +123,9 @@ class VehicleLink:
         self.sent = 0
         """Frames handed to the socket so far."""
         self._out: list[bytes] = []
-        self._last = _LastSetpoint()
+        self._last_q = [1.0, 0.0, 0.0, 0.0]
+        """The last accepted setpoint's attitude (w, x, y, z) and thrust, for the masks."""
+        self._last_thrust = 0.0
         self._notices: list[tuple[int, str]] = []
         self.autopilot = make_autopilot(self)
 
@@ -254,7 +253,7 @@ class VehicleLink:
             self.rx.bad_setpoint += 1
             return
         q, rates, thrust = parsed
-        self._last = _LastSetpoint(q, thrust)
+        self._last_q, self._last_thrust = q, thrust
         self.autopilot.setpoint_accepted(self.world.now())
         self.world.accept_setpoint(self.index, q, rates, thrust)
 
@@ -263,34 +262,33 @@ class VehicleLink:
     ) -> tuple[list[float], list[float] | None, float] | None:
         """(q, body rates or None, thrust 0..1) from the fields the type_mask uses, or None."""
         mask = msg.type_mask
+        isfinite = math.isfinite
         if mask & M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
-            q = self._last.q
+            q = self._last_q
         else:
-            q = [float(x) for x in msg.q]
-            if not all(math.isfinite(x) for x in q):
+            w, x, y, z = msg.q
+            norm2 = w * w + x * x + y * y + z * z  # not finite iff a component is not
+            if not isfinite(norm2):
                 return None
-            norm = math.sqrt(sum(x * x for x in q))
+            norm = math.sqrt(norm2)
             if abs(norm - 1.0) > QUATERNION_TOLERANCE:
                 return None
-            q = [x / norm for x in q]
-        rate_bits = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
-                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
-                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
+            q = [w / norm, x / norm, y / norm, z / norm]
         rates: list[float] | None = None
-        if not mask & rate_bits:
+        if not mask & RATE_IGNORE_BITS:
             rates = [msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate]
-            if not all(math.isfinite(x) for x in rates):
+            if not (isfinite(rates[0]) and isfinite(rates[1]) and isfinite(rates[2])):
                 return None
         if mask & M.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
-            thrust = self._last.thrust
+            thrust = self._last_thrust
         elif mask & 32:  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET: collective = -thrust_body z
             body = getattr(msg, "thrust_body", None)
-            if body is None or not math.isfinite(body[2]):
+            if body is None or not isfinite(body[2]):
                 return None  # the codec's dialect has no thrust_body extension to read
             thrust = -float(body[2])
         else:
             thrust = float(msg.thrust)
-            if not math.isfinite(thrust):
+            if not isfinite(thrust):
                 return None
         return q, rates, min(1.0, max(0.0, thrust))
 

@@ -163,7 +163,7 @@ class Simulation:
         after it would put vehicle time behind by the load time, then catch up in a burst)."""
         self.physics.warm_up()
         snap = self._current_snapshot()
-        _ = snap.euler, snap.target_quaternion
+        _ = snap.euler, snap.target_quaternion, snap.geodetic
         self._snapshot = None
 
     def _autopilot_for(self, link: VehicleLink) -> Autopilot:

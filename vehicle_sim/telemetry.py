@@ -9,6 +9,7 @@ only attitude is due does not pay for geodesy.
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Callable
@@ -22,8 +23,9 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs import frames
 from vehicle_sim.clock import StepTime
-from vehicle_sim.kernel import attitude_telemetry, target_telemetry
+from vehicle_sim.kernel import attitude_telemetry, geodetic_telemetry, target_telemetry
 from vehicle_sim.origins import VehicleOrigins
 
 M = mavlink
@@ -44,6 +46,8 @@ DEFAULT_RATES_HZ: dict[int, float] = {
 """Default stream rates, Hz, by message id (MAVLINK.md)."""
 
 STREAM_IDS: list[int] = list(DEFAULT_RATES_HZ)
+NEVER = np.iinfo(np.int64).max
+"""``StreamSchedule.next_due`` of a stream that is off."""
 
 # REQUEST_DATA_STREAM groups (as MAVProxy asks for them) -> our streams.
 DATA_STREAM_GROUPS: dict[int, list[int]] = {
@@ -103,7 +107,9 @@ class StreamSchedule:
         self.interval = np.tile(self.default_interval, (n, 1))
         """(n, S) steps between sends; 0 = off."""
         self.next_due = np.zeros((n, len(STREAM_IDS)), dtype=np.int64)
-        """(n, S) step at which each stream is next sent (all due at step 0)."""
+        """(n, S) step at which each stream is next sent (all due at step 0); ``NEVER`` when
+        the stream is off."""
+        self._next = 0  # the smallest of next_due, -1 when it must be recomputed
 
     def __contains__(self, msg_id: int) -> bool:
         return msg_id in self._col
@@ -113,8 +119,10 @@ class StreamSchedule:
 
         The stream restarts at step ``k`` (sent at once) so a client sees the change."""
         c = self._col[msg_id]
+        self._next = -1
         if interval_us < 0:
             self.interval[i, c] = 0
+            self.next_due[i, c] = NEVER
             return
         if interval_us == 0:
             self.interval[i, c] = self.default_interval[c]
@@ -133,24 +141,25 @@ class StreamSchedule:
 
     def next_step(self) -> int | None:
         """The earliest step any enabled stream of any vehicle is due, None if all are off."""
-        on = self.interval > 0
-        if not on.any():
-            return None
-        return int(self.next_due[on].min())
+        nxt = self._next
+        if nxt < 0:
+            nxt = self._next = int(self.next_due.min())
+        return None if nxt == NEVER else nxt
 
     def due(self, k: int) -> list[tuple[int, int]]:
         """(vehicle, message id) pairs due at step ``k``, in vehicle then stream order; each
         due stream is rescheduled one interval later (or from ``k`` if it fell behind)."""
-        on = self.interval > 0
-        hit = on & (self.next_due <= k)
-        if not hit.any():
+        nxt = self.next_step()
+        if nxt is None or k < nxt:
             return []
-        rows, cols = np.nonzero(hit)
-        nxt = self.next_due[rows, cols] + self.interval[rows, cols]
-        behind = nxt <= k
-        nxt[behind] = k + self.interval[rows, cols][behind]
-        self.next_due[rows, cols] = nxt
-        return [(int(r), STREAM_IDS[c]) for r, c in zip(rows.tolist(), cols.tolist(), strict=True)]
+        due_at = self.next_due
+        rows, cols = np.nonzero(due_at <= k)
+        interval = self.interval[rows, cols]
+        later = due_at[rows, cols] + interval
+        due_at[rows, cols] = np.where(later <= k, k + interval, later)
+        self._next = int(due_at.min())
+        ids = STREAM_IDS
+        return [(r, ids[c]) for r, c in zip(rows.tolist(), cols.tolist(), strict=True)]
 
 
 @dataclass
@@ -161,6 +170,16 @@ class CommandState:
     eta: np.ndarray
     eta_dot: np.ndarray
     thrust: np.ndarray
+
+
+@functools.cache
+def _tangent_plane(home: tuple[float, float, float]) -> tuple[np.ndarray, np.ndarray]:
+    """(R, ECEF m) of the world frame's tangent plane at ``home`` (lat deg, lon deg, alt m):
+    R's rows are north, east, down in ECEF, so that ECEF = p_ned R + ECEF(home)."""
+    lat, lon = math.radians(home[0]), math.radians(home[1])
+    sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
+    r = np.array([[-sl * co, -sl * so, cl], [-so, co, 0.0], [-cl * co, -cl * so, -sl]])
+    return r, frames.geodetic_to_ecef(*home)
 
 
 class Snapshot:
@@ -243,12 +262,12 @@ class Snapshot:
 
     @cached_property
     def geodetic(self) -> list[tuple[int, int, int]]:
-        """Per vehicle, (lat degE7, lon degE7, alt mm) of the world position."""
-        lat, lon, alt = self.origins.geodetic(self._position)
-        return [
-            (round(a * 1e7), round(b * 1e7), round(c * 1e3))
-            for a, b, c in zip(lat.tolist(), lon.tolist(), alt.tolist(), strict=True)
-        ]
+        """Per vehicle, (lat degE7, lon degE7, alt mm) of the world position: what
+        ``origins.geodetic`` gives, in one compiled pass (a tenth of the numpy cost)."""
+        r, home_ecef = _tangent_plane(self.origins.home)
+        geo = geodetic_telemetry(self._position, r, home_ecef, frames.WGS84_A, frames.WGS84_B,
+                                 frames.WGS84_E2, frames.WGS84_EP2, frames.WGS84_F)
+        return [(round(a * 1e7), round(b * 1e7), round(c * 1e3)) for a, b, c in geo.tolist()]
 
     @cached_property
     def _target(self) -> list[list[float]]:
