@@ -154,19 +154,26 @@ class BatchPhysics:
         output is constant in between); which holding vehicles idle on the ground is
         decided at the start of each piece."""
         advance = _kernel()
-        if advance is None or not self._kernel_covers():
-            for j in range(k, k + steps):
-                self.step(j)
+        if advance is None:
+            self._step_each(k, steps)
             return
-        if not self.holds.any():
-            self._advance_compiled(advance, k, steps, holding=False)
-            return
-        end = k + steps
-        every = self._hold_every
-        while k < end:
-            piece = min(end, (k // every + 1) * every)
-            self._advance_compiled(advance, k, piece - k, holding=True)
-            k = piece
+        any_flies, any_holds, all_flies, covers = _modes()(
+            self.flies_setpoints, self.holds, self.use_pid, self.fleet.external_force)
+        if not covers:
+            self._step_each(k, steps)
+        elif not any_holds:
+            self._advance_compiled(advance, k, steps, any_flies, all_flies, holding=False)
+        else:
+            end = k + steps
+            every = self._hold_every
+            while k < end:
+                piece = min(end, (k // every + 1) * every)
+                self._advance_compiled(advance, k, piece - k, any_flies, False, holding=True)
+                k = piece
+
+    def _step_each(self, k: int, steps: int) -> None:
+        for j in range(k, k + steps):
+            self.step(j)
 
     def warm_up(self) -> None:
         """Load the compiled kernel (compile it, the first time on a machine) now, with
@@ -175,13 +182,15 @@ class BatchPhysics:
         advance = _kernel()
         if advance is not None:
             command = self.command
-            self._advance_compiled(advance, 0, 0, holding=False)
+            self._advance_compiled(advance, 0, 0, False, False, holding=False)
             self.command = command
+            _modes()(self.flies_setpoints, self.holds, self.use_pid, self.fleet.external_force)
 
     def _advance_compiled(self, advance: Callable[..., None], k: int, steps: int,
-                          holding: bool) -> None:
-        """``steps`` compiled steps from ``k``; ``holding``: some vehicle holds (the caller
-        cuts the batch at the hold controller's runs)."""
+                          any_flies: bool, all_flies: bool, holding: bool) -> None:
+        """``steps`` compiled steps from ``k``; ``any_flies``/``all_flies``: some/every vehicle
+        flies the stream; ``holding``: some vehicle holds (the caller cuts the batch at the
+        hold controller's runs)."""
         fleet = self.fleet
         sp = self.setpoints
         p = self.params
@@ -212,10 +221,10 @@ class BatchPhysics:
             np.ascontiguousarray(self.kp, dtype=float), np.ascontiguousarray(self.kd, dtype=float),
             self._inertia, self._max_torque, p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
         )
-        if not (holding or flies.any()):
+        if not (holding or any_flies):
             self.command = CommandState(sp.eta.copy(), np.zeros((self.n, 3)), np.zeros(self.n))
             return
-        if not active.all():
+        if not (all_flies or active.all()):
             # What the numpy step reports for vehicles not flying: the reference they have.
             ref_eta, ref_eta_dot, _ = sp.reference((k + steps - 1) * self.dt)
             if holding:
@@ -224,13 +233,6 @@ class BatchPhysics:
             eta[~active] = ref_eta[~active]
             eta_dot[~active] = ref_eta_dot[~active]
         self.command = CommandState(eta, eta_dot, np.where(active, src[-1], 0.0))
-
-    def _kernel_covers(self) -> bool:
-        """The compiled path covers the computed torque (26) flying the stream or holding,
-        and unpowered vehicles, without external forces."""
-        if self.use_pid.any() and (self.use_pid & (self.flies_setpoints | self.holds)).any():
-            return False
-        return not self.fleet.external_force.any()
 
     def _step_unpowered(self) -> None:
         """Every vehicle disarmed: no thrust, no torque. Vehicles all sitting on the ground
@@ -244,6 +246,7 @@ class BatchPhysics:
 
 
 _ADVANCE: object = None
+_MODES: object = None
 
 
 def _kernel():  # the numba dispatcher, or None
@@ -256,3 +259,11 @@ def _kernel():  # the numba dispatcher, or None
             advance = False
         _ADVANCE = advance
     return _ADVANCE or None
+
+
+def _modes():  # the compiled fleet_modes (only asked for when the kernel imported)
+    global _MODES
+    if _MODES is None:
+        from vehicle_sim.kernel import fleet_modes
+        _MODES = fleet_modes
+    return _MODES

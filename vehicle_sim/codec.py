@@ -136,8 +136,10 @@ class FrameDecoder:
             self._types[msg_id] = (cls, unpacker, bytes([cls.crc_extra]), layout, flat,
                                    [at for at, _ in layout], strings)
 
-    def decode(self, data: bytes) -> mavlink.MAVLink_message | None:
-        """The message of a one-frame datagram ``data``, or None (see the class)."""
+    def fields(self, data: bytes) -> tuple[int, int, int, list[Any]] | None:
+        """(message id, source system, source component, field values in constructor order)
+        of a one-frame datagram ``data``, or None (see the class): what the message object
+        of :meth:`decode` holds, without building it."""
         n = len(data)
         if n < 12 or data[0] != MAGIC_V2 or data[2] != 0 or n != 12 + data[1]:
             return None
@@ -145,21 +147,30 @@ class FrameDecoder:
         spec = self._types.get(msg_id)
         if spec is None:
             return None
-        cls, unpacker, crc_extra, layout, flat, at, strings = spec
+        _cls, unpacker, crc_extra, layout, flat, at, strings = spec
         if _CRC.unpack_from(data, n - 2)[0] != crc16(data[1:n - 2] + crc_extra):
             return None
-        payload = data[10:n - 2]
         size = unpacker.size
-        if len(payload) < size:
-            payload += bytes(size - len(payload))  # MAVLink 2 cuts trailing zeros
-        t = unpacker.unpack(payload[:size])
-        if flat:
-            fields: list[Any] = [t[a] for a in at]
+        if n - 12 < size:
+            t = unpacker.unpack(data[10:n - 2] + bytes(size - (n - 12)))  # MAVLink 2 cuts zeros
         else:
-            fields = [t[a] if length == 1 else list(t[a:a + length]) for a, length in layout]
+            t = unpacker.unpack_from(data, 10)
+        if flat:
+            values: list[Any] = [t[a] for a in at]
+        else:
+            values = [t[a] if length == 1 else list(t[a:a + length]) for a, length in layout]
         for i in strings:
-            fields[i] = fields[i].rstrip(b"\x00")
-        msg = cls(*fields)
+            values[i] = values[i].rstrip(b"\x00")
+        return msg_id, data[5], data[6], values
+
+    def decode(self, data: bytes) -> mavlink.MAVLink_message | None:
+        """The message of a one-frame datagram ``data``, or None (see the class)."""
+        hit = self.fields(data)
+        if hit is None:
+            return None
+        msg_id, _, _, values = hit
+        n = len(data)
+        msg = self._types[msg_id][0](*values)
         msg._msgbuf = bytearray(data)
         msg._payload = bytearray(data[6:n - 2])
         msg._crc = _CRC.unpack_from(data, n - 2)[0]

@@ -260,3 +260,25 @@ def geodetic_telemetry(world_ned: np.ndarray, ned_to_ecef: np.ndarray, home_ecef
         out[i, 1] = math.degrees(lon)
         out[i, 2] = p * cos_lat + z * sin_lat - a**2 / nu
     return out
+
+
+@numba.njit(cache=_CACHE)
+def fleet_modes(flies: np.ndarray, holds: np.ndarray, use_pid: np.ndarray,
+                external_force: np.ndarray) -> tuple[bool, bool, bool, bool]:
+    """(some vehicle flies the stream, some holds, every vehicle flies the stream, the
+    compiled step covers the fleet: no powered vehicle on the rate PID, no external force),
+    in one pass instead of a numpy reduction each."""
+    any_flies = False
+    any_holds = False
+    all_flies = True
+    covers = True
+    for i in range(flies.shape[0]):
+        any_flies |= flies[i]
+        any_holds |= holds[i]
+        all_flies &= flies[i]
+        if use_pid[i] and (flies[i] or holds[i]):
+            covers = False
+        for j in range(3):
+            if external_force[i, j] != 0.0:
+                covers = False
+    return any_flies, any_holds, all_flies, covers

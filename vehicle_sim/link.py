@@ -205,11 +205,18 @@ class VehicleLink:
     def receive(self, data: bytes) -> None:
         """Handle one datagram: every complete frame in it, garbage counted."""
         if self.codec.signing.secret_key is None:
-            # The setpoint stream and the lockstep grants: one frame a datagram, decoded
-            # without the parser's per-byte bookkeeping; the rest takes the parser's path.
-            msg = _FAST_INPUT.decode(data)
-            if msg is not None:
-                self.handle(msg)
+            # The setpoint stream and the lockstep grants: one frame a datagram, unpacked
+            # without pymavlink's per-byte parser and message objects; the rest (and anything
+            # unusual about these) takes the parser's path.
+            hit = _FAST_INPUT.fields(data)
+            if hit is not None:
+                msg_id, src_system, _, values = hit
+                if msg_id == M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
+                    self._setpoint(*values[1:])
+                elif msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+                    self._system_time(src_system, *values)
+                if self._notices:
+                    self.flush_notices()
                 self.flush()
                 return
         try:
@@ -227,8 +234,10 @@ class VehicleLink:
         self.flush()
 
     def _for_me(self, msg: mavlink.MAVLink_message) -> bool:
-        ok = (msg.target_system in (0, self.sysid)
-              and msg.target_component in (0, COMPONENT_ID))
+        return self._addressed(msg.target_system, msg.target_component)
+
+    def _addressed(self, target_system: int, target_component: int) -> bool:
+        ok = target_system in (0, self.sysid) and target_component in (0, COMPONENT_ID)
         if not ok:
             self.rx.wrong_target += 1
         return ok
@@ -246,55 +255,68 @@ class VehicleLink:
                 self.flush_notices()
 
     def _on_set_attitude_target(self, msg: mavlink.MAVLink_set_attitude_target_message) -> None:
-        if not self._for_me(msg):
+        self._setpoint(msg.target_system, msg.target_component, msg.type_mask, msg.q,
+                       msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate, msg.thrust,
+                       getattr(msg, "thrust_body", None))
+
+    def _setpoint(self, target_system: int, target_component: int, type_mask: int,
+                  q: Sequence[float], roll_rate: float, pitch_rate: float, yaw_rate: float,
+                  thrust: float, thrust_body: Sequence[float] | None = None) -> None:
+        """SET_ATTITUDE_TARGET's fields (but time_boot_ms, which a vehicle does not use)."""
+        if not self._addressed(target_system, target_component):
             return
-        parsed = self._parse_setpoint(msg)
+        parsed = self._parse_setpoint(type_mask, q, roll_rate, pitch_rate, yaw_rate, thrust,
+                                      thrust_body)
         if parsed is None:
             self.rx.bad_setpoint += 1
             return
-        q, rates, thrust = parsed
-        self._last_q, self._last_thrust = q, thrust
-        self.autopilot.setpoint_accepted(self.world.now())
-        self.world.accept_setpoint(self.index, q, rates, thrust)
+        q_unit, rates, thrust_01 = parsed
+        self._last_q, self._last_thrust = q_unit, thrust_01
+        world = self.world
+        world.accept_setpoint(self.index, q_unit, rates, thrust_01)
+        self.autopilot.setpoint_accepted(world.now())
 
     def _parse_setpoint(
-        self, msg: mavlink.MAVLink_set_attitude_target_message
+        self, mask: int, q: Sequence[float], roll_rate: float, pitch_rate: float,
+        yaw_rate: float, thrust: float, thrust_body: Sequence[float] | None,
     ) -> tuple[list[float], list[float] | None, float] | None:
         """(q, body rates or None, thrust 0..1) from the fields the type_mask uses, or None."""
-        mask = msg.type_mask
         isfinite = math.isfinite
         if mask & M.ATTITUDE_TARGET_TYPEMASK_ATTITUDE_IGNORE:
-            q = self._last_q
+            q_unit = self._last_q
         else:
-            w, x, y, z = msg.q
+            w, x, y, z = q
             norm2 = w * w + x * x + y * y + z * z  # not finite iff a component is not
             if not isfinite(norm2):
                 return None
             norm = math.sqrt(norm2)
             if abs(norm - 1.0) > QUATERNION_TOLERANCE:
                 return None
-            q = [w / norm, x / norm, y / norm, z / norm]
+            q_unit = [w / norm, x / norm, y / norm, z / norm]
         rates: list[float] | None = None
         if not mask & RATE_IGNORE_BITS:
-            rates = [msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate]
-            if not (isfinite(rates[0]) and isfinite(rates[1]) and isfinite(rates[2])):
+            if not (isfinite(roll_rate) and isfinite(pitch_rate) and isfinite(yaw_rate)):
                 return None
+            rates = [roll_rate, pitch_rate, yaw_rate]
         if mask & M.ATTITUDE_TARGET_TYPEMASK_THROTTLE_IGNORE:
             thrust = self._last_thrust
         elif mask & 32:  # ATTITUDE_TARGET_TYPEMASK_THRUST_BODY_SET: collective = -thrust_body z
-            body = getattr(msg, "thrust_body", None)
-            if body is None or not isfinite(body[2]):
+            if thrust_body is None or not isfinite(thrust_body[2]):
                 return None  # the codec's dialect has no thrust_body extension to read
-            thrust = -float(body[2])
+            thrust = -float(thrust_body[2])
         else:
-            thrust = float(msg.thrust)
+            thrust = float(thrust)
             if not isfinite(thrust):
                 return None
-        return q, rates, min(1.0, max(0.0, thrust))
+        return q_unit, rates, min(1.0, max(0.0, thrust))
 
     def _on_system_time(self, msg: mavlink.MAVLink_system_time_message) -> None:
-        if self.world.lockstep and msg.get_srcSystem() == CLOCK_MASTER_SYSID:
-            self.world.grant(self.index, msg.time_boot_ms, msg.time_unix_usec)
+        self._system_time(msg.get_srcSystem(), msg.time_unix_usec, msg.time_boot_ms)
+
+    def _system_time(self, src_system: int, time_unix_usec: int, time_boot_ms: int) -> None:
+        """SYSTEM_TIME from ``src_system``: in lockstep, the clock master's grant."""
+        if self.world.lockstep and src_system == CLOCK_MASTER_SYSID:
+            self.world.grant(self.index, time_boot_ms, time_unix_usec)
 
     def _on_timesync(self, msg: mavlink.MAVLink_timesync_message) -> None:
         if msg.tc1 == 0:
