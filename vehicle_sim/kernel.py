@@ -282,3 +282,26 @@ def fleet_modes(flies: np.ndarray, holds: np.ndarray, use_pid: np.ndarray,
             if external_force[i, j] != 0.0:
                 covers = False
     return any_flies, any_holds, all_flies, covers
+
+
+@numba.njit(cache=_CACHE)
+def due_streams(next_due: np.ndarray, interval: np.ndarray, k: int) -> tuple[np.ndarray, int]:
+    """Streams due at step ``k`` as flat indices row * S + column of the (n, S) schedule, in
+    row-major order, each moved on by its interval (from ``k`` when it fell behind), in
+    place; and the smallest next due step afterwards (`telemetry.StreamSchedule.due`)."""
+    n, s = next_due.shape
+    hits = np.empty(n * s, np.int64)
+    m = 0
+    smallest = np.iinfo(np.int64).max
+    for i in range(n):
+        for c in range(s):
+            at = next_due[i, c]
+            if at <= k:
+                hits[m] = i * s + c
+                m += 1
+                at += interval[i, c]
+                if at <= k:
+                    at = k + interval[i, c]
+                next_due[i, c] = at
+            smallest = min(smallest, at)
+    return hits[:m], smallest

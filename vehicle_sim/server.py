@@ -162,6 +162,7 @@ class Simulation:
         """Load the compiled physics and telemetry code before the clock starts (a load
         after it would put vehicle time behind by the load time, then catch up in a burst)."""
         self.physics.warm_up()
+        self.schedule.warm_up()
         snap = self._current_snapshot()
         _ = snap.euler, snap.target_quaternion, snap.geodetic
         self._snapshot = None

@@ -25,7 +25,12 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs import frames
 from vehicle_sim.clock import StepTime
-from vehicle_sim.kernel import attitude_telemetry, geodetic_telemetry, target_telemetry
+from vehicle_sim.kernel import (
+    attitude_telemetry,
+    due_streams,
+    geodetic_telemetry,
+    target_telemetry,
+)
 from vehicle_sim.origins import VehicleOrigins
 
 M = mavlink
@@ -139,6 +144,10 @@ class StreamSchedule:
         steps = int(self.interval[i, self._col[msg_id]])
         return -1 if steps == 0 else steps * 1_000_000 // self.steps.rate_hz
 
+    def warm_up(self) -> None:
+        """Load the compiled scan of :meth:`due` now (a no-op scan, nothing changes)."""
+        due_streams(self.next_due.copy(), self.interval, -1)
+
     def next_step(self) -> int | None:
         """The earliest step any enabled stream of any vehicle is due, None if all are off."""
         nxt = self._next
@@ -152,14 +161,10 @@ class StreamSchedule:
         nxt = self.next_step()
         if nxt is None or k < nxt:
             return []
-        due_at = self.next_due
-        rows, cols = np.nonzero(due_at <= k)
-        interval = self.interval[rows, cols]
-        later = due_at[rows, cols] + interval
-        due_at[rows, cols] = np.where(later <= k, k + interval, later)
-        self._next = int(due_at.min())
+        hits, self._next = due_streams(self.next_due, self.interval, k)
+        s = len(STREAM_IDS)
         ids = STREAM_IDS
-        return [(r, ids[c]) for r, c in zip(rows.tolist(), cols.tolist(), strict=True)]
+        return [(f // s, ids[f % s]) for f in hits.tolist()]
 
 
 @dataclass
