@@ -305,3 +305,37 @@ def due_streams(next_due: np.ndarray, interval: np.ndarray, k: int) -> tuple[np.
                 next_due[i, c] = at
             smallest = min(smallest, at)
     return hits[:m], smallest
+
+
+@numba.njit(cache=_CACHE)
+def due_streams_split(next_due: np.ndarray, interval: np.ndarray, k: int, first: int,
+                      last: int, skip: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """`due_streams`, split for framing: the due streams outside columns first..last as flat
+    indices (row-major), those inside as bits per row (bit c - first), the count per row of
+    due streams before column ``first``; column ``skip`` (or none, -1) is rescheduled but
+    left out of all three; and the smallest next due step afterwards."""
+    n, s = next_due.shape
+    cold = np.empty(n * s, np.int64)
+    bits = np.zeros(n, np.int64)
+    before = np.zeros(n, np.int64)
+    m = 0
+    smallest = np.iinfo(np.int64).max
+    for i in range(n):
+        for c in range(s):
+            at = next_due[i, c]
+            if at <= k:
+                if c == skip:
+                    pass
+                elif first <= c <= last:
+                    bits[i] |= 1 << (c - first)
+                else:
+                    cold[m] = i * s + c
+                    m += 1
+                    if c < first:
+                        before[i] += 1
+                at += interval[i, c]
+                if at <= k:
+                    at = k + interval[i, c]
+                next_due[i, c] = at
+            smallest = min(smallest, at)
+    return cold[:m], bits, before, smallest

@@ -123,6 +123,9 @@ class VehicleLink:
         self.sent = 0
         """Frames handed to the socket so far."""
         self._out: list[bytes] = []
+        """Queued frames (or blocks of consecutive frames) in order; their frame counts in
+        ``_out_frames``."""
+        self._out_frames: list[int] = []
         self._last_q = [1.0, 0.0, 0.0, 0.0]
         """The last accepted setpoint's attitude (w, x, y, z) and thrust, for the masks."""
         self._last_thrust = 0.0
@@ -149,6 +152,7 @@ class VehicleLink:
     def send(self, msg: mavlink.MAVLink_message) -> None:
         """Pack with this vehicle's ids and sequence and queue it for :meth:`flush`."""
         self._out.append(msg.pack(self.codec))
+        self._out_frames.append(1)
         self.codec.seq = (self.codec.seq + 1) % 256
 
     def send_fields(self, msg_id: int, fields: Sequence[Any]) -> None:
@@ -160,7 +164,20 @@ class VehicleLink:
             self.send(enc.message(fields))
             return
         self._out.append(enc.frame(codec.seq, codec.srcSystem, codec.srcComponent, fields))
+        self._out_frames.append(1)
         codec.seq = (codec.seq + 1) % 256
+
+    @property
+    def signs(self) -> bool:
+        """Whether what this vehicle sends is signed (then pymavlink frames everything)."""
+        return bool(self.codec.signing.sign_outgoing)
+
+    def queue_block(self, block: bytes, frames: int) -> None:
+        """Queue ``frames`` consecutive unsigned frames framed elsewhere with this vehicle's
+        ids and the sequence numbers that follow the last queued frame."""
+        self._out.append(block)
+        self._out_frames.append(frames)
+        self.codec.seq = (self.codec.seq + frames) % 256
 
     def flush(self) -> None:
         """Send the queued frames to the target port: in order, whole frames, as few
@@ -168,17 +185,19 @@ class VehicleLink:
         out = self._out
         if not out:
             return
+        counts = self._out_frames
         if len(out) == 1:
-            self._sendto(out[0], 1)
+            self._sendto(out[0], counts[0])
         else:
             start, size = 0, 0
             for j, frame in enumerate(out):
                 if size + len(frame) > MAX_DATAGRAM and j > start:
-                    self._sendto(b"".join(out[start:j]), j - start)
+                    self._sendto(b"".join(out[start:j]), sum(counts[start:j]))
                     start, size = j, 0
                 size += len(frame)
-            self._sendto(b"".join(out[start:]), len(out) - start)
+            self._sendto(b"".join(out[start:]), sum(counts[start:]))
         out.clear()
+        counts.clear()
 
     def _sendto(self, data: bytes, frames: int) -> None:
         try:

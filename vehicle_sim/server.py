@@ -42,16 +42,18 @@ from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import LockstepClock, RealtimeClock, StepTime
 from vehicle_sim.codec import encoder
-from vehicle_sim.link import VehicleLink
+from vehicle_sim.link import COMPONENT_ID, VehicleLink
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
 from vehicle_sim.parameters import ParamTable, default_specs
 from vehicle_sim.params import VehicleParams
-from vehicle_sim.telemetry import BUILDERS, Snapshot, StreamSchedule
+from vehicle_sim.telemetry import BUILDERS, HOT_FIRST, STREAM_IDS, Snapshot, StreamSchedule
 
 M = mavlink
 SYSTEM_TIME = M.MAVLINK_MSG_ID_SYSTEM_TIME
 HEARTBEAT = M.MAVLINK_MSG_ID_HEARTBEAT
+POPCOUNT = [bin(b).count("1") for b in range(16)]
+"""Frames in a hot block, by its due bits."""
 TICK_S = 0.02
 """Autopilot timer period, s of vehicle time (offboard loss, auto-disarm are this exact)."""
 DISCOVERY_HEARTBEAT_WALL_S = 1.0
@@ -116,6 +118,7 @@ class Simulation:
             else RealtimeClock(self.steps, config.speed))
         self.links: list[VehicleLink] = []
         self._sysids = sysids
+        self._sysid_array = np.array(sysids, dtype=np.int64)
         self._selector = selectors.DefaultSelector()
         self._stop = False
         self._wake_r, self._wake_w = socket.socketpair()
@@ -165,6 +168,7 @@ class Simulation:
         self.schedule.warm_up()
         snap = self._current_snapshot()
         _ = snap.euler, snap.target_quaternion, snap.geodetic
+        snap.hot_blocks([15] * self.n, [0] * self.n, self._sysid_array, COMPONENT_ID)
         self._snapshot = None
 
     def _autopilot_for(self, link: VehicleLink) -> Autopilot:
@@ -253,6 +257,48 @@ class Simulation:
         return unix, t_ms
 
     def _emit_due(self) -> None:
+        """Queue the telemetry due at the current step: the 50 Hz messages of the fleet framed
+        in one compiled pass (one block per vehicle), the others one by one, each vehicle's in
+        stream order. Signed links frame everything through pymavlink."""
+        if self.config.signing_key is not None:
+            self._emit_each()
+            return
+        split = self.schedule.due_split(self.k, SYSTEM_TIME if self.lockstep else None)
+        if split is None:
+            return
+        cold, hot, before = split
+        snap = self._current_snapshot()
+        links = self.links
+        data, ends = b"", []
+        if any(hot):
+            seq0 = [link.codec.seq + b for link, b in zip(links, before, strict=True)]
+            data, ends = snap.hot_blocks(hot, seq0, self._sysid_array, COMPONENT_ID)
+        streams = len(STREAM_IDS)
+        c, n_cold = 0, len(cold)
+        for i, bits in enumerate(hot):
+            block_at = i * streams + HOT_FIRST
+            while c < n_cold and cold[c] < block_at:
+                self._send_stream(snap, cold[c])
+                c += 1
+            if bits:
+                links[i].queue_block(data[ends[i]:ends[i + 1]], POPCOUNT[bits])
+            next_vehicle = (i + 1) * streams
+            while c < n_cold and cold[c] < next_vehicle:
+                self._send_stream(snap, cold[c])
+                c += 1
+
+    def _send_stream(self, snap: Snapshot, flat: int) -> None:
+        """Queue the message of stream ``flat`` (vehicle * S + stream column) from ``snap``."""
+        i, col = divmod(flat, len(STREAM_IDS))
+        msg_id = STREAM_IDS[col]
+        link = self.links[i]
+        if msg_id == SYSTEM_TIME:
+            link.send_fields(SYSTEM_TIME, self._system_time(i, snap.time_boot_ms))
+        else:
+            link.send_fields(msg_id, BUILDERS[msg_id](snap, i, link))
+
+    def _emit_each(self) -> None:
+        """:meth:`_emit_due` message by message (what signed links need)."""
         due = self.schedule.due(self.k)
         if not due:
             return

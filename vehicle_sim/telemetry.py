@@ -25,9 +25,11 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs import frames
 from vehicle_sim.clock import StepTime
+from vehicle_sim.fleet_frames import HOT_IDS, fleet_blocks
 from vehicle_sim.kernel import (
     attitude_telemetry,
     due_streams,
+    due_streams_split,
     geodetic_telemetry,
     target_telemetry,
 )
@@ -51,6 +53,9 @@ DEFAULT_RATES_HZ: dict[int, float] = {
 """Default stream rates, Hz, by message id (MAVLINK.md)."""
 
 STREAM_IDS: list[int] = list(DEFAULT_RATES_HZ)
+HOT_FIRST = STREAM_IDS.index(HOT_IDS[0])
+HOT_LAST = HOT_FIRST + len(HOT_IDS) - 1
+assert STREAM_IDS[HOT_FIRST:HOT_LAST + 1] == list(HOT_IDS)
 NEVER = np.iinfo(np.int64).max
 """``StreamSchedule.next_due`` of a stream that is off."""
 
@@ -145,8 +150,24 @@ class StreamSchedule:
         return -1 if steps == 0 else steps * 1_000_000 // self.steps.rate_hz
 
     def warm_up(self) -> None:
-        """Load the compiled scan of :meth:`due` now (a no-op scan, nothing changes)."""
+        """Load the compiled scans of :meth:`due` now (no-op scans, nothing changes)."""
         due_streams(self.next_due.copy(), self.interval, -1)
+        due_streams_split(self.next_due.copy(), self.interval, -1, HOT_FIRST, HOT_LAST, -1)
+
+    def due_split(self, k: int, skip: int | None = None
+                  ) -> tuple[list[int], list[int], list[int]] | None:
+        """:meth:`due` for framing the hot messages (``fleet_frames.HOT_IDS``, consecutive
+        streams) as one block per vehicle: (the other due streams as flat indices
+        vehicle * S + stream column in vehicle then stream order, per vehicle the bits of its
+        due hot messages, per vehicle how many of the others come before its block), or None
+        when nothing is due. Stream ``skip`` (a message id) is rescheduled but not returned."""
+        nxt = self.next_step()
+        if nxt is None or k < nxt:
+            return None
+        col = -1 if skip is None else self._col[skip]
+        cold, bits, before, self._next = due_streams_split(
+            self.next_due, self.interval, k, HOT_FIRST, HOT_LAST, col)
+        return cold.tolist(), bits.tolist(), before.tolist()
 
     def next_step(self) -> int | None:
         """The earliest step any enabled stream of any vehicle is due, None if all are off."""
@@ -187,6 +208,12 @@ def _tangent_plane(home: tuple[float, float, float]) -> tuple[np.ndarray, np.nda
     return r, frames.geodetic_to_ecef(*home)
 
 
+@functools.lru_cache(maxsize=4)
+def _origin_altitudes(origins: VehicleOrigins) -> np.ndarray:
+    """(n,) each vehicle's origin altitude, m (what HIGHRES_IMU's pressure altitude is from)."""
+    return np.array([o.alt_m for o in origins.origins])
+
+
 class Snapshot:
     """Fleet state at one step, converted once for all vehicles and read per message.
 
@@ -225,14 +252,33 @@ class Snapshot:
         return self._landed.tolist()
 
     @cached_property
+    def _local_position(self) -> np.ndarray:
+        return self.origins.local_position(self._position)
+
+    @cached_property
+    def _local_velocity(self) -> np.ndarray:
+        return self.origins.local_velocity(self._velocity)
+
+    @cached_property
     def local_position(self) -> list[list[float]]:
         """Per vehicle, position in its local NED, m."""
-        return self.origins.local_position(self._position).tolist()
+        return self._local_position.tolist()
 
     @cached_property
     def local_velocity(self) -> list[list[float]]:
         """Per vehicle, velocity in its local NED, m/s."""
-        return self.origins.local_velocity(self._velocity).tolist()
+        return self._local_velocity.tolist()
+
+    def hot_blocks(self, due: list[int], seq0: list[int], sysid: np.ndarray, compid: int
+                   ) -> tuple[bytes, list[int]]:
+        """The hot messages of every vehicle as frames, one block per vehicle: vehicle i's
+        is ``data[ends[i]:ends[i + 1]]``, with the messages of bits ``due[i]`` (in
+        ``HOT_IDS`` order) and sequence numbers from ``seq0[i]`` (see fleet_frames)."""
+        return fleet_blocks(
+            np.array(due, np.int64), np.array(seq0, np.int64), sysid, compid,
+            self.time_boot_ms, self.time_usec, self._quaternion, self._rates,
+            self._local_position, self._local_velocity, self._specific_force,
+            _origin_altitudes(self.origins), EARTH_FIELD_NED_GAUSS, TEMPERATURE_C)
 
     @cached_property
     def quaternion(self) -> list[list[float]]:

@@ -1,0 +1,101 @@
+"""The compiled fleet framing equals the telemetry builders framed by the codec, byte for byte."""
+
+from __future__ import annotations
+
+import numpy as np
+from pymavlink.dialects.v20 import common as M
+
+from vehicle_sim.clock import StepTime
+from vehicle_sim.codec import FrameEncoder
+from vehicle_sim.fleet_frames import HOT_IDS, FrameTables, _frame, fleet_blocks
+from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
+from vehicle_sim.telemetry import (
+    BUILDERS,
+    EARTH_FIELD_NED_GAUSS,
+    TEMPERATURE_C,
+    CommandState,
+    Snapshot,
+)
+
+
+class _Status:
+    autopilot = None
+    rx = None
+
+
+def test_fleet_blocks_equal_the_builders_frames() -> None:
+    rng = np.random.default_rng(4)
+    n = 40
+    state = np.zeros((n, 13))
+    state[:, 0:3] = rng.uniform(-500, 500, (n, 3))
+    state[:, 3:6] = rng.normal(size=(n, 3))
+    state[:, 6:10] = rng.normal(size=(n, 4))
+    state[:, 6:10] /= np.linalg.norm(state[:, 6:10], axis=1, keepdims=True)
+    state[:, 10:13] = rng.normal(size=(n, 3))
+    state[:3, 6:10] = [1.0, 0.0, 0.0, 0.0]  # level: +0.0 angles, zeros cut from payloads
+    state[:3, 10:13] = 0.0
+    specific_force = rng.normal(size=(n, 3))
+    origins = VehicleOrigins(DEFAULT_HOME, state[:, 0:3] * [1, 1, 0], distinct=True)
+    zeros = np.zeros((n, 3))
+    for k in (0, 1234, 987_654):
+        snap = Snapshot(k, StepTime(500), state[:, 0:3], state[:, 3:6], state[:, 6:10],
+                        state[:, 10:13], specific_force, np.zeros(n, bool), origins,
+                        CommandState(zeros, zeros, np.zeros(n)))
+        due = rng.integers(0, 16, n)
+        seq0 = rng.integers(0, 256, n)
+        sysid = rng.integers(1, 255, n)
+        data, ends = fleet_blocks(
+            due, seq0, sysid, 1, snap.time_boot_ms, snap.time_usec, state[:, 6:10],
+            state[:, 10:13], np.array(snap.local_position), np.array(snap.local_velocity),
+            specific_force, np.array([o.alt_m for o in origins.origins]),
+            EARTH_FIELD_NED_GAUSS, TEMPERATURE_C)
+        for i in range(n):
+            expected = b""
+            seq = int(seq0[i])
+            for b, msg_id in enumerate(HOT_IDS):
+                if due[i] >> b & 1:
+                    fields = BUILDERS[msg_id](snap, i, _Status())
+                    expected += FrameEncoder(M.mavlink_map[msg_id]).frame(
+                        seq % 256, int(sysid[i]), 1, fields)
+                    seq += 1
+            assert data[ends[i]:ends[i + 1]] == expected, (k, i, int(due[i]))
+
+
+def test_tables_follow_pymavlinks_layouts() -> None:
+    """Every numeric message of the dialect frames as pymavlink packs it (whole numbers up
+    to 2^53, which the float64 values carry exactly)."""
+    rng = np.random.default_rng(8)
+    mav = M.MAVLink(None, srcSystem=9, srcComponent=1)
+    limits = {"int8_t": 2**7, "uint8_t": 2**8, "int16_t": 2**15, "uint16_t": 2**16,
+              "int32_t": 2**31, "uint32_t": 2**32, "int64_t": 2**53, "uint64_t": 2**53}
+    checked = 0
+    for msg_id, cls in sorted(M.mavlink_map.items()):
+        try:
+            tables = FrameTables((msg_id,))
+        except ValueError:
+            continue  # strings or more than 16 items: not for this path
+        fields, flat = [], []
+        for i, kind in enumerate(cls.fieldtypes):
+            length = cls.array_lengths[cls.orders[i]] or 1
+            if kind in ("float", "double"):
+                vals = [float(np.float32(v)) for v in rng.uniform(-1e3, 1e3, length)]
+            else:
+                top = limits[kind]
+                low = -top if kind.startswith("int") else 0
+                hi = top if kind.startswith("int") else top - 1
+                vals = [int(v) for v in rng.integers(low, hi, length)]
+            vals = [0 * v if rng.random() < 0.3 else v for v in vals]
+            fields.append(vals if cls.array_lengths[cls.orders[i]] else vals[0])
+            flat += vals
+        values = np.array(flat, dtype=float)
+        buf = np.zeros(12 + 255, np.uint8)
+        payload = np.zeros(255, np.uint8)
+        f4 = np.zeros(1, np.float32)
+        f8 = np.zeros(1, np.float64)
+        end = _frame(buf, 0, values, 0, tables.kind, tables.offset, tables.source,
+                     tables.items, tables.size, tables.msg_id, tables.crc_extra, 77, 9, 1,
+                     payload, f4, f4.view(np.uint32), f8, f8.view(np.uint64))
+        mav.seq = 77
+        assert buf[:end].tobytes() == cls(*fields).pack(mav), cls.msgname
+        checked += 1
+    assert checked > 100

@@ -1,0 +1,235 @@
+"""The 50 Hz telemetry of the whole fleet, framed in one compiled pass.
+
+ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED and HIGHRES_IMU are four of every five
+frames the simulator sends (each vehicle, every 20 ms of vehicle time). Built one by one in
+Python they cost a few µs each, more than the physics; :func:`hot_frames` computes their field
+values and frames them for every vehicle that has them due, as one block of consecutive frames
+per vehicle. It is the compiled twin of the ``telemetry`` builders of these four messages and
+of ``codec.FrameEncoder``: ``tests/test_vehicle_fleet_frames.py`` checks the blocks equal, byte
+for byte, what those give. Message layouts (field order, types, offsets, CRC extra, id) are read
+from pymavlink's generated classes (:class:`FrameTables`), not written here.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+
+import numba
+import numpy as np
+
+os.environ["MAVLINK20"] = "1"
+
+from pymavlink.dialects.v20 import common as mavlink
+
+M = mavlink
+HOT_IDS = (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+           M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_HIGHRES_IMU)
+"""The messages framed here, in the order of their bits in a due mask (and of the streams)."""
+_KINDS = "BbHhIiQqfd"  # struct codes -> kind numbers 0..9
+_SIZES = (1, 1, 2, 2, 4, 4, 8, 8, 4, 8)
+_MAX_ITEMS = 16
+_CACHE = True
+
+
+class FrameTables:
+    """Wire layouts of messages as arrays for compiled framing: per message t and payload item
+    j (in wire order), its struct kind, byte offset and index in the message's field values
+    flattened in constructor order (arrays spread over their elements)."""
+
+    def __init__(self, msg_ids: tuple[int, ...]) -> None:
+        t = len(msg_ids)
+        self.kind = np.zeros((t, _MAX_ITEMS), np.int64)
+        self.offset = np.zeros((t, _MAX_ITEMS), np.int64)
+        self.source = np.zeros((t, _MAX_ITEMS), np.int64)
+        self.items = np.zeros(t, np.int64)
+        self.size = np.zeros(t, np.int64)
+        self.msg_id = np.array(msg_ids, np.int64)
+        self.crc_extra = np.zeros(t, np.int64)
+        for m, msg_id in enumerate(msg_ids):
+            cls = mavlink.mavlink_map[msg_id]
+            kinds = [c for count, c in re.findall(r"(\d*)([a-zA-Z])", cls.unpacker.format)
+                     for _ in range(int(count or 1))]
+            if "s" in kinds or len(kinds) > _MAX_ITEMS:
+                raise ValueError(f"{cls.msgname}: not a numeric message of at most "
+                                 f"{_MAX_ITEMS} items")
+            wire = list(cls.ordered_fieldnames)
+            length = {name: cls.lengths[j] for j, name in enumerate(wire)}
+            start, flat = {}, 0
+            for name in cls.fieldnames:
+                start[name] = flat
+                flat += length[name]
+            sources = [start[name] + e for name in wire for e in range(length[name])]
+            at = 0
+            for j, c in enumerate(kinds):
+                k = _KINDS.index(c)
+                self.kind[m, j], self.offset[m, j], self.source[m, j] = k, at, sources[j]
+                at += _SIZES[k]
+            self.items[m] = len(kinds)
+            self.size[m] = at
+            assert at == cls.unpacker.size
+            self.crc_extra[m] = cls.crc_extra
+
+
+TABLES = FrameTables(HOT_IDS)
+
+
+@numba.njit(cache=_CACHE)
+def _crc_step(crc: int, byte: int) -> int:
+    tmp = (byte ^ (crc & 0xFF)) & 0xFF
+    tmp = (tmp ^ (tmp << 4)) & 0xFF
+    return ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+
+
+@numba.njit(cache=_CACHE)
+def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, kind: np.ndarray,
+           offset: np.ndarray, source: np.ndarray, items: np.ndarray, size: np.ndarray,
+           msg_id: np.ndarray, crc_extra: np.ndarray, seq: int, sysid: int, compid: int,
+           payload: np.ndarray, f4: np.ndarray, u4: np.ndarray, f8: np.ndarray,
+           u8: np.ndarray) -> int:
+    """Write message ``m``'s frame of ``values`` at ``buf[pos:]``; the position after it."""
+    n = size[m]
+    payload[:n] = 0
+    for j in range(items[m]):
+        v = values[source[m, j]]
+        k = kind[m, j]
+        at = offset[m, j]
+        if k == 8:  # float32, rounded to nearest as struct.pack does
+            f4[0] = v
+            bits = np.int64(u4[0])
+            width = 4
+        elif k == 9:
+            f8[0] = v
+            bits = np.int64(u8[0])
+            width = 8
+        else:
+            bits = np.int64(v)  # whole numbers; two's complement below for the signed kinds
+            width = 1 << (k // 2)  # B b: 1, H h: 2, I i: 4, Q q: 8
+        for b in range(width):
+            payload[at + b] = (bits >> (8 * b)) & 0xFF
+    plen = n
+    while plen > 1 and payload[plen - 1] == 0:  # MAVLink 2 cuts trailing zeros
+        plen -= 1
+    ident = msg_id[m]
+    buf[pos] = 0xFD
+    buf[pos + 1] = plen
+    buf[pos + 2] = 0
+    buf[pos + 3] = 0
+    buf[pos + 4] = seq & 0xFF
+    buf[pos + 5] = sysid
+    buf[pos + 6] = compid
+    buf[pos + 7] = ident & 0xFF
+    buf[pos + 8] = (ident >> 8) & 0xFF
+    buf[pos + 9] = (ident >> 16) & 0xFF
+    for b in range(plen):
+        buf[pos + 10 + b] = payload[b]
+    crc = 0xFFFF
+    for b in range(pos + 1, pos + 10 + plen):
+        crc = _crc_step(crc, buf[b])
+    crc = _crc_step(crc, crc_extra[m])
+    buf[pos + 10 + plen] = crc & 0xFF
+    buf[pos + 11 + plen] = crc >> 8
+    return pos + 12 + plen
+
+
+@numba.njit(cache=_CACHE)
+def hot_frames(
+    due: np.ndarray, seq0: np.ndarray, sysid: np.ndarray, compid: int, time_boot_ms: int,
+    time_usec: int, quaternion: np.ndarray, rates: np.ndarray, local_position: np.ndarray,
+    local_velocity: np.ndarray, specific_force: np.ndarray, origin_alt: np.ndarray,
+    field_ned: np.ndarray, temperature: float, kind: np.ndarray, offset: np.ndarray,
+    source: np.ndarray, items: np.ndarray, size: np.ndarray, msg_id: np.ndarray,
+    crc_extra: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(bytes, ends): vehicle i's block of frames is ``bytes[ends[i]:ends[i + 1]]``.
+
+    ``due`` (n,) bits 0..3 select ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
+    HIGHRES_IMU (``HOT_IDS``) for vehicle i, framed in that order with sequence numbers from
+    ``seq0[i]`` and system id ``sysid[i]``. Inputs as the telemetry Snapshot holds them:
+    quaternions (w, x, y, z) FRD -> NED, body rates rad/s, local NED position m and velocity
+    m/s, accelerometer FRD m/s^2, each origin's altitude m, the earth field NED gauss."""
+    n = due.shape[0]
+    count = 0
+    for i in range(n):
+        for b in range(4):
+            count += (due[i] >> b) & 1
+    buf = np.empty(count * (12 + size.max()), np.uint8)
+    ends = np.zeros(n + 1, np.int64)
+    payload = np.empty(size.max(), np.uint8)
+    f4 = np.empty(1, np.float32)
+    u4 = f4.view(np.uint32)
+    f8 = np.empty(1, np.float64)
+    u8 = f8.view(np.uint64)
+    values = np.zeros(_MAX_ITEMS)
+    bx, by, bz = field_ned[0], field_ned[1], field_ned[2]
+    pos = 0
+    for i in range(n):
+        seq = seq0[i]
+        if due[i]:
+            w, x, y, z = quaternion[i, 0], quaternion[i, 1], quaternion[i, 2], quaternion[i, 3]
+            p, q, r = rates[i, 0], rates[i, 1], rates[i, 2]
+            # The rotation and angles exactly as kernel.attitude_telemetry computes them.
+            s = 1.0 / (w * w + x * x + y * y + z * z)
+            r00 = 1.0 - 2.0 * (y * y + z * z) * s
+            r01 = 2.0 * (x * y - w * z) * s
+            r02 = 2.0 * (x * z + w * y) * s
+            r10 = 2.0 * (x * y + w * z) * s
+            r11 = 1.0 - 2.0 * (x * x + z * z) * s
+            r12 = 2.0 * (y * z - w * x) * s
+            r20 = 2.0 * (x * z - w * y) * s
+            r21 = 2.0 * (y * z + w * x) * s
+            r22 = 1.0 - 2.0 * (x * x + y * y) * s
+            for b in range(4):
+                if not (due[i] >> b) & 1:
+                    continue
+                values[:] = 0.0
+                if b == 0:  # ATTITUDE
+                    values[0] = time_boot_ms
+                    values[1] = math.atan2(r21, r22) + 0.0
+                    values[2] = math.atan2(-r20, math.hypot(r21, r22)) + 0.0
+                    values[3] = math.atan2(r10, r00) + 0.0
+                    values[4], values[5], values[6] = p, q, r
+                elif b == 1:  # ATTITUDE_QUATERNION (repr_offset_q left zero)
+                    values[0] = time_boot_ms
+                    values[1], values[2], values[3], values[4] = w, x, y, z
+                    values[5], values[6], values[7] = p, q, r
+                elif b == 2:  # LOCAL_POSITION_NED
+                    values[0] = time_boot_ms
+                    for j in range(3):
+                        values[1 + j] = local_position[i, j]
+                        values[4 + j] = local_velocity[i, j]
+                else:  # HIGHRES_IMU (telemetry._imu)
+                    alt = origin_alt[i] - local_position[i, 2]
+                    values[0] = time_usec
+                    for j in range(3):
+                        values[1 + j] = specific_force[i, j]
+                    values[4], values[5], values[6] = p, q, r
+                    values[7] = r00 * bx + r10 * by + r20 * bz
+                    values[8] = r01 * bx + r11 * by + r21 * bz
+                    values[9] = r02 * bx + r12 * by + r22 * bz
+                    values[10] = 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588
+                    values[11] = 0.0
+                    values[12] = alt
+                    values[13] = temperature
+                    values[14] = 0x1FFF
+                pos = _frame(buf, pos, values, b, kind, offset, source, items, size, msg_id,
+                             crc_extra, seq, sysid[i], compid, payload, f4, u4, f8, u8)
+                seq += 1
+        ends[i + 1] = pos
+    return buf[:pos], ends
+
+
+def fleet_blocks(due: np.ndarray, seq0: np.ndarray, sysid: np.ndarray, compid: int,
+                 time_boot_ms: int, time_usec: int, quaternion: np.ndarray, rates: np.ndarray,
+                 local_position: np.ndarray, local_velocity: np.ndarray,
+                 specific_force: np.ndarray, origin_alt: np.ndarray, field_ned: np.ndarray,
+                 temperature: float) -> tuple[bytes, list[int]]:
+    """:func:`hot_frames` with the tables filled in; the frames as bytes and the block ends."""
+    t = TABLES
+    buf, ends = hot_frames(due, seq0, sysid, compid, time_boot_ms, time_usec, quaternion, rates,
+                           local_position, local_velocity, specific_force, origin_alt,
+                           field_ned, temperature, t.kind, t.offset, t.source, t.items, t.size,
+                           t.msg_id, t.crc_extra)
+    return buf.tobytes(), ends.tolist()
+
