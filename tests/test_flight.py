@@ -163,7 +163,7 @@ def test_sigint_mid_flight_leaves_a_readable_record(tmp_path: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted"
     log = load_log(out)
-    assert len(log["t"]) > 100
+    assert len(log["t"]) >= 100  # at least the rows seen before the signal
     from pymavlink import mavutil
 
     tlog = mavutil.mavlink_connection(str(out / "telemetry.tlog"))
