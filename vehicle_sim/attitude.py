@@ -39,6 +39,9 @@ MAX_DIFFERENCING_GAP = 0.25
 """Samples further apart than this, s, are not differentiated: the stream restarted."""
 
 
+RECORD_COLUMNS = 19
+"""Columns of ``AttitudeSetpoints.record``."""
+
 PX4_RATE_MAX = (float(np.radians(220.0)), float(np.radians(220.0)), float(np.radians(200.0)))
 """PX4's default MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX, rad/s."""
 
@@ -128,43 +131,42 @@ class AttitudeSetpoints:
         self.n = n
         self.rate_filter_tau = rate_filter_tau
         self.lead_order = lead_order
-        self.thrust: np.ndarray = np.zeros(n)
+        # One row per vehicle holds its whole sample, so that an update reads and writes one
+        # row (a few hundred ns) instead of a dozen array elements; the named arrays below are
+        # column views of it.
+        self.record = np.zeros((n, RECORD_COLUMNS))
+        """(n, 19) each vehicle's sample: thrust, time, eta_d, eta_d', eta_d'', jerk, snap,
+        delay, interval (the arrays below, in that order)."""
+        rec = self.record
+        self.thrust: np.ndarray = rec[:, 0]
         """(n,) normalised collective thrust, 0..1."""
-        self.time = np.zeros(n)
+        self.time = rec[:, 1]
         """(n,) vehicle time of each vehicle's last sample, s."""
-        self.eta = np.zeros((n, 3))
+        self.eta = rec[:, 2:5]
         """(n, 3) eta_d at the last sample, rad (yaw unwrapped)."""
-        self.eta_dot = np.zeros((n, 3))
+        self.eta_dot = rec[:, 5:8]
         """(n, 3) eta_d' at the last sample, rad/s."""
-        self.eta_ddot = np.zeros((n, 3))
+        self.eta_ddot = rec[:, 8:11]
         """(n, 3) filtered eta_d'' at the last sample, rad/s^2."""
-        self.jerk = np.zeros((n, 3))
+        self.jerk = rec[:, 11:14]
         """(n, 3) change of the filtered eta_d'' per second at the last sample, rad/s^3."""
-        self.snap = np.zeros((n, 3))
+        self.snap = rec[:, 14:17]
         """(n, 3) change of ``jerk`` per second at the last sample, rad/s^4."""
-        self.delay = np.zeros(n)
+        self.delay = rec[:, 17]
         """(n,) estimated lag of ``eta_ddot`` behind the true eta_d'', s."""
-        self.interval = np.zeros(n)
+        self.interval = rec[:, 18]
         """(n,) time between the last two samples, s."""
-        self._accel_count = np.zeros(n, dtype=int)
-        self._has_sample = np.zeros(n, dtype=bool)
-        self._differentiable = np.zeros(n, dtype=bool)
+        self._accel_count = np.zeros(n, dtype=np.int64)
+        self._has_sample = [False] * n
+        self._differentiable = [False] * n
 
-    def _unwrapped(self, i: int, q_wxyz: Sequence[float] | np.ndarray
+    def _unwrapped(self, i: int, q_wxyz: Sequence[float] | np.ndarray, last_yaw: float
                    ) -> tuple[float, float, float]:
         w, x, y, z = map(float, q_wxyz)
         roll, pitch, yaw = euler_from_wxyz(w, x, y, z)
-        if self._has_sample.item(i):
-            last = self.eta.item(i, 2)
-            yaw = last + _wrap(yaw - last)
+        if self._has_sample[i]:
+            yaw = last_yaw + _wrap(yaw - last_yaw)
         return roll, pitch, yaw
-
-    def _forget_derivatives(self, i: int) -> None:
-        self.eta_ddot[i] = 0.0
-        self.jerk[i] = 0.0
-        self.snap[i] = 0.0
-        self.delay[i] = 0.0
-        self._accel_count[i] = 0
 
     def update(
         self,
@@ -183,65 +185,60 @@ class AttitudeSetpoints:
         per-call cost on 3-vectors would be most of the work): the same arithmetic as the
         array formulas of :mod:`vehicle_sim.dynamics`, checked against them in the tests.
         """
-        eta = self._unwrapped(i, q_wxyz)
+        row = self.record[i].tolist()
+        (_, last_t, l0, l1, l2, d0, d1, d2, a0, a1, a2, j0, j1, j2, c0, c1, c2,
+         delay, interval) = row
+        e0, e1, e2 = self._unwrapped(i, q_wxyz, l2)
         thrust = min(max(float(thrust), 0.0), 1.0)
-        dt = t - self.time.item(i)
-        if dt <= 0.0 and self._has_sample.item(i):
+        dt = t - last_t
+        if dt <= 0.0 and self._has_sample[i]:
             # Same instant (or a clock step back): the newer setpoint replaces the last one.
-            self.eta[i] = eta
             if body_rates is not None:
-                self.eta_dot[i] = _euler_rates(eta[0], eta[1], *map(float, body_rates))
-            self.thrust[i] = thrust
+                d0, d1, d2 = _euler_rates(e0, e1, *map(float, body_rates))
+            self.record[i] = (thrust, last_t, e0, e1, e2, d0, d1, d2, a0, a1, a2, j0, j1, j2,
+                              c0, c1, c2, delay, interval)
             return
-        differentiate = self._differentiable.item(i) and dt <= MAX_DIFFERENCING_GAP
-        e0, e1, e2 = eta
+        differentiate = self._differentiable[i] and dt <= MAX_DIFFERENCING_GAP
         if body_rates is not None:
-            eta_dot = _euler_rates(e0, e1, *map(float, body_rates))
+            n0, n1, n2 = _euler_rates(e0, e1, *map(float, body_rates))
         elif differentiate:
-            l0, l1, l2 = self.eta[i].tolist()
-            eta_dot = ((e0 - l0) / dt, (e1 - l1) / dt, (e2 - l2) / dt)
+            n0, n1, n2 = (e0 - l0) / dt, (e1 - l1) / dt, (e2 - l2) / dt
         else:
-            eta_dot = (0.0, 0.0, 0.0)
-        if differentiate:
-            d0, d1, d2 = self.eta_dot[i].tolist()
-            self._differentiate(
-                i, ((eta_dot[0] - d0) / dt, (eta_dot[1] - d1) / dt, (eta_dot[2] - d2) / dt), dt)
+            n0 = n1 = n2 = 0.0
+        count = self._accel_count.item(i)
+        if not differentiate:
+            # A first sample, or the stream restarted: derivative estimates start afresh.
+            a0 = a1 = a2 = j0 = j1 = j2 = c0 = c1 = c2 = delay = 0.0
+            count = 0
         else:
-            self._forget_derivatives(i)
-        self.eta[i] = eta
-        self.eta_dot[i] = eta_dot
-        self.time[i] = t
-        self.thrust[i] = thrust
+            # Fold the difference quotient of eta_d' (rad/s^2) over dt into the filter.
+            r0, r1, r2 = (n0 - d0) / dt, (n1 - d1) / dt, (n2 - d2) / dt
+            tau = self.rate_filter_tau
+            alpha = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
+            if count == 0:
+                # Start the filter at the first quotient rather than at zero: a stream that
+                # begins mid-manoeuvre would otherwise see a large false jerk.
+                a0, a1, a2 = r0, r1, r2
+                delay = 0.5 * dt
+            else:
+                f0, f1, f2 = a0 + alpha * (r0 - a0), a1 + alpha * (r1 - a1), a2 + alpha * (r2 - a2)
+                k0, k1, k2 = (f0 - a0) / dt, (f1 - a1) / dt, (f2 - a2) / dt
+                if count >= 2:
+                    c0, c1, c2 = (k0 - j0) / dt, (k1 - j1) / dt, (k2 - j2) / dt
+                else:
+                    c0 = c1 = c2 = 0.0
+                j0, j1, j2 = k0, k1, k2
+                a0, a1, a2 = f0, f1, f2
+                # Lag of a difference quotient (dt / 2) plus that of the discrete first-order
+                # filter (dt (1 - alpha) / alpha) for an acceleration changing at a steady rate.
+                delay = 0.5 * dt + dt * (1.0 - alpha) / alpha
+            interval = dt
+            count += 1
+        self.record[i] = (thrust, t, e0, e1, e2, n0, n1, n2, a0, a1, a2, j0, j1, j2, c0, c1, c2,
+                          delay, interval)
+        self._accel_count[i] = count
         self._has_sample[i] = True
         self._differentiable[i] = True
-
-    def _differentiate(self, i: int, raw: tuple[float, float, float], dt: float) -> None:
-        """Fold a difference quotient ``raw`` of eta_d' (rad/s^2) over ``dt`` s into the filter."""
-        tau = self.rate_filter_tau
-        alpha = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
-        count = self._accel_count.item(i)
-        if count == 0:
-            # Start the filter at the first quotient rather than at zero: a stream that begins
-            # mid-manoeuvre would otherwise see a large false jerk.
-            self.eta_ddot[i] = raw
-            self.delay[i] = 0.5 * dt
-        else:
-            a0, a1, a2 = self.eta_ddot[i].tolist()
-            r0, r1, r2 = raw
-            f0, f1, f2 = a0 + alpha * (r0 - a0), a1 + alpha * (r1 - a1), a2 + alpha * (r2 - a2)
-            jerk = ((f0 - a0) / dt, (f1 - a1) / dt, (f2 - a2) / dt)
-            if count >= 2:
-                j0, j1, j2 = self.jerk[i].tolist()
-                self.snap[i] = ((jerk[0] - j0) / dt, (jerk[1] - j1) / dt, (jerk[2] - j2) / dt)
-            else:
-                self.snap[i] = 0.0
-            self.jerk[i] = jerk
-            self.eta_ddot[i] = (f0, f1, f2)
-            # Lag of a difference quotient (dt / 2) plus that of the discrete first-order
-            # filter (dt (1 - alpha) / alpha) for an acceleration changing at a steady rate.
-            self.delay[i] = 0.5 * dt + dt * (1.0 - alpha) / alpha
-        self.interval[i] = dt
-        self._accel_count[i] = count + 1
 
     def hold(self, i: int, q_wxyz: np.ndarray, thrust: float, t: float | None = None) -> None:
         """Hold attitude ``q_wxyz`` with zero rates and accelerations (hold and land modes).
@@ -249,9 +246,13 @@ class AttitudeSetpoints:
         The next streamed setpoint starts its derivative estimates afresh instead of
         differentiating against the held one.
         """
-        self.eta[i] = self._unwrapped(i, q_wxyz)
+        self.eta[i] = self._unwrapped(i, q_wxyz, self.eta.item(i, 2))
         self.eta_dot[i] = 0.0
-        self._forget_derivatives(i)
+        self.eta_ddot[i] = 0.0
+        self.jerk[i] = 0.0
+        self.snap[i] = 0.0
+        self.delay[i] = 0.0
+        self._accel_count[i] = 0
         if t is not None:
             self.time[i] = t
         self.thrust[i] = min(max(float(thrust), 0.0), 1.0)

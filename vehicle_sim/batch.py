@@ -204,13 +204,18 @@ class BatchPhysics:
             holds = self.holds
             idle = self._update_hold(k)
             active |= holds & ~idle
-            h, h3 = holds, holds[:, None]
             hold = self.hold
-            src = [np.where(h, np.inf, sp.time), np.where(h3, hold.eta, sp.eta),
-                   np.where(h3, hold.eta_dot, sp.eta_dot), np.where(h3, hold.eta_ddot, sp.eta_ddot),
-                   np.where(h3, 0.0, sp.jerk), np.where(h3, 0.0, sp.snap),
-                   np.where(h, 0.0, sp.delay), np.where(h, 0.0, sp.interval),
-                   np.where(h, 0, sp._accel_count), np.where(h, self._hold_thrust, sp.thrust)]
+            held = np.zeros_like(sp.record)
+            held[:, 0] = self._hold_thrust
+            held[:, 1] = np.inf
+            held[:, 2:5] = hold.eta
+            held[:, 5:8] = hold.eta_dot
+            held[:, 8:11] = hold.eta_ddot
+            rec = np.where(holds[:, None], held, sp.record)
+            # Column views like the stream's own, so that the kernel sees one array layout.
+            src = [rec[:, 1], rec[:, 2:5], rec[:, 5:8], rec[:, 8:11], rec[:, 11:14],
+                   rec[:, 14:17], rec[:, 17], rec[:, 18], np.where(holds, 0, sp._accel_count),
+                   rec[:, 0]]
         eta = self.command.eta.copy()
         eta_dot = self.command.eta_dot.copy()
         # The kernel works on the fleet's own state arrays, in place: it is the compiled form
