@@ -118,3 +118,29 @@ def test_what_the_decoder_leaves_to_pymavlink() -> None:
 def test_crc_is_pymavlinks_x25() -> None:
     data = bytes(range(200))
     assert crc16(data) == M.x25crc(data).crc
+
+
+def test_wire_items_and_indices_match_pymavlinks_fields() -> None:
+    """``wire`` gives the payload's struct items; ``wire_index`` finds each field among them
+    where pymavlink's decoded message has it, for every message of the dialect."""
+    from vehicle_sim.codec import wire_index
+
+    rng = random.Random(3)
+    tx = M.MAVLink(None, srcSystem=255, srcComponent=190)
+    decoder = FrameDecoder(M.mavlink_map)
+    for _msg_id, cls in ALL_TYPES:
+        frame = cls(*random_fields(cls, rng, 0.3)).pack(tx)
+        ref = M.MAVLink(None, 1, 1).parse_buffer(frame)[0]
+        hit = decoder.wire(frame)
+        assert hit is not None and hit[:3] == (cls.id, 255, 190)
+        items = hit[3]
+        for name in cls.fieldnames:
+            at = wire_index(cls, name)
+            value = getattr(ref, name)
+            if isinstance(value, list):
+                assert list(items[at:at + len(value)]) == value, (cls.msgname, name)
+            elif isinstance(value, (bytes, str)):  # char arrays (str in recent pymavlink)
+                text = items[at].rstrip(b"\x00")
+                assert value in (text, text.decode("ascii")), (cls.msgname, name)
+            else:
+                assert items[at] == value, (cls.msgname, name)

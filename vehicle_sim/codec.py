@@ -136,6 +136,26 @@ class FrameDecoder:
             self._types[msg_id] = (cls, unpacker, bytes([cls.crc_extra]), layout, flat,
                                    [at for at, _ in layout], strings)
 
+    def wire(self, data: bytes) -> tuple[int, int, int, tuple[Any, ...]] | None:
+        """(message id, source system, source component, the payload's struct items in wire
+        order, arrays spread) of a one-frame datagram ``data``, or None (see the class); see
+        :func:`wire_index` for where a field sits."""
+        n = len(data)
+        if n < 12 or data[0] != MAGIC_V2 or data[2] != 0 or n != 12 + data[1]:
+            return None
+        msg_id = data[7] | data[8] << 8 | data[9] << 16
+        spec = self._types.get(msg_id)
+        if spec is None:
+            return None
+        unpacker = spec[1]
+        if _CRC.unpack_from(data, n - 2)[0] != crc16(data[1:n - 2] + spec[2]):
+            return None
+        size = unpacker.size
+        if n - 12 < size:
+            return msg_id, data[5], data[6], unpacker.unpack(
+                data[10:n - 2] + bytes(size - (n - 12)))  # MAVLink 2 cuts trailing zeros
+        return msg_id, data[5], data[6], unpacker.unpack_from(data, 10)
+
     def fields(self, data: bytes) -> tuple[int, int, int, list[Any]] | None:
         """(message id, source system, source component, field values in constructor order)
         of a one-frame datagram ``data``, or None (see the class): what the message object
@@ -177,3 +197,14 @@ class FrameDecoder:
         msg._header = mavlink.MAVLink_header(msg_id, 0, data[3], data[1], data[4], data[5],
                                              data[6])
         return msg
+
+
+def wire_index(msg_class: type[mavlink.MAVLink_message], field: str) -> int:
+    """Where field ``field`` (its first element, for an array) of ``msg_class`` sits among the
+    payload's struct items (what :meth:`FrameDecoder.wire` returns)."""
+    at = 0
+    for name, length in zip(msg_class.ordered_fieldnames, msg_class.lengths, strict=True):
+        if name == field:
+            return at
+        at += length
+    raise KeyError(f"{msg_class.msgname} has no field {field!r}")

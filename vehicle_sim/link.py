@@ -35,7 +35,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.autopilot import Autopilot, custom_mode
-from vehicle_sim.codec import FrameDecoder, encoder
+from vehicle_sim.codec import FrameDecoder, encoder, wire_index
 from vehicle_sim.parameters import ParamTable
 from vehicle_sim.telemetry import DATA_STREAM_GROUPS, StreamSchedule
 
@@ -54,6 +54,13 @@ SIGNING_EPOCH_US = 1_420_070_400_000_000
 _FAST_INPUT = FrameDecoder([M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SYSTEM_TIME,
                             M.MAVLINK_MSG_ID_HEARTBEAT])
 """What a station sends every vehicle at the stream rate (and its heartbeat)."""
+_SP_CLASS = M.MAVLink_set_attitude_target_message
+_SP_TS, _SP_TC, _SP_MASK, _SP_Q, _SP_P, _SP_QR, _SP_R, _SP_THRUST = (
+    wire_index(_SP_CLASS, f) for f in ("target_system", "target_component", "type_mask", "q",
+                                       "body_roll_rate", "body_pitch_rate", "body_yaw_rate",
+                                       "thrust"))
+_ST_UNIX, _ST_BOOT = (wire_index(M.MAVLink_system_time_message, f)
+                      for f in ("time_unix_usec", "time_boot_ms"))
 RATE_IGNORE_BITS = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
@@ -227,13 +234,14 @@ class VehicleLink:
             # The setpoint stream and the lockstep grants: one frame a datagram, unpacked
             # without pymavlink's per-byte parser and message objects; the rest (and anything
             # unusual about these) takes the parser's path.
-            hit = _FAST_INPUT.fields(data)
+            hit = _FAST_INPUT.wire(data)
             if hit is not None:
-                msg_id, src_system, _, values = hit
+                msg_id, src_system, _, t = hit
                 if msg_id == M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
-                    self._setpoint(*values[1:])
+                    self._setpoint(t[_SP_TS], t[_SP_TC], t[_SP_MASK], t[_SP_Q:_SP_Q + 4],
+                                   t[_SP_P], t[_SP_QR], t[_SP_R], t[_SP_THRUST])
                 elif msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
-                    self._system_time(src_system, *values)
+                    self._system_time(src_system, t[_ST_UNIX], t[_ST_BOOT])
                 if self._notices:
                     self.flush_notices()
                 self.flush()
