@@ -62,6 +62,9 @@ MAX_STEPS_PER_PASS = 25
 LAG_WARNING_S = 0.5
 """Realtime: warn (once) when vehicle time falls this far behind the clock, s."""
 RECV_BYTES = 4096
+MAX_POLL_ROUNDS = 32
+"""Datagrams read from one socket before the loop runs the clock again (bounds the latency a
+flood of input can add)."""
 
 
 class UsageError(Exception):
@@ -370,22 +373,30 @@ class Simulation:
             link.flush()
 
     def _poll(self, timeout: float) -> None:
-        for key, _ in self._selector.select(timeout):
-            link = key.data
-            if link is None:
-                with contextlib.suppress(OSError):
-                    self._wake_r.recv(512)
-                continue
-            sock = key.fileobj
-            while True:
+        """Handle what arrives within ``timeout`` s: in rounds of one datagram from each ready
+        socket (a round's readiness is one system call for all of them, where draining each
+        socket costs a failing read), until none is left or ``MAX_POLL_ROUNDS``."""
+        select = self._selector.select
+        ready = select(timeout)
+        rounds = 0
+        while ready:
+            for key, _ in ready:
+                link = key.data
+                if link is None:
+                    with contextlib.suppress(OSError):
+                        self._wake_r.recv(512)
+                    continue
                 try:
-                    data = sock.recv(RECV_BYTES)  # type: ignore[union-attr]
-                except (BlockingIOError, InterruptedError):
-                    break
+                    data = key.fileobj.recv(RECV_BYTES)  # type: ignore[union-attr]
                 except OSError:
-                    # ICMP port unreachable from an earlier send surfaces here: not input.
+                    # Nothing after all, or an ICMP port unreachable from an earlier send
+                    # (not input): the next round reads on.
                     continue
                 link.receive(data)
+            rounds += 1
+            if rounds == MAX_POLL_ROUNDS:
+                return
+            ready = select(0.0)
 
     def run(self) -> None:
         """Loop until stopped (signal or :meth:`stop`)."""
