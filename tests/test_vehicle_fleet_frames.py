@@ -7,15 +7,9 @@ from pymavlink.dialects.v20 import common as M
 
 from vehicle_sim.clock import StepTime
 from vehicle_sim.codec import FrameEncoder
-from vehicle_sim.fleet_frames import HOT_IDS, FrameTables, _frame, fleet_blocks
+from vehicle_sim.fleet_frames import HOT_IDS, FrameTables, _frame
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
-from vehicle_sim.telemetry import (
-    BUILDERS,
-    EARTH_FIELD_NED_GAUSS,
-    TEMPERATURE_C,
-    CommandState,
-    Snapshot,
-)
+from vehicle_sim.telemetry import BUILDERS, CommandState, Snapshot
 
 
 class _Status:
@@ -27,7 +21,7 @@ def test_fleet_blocks_equal_the_builders_frames() -> None:
     rng = np.random.default_rng(4)
     n = 40
     state = np.zeros((n, 13))
-    state[:, 0:3] = rng.uniform(-500, 500, (n, 3))
+    state[:, 0:3] = rng.uniform(-3000, 3000, (n, 3))
     state[:, 3:6] = rng.normal(size=(n, 3))
     state[:, 6:10] = rng.normal(size=(n, 4))
     state[:, 6:10] /= np.linalg.norm(state[:, 6:10], axis=1, keepdims=True)
@@ -35,20 +29,16 @@ def test_fleet_blocks_equal_the_builders_frames() -> None:
     state[:3, 6:10] = [1.0, 0.0, 0.0, 0.0]  # level: +0.0 angles, zeros cut from payloads
     state[:3, 10:13] = 0.0
     specific_force = rng.normal(size=(n, 3))
-    origins = VehicleOrigins(DEFAULT_HOME, state[:, 0:3] * [1, 1, 0], distinct=True)
     zeros = np.zeros((n, 3))
-    for k in (0, 1234, 987_654):
+    for k, distinct in ((0, True), (1234, False), (987_654, True)):
+        origins = VehicleOrigins(DEFAULT_HOME, state[:, 0:3] * [1, 1, 0], distinct=distinct)
         snap = Snapshot(k, StepTime(500), state[:, 0:3], state[:, 3:6], state[:, 6:10],
                         state[:, 10:13], specific_force, np.zeros(n, bool), origins,
                         CommandState(zeros, zeros, np.zeros(n)))
         due = rng.integers(0, 16, n)
         seq0 = rng.integers(0, 256, n)
         sysid = rng.integers(1, 255, n)
-        data, ends = fleet_blocks(
-            due, seq0, sysid, 1, snap.time_boot_ms, snap.time_usec, state[:, 6:10],
-            state[:, 10:13], np.array(snap.local_position), np.array(snap.local_velocity),
-            specific_force, np.array([o.alt_m for o in origins.origins]),
-            EARTH_FIELD_NED_GAUSS, TEMPERATURE_C)
+        data, ends = snap.hot_blocks(due.tolist(), seq0.tolist(), sysid, 1)
         for i in range(n):
             expected = b""
             seq = int(seq0[i])

@@ -136,8 +136,9 @@ def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, kind: np.ndarr
 @numba.njit(cache=_CACHE)
 def hot_frames(
     due: np.ndarray, seq0: np.ndarray, sysid: np.ndarray, compid: int, time_boot_ms: int,
-    time_usec: int, quaternion: np.ndarray, rates: np.ndarray, local_position: np.ndarray,
-    local_velocity: np.ndarray, specific_force: np.ndarray, origin_alt: np.ndarray,
+    time_usec: int, quaternion: np.ndarray, rates: np.ndarray, position: np.ndarray,
+    velocity: np.ndarray, local_map: np.ndarray, local_offset: np.ndarray,
+    specific_force: np.ndarray, origin_alt: np.ndarray,
     field_ned: np.ndarray, temperature: float, kind: np.ndarray, offset: np.ndarray,
     source: np.ndarray, items: np.ndarray, size: np.ndarray, msg_id: np.ndarray,
     crc_extra: np.ndarray,
@@ -147,8 +148,10 @@ def hot_frames(
     ``due`` (n,) bits 0..3 select ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
     HIGHRES_IMU (``HOT_IDS``) for vehicle i, framed in that order with sequence numbers from
     ``seq0[i]`` and system id ``sysid[i]``. Inputs as the telemetry Snapshot holds them:
-    quaternions (w, x, y, z) FRD -> NED, body rates rad/s, local NED position m and velocity
-    m/s, accelerometer FRD m/s^2, each origin's altitude m, the earth field NED gauss."""
+    quaternions (w, x, y, z) FRD -> NED, body rates rad/s, world NED position m and velocity
+    m/s with each vehicle's map to its local NED (local = A p + b: ``local_map`` (n, 3, 3),
+    ``local_offset`` (n, 3)), accelerometer FRD m/s^2, each origin's altitude m, the earth
+    field NED gauss."""
     n = due.shape[0]
     count = 0
     for i in range(n):
@@ -162,11 +165,20 @@ def hot_frames(
     f8 = np.empty(1, np.float64)
     u8 = f8.view(np.uint64)
     values = np.zeros(_MAX_ITEMS)
+    local_p = np.empty(3)
+    local_v = np.empty(3)
     bx, by, bz = field_ned[0], field_ned[1], field_ned[2]
     pos = 0
     for i in range(n):
         seq = seq0[i]
         if due[i]:
+            # VehicleOrigins' maps, summed in the order numpy's einsum sums them here
+            # ((x + z) + y), so that the local position and velocity are its own to the bit.
+            for j in range(3):
+                a = local_map[i, j]
+                local_v[j] = (a[0] * velocity[i, 0] + a[2] * velocity[i, 2]) + a[1] * velocity[i, 1]
+                local_p[j] = ((a[0] * position[i, 0] + a[2] * position[i, 2])
+                              + a[1] * position[i, 1]) + local_offset[i, j]
             w, x, y, z = quaternion[i, 0], quaternion[i, 1], quaternion[i, 2], quaternion[i, 3]
             p, q, r = rates[i, 0], rates[i, 1], rates[i, 2]
             # The rotation and angles exactly as kernel.attitude_telemetry computes them.
@@ -197,10 +209,10 @@ def hot_frames(
                 elif b == 2:  # LOCAL_POSITION_NED
                     values[0] = time_boot_ms
                     for j in range(3):
-                        values[1 + j] = local_position[i, j]
-                        values[4 + j] = local_velocity[i, j]
+                        values[1 + j] = local_p[j]
+                        values[4 + j] = local_v[j]
                 else:  # HIGHRES_IMU (telemetry._imu)
-                    alt = origin_alt[i] - local_position[i, 2]
+                    alt = origin_alt[i] - local_p[2]
                     values[0] = time_usec
                     for j in range(3):
                         values[1 + j] = specific_force[i, j]
@@ -222,14 +234,14 @@ def hot_frames(
 
 def fleet_blocks(due: np.ndarray, seq0: np.ndarray, sysid: np.ndarray, compid: int,
                  time_boot_ms: int, time_usec: int, quaternion: np.ndarray, rates: np.ndarray,
-                 local_position: np.ndarray, local_velocity: np.ndarray,
-                 specific_force: np.ndarray, origin_alt: np.ndarray, field_ned: np.ndarray,
-                 temperature: float) -> tuple[bytes, list[int]]:
+                 position: np.ndarray, velocity: np.ndarray, local_map: np.ndarray,
+                 local_offset: np.ndarray, specific_force: np.ndarray, origin_alt: np.ndarray,
+                 field_ned: np.ndarray, temperature: float) -> tuple[bytes, list[int]]:
     """:func:`hot_frames` with the tables filled in; the frames as bytes and the block ends."""
     t = TABLES
     buf, ends = hot_frames(due, seq0, sysid, compid, time_boot_ms, time_usec, quaternion, rates,
-                           local_position, local_velocity, specific_force, origin_alt,
-                           field_ned, temperature, t.kind, t.offset, t.source, t.items, t.size,
-                           t.msg_id, t.crc_extra)
+                           position, velocity, local_map, local_offset, specific_force,
+                           origin_alt, field_ned, temperature, t.kind, t.offset, t.source,
+                           t.items, t.size, t.msg_id, t.crc_extra)
     return buf.tobytes(), ends.tolist()
 

@@ -209,6 +209,16 @@ def _tangent_plane(home: tuple[float, float, float]) -> tuple[np.ndarray, np.nda
 
 
 @functools.lru_cache(maxsize=4)
+def _local_maps(origins: VehicleOrigins) -> tuple[np.ndarray, np.ndarray]:
+    """(A (n, 3, 3), b (n, 3)) with local = A world + b for each vehicle, read back through
+    the origins' own conversions (exactly: A's columns are the images of the unit vectors,
+    b that of the origin)."""
+    n = origins.n
+    columns = [origins.local_velocity(np.tile(e, (n, 1))) for e in np.eye(3)]
+    return np.ascontiguousarray(np.stack(columns, axis=2)), origins.local_position(np.zeros((n, 3)))
+
+
+@functools.lru_cache(maxsize=4)
 def _origin_altitudes(origins: VehicleOrigins) -> np.ndarray:
     """(n,) each vehicle's origin altitude, m (what HIGHRES_IMU's pressure altitude is from)."""
     return np.array([o.alt_m for o in origins.origins])
@@ -274,10 +284,11 @@ class Snapshot:
         """The hot messages of every vehicle as frames, one block per vehicle: vehicle i's
         is ``data[ends[i]:ends[i + 1]]``, with the messages of bits ``due[i]`` (in
         ``HOT_IDS`` order) and sequence numbers from ``seq0[i]`` (see fleet_frames)."""
+        local_map, local_offset = _local_maps(self.origins)
         return fleet_blocks(
             np.array(due, np.int64), np.array(seq0, np.int64), sysid, compid,
-            self.time_boot_ms, self.time_usec, self._quaternion, self._rates,
-            self._local_position, self._local_velocity, self._specific_force,
+            self.time_boot_ms, self.time_usec, self._quaternion, self._rates, self._position,
+            self._velocity, local_map, local_offset, self._specific_force,
             _origin_altitudes(self.origins), EARTH_FIELD_NED_GAUSS, TEMPERATURE_C)
 
     @cached_property
