@@ -50,6 +50,16 @@ def test_lockstep_runs_to_smallest_grant_and_acks_each_grant_in_order() -> None:
     assert clock.reached(0, 30) == [60]
 
 
+def test_lockstep_acks_for_the_whole_fleet_come_by_vehicle_and_name_the_next_pending() -> None:
+    clock = LockstepClock(StepTime(500), 3)
+    for i, t_ms in ((2, 20), (0, 20), (0, 40), (1, 20), (2, 60)):
+        clock.grant(i, t_ms)
+    assert clock.reached_all(10) == ([(0, 20), (1, 20), (2, 20)], 20)
+    assert clock.reached_all(10) == ([], 20)  # each grant acknowledged once
+    assert clock.reached_all(25) == ([(0, 40)], 30)
+    assert clock.reached_all(30) == ([(2, 60)], None)
+
+
 # -- parameters ---------------------------------------------------------------------------------
 def _table() -> ParamTable:
     return ParamTable(default_specs(VehicleParams(), 3))

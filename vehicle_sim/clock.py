@@ -119,6 +119,20 @@ class LockstepClock:
             out.append(pending.popleft()[1])
         return out
 
+    def reached_all(self, k: int) -> tuple[list[tuple[int, int]], int | None]:
+        """Every grant reached at step ``k`` as (vehicle, time_boot_ms), by vehicle then in
+        arrival order, each returned once; and the step of the oldest grant still pending
+        over all vehicles (None when none is)."""
+        out: list[tuple[int, int]] = []
+        nxt: int | None = None
+        for i, pending in enumerate(self._pending):
+            while pending and pending[0][0] <= k:
+                out.append((i, pending.popleft()[1]))
+            if pending:
+                step = pending[0][0]
+                nxt = step if nxt is None or step < nxt else nxt
+        return out, nxt
+
     def pending_step(self, i: int) -> int:
         """Step of vehicle ``i``'s oldest unacknowledged grant (``has_pending`` must hold)."""
         return self._pending[i][0][0]

@@ -320,15 +320,10 @@ class Simulation:
         if self._next_ack is None or self._next_ack > self.k:
             return
         assert isinstance(self.clock, LockstepClock)
-        nxt = None
-        for link in self.links:
-            i = link.index
-            for t_ms in self.clock.reached(i, self.k):
-                link.send_fields(SYSTEM_TIME, (self._last_grant_unix[i], t_ms))
-            if self.clock.has_pending(i):
-                k = self.clock.pending_step(i)
-                nxt = k if nxt is None else min(nxt, k)
-        self._next_ack = nxt
+        reached, self._next_ack = self.clock.reached_all(self.k)
+        links, unix = self.links, self._last_grant_unix
+        for i, t_ms in reached:
+            links[i].send_fields(SYSTEM_TIME, (unix[i], t_ms))
 
     def _tick_autopilots(self) -> None:
         t = self.now()
