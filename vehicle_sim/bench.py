@@ -7,7 +7,8 @@
   that streams one setpoint and one 20 ms grant per vehicle and waits for every ack, and the
   simulator process's own CPU time per vehicle second (read from /proc, so the client's work
   is left out);
-- MAVLink messages encoded and decoded per second by pymavlink (the telemetry mix);
+- MAVLink messages encoded and decoded per second by pymavlink (the telemetry mix), and by
+  the simulator's own framing of pymavlink's definitions (what it runs);
 - CPU share of one core of the simulator process with 100 vehicles at 500 Hz in real time,
   all telemetry streaming to bound (not reading) station sockets: once with the vehicles
   holding position by themselves, once flying a 50 Hz setpoint stream from a client.
@@ -35,6 +36,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.batch import BatchPhysics
+from vehicle_sim.codec import FrameDecoder, encoder
 from vehicle_sim.params import VehicleParams
 
 M = mavlink
@@ -111,6 +113,32 @@ def codec_rates(seconds: float = 0.5) -> tuple[float, float]:
         rx.parse_buffer(data)
     dec = len(frames) / (time.perf_counter() - t0)
     return enc, dec
+
+
+def lean_codec_rates(seconds: float = 0.5) -> tuple[float, float]:
+    """(frames encoded per s, frames decoded per s) by the simulator's own framing of
+    pymavlink's definitions (vehicle_sim.codec): the telemetry mix, and setpoints and grants
+    as the stream input path reads them."""
+    mix = [(encoder(m.get_msgId()), [getattr(m, f) for f in m.fieldnames])
+           for m in _telemetry_mix()]
+    count = 0
+    seq = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for enc, fields in mix:
+            enc.frame(seq, 1, 1, fields)
+            seq = (seq + 1) % 256
+        count += len(mix)
+    enc_rate = count / (time.perf_counter() - t0)
+    tx = M.MAVLink(None, 255, 190)
+    frames = [M.MAVLink_set_attitude_target_message(k, 1, 1, 7, [1, 0, 0, 0], 0, 0, 0, 0.5)
+              .pack(tx) for k in range(5000)]
+    frames += [M.MAVLink_system_time_message(0, k).pack(tx) for k in range(5000)]
+    decoder = FrameDecoder([M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SYSTEM_TIME])
+    t0 = time.perf_counter()
+    for data in frames:
+        decoder.wire(data)
+    return enc_rate, len(frames) / (time.perf_counter() - t0)
 
 
 # -- processes ------------------------------------------------------------------------------
@@ -321,10 +349,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     if "codec" in parts:
         enc = statistics.median(codec_rates()[0] for _ in range(runs))
         dec = statistics.median(codec_rates()[1] for _ in range(runs))
-        rows.append(("MAVLink messages encoded/s", f"{enc:,.0f}"))
-        rows.append(("MAVLink messages decoded/s", f"{dec:,.0f}"))
-        print(*rows[-2], sep=": ", flush=True)
-        print(*rows[-1], sep=": ", flush=True)
+        rows.append(("MAVLink messages encoded/s, pymavlink", f"{enc:,.0f}"))
+        rows.append(("MAVLink messages decoded/s, pymavlink", f"{dec:,.0f}"))
+        lean = [lean_codec_rates() for _ in range(runs)]
+        rows.append(("MAVLink frames encoded/s, vehicle_sim.codec",
+                     f"{statistics.median(r[0] for r in lean):,.0f}"))
+        rows.append(("MAVLink frames decoded/s, vehicle_sim.codec (stream input)",
+                     f"{statistics.median(r[1] for r in lean):,.0f}"))
+        for row in rows[-4:]:
+            print(*row, sep=": ", flush=True)
     for n, vehicle_s in ((3, 20.0), (100, 4.0)) if "lockstep" in parts else ():
         runs_n = [lockstep_realtime_factor(n, vehicle_s) for _ in range(runs)]
         rtf = statistics.median(r[0] for r in runs_n)

@@ -174,11 +174,6 @@ class VehicleLink:
         self._out_frames.append(1)
         codec.seq = (codec.seq + 1) % 256
 
-    @property
-    def signs(self) -> bool:
-        """Whether what this vehicle sends is signed (then pymavlink frames everything)."""
-        return bool(self.codec.signing.sign_outgoing)
-
     def queue_block(self, block: bytes, frames: int) -> None:
         """Queue ``frames`` consecutive unsigned frames framed elsewhere with this vehicle's
         ids and the sequence numbers that follow the last queued frame."""
