@@ -8,9 +8,14 @@ vehicle, compiled with numba, for as many steps as there are until the next even
 telemetry message or a lockstep grant), so that the Python loop runs at message rate, not
 at the 500 Hz physics rate. `tests/test_kernel.py` checks that both give the same flight.
 
-Covered: vehicles flying the setpoint stream with the paper's computed torque (26), and
-unpowered ones. The rest (hold and land modes, the PX4-like rate PID, external forces) use
-the numpy path.
+Covered: vehicles flying the setpoint stream with the paper's computed torque (26), holding
+ones (their reference as a sample that is not extrapolated), and unpowered ones. The PX4-like
+rate PID and external forces use the numpy path.
+
+The same applies to the per-step work around the physics: the attitude, target and geodetic
+conversions telemetry needs (`attitude_telemetry`, `target_telemetry`, `geodetic_telemetry`,
+each tested equal to scipy or `gcs.frames`), the stream schedule's scan (`due_streams`) and the
+fleet's mode flags (`fleet_modes`) are one compiled call each instead of a dozen numpy calls.
 """
 
 from __future__ import annotations
