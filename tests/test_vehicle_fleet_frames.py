@@ -7,44 +7,66 @@ from pymavlink.dialects.v20 import common as M
 
 from vehicle_sim.clock import StepTime
 from vehicle_sim.codec import FrameEncoder
-from vehicle_sim.fleet_frames import HOT_IDS, FrameTables, _frame
+from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS, FrameTables, _frame
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
 from vehicle_sim.telemetry import BUILDERS, CommandState, Snapshot
 
 
+class _Autopilot:
+    """What EXTENDED_SYS_STATE's builder asks of the autopilot: a given landed_state."""
+
+    def __init__(self, state: int) -> None:
+        self.state = state
+
+    def landed_state(self, landed: bool) -> int:
+        return self.state
+
+
 class _Status:
-    autopilot = None
-    rx = None
+    def __init__(self, state: int) -> None:
+        self.autopilot = _Autopilot(state)
+        self.rx = None
 
 
 def test_fleet_blocks_equal_the_builders_frames() -> None:
+    """Every combination of due streams (and the acknowledgement after them), shared and
+    distinct origins, a few km around, level and tilted, with a tracked attitude (unwrapped
+    yaw) and thrust."""
     rng = np.random.default_rng(4)
-    n = 40
+    n = 60
     state = np.zeros((n, 13))
     state[:, 0:3] = rng.uniform(-3000, 3000, (n, 3))
-    state[:, 3:6] = rng.normal(size=(n, 3))
+    state[:, 3:6] = rng.normal(size=(n, 3)) * 5.0
     state[:, 6:10] = rng.normal(size=(n, 4))
     state[:, 6:10] /= np.linalg.norm(state[:, 6:10], axis=1, keepdims=True)
     state[:, 10:13] = rng.normal(size=(n, 3))
     state[:3, 6:10] = [1.0, 0.0, 0.0, 0.0]  # level: +0.0 angles, zeros cut from payloads
-    state[:3, 10:13] = 0.0
+    state[:3, 3:6] = state[:3, 10:13] = 0.0
     specific_force = rng.normal(size=(n, 3))
-    zeros = np.zeros((n, 3))
+    command = CommandState(rng.normal(size=(n, 3)) * [0.3, 0.3, 9.0], rng.normal(size=(n, 3)),
+                           rng.uniform(0, 1, n))
+    ack = ACK_BIT
     for k, distinct in ((0, True), (1234, False), (987_654, True)):
         origins = VehicleOrigins(DEFAULT_HOME, state[:, 0:3] * [1, 1, 0], distinct=distinct)
         snap = Snapshot(k, StepTime(500), state[:, 0:3], state[:, 3:6], state[:, 6:10],
-                        state[:, 10:13], specific_force, np.zeros(n, bool), origins,
-                        CommandState(zeros, zeros, np.zeros(n)))
-        due = rng.integers(0, 16, n)
+                        state[:, 10:13], specific_force, np.zeros(n, bool), origins, command)
+        due = rng.integers(0, 1 << (ack + 1), n)
         seq0 = rng.integers(0, 256, n)
         sysid = rng.integers(1, 255, n)
-        data, ends = snap.hot_blocks(due.tolist(), seq0.tolist(), sysid, 1)
+        landed_state = rng.integers(0, 5, n)
+        unix = rng.integers(0, 2**53, n)
+        t_ms = rng.integers(0, 2**32, n)
+        data, ends = snap.hot_blocks(due.tolist(), seq0.tolist(), sysid, 1,
+                                     landed_state.tolist(), (unix.tolist(), t_ms.tolist()))
         for i in range(n):
             expected = b""
             seq = int(seq0[i])
-            for b, msg_id in enumerate(HOT_IDS):
+            for b, msg_id in enumerate((*HOT_IDS, M.MAVLINK_MSG_ID_SYSTEM_TIME)):
                 if due[i] >> b & 1:
-                    fields = BUILDERS[msg_id](snap, i, _Status())
+                    if b == ack:
+                        fields = (int(unix[i]), int(t_ms[i]))
+                    else:
+                        fields = BUILDERS[msg_id](snap, i, _Status(int(landed_state[i])))
                     expected += FrameEncoder(M.mavlink_map[msg_id]).frame(
                         seq % 256, int(sysid[i]), 1, fields)
                     seq += 1

@@ -1,13 +1,16 @@
-"""The 50 Hz telemetry of the whole fleet, framed in one compiled pass.
+"""The fleet's stream telemetry, framed in one compiled pass.
 
-ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED and HIGHRES_IMU are four of every five
-frames the simulator sends (each vehicle, every 20 ms of vehicle time). Built one by one in
-Python they cost a few µs each, more than the physics; :func:`hot_frames` computes their field
-values and frames them for every vehicle that has them due, as one block of consecutive frames
-per vehicle. It is the compiled twin of the ``telemetry`` builders of these four messages and
-of ``codec.FrameEncoder``: ``tests/test_vehicle_fleet_frames.py`` checks the blocks equal, byte
-for byte, what those give. Message layouts (field order, types, offsets, CRC extra, id) are read
-from pymavlink's generated classes (:class:`FrameTables`), not written here.
+ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED and HIGHRES_IMU (50 Hz), ATTITUDE_TARGET and
+GLOBAL_POSITION_INT (10 Hz) and EXTENDED_SYS_STATE (5 Hz) are consecutive streams and most of
+what the simulator sends; with the lockstep acknowledgement (SYSTEM_TIME) that ends a step's
+datagram they are nine of every ten frames. Built one by one in Python they cost a few µs each,
+more than the physics; :func:`hot_frames` computes their field values and frames them, for
+every vehicle that has them due, as one block of consecutive frames per vehicle. It is the
+compiled twin of the ``telemetry`` builders of these messages and of ``codec.FrameEncoder``
+(the conversions are the kernel's, shared with the builders): ``tests/
+test_vehicle_fleet_frames.py`` checks the blocks equal, byte for byte, what those give. Message
+layouts (field order, types, offsets, CRC extra, id) are read from pymavlink's generated
+classes (:class:`FrameTables`), not written here.
 """
 
 from __future__ import annotations
@@ -23,10 +26,17 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from vehicle_sim.kernel import attitude_row, geodetic_row, target_row
+
 M = mavlink
 HOT_IDS = (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
-           M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_HIGHRES_IMU)
-"""The messages framed here, in the order of their bits in a due mask (and of the streams)."""
+           M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_HIGHRES_IMU,
+           M.MAVLINK_MSG_ID_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
+           M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)
+"""The streams framed here, in the order of their bits in a due mask (and of the streams)."""
+ACK_BIT = len(HOT_IDS)
+"""The due-mask bit of a SYSTEM_TIME (the lockstep acknowledgement) after a vehicle's block."""
+BLOCK_IDS = (*HOT_IDS, M.MAVLINK_MSG_ID_SYSTEM_TIME)
 _KINDS = "BbHhIiQqfd"  # struct codes -> kind numbers 0..9
 _SIZES = (1, 1, 2, 2, 4, 4, 8, 8, 4, 8)
 _MAX_ITEMS = 16
@@ -72,7 +82,7 @@ class FrameTables:
             self.crc_extra[m] = cls.crc_extra
 
 
-TABLES = FrameTables(HOT_IDS)
+TABLES = FrameTables(BLOCK_IDS)
 
 
 @numba.njit(cache=_CACHE)
@@ -137,25 +147,29 @@ def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, kind: np.ndarr
 def hot_frames(
     due: np.ndarray, seq0: np.ndarray, sysid: np.ndarray, compid: int, time_boot_ms: int,
     time_usec: int, quaternion: np.ndarray, rates: np.ndarray, position: np.ndarray,
-    velocity: np.ndarray, local_map: np.ndarray, local_offset: np.ndarray,
-    specific_force: np.ndarray, origin_alt: np.ndarray,
-    field_ned: np.ndarray, temperature: float, kind: np.ndarray, offset: np.ndarray,
-    source: np.ndarray, items: np.ndarray, size: np.ndarray, msg_id: np.ndarray,
-    crc_extra: np.ndarray,
+    velocity: np.ndarray, specific_force: np.ndarray, local_map: np.ndarray,
+    local_offset: np.ndarray, origin_alt: np.ndarray, origin_alt_mm: np.ndarray,
+    target_eta: np.ndarray, target_eta_dot: np.ndarray, target_thrust: np.ndarray,
+    landed_state: np.ndarray, ack_unix: np.ndarray, ack_ms: np.ndarray, field_ned: np.ndarray,
+    temperature: float, ned_to_ecef: np.ndarray, home_ecef: np.ndarray, wgs84: np.ndarray,
+    kind: np.ndarray, offset: np.ndarray, source: np.ndarray, items: np.ndarray,
+    size: np.ndarray, msg_id: np.ndarray, crc_extra: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(bytes, ends): vehicle i's block of frames is ``bytes[ends[i]:ends[i + 1]]``.
 
-    ``due`` (n,) bits 0..3 select ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
-    HIGHRES_IMU (``HOT_IDS``) for vehicle i, framed in that order with sequence numbers from
-    ``seq0[i]`` and system id ``sysid[i]``. Inputs as the telemetry Snapshot holds them:
-    quaternions (w, x, y, z) FRD -> NED, body rates rad/s, world NED position m and velocity
-    m/s with each vehicle's map to its local NED (local = A p + b: ``local_map`` (n, 3, 3),
-    ``local_offset`` (n, 3)), accelerometer FRD m/s^2, each origin's altitude m, the earth
-    field NED gauss."""
+    ``due`` (n,) bit b < ACK_BIT selects stream ``HOT_IDS[b]`` for vehicle i, bit ACK_BIT a
+    SYSTEM_TIME (``ack_unix[i]``, ``ack_ms[i]``) after them; framed in that order with sequence
+    numbers from ``seq0[i]`` and system id ``sysid[i]``. Inputs as the telemetry Snapshot holds
+    them: quaternions (w, x, y, z) FRD -> NED, body rates rad/s, world NED position m and
+    velocity m/s with each vehicle's map to its local NED (local = A p + b: ``local_map``
+    (n, 3, 3), ``local_offset`` (n, 3)), accelerometer FRD m/s^2, each origin's altitude (m and
+    mm), the tracked attitude, its rates and thrust, EXTENDED_SYS_STATE's landed_state, the
+    earth field NED gauss, the world frame's tangent plane (``geodetic_row``) and WGS-84 (a, b,
+    e^2, e'^2, f)."""
     n = due.shape[0]
     count = 0
     for i in range(n):
-        for b in range(4):
+        for b in range(ACK_BIT + 1):
             count += (due[i] >> b) & 1
     buf = np.empty(count * (12 + size.max()), np.uint8)
     ends = np.zeros(n + 1, np.int64)
@@ -165,13 +179,18 @@ def hot_frames(
     f8 = np.empty(1, np.float64)
     u8 = f8.view(np.uint64)
     values = np.zeros(_MAX_ITEMS)
+    att = np.empty(6)
+    target = np.empty(7)
+    geo = np.empty(3)
     local_p = np.empty(3)
     local_v = np.empty(3)
-    bx, by, bz = field_ned[0], field_ned[1], field_ned[2]
     pos = 0
     for i in range(n):
         seq = seq0[i]
         if due[i]:
+            attitude_row(att, quaternion[i, 0], quaternion[i, 1], quaternion[i, 2],
+                         quaternion[i, 3], field_ned[0], field_ned[1], field_ned[2])
+            p, q, r = rates[i, 0], rates[i, 1], rates[i, 2]
             # VehicleOrigins' maps, summed in the order numpy's einsum sums them here
             # ((x + z) + y), so that the local position and velocity are its own to the bit.
             for j in range(3):
@@ -179,52 +198,61 @@ def hot_frames(
                 local_v[j] = (a[0] * velocity[i, 0] + a[2] * velocity[i, 2]) + a[1] * velocity[i, 1]
                 local_p[j] = ((a[0] * position[i, 0] + a[2] * position[i, 2])
                               + a[1] * position[i, 1]) + local_offset[i, j]
-            w, x, y, z = quaternion[i, 0], quaternion[i, 1], quaternion[i, 2], quaternion[i, 3]
-            p, q, r = rates[i, 0], rates[i, 1], rates[i, 2]
-            # The rotation and angles exactly as kernel.attitude_telemetry computes them.
-            s = 1.0 / (w * w + x * x + y * y + z * z)
-            r00 = 1.0 - 2.0 * (y * y + z * z) * s
-            r01 = 2.0 * (x * y - w * z) * s
-            r02 = 2.0 * (x * z + w * y) * s
-            r10 = 2.0 * (x * y + w * z) * s
-            r11 = 1.0 - 2.0 * (x * x + z * z) * s
-            r12 = 2.0 * (y * z - w * x) * s
-            r20 = 2.0 * (x * z - w * y) * s
-            r21 = 2.0 * (y * z + w * x) * s
-            r22 = 1.0 - 2.0 * (x * x + y * y) * s
-            for b in range(4):
+            for b in range(ACK_BIT + 1):
                 if not (due[i] >> b) & 1:
                     continue
                 values[:] = 0.0
                 if b == 0:  # ATTITUDE
                     values[0] = time_boot_ms
-                    values[1] = math.atan2(r21, r22) + 0.0
-                    values[2] = math.atan2(-r20, math.hypot(r21, r22)) + 0.0
-                    values[3] = math.atan2(r10, r00) + 0.0
+                    values[1], values[2], values[3] = att[0], att[1], att[2]
                     values[4], values[5], values[6] = p, q, r
                 elif b == 1:  # ATTITUDE_QUATERNION (repr_offset_q left zero)
                     values[0] = time_boot_ms
-                    values[1], values[2], values[3], values[4] = w, x, y, z
+                    for j in range(4):
+                        values[1 + j] = quaternion[i, j]
                     values[5], values[6], values[7] = p, q, r
                 elif b == 2:  # LOCAL_POSITION_NED
                     values[0] = time_boot_ms
                     for j in range(3):
                         values[1 + j] = local_p[j]
                         values[4 + j] = local_v[j]
-                else:  # HIGHRES_IMU (telemetry._imu)
+                elif b == 3:  # HIGHRES_IMU (telemetry._imu)
                     alt = origin_alt[i] - local_p[2]
                     values[0] = time_usec
                     for j in range(3):
                         values[1 + j] = specific_force[i, j]
                     values[4], values[5], values[6] = p, q, r
-                    values[7] = r00 * bx + r10 * by + r20 * bz
-                    values[8] = r01 * bx + r11 * by + r21 * bz
-                    values[9] = r02 * bx + r12 * by + r22 * bz
+                    values[7], values[8], values[9] = att[3], att[4], att[5]
                     values[10] = 1013.25 * (1.0 - 2.25577e-5 * alt) ** 5.25588
                     values[11] = 0.0
                     values[12] = alt
                     values[13] = temperature
                     values[14] = 0x1FFF
+                elif b == 4:  # ATTITUDE_TARGET (telemetry._target), type_mask 0
+                    target_row(target, target_eta[i, 0], target_eta[i, 1], target_eta[i, 2],
+                               target_eta_dot[i, 0], target_eta_dot[i, 1], target_eta_dot[i, 2])
+                    values[0] = time_boot_ms
+                    for j in range(7):
+                        values[2 + j] = target[j]
+                    values[9] = target_thrust[i]
+                elif b == 5:  # EXTENDED_SYS_STATE: MAV_VTOL_STATE_UNDEFINED, landed_state
+                    values[1] = landed_state[i]
+                elif b == 6:  # GLOBAL_POSITION_INT (telemetry._gpi)
+                    geodetic_row(geo, position[i, 0], position[i, 1], position[i, 2],
+                                 ned_to_ecef, home_ecef, wgs84[0], wgs84[1], wgs84[2],
+                                 wgs84[3], wgs84[4])
+                    alt_mm = round(geo[2] * 1e3)
+                    values[0] = time_boot_ms
+                    values[1] = round(geo[0] * 1e7)
+                    values[2] = round(geo[1] * 1e7)
+                    values[3] = alt_mm
+                    values[4] = alt_mm - origin_alt_mm[i]
+                    for j in range(3):
+                        values[5 + j] = round(local_v[j] * 100)
+                    values[8] = round(math.degrees(att[2]) * 100.0) % 36000
+                else:  # SYSTEM_TIME, the lockstep acknowledgement
+                    values[0] = ack_unix[i]
+                    values[1] = ack_ms[i]
                 pos = _frame(buf, pos, values, b, kind, offset, source, items, size, msg_id,
                              crc_extra, seq, sysid[i], compid, payload, f4, u4, f8, u8)
                 seq += 1
@@ -233,15 +261,18 @@ def hot_frames(
 
 
 def fleet_blocks(due: np.ndarray, seq0: np.ndarray, sysid: np.ndarray, compid: int,
-                 time_boot_ms: int, time_usec: int, quaternion: np.ndarray, rates: np.ndarray,
-                 position: np.ndarray, velocity: np.ndarray, local_map: np.ndarray,
-                 local_offset: np.ndarray, specific_force: np.ndarray, origin_alt: np.ndarray,
-                 field_ned: np.ndarray, temperature: float) -> tuple[bytes, list[int]]:
-    """:func:`hot_frames` with the tables filled in; the frames as bytes and the block ends."""
+                 time_boot_ms: int, time_usec: int, state: tuple[np.ndarray, ...],
+                 origin: tuple[np.ndarray, ...], target: tuple[np.ndarray, ...],
+                 landed_state: np.ndarray, ack_unix: np.ndarray, ack_ms: np.ndarray,
+                 field_ned: np.ndarray, temperature: float, tangent: tuple[np.ndarray, ...],
+                 ) -> tuple[bytes, list[int]]:
+    """:func:`hot_frames` with the tables filled in, the frames as bytes and the block ends.
+    ``state``: (quaternion, rates, position, velocity, specific force); ``origin``: (local map,
+    local offset, altitude m, altitude mm); ``target``: (eta, eta', thrust); ``tangent``:
+    (R, home ECEF, WGS-84 constants)."""
     t = TABLES
-    buf, ends = hot_frames(due, seq0, sysid, compid, time_boot_ms, time_usec, quaternion, rates,
-                           position, velocity, local_map, local_offset, specific_force,
-                           origin_alt, field_ned, temperature, t.kind, t.offset, t.source,
-                           t.items, t.size, t.msg_id, t.crc_extra)
+    buf, ends = hot_frames(due, seq0, sysid, compid, time_boot_ms, time_usec, *state, *origin,
+                           *target, landed_state, ack_unix, ack_ms, field_ned, temperature,
+                           *tangent, t.kind, t.offset, t.source, t.items, t.size, t.msg_id,
+                           t.crc_extra)
     return buf.tobytes(), ends.tolist()
-

@@ -42,18 +42,27 @@ from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import LockstepClock, RealtimeClock, StepTime
 from vehicle_sim.codec import encoder
+from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS
 from vehicle_sim.link import COMPONENT_ID, VehicleLink
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
 from vehicle_sim.parameters import ParamTable, default_specs
 from vehicle_sim.params import VehicleParams
-from vehicle_sim.telemetry import BUILDERS, HOT_FIRST, STREAM_IDS, Snapshot, StreamSchedule
+from vehicle_sim.telemetry import (
+    BUILDERS,
+    HOT_FIRST,
+    HOT_LAST,
+    STREAM_IDS,
+    Snapshot,
+    StreamSchedule,
+)
 
 M = mavlink
 SYSTEM_TIME = M.MAVLINK_MSG_ID_SYSTEM_TIME
 HEARTBEAT = M.MAVLINK_MSG_ID_HEARTBEAT
-POPCOUNT = [bin(b).count("1") for b in range(16)]
-"""Frames in a hot block, by its due bits."""
+POPCOUNT = [bin(b).count("1") for b in range(1 << (ACK_BIT + 1))]
+"""Frames in a compiled block, by its due bits."""
+EXT_BIT = 1 << HOT_IDS.index(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE)
 TICK_S = 0.02
 """Autopilot timer period, s of vehicle time (offboard loss, auto-disarm are this exact)."""
 DISCOVERY_HEARTBEAT_WALL_S = 1.0
@@ -171,7 +180,8 @@ class Simulation:
         self.schedule.warm_up()
         snap = self._current_snapshot()
         _ = snap.euler, snap.target_quaternion, snap.geodetic
-        snap.hot_blocks([15] * self.n, [0] * self.n, self._sysid_array, COMPONENT_ID)
+        snap.hot_blocks([(1 << (ACK_BIT + 1)) - 1] * self.n, [0] * self.n, self._sysid_array,
+                        COMPONENT_ID, [0] * self.n)
         self._snapshot = None
 
     def _autopilot_for(self, link: VehicleLink) -> Autopilot:
@@ -260,9 +270,11 @@ class Simulation:
         return unix, t_ms
 
     def _emit_due(self) -> None:
-        """Queue the telemetry due at the current step: the 50 Hz messages of the fleet framed
-        in one compiled pass (one block per vehicle), the others one by one, each vehicle's in
-        stream order. Signed links frame everything through pymavlink."""
+        """Queue the telemetry due at the current step and, in lockstep, the acknowledgements
+        of the grants it reaches: the streams ``HOT_IDS`` of the fleet (and a vehicle's
+        acknowledgement, when nothing else follows them) framed in one compiled pass as one
+        block per vehicle, the others one by one; each vehicle's in stream order, its
+        acknowledgements last. Signed links frame everything through pymavlink."""
         if self.config.signing_key is not None:
             self._emit_each()
             return
@@ -270,13 +282,31 @@ class Simulation:
         if split is None:
             return
         cold, hot, before = split
+        acks: dict[int, list[int]] = {}
+        if self.lockstep and self._next_ack is not None and self._next_ack <= self.k:
+            assert isinstance(self.clock, LockstepClock)
+            reached, self._next_ack = self.clock.reached_all(self.k)
+            for i, t_ms in reached:
+                acks.setdefault(i, []).append(t_ms)
+        streams = len(STREAM_IDS)
+        after = {flat // streams for flat in cold if flat % streams > HOT_LAST}
+        unix = self._last_grant_unix
+        folded = [0] * self.n
+        for i, grants in acks.items():
+            # The acknowledgement rides in the block when it is the vehicle's last frame.
+            if len(grants) == 1 and i not in after and unix[i] < 2**53:
+                folded[i] = grants[0]
+                hot[i] |= 1 << ACK_BIT
         snap = self._current_snapshot()
         links = self.links
         data, ends = b"", []
         if any(hot):
             seq0 = [link.codec.seq + b for link, b in zip(links, before, strict=True)]
-            data, ends = snap.hot_blocks(hot, seq0, self._sysid_array, COMPONENT_ID)
-        streams = len(STREAM_IDS)
+            landed = snap.landed
+            states = [link.autopilot.landed_state(landed[i]) if hot[i] & EXT_BIT else 0
+                      for i, link in enumerate(links)] if any(h & EXT_BIT for h in hot) else None
+            data, ends = snap.hot_blocks(hot, seq0, self._sysid_array, COMPONENT_ID, states,
+                                         (unix, folded))
         c, n_cold = 0, len(cold)
         for i, bits in enumerate(hot):
             block_at = i * streams + HOT_FIRST
@@ -289,6 +319,9 @@ class Simulation:
             while c < n_cold and cold[c] < next_vehicle:
                 self._send_stream(snap, cold[c])
                 c += 1
+            if i in acks and not bits >> ACK_BIT:
+                for t_ms in acks[i]:
+                    links[i].send_fields(SYSTEM_TIME, (unix[i], t_ms))
 
     def _send_stream(self, snap: Snapshot, flat: int) -> None:
         """Queue the message of stream ``flat`` (vehicle * S + stream column) from ``snap``."""

@@ -219,9 +219,16 @@ def _local_maps(origins: VehicleOrigins) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=4)
-def _origin_altitudes(origins: VehicleOrigins) -> np.ndarray:
-    """(n,) each vehicle's origin altitude, m (what HIGHRES_IMU's pressure altitude is from)."""
-    return np.array([o.alt_m for o in origins.origins])
+def _origin_altitudes(origins: VehicleOrigins) -> tuple[np.ndarray, np.ndarray]:
+    """(n,) each vehicle's origin altitude in m and in mm (HIGHRES_IMU's pressure altitude and
+    GLOBAL_POSITION_INT's relative altitude are from it)."""
+    return (np.array([o.alt_m for o in origins.origins]),
+            np.array([o.alt_mm for o in origins.origins], np.int64))
+
+
+_WGS84 = np.array([frames.WGS84_A, frames.WGS84_B, frames.WGS84_E2, frames.WGS84_EP2,
+                   frames.WGS84_F])
+"""WGS-84 (a m, b m, e^2, e'^2, f) for the compiled geodesy."""
 
 
 class Snapshot:
@@ -279,17 +286,31 @@ class Snapshot:
         """Per vehicle, velocity in its local NED, m/s."""
         return self._local_velocity.tolist()
 
-    def hot_blocks(self, due: list[int], seq0: list[int], sysid: np.ndarray, compid: int
-                   ) -> tuple[bytes, list[int]]:
-        """The hot messages of every vehicle as frames, one block per vehicle: vehicle i's
-        is ``data[ends[i]:ends[i + 1]]``, with the messages of bits ``due[i]`` (in
-        ``HOT_IDS`` order) and sequence numbers from ``seq0[i]`` (see fleet_frames)."""
+    def hot_blocks(self, due: list[int], seq0: list[int], sysid: np.ndarray, compid: int,
+                   landed_state: list[int] | None = None,
+                   acks: tuple[list[int], list[int]] | None = None) -> tuple[bytes, list[int]]:
+        """The streams ``HOT_IDS`` of every vehicle as frames, one block per vehicle: vehicle
+        i's is ``data[ends[i]:ends[i + 1]]``, with the streams of bits ``due[i]`` and sequence
+        numbers from ``seq0[i]`` (see fleet_frames). ``landed_state``: per vehicle, for
+        EXTENDED_SYS_STATE (where due); ``acks``: per vehicle SYSTEM_TIME's (time_unix_usec,
+        time_boot_ms), for bit ``ACK_BIT``."""
+        n = len(due)
         local_map, local_offset = _local_maps(self.origins)
+        alt_m, alt_mm = _origin_altitudes(self.origins)
+        r, home_ecef = _tangent_plane(self.origins.home)
+        command = self._command
+        zeros = np.zeros(n, np.int64)
+        unix, ms = (zeros, zeros) if acks is None else (np.array(acks[0], np.int64),
+                                                          np.array(acks[1], np.int64))
         return fleet_blocks(
             np.array(due, np.int64), np.array(seq0, np.int64), sysid, compid,
-            self.time_boot_ms, self.time_usec, self._quaternion, self._rates, self._position,
-            self._velocity, local_map, local_offset, self._specific_force,
-            _origin_altitudes(self.origins), EARTH_FIELD_NED_GAUSS, TEMPERATURE_C)
+            self.time_boot_ms, self.time_usec,
+            (self._quaternion, self._rates, self._position, self._velocity,
+             self._specific_force),
+            (local_map, local_offset, alt_m, alt_mm),
+            (command.eta, command.eta_dot, command.thrust),
+            zeros if landed_state is None else np.array(landed_state, np.int64), unix, ms,
+            EARTH_FIELD_NED_GAUSS, TEMPERATURE_C, (r, home_ecef, _WGS84))
 
     @cached_property
     def quaternion(self) -> list[list[float]]:
@@ -327,8 +348,7 @@ class Snapshot:
         """Per vehicle, (lat degE7, lon degE7, alt mm) of the world position: what
         ``origins.geodetic`` gives, in one compiled pass (a tenth of the numpy cost)."""
         r, home_ecef = _tangent_plane(self.origins.home)
-        geo = geodetic_telemetry(self._position, r, home_ecef, frames.WGS84_A, frames.WGS84_B,
-                                 frames.WGS84_E2, frames.WGS84_EP2, frames.WGS84_F)
+        geo = geodetic_telemetry(self._position, r, home_ecef, *_WGS84.tolist())
         return [(round(a * 1e7), round(b * 1e7), round(c * 1e3)) for a, b, c in geo.tolist()]
 
     @cached_property
