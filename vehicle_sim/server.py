@@ -269,11 +269,11 @@ class Simulation:
             unix = self._unix_t0_us + self.steps.micros(self.k)
         return unix, t_ms
 
-    def _emit_due(self) -> None:
-        """Queue the telemetry due at the current step and, in lockstep, the acknowledgements
-        of the grants it reaches: the streams ``HOT_IDS`` of the fleet (and a vehicle's
-        acknowledgement, when nothing else follows them) framed in one compiled pass as one
-        block per vehicle, the others one by one; each vehicle's in stream order, its
+    def _emit_due(self, acks: bool = True) -> None:
+        """Queue the telemetry due at the current step and, in lockstep with ``acks``, the
+        acknowledgements of the grants it reaches: the streams ``HOT_IDS`` of the fleet (and a
+        vehicle's acknowledgement, when nothing else follows them) framed in one compiled pass
+        as one block per vehicle, the others one by one; each vehicle's in stream order, its
         acknowledgements last. Signed links frame everything through pymavlink."""
         if self.config.signing_key is not None:
             self._emit_each()
@@ -282,17 +282,17 @@ class Simulation:
         if split is None:
             return
         cold, hot, before = split
-        acks: dict[int, list[int]] = {}
-        if self.lockstep and self._next_ack is not None and self._next_ack <= self.k:
+        reached_by: dict[int, list[int]] = {}
+        if acks and self.lockstep and self._next_ack is not None and self._next_ack <= self.k:
             assert isinstance(self.clock, LockstepClock)
             reached, self._next_ack = self.clock.reached_all(self.k)
             for i, t_ms in reached:
-                acks.setdefault(i, []).append(t_ms)
+                reached_by.setdefault(i, []).append(t_ms)
         streams = len(STREAM_IDS)
         after = {flat // streams for flat in cold if flat % streams > HOT_LAST}
         unix = self._last_grant_unix
         folded = [0] * self.n
-        for i, grants in acks.items():
+        for i, grants in reached_by.items():
             # The acknowledgement rides in the block when it is the vehicle's last frame.
             if len(grants) == 1 and i not in after and unix[i] < 2**53:
                 folded[i] = grants[0]
@@ -319,8 +319,8 @@ class Simulation:
             while c < n_cold and cold[c] < next_vehicle:
                 self._send_stream(snap, cold[c])
                 c += 1
-            if i in acks and not bits >> ACK_BIT:
-                for t_ms in acks[i]:
+            if i in reached_by and not bits >> ACK_BIT:
+                for t_ms in reached_by[i]:
                     links[i].send_fields(SYSTEM_TIME, (unix[i], t_ms))
 
     def _send_stream(self, snap: Snapshot, flat: int) -> None:
@@ -474,7 +474,7 @@ class Simulation:
                     # The telemetry of t = 0 comes with the first grant, in a datagram of its
                     # own: the acks of grants that arrive now or later then travel alone
                     # whatever the timing, so the datagrams are as reproducible as the bytes.
-                    self._emit_due()
+                    self._emit_due(acks=False)
                     self._flush()
                     self._send_acks()
                     self._flush()
