@@ -56,7 +56,7 @@ def test_fleet_blocks_equal_the_builders_frames() -> None:
         landed_state = rng.integers(0, 5, n)
         unix = rng.integers(0, 2**53, n)
         t_ms = rng.integers(0, 2**32, n)
-        data, ends = snap.hot_blocks(due.tolist(), seq0.tolist(), sysid, 1,
+        data, ends = snap.hot_blocks(due.tolist(), seq0.tolist(), sysid.tolist(), 1,
                                      landed_state.tolist(), (unix.tolist(), t_ms.tolist()))
         for i in range(n):
             expected = b""
@@ -104,9 +104,8 @@ def test_tables_follow_pymavlinks_layouts() -> None:
         payload = np.zeros(255, np.uint8)
         f4 = np.zeros(1, np.float32)
         f8 = np.zeros(1, np.float64)
-        end = _frame(buf, 0, values, 0, tables.kind, tables.offset, tables.source,
-                     tables.items, tables.size, tables.msg_id, tables.crc_extra, 77, 9, 1,
-                     payload, f4, f4.view(np.uint32), f8, f8.view(np.uint64))
+        end = _frame(buf, 0, values, 0, tables.layout, tables.header, 77, 9, 1, payload, f4,
+                     f4.view(np.uint32), f8, f8.view(np.uint64))
         mav.seq = 77
         assert buf[:end].tobytes() == cls(*fields).pack(mav), cls.msgname
         checked += 1

@@ -80,6 +80,11 @@ class FrameTables:
             self.size[m] = at
             assert at == cls.unpacker.size
             self.crc_extra[m] = cls.crc_extra
+        self.layout = np.ascontiguousarray(np.stack([self.kind, self.offset, self.source], 1))
+        """(T, 3, MAX_ITEMS): kind, offset, source, packed for the compiled framing."""
+        self.header = np.ascontiguousarray(
+            np.stack([self.items, self.size, self.msg_id, self.crc_extra], 1))
+        """(T, 4): items, payload size, message id, CRC extra, packed likewise."""
 
 
 TABLES = FrameTables(BLOCK_IDS)
@@ -93,18 +98,17 @@ def _crc_step(crc: int, byte: int) -> int:
 
 
 @numba.njit(cache=_CACHE)
-def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, kind: np.ndarray,
-           offset: np.ndarray, source: np.ndarray, items: np.ndarray, size: np.ndarray,
-           msg_id: np.ndarray, crc_extra: np.ndarray, seq: int, sysid: int, compid: int,
-           payload: np.ndarray, f4: np.ndarray, u4: np.ndarray, f8: np.ndarray,
-           u8: np.ndarray) -> int:
-    """Write message ``m``'s frame of ``values`` at ``buf[pos:]``; the position after it."""
-    n = size[m]
+def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, layout: np.ndarray,
+           header: np.ndarray, seq: int, sysid: int, compid: int, payload: np.ndarray,
+           f4: np.ndarray, u4: np.ndarray, f8: np.ndarray, u8: np.ndarray) -> int:
+    """Write message ``m``'s frame of ``values`` at ``buf[pos:]`` (``FrameTables.layout`` and
+    ``.header``); the position after it."""
+    n = header[m, 1]
     payload[:n] = 0
-    for j in range(items[m]):
-        v = values[source[m, j]]
-        k = kind[m, j]
-        at = offset[m, j]
+    for j in range(header[m, 0]):
+        v = values[layout[m, 2, j]]
+        k = layout[m, 0, j]
+        at = layout[m, 1, j]
         if k == 8:  # float32, rounded to nearest as struct.pack does
             f4[0] = v
             bits = np.int64(u4[0])
@@ -121,7 +125,7 @@ def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, kind: np.ndarr
     plen = n
     while plen > 1 and payload[plen - 1] == 0:  # MAVLink 2 cuts trailing zeros
         plen -= 1
-    ident = msg_id[m]
+    ident = header[m, 2]
     buf[pos] = 0xFD
     buf[pos + 1] = plen
     buf[pos + 2] = 0
@@ -137,7 +141,7 @@ def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, kind: np.ndarr
     crc = 0xFFFF
     for b in range(pos + 1, pos + 10 + plen):
         crc = _crc_step(crc, buf[b])
-    crc = _crc_step(crc, crc_extra[m])
+    crc = _crc_step(crc, header[m, 3])
     buf[pos + 10 + plen] = crc & 0xFF
     buf[pos + 11 + plen] = crc >> 8
     return pos + 12 + plen
@@ -145,27 +149,33 @@ def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, kind: np.ndarr
 
 @numba.njit(cache=_CACHE)
 def hot_frames(
-    due: np.ndarray, seq0: np.ndarray, sysid: np.ndarray, compid: int, time_boot_ms: int,
-    time_usec: int, quaternion: np.ndarray, rates: np.ndarray, position: np.ndarray,
-    velocity: np.ndarray, specific_force: np.ndarray, local_map: np.ndarray,
-    local_offset: np.ndarray, origin_alt: np.ndarray, origin_alt_mm: np.ndarray,
-    target_eta: np.ndarray, target_eta_dot: np.ndarray, target_thrust: np.ndarray,
-    landed_state: np.ndarray, ack_unix: np.ndarray, ack_ms: np.ndarray, field_ned: np.ndarray,
-    temperature: float, ned_to_ecef: np.ndarray, home_ecef: np.ndarray, wgs84: np.ndarray,
-    kind: np.ndarray, offset: np.ndarray, source: np.ndarray, items: np.ndarray,
-    size: np.ndarray, msg_id: np.ndarray, crc_extra: np.ndarray,
+    per_vehicle: np.ndarray, compid: int, time_boot_ms: int, time_usec: int,
+    quaternion: np.ndarray, rates: np.ndarray, position: np.ndarray, velocity: np.ndarray,
+    specific_force: np.ndarray, local_map: np.ndarray, local_offset: np.ndarray,
+    origin_alt: np.ndarray, target_eta: np.ndarray, target_eta_dot: np.ndarray,
+    target_thrust: np.ndarray, field_ned: np.ndarray, temperature: float,
+    ned_to_ecef: np.ndarray, home_ecef: np.ndarray, wgs84: np.ndarray, layout: np.ndarray,
+    header: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(bytes, ends): vehicle i's block of frames is ``bytes[ends[i]:ends[i + 1]]``.
 
-    ``due`` (n,) bit b < ACK_BIT selects stream ``HOT_IDS[b]`` for vehicle i, bit ACK_BIT a
-    SYSTEM_TIME (``ack_unix[i]``, ``ack_ms[i]``) after them; framed in that order with sequence
-    numbers from ``seq0[i]`` and system id ``sysid[i]``. Inputs as the telemetry Snapshot holds
+    ``per_vehicle`` (7, n) rows: the due bits, the first sequence number, the system id,
+    EXTENDED_SYS_STATE's landed_state, the acknowledgement's time_unix_usec and time_boot_ms,
+    the origin's altitude mm. Due bit b < ACK_BIT selects stream ``HOT_IDS[b]``, bit ACK_BIT a
+    SYSTEM_TIME after them; framed in that order. The rest as the telemetry Snapshot holds
     them: quaternions (w, x, y, z) FRD -> NED, body rates rad/s, world NED position m and
-    velocity m/s with each vehicle's map to its local NED (local = A p + b: ``local_map``
-    (n, 3, 3), ``local_offset`` (n, 3)), accelerometer FRD m/s^2, each origin's altitude (m and
-    mm), the tracked attitude, its rates and thrust, EXTENDED_SYS_STATE's landed_state, the
-    earth field NED gauss, the world frame's tangent plane (``geodetic_row``) and WGS-84 (a, b,
-    e^2, e'^2, f)."""
+    velocity m/s, accelerometer FRD m/s^2, each vehicle's map to its local NED (local = A p +
+    b: ``local_map`` (n, 3, 3), ``local_offset`` (n, 3)) and origin altitude m, the tracked
+    attitude, its rates and thrust, the earth field NED gauss, the world frame's tangent plane
+    (``geodetic_row``), WGS-84 (a, b, e^2, e'^2, f) and the ``FrameTables`` arrays."""
+    due = per_vehicle[0]
+    seq0 = per_vehicle[1]
+    sysid = per_vehicle[2]
+    landed_state = per_vehicle[3]
+    ack_unix = per_vehicle[4]
+    ack_ms = per_vehicle[5]
+    origin_alt_mm = per_vehicle[6]
+    size = header[:, 1]
     n = due.shape[0]
     count = 0
     for i in range(n):
@@ -253,26 +263,22 @@ def hot_frames(
                 else:  # SYSTEM_TIME, the lockstep acknowledgement
                     values[0] = ack_unix[i]
                     values[1] = ack_ms[i]
-                pos = _frame(buf, pos, values, b, kind, offset, source, items, size, msg_id,
-                             crc_extra, seq, sysid[i], compid, payload, f4, u4, f8, u8)
+                pos = _frame(buf, pos, values, b, layout, header, seq, sysid[i], compid, payload,
+                             f4, u4, f8, u8)
                 seq += 1
         ends[i + 1] = pos
     return buf[:pos], ends
 
 
-def fleet_blocks(due: np.ndarray, seq0: np.ndarray, sysid: np.ndarray, compid: int,
-                 time_boot_ms: int, time_usec: int, state: tuple[np.ndarray, ...],
-                 origin: tuple[np.ndarray, ...], target: tuple[np.ndarray, ...],
-                 landed_state: np.ndarray, ack_unix: np.ndarray, ack_ms: np.ndarray,
-                 field_ned: np.ndarray, temperature: float, tangent: tuple[np.ndarray, ...],
-                 ) -> tuple[bytes, list[int]]:
+def fleet_blocks(per_vehicle: np.ndarray, compid: int, time_boot_ms: int, time_usec: int,
+                 state: tuple[np.ndarray, ...], origin: tuple[np.ndarray, ...],
+                 target: tuple[np.ndarray, ...], field_ned: np.ndarray, temperature: float,
+                 tangent: tuple[np.ndarray, ...]) -> tuple[bytes, list[int]]:
     """:func:`hot_frames` with the tables filled in, the frames as bytes and the block ends.
     ``state``: (quaternion, rates, position, velocity, specific force); ``origin``: (local map,
-    local offset, altitude m, altitude mm); ``target``: (eta, eta', thrust); ``tangent``:
-    (R, home ECEF, WGS-84 constants)."""
-    t = TABLES
-    buf, ends = hot_frames(due, seq0, sysid, compid, time_boot_ms, time_usec, *state, *origin,
-                           *target, landed_state, ack_unix, ack_ms, field_ned, temperature,
-                           *tangent, t.kind, t.offset, t.source, t.items, t.size, t.msg_id,
-                           t.crc_extra)
+    local offset, altitude m); ``target``: (eta, eta', thrust); ``tangent``: (R, home ECEF,
+    WGS-84 constants)."""
+    buf, ends = hot_frames(per_vehicle, compid, time_boot_ms, time_usec, *state, *origin,
+                           *target, field_ned, temperature, *tangent, TABLES.layout,
+                           TABLES.header)
     return buf.tobytes(), ends.tolist()

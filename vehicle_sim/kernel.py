@@ -336,11 +336,13 @@ def due_streams(next_due: np.ndarray, interval: np.ndarray, k: int) -> tuple[np.
 
 @numba.njit(cache=_CACHE)
 def due_streams_split(next_due: np.ndarray, interval: np.ndarray, k: int, first: int,
-                      last: int, skip: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+                      last: int, skip: int
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
     """`due_streams`, split for framing: the due streams outside columns first..last as flat
     indices (row-major), those inside as bits per row (bit c - first), the count per row of
     due streams before column ``first``; column ``skip`` (or none, -1) is rescheduled but
-    left out of all three; and the smallest next due step afterwards."""
+    left out of all three; the bits of all rows or-ed; and the smallest next due step
+    afterwards."""
     n, s = next_due.shape
     cold = np.empty(n * s, np.int64)
     bits = np.zeros(n, np.int64)
@@ -365,4 +367,7 @@ def due_streams_split(next_due: np.ndarray, interval: np.ndarray, k: int, first:
                     at = k + interval[i, c]
                 next_due[i, c] = at
             smallest = min(smallest, at)
-    return cold[:m], bits, before, smallest
+    union = 0
+    for i in range(n):
+        union |= bits[i]
+    return cold[:m], bits, before, union, smallest

@@ -63,6 +63,7 @@ HEARTBEAT = M.MAVLINK_MSG_ID_HEARTBEAT
 POPCOUNT = [bin(b).count("1") for b in range(1 << (ACK_BIT + 1))]
 """Frames in a compiled block, by its due bits."""
 EXT_BIT = 1 << HOT_IDS.index(M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE)
+ACK = 1 << ACK_BIT
 TICK_S = 0.02
 """Autopilot timer period, s of vehicle time (offboard loss, auto-disarm are this exact)."""
 DISCOVERY_HEARTBEAT_WALL_S = 1.0
@@ -130,7 +131,6 @@ class Simulation:
             else RealtimeClock(self.steps, config.speed))
         self.links: list[VehicleLink] = []
         self._sysids = sysids
-        self._sysid_array = np.array(sysids, dtype=np.int64)
         self._selector = selectors.DefaultSelector()
         self._stop = False
         self._wake_r, self._wake_w = socket.socketpair()
@@ -180,7 +180,7 @@ class Simulation:
         self.schedule.warm_up()
         snap = self._current_snapshot()
         _ = snap.euler, snap.target_quaternion, snap.geodetic
-        snap.hot_blocks([(1 << (ACK_BIT + 1)) - 1] * self.n, [0] * self.n, self._sysid_array,
+        snap.hot_blocks([(1 << (ACK_BIT + 1)) - 1] * self.n, [0] * self.n, self._sysids,
                         COMPONENT_ID, [0] * self.n)
         self._snapshot = None
 
@@ -281,32 +281,45 @@ class Simulation:
         split = self.schedule.due_split(self.k, SYSTEM_TIME if self.lockstep else None)
         if split is None:
             return
-        cold, hot, before = split
-        reached_by: dict[int, list[int]] = {}
+        cold, hot, before, any_bits = split
+        unix = self._last_grant_unix
+        folded: list[int] | None = None
+        late: dict[int, list[int]] = {}  # acknowledgements that go after the vehicle's frames
         if acks and self.lockstep and self._next_ack is not None and self._next_ack <= self.k:
             assert isinstance(self.clock, LockstepClock)
             reached, self._next_ack = self.clock.reached_all(self.k)
-            for i, t_ms in reached:
-                reached_by.setdefault(i, []).append(t_ms)
-        streams = len(STREAM_IDS)
-        after = {flat // streams for flat in cold if flat % streams > HOT_LAST}
-        unix = self._last_grant_unix
-        folded = [0] * self.n
-        for i, grants in reached_by.items():
-            # The acknowledgement rides in the block when it is the vehicle's last frame.
-            if len(grants) == 1 and i not in after and unix[i] < 2**53:
-                folded[i] = grants[0]
-                hot[i] |= 1 << ACK_BIT
+            if reached:
+                streams = len(STREAM_IDS)
+                after = {f // streams for f in cold if f % streams > HOT_LAST}
+                single = len({i for i, _ in reached}) == len(reached)
+                folded = [0] * self.n
+                for i, t_ms in reached:
+                    # The acknowledgement rides in the block when it is the vehicle's last
+                    # frame (and its time fits the block's float64 field values exactly).
+                    if single and i not in after and unix[i] < 2**53:
+                        folded[i] = t_ms
+                        hot[i] |= ACK
+                        any_bits |= ACK
+                    else:
+                        late.setdefault(i, []).append(t_ms)
         snap = self._current_snapshot()
         links = self.links
         data, ends = b"", []
-        if any(hot):
+        if any_bits:
             seq0 = [link.codec.seq + b for link, b in zip(links, before, strict=True)]
-            landed = snap.landed
-            states = [link.autopilot.landed_state(landed[i]) if hot[i] & EXT_BIT else 0
-                      for i, link in enumerate(links)] if any(h & EXT_BIT for h in hot) else None
-            data, ends = snap.hot_blocks(hot, seq0, self._sysid_array, COMPONENT_ID, states,
-                                         (unix, folded))
+            states = None
+            if any_bits & EXT_BIT:
+                landed = snap.landed
+                states = [link.autopilot.landed_state(landed[i]) if hot[i] & EXT_BIT else 0
+                          for i, link in enumerate(links)]
+            data, ends = snap.hot_blocks(hot, seq0, self._sysids, COMPONENT_ID, states,
+                                         None if folded is None else (unix, folded))
+        if not cold and not late:
+            for i, bits in enumerate(hot):
+                if bits:
+                    links[i].queue_block(data[ends[i]:ends[i + 1]], POPCOUNT[bits])
+            return
+        streams = len(STREAM_IDS)
         c, n_cold = 0, len(cold)
         for i, bits in enumerate(hot):
             block_at = i * streams + HOT_FIRST
@@ -319,9 +332,8 @@ class Simulation:
             while c < n_cold and cold[c] < next_vehicle:
                 self._send_stream(snap, cold[c])
                 c += 1
-            if i in reached_by and not bits >> ACK_BIT:
-                for t_ms in reached_by[i]:
-                    links[i].send_fields(SYSTEM_TIME, (unix[i], t_ms))
+            for t_ms in late.get(i, ()):
+                links[i].send_fields(SYSTEM_TIME, (unix[i], t_ms))
 
     def _send_stream(self, snap: Snapshot, flat: int) -> None:
         """Queue the message of stream ``flat`` (vehicle * S + stream column) from ``snap``."""

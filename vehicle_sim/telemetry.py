@@ -155,19 +155,20 @@ class StreamSchedule:
         due_streams_split(self.next_due.copy(), self.interval, -1, HOT_FIRST, HOT_LAST, -1)
 
     def due_split(self, k: int, skip: int | None = None
-                  ) -> tuple[list[int], list[int], list[int]] | None:
+                  ) -> tuple[list[int], list[int], list[int], int] | None:
         """:meth:`due` for framing the hot messages (``fleet_frames.HOT_IDS``, consecutive
         streams) as one block per vehicle: (the other due streams as flat indices
         vehicle * S + stream column in vehicle then stream order, per vehicle the bits of its
-        due hot messages, per vehicle how many of the others come before its block), or None
-        when nothing is due. Stream ``skip`` (a message id) is rescheduled but not returned."""
+        due hot messages, per vehicle how many of the others come before its block, the bits
+        of all vehicles or-ed), or None when nothing is due. Stream ``skip`` (a message id) is
+        rescheduled but not returned."""
         nxt = self.next_step()
         if nxt is None or k < nxt:
             return None
         col = -1 if skip is None else self._col[skip]
-        cold, bits, before, self._next = due_streams_split(
+        cold, bits, before, union, self._next = due_streams_split(
             self.next_due, self.interval, k, HOT_FIRST, HOT_LAST, col)
-        return cold.tolist(), bits.tolist(), before.tolist()
+        return cold.tolist(), bits.tolist(), before.tolist(), union
 
     def next_step(self) -> int | None:
         """The earliest step any enabled stream of any vehicle is due, None if all are off."""
@@ -219,11 +220,10 @@ def _local_maps(origins: VehicleOrigins) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=4)
-def _origin_altitudes(origins: VehicleOrigins) -> tuple[np.ndarray, np.ndarray]:
+def _origin_altitudes(origins: VehicleOrigins) -> tuple[np.ndarray, list[int]]:
     """(n,) each vehicle's origin altitude in m and in mm (HIGHRES_IMU's pressure altitude and
     GLOBAL_POSITION_INT's relative altitude are from it)."""
-    return (np.array([o.alt_m for o in origins.origins]),
-            np.array([o.alt_mm for o in origins.origins], np.int64))
+    return np.array([o.alt_m for o in origins.origins]), [o.alt_mm for o in origins.origins]
 
 
 _WGS84 = np.array([frames.WGS84_A, frames.WGS84_B, frames.WGS84_E2, frames.WGS84_EP2,
@@ -286,7 +286,7 @@ class Snapshot:
         """Per vehicle, velocity in its local NED, m/s."""
         return self._local_velocity.tolist()
 
-    def hot_blocks(self, due: list[int], seq0: list[int], sysid: np.ndarray, compid: int,
+    def hot_blocks(self, due: list[int], seq0: list[int], sysid: list[int], compid: int,
                    landed_state: list[int] | None = None,
                    acks: tuple[list[int], list[int]] | None = None) -> tuple[bytes, list[int]]:
         """The streams ``HOT_IDS`` of every vehicle as frames, one block per vehicle: vehicle
@@ -299,17 +299,16 @@ class Snapshot:
         alt_m, alt_mm = _origin_altitudes(self.origins)
         r, home_ecef = _tangent_plane(self.origins.home)
         command = self._command
-        zeros = np.zeros(n, np.int64)
-        unix, ms = (zeros, zeros) if acks is None else (np.array(acks[0], np.int64),
-                                                          np.array(acks[1], np.int64))
+        zeros = [0] * n
+        unix, ms = (zeros, zeros) if acks is None else acks
+        per_vehicle = np.array([due, seq0, sysid, zeros if landed_state is None else landed_state,
+                                unix, ms, alt_mm], np.int64)
         return fleet_blocks(
-            np.array(due, np.int64), np.array(seq0, np.int64), sysid, compid,
-            self.time_boot_ms, self.time_usec,
+            per_vehicle, compid, self.time_boot_ms, self.time_usec,
             (self._quaternion, self._rates, self._position, self._velocity,
              self._specific_force),
-            (local_map, local_offset, alt_m, alt_mm),
+            (local_map, local_offset, alt_m),
             (command.eta, command.eta_dot, command.thrust),
-            zeros if landed_state is None else np.array(landed_state, np.int64), unix, ms,
             EARTH_FIELD_NED_GAUSS, TEMPERATURE_C, (r, home_ecef, _WGS84))
 
     @cached_property
