@@ -121,6 +121,12 @@ def test_closed_form_euler_equals_scipy() -> None:
     got = np.array([euler_from_wxyz(*q) for q in quats])
     ref = Rotation.from_quat(np.array(quats), scalar_first=True).as_euler("ZYX")[:, ::-1]
     assert np.max(np.abs(got - ref)) < 1e-12
+    # The compiled update converts the same way (a first sample: no yaw unwrapping).
+    sp = AttitudeSetpoints(len(quats))
+    for i, q in enumerate(quats):
+        sp.update(i, 0.0, q, None, 0.5)
+    assert np.max(np.abs(sp.eta - ref)) < 1e-12
+    np.testing.assert_array_equal(sp.eta, got)
 
 
 def test_setpoint_derivatives_follow_the_array_formulas() -> None:

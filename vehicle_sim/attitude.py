@@ -30,6 +30,7 @@ from vehicle_sim.dynamics import (
     euler_rates_from_body_rates,
     quaternion_from_euler,
 )
+from vehicle_sim.kernel import setpoint_sample
 from vehicle_sim.params import VehicleParams
 
 MAX_EXTRAPOLATION = 0.1
@@ -62,8 +63,9 @@ def euler_from_wxyz(w: float, x: float, y: float, z: float) -> tuple[float, floa
     The closed form from the rotation matrix R (the kernel's): what
     ``Rotation.from_quat(q, scalar_first=True).as_euler("ZYX")[::-1]`` gives to about 1e-14
     (yaw and roll in (-pi, pi]), at a fiftieth of the cost for one rotation:
-    roll = atan2(R21, R22), yaw = atan2(R10, R00), pitch = atan2(-R20, hypot(R21, R22)) (the
-    hypot form keeps pitch accurate near +-90 deg, where asin(-R20) loses digits). Within
+    roll = atan2(R21, R22), yaw = atan2(R10, R00), pitch = atan2(-R20, sqrt(R21^2 + R22^2))
+    (this form keeps pitch accurate near +-90 deg, where asin(-R20) loses digits; sqrt, not
+    hypot, because Python's and the compiled code's hypot differ in the last bit). Within
     about 1e-7 rad of pitch +-90 deg roll and yaw are not separable; scipy then reports roll
     0, this formula splits them as the rounding falls.
     """
@@ -74,17 +76,8 @@ def euler_from_wxyz(w: float, x: float, y: float, z: float) -> tuple[float, floa
     r00 = 1.0 - 2.0 * (y * y + z * z) * s
     r20 = 2.0 * (x * z - w * y) * s
     # + 0.0 turns atan2's -0.0 into the +0.0 scipy gives (a level attitude, bit for bit).
-    return (math.atan2(r21, r22) + 0.0, math.atan2(-r20, math.hypot(r21, r22)) + 0.0,
+    return (math.atan2(r21, r22) + 0.0, math.atan2(-r20, math.sqrt(r21 * r21 + r22 * r22)) + 0.0,
             math.atan2(r10, r00) + 0.0)
-
-
-def _euler_rates(roll: float, pitch: float, p: float, q: float, r: float
-                 ) -> tuple[float, float, float]:
-    """W(eta)^-1 omega for one vehicle: (roll', pitch', yaw') rad/s from body FRD rates
-    (the float twin of :func:`~vehicle_sim.dynamics.euler_rates_from_body_rates`)."""
-    sph, cph = math.sin(roll), math.cos(roll)
-    cth, tth = math.cos(pitch), math.tan(pitch)
-    return p + tth * (sph * q + cph * r), cph * q - sph * r, (sph * q + cph * r) / cth
 
 
 def _gain(value: float | np.ndarray, name: str) -> np.ndarray:
@@ -157,16 +150,22 @@ class AttitudeSetpoints:
         self.interval = rec[:, 18]
         """(n,) time between the last two samples, s."""
         self._accel_count = np.zeros(n, dtype=np.int64)
-        self._has_sample = [False] * n
-        self._differentiable = [False] * n
+        self._flags = np.zeros(n, dtype=np.int64)
+        """(n,) bit 0: the vehicle has a sample; bit 1: the next one may be differenced."""
 
     def _unwrapped(self, i: int, q_wxyz: Sequence[float] | np.ndarray, last_yaw: float
                    ) -> tuple[float, float, float]:
         w, x, y, z = map(float, q_wxyz)
         roll, pitch, yaw = euler_from_wxyz(w, x, y, z)
-        if self._has_sample[i]:
+        if self._flags[i] & 1:
             yaw = last_yaw + _wrap(yaw - last_yaw)
         return roll, pitch, yaw
+
+    def warm_up(self) -> None:
+        """Load the compiled update now (on copies: nothing changes)."""
+        setpoint_sample(self.record.copy(), self._accel_count.copy(), self._flags.copy(), 0,
+                        0.0, 1.0, 0.0, 0.0, 0.0, False, 0.0, 0.0, 0.0, 0.0,
+                        self.rate_filter_tau, MAX_DIFFERENCING_GAP)
 
     def update(
         self,
@@ -181,64 +180,19 @@ class AttitudeSetpoints:
         ``q_wxyz`` attitude FRD -> NED; ``body_rates`` (p, q, r) FRD rad/s, or None when the
         setpoint masks them; ``thrust`` normalised collective, clipped to 0..1.
 
-        One vehicle's sample is a handful of numbers, so this runs on Python floats (numpy's
-        per-call cost on 3-vectors would be most of the work): the same arithmetic as the
-        array formulas of :mod:`vehicle_sim.dynamics`, checked against them in the tests.
+        One vehicle's sample is a handful of numbers, so this is one compiled call
+        (`kernel.setpoint_sample`, numpy's per-call cost on 3-vectors would be most of the
+        work): the arithmetic of :func:`euler_from_wxyz` and of the array formulas of
+        :mod:`vehicle_sim.dynamics`, checked against them in the tests.
         """
-        row = self.record[i].tolist()
-        (_, last_t, l0, l1, l2, d0, d1, d2, a0, a1, a2, j0, j1, j2, c0, c1, c2,
-         delay, interval) = row
-        e0, e1, e2 = self._unwrapped(i, q_wxyz, l2)
-        thrust = min(max(float(thrust), 0.0), 1.0)
-        dt = t - last_t
-        if dt <= 0.0 and self._has_sample[i]:
-            # Same instant (or a clock step back): the newer setpoint replaces the last one.
-            if body_rates is not None:
-                d0, d1, d2 = _euler_rates(e0, e1, *map(float, body_rates))
-            self.record[i] = (thrust, last_t, e0, e1, e2, d0, d1, d2, a0, a1, a2, j0, j1, j2,
-                              c0, c1, c2, delay, interval)
-            return
-        differentiate = self._differentiable[i] and dt <= MAX_DIFFERENCING_GAP
-        if body_rates is not None:
-            n0, n1, n2 = _euler_rates(e0, e1, *map(float, body_rates))
-        elif differentiate:
-            n0, n1, n2 = (e0 - l0) / dt, (e1 - l1) / dt, (e2 - l2) / dt
+        w, x, y, z = map(float, q_wxyz)
+        if body_rates is None:
+            p = q = r = 0.0
         else:
-            n0 = n1 = n2 = 0.0
-        count = self._accel_count.item(i)
-        if not differentiate:
-            # A first sample, or the stream restarted: derivative estimates start afresh.
-            a0 = a1 = a2 = j0 = j1 = j2 = c0 = c1 = c2 = delay = 0.0
-            count = 0
-        else:
-            # Fold the difference quotient of eta_d' (rad/s^2) over dt into the filter.
-            r0, r1, r2 = (n0 - d0) / dt, (n1 - d1) / dt, (n2 - d2) / dt
-            tau = self.rate_filter_tau
-            alpha = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
-            if count == 0:
-                # Start the filter at the first quotient rather than at zero: a stream that
-                # begins mid-manoeuvre would otherwise see a large false jerk.
-                a0, a1, a2 = r0, r1, r2
-                delay = 0.5 * dt
-            else:
-                f0, f1, f2 = a0 + alpha * (r0 - a0), a1 + alpha * (r1 - a1), a2 + alpha * (r2 - a2)
-                k0, k1, k2 = (f0 - a0) / dt, (f1 - a1) / dt, (f2 - a2) / dt
-                if count >= 2:
-                    c0, c1, c2 = (k0 - j0) / dt, (k1 - j1) / dt, (k2 - j2) / dt
-                else:
-                    c0 = c1 = c2 = 0.0
-                j0, j1, j2 = k0, k1, k2
-                a0, a1, a2 = f0, f1, f2
-                # Lag of a difference quotient (dt / 2) plus that of the discrete first-order
-                # filter (dt (1 - alpha) / alpha) for an acceleration changing at a steady rate.
-                delay = 0.5 * dt + dt * (1.0 - alpha) / alpha
-            interval = dt
-            count += 1
-        self.record[i] = (thrust, t, e0, e1, e2, n0, n1, n2, a0, a1, a2, j0, j1, j2, c0, c1, c2,
-                          delay, interval)
-        self._accel_count[i] = count
-        self._has_sample[i] = True
-        self._differentiable[i] = True
+            p, q, r = map(float, body_rates)
+        setpoint_sample(self.record, self._accel_count, self._flags, i, float(t), w, x, y, z,
+                        body_rates is not None, p, q, r, float(thrust), self.rate_filter_tau,
+                        MAX_DIFFERENCING_GAP)
 
     def hold(self, i: int, q_wxyz: np.ndarray, thrust: float, t: float | None = None) -> None:
         """Hold attitude ``q_wxyz`` with zero rates and accelerations (hold and land modes).
@@ -256,8 +210,7 @@ class AttitudeSetpoints:
         if t is not None:
             self.time[i] = t
         self.thrust[i] = min(max(float(thrust), 0.0), 1.0)
-        self._has_sample[i] = True
-        self._differentiable[i] = False
+        self._flags[i] = 1  # a sample, not to be differenced against
 
     def reference(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(eta_d, eta_d', eta_d'') at vehicle time ``t`` (s), each (n, 3), rad, rad/s, rad/s^2.

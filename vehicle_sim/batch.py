@@ -176,9 +176,10 @@ class BatchPhysics:
             self.step(j)
 
     def warm_up(self) -> None:
-        """Load the compiled kernel (compile it, the first time on a machine) now, with
-        zero steps, rather than at the first step: a realtime clock that has started would
-        fall a few hundred ms behind while it loads."""
+        """Load the compiled kernel and setpoint update (compile them, the first time on a
+        machine) now, with zero steps, rather than at the first step: a realtime clock that
+        has started would fall a few hundred ms behind while they load."""
+        self.setpoints.warm_up()
         advance = _kernel()
         if advance is not None:
             command = self.command

@@ -202,7 +202,7 @@ def attitude_row(out: np.ndarray, w: float, x: float, y: float, z: float, bx: fl
     r22 = 1.0 - 2.0 * (x * x + y * y) * s
     # + 0.0 turns atan2's -0.0 into the +0.0 scipy reports (level vehicles, on the wire)
     out[0] = math.atan2(r21, r22) + 0.0
-    out[1] = math.atan2(-r20, math.hypot(r21, r22)) + 0.0
+    out[1] = math.atan2(-r20, math.sqrt(r21 * r21 + r22 * r22)) + 0.0
     out[2] = math.atan2(r10, r00) + 0.0
     out[3] = r00 * bx + r10 * by + r20 * bz
     out[4] = r01 * bx + r11 * by + r21 * bz
@@ -371,3 +371,87 @@ def due_streams_split(next_due: np.ndarray, interval: np.ndarray, k: int, first:
     for i in range(n):
         union |= bits[i]
     return cold[:m], bits, before, union, smallest
+
+
+# -- setpoints --------------------------------------------------------------------------------
+@numba.njit(cache=_CACHE)
+def setpoint_sample(record: np.ndarray, counts: np.ndarray, flags: np.ndarray, i: int,
+                    t: float, w: float, x: float, y: float, z: float, has_rates: bool,
+                    p: float, q: float, r: float, thrust: float, tau: float,
+                    max_gap: float) -> None:
+    """Store vehicle ``i``'s setpoint at vehicle time ``t`` s in its row of
+    `attitude.AttitudeSetpoints` (``record``, ``counts`` of derivative samples, ``flags``: bit 0
+    has a sample, bit 1 differentiable), as its ``update`` documents: eta_d from the quaternion
+    (w, x, y, z) (yaw unwrapped against the last sample), eta_d' from the body rates (p, q, r)
+    rad/s when ``has_rates`` else by differencing, eta_d'' by differencing eta_d' through a
+    first-order filter of time constant ``tau`` s, with its jerk, snap and delay; samples more
+    than ``max_gap`` s apart start the estimates afresh."""
+    row = record[i]
+    last_t = row[1]
+    s = 1.0 / (w * w + x * x + y * y + z * z)  # attitude.euler_from_wxyz, term for term
+    r21 = 2.0 * (w * x + y * z) * s
+    r22 = 1.0 - 2.0 * (x * x + y * y) * s
+    r10 = 2.0 * (w * z + x * y) * s
+    r00 = 1.0 - 2.0 * (y * y + z * z) * s
+    r20 = 2.0 * (x * z - w * y) * s
+    e0 = math.atan2(r21, r22) + 0.0
+    e1 = math.atan2(-r20, math.sqrt(r21 * r21 + r22 * r22)) + 0.0
+    e2 = math.atan2(r10, r00) + 0.0
+    has_sample = flags[i] & 1
+    if has_sample:
+        e2 = row[4] + _wrap(e2 - row[4])
+    thrust = min(max(thrust, 0.0), 1.0)
+    if has_rates:  # W(eta)^-1 omega, as dynamics.euler_rates_from_body_rates
+        sph, cph = math.sin(e0), math.cos(e0)
+        cth, tth = math.cos(e1), math.tan(e1)
+        n0, n1, n2 = p + tth * (sph * q + cph * r), cph * q - sph * r, (sph * q + cph * r) / cth
+    dt = t - last_t
+    if dt <= 0.0 and has_sample:
+        # Same instant (or a clock step back): the newer setpoint replaces the last one.
+        row[0] = thrust
+        row[2], row[3], row[4] = e0, e1, e2
+        if has_rates:
+            row[5], row[6], row[7] = n0, n1, n2
+        return
+    differentiate = (flags[i] & 2) != 0 and dt <= max_gap
+    if not has_rates:
+        if differentiate:
+            n0, n1, n2 = (e0 - row[2]) / dt, (e1 - row[3]) / dt, (e2 - row[4]) / dt
+        else:
+            n0 = n1 = n2 = 0.0
+    count = counts[i]
+    if not differentiate:
+        # A first sample, or the stream restarted: derivative estimates start afresh.
+        for j in range(8, 18):
+            row[j] = 0.0
+        count = 0
+    else:
+        # Fold the difference quotient of eta_d' (rad/s^2) over dt into the filter.
+        r0, r1, r2 = (n0 - row[5]) / dt, (n1 - row[6]) / dt, (n2 - row[7]) / dt
+        alpha = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
+        if count == 0:
+            # Start the filter at the first quotient rather than at zero: a stream that
+            # begins mid-manoeuvre would otherwise see a large false jerk.
+            row[8], row[9], row[10] = r0, r1, r2
+            row[17] = 0.5 * dt
+        else:
+            a0, a1, a2 = row[8], row[9], row[10]
+            f0, f1, f2 = a0 + alpha * (r0 - a0), a1 + alpha * (r1 - a1), a2 + alpha * (r2 - a2)
+            k0, k1, k2 = (f0 - a0) / dt, (f1 - a1) / dt, (f2 - a2) / dt
+            if count >= 2:
+                row[14], row[15], row[16] = ((k0 - row[11]) / dt, (k1 - row[12]) / dt,
+                                             (k2 - row[13]) / dt)
+            else:
+                row[14] = row[15] = row[16] = 0.0
+            row[11], row[12], row[13] = k0, k1, k2
+            row[8], row[9], row[10] = f0, f1, f2
+            # Lag of a difference quotient (dt / 2) plus that of the discrete first-order
+            # filter (dt (1 - alpha) / alpha) for an acceleration changing at a steady rate.
+            row[17] = 0.5 * dt + dt * (1.0 - alpha) / alpha
+        row[18] = dt
+        count += 1
+    row[0], row[1] = thrust, t
+    row[2], row[3], row[4] = e0, e1, e2
+    row[5], row[6], row[7] = n0, n1, n2
+    counts[i] = count
+    flags[i] = 3
