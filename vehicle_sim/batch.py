@@ -200,11 +200,11 @@ class BatchPhysics:
         src = [sp.time, sp.eta, sp.eta_dot, sp.eta_ddot, sp.jerk, sp.snap, sp.delay,
                sp.interval, sp._accel_count, sp.thrust]
         flies = self.flies_setpoints
-        active = flies.copy()
+        active = flies  # read only, here and in the kernel
         if holding:
             holds = self.holds
             idle = self._update_hold(k)
-            active |= holds & ~idle
+            active = flies | (holds & ~idle)
             hold = self.hold
             held = np.zeros_like(sp.record)
             held[:, 0] = self._hold_thrust
@@ -238,7 +238,8 @@ class BatchPhysics:
                 ref_eta_dot = np.where(self.holds[:, None], self.hold.eta_dot, ref_eta_dot)
             eta[~active] = ref_eta[~active]
             eta_dot[~active] = ref_eta_dot[~active]
-        self.command = CommandState(eta, eta_dot, np.where(active, src[-1], 0.0))
+        thrust = src[-1].copy() if all_flies else np.where(active, src[-1], 0.0)
+        self.command = CommandState(eta, eta_dot, thrust)
 
     def _step_unpowered(self) -> None:
         """Every vehicle disarmed: no thrust, no torque. Vehicles all sitting on the ground

@@ -100,12 +100,15 @@ class LockstepClock:
         self.started = False
         """True once the first grant has arrived (before it, vehicles sit at t = 0)."""
 
-    def grant(self, i: int, t_ms: int) -> None:
-        """Vehicle ``i`` may run to ``t_ms`` ms (SYSTEM_TIME.time_boot_ms from the master)."""
+    def grant(self, i: int, t_ms: int) -> int:
+        """Vehicle ``i`` may run to ``t_ms`` ms (SYSTEM_TIME.time_boot_ms from the master);
+        the step that grant is acknowledged at."""
         k = self.steps.steps_in_ms(t_ms)
-        self._granted_steps[i] = max(self._granted_steps[i], k)
+        if k > self._granted_steps[i]:
+            self._granted_steps[i] = k
         self._pending[i].append((k, t_ms))
         self.started = True
+        return k
 
     def due_step(self) -> int:
         """The step the physics may run to: the smallest grant over all vehicles."""

@@ -228,10 +228,10 @@ class Simulation:
             for link in self.links:
                 link.codec.seq = 0
                 link.signing_clock(unix_us)
-        self.clock.grant(i, t_ms)
+        k = self.clock.grant(i, t_ms)
         self._last_grant_unix[i] = unix_us
-        k = self.steps.steps_in_ms(t_ms)
-        self._next_ack = k if self._next_ack is None else min(self._next_ack, k)
+        if self._next_ack is None or k < self._next_ack:
+            self._next_ack = k
 
     def message(self, i: int, msg_id: int) -> mavlink.MAVLink_message | None:
         """A requested message, from the state at the current step."""
