@@ -8,8 +8,9 @@ its hover thrust, and how to end the flight. Facts from PX4 ``Commander.cpp`` /
 
 from __future__ import annotations
 
+import time
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import ClassVar
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -31,6 +32,21 @@ class AutopilotProfile(ABC):
     hover_param: ClassVar[str]
     #: True when the setpoint stream must run before the mode switch (PX4 OFFBOARD)
     stream_before_engage: ClassVar[bool]
+    #: how the vehicle maps its local NED to latitude/longitude (`gcs.estimation.Placement`)
+    local_projection: ClassVar[str] = "tangent"
+
+    def __init__(self) -> None:
+        self.speed = 1.0  # vehicle clock speed-up: waits bounded in vehicle s last 1/speed
+        self.report: Callable[[str], None] | None = None
+        self.refusals: dict[int, str] = {}  # latest reason each vehicle gave for a refusal
+
+    def _report(self, text: str) -> None:
+        if self.report is not None:
+            self.report(text)
+
+    def mode_name(self, custom_mode: int) -> str:
+        """A readable name of a HEARTBEAT custom_mode (for failure lines)."""
+        return f"custom_mode {custom_mode}"
 
     def read_hover_thrust(self, net: Network, sysid: int) -> float:
         value = net.param_read(sysid, self.hover_param, self.bytewise_params)
@@ -93,35 +109,120 @@ class Px4(AutopilotProfile):
 
 
 class ArduPilot(AutopilotProfile):
-    """ArduPilot Copter: GUIDED_NOGPS with thrust as thrust, angle boost off, arm, stream.
+    """ArduPilot Copter: telemetry asked for, boot and EKF origin awaited, GUIDED_NOGPS with
+    thrust as thrust and angle boost off, armed once its pre-arm checks pass.
 
-    Differences handled (MAVLINK.md): GUID_OPTIONS bit 3 (8) makes thrust mean thrust, checked
-    on the PARAM_VALUE echo; ATC_ANGLE_BOOST=0 so that |f| is not multiplied by 1/cos(tilt)
-    twice; MOT_THST_HOVER is not learned in this mode, so the station estimates hover thrust in
-    flight (mission ``hover_thrust: estimate``); GPS_GLOBAL_ORIGIN is requested; arming is
-    retried while the EKF is not ready.
+    Differences handled (MAVLINK.md; ArduPilot GCS_MAVLink_Copter.cpp, mode_guided.cpp):
+    it streams nothing until asked, so ATTITUDE, LOCAL_POSITION_NED and HIGHRES_IMU are
+    requested with SET_MESSAGE_INTERVAL (intervals run on its own, possibly sped-up, clock);
+    GPS_GLOBAL_ORIGIN is not streamed and exists only once the EKF has set its origin, so it is
+    requested until it comes; LOCAL_POSITION_NED flows only once the EKF uses GPS, and arming
+    is refused until the pre-arm checks pass (reasons in STATUSTEXT "PreArm: ..."). GUID_OPTIONS
+    bit 3 (8) makes SET_ATTITUDE_TARGET's thrust mean thrust (checked on the PARAM_VALUE echo);
+    ATC_ANGLE_BOOST=0 so that |f| is not multiplied by 1/cos(tilt) twice; MOT_THST_HOVER is not
+    learned in this mode (use ``hover_thrust: estimate``). Its local frame is its own
+    flat-earth projection about the EKF origin (``local_projection``).
     """
 
     name = "ardupilot"
     bytewise_params = False
     hover_param = "MOT_THST_HOVER"
     stream_before_engage = False
+    local_projection = "flat_earth"
 
+    #: Copter flight modes (HEARTBEAT custom_mode), ArduCopter/mode.h
+    MODES: ClassVar[dict[int, str]] = {
+        0: "STABILIZE", 1: "ACRO", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER",
+        6: "RTL", 7: "CIRCLE", 9: "LAND", 11: "DRIFT", 13: "SPORT", 14: "FLIP",
+        15: "AUTOTUNE", 16: "POSHOLD", 17: "BRAKE", 18: "THROW", 19: "AVOID_ADSB",
+        20: "GUIDED_NOGPS", 21: "SMART_RTL", 22: "FLOWHOLD", 23: "FOLLOW", 24: "ZIGZAG",
+        25: "SYSTEMID", 26: "AUTOROTATE", 27: "AUTO_RTL", 28: "TURTLE",
+    }  # fmt: skip
     GUIDED_NOGPS = 20
     LAND = 9
     BRAKE = 17
-    ARM_ATTEMPTS = 30
+    THRUST_OPTION = 8  # GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET thrust is thrust
+    STREAM_INTERVAL_US = 20_000  # 50 Hz of vehicle time
+    STREAMS = (
+        mavlink.MAVLINK_MSG_ID_ATTITUDE,
+        mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+    )
+    BOOT_TIMEOUT = 120.0  # vehicle s from connection to EKF origin and position (~40 s seen)
+    ARM_TIMEOUT = 60.0  # vehicle s of refused arming before giving up
+    PARAM_RETRIES = 10  # parameters are not served while it initialises
 
     def prepare(self, net: Network, sysids: Sequence[int]) -> None:
         for sysid in sysids:
-            options = int(net.param_read(sysid, "GUID_OPTIONS", False))
-            echoed = net.param_set(
-                sysid, "GUID_OPTIONS", options | 8, mavlink.MAV_PARAM_TYPE_INT32, False
+            self._set_checked(net, sysid, "GUID_OPTIONS", mavlink.MAV_PARAM_TYPE_INT32,
+                              lambda old: int(old) | self.THRUST_OPTION,
+                              lambda echo: int(echo) & self.THRUST_OPTION != 0)
+            self._set_checked(net, sysid, "ATC_ANGLE_BOOST", mavlink.MAV_PARAM_TYPE_INT8,
+                              lambda old: 0, lambda echo: int(echo) == 0)
+        for message_id in self.STREAMS:
+            net.require_accepted(
+                net.command_long(sysids, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                 [message_id, self.STREAM_INTERVAL_US]),
+                f"SET_MESSAGE_INTERVAL {mavlink.mavlink_map[message_id].msgname}",
             )
-            if not int(echoed) & 8:
-                raise LinkError(f"vehicle {sysid}: GUID_OPTIONS bit 3 (thrust) not accepted")
-            net.param_set(sysid, "ATC_ANGLE_BOOST", 0, mavlink.MAV_PARAM_TYPE_INT8, False)
-        super().prepare(net, sysids)
+        self.wait_for_origin(net, sysids)
+
+    def _set_checked(self, net: Network, sysid: int, name: str, param_type: int,
+                     value: Callable[[float], float], ok: Callable[[float], bool]) -> None:
+        old = net.param_read(sysid, name, False, retries=self.PARAM_RETRIES)
+        echoed = net.param_set(sysid, name, value(old), param_type, False,
+                               retries=self.PARAM_RETRIES)
+        if not ok(echoed):
+            raise LinkError(f"vehicle {sysid}: {name} = {value(old):g} not accepted "
+                            f"(PARAM_VALUE echoed {echoed:g})")
+
+    def wait_for_origin(self, net: Network, sysids: Sequence[int]) -> None:
+        """Until every vehicle has reported GPS_GLOBAL_ORIGIN (requested once a wall second)
+        and LOCAL_POSITION_NED (its EKF uses GPS), with a progress line every 5 s."""
+        links = {s: net.links[s] for s in sysids}
+        wall0 = time.monotonic()
+        seen: dict[int, dict[str, float]] = {s: {} for s in sysids}
+
+        def missing(kind: str) -> list[int]:
+            return [s for s in sysids if kind not in seen[s]]
+
+        def done() -> bool:
+            now = time.monotonic() - wall0
+            for s, link in links.items():
+                for kind in ("GPS_GLOBAL_ORIGIN", "LOCAL_POSITION_NED"):
+                    if kind in link.latest and kind not in seen[s]:
+                        seen[s][kind] = now
+            return not missing("GPS_GLOBAL_ORIGIN") and not missing("LOCAL_POSITION_NED")
+
+        timeout = self.BOOT_TIMEOUT / self.speed + 5.0
+        next_request = next_report = 0.0
+        while not done():
+            elapsed = time.monotonic() - wall0
+            if elapsed > timeout:
+                lost = [f"vehicle {s} at {links[s].url}: no {kind}"
+                        for kind in ("GPS_GLOBAL_ORIGIN", "LOCAL_POSITION_NED")
+                        for s in missing(kind)]
+                raise LinkError(f"EKF origin and position not ready after {elapsed:.0f} s: "
+                                + "; ".join(lost))
+            if elapsed >= next_request:
+                next_request = elapsed + 1.0
+                for s in missing("GPS_GLOBAL_ORIGIN"):
+                    links[s].mav.command_long_send(
+                        s, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                        mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0, 0, 0, 0, 0, 0)
+            if elapsed >= next_report:
+                next_report = elapsed + 5.0
+                self._report(
+                    f"ardupilot: waiting for boot and EKF origin ({elapsed:.0f} s): "
+                    f"no origin yet from {missing('GPS_GLOBAL_ORIGIN')}, "
+                    f"no position yet from {missing('LOCAL_POSITION_NED')}"
+                )
+            net.wait_for(done, 0.1)
+        times = ", ".join(
+            f"{s}: {seen[s]['GPS_GLOBAL_ORIGIN']:.1f}/{seen[s]['LOCAL_POSITION_NED']:.1f} s"
+            for s in sysids
+        )
+        self._report(f"ardupilot: EKF origin/position from every vehicle ({times} wall)")
 
     def _set_mode(self, net: Network, sysids: Sequence[int], mode: int, what: str) -> None:
         net.require_accepted(net.command_long(sysids, SET_MODE, [MODE_FLAG, mode]), what)
@@ -130,15 +231,37 @@ class ArduPilot(AutopilotProfile):
         self._set_mode(net, sysids, self.GUIDED_NOGPS, "GUIDED_NOGPS")
 
     def arm(self, net: Network, sysids: Sequence[int]) -> None:
-        # Arming is refused until the EKF uses GPS (tens of seconds after boot): retry.
+        """Arm when the pre-arm checks allow it: retried once a vehicle second, bounded; a
+        refusal names each vehicle's latest STATUSTEXT reason."""
         pending = list(sysids)
-        for _ in range(self.ARM_ATTEMPTS):
+        wall0 = time.monotonic()
+        timeout = self.ARM_TIMEOUT / self.speed + 5.0
+        reported = 0.0
+        while True:
+            marks = {s: len(net.links[s].statustext) for s in pending}
             results = net.command_long(pending, ARM, [1, 0])
-            pending = [s for s, r in results.items() if r != mavlink.MAV_RESULT_ACCEPTED]
+            refused = [s for s, r in results.items() if r != mavlink.MAV_RESULT_ACCEPTED]
+            net.wait_for(lambda: False, 0.05)  # the reason follows the COMMAND_ACK
+            for s in refused:
+                texts = net.links[s].statustext[marks[s]:] or net.links[s].statustext
+                reasons = [t for t in texts if "arm" in t.lower()]
+                if reasons:
+                    self.refusals[s] = reasons[-1]
+            pending = refused
             if not pending:
                 return
-            net.wait_for(lambda: False, 1.0)
-        raise LinkError(f"arming refused (EKF not ready?) by vehicles {pending}")
+            elapsed = time.monotonic() - wall0
+            if elapsed > timeout:
+                why = ", ".join(
+                    f"vehicle {s}: {self.refusals.get(s, 'refused, no reason given')}"
+                    for s in pending
+                )
+                raise LinkError(f"arming refused for {elapsed:.0f} s by {why}")
+            if elapsed >= reported + 5.0:
+                reported = elapsed
+                self._report(f"ardupilot: arming refused ({elapsed:.0f} s): " + ", ".join(
+                    f"vehicle {s}: {self.refusals.get(s, '?')}" for s in pending))
+            net.wait_for(lambda: False, max(0.2, 1.0 / self.speed))
 
     def land(self, net: Network, sysids: Sequence[int]) -> None:
         self._set_mode(net, sysids, self.LAND, "LAND")
@@ -149,14 +272,24 @@ class ArduPilot(AutopilotProfile):
     def in_control_mode(self, heartbeat: mavlink.MAVLink_heartbeat_message) -> bool:
         return heartbeat.custom_mode == self.GUIDED_NOGPS
 
+    def mode_name(self, custom_mode: int) -> str:
+        return self.MODES.get(custom_mode, f"mode {custom_mode}")
+
 
 PROFILES: dict[str, type[AutopilotProfile]] = {"px4": Px4, "ardupilot": ArduPilot}
 
 
-def make_profile(name: str) -> AutopilotProfile:
+def make_profile(
+    name: str, speed: float = 1.0, report: Callable[[str], None] | None = None
+) -> AutopilotProfile:
+    """The profile called ``name``; ``speed`` is the vehicles' clock speed-up (bounds of waits
+    counted in vehicle time), ``report`` receives progress lines while it waits."""
     try:
-        return PROFILES[name]()
+        profile = PROFILES[name]()
     except KeyError:
         raise ValueError(
             f"unknown autopilot {name!r}, expected one of {sorted(PROFILES)}"
         ) from None
+    profile.speed = speed
+    profile.report = report
+    return profile

@@ -64,7 +64,10 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
         return _fail(f"--speed: expected > 0, got {args.speed:g}")
     progress = None if args.quiet else ProgressLine(duration or mission.duration)
     _sigterm_as_interrupt()
-    result = fly(mission, out, args.clock, args.speed, duration, progress, args.connect_timeout)
+    result = fly(
+        mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
+        getattr(args, "ardupilot", None),
+    )  # fmt: skip
     if result.status == "refused":
         return _fail(f"{args.mission}: {result.reason}")
     if result.summary and not args.quiet:
@@ -185,7 +188,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    _run_options(sub.add_parser("run", help="spawn vehicles, fly a mission, write its record"))
+    p = sub.add_parser("run", help="spawn vehicles, fly a mission, write its record")
+    _run_options(p)
+    p.add_argument("--ardupilot", metavar="PATH",
+                   help="ArduCopter SITL binary for vehicle.simulator ardupilot "
+                   "(default $ARDUPILOT_SITL, then the mission's vehicle.binary)")
     _run_options(sub.add_parser("gcs", help="station only, against vehicles already running"))
     p = sub.add_parser("check", help="validate a mission; print graph, gains, eigenvalues")
     p.add_argument("mission")

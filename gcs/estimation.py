@@ -15,7 +15,13 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from gcs.control import AgentState
-from gcs.frames import geodetic_to_ned, ned_to_enu, ned_to_geodetic, yaw_enu_from_ned
+from gcs.frames import (
+    flat_earth_to_geodetic,
+    geodetic_to_ned,
+    ned_to_enu,
+    ned_to_geodetic,
+    yaw_enu_from_ned,
+)
 
 G = 9.81  # gravity, m/s^2 (the simulator's; a real IMU's error is far larger)
 
@@ -44,20 +50,35 @@ class Measurement:
     pitch: float
 
 
-class Placement:
-    """Maps one vehicle's local NED into the mission's ENU frame."""
+PROJECTIONS = ("tangent", "flat_earth")
 
-    def __init__(self, origin: GeodeticPoint, mission_origin: GeodeticPoint) -> None:
+
+class Placement:
+    """Maps one vehicle's local NED into the mission's ENU frame.
+
+    ``projection`` is how the vehicle itself relates its local NED to latitude and longitude:
+    "tangent" (PX4, vehicle_sim: the local tangent plane at its origin) or "flat_earth"
+    (ArduPilot's own projection, `gcs.frames.flat_earth_to_geodetic`). Either way the geodetic
+    point is then put into the tangent plane at the mission origin."""
+
+    def __init__(
+        self, origin: GeodeticPoint, mission_origin: GeodeticPoint, projection: str = "tangent"
+    ) -> None:
+        if projection not in PROJECTIONS:
+            raise ValueError(f"projection: expected one of {PROJECTIONS}, got {projection!r}")
         self.origin = origin
         self.mission_origin = mission_origin
-        self.shared = origin == mission_origin
+        self.flat_earth = projection == "flat_earth"
+        # a tangent-plane vehicle on the mission origin needs no conversion at all
+        self.shared = origin == mission_origin and not self.flat_earth
 
     def position_enu(self, local_ned: np.ndarray) -> np.ndarray:
         """Local NED position (m, about the vehicle's origin) -> mission ENU position (m)."""
         if self.shared:
             return ned_to_enu(local_ned)
         o, m = self.origin, self.mission_origin
-        lat, lon, alt = ned_to_geodetic(local_ned, o.lat, o.lon, o.alt)
+        to_geodetic = flat_earth_to_geodetic if self.flat_earth else ned_to_geodetic
+        lat, lon, alt = to_geodetic(local_ned, o.lat, o.lon, o.alt)
         return ned_to_enu(geodetic_to_ned(lat, lon, alt, m.lat, m.lon, m.alt))
 
     def measure(

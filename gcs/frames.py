@@ -16,6 +16,8 @@ mission's tangent plane: geodetic <-> ECEF <-> local NED, exact (no flat-earth a
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
@@ -223,3 +225,43 @@ def ned_to_geodetic(
         origin_lat_deg, origin_lon_deg
     ) + geodetic_to_ecef(origin_lat_deg, origin_lon_deg, origin_alt_m)
     return ecef_to_geodetic(ecef)
+
+
+# -- ArduPilot's local frame ------------------------------------------------------------------
+# ArduPilot places its local NED about the EKF origin with a flat-earth projection of its own
+# (AP_Common Location: get_distance_NE, offset_latlng), not the tangent plane: one degree of
+# latitude is a fixed LOCATION_SCALING_FACTOR metres (a sphere of radius 6378100 m) and a degree
+# of longitude that times cos(mean latitude). Against WGS-84 its north scale is about 0.3 % long
+# (13 mm over 4 m at 35 deg latitude), so vehicles are placed through it, not the tangent plane.
+ARDUPILOT_SCALING_M_PER_DEG: float = 0.011131884502145034 * 1e7
+"""Metres per degree of latitude in ArduPilot's flat-earth projection (LOCATION_SCALING_FACTOR
+is per 1e-7 degree)."""
+
+
+def flat_earth_to_geodetic(
+    ned: ArrayLike, origin_lat_deg: float, origin_lon_deg: float, origin_alt_m: float
+) -> tuple[float, float, float]:
+    """ArduPilot local NED (m about its EKF origin) -> (lat_deg, lon_deg, alt_m), the inverse of
+    its get_distance_NE: north = dlat k, east = dlon k cos((lat0 + lat) / 2), down = -dalt."""
+    n, e, d = (float(x) for x in np.asarray(ned, dtype=float))
+    lat = origin_lat_deg + n / ARDUPILOT_SCALING_M_PER_DEG
+    scale = max(0.01, math.cos(math.radians(0.5 * (origin_lat_deg + lat))))
+    lon = origin_lon_deg + e / (ARDUPILOT_SCALING_M_PER_DEG * scale)
+    return lat, lon, origin_alt_m - d
+
+
+def geodetic_to_flat_earth(
+    lat_deg: float,
+    lon_deg: float,
+    alt_m: float,
+    origin_lat_deg: float,
+    origin_lon_deg: float,
+    origin_alt_m: float,
+) -> np.ndarray:
+    """(lat_deg, lon_deg, alt_m) -> ArduPilot local NED about the origin, m (get_distance_NE)."""
+    scale = max(0.01, math.cos(math.radians(0.5 * (origin_lat_deg + lat_deg))))
+    k = ARDUPILOT_SCALING_M_PER_DEG
+    return np.array(
+        [(lat_deg - origin_lat_deg) * k, (lon_deg - origin_lon_deg) * k * scale,
+         origin_alt_m - alt_m]
+    )

@@ -353,6 +353,17 @@ class VehicleParams(_Block):
         description="Local NED origin each spawned vehicle reports: 'shared' (default) the "
         "mission origin; 'distinct' the point under its own start, as separate autopilots have.",
     )
+    simulator: Literal["vehicle_sim", "ardupilot"] = Field(
+        "vehicle_sim",
+        description="What `formation run` spawns: 'vehicle_sim' (default, this project's "
+        "simulated PX4-like vehicles) or 'ardupilot' (one ArduCopter SITL process per vehicle, "
+        "at its start; needs autopilot: ardupilot and clock realtime).",
+    )
+    binary: str | None = Field(
+        None,
+        description="ArduCopter SITL executable for simulator 'ardupilot' (a path, relative to "
+        "the working directory). Default: --ardupilot PATH or the ARDUPILOT_SITL variable.",
+    )
 
 
 class Takeoff(_Block):

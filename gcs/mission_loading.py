@@ -238,6 +238,18 @@ def _check(mission: Mission) -> None:
             "lockstep needs vehicles the station can step; ArduPilot runs on its own clock: "
             "use realtime",
         )
+    if mission.vehicle.simulator == "ardupilot":
+        if mission.autopilot != "ardupilot":
+            raise _Problem(
+                "autopilot",
+                f"must be 'ardupilot' when vehicle.simulator is 'ardupilot', got "
+                f"{mission.autopilot!r}",
+            )
+        if len(external) == len(mission.vehicles):
+            raise _Problem(
+                "vehicle.simulator",
+                "ardupilot spawns vehicles with connection 'spawn'; every vehicle is external",
+            )
     weight = mission.vehicle.mass * G
     if mission.vehicle.max_thrust is not None and mission.vehicle.max_thrust <= weight:
         raise _Problem(

@@ -14,6 +14,13 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.autopilot_sitl import (
+    SitlError,
+    SitlFleet,
+    SitlVehicle,
+    find_ardupilot,
+    spawn_ardupilot,
+)
 from gcs.autopilots import make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
@@ -80,19 +87,31 @@ def _sim_params(mission: Mission) -> dict[str, float]:
 
 
 @contextlib.contextmanager
-def _vehicles(mission: Mission, clock: str, speed: float) -> Iterator[SimProcess | None]:
-    spawned = [
-        SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg)
-        for v in mission.vehicles
-        if v.connection == "spawn"
-    ]
+def _vehicles(
+    mission: Mission, clock: str, speed: float, run_dir: Path, ardupilot: Path | None
+) -> Iterator[SimProcess | SitlFleet | None]:
+    """The mission's spawned vehicles: one vehicle_sim process for all, or one ArduCopter SITL
+    process each (``vehicle.simulator``); all stopped when the context ends."""
+    spawned = [v for v in mission.vehicles if v.connection == "spawn"]
     if not spawned:
         yield None
         return
     o = mission.origin
-    distinct = mission.vehicle.origins == "distinct"
     home = (o.lat, o.lon, o.alt)
-    with spawn_vehicles(spawned, clock, speed, home, _sim_params(mission), distinct) as sim:
+    if mission.vehicle.simulator == "ardupilot":
+        assert ardupilot is not None
+        homes = [
+            SitlVehicle.at_start(v.id, home, (v.start.x, v.start.y, v.start.z), v.start.yaw_deg)
+            for v in spawned
+        ]
+        with spawn_ardupilot(ardupilot, homes, run_dir, speed) as fleet:
+            yield fleet
+        return
+    poses = [
+        SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg) for v in spawned
+    ]
+    distinct = mission.vehicle.origins == "distinct"
+    with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct) as sim:
         yield sim
 
 
@@ -114,8 +133,11 @@ def fly(
     duration: float | None = None,
     progress: Callable[[Progress], None] | None = None,
     connect_timeout: float = 10.0,
+    ardupilot: str | None = None,
 ) -> RunResult:
-    """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures."""
+    """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures.
+    ``ardupilot``: the ArduCopter SITL binary for ``vehicle.simulator: ardupilot`` (else
+    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``)."""
     clock = clock or mission.clock.mode
     speed = speed or mission.clock.speed
     duration = duration or mission.duration
@@ -127,6 +149,17 @@ def fly(
             f"clock lockstep needs simulated vehicles; {external} are external",
             {},
         )
+    sitl_binary: Path | None = None
+    if mission.vehicle.simulator == "ardupilot":
+        if clock == "lockstep":
+            return RunResult(
+                "refused", EXIT_USAGE,
+                "clock lockstep: ArduCopter SITL runs on its own clock: use realtime", {},
+            )  # fmt: skip
+        try:
+            sitl_binary = find_ardupilot(ardupilot, mission.vehicle.binary)
+        except SitlError as exc:
+            return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
     recorder = RunRecorder(
@@ -140,7 +173,7 @@ def fly(
     net: Network | None = None
     station: Station | None = None
     try:
-        with _vehicles(mission, clock, speed) as sim:
+        with _vehicles(mission, clock, speed, out_dir, sitl_binary) as sim:
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
@@ -151,7 +184,7 @@ def fly(
                 graph,
                 laws,
                 net,
-                make_profile(mission.autopilot),
+                make_profile(mission.autopilot, speed, _reporter(recorder, progress)),
                 recorder,
                 progress,
             )
@@ -161,13 +194,14 @@ def fly(
             except LinkError as exc:
                 failure = sim.failure() if sim else None
                 raise LinkError(failure or str(exc)) from exc
-            _set_agent_attitude_gains(
-                net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
-            )
+            if mission.vehicle.simulator == "vehicle_sim":
+                _set_agent_attitude_gains(
+                    net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
+                )
             station.run()
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
-    except LinkError as exc:
+    except (LinkError, SitlError) as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
     except KeyboardInterrupt:
         status, code, reason = "interrupted", EXIT_INTERRUPTED, "interrupted"
@@ -180,6 +214,20 @@ def fly(
             recorder.event(station.last_t if station is not None else 0.0, f"{status}: {reason}")
         summary = recorder.close(status, {str(k): v for k, v in stats.items()}, failsafes)
     return RunResult(status, code, reason, summary)
+
+
+def _reporter(
+    recorder: RunRecorder, progress: Callable[[Progress], None] | None
+) -> Callable[[str], None]:
+    """Where an autopilot profile's waiting lines go: the record's events, and stderr unless
+    the run is quiet (no progress display)."""
+
+    def report(text: str) -> None:
+        recorder.event(0.0, text)
+        if progress is not None:
+            print(text, file=sys.stderr, flush=True)
+
+    return report
 
 
 class ProgressLine:

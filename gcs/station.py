@@ -158,7 +158,9 @@ class Station:
             raise LinkError(f"no GPS_GLOBAL_ORIGIN from vehicles {missing}")
         for sysid in sysids:
             origin = GeodeticPoint.from_origin_message(link_of[sysid].latest["GPS_GLOBAL_ORIGIN"])
-            self.placement[sysid] = Placement(origin, self.cfg.origin)
+            self.placement[sysid] = Placement(
+                origin, self.cfg.origin, self.profile.local_projection
+            )
         self._wait_telemetry(0)
 
     # -- clock ----------------------------------------------------------------------------
@@ -376,8 +378,11 @@ class Station:
             hb = link.latest.get("HEARTBEAT")
             if hb is not None and not self.profile.in_control_mode(hb):
                 text = link.statustext[-1] if link.statustext else "mode changed"
-                self.failsafes.append({"vehicle": sysid, "text": text})
-                raise StationStop("failsafe", f"vehicle {sysid} left the control mode: {text}")
+                mode = self.profile.mode_name(hb.custom_mode)
+                self.failsafes.append({"vehicle": sysid, "text": text, "mode": mode})
+                raise StationStop(
+                    "failsafe", f"vehicle {sysid} left the control mode for {mode}: {text}"
+                )
             if hb is not None and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
                 raise StationStop("failsafe", f"vehicle {sysid} disarmed in flight")
             if not lockstep and link.last_heartbeat_wall is not None:
