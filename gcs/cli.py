@@ -1,4 +1,4 @@
-"""The `formation` command: run, check, plot, sim, gcs, schema.
+"""The `formation` command: run, check, plot, sim, gcs, schema, relay.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -181,6 +181,7 @@ def _run_options(p: argparse.ArgumentParser) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from gcs import relay_cli
     from vehicle_sim import cli as sim_cli
 
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
@@ -193,6 +194,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir")
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
     sim_cli.add_arguments(sub.add_parser("sim", help="simulated PX4-like vehicles"))
+    relay_cli.add_arguments(
+        sub.add_parser("relay", help="a lossy, late UDP link in front of a MAVLink endpoint")
+    )
     return parser
 
 
@@ -203,6 +207,10 @@ def main(argv: list[str] | None = None) -> int:
         from vehicle_sim import cli as sim_cli
 
         return sim_cli.run(args)
+    if args.command == "relay":
+        from gcs import relay_cli
+
+        return relay_cli.run(args)
     handlers = {
         "run": cmd_run,
         "gcs": lambda a: cmd_run(a, station_only=True),

@@ -1,0 +1,79 @@
+"""`formation relay`: the simulated radio (`gcs.relay`) in front of any UDP MAVLink endpoint.
+
+    formation relay --listen 127.0.0.1:14540 --target 127.0.0.1:24540 --count 3 \\
+        --impair delay_ms=20,jitter_ms=10,loss=0.1 --seed 7
+
+relays 14540..14542 to 24540..24542 with the same impairment both ways; ``--forward`` and
+``--back`` override it per direction (forward: listen -> target). On exit (SIGINT, SIGTERM
+or ``--duration``) it prints one JSON line of per-pair, per-direction counters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from types import FrameType
+
+from gcs.relay import Pair, Relay, RelayError, parse_address, parse_impairment
+
+EXIT_USAGE = 2
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--listen", required=True, help="host:port peers send to (first pair)")
+    p.add_argument("--target", required=True, help="host:port the relay sends to (first pair)")
+    p.add_argument("--count", type=int, default=1,
+                   help="pairs: listen+i -> target+i for i < count (default 1)")
+    p.add_argument("--impair", default="",
+                   help="both directions, e.g. delay_ms=20,jitter_ms=10,loss=0.1,duplicate=0.01,"
+                        "burst_rate=0.01,burst_length=5,bandwidth=20000,queue_ms=500,reorder=0")
+    p.add_argument("--forward", default="", help="overrides for listen -> target")
+    p.add_argument("--back", default="", help="overrides for target -> listen")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--duration", type=float, help="stop after this many wall s")
+
+
+def run(args: argparse.Namespace) -> int:
+    def fail(message: str) -> int:
+        print(f"formation relay: {message}", file=sys.stderr)
+        return EXIT_USAGE
+
+    try:
+        listen, target = parse_address(args.listen), parse_address(args.target)
+    except ValueError as exc:
+        return fail(f"--listen/--target: {exc}")
+    if not 1 <= args.count <= 1000 or max(listen[1], target[1]) + args.count > 65536:
+        return fail(f"--count: expected 1..1000 pairs within the port range, got {args.count}")
+    try:
+        both = parse_impairment(args.impair)
+        forward = parse_impairment(args.forward, both)
+        back = parse_impairment(args.back, both)
+    except ValueError as exc:
+        return fail(f"impairment: {exc}")
+    pairs = [
+        Pair((listen[0], listen[1] + i), (target[0], target[1] + i), forward, back)
+        for i in range(args.count)
+    ]
+    try:
+        relay = Relay(pairs, seed=args.seed)
+    except RelayError as exc:
+        return fail(str(exc))
+    stopping = False
+
+    def on_signal(signum: int, frame: FrameType | None) -> None:
+        nonlocal stopping
+        stopping = True
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    end = time.monotonic() + args.duration if args.duration else float("inf")
+    print(f"relaying {args.count} pair(s) from {args.listen} to {args.target}", file=sys.stderr)
+    try:
+        relay.run(lambda: stopping or time.monotonic() >= end)
+    finally:
+        print(json.dumps({"relay": relay.stats()}), flush=True)
+        relay.close()
+    return 0
