@@ -410,6 +410,12 @@ class Mission(_Block):
         description="'param' (default): read MPC_THR_HOVER/MOT_THST_HOVER; 'estimate': learn "
         "it in flight from commanded thrust vs measured specific force.",
     )
+    rotor_drag: Literal["none", "estimate"] = Field(
+        "none",
+        description="'none' (default; the paper's model has no drag) or 'estimate': learn the "
+        "rotor drag coefficient in flight from the accelerometer and add it to the thrust "
+        "vector (real and ArduPilot SITL vehicles).",
+    )
     neighbour_acceleration: Literal["commanded", "measured"] = Field(
         "commanded",
         description="xi_j'' in (23): 'commanded' (default) the neighbour's r_j; 'measured' "

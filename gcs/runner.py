@@ -67,6 +67,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         speed=speed,
         mapping=mission.mapping,
         hover_thrust=mission.hover_thrust,
+        rotor_drag=mission.rotor_drag,
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),

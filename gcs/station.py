@@ -32,6 +32,7 @@ from gcs.control import (
     MeasuredDerivatives,
     NeighbourState,
 )
+from gcs.drag import RotorDragEstimator
 from gcs.estimation import GeodeticPoint, Measurement, Placement
 from gcs.formation import FormationGraph
 from gcs.link import LinkError, Network
@@ -60,6 +61,7 @@ class StationConfig:
     speed: float = 1.0  # vehicle speed-up factor in realtime
     mapping: str = "paper"  # paper | exact
     hover_thrust: str = "param"  # param | estimate
+    rotor_drag: str = "none"  # none | estimate (gcs/drag.py)
     neighbour_acceleration: str = "commanded"  # commanded | measured
     end_action: str = "land"  # land | hold
     origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(47.397742, 8.545594, 488.0))
@@ -109,6 +111,7 @@ class Station:
         self.placement: dict[int, Placement] = {}
         self.hover: dict[int, float] = {}
         self.estimators: dict[int, HoverThrustEstimator] = {}
+        self.drag: dict[int, RotorDragEstimator] = {}
         self.derivatives: dict[int, MeasuredDerivatives] = {}
         self.measured: dict[int, NeighbourState] = {}
         self.commands: dict[int, Command] = {}
@@ -148,6 +151,8 @@ class Station:
             self.hover[sysid] = hover
             if self.cfg.hover_thrust == "estimate":
                 self.estimators[sysid] = HoverThrustEstimator(hover)
+            if self.cfg.rotor_drag == "estimate":
+                self.drag[sysid] = RotorDragEstimator()
             self.derivatives[sysid] = MeasuredDerivatives(dt=self.dt)
         link_of = self.net.links
         ok = self.net.wait_for(
@@ -230,8 +235,13 @@ class Station:
             # the law's error is the paper's (35)/(36), with the measured neighbour yaw
             reference = m.state.position - cmd.error
             self.commands[sysid] = cmd
+            r, r_dot = cmd.r, cmd.r_dot
+            drag = self.drag.get(sysid)
+            if drag is not None:  # the thrust vector carries the rotor drag too
+                dr, dr_dot = drag.compensation(m.state.velocity, cmd.r)
+                r, r_dot = r + dr, r_dot + dr_dot
             target = attitude_from_acceleration(
-                cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, self._hover(sysid), self.cfg.mapping
+                r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(sysid), self.cfg.mapping
             )
             self.targets[sysid] = target
             euler = np.array([m.roll, m.pitch, m.state.yaw])
@@ -266,9 +276,14 @@ class Station:
             est = self.estimators.get(sysid)
             imu = self.net.links[sysid].latest.get("HIGHRES_IMU")
             target = self.targets.get(sysid)
+            airborne = m.state.position[2] > 0.2
             if est is not None and imu is not None and target is not None:
-                airborne = m.state.position[2] > 0.2
                 est.update(self.dt, target.thrust, -imu.zacc, airborne)
+            drag = self.drag.get(sysid)
+            if drag is not None and imu is not None:
+                f_flu = np.array([imu.xacc, -imu.yacc, -imu.zacc])
+                drag.update(self.dt, f_flu, m.state.velocity, m.roll, m.pitch, m.state.yaw,
+                            airborne)
 
     def send(self, idle: bool = False) -> None:
         """SET_ATTITUDE_TARGET to every vehicle (thrust 0 while not yet flying).

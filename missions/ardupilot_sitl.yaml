@@ -1,27 +1,29 @@
-# The paper's triangle flown by three ArduCopter SITL instances (GUIDED_NOGPS, attitude and
-# thrust setpoints).
+# The paper's triangle flown by three ArduCopter SITL instances (real ArduPilot firmware,
+# GUIDED_NOGPS, attitude and thrust setpoints), each spawned by the runner at its start:
 #
-# Start the simulators first, from an ArduPilot checkout (Tools/autotest on the PATH):
+#   formation run missions/ardupilot_sitl.yaml --ardupilot PATH/TO/arducopter
 #
-#   sim_vehicle.py -v ArduCopter --count 3 --auto-sysid --no-mavproxy \
-#       --custom-location=47.397742,8.545594,488,0 --auto-offset-line 90,2
+# (or set ARDUPILOT_SITL=PATH/TO/arducopter, or give vehicle.binary below). The binary is
+# ArduPilot's `arducopter` built for SITL (./waf configure --board sitl && ./waf copter);
+# ArduPilot's Tools/autotest/default_params/copter.parm beside it is used as its defaults.
+# Each instance runs in runs/<name>/ardupilot/<id>/ on free TCP ports (5760 + 10 N) and stops
+# when the run ends. Boot to EKF origin and GPS takes about 40 s of vehicle time; arming
+# follows once the pre-arm checks pass. Each instance reports its own EKF origin (its home,
+# under its start); the station places every vehicle in this mission's ENU frame from it.
 #
-# Instance i (0-based) gets SYSID_THISMAV i+1 (--auto-sysid) and serves MAVLink on TCP
-# 5760+10i (add --speedup N to run faster than real time). With MAVProxy in front of one
-# vehicle instead, point it at udpin:127.0.0.1:14550. Arming waits until the EKF uses GPS
-# (tens of seconds after boot). Each instance reports its own home; the station places every
-# vehicle in this mission's ENU frame from those origins, so the starts below are where the
-# vehicles are expected, not where they are put.
+# Against instances started by hand instead (arducopter -I N --sysid N+1 --home LAT,LON,ALT,HDG
+# ...), give each vehicle `connection: tcp:127.0.0.1:<5760 + 10 N>` and fly with formation gcs.
 name: ardupilot_sitl
 description: >-
   Three ArduCopter SITL quad-rotors: leader R1 on a lemniscate (amplitudes 4 m and 2 m,
   2.5 m up, period 60 s), R2 and R3 in a triangle 2 m behind it, in real time, hover thrust
-  estimated in flight.
+  estimated in flight, each an ArduCopter SITL process spawned at its start.
 
 vehicles:
-  - {id: 1, connection: "tcp:127.0.0.1:5760", start: {x: 0.0, y: 0.0}}
-  - {id: 2, connection: "tcp:127.0.0.1:5770", start: {x: 2.0, y: 0.0}}
-  - {id: 3, connection: "tcp:127.0.0.1:5780", start: {x: 4.0, y: 0.0}}
+  # On the ground under their slots at t = 0: the leader heads north (yaw 90 deg) then.
+  - {id: 1, start: {x: 0.0, y: 0.0, yaw_deg: 90.0}}
+  - {id: 2, start: {x: -2.0, y: -2.0, yaw_deg: 90.0}}
+  - {id: 3, start: {x: 2.0, y: -2.0, yaw_deg: 90.0}}
 leader: 1
 
 formation:
@@ -44,5 +46,6 @@ autopilot: ardupilot
 hover_thrust: estimate
 rate_hz: 50
 duration: 120.0
-clock: {mode: realtime}
+clock: {mode: realtime, speed: 1}
+vehicle: {simulator: ardupilot}
 end_action: land
