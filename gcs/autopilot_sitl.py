@@ -170,11 +170,14 @@ class ArduPilotSitl(SitlFleet):
     MAX_INSTANCE = 200
     START_TIMEOUT = 15.0  # wall s until an instance listens
 
-    def __init__(self, binary: Path, run_dir: Path, speedup: float) -> None:
+    def __init__(
+        self, binary: Path, run_dir: Path, speedup: float, params: dict[str, float] | None = None
+    ) -> None:
         super().__init__()
         self.binary = binary
         self.run_dir = run_dir
         self.speedup = speedup
+        self.params = dict(params or {})
 
     @staticmethod
     def ports(instance: int) -> tuple[list[int], list[int]]:
@@ -194,21 +197,25 @@ class ArduPilotSitl(SitlFleet):
                     return found
         raise SitlError(f"no {count} free ArduPilot SITL instances (TCP 5760 + 10 N) on {HOST}")
 
-    def command(self, vehicle: SitlVehicle, instance: int, defaults: Path | None) -> list[str]:
+    def command(self, vehicle: SitlVehicle, instance: int, defaults: list[Path]) -> list[str]:
         home = f"{vehicle.lat:.8f},{vehicle.lon:.8f},{vehicle.alt:.3f},{vehicle.heading_deg:.2f}"
         cmd = [
             str(self.binary), "--model", "quad", "--speedup", f"{self.speedup:g}",
             "-I", str(instance), "--sysid", str(vehicle.sysid), "--home", home, "-w",
         ]  # fmt: skip
-        return cmd + (["--defaults", str(defaults)] if defaults is not None else [])
+        return cmd + (["--defaults", ",".join(map(str, defaults))] if defaults else [])
 
     def start(self, vehicles: Sequence[SitlVehicle]) -> dict[int, str]:
         instances = self._free_instances(len(vehicles))
         shipped = self.binary.parent / "copter.parm"
-        defaults = shipped if shipped.is_file() else None
         for vehicle, n in zip(vehicles, instances, strict=True):
             workdir = self.run_dir / "ardupilot" / str(vehicle.sysid)
             workdir.mkdir(parents=True, exist_ok=True)
+            defaults = [shipped] if shipped.is_file() else []
+            if self.params:  # the mission's parameters, after (over) ArduPilot's defaults
+                own = workdir / "mission.parm"
+                own.write_text("".join(f"{k} {v!r}\n" for k, v in self.params.items()))
+                defaults.append(own)
             log = workdir / "sitl.log"
             self.logs[vehicle.sysid] = log
             with log.open("wb") as out:
@@ -248,12 +255,17 @@ FLEETS: dict[str, type[SitlFleet]] = {"ardupilot": ArduPilotSitl}
 
 @contextlib.contextmanager
 def spawn_ardupilot(
-    binary: Path, vehicles: Sequence[SitlVehicle], run_dir: Path, speedup: float
+    binary: Path,
+    vehicles: Sequence[SitlVehicle],
+    run_dir: Path,
+    speedup: float,
+    params: dict[str, float] | None = None,
 ) -> Iterator[SitlFleet]:
-    """Start ArduCopter SITL for ``vehicles`` and always stop every instance afterwards."""
+    """Start ArduCopter SITL for ``vehicles`` (booting with ``params`` over its defaults) and
+    always stop every instance afterwards."""
     if not (speedup > 0 and math.isfinite(speedup)):
         raise SitlError(f"speed-up must be a finite number > 0, got {speedup:g}")
-    fleet = ArduPilotSitl(binary, run_dir, speedup)
+    fleet = ArduPilotSitl(binary, run_dir, speedup, params)
     try:
         fleet.start(vehicles)
         yield fleet

@@ -165,6 +165,14 @@ class ArduPilot(AutopilotProfile):
                                  [message_id, self.STREAM_INTERVAL_US]),
                 f"SET_MESSAGE_INTERVAL {mavlink.mavlink_map[message_id].msgname}",
             )
+        guid_timeout = net.param_read(sysids[0], "GUID_TIMEOUT", False,
+                                      retries=self.PARAM_RETRIES)
+        if guid_timeout / self.speed < 1.0:
+            self._report(
+                f"ardupilot: GUID_TIMEOUT {guid_timeout:g} s of vehicle time is "
+                f"{guid_timeout / self.speed:.2f} s of wall time at speed-up {self.speed:g}: a "
+                "longer pause of the station's setpoints levels the vehicles"
+            )
         self.wait_for_origin(net, sysids)
 
     def _set_checked(self, net: Network, sysid: int, name: str, param_type: int,
@@ -231,36 +239,36 @@ class ArduPilot(AutopilotProfile):
         self._set_mode(net, sysids, self.GUIDED_NOGPS, "GUIDED_NOGPS")
 
     def arm(self, net: Network, sysids: Sequence[int]) -> None:
-        """Arm when the pre-arm checks allow it: retried once a vehicle second, bounded; a
-        refusal names each vehicle's latest STATUSTEXT reason."""
-        pending = list(sysids)
+        """Arm when the pre-arm checks allow it: ARM to every vehicle once a vehicle second
+        until all accept in the same round (an armed vehicle accepts again, and one that
+        disarmed itself meanwhile, DISARM_DELAY after arming without thrust, is armed again);
+        bounded, and a refusal names each vehicle's latest STATUSTEXT reason."""
         wall0 = time.monotonic()
         timeout = self.ARM_TIMEOUT / self.speed + 5.0
         reported = 0.0
         while True:
-            marks = {s: len(net.links[s].statustext) for s in pending}
-            results = net.command_long(pending, ARM, [1, 0])
+            marks = {s: len(net.links[s].statustext) for s in sysids}
+            results = net.command_long(sysids, ARM, [1, 0])
             refused = [s for s, r in results.items() if r != mavlink.MAV_RESULT_ACCEPTED]
+            if not refused:
+                return
             net.wait_for(lambda: False, 0.05)  # the reason follows the COMMAND_ACK
             for s in refused:
                 texts = net.links[s].statustext[marks[s]:] or net.links[s].statustext
                 reasons = [t for t in texts if "arm" in t.lower()]
                 if reasons:
                     self.refusals[s] = reasons[-1]
-            pending = refused
-            if not pending:
-                return
             elapsed = time.monotonic() - wall0
             if elapsed > timeout:
                 why = ", ".join(
                     f"vehicle {s}: {self.refusals.get(s, 'refused, no reason given')}"
-                    for s in pending
+                    for s in refused
                 )
                 raise LinkError(f"arming refused for {elapsed:.0f} s by {why}")
             if elapsed >= reported + 5.0:
                 reported = elapsed
                 self._report(f"ardupilot: arming refused ({elapsed:.0f} s): " + ", ".join(
-                    f"vehicle {s}: {self.refusals.get(s, '?')}" for s in pending))
+                    f"vehicle {s}: {self.refusals.get(s, '?')}" for s in refused))
             net.wait_for(lambda: False, max(0.2, 1.0 / self.speed))
 
     def land(self, net: Network, sysids: Sequence[int]) -> None:

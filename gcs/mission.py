@@ -364,6 +364,11 @@ class VehicleParams(_Block):
         description="ArduCopter SITL executable for simulator 'ardupilot' (a path, relative to "
         "the working directory). Default: --ardupilot PATH or the ARDUPILOT_SITL variable.",
     )
+    params: dict[Annotated[str, Field(pattern=r"^[A-Z][A-Z0-9_]{0,15}$")], Number] = Field(
+        default_factory=dict,
+        description="Autopilot parameters the spawned ArduCopter SITL vehicles boot with "
+        "(name -> value, e.g. ATC_INPUT_TC: 0.1), after ArduPilot's SITL defaults.",
+    )
 
 
 class Takeoff(_Block):

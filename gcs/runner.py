@@ -105,7 +105,8 @@ def _vehicles(
             SitlVehicle.at_start(v.id, home, (v.start.x, v.start.y, v.start.z), v.start.yaw_deg)
             for v in spawned
         ]
-        with spawn_ardupilot(ardupilot, homes, run_dir, speed) as fleet:
+        params = mission.vehicle.params
+        with spawn_ardupilot(ardupilot, homes, run_dir, speed, params) as fleet:
             yield fleet
         return
     poses = [

@@ -345,6 +345,10 @@ class Station:
         for sysid, m in meas.items():
             self.t0[sysid] = m.time
         samples = self.fly(meas, lockstep)
+        self._event("station: in-flight estimates: " + ", ".join(
+            f"vehicle {s} hover thrust {self._hover(s):.4f}"
+            + (f" rotor drag {self.drag[s].value:.3f}/s" if s in self.drag else "")
+            for s in sysids))  # fmt: skip
         self.end(lockstep)
         return samples
 

@@ -44,6 +44,8 @@ autopilot: ardupilot
 # MOT_THST_HOVER is not learned while flown by attitude targets and can be several percent
 # off: estimate the hover thrust from commanded thrust against measured specific force.
 hover_thrust: estimate
+# Rotor drag (about 0.25 /s on ArduCopter's SITL quad) would leave c |v| / k_p of error.
+rotor_drag: estimate
 rate_hz: 50
 duration: 120.0
 clock: {mode: realtime, speed: 1}
