@@ -29,6 +29,7 @@ from pydantic import (
 
 from gcs.control import Gains
 from gcs.formation import FormationGraph
+from gcs.mission_link import LinkConfig
 from gcs.trajectory import Trajectory, make_trajectory
 
 if TYPE_CHECKING:
@@ -363,10 +364,6 @@ class Takeoff(_Block):
     speed: Positive = Field(0.5, description="Climb rate, m/s. Default 0.5.")
 
 
-class Link(_Block):
-    """Reserved for link impairments (loss, delay); takes no keys yet."""
-
-
 class Mission(_Block):
     """A formation flight: who flies, in what formation, along which m(t), with which gains."""
 
@@ -411,7 +408,11 @@ class Mission(_Block):
         default_factory=VehicleParams, description="Airframe of spawned vehicles."
     )
     takeoff: Takeoff | None = Field(None, description="Optional climb first. Default none.")
-    link: Link = Field(default_factory=Link, description="Reserved; must be empty.")
+    link: LinkConfig = Field(
+        default_factory=LinkConfig,
+        description="A simulated radio between station and vehicles (loss, delay, jitter, "
+        "duplication, bandwidth). Default: a perfect link.",
+    )
     signing: None = Field(None, description="Reserved for MAVLink 2 signing; must be null.")
 
     @field_validator("signing", mode="before")

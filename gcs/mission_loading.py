@@ -225,6 +225,16 @@ def _check(mission: Mission) -> None:
     for i in mission.gains.per_agent:
         if i not in ids:
             raise _Problem(f"gains.per_agent.{i}", f"{i} is not a vehicle id ({ids})")
+    for i in mission.link.vehicles:
+        if i not in ids:
+            raise _Problem(f"link.vehicles.{i}", f"{i} is not a vehicle id ({ids})")
+    if mission.link.active(ids):
+        for k, v in enumerate(mission.vehicles):
+            if v.connection != "spawn" and not v.connection.startswith("udpin:"):
+                raise _Problem(
+                    f"vehicles.{k}.connection",
+                    f"a simulated radio (link:) needs udpin: connections, got {v.connection}",
+                )
     external = [v.id for v in mission.vehicles if v.connection != "spawn"]
     if mission.clock.mode == "lockstep" and external:
         raise _Problem(

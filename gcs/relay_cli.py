@@ -15,16 +15,19 @@ import json
 import signal
 import sys
 import time
+from pathlib import Path
 from types import FrameType
 
-from gcs.relay import Pair, Relay, RelayError, parse_address, parse_impairment
+from gcs.relay import Impairment, Pair, Relay, RelayError, parse_address, parse_impairment
 
 EXIT_USAGE = 2
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--listen", required=True, help="host:port peers send to (first pair)")
-    p.add_argument("--target", required=True, help="host:port the relay sends to (first pair)")
+    p.add_argument("--listen", help="host:port peers send to (first pair)")
+    p.add_argument("--target", help="host:port the relay sends to (first pair)")
+    p.add_argument("--config", help="JSON file: {seed, pairs: [{listen, target, forward, "
+                   "back}]} with Impairment fields per direction (instead of the options)")
     p.add_argument("--count", type=int, default=1,
                    help="pairs: listen+i -> target+i for i < count (default 1)")
     p.add_argument("--impair", default="",
@@ -41,6 +44,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"formation relay: {message}", file=sys.stderr)
         return EXIT_USAGE
 
+    if args.config:
+        try:
+            pairs, seed = _from_config(Path(args.config))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            return fail(f"{args.config}: {exc}")
+        return _serve(pairs, seed, f"{len(pairs)} pair(s) from {args.config}", args.duration)
+    if not (args.listen and args.target):
+        return fail("--listen and --target (or --config) are required")
     try:
         listen, target = parse_address(args.listen), parse_address(args.target)
     except ValueError as exc:
@@ -57,10 +68,30 @@ def run(args: argparse.Namespace) -> int:
         Pair((listen[0], listen[1] + i), (target[0], target[1] + i), forward, back)
         for i in range(args.count)
     ]
+    what = f"{args.count} pair(s) from {args.listen} to {args.target}"
+    return _serve(pairs, args.seed, what, args.duration)
+
+
+def _from_config(path: Path) -> tuple[list[Pair], int]:
+    data = json.loads(path.read_text())
+    pairs = [
+        Pair(
+            parse_address(p["listen"]),
+            parse_address(p["target"]),
+            Impairment(**p.get("forward", {})),
+            Impairment(**p.get("back", {})),
+        )
+        for p in data["pairs"]
+    ]
+    return pairs, int(data.get("seed", 0))
+
+
+def _serve(pairs: list[Pair], seed: int, what: str, duration: float | None) -> int:
     try:
-        relay = Relay(pairs, seed=args.seed)
+        relay = Relay(pairs, seed=seed)
     except RelayError as exc:
-        return fail(str(exc))
+        print(f"formation relay: {exc}", file=sys.stderr)
+        return EXIT_USAGE
     stopping = False
 
     def on_signal(signum: int, frame: FrameType | None) -> None:
@@ -69,8 +100,8 @@ def run(args: argparse.Namespace) -> int:
 
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
-    end = time.monotonic() + args.duration if args.duration else float("inf")
-    print(f"relaying {args.count} pair(s) from {args.listen} to {args.target}", file=sys.stderr)
+    end = time.monotonic() + duration if duration else float("inf")
+    print(f"relaying {what}", file=sys.stderr, flush=True)
     try:
         relay.run(lambda: stopping or time.monotonic() >= end)
     finally:

@@ -19,6 +19,7 @@ from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
+from gcs.radio import radio
 from gcs.record import RunRecorder
 from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
 from gcs.station import Law, Progress, Station, StationConfig, StationStop
@@ -140,11 +141,13 @@ def fly(
     net: Network | None = None
     station: Station | None = None
     try:
-        with _vehicles(mission, clock, speed) as sim:
+        with contextlib.ExitStack() as stack:
+            sim = stack.enter_context(_vehicles(mission, clock, speed))
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
             }
+            urls = stack.enter_context(radio(mission.link, urls, out_dir))
             net = Network(urls, sink=recorder.tlog())
             station = Station(
                 station_config(mission, clock, speed, duration),

@@ -107,8 +107,16 @@ MALFORMED: list[tuple[str, Any, str, str]] = [
      "expected one of: x, y, z, yaw_deg"),
     ("unknown trajectory param", setter("trajectory.speed", 1), "trajectory.speed",
      "expected one of: yaw_mode, yaw, min_heading_speed, kind, amplitude_x"),
-    ("unknown key in a reserved block", setter("link", {"loss": 0.1}), "link.loss",
-     "takes no keys yet"),
+    ("link loss over 1", setter("link", {"loss": 1.5}), "link.loss", "1"),
+    ("unknown link key", setter("link", {"latency": 3}), "link.latency", "unknown key"),
+    ("negative link delay", setter("link", {"uplink": {"delay_ms": -1}}),
+     "link.uplink.delay_ms", "0"),
+    ("link of no vehicle", setter("link", {"vehicles": {9: {"loss": 0.1}}}),
+     "link.vehicles.9", "9 is not a vehicle id"),
+    ("radio with a tcp vehicle",
+     lambda d: (d["vehicles"][0].update(connection="tcp:127.0.0.1:5760"),
+                d.update(link={"delay_ms": 20}, clock={"mode": "realtime"})),
+     "vehicles.0.connection", "needs udpin: connections"),
     ("signing not null", setter("signing", {"key": "abc"}), "signing", "must be null"),
     ("disconnected graph",
      edges((3, 2, [-1, 0, 0]), (4, 1, [0, 1, 0]), (1, 4, [0, -1, 0]), extra=1),
@@ -314,8 +322,26 @@ def test_defaults_and_overrides(tmp_path: Path) -> None:
     assert r["vehicles"][0]["connection"] == "spawn"
     assert r["trajectory"]["amplitude_x"] == 3.0 and r["trajectory"]["center"] == [0.0, 0.0]
     assert (r["mapping"], r["autopilot"], r["end_action"]) == ("paper", "px4", "land")
-    assert r["signing"] is None and r["link"] == {} and r["takeoff"] is None
+    assert r["signing"] is None and r["takeoff"] is None
+    assert r["link"]["seed"] == 0 and r["link"]["vehicles"] == {} and r["link"]["loss"] is None
+    assert not m.link.active(m.ids)  # an empty block is a perfect link: no relay
     assert m.evaluation_window() == 10.0  # the flight is shorter than the period
+
+
+def test_link_levels_the_more_specific_wins(tmp_path: Path) -> None:
+    data = mutate(setter("link", {
+        "delay_ms": 20, "jitter_ms": 10, "uplink": {"loss": 0.1, "delay_ms": 30},
+        "vehicles": {2: {"delay_ms": 5, "downlink": {"jitter_ms": 3}, "uplink": {"loss": 0}}},
+    }))  # fmt: skip
+    m = load_mission(write(tmp_path, data))
+    up1, down1 = m.link.impairments(1)
+    assert (up1.delay_s, up1.jitter_s, up1.loss) == (0.030, 0.010, 0.1)
+    assert (down1.delay_s, down1.jitter_s, down1.loss) == (0.020, 0.010, 0.0)
+    up2, down2 = m.link.impairments(2)
+    assert (up2.delay_s, up2.jitter_s, up2.loss) == (0.005, 0.010, 0.0)
+    assert (down2.delay_s, down2.jitter_s) == (0.005, 0.003)
+    assert m.link.active(m.ids)
+    assert load_mission(write(tmp_path, m.resolved())).link == m.link
 
 
 def test_edges_form_builds_the_general_graph(tmp_path: Path) -> None:

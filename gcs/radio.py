@@ -1,0 +1,92 @@
+"""The mission's simulated radio: one `formation relay` process between station and vehicles.
+
+Each vehicle's telemetry goes to the UDP port the station would listen on (its ``udpin:``
+connection); the relay takes that port and hands the station a new one, so neither side
+changes. The relay's forward direction is the downlink (vehicle -> station), its back
+direction the uplink. Its configuration and, when it stops, its counters are written into
+the run folder (``radio.json``, ``radio_stats.json``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import asdict
+from pathlib import Path
+
+from gcs.link import LinkError
+from gcs.mission_link import LinkConfig
+from gcs.sitl import HOST, free_port_range
+
+READY_TIMEOUT_S = 30.0
+
+
+def _port(url: str) -> int:
+    return int(url.rsplit(":", 1)[1])
+
+
+@contextlib.contextmanager
+def radio(link: LinkConfig, urls: dict[int, str], out_dir: Path) -> Iterator[dict[int, str]]:
+    """Start the relay when ``link`` impairs anything; yield the station's connection strings
+    (unchanged when the link is perfect) and always stop the relay afterwards."""
+    sysids = list(urls)
+    if not link.active(sysids):
+        yield urls
+        return
+    taken = [range(_port(u), _port(u) + 1) for u in urls.values()]
+    base = free_port_range(len(urls), avoid=taken)
+    pairs = []
+    station: dict[int, str] = {}
+    for k, sysid in enumerate(sysids):
+        up, down = link.impairments(sysid)
+        pairs.append(
+            {
+                "listen": f"{HOST}:{_port(urls[sysid])}",
+                "target": f"{HOST}:{base + k}",
+                "forward": asdict(down),
+                "back": asdict(up),
+            }
+        )
+        station[sysid] = f"udpin:{HOST}:{base + k}"
+    config = out_dir / "radio.json"
+    config.write_text(json.dumps({"seed": link.seed, "pairs": pairs}, indent=1))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "relay", "--config", str(config)],
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _wait_ready(proc)
+        yield station
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+        try:
+            out, _ = proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+        lines = out.strip().splitlines()
+        if lines:
+            (out_dir / "radio_stats.json").write_text(lines[-1] + "\n")
+
+
+def _wait_ready(proc: subprocess.Popen[str]) -> None:
+    """The relay prints one 'relaying ...' line on stderr once its sockets are bound."""
+    assert proc.stderr is not None
+    deadline = time.monotonic() + READY_TIMEOUT_S
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if line.startswith("relaying"):
+            return
+        if not line and proc.poll() is not None:
+            break
+    err = proc.stderr.read() if proc.poll() is not None else ""
+    last = [x for x in err.splitlines() if x.strip()]
+    raise LinkError(last[-1] if last else "the simulated radio did not start")

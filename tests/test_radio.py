@@ -1,0 +1,35 @@
+"""The mission's `link:` block flies through the simulated radio (a relay process)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from gcs.record import load_log
+from tests.test_flight import fly, with_changes
+
+
+def test_a_delayed_lossless_link_flies_the_lockstep_mission_through_the_relay(
+    tmp_path: Path,
+) -> None:
+    """5 ms each way in lockstep: every datagram goes through the relay (its counters see the
+    whole flight) and, since lockstep waits for each grant's acknowledgement, the flight is
+    the one without the radio to well under a millimetre."""
+    plain = fly(
+        with_changes(tmp_path, "paper_lemniscate.yaml"), tmp_path / "plain", "--duration", "3"
+    )
+    (tmp_path / "r").mkdir()
+    mission = with_changes(tmp_path / "r", "paper_lemniscate.yaml", link={"delay_ms": 5})
+    radio = fly(mission, tmp_path / "radio", "--duration", "3")
+    assert plain["status"] == radio["status"] == "finished"
+    stats = json.loads((tmp_path / "radio" / "radio_stats.json").read_text())["relay"]
+    assert len(stats) == 3
+    for pair in stats:
+        for direction in ("forward", "back"):
+            d = pair[direction]
+            assert d["received"] > 150  # 3 s of 50 Hz grants and telemetry
+            assert d["delivered"] == d["received"] and d["lost"] == 0
+    a, b = load_log(tmp_path / "plain"), load_log(tmp_path / "radio")
+    for i in (1, 2, 3):
+        gap = abs(a[f"a{i}_position"] - b[f"a{i}_position"]).max()
+        assert gap < 1e-6, (i, gap)
