@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -180,9 +181,14 @@ def _run_options(p: argparse.ArgumentParser) -> None:
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from vehicle_sim import cli as sim_cli
+def cmd_sim(argv: list[str]) -> int:
+    """``formation sim ARGS`` is ``python -m vehicle_sim ARGS``, run in this process's place
+    (same pid, signals and exit code): the station never imports the simulator."""
+    os.execv(sys.executable, [sys.executable, "-m", "vehicle_sim", *argv])
+    return EXIT_USAGE  # not reached
 
+
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     _run_options(sub.add_parser("run", help="spawn vehicles, fly a mission, write its record"))
@@ -192,17 +198,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="the paper's figures from a run folder")
     p.add_argument("run_dir")
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
-    sim_cli.add_arguments(sub.add_parser("sim", help="simulated PX4-like vehicles"))
+    sub.add_parser("sim", add_help=False,
+                   help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sim"]:
+        return cmd_sim(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command == "sim":
-        from vehicle_sim import cli as sim_cli
-
-        return sim_cli.run(args)
     handlers = {
         "run": cmd_run,
         "gcs": lambda a: cmd_run(a, station_only=True),

@@ -15,7 +15,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from gcs.control import AgentState
-from gcs.frames import geodetic_to_ned, ned_to_enu, ned_to_geodetic, yaw_enu_from_ned
+from mavwire.frames import ned_to_enu, yaw_enu_from_ned
+from mavwire.geodesy import GeodeticOrigin, ned_between_planes
 
 G = 9.81  # gravity, m/s^2 (the simulator's; a real IMU's error is far larger)
 
@@ -31,7 +32,7 @@ class GeodeticPoint:
     @classmethod
     def from_origin_message(cls, msg: object) -> GeodeticPoint:
         """GPS_GLOBAL_ORIGIN / HOME_POSITION: degE7 and mm."""
-        return cls(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)  # type: ignore[attr-defined]
+        return cls(*GeodeticOrigin.from_message(msg).degrees)
 
 
 @dataclass(frozen=True)
@@ -57,8 +58,8 @@ class Placement:
         if self.shared:
             return ned_to_enu(local_ned)
         o, m = self.origin, self.mission_origin
-        lat, lon, alt = ned_to_geodetic(local_ned, o.lat, o.lon, o.alt)
-        return ned_to_enu(geodetic_to_ned(lat, lon, alt, m.lat, m.lon, m.alt))
+        return ned_to_enu(ned_between_planes(local_ned, (o.lat, o.lon, o.alt),
+                                             (m.lat, m.lon, m.alt)))
 
     def measure(
         self, local_position: object, attitude: object, imu: object | None = None

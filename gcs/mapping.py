@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from gcs.frames import body_rates_frd_from_flu, quaternion_ned_frd
+from mavwire.frames import body_rates_frd_from_flu, quaternion_ned_frd
 
 MAPPINGS = ("paper", "exact")
 G = 9.81

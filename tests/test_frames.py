@@ -1,4 +1,4 @@
-"""Frames: ENU/FLU versus NED/FRD, Euler round trips, and WGS-84 geodesy round trips."""
+"""Frames: ENU/FLU versus NED/FRD and Euler round trips."""
 
 import numpy as np
 import pytest
@@ -6,20 +6,16 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from gcs.frames import (
+from mavwire.frames import (
     ENU_TO_NED,
     FLU_TO_FRD,
     body_rates_flu_from_frd,
     body_rates_frd_from_flu,
-    ecef_to_geodetic,
     enu_flu_from_ned_frd,
     enu_to_ned,
     euler_enu_flu,
-    geodetic_to_ecef,
-    geodetic_to_ned,
     ned_frd_from_enu_flu,
     ned_to_enu,
-    ned_to_geodetic,
     quaternion_ned_frd,
     rotation_from_wxyz,
     wxyz_from_xyzw,
@@ -102,48 +98,3 @@ def test_fixed_cases() -> None:
     # ENU roll + (right side down about forward): the same roll in FRD.
     _, _, roll_ned = rotation_from_wxyz(quaternion_ned_frd(0.2, 0.0, 0.0)).as_euler("ZYX")
     assert roll_ned == pytest.approx(0.2)
-
-
-# --- Geodesy ----------------------------------------------------------------------------------
-def test_ecef_known_points() -> None:
-    assert np.allclose(geodetic_to_ecef(0.0, 0.0, 0.0), [6378137.0, 0.0, 0.0])
-    assert np.allclose(geodetic_to_ecef(90.0, 0.0, 0.0), [0.0, 0.0, 6356752.314245], atol=1e-5)
-    lat, _, alt = ecef_to_geodetic([0.0, 0.0, 6356752.314245 + 100.0])
-    assert (float(lat), float(alt)) == pytest.approx((90.0, 100.0), abs=1e-6)
-    # Zurich-ish point, values from the closed-form WGS-84 formulas (independent source:
-    # N = a / sqrt(1 - e2 sin^2 lat)).
-    a, e2 = 6378137.0, 6.69437999014e-3
-    la, lo, h = np.radians(47.3977), np.radians(8.5456), 488.0
-    n = a / np.sqrt(1 - e2 * np.sin(la) ** 2)
-    expected = [(n + h) * np.cos(la) * np.cos(lo), (n + h) * np.cos(la) * np.sin(lo),
-                (n * (1 - e2) + h) * np.sin(la)]
-    assert np.allclose(geodetic_to_ecef(47.3977, 8.5456, 488.0), expected, atol=1e-6)
-
-
-def test_ned_axes_point_north_east_down() -> None:
-    o = (47.3977, 8.5456, 488.0)
-    north = geodetic_to_ned(47.3977 + 1e-4, 8.5456, 488.0, *o)
-    east = geodetic_to_ned(47.3977, 8.5456 + 1e-4, 488.0, *o)
-    up = geodetic_to_ned(47.3977, 8.5456, 498.0, *o)
-    assert north[0] == pytest.approx(11.12, abs=0.02) and abs(north[1]) < 1e-6
-    # East arc = (N + h) cos(lat) dlon with the prime-vertical radius N (not the meridian one).
-    lat0 = np.radians(47.3977)
-    n = 6378137.0 / np.sqrt(1 - 6.69437999014e-3 * np.sin(lat0) ** 2)
-    assert east[1] == pytest.approx((n + 488.0) * np.cos(lat0) * np.radians(1e-4), abs=1e-6)
-    assert abs(east[0]) < 1e-3
-    assert np.allclose(up, [0.0, 0.0, -10.0], atol=1e-6)
-
-
-@pytest.mark.parametrize("origin", [(47.3977, 8.5456, 488.0), (-33.9, 151.2, 20.0),
-                                    (0.0, 179.99, 0.0), (89.5, -45.0, 3000.0)])
-def test_round_trip_within_10_km_below_0_1_mm(origin: tuple[float, float, float]) -> None:
-    rng = np.random.default_rng(1)
-    ned = rng.uniform([-10e3, -10e3, -2e3], [10e3, 10e3, 200.0], size=(2000, 3))
-    lat, lon, alt = ned_to_geodetic(ned, *origin)
-    back = geodetic_to_ned(lat, lon, alt, *origin)
-    assert np.max(np.abs(back - ned)) < 1e-4
-    # And geodetic -> NED -> geodetic reproduces the angles to far below a mm.
-    lat2, lon2, alt2 = ned_to_geodetic(geodetic_to_ned(lat, lon, alt, *origin), *origin)
-    assert np.max(np.abs(lat2 - lat)) * 111e3 < 1e-4
-    assert np.max(np.abs(lon2 - lon) * np.cos(np.radians(lat))) * 111e3 < 1e-4
-    assert np.max(np.abs(alt2 - alt)) < 1e-4

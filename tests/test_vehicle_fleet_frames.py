@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 from pymavlink.dialects.v20 import common as M
 
+from mavwire.codec import FrameEncoder
 from vehicle_sim.clock import StepTime
-from vehicle_sim.codec import FrameEncoder
 from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS, FrameTables, _frame
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
 from vehicle_sim.telemetry import BUILDERS, CommandState, Snapshot

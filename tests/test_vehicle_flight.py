@@ -13,7 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
-from gcs.frames import geodetic_to_ned, ned_to_geodetic
+from mavwire.geodesy import geodetic_to_ned, ned_to_geodetic
 from tests.simproc import HOST, LockstepDriver, Sim, spawn_vehicles, wait_message
 
 M = mavlink

@@ -11,7 +11,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
-from gcs.frames import geodetic_to_ned, ned_to_geodetic
+from mavwire.geodesy import geodetic_to_ned, ned_to_geodetic
 from vehicle_sim.autopilot import Autopilot, Mode, custom_mode
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import LockstepClock, StepTime

@@ -35,8 +35,8 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from mavwire.codec import FrameDecoder, encoder
 from vehicle_sim.batch import BatchPhysics
-from vehicle_sim.codec import FrameDecoder, encoder
 from vehicle_sim.params import VehicleParams
 
 M = mavlink
@@ -117,7 +117,7 @@ def codec_rates(seconds: float = 0.5) -> tuple[float, float]:
 
 def lean_codec_rates(seconds: float = 0.5) -> tuple[float, float]:
     """(frames encoded per s, frames decoded per s) by the simulator's own framing of
-    pymavlink's definitions (vehicle_sim.codec): the telemetry mix, and setpoints and grants
+    pymavlink's definitions (mavwire.codec): the telemetry mix, and setpoints and grants
     as the stream input path reads them."""
     mix = [(encoder(m.get_msgId()), [getattr(m, f) for f in m.fieldnames])
            for m in _telemetry_mix()]
@@ -352,9 +352,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         rows.append(("MAVLink messages encoded/s, pymavlink", f"{enc:,.0f}"))
         rows.append(("MAVLink messages decoded/s, pymavlink", f"{dec:,.0f}"))
         lean = [lean_codec_rates() for _ in range(runs)]
-        rows.append(("MAVLink frames encoded/s, vehicle_sim.codec",
+        rows.append(("MAVLink frames encoded/s, mavwire.codec",
                      f"{statistics.median(r[0] for r in lean):,.0f}"))
-        rows.append(("MAVLink frames decoded/s, vehicle_sim.codec (stream input)",
+        rows.append(("MAVLink frames decoded/s, mavwire.codec (stream input)",
                      f"{statistics.median(r[1] for r in lean):,.0f}"))
         for row in rows[-4:]:
             print(*row, sep=": ", flush=True)

@@ -14,7 +14,7 @@ rate PID and external forces use the numpy path.
 
 The same applies to the per-step work around the physics: the attitude, target and geodetic
 conversions telemetry needs (`attitude_telemetry`, `target_telemetry`, `geodetic_telemetry`,
-each tested equal to scipy or `gcs.frames`), the stream schedule's scan (`due_streams`) and the
+each tested equal to scipy or `mavwire.frames`), the stream schedule's scan (`due_streams`) and the
 fleet's mode flags (`fleet_modes`) are one compiled call each instead of a dozen numpy calls.
 """
 
@@ -235,7 +235,7 @@ def geodetic_row(out: np.ndarray, north: float, east: float, down: float,
                  ep2: float, f: float) -> None:
     """``out[:3]``: (lat deg, lon deg, alt m) of a world NED point m: ECEF = p R + home
     (``ned_to_ecef`` R (3, 3) with rows N, E, D in ECEF), then Bowring's iteration on the
-    ellipsoid (a, b, e^2, e'^2, f); `gcs.frames.ned_to_geodetic` step for step."""
+    ellipsoid (a, b, e^2, e'^2, f); `mavwire.geodesy.ned_to_geodetic` step for step."""
     r = ned_to_ecef
     x = (north * r[0, 0] + east * r[1, 0] + down * r[2, 0]) + home_ecef[0]
     y = (north * r[0, 1] + east * r[1, 1] + down * r[2, 1]) + home_ecef[1]

@@ -34,8 +34,8 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from mavwire.codec import FrameDecoder, encoder, wire_index
 from vehicle_sim.autopilot import Autopilot, custom_mode
-from vehicle_sim.codec import FrameDecoder, encoder, wire_index
 from vehicle_sim.parameters import ParamTable
 from vehicle_sim.telemetry import DATA_STREAM_GROUPS, StreamSchedule
 

@@ -16,41 +16,12 @@ is held as local = M world + c, exact up to rounding, and costs one matrix produ
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
-from gcs.frames import geodetic_to_ned, ned_to_geodetic
+from mavwire.geodesy import GeodeticOrigin, PlaneMap, ned_to_geodetic
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)
 """PX4 SITL's default home: latitude deg, longitude deg, altitude m (WGS-84)."""
-
-_BASIS_M = 1000.0  # long basis vectors keep the rounding of the ECEF round trip negligible
-
-
-@dataclass(frozen=True)
-class GeodeticOrigin:
-    """An origin as sent on the wire: latitude/longitude in degE7, altitude in mm."""
-
-    lat_e7: int
-    lon_e7: int
-    alt_mm: int
-
-    @property
-    def lat_deg(self) -> float:
-        return self.lat_e7 * 1e-7
-
-    @property
-    def lon_deg(self) -> float:
-        return self.lon_e7 * 1e-7
-
-    @property
-    def alt_m(self) -> float:
-        return self.alt_mm * 1e-3
-
-    @classmethod
-    def quantised(cls, lat_deg: float, lon_deg: float, alt_m: float) -> GeodeticOrigin:
-        return cls(round(lat_deg * 1e7), round(lon_deg * 1e7), round(alt_m * 1e3))
 
 
 class VehicleOrigins:
@@ -88,13 +59,10 @@ class VehicleOrigins:
             self._fit(i)
 
     def _fit(self, i: int) -> None:
-        """local = M world + c for vehicle ``i``, from four exact point conversions."""
-        o = self.origins[i]
-        pts = np.vstack([np.zeros(3), _BASIS_M * np.eye(3)])
-        lat, lon, alt = ned_to_geodetic(pts, *self.home)
-        local = geodetic_to_ned(lat, lon, alt, o.lat_deg, o.lon_deg, o.alt_m)
-        self._c[i] = local[0]
-        self._m[i] = ((local[1:] - local[0]) / _BASIS_M).T
+        """local = M world + c for vehicle ``i``: the map from the home's plane to its
+        origin's."""
+        plane = PlaneMap.between(self.home, self.origins[i].degrees)
+        self._m[i], self._c[i] = plane.m, plane.c
 
     def local_position(self, world_ned: np.ndarray) -> np.ndarray:
         """(n, 3) position in each vehicle's local NED, m, from world NED (n, 3), m."""

@@ -38,10 +38,10 @@ import contextlib
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from mavwire.codec import encoder
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import LockstepClock, RealtimeClock, StepTime
-from vehicle_sim.codec import encoder
 from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS
 from vehicle_sim.link import COMPONENT_ID, VehicleLink
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins

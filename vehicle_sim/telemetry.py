@@ -23,7 +23,7 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs import frames
+from mavwire import geodesy
 from vehicle_sim.clock import StepTime
 from vehicle_sim.fleet_frames import HOT_IDS, fleet_blocks
 from vehicle_sim.kernel import (
@@ -206,7 +206,7 @@ def _tangent_plane(home: tuple[float, float, float]) -> tuple[np.ndarray, np.nda
     lat, lon = math.radians(home[0]), math.radians(home[1])
     sl, cl, so, co = math.sin(lat), math.cos(lat), math.sin(lon), math.cos(lon)
     r = np.array([[-sl * co, -sl * so, cl], [-so, co, 0.0], [-cl * co, -cl * so, -sl]])
-    return r, frames.geodetic_to_ecef(*home)
+    return r, geodesy.geodetic_to_ecef(*home)
 
 
 @functools.lru_cache(maxsize=4)
@@ -226,8 +226,8 @@ def _origin_altitudes(origins: VehicleOrigins) -> tuple[np.ndarray, list[int]]:
     return np.array([o.alt_m for o in origins.origins]), [o.alt_mm for o in origins.origins]
 
 
-_WGS84 = np.array([frames.WGS84_A, frames.WGS84_B, frames.WGS84_E2, frames.WGS84_EP2,
-                   frames.WGS84_F])
+_WGS84 = np.array([geodesy.WGS84_A, geodesy.WGS84_B, geodesy.WGS84_E2, geodesy.WGS84_EP2,
+                   geodesy.WGS84_F])
 """WGS-84 (a m, b m, e^2, e'^2, f) for the compiled geodesy."""
 
 

@@ -9,9 +9,7 @@ rotating FRD body vectors into NED. The conversions are the two constant matrice
     F = diag(1, -1, -1)                       (FLU -> FRD, body)
 
 so that p_ned = T p_enu and R_ned_frd = T R_enu_flu F. Both matrices are their own inverse.
-
-The module also holds the WGS-84 geodesy that places each vehicle's local NED frame in the
-mission's tangent plane: geodetic <-> ECEF <-> local NED, exact (no flat-earth approximation).
+Where a local NED frame sits on the earth is `mavwire.geodesy`'s business.
 """
 
 from __future__ import annotations
@@ -131,95 +129,3 @@ def yaw_ned_from_enu(yaw_enu: float) -> float:
 def yaw_enu_from_ned(yaw_ned: float) -> float:
     """ENU yaw (rad, CCW from east) from NED heading (rad, clockwise from north), not wrapped."""
     return np.pi / 2.0 - yaw_ned
-
-
-# --------------------------------------------------------------------------------------------
-# Geodesy: WGS-84, exact ECEF-based local tangent plane
-# --------------------------------------------------------------------------------------------
-WGS84_A: float = 6378137.0
-"""Semi-major axis, m."""
-WGS84_F: float = 1.0 / 298.257223563
-"""Flattening."""
-WGS84_B: float = WGS84_A * (1.0 - WGS84_F)
-"""Semi-minor axis, m."""
-WGS84_E2: float = WGS84_F * (2.0 - WGS84_F)
-"""First eccentricity squared."""
-WGS84_EP2: float = WGS84_E2 / (1.0 - WGS84_E2)
-"""Second eccentricity squared."""
-
-
-def geodetic_to_ecef(lat_deg: ArrayLike, lon_deg: ArrayLike, alt_m: ArrayLike) -> np.ndarray:
-    """Geodetic latitude/longitude (deg) and height above the ellipsoid (m) -> ECEF (..., 3), m."""
-    lat = np.radians(np.asarray(lat_deg, dtype=float))
-    lon = np.radians(np.asarray(lon_deg, dtype=float))
-    h = np.asarray(alt_m, dtype=float)
-    sin_lat = np.sin(lat)
-    n = WGS84_A / np.sqrt(1.0 - WGS84_E2 * sin_lat**2)  # prime-vertical radius of curvature
-    x = (n + h) * np.cos(lat) * np.cos(lon)
-    y = (n + h) * np.cos(lat) * np.sin(lon)
-    z = (n * (1.0 - WGS84_E2) + h) * sin_lat
-    return np.stack(np.broadcast_arrays(x, y, z), axis=-1)
-
-
-def ecef_to_geodetic(ecef: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ECEF (..., 3), m -> (lat_deg, lon_deg, alt_m) on WGS-84.
-
-    Bowring's parametric-latitude iteration: from his closed-form start, three iterations
-    reach machine precision for any point from the earth's centre region out to orbit
-    (the error shrinks by roughly e'^2 ~ 7e-3 squared each step)."""
-    p_ecef = np.asarray(ecef, dtype=float)
-    x, y, z = p_ecef[..., 0], p_ecef[..., 1], p_ecef[..., 2]
-    lon = np.arctan2(y, x)
-    p = np.hypot(x, y)
-    beta = np.arctan2(z * WGS84_A, p * WGS84_B)  # parametric (reduced) latitude, first guess
-    lat = beta
-    for _ in range(4):
-        lat = np.arctan2(
-            z + WGS84_EP2 * WGS84_B * np.sin(beta) ** 3,
-            p - WGS84_E2 * WGS84_A * np.cos(beta) ** 3,
-        )
-        beta = np.arctan2((1.0 - WGS84_F) * np.sin(lat), np.cos(lat))
-    sin_lat, cos_lat = np.sin(lat), np.cos(lat)
-    n = WGS84_A / np.sqrt(1.0 - WGS84_E2 * sin_lat**2)
-    # Height along the normal, written so it stays accurate at both the equator and the poles.
-    h = p * cos_lat + z * sin_lat - WGS84_A**2 / n
-    return np.degrees(lat), np.degrees(lon), h
-
-
-def _ecef_to_ned_matrix(lat0_deg: float, lon0_deg: float) -> np.ndarray:
-    """Rotation taking an ECEF vector to the NED axes at (lat0, lon0); rows are N, E, D."""
-    lat, lon = np.radians(lat0_deg), np.radians(lon0_deg)
-    sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
-    return np.array(
-        [
-            [-sl * co, -sl * so, cl],  # north
-            [-so, co, 0.0],  # east
-            [-cl * co, -cl * so, -sl],  # down
-        ]
-    )
-
-
-def geodetic_to_ned(
-    lat_deg: ArrayLike,
-    lon_deg: ArrayLike,
-    alt_m: ArrayLike,
-    origin_lat_deg: float,
-    origin_lon_deg: float,
-    origin_alt_m: float,
-) -> np.ndarray:
-    """Geodetic point(s) (deg, deg, m above the ellipsoid) -> NED (..., 3), m, in the local
-    tangent plane at the origin (exact, through ECEF)."""
-    d_ecef = geodetic_to_ecef(lat_deg, lon_deg, alt_m) - geodetic_to_ecef(
-        origin_lat_deg, origin_lon_deg, origin_alt_m
-    )
-    return d_ecef @ _ecef_to_ned_matrix(origin_lat_deg, origin_lon_deg).T
-
-
-def ned_to_geodetic(
-    ned: ArrayLike, origin_lat_deg: float, origin_lon_deg: float, origin_alt_m: float
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """NED (..., 3), m, in the local tangent plane at the origin -> (lat_deg, lon_deg, alt_m)."""
-    ecef = np.asarray(ned, dtype=float) @ _ecef_to_ned_matrix(
-        origin_lat_deg, origin_lon_deg
-    ) + geodetic_to_ecef(origin_lat_deg, origin_lon_deg, origin_alt_m)
-    return ecef_to_geodetic(ecef)

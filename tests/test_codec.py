@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from vehicle_sim.codec import FrameDecoder, FrameEncoder, crc16
+from mavwire.codec import FrameDecoder, FrameEncoder, crc16
 
 INT_RANGES = {"int8_t": (-128, 127), "uint8_t": (0, 255), "int16_t": (-32768, 32767),
               "uint16_t": (0, 65535), "int32_t": (-2**31, 2**31 - 1), "uint32_t": (0, 2**32 - 1),
@@ -123,7 +123,7 @@ def test_crc_is_pymavlinks_x25() -> None:
 def test_wire_items_and_indices_match_pymavlinks_fields() -> None:
     """``wire`` gives the payload's struct items; ``wire_index`` finds each field among them
     where pymavlink's decoded message has it, for every message of the dialect."""
-    from vehicle_sim.codec import wire_index
+    from mavwire.codec import wire_index
 
     rng = random.Random(3)
     tx = M.MAVLink(None, srcSystem=255, srcComponent=190)
