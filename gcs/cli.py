@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -180,9 +181,15 @@ def _run_options(p: argparse.ArgumentParser) -> None:
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
 
 
+def cmd_sim(argv: list[str]) -> int:
+    """``formation sim ARGS`` is ``python -m vehicle_sim ARGS``, run in this process's place
+    (same pid, signals and exit code): the station never imports the simulator."""
+    os.execv(sys.executable, [sys.executable, "-m", "vehicle_sim", *argv])
+    return EXIT_USAGE  # not reached
+
+
 def build_parser() -> argparse.ArgumentParser:
     from gcs import relay_cli
-    from vehicle_sim import cli as sim_cli
 
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -193,7 +200,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="the paper's figures from a run folder")
     p.add_argument("run_dir")
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
-    sim_cli.add_arguments(sub.add_parser("sim", help="simulated PX4-like vehicles"))
+    sub.add_parser("sim", add_help=False,
+                   help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
     relay_cli.add_arguments(
         sub.add_parser("relay", help="a lossy, late UDP link in front of a MAVLink endpoint")
     )
@@ -201,12 +209,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sim"]:
+        return cmd_sim(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command == "sim":
-        from vehicle_sim import cli as sim_cli
-
-        return sim_cli.run(args)
     if args.command == "relay":
         from gcs import relay_cli
 
