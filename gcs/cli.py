@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -17,6 +18,7 @@ from types import FrameType
 import numpy as np
 
 EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a command its reader left
 
 
 def _fail(message: str) -> int:
@@ -197,11 +199,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if args.command == "sim":
-        from vehicle_sim import cli as sim_cli
+    from vehicle_sim import cli as sim_cli
 
+    parser = build_parser()
+    args = parser.parse_args(sim_cli.join_signed_values(sys.argv[1:] if argv is None else argv))
+    if args.command == "sim":
         return sim_cli.run(args)
     handlers = {
         "run": cmd_run,
@@ -211,9 +213,17 @@ def main(argv: list[str] | None = None) -> int:
         "schema": cmd_schema,
     }
     try:
-        return handlers[args.command](args)
+        code = handlers[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # The reader went away (`formation check MISSION | head`): stop quietly, as a
+        # command killed by SIGPIPE would, and keep Python's exit flush from failing again.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from gcs.estimation import GeodeticPoint
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
 from gcs.record import RunRecorder
-from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
+from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
 from gcs.station import Law, Progress, Station, StationConfig, StationStop
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -169,6 +169,8 @@ def fly(
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
     except LinkError as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
+    except SimStartError as exc:
+        status, code, reason = "start_failed", EXIT_USAGE, str(exc)
     except KeyboardInterrupt:
         status, code, reason = "interrupted", EXIT_INTERRUPTED, "interrupted"
     finally:

@@ -4,20 +4,41 @@ The runner starts one ``python -m vehicle_sim`` process for all the mission's sp
 vehicles (it steps them as one batch) on free loopback ports, and hands the station the
 matching ``udpin:`` connection strings (MAVLINK.md ports: vehicle i listens on
 listen_base + i and sends to target_base + i).
+
+Start-up does not race: `start_simulator` hands the simulator the write end of a pipe
+(``--ready-fd``, contract in :mod:`vehicle_sim.cli`) and returns only once ``ready`` came back,
+that is once every socket is bound and the compiled code is loaded; the station's discovery
+timeout starts after that. A simulator that dies first is reported by its own error line; one
+that lost a race for its ports is started again on others.
 """
 
 from __future__ import annotations
 
 import contextlib
 import math
+import os
 import random
+import select
 import socket
 import subprocess
 import sys
-from collections.abc import Iterator, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 HOST = "127.0.0.1"
+
+READY_TIMEOUT_S = 180.0
+"""Wall s to wait for ``ready``: generous, a first start compiles the kernels (tens of
+seconds on a loaded machine); later starts load them from the on-disk cache."""
+
+START_ATTEMPTS = 3
+"""Starts tried when the simulator lost a race for its ports to another process."""
+
+
+class SimStartError(Exception):
+    """The simulator did not become ready; the message is one line (its own error if any)."""
 
 
 def _free(port: int) -> bool:
@@ -61,21 +82,95 @@ class SimProcess:
     urls: dict[int, str]
 
     def stop(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(5)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
+        _stop(self.process)
 
     def failure(self) -> str | None:
         """The simulator's last error line if it has exited, else None."""
         if self.process.poll() is None:
             return None
-        err = self.process.stderr.read().decode(errors="replace") if self.process.stderr else ""
-        lines = [line for line in err.splitlines() if line.strip()]
-        return lines[-1] if lines else f"vehicle_sim exited with code {self.process.returncode}"
+        return _last_line(self.process)
+
+
+def _last_line(proc: subprocess.Popen[Any]) -> str:
+    """The simulator's last stderr line after it exited (or its exit code)."""
+    err = proc.stderr.read() if proc.stderr else ""
+    text = err.decode(errors="replace") if isinstance(err, bytes) else err
+    lines = [line for line in text.splitlines() if line.strip()]
+    return lines[-1] if lines else f"vehicle_sim exited with code {proc.returncode}"
+
+
+def _stop(proc: subprocess.Popen[Any]) -> None:
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def wait_ready(proc: subprocess.Popen[Any], ready_fd: int, timeout: float) -> None:
+    """Block until the simulator writes ``ready`` on the pipe ``ready_fd`` (read end).
+
+    Raises SimStartError with the simulator's last error line if it exits first, or after
+    ``timeout`` wall seconds (the process is then stopped)."""
+    deadline = time.monotonic() + timeout
+    got = b""
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            _stop(proc)
+            raise SimStartError(f"vehicle_sim was not ready within {timeout:g} s")
+        readable, _, _ = select.select([ready_fd], [], [], min(left, 1.0))
+        if not readable:
+            continue
+        chunk = os.read(ready_fd, 64)
+        if not chunk:  # end of file: the simulator closed the pipe without a word, or died
+            try:
+                proc.wait(5)
+            except subprocess.TimeoutExpired:
+                _stop(proc)
+            raise SimStartError(_last_line(proc))
+        got += chunk
+        if got.startswith(b"ready"):
+            return
+
+
+def start_simulator(
+    args: Sequence[str],
+    timeout: float = READY_TIMEOUT_S,
+    stdout: int | None = subprocess.DEVNULL,
+    text: bool = False,
+    ports: Callable[[], Sequence[str]] | None = None,
+) -> subprocess.Popen[Any]:
+    """``python -m vehicle_sim ARGS`` once it is ready (sockets bound, code loaded).
+
+    ``ports``, if given, returns fresh port options for each attempt (appended to ``args``):
+    a start that failed because a port was taken meanwhile is retried on others. Raises
+    SimStartError (one line) if the simulator cannot start."""
+    for attempt in range(START_ATTEMPTS):
+        read_end, write_end = os.pipe()
+        cmd = [sys.executable, "-m", "vehicle_sim", *args, *(ports() if ports else ()),
+               "--ready-fd", str(write_end)]  # fmt: skip
+        try:
+            proc = subprocess.Popen(
+                cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=subprocess.PIPE,
+                pass_fds=(write_end,), text=text,
+            )  # fmt: skip
+        finally:
+            os.close(write_end)  # the child holds its own copy: EOF once it closes or dies
+        try:
+            wait_ready(proc, read_end, timeout)
+            return proc
+        except SimStartError as exc:
+            if ports is None or "already in use" not in str(exc) or attempt == START_ATTEMPTS - 1:
+                raise
+        except BaseException:
+            _stop(proc)
+            raise
+        finally:
+            os.close(read_end)
+    raise AssertionError("unreachable")
 
 
 def spawn_arguments(vehicles: Sequence[SpawnedVehicle]) -> str:
@@ -96,25 +191,25 @@ def spawn_vehicles(
     params: dict[str, float],
     distinct_origins: bool = False,
 ) -> Iterator[SimProcess]:
-    """Start vehicle_sim for ``vehicles`` and always stop it afterwards."""
+    """Start vehicle_sim for ``vehicles``, wait until it is ready, always stop it afterwards.
+
+    Raises SimStartError (one line) if it cannot start."""
     n = len(vehicles)
-    listen = free_port_range(n)
-    target = free_port_range(n, avoid=[range(listen, listen + n)])
-    cmd = [
-        sys.executable,
-        "-m",
-        "vehicle_sim",
+    chosen: list[int] = []
+
+    def ports() -> list[str]:
+        listen = free_port_range(n)
+        target = free_port_range(n, avoid=[range(listen, listen + n)])
+        chosen[:] = [listen, target]
+        return ["--listen-base", str(listen), "--target-base", str(target)]
+
+    args = [
         "--count",
         str(n),
         "--sysids",
         ",".join(str(v.sysid) for v in vehicles),
-        "--listen-base",
-        str(listen),
-        "--target-base",
-        str(target),
         f"--spawn={spawn_arguments(vehicles)}",  # '=': poses may start with '-'
-        "--home",
-        ",".join(f"{h:.7f}" for h in home),
+        "--home=" + ",".join(f"{h:.7f}" for h in home),
         "--clock",
         clock,
         "--speed",
@@ -122,12 +217,11 @@ def spawn_vehicles(
         "--quiet",
     ]
     if distinct_origins:
-        cmd.append("--distinct-origins")
+        args.append("--distinct-origins")
     for name, value in params.items():
-        cmd += ["--param", f"{name}={value:g}"]
-    proc = subprocess.Popen(
-        cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    )
+        args += ["--param", f"{name}={value:g}"]
+    proc = start_simulator(args, ports=ports)
+    target = chosen[1]
     sim = SimProcess(proc, {v.sysid: f"udpin:{HOST}:{target + k}" for k, v in enumerate(vehicles)})
     try:
         yield sim

@@ -7,7 +7,9 @@
         sim.target_ports               # ports the vehicles send to (the station side)
 
 The context manager finds two free consecutive port ranges (tests run in parallel), starts
-the simulator, waits for its start-up line and always stops it (SIGTERM, then SIGKILL).
+the simulator through `gcs.sitl.start_simulator` (the same ``--ready-fd`` contract as
+``formation run``: it returns once the simulator wrote ``ready``) and always stops it
+(SIGTERM, then SIGKILL).
 ``LockstepDriver`` plays the clock master for lockstep tests.
 """
 
@@ -15,7 +17,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import select
 import subprocess
 import sys
 import time
@@ -27,11 +28,10 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.sitl import HOST, free_port_range
+from gcs.sitl import HOST, free_port_range, start_simulator
 
 STATION_SYSID = 255
 STATION_COMPID = 190
-START_TIMEOUT_S = 20.0
 
 
 @dataclass
@@ -86,47 +86,22 @@ def sim_command(count: int, listen_base: int, target_base: int, clock: str,
 def spawn_vehicles(
     count: int = 1, clock: str = "realtime", extra_args: Sequence[str] = ()
 ) -> Iterator[Sim]:
-    """Start the simulator with ``count`` vehicles; always stopped on exit.
+    """Start the simulator with ``count`` vehicles once it is ready; always stopped on exit."""
+    chosen: list[int] = []
 
-    ``--quiet`` is dropped from ``extra_args``: the start-up line is how readiness is known."""
-    extra_args = [a for a in extra_args if a != "--quiet"]
-    for _attempt in range(3):
+    def ports() -> list[str]:
         listen = free_port_range(count)
         target = free_port_range(count, avoid=[range(listen, listen + count)])
-        proc = subprocess.Popen(
-            sim_command(count, listen, target, clock, extra_args),
-            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        sim = Sim(proc, listen, target, count)
-        try:
-            line = _wait_ready(proc)
-        except BaseException:
-            sim.stop()
-            raise
-        if line is not None:
-            break
-        code, err = sim.stop()
-        if "already in use" not in err:  # lost a race for the ports: try others
-            raise RuntimeError(f"vehicle_sim did not start (exit {code}): {err.strip()}")
-    else:
-        raise RuntimeError("vehicle_sim: no free ports after 3 attempts")
+        chosen[:] = [listen, target]
+        return ["--listen-base", str(listen), "--target-base", str(target)]
+
+    proc = start_simulator(["--count", str(count), "--clock", clock, *extra_args],
+                           stdout=subprocess.PIPE, text=True, ports=ports)
+    sim = Sim(proc, chosen[0], chosen[1], count)
     try:
         yield sim
     finally:
         sim.stop()
-
-
-def _wait_ready(proc: subprocess.Popen[str]) -> str | None:
-    """The start-up line, or None if the process exited first."""
-    assert proc.stdout is not None
-    deadline = time.monotonic() + START_TIMEOUT_S
-    while time.monotonic() < deadline:
-        ready, _, _ = select.select([proc.stdout], [], [], 0.1)
-        if ready:
-            line = proc.stdout.readline()
-            return line if line else None  # "" is EOF: the process ended
-        if proc.poll() is not None:
-            return None
-    raise TimeoutError(f"vehicle_sim printed no start-up line in {START_TIMEOUT_S} s")
 
 
 def wait_message(conn: mavutil.mavudp, kind: str | Sequence[str], timeout: float = 3.0,

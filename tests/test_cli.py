@@ -54,3 +54,37 @@ def test_check_prints_graph_and_eigenvalues() -> None:
     assert proc.returncode == 0, proc.stderr
     assert "Laplacian (8):" in proc.stdout
     assert "-0.5000+0.8660j" in proc.stdout
+
+
+def test_check_into_a_closed_pipe_ends_quietly() -> None:
+    """`formation check MISSION | head`: the reader leaves before the output is written (its
+    end is closed before the command even starts); no BrokenPipeError traceback."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.test_flight import ROOT
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "gcs.cli", "check", str(MISSIONS / "swarm25.yaml")],
+            stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120, cwd=ROOT)
+    finally:
+        os.close(write_end)
+    assert proc.stderr == ""
+    assert proc.returncode == 141  # as a command ended by SIGPIPE
+
+
+def test_the_readme_test_command_is_one_line_and_what_ci_runs() -> None:
+    from tests.test_flight import ROOT
+
+    readme = (ROOT / "README.md").read_text()
+    section = readme.split("## Test (one command)", 1)[1].split("```sh\n", 1)[1]
+    block = section.split("```", 1)[0].strip().splitlines()
+    assert len(block) == 1, block
+    command = block[0]
+    assert 'pip install -e ".[test]"' in command and command.endswith("python -m pytest -q")
+    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert command in ci

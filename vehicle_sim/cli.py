@@ -3,13 +3,26 @@
 Vehicle i (0-based) is sysid ``sysid_base + i`` (or the i-th of ``--sysids``), listens on
 host:(listen_base + i) and sends to host:(target_base + i), as PX4 SITL multi-vehicle does.
 Mistakes a user can make end in one line on stderr and exit code 2.
+
+Readiness (``--ready-fd FD``): once every socket is bound, the compiled code is loaded and the
+signal handlers are in place, the simulator writes the line ``ready`` to file descriptor FD
+and closes it; from then on it answers. If it cannot start it exits with its one error line
+on stderr and FD is closed having received nothing (the reader sees end of file). A parent
+passes the write end of a pipe (``subprocess.Popen(..., pass_fds=[w])``) and waits for the
+line: `gcs.sitl.start_simulator` does, for ``formation run`` and the tests alike.
+
+Values that start with a minus sign (``--spawn -1,2,0,0``, ``--home -33.9,151.2,20``) are
+read as values, not as options.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import math
+import os
+import re
 import sys
 from collections.abc import Sequence
 
@@ -50,6 +63,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--speed", type=float, default=1.0,
                         help="realtime speed-up factor (vehicle time / wall time)")
     parser.add_argument("--quiet", action="store_true", help="no start-up line")
+    parser.add_argument("--ready-fd", type=int, default=None, metavar="FD",
+                        help="write 'ready' to this file descriptor once answering, then "
+                             "close it (nothing is written if the start fails)")
     parser.add_argument("--signing-key", default=None, metavar="KEY",
                         help="MAVLink 2 signing: 64 hex digits, or a passphrase (its SHA-256)")
 
@@ -164,6 +180,40 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     )
 
 
+def _signal_ready(fd: int) -> None:
+    """The readiness line on ``fd`` (module docstring); a parent that went away is no error."""
+    try:
+        os.write(fd, b"ready\n")
+    except OSError:
+        pass
+    finally:
+        with contextlib.suppress(OSError):
+            os.close(fd)
+
+
+#: Options whose values may start with a minus sign (coordinates, NED poses).
+SIGNED_VALUE_OPTIONS = frozenset({"--spawn", "--home"})
+_SIGNED_VALUE = re.compile(r"^-[\d.]")
+
+
+def join_signed_values(argv: Sequence[str], options: frozenset[str] = SIGNED_VALUE_OPTIONS
+                       ) -> list[str]:
+    """``--spawn -1,2,0,0`` as ``--spawn=-1,2,0,0``: argparse takes a value that starts with
+    '-' and is not a plain number for an option, and refuses it."""
+    out: list[str] = []
+    items = list(argv)
+    k = 0
+    while k < len(items):
+        item = items[k]
+        if item in options and k + 1 < len(items) and _SIGNED_VALUE.match(items[k + 1]):
+            out.append(f"{item}={items[k + 1]}")
+            k += 2
+            continue
+        out.append(item)
+        k += 1
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the simulator until SIGINT/SIGTERM; 0 on a clean stop, 2 on a usage error."""
     try:
@@ -174,6 +224,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"vehicle_sim: {e}", file=sys.stderr)
         return EXIT_USAGE
     sim.install_signal_handlers()
+    if args.ready_fd is not None:
+        _signal_ready(args.ready_fd)
     if not config.quiet:
         last = config.count - 1
         print(f"vehicle_sim: {config.count} vehicles ready, {config.clock} clock, listening "
@@ -197,4 +249,4 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _Parser(prog="python -m vehicle_sim",
                      description="Simulated PX4-like quad-rotors speaking MAVLink over UDP.")
     add_arguments(parser)
-    return run(parser.parse_args(argv))
+    return run(parser.parse_args(join_signed_values(sys.argv[1:] if argv is None else argv)))

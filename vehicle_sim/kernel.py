@@ -25,7 +25,11 @@ import math
 import numba
 import numpy as np
 
-_CACHE = True  # compiled code is cached beside this file, so only the first run compiles
+from vehicle_sim.jit_cache import disk_cache_available
+
+# Compiled code is cached on disk (beside this file, or numba's user cache directory), so
+# only a first start compiles; where no cache directory is writable it compiles in memory.
+_CACHE = disk_cache_available(__file__)
 
 
 @numba.njit(cache=_CACHE)
