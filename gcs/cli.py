@@ -18,6 +18,7 @@ from types import FrameType
 import numpy as np
 
 EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a command its reader left
 
 
 def _fail(message: str) -> int:
@@ -226,9 +227,17 @@ def main(argv: list[str] | None = None) -> int:
         "schema": cmd_schema,
     }
     try:
-        return handlers[args.command](args)
+        code = handlers[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # The reader went away (`formation check MISSION | head`): stop quietly, as a
+        # command killed by SIGPIPE would, and keep Python's exit flush from failing again.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":
