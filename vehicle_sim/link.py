@@ -35,6 +35,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.codec import FrameDecoder, encoder, wire_index
+from mavwire.signing import guard, timestamp_now
 from vehicle_sim.autopilot import Autopilot, custom_mode
 from vehicle_sim.parameters import ParamTable
 from vehicle_sim.telemetry import DATA_STREAM_GROUPS, StreamSchedule
@@ -49,8 +50,6 @@ MAX_DATAGRAM = 1472
 """Largest datagram sent, bytes: an Ethernet MTU (1500) less the IPv4 and UDP headers."""
 PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL
 UNSIGNED_ALLOWED = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
-SIGNING_EPOCH_US = 1_420_070_400_000_000
-"""2015-01-01T00:00:00Z in Unix µs: the origin of MAVLink 2 signing timestamps (10 µs units)."""
 _FAST_INPUT = FrameDecoder([M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SYSTEM_TIME,
                             M.MAVLINK_MSG_ID_HEARTBEAT])
 """What a station sends every vehicle at the stream rate (and its heartbeat)."""
@@ -142,18 +141,19 @@ class VehicleLink:
     def enable_signing(self, key: bytes, unix_us: int) -> None:
         """Sign everything sent with ``key`` (32 bytes); accept only signed input (but
         HEARTBEAT and RADIO_STATUS). Outgoing timestamps start at ``unix_us``."""
+        guard(self.codec)  # pymavlink's own check lets a forged frame move the replay window
         signing = self.codec.signing
         signing.secret_key = key
         signing.sign_outgoing = True
         signing.link_id = 0
-        signing.timestamp = max(0, (unix_us - SIGNING_EPOCH_US) // 10)
+        signing.timestamp = timestamp_now(unix_us)
         signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
 
     def signing_clock(self, unix_us: int) -> None:
         """Move the outgoing signing timestamp up to ``unix_us`` (never back)."""
         signing = self.codec.signing
         if signing.secret_key is not None and unix_us > 0:
-            signing.timestamp = max(signing.timestamp, (unix_us - SIGNING_EPOCH_US) // 10)
+            signing.timestamp = max(signing.timestamp, timestamp_now(unix_us))
 
     # -- output ------------------------------------------------------------------------------
     def send(self, msg: mavlink.MAVLink_message) -> None:
