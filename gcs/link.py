@@ -7,6 +7,12 @@ caller-supplied ``on_idle`` hook runs while waiting so that setpoint streams kee
 
 Telemetry is kept as the latest message of each type per vehicle (bounded memory), with the
 vehicle's own timestamp (``time_boot_ms``), never the station's receive time.
+
+Fast path: on an unsigned UDP link each datagram is read whole and the vehicle's telemetry
+streams are decoded by `mavwire.stream` into records (the same attribute names and types as
+pymavlink's messages, a fraction of the cost); every other frame still goes through
+pymavlink's parser. Setpoints and grants are framed by `mavwire.codec` on the link's own
+sequence numbers. Everything received and sent, either way, goes to the telemetry log.
 """
 
 from __future__ import annotations
@@ -15,7 +21,7 @@ import os
 import select
 import struct
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -25,6 +31,9 @@ import contextlib
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
+
+from mavwire.codec import FrameEncoder, encoder
+from mavwire.stream import Record, TelemetryDecoder
 
 STATION_SYSID = 255
 STATION_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
@@ -38,6 +47,15 @@ INT_PARAM_TYPES = {
     mavlink.MAV_PARAM_TYPE_UINT32,
     mavlink.MAV_PARAM_TYPE_INT32,
 }
+
+
+_TELEMETRY = TelemetryDecoder()
+_SET_ATTITUDE_TARGET = encoder(mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
+_SYSTEM_TIME = encoder(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
+_HEARTBEAT = encoder(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
+
+Message = mavlink.MAVLink_message | Record
+"""What a link hands on: pymavlink's message, or a fast-path record with the same fields."""
 
 
 class LinkError(RuntimeError):
@@ -65,11 +83,14 @@ class LinkStats:
 
 @dataclass
 class VehicleLink:
-    """One vehicle's connection (pymavlink connection string) and its latest telemetry."""
+    """One vehicle's connection (pymavlink connection string) and its latest telemetry.
+
+    ``fast`` False sends and reads everything through pymavlink (for comparison)."""
 
     sysid: int
     url: str
     sink: FrameSink | None = None
+    fast: bool = True
     latest: dict[str, Any] = field(default_factory=dict)
     stats: LinkStats = field(default_factory=LinkStats)
     statustext: list[str] = field(default_factory=list)
@@ -106,33 +127,111 @@ class VehicleLink:
         if self.sink is not None:
             self.sink.write(bytes(msg.get_msgbuf()))
 
-    def poll(self) -> list[mavlink.MAVLink_message]:
+    def poll(self) -> list[Message]:
         """Read everything pending; keep the latest message of each type from our vehicle."""
-        out: list[mavlink.MAVLink_message] = []
+        out: list[Message] = []
+        conn = self.conn
+        if not (self.fast and isinstance(conn, mavutil.mavudp)
+                and conn.mav.signing.secret_key is None):
+            while True:
+                try:
+                    msg = conn.recv_msg()
+                except (OSError, ConnectionError):
+                    break
+                if msg is None:
+                    break
+                self._take(msg, out)
+            return out
+        records: list[Record] = []
+        frames: list[bytes] = []
+        others: list[bytes] = []
         while True:
             try:
-                msg = self.conn.recv_msg()
+                data = conn.recv()  # one datagram; pymavlink keeps its peer bookkeeping
             except (OSError, ConnectionError):
                 break
-            if msg is None:
+            if not data:
                 break
-            if msg.get_type() == "BAD_DATA":
-                self.stats.bad += 1
-                continue
-            if msg.get_srcSystem() != self.sysid:
+            if conn.first_byte:
+                conn.auto_mavlink_version(data)
+            self.stats.bad += _TELEMETRY.datagram(data, records, frames, others)
+        sink, sysid, latest = self.sink, self.sysid, self.latest
+        for rec, frame in zip(records, frames, strict=True):
+            if rec[5] != sysid:  # source system
                 continue
             self.stats.rx += 1
-            if self.sink is not None:
-                self.sink.write(bytes(msg.get_msgbuf()))
-            kind = msg.get_type()
-            self.latest[kind] = msg
-            if kind == "HEARTBEAT" and msg.get_srcComponent() == VEHICLE_COMPID:
+            if sink is not None:
+                sink.write(frame)
+            kind = rec._type
+            latest[kind] = rec
+            if kind == "HEARTBEAT" and rec[6] == VEHICLE_COMPID:
                 self.last_heartbeat_wall = time.monotonic()
-            elif kind == "STATUSTEXT":
-                self.statustext.append(msg.text)
-                del self.statustext[:-50]
-            out.append(msg)
+            out.append(rec)
+        for frame in others:
+            for msg in conn.mav.parse_buffer(frame) or ():
+                conn.post_message(msg)
+                self._take(msg, out)
         return out
+
+    def _take(self, msg: mavlink.MAVLink_message, out: list[Message]) -> None:
+        """Count, log and keep one message from pymavlink's parser."""
+        if msg.get_type() == "BAD_DATA":
+            self.stats.bad += 1
+            return
+        if msg.get_srcSystem() != self.sysid:
+            return
+        self.stats.rx += 1
+        if self.sink is not None:
+            self.sink.write(bytes(msg.get_msgbuf()))
+        kind = msg.get_type()
+        self.latest[kind] = msg
+        if kind == "HEARTBEAT" and msg.get_srcComponent() == VEHICLE_COMPID:
+            self.last_heartbeat_wall = time.monotonic()
+        elif kind == "STATUSTEXT":
+            self.statustext.append(msg.text)
+            del self.statustext[:-50]
+        out.append(msg)
+
+    # -- sending ----------------------------------------------------------------------------
+
+    def send_fields(self, enc: FrameEncoder, fields: Sequence[Any]) -> None:
+        """Send one message of ``enc``'s type from its field values (constructor order), framed
+        by the lean encoder on pymavlink's sequence numbers; through pymavlink itself when the
+        link signs (or is not ``fast``)."""
+        mav = self.conn.mav
+        if not self.fast or mav.signing.sign_outgoing:
+            mav.send(enc.message(fields))  # counted and logged by _on_send
+            return
+        frame = enc.frame(mav.seq, mav.srcSystem, mav.srcComponent, fields)
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(frame)
+        self.conn.write(frame)
+        self.stats.tx += 1
+        if self.sink is not None:
+            self.sink.write(frame)
+
+    def send_attitude_target(
+        self,
+        time_boot_ms: int,
+        target_system: int,
+        target_component: int,
+        type_mask: int,
+        q: Sequence[float],
+        body_roll_rate: float,
+        body_pitch_rate: float,
+        body_yaw_rate: float,
+        thrust: float,
+    ) -> None:
+        """SET_ATTITUDE_TARGET, with the arguments of pymavlink's ``set_attitude_target_send``
+        (q (w, x, y, z) FRD->NED, body rates rad/s FRD, normalised thrust)."""
+        self.send_fields(_SET_ATTITUDE_TARGET, (
+            time_boot_ms, target_system, target_component, type_mask, q,
+            body_roll_rate, body_pitch_rate, body_yaw_rate, thrust))
+
+    def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
+        """SYSTEM_TIME (in lockstep, the grant to run to ``time_boot_ms``)."""
+        self.send_fields(_SYSTEM_TIME, (time_unix_usec, time_boot_ms))
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
@@ -142,16 +241,18 @@ class VehicleLink:
 class Network:
     """All the station's links, keyed by the vehicles' system ids."""
 
-    def __init__(self, urls: dict[int, str], sink: FrameSink | None = None) -> None:
+    def __init__(
+        self, urls: dict[int, str], sink: FrameSink | None = None, fast: bool = True
+    ) -> None:
         self.links: dict[int, VehicleLink] = {}
         try:
             for sysid, url in urls.items():
-                self.links[sysid] = VehicleLink(sysid, url, sink)
+                self.links[sysid] = VehicleLink(sysid, url, sink, fast=fast)
         except LinkError:
             self.close()
             raise
         self.on_idle: Callable[[], None] | None = None
-        self.on_message: Callable[[int, mavlink.MAVLink_message], None] | None = None
+        self.on_message: Callable[[int, Message], None] | None = None
         self._next_heartbeat = 0.0
 
     def __getitem__(self, sysid: int) -> VehicleLink:
@@ -183,9 +284,8 @@ class Network:
             return
         self._next_heartbeat = now + 1.0
         for link in self.links.values():
-            link.mav.heartbeat_send(
-                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
-            )
+            link.send_fields(_HEARTBEAT, (mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0,
+                                          0, mavlink.MAV_STATE_ACTIVE, 3))
 
     def wait_for(
         self, done: Callable[[], bool], timeout: float, poll_interval: float = 0.002

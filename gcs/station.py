@@ -278,7 +278,7 @@ class Station:
             link = self.net.links[sysid]
             lp = link.latest.get("LOCAL_POSITION_NED")
             q, rates = target.q, target.body_rates
-            link.mav.set_attitude_target_send(
+            link.send_attitude_target(
                 lp.time_boot_ms if lp is not None else 0,
                 sysid,
                 1,
