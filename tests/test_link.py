@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import socket
 import time
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.autopilots import Px4
-from gcs.link import LinkError, Network, decode_param, encode_param
+from gcs.link import LinkError, Network, VehicleLink, decode_param, encode_param
 from gcs.sitl import free_port_range
 from tests.simproc import spawn_vehicles
 
@@ -90,3 +91,103 @@ def test_px4_integer_parameters_round_trip_bytewise() -> None:
         wire = encode_param(value, mavlink.MAV_PARAM_TYPE_INT32, True)
         assert decode_param(wire, mavlink.MAV_PARAM_TYPE_INT32, True) == value
     assert decode_param(0.37, mavlink.MAV_PARAM_TYPE_REAL32, True) == pytest.approx(0.37)
+
+
+class FrameList:
+    """A telemetry-log sink that keeps the frames."""
+
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, frame: bytes, t_unix: float | None = None) -> None:
+        self.frames.append(bytes(frame))
+
+
+def _udp_pair() -> tuple[socket.socket, int]:
+    """A raw UDP socket bound to a free loopback port, and that port."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(2.0)
+    return sock, sock.getsockname()[1]
+
+
+def _feed(fast: bool) -> tuple[VehicleLink, FrameList, list[str], list[bytes]]:
+    """Crafted datagrams from vehicle 3 (and one from vehicle 9) into a station link."""
+    port = free_port_range(1)
+    sink = FrameList()
+    link = VehicleLink(3, f"udpin:127.0.0.1:{port}", sink, fast=fast)
+    tx = mavlink.MAVLink(None, srcSystem=3, srcComponent=1)
+    other = mavlink.MAVLink(None, srcSystem=9, srcComponent=1)
+    good = [
+        mavlink.MAVLink_local_position_ned_message(1220, 1.0, 2.0, -3.0, 0.1, 0.2, 0.3),
+        mavlink.MAVLink_attitude_message(1220, 0.1, -0.2, 0.3, 0.0, 0.0, 0.01),
+        mavlink.MAVLink_highres_imu_message(1220000, 0.1, 0.2, -9.8, 0, 0, 0, 0, 0, 0, 1013.0,
+                                            0, 488.0, 20.0, 7, 0),
+        mavlink.MAVLink_statustext_message(6, b"Takeoff detected"),
+        mavlink.MAVLink_heartbeat_message(2, 12, 129, 6 << 16, 4, 3),
+        mavlink.MAVLink_system_time_message(1767225601220000, 1220),
+    ]
+    frames = [bytes(m.pack(tx)) for m in good]
+    corrupt = bytearray(frames[0])
+    corrupt[15] ^= 0x10
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        datagrams = [
+            b"".join(frames[:4]),  # several frames, fast and not, in one datagram
+            frames[4] + frames[5],
+            bytes(mavlink.MAVLink_attitude_message(9, 9, 9, 9, 9, 9, 9).pack(other)),
+            bytes(corrupt),
+            frames[1][:-4],  # cut short
+        ]
+        for d in datagrams:
+            sender.sendto(d, ("127.0.0.1", port))
+        time.sleep(0.2)
+        got = link.poll()
+    finally:
+        sender.close()
+        link.close()
+    return link, sink, [m.get_type() for m in got], frames
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_a_link_keeps_counts_and_logs_what_pymavlink_would(fast: bool) -> None:
+    link, sink, kinds, frames = _feed(fast)
+    assert sorted(kinds) == sorted(["LOCAL_POSITION_NED", "ATTITUDE", "HIGHRES_IMU",
+                                    "STATUSTEXT", "HEARTBEAT", "SYSTEM_TIME"])
+    lp, att = link.latest["LOCAL_POSITION_NED"], link.latest["ATTITUDE"]
+    assert (lp.time_boot_ms, lp.x, lp.z) == (1220, 1.0, -3.0)
+    assert att.pitch == pytest.approx(-0.2) and att.time_boot_ms == 1220  # not vehicle 9's
+    assert link.latest["HIGHRES_IMU"].zacc == pytest.approx(-9.8)
+    assert link.latest["SYSTEM_TIME"].time_boot_ms == 1220
+    assert link.latest["HEARTBEAT"].custom_mode == 6 << 16
+    assert link.last_heartbeat_wall is not None and link.statustext == ["Takeoff detected"]
+    # The bad CRC, and the cut frame: pymavlink's parser keeps that one waiting for the rest
+    # of it (which over UDP never comes), the datagram reader counts it.
+    assert link.stats.rx == 6 and link.stats.bad == (2 if fast else 1)
+    assert sorted(sink.frames) == sorted(frames)  # every frame of ours, as received
+
+
+def test_fast_and_pymavlink_links_frame_the_same_bytes() -> None:
+    rx, port = _udp_pair()
+    sent: dict[bool, list[bytes]] = {}
+    try:
+        for fast in (True, False):
+            sink = FrameList()
+            link = VehicleLink(2, f"udpout:127.0.0.1:{port}", sink, fast=fast)
+            try:
+                link.send_attitude_target(4020, 2, 1, 0, [0.99, 0.01, -0.02, 0.1],
+                                          0.01, -0.02, 0.03, 0.58)
+                link.send_system_time(1767225604040000, 4040)
+                link.send_attitude_target(4040, 2, 1, 7, [1.0, 0.0, 0.0, 0.0], 0, 0, 0, 0.0)
+                sent[fast] = [rx.recv(300) for _ in range(3)]
+                assert sink.frames == sent[fast] and link.stats.tx == 3
+            finally:
+                link.close()
+    finally:
+        rx.close()
+    assert sent[True] == sent[False]
+    parsed = mavlink.MAVLink(None, 1, 1).parse_buffer(b"".join(sent[True]))
+    assert [m.get_type() for m in parsed] == ["SET_ATTITUDE_TARGET", "SYSTEM_TIME",
+                                              "SET_ATTITUDE_TARGET"]
+    assert [m.get_seq() for m in parsed] == [0, 1, 2]
+    assert parsed[0].thrust == pytest.approx(0.58) and parsed[1].time_boot_ms == 4040
