@@ -1,4 +1,4 @@
-"""The `formation` command: run, check, plot, sim, gcs, schema.
+"""The `formation` command: run, check, plot, sim, gcs, schema, relay.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -18,6 +18,7 @@ from types import FrameType
 import numpy as np
 
 EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a command its reader left
 
 
 def _fail(message: str) -> int:
@@ -189,6 +190,8 @@ def cmd_sim(argv: list[str]) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from gcs import relay_cli
+
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     _run_options(sub.add_parser("run", help="spawn vehicles, fly a mission, write its record"))
@@ -200,6 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
     sub.add_parser("sim", add_help=False,
                    help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
+    relay_cli.add_arguments(
+        sub.add_parser("relay", help="a lossy, late UDP link in front of a MAVLink endpoint")
+    )
     return parser
 
 
@@ -209,6 +215,10 @@ def main(argv: list[str] | None = None) -> int:
         return cmd_sim(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command == "relay":
+        from gcs import relay_cli
+
+        return relay_cli.run(args)
     handlers = {
         "run": cmd_run,
         "gcs": lambda a: cmd_run(a, station_only=True),
@@ -217,9 +227,17 @@ def main(argv: list[str] | None = None) -> int:
         "schema": cmd_schema,
     }
     try:
-        return handlers[args.command](args)
+        code = handlers[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # The reader went away (`formation check MISSION | head`): stop quietly, as a
+        # command killed by SIGPIPE would, and keep Python's exit flush from failing again.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":
