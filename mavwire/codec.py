@@ -24,7 +24,6 @@ import inspect
 import os
 import struct
 from collections.abc import Callable, Iterable, Sequence
-from operator import itemgetter
 from typing import Any
 
 os.environ["MAVLINK20"] = "1"
@@ -35,6 +34,7 @@ M = mavlink
 MAGIC_V2 = 0xFD
 HEADER = struct.Struct("<BBBBBBBHB")
 """The 10 header bytes: magic, length, incompat, compat, seq, sysid, compid, id low 16, high 8."""
+_HEAD = struct.Struct("<BBBBBBHB")  # the header after the magic byte
 _CRC = struct.Struct("<H")
 
 
@@ -63,11 +63,15 @@ class FrameEncoder:
         params = list(inspect.signature(msg_class.__init__).parameters.values())[1:]
         self._defaults = tuple(p.default for p in params)
         self._count = len(names)
-        # Wire position j holds constructor field order[j], spread over lengths[j] items.
-        self._layout = [(names.index(name), length) for name, length in
-                        zip(msg_class.ordered_fieldnames, msg_class.lengths, strict=True)]
-        self._flat = all(length == 1 for _, length in self._layout) and self._count > 1
-        self._pick = itemgetter(*[c for c, _ in self._layout])
+        # Wire position j holds constructor field c_j, spread over length_j struct items. One
+        # generated expression packs them all (a loop over the layout costs more than the
+        # packing itself).
+        args = []
+        for name, length in zip(msg_class.ordered_fieldnames, msg_class.lengths, strict=True):
+            c = names.index(name)
+            args.extend([f"f[{c}]"] if length == 1 else [f"f[{c}][{k}]" for k in range(length)])
+        self._pack: Callable[[Sequence[Any]], bytes] = eval(
+            f"lambda pack: lambda f: pack({', '.join(args)})")(self._struct.pack)
 
     def _complete(self, fields: Sequence[Any]) -> Sequence[Any]:
         if len(fields) == self._count:
@@ -76,23 +80,15 @@ class FrameEncoder:
 
     def payload(self, fields: Sequence[Any]) -> bytes:
         """The full (untruncated) payload of ``fields``."""
-        f = self._complete(fields)
-        if self._flat:
-            return self._struct.pack(*self._pick(f))
-        items: list[Any] = []
-        for c, length in self._layout:
-            if length == 1:
-                items.append(f[c])
-            else:
-                items.extend(f[c][:length])
-        return self._struct.pack(*items)
+        return self._pack(self._complete(fields))
 
     def frame(self, seq: int, sysid: int, compid: int, fields: Sequence[Any]) -> bytes:
         """One unsigned MAVLink 2 frame with sequence ``seq`` from ``sysid``/``compid``."""
-        payload = self.payload(fields).rstrip(b"\x00") or b"\x00"
-        body = HEADER.pack(MAGIC_V2, len(payload), 0, 0, seq, sysid, compid,
-                           self._id_low, self._id_high) + payload
-        return body + _CRC.pack(crc16(body[1:] + self._crc_extra))
+        f = fields if len(fields) == self._count else self._complete(fields)
+        payload = self._pack(f).rstrip(b"\x00") or b"\x00"
+        core = _HEAD.pack(len(payload), 0, 0, seq, sysid, compid, self._id_low,
+                               self._id_high) + payload
+        return b"\xfd" + core + _CRC.pack(crc16(core + self._crc_extra))
 
     def message(self, fields: Sequence[Any]) -> mavlink.MAVLink_message:
         """The pymavlink message object of ``fields`` (for signed links and callers that
