@@ -1,0 +1,308 @@
+"""The paper's laws, leader tracking (17) and time-varying formation (23), for the whole
+fleet in one pass per tick.
+
+Rows are agents in the graph's evaluation order (`FormationGraph.order()`, the leader first).
+A follower's law needs its neighbours' acceleration and jerk of this tick, so the graph is
+walked level by level: level 0 is the leader, and each next level is the longest run of the
+order whose agents read only agents of earlier levels; within a level every edge (R_j R_i)
+and every agent is computed at once, as arrays. An agent that reads one later in the order
+(followers on a cycle) gets that one's values of the previous tick, as the per-agent path
+does (zero before the first tick).
+
+`gcs.control` keeps the per-agent classes (`LeaderTracking`, `FollowerFormation`,
+`MeasuredDerivatives`): they are the readable reference, and `tests/test_fleet.py` checks
+this pass against them to 1e-12. `FormationFleet` is built from them and reads their
+trajectory, labels and gains; it keeps its own yaw-unwrapping memory.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from gcs.control import FollowerFormation, LeaderTracking
+from gcs.trajectory import unwrap
+
+TWO_PI = 2.0 * math.pi
+
+
+@dataclass(frozen=True)
+class FleetState:
+    """What the station knows of every agent, one row each, ENU world (AgentState by rows)."""
+
+    position: np.ndarray
+    """(N, 3) xi_i, m."""
+    velocity: np.ndarray
+    """(N, 3) xi_i', m/s."""
+    yaw: np.ndarray
+    """(N,) psi_i, rad, counter-clockwise from east."""
+    yaw_rate: np.ndarray
+    """(N,) psi_i', rad/s."""
+    acceleration: np.ndarray
+    """(N, 3) xi_i'' as measured, m/s^2; a row of NaN where unknown (then r_i' assumes
+    xi_i'' = r_i (7), see `AgentState.acceleration`)."""
+
+    def own_acceleration(self, rows: slice, r: np.ndarray) -> np.ndarray:
+        """xi_i'' for r_i' on `rows`: the measured one where known, else r_i."""
+        a = self.acceleration[rows]
+        return np.where(np.isnan(a), r, a)
+
+
+@dataclass(frozen=True)
+class FleetCommand:
+    """The laws' output for every agent (Command by rows)."""
+
+    r: np.ndarray
+    """(N, 3) auxiliary acceleration r_i, ENU, m/s^2."""
+    r_dot: np.ndarray
+    """(N, 3) r_i', m/s^3."""
+    yaw: np.ndarray
+    """(N,) psi_id, rad, unwrapped."""
+    yaw_rate: np.ndarray
+    """(N,) psi_id', rad/s."""
+    yaw_acceleration: np.ndarray
+    """(N,) psi_id'', rad/s^2."""
+    yaw_jerk: np.ndarray
+    """(N,) psi_id''', rad/s^3."""
+    error: np.ndarray
+    """(N, 3) e_i of (35)/(36), m (mean over the edges)."""
+    error_rate: np.ndarray
+    """(N, 3) e_i', m/s."""
+
+
+@dataclass(frozen=True)
+class NeighbourDerivatives:
+    """What each agent offers its followers beyond its measured state: xi_j'' (N, 3), xi_j'''
+    (N, 3), psi_j'' (N,) and psi_j''' (N,) - the "measured" option's filtered derivatives."""
+
+    acceleration: np.ndarray
+    jerk: np.ndarray
+    yaw_acceleration: np.ndarray
+    yaw_jerk: np.ndarray
+
+
+class FleetDerivatives:
+    """`MeasuredDerivatives` for every row: backward-Euler filtered derivatives y_k = (tau
+    y_(k-1) + x_k - x_(k-1)) / (tau + dt), velocity -> acceleration -> jerk and yaw rate ->
+    yaw acceleration; the first update only primes the filters (derivatives 0)."""
+
+    def __init__(self, dt: float, tau: float = 0.1) -> None:
+        if not dt > 0.0:
+            raise ValueError(f"dt: expected > 0 s, got {dt}")
+        if not tau >= 0.0:
+            raise ValueError(f"tau: expected >= 0 s, got {tau}")
+        self.dt, self.tau = float(dt), float(tau)
+        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.value: NeighbourDerivatives | None = None
+        """The latest derivatives, None before the first update."""
+
+    def _step(self, y: np.ndarray, x: np.ndarray, last: np.ndarray) -> np.ndarray:
+        return (self.tau * y + (x - last)) / (self.tau + self.dt)
+
+    def update(self, velocity: np.ndarray, yaw_rate: np.ndarray) -> NeighbourDerivatives:
+        """Feed every row's velocity (N, 3), m/s, and yaw rate (N,), rad/s."""
+        v, w = np.array(velocity, dtype=float), np.array(yaw_rate, dtype=float)
+        if self._last is None or self.value is None:
+            acc, jerk, yaw_acc = np.zeros_like(v), np.zeros_like(v), np.zeros_like(w)
+        else:
+            last_v, last_acc, last_w = self._last
+            acc = self._step(self.value.acceleration, v, last_v)
+            jerk = self._step(self.value.jerk, acc, last_acc)
+            yaw_acc = self._step(self.value.yaw_acceleration, w, last_w)
+        self._last = (v, acc, w)
+        self.value = NeighbourDerivatives(acc, jerk, yaw_acc, np.zeros_like(w))
+        return self.value
+
+
+@dataclass(frozen=True)
+class _Level:
+    """One level of the walk: rows start..stop of the order and their edges (R_j R_i),
+    grouped by follower in the law's neighbour order."""
+
+    rows: slice
+    owner: np.ndarray
+    """(E,) row of the follower i of each edge, relative to rows.start."""
+    neighbour: np.ndarray
+    """(E,) row of the neighbour j of each edge."""
+    label: np.ndarray
+    """(E, 3) c_ji, m, leader-yaw frame."""
+    kp_edge: np.ndarray
+    kd_edge: np.ndarray
+    """(E, 3) the follower's gains on its edges."""
+    kp: np.ndarray
+    kd: np.ndarray
+    """(n, 3) the followers' gains."""
+    first: np.ndarray
+    """(n,) the first edge of each follower (np.add.reduceat's offsets)."""
+    count: np.ndarray
+    """(n, 1) card N_i; `count_edge` (E, 1) the same on each edge."""
+    count_edge: np.ndarray
+    single: bool
+    """Every follower of the level has one neighbour (the means are the values)."""
+
+    def mean(self, per_edge: np.ndarray) -> np.ndarray:
+        """Sum over each follower's edges of values already divided by card N_i."""
+        return per_edge if self.single else np.add.reduceat(per_edge, self.first, axis=0)
+
+
+class FormationFleet:
+    """(17) for the leader and (23) for every follower, for all agents per call (see the
+    module docstring). Rows follow `agents`, the evaluation order."""
+
+    def __init__(self, order: Sequence[int], laws: Mapping[int, LeaderTracking | FollowerFormation]
+                 ) -> None:
+        self.agents = [int(a) for a in order]
+        if not self.agents:
+            raise ValueError("a fleet needs at least one agent")
+        self.row = {a: k for k, a in enumerate(self.agents)}
+        leader = laws[self.agents[0]]
+        if not isinstance(leader, LeaderTracking):
+            raise ValueError(f"agent {self.agents[0]} comes first in the order but its law is "
+                             "not the leader's tracking law (17)")
+        self.leader = leader
+        self.levels: list[_Level] = []
+        follower_laws = []
+        for a in self.agents[1:]:
+            law = laws[a]
+            if not isinstance(law, FollowerFormation):
+                raise ValueError(f"agent {a}: expected the formation law (23), got "
+                                 f"{type(law).__name__}")
+            unknown = [j for j in law.labels if j not in self.row]
+            if unknown:
+                raise ValueError(f"agent {a} follows agents {unknown} outside the fleet")
+            follower_laws.append(law)
+        self._build_levels(follower_laws)
+        n = len(self.agents)
+        self._last_yaw = np.full(n, np.nan)
+        # what every agent offers its followers: (acc 3, jerk 3, yaw acc, yaw jerk)
+        self._offered = np.zeros((n, 8))
+
+    def _build_levels(self, laws: list[FollowerFormation]) -> None:
+        """Level of row k >= 1: one more than the deepest earlier neighbour's, and never
+        below row k-1's, so that each level is a run of the order and a neighbour later in
+        the order is never computed before its reader."""
+        level_of = [0]
+        for k, law in enumerate(laws, start=1):
+            earlier = [level_of[self.row[j]] for j in law.labels if self.row[j] < k]
+            level_of.append(max(level_of[-1], 1 + max(earlier, default=0)))
+        start = 1
+        for k in range(2, len(self.agents) + 1):
+            if k == len(self.agents) or level_of[k] != level_of[start]:
+                self.levels.append(self._level(start, k, laws[start - 1:k - 1]))
+                start = k
+
+    def _level(self, start: int, stop: int, laws: list[FollowerFormation]) -> _Level:
+        owner, neighbour, label, first, count = [], [], [], [], []
+        kp_e, kd_e = [], []
+        for i, law in enumerate(laws):
+            first.append(len(owner))
+            count.append(len(law.labels))
+            for j, c in law.labels.items():
+                owner.append(i)
+                neighbour.append(self.row[j])
+                label.append(c)
+                kp_e.append(law.gains.kp)
+                kd_e.append(law.gains.kd)
+        counts = np.asarray(count, dtype=float)[:, None]
+        return _Level(rows=slice(start, stop), owner=np.asarray(owner),
+                      neighbour=np.asarray(neighbour), label=np.asarray(label, dtype=float),
+                      kp_edge=np.asarray(kp_e), kd_edge=np.asarray(kd_e),
+                      kp=np.asarray([law.gains.kp for law in laws]),
+                      kd=np.asarray([law.gains.kd for law in laws]),
+                      first=np.asarray(first), count=counts, count_edge=counts[owner],
+                      single=bool(np.all(counts == 1.0)))
+
+    def command(self, t: float, state: FleetState,
+                measured: NeighbourDerivatives | None = None) -> FleetCommand:
+        """Every agent's command at mission time t, s (the leader's reference time) for the
+        state of every row. measured: the "measured" option's derivatives, which followers
+        then read in place of their neighbours' commanded r_j, r_j', psi_jd'', psi_jd'''
+        (None: the commanded ones, the paper's "calculated mathematically")."""
+        n = len(self.agents)
+        out = FleetCommand(r=np.empty((n, 3)), r_dot=np.empty((n, 3)), yaw=np.empty(n),
+                           yaw_rate=np.empty(n), yaw_acceleration=np.empty(n),
+                           yaw_jerk=np.empty(n), error=np.empty((n, 3)),
+                           error_rate=np.empty((n, 3)))
+        offered = self._offered
+        if measured is not None:
+            offered[:, 0:3] = measured.acceleration
+            offered[:, 3:6] = measured.jerk
+            offered[:, 6] = measured.yaw_acceleration
+            offered[:, 7] = measured.yaw_jerk
+        self._leader(t, state, out)
+        if measured is None:
+            self._offer(slice(0, 1), out)
+        for level in self.levels:
+            self._followers(level, state, out)
+            if measured is None:
+                self._offer(level.rows, out)
+        return out
+
+    def _offer(self, rows: slice, out: FleetCommand) -> None:
+        """The commanded option: rows offer r, r', psi_d'', psi_d''' to their followers."""
+        self._offered[rows, 0:3] = out.r[rows]
+        self._offered[rows, 3:6] = out.r_dot[rows]
+        self._offered[rows, 6] = out.yaw_acceleration[rows]
+        self._offered[rows, 7] = out.yaw_jerk[rows]
+
+    def _leader(self, t: float, state: FleetState, out: FleetCommand) -> None:
+        """(17) on row 0; see `LeaderTracking.command`."""
+        m = self.leader.trajectory.sample(t)
+        kp, kd = self.leader.gains.kp, self.leader.gains.kd
+        e = state.position[0] - m.position
+        e_dot = state.velocity[0] - m.velocity
+        r = -kd * e_dot - kp * e + m.acceleration
+        own = state.own_acceleration(slice(0, 1), r[None, :])[0]
+        out.r[0] = r
+        out.r_dot[0] = -kd * (own - m.acceleration) - kp * e_dot + m.jerk
+        last = self._last_yaw[0]
+        yaw = unwrap(float(state.yaw[0]) if math.isnan(last) else float(last), m.yaw)
+        self._last_yaw[0] = yaw
+        out.yaw[0], out.yaw_rate[0] = yaw, m.yaw_rate
+        out.yaw_acceleration[0], out.yaw_jerk[0] = m.yaw_acceleration, m.yaw_jerk
+        out.error[0], out.error_rate[0] = e, e_dot
+
+    def _followers(self, lv: _Level, state: FleetState, out: FleetCommand) -> None:
+        """(23) on every edge of the level, then the mean over each follower's edges; see
+        `FollowerFormation.command` and `gcs.formation.offset` / `offset_jerk`."""
+        j, rows = lv.neighbour, lv.rows
+        psi, psi1 = state.yaw[j], state.yaw_rate[j]
+        nb = self._offered[j]
+        psi2, psi3 = nb[:, 6], nb[:, 7]
+        c, s = np.cos(psi), np.sin(psi)
+        cx, cy, cz = lv.label[:, 0], lv.label[:, 1], lv.label[:, 2]
+        # R(psi) c, dR/dpsi c and d^2R/dpsi^2 c, per edge
+        rc = np.stack([c * cx - s * cy, s * cx + c * cy, cz], axis=1)
+        d1c = np.stack([-s * cx - c * cy, c * cx - s * cy, np.zeros_like(cx)], axis=1)
+        d2c = np.stack([-c * cx + s * cy, -s * cx - c * cy, np.zeros_like(cx)], axis=1)
+        big_c1 = d1c * psi1[:, None]
+        big_c2 = d1c * psi2[:, None] + d2c * (psi1**2)[:, None]
+        big_c3 = d1c * (psi3 - psi1**3)[:, None] + 3.0 * d2c * psi1[:, None] * psi2[:, None]
+        own = rows.start + lv.owner
+        e = state.position[own] - state.position[j] - rc
+        e_dot = state.velocity[own] - state.velocity[j] - big_c1
+        ff = nb[:, 0:3] + big_c2
+        n_e = lv.count_edge
+        r = lv.mean((-lv.kd_edge * e_dot - lv.kp_edge * e + ff) / n_e)
+        feed = lv.mean(ff / n_e)
+        rest = lv.mean((-lv.kp_edge * e_dot + nb[:, 3:6] + big_c3) / n_e)
+        out.r[rows] = r
+        out.r_dot[rows] = -lv.kd * (state.own_acceleration(rows, r) - feed) + rest
+        out.error[rows] = lv.mean(e / n_e)
+        out.error_rate[rows] = lv.mean(e_dot / n_e)
+        # psi_id: neighbour yaws unwrapped to each follower's first neighbour, averaged
+        ref = psi[lv.first][lv.owner]
+        near = psi + TWO_PI * np.round((ref - psi) / TWO_PI)
+        count = lv.count[:, 0]
+        yaw = lv.mean(near) / count
+        last = self._last_yaw[rows]
+        previous = np.where(np.isnan(last), state.yaw[rows], last)
+        yaw = yaw + TWO_PI * np.round((previous - yaw) / TWO_PI)
+        self._last_yaw[rows] = yaw
+        out.yaw[rows] = yaw
+        out.yaw_rate[rows] = lv.mean(psi1) / count
+        out.yaw_acceleration[rows] = lv.mean(psi2) / count
+        out.yaw_jerk[rows] = lv.mean(psi3) / count

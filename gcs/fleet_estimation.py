@@ -1,0 +1,128 @@
+"""From every vehicle's telemetry to the fleet's state arrays, once per tick.
+
+`FleetPlacement.measure` does for all vehicles what `gcs.estimation.Placement.measure` does
+for one: LOCAL_POSITION_NED + ATTITUDE (+ HIGHRES_IMU), NED/FRD, to positions, velocities,
+yaws, yaw rates and measured accelerations in the mission's ENU frame, as arrays with one row
+per agent in the evaluation order. Vehicles whose origin is not the mission's are placed by
+their own `Placement` (exact geodesy, one row each); the rest, the common case, by the
+permutation ENU <-> NED on all rows at once. `tests/test_fleet_estimation.py` checks the
+result against `Placement.measure` to 1e-12.
+
+The result, `FleetMeasurement`, is also a read-only mapping sysid -> `Measurement` (built on
+access), for code that looks at one vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator, Mapping, Sequence
+from operator import attrgetter
+from typing import Any
+
+import numpy as np
+
+from gcs.control import AgentState
+from gcs.estimation import G, Measurement, Placement
+from gcs.fleet import FleetState
+from gcs.fleet_frames import rotate_zyx
+
+_POSITION = attrgetter("time_boot_ms", "x", "y", "z", "vx", "vy", "vz")
+_ATTITUDE = attrgetter("roll", "pitch", "yaw", "pitchspeed", "yawspeed")
+_IMU = attrgetter("xacc", "yacc", "zacc")
+_NO_IMU = (math.nan, math.nan, math.nan)
+
+
+class FleetMeasurement(Mapping[int, Measurement]):
+    """Every agent's state at its own latest vehicle timestamp; rows in `agents` order."""
+
+    def __init__(self, agents: Sequence[int], time: np.ndarray, state: FleetState,
+                 roll: np.ndarray, pitch: np.ndarray, specific_force_up: np.ndarray) -> None:
+        self.agents = list(agents)
+        self.time = time
+        """(N,) vehicle time of LOCAL_POSITION_NED, s."""
+        self.state = state
+        """ENU state arrays."""
+        self.roll, self.pitch = roll, pitch
+        """(N,) measured ENU/FLU Euler roll and pitch, rad (for the records)."""
+        self.specific_force_up = specific_force_up
+        """(N,) specific force along body up, m/s^2 (-zacc of HIGHRES_IMU); NaN without it."""
+        self._row = {a: k for k, a in enumerate(self.agents)}
+        self._views: dict[int, Measurement] = {}
+
+    @classmethod
+    def from_measurements(cls, agents: Sequence[int], meas: Mapping[int, Measurement],
+                          specific_force_up: Sequence[float] | None = None
+                          ) -> FleetMeasurement:
+        """Rows gathered from per-agent Measurements (specific force NaN unless given)."""
+        ms = [meas[a] for a in agents]
+        nan3 = np.full(3, np.nan)
+        state = FleetState(
+            position=np.array([m.state.position for m in ms], dtype=float),
+            velocity=np.array([m.state.velocity for m in ms], dtype=float),
+            yaw=np.array([m.state.yaw for m in ms], dtype=float),
+            yaw_rate=np.array([m.state.yaw_rate for m in ms], dtype=float),
+            acceleration=np.array([nan3 if m.state.acceleration is None
+                                   else m.state.acceleration for m in ms], dtype=float))
+        force = (np.full(len(ms), np.nan) if specific_force_up is None
+                 else np.asarray(specific_force_up, dtype=float))
+        return cls(agents, np.array([m.time for m in ms]), state,
+                   np.array([m.roll for m in ms]), np.array([m.pitch for m in ms]), force)
+
+    def __getitem__(self, sysid: int) -> Measurement:
+        view = self._views.get(sysid)
+        if view is None:
+            k = self._row[sysid]
+            s = self.state
+            acc = s.acceleration[k]
+            state = AgentState(s.position[k], s.velocity[k], float(s.yaw[k]),
+                               float(s.yaw_rate[k]), None if np.isnan(acc[0]) else acc)
+            view = Measurement(time=float(self.time[k]), state=state,
+                               roll=float(self.roll[k]), pitch=float(self.pitch[k]))
+            self._views[sysid] = view
+        return view
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self.agents)
+
+    def __len__(self) -> int:
+        return len(self.agents)
+
+
+class FleetPlacement:
+    """Every vehicle's telemetry to the mission ENU frame (see the module docstring)."""
+
+    def __init__(self, agents: Sequence[int], placements: Mapping[int, Placement]) -> None:
+        self.agents = list(agents)
+        self.placements = [placements[a] for a in self.agents]
+        self.own_origin = [k for k, p in enumerate(self.placements) if not p.shared]
+        """Rows placed through their own origin's geodesy."""
+
+    def measure(self, latest: Sequence[Mapping[str, Any]]) -> FleetMeasurement:
+        """latest: each agent's latest message per type (rows in `agents` order), with
+        LOCAL_POSITION_NED and ATTITUDE present and HIGHRES_IMU optional."""
+        lp = np.array([_POSITION(m["LOCAL_POSITION_NED"]) for m in latest], dtype=float)
+        att = np.array([_ATTITUDE(m["ATTITUDE"]) for m in latest], dtype=float)
+        imus = [m.get("HIGHRES_IMU") for m in latest]
+        f_frd = np.array([_NO_IMU if i is None else _IMU(i) for i in imus], dtype=float)
+        return self.from_arrays(lp, att, f_frd)
+
+    def from_arrays(self, lp: np.ndarray, att: np.ndarray, f_frd: np.ndarray
+                    ) -> FleetMeasurement:
+        """lp (N, 7): time_boot_ms, x, y, z, vx, vy, vz (ms, m, m/s; NED); att (N, 5): roll,
+        pitch, yaw, pitchspeed, yawspeed (rad, rad/s; NED/FRD); f_frd (N, 3): HIGHRES_IMU
+        xacc, yacc, zacc (m/s^2, FRD), NaN rows without one."""
+        position = lp[:, [2, 1, 3]] * np.array([1.0, 1.0, -1.0])  # NED -> ENU
+        for k in self.own_origin:
+            position[k] = self.placements[k].position_enu(lp[k, 1:4])
+        velocity = lp[:, [5, 4, 6]] * np.array([1.0, 1.0, -1.0])
+        phi, theta, psi = att[:, 0], att[:, 1], att[:, 2]
+        q, r = att[:, 3], att[:, 4]
+        psi_dot_ned = (q * np.sin(phi) + r * np.cos(phi)) / np.cos(theta)
+        # measured, not differentiated: the specific force in NED plus gravity, then ENU
+        a_ned = rotate_zyx(phi, theta, psi, f_frd)
+        a_ned[:, 2] += G
+        state = FleetState(position=position, velocity=velocity, yaw=np.pi / 2.0 - psi,
+                           yaw_rate=-psi_dot_ned,
+                           acceleration=a_ned[:, [1, 0, 2]] * np.array([1.0, 1.0, -1.0]))
+        return FleetMeasurement(self.agents, lp[:, 0] * 1e-3, state, phi.copy(), -theta,
+                                -f_frd[:, 2])

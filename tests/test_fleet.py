@@ -1,0 +1,262 @@
+"""The fleet pass (gcs.fleet, gcs.fleet_mapping) equals the per-agent laws and mapping.
+
+The reference is the per-agent path the station used to run: in graph order, each agent's
+`LeaderTracking` / `FollowerFormation` command with its neighbours' commands of this tick
+(or of the previous tick for a neighbour later in the order), then
+`attitude_from_acceleration`. Random graphs, states, gains and several ticks in a row (so
+the yaw unwrapping memory is exercised); every output within 1e-12.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs.control import (
+    AgentState,
+    Command,
+    FollowerFormation,
+    Gains,
+    LeaderTracking,
+    MeasuredDerivatives,
+    NeighbourState,
+)
+from gcs.fleet import FleetDerivatives, FleetState, FormationFleet, NeighbourDerivatives
+from gcs.fleet_mapping import attitude_targets
+from gcs.formation import FormationGraph
+from gcs.mapping import attitude_from_acceleration
+from gcs.trajectory import Circle, Lemniscate
+
+TOL = {"rtol": 1e-12, "atol": 1e-12}
+GRAPH_KINDS = ("centred", "tree", "multi", "cycle")
+
+
+def random_graph(kind: str, n: int, rng: np.random.Generator) -> FormationGraph:
+    """A valid formation graph on agent ids 1..n of the given kind: leader-centred, a tree
+    (chains included), several neighbours per follower, or several neighbours with mutual
+    edges between followers (a cycle in the information flow)."""
+    ids = [int(v) for v in rng.permutation(np.arange(1, n + 1))]
+    leader, potential = ids[0], {v: rng.normal(0.0, 3.0, 3) for v in ids}
+    labels: dict[tuple[int, int], np.ndarray] = {}
+    for k, i in enumerate(ids[1:], start=1):
+        if kind == "centred":
+            parents = [leader]
+        elif kind == "tree":
+            parents = [ids[int(rng.integers(0, k))]]
+        else:
+            size = int(rng.integers(1, min(k, 3) + 1))
+            parents = [ids[int(p)] for p in rng.choice(k, size=size, replace=False)]
+        for j in parents:
+            labels[(j, i)] = potential[i] - potential[j]
+    if kind == "cycle":
+        between = [(j, i) for (j, i) in labels if j != leader]
+        for j, i in between[: max(1, len(between) // 2)]:
+            labels[(i, j)] = potential[j] - potential[i]
+    graph = FormationGraph(sorted(ids), leader, labels)
+    graph.validate()
+    return graph
+
+
+def random_gains(rng: np.random.Generator) -> Gains:
+    return Gains(rng.uniform(0.2, 5.0, 3), rng.uniform(0.2, 5.0, 3))
+
+
+def build_laws(graph: FormationGraph, rng: np.random.Generator
+               ) -> dict[int, LeaderTracking | FollowerFormation]:
+    """As the runner builds them: (17) for the leader, (23) over N_i in vertex order."""
+    trajectory = (Lemniscate(period=float(rng.uniform(10.0, 80.0))) if rng.random() < 0.5
+                  else Circle(radius=2.0, period=float(rng.uniform(10.0, 80.0))))
+    laws: dict[int, LeaderTracking | FollowerFormation] = {
+        graph.leader: LeaderTracking(trajectory, random_gains(rng))}
+    for i in graph.followers:
+        laws[i] = FollowerFormation({j: graph.label(j, i) for j in graph.neighbours(i)},
+                                    random_gains(rng))
+    return laws
+
+
+def random_states(agents: list[int], rng: np.random.Generator) -> dict[int, AgentState]:
+    return {a: AgentState(rng.normal(0.0, 5.0, 3), rng.normal(0.0, 2.0, 3),
+                          float(rng.uniform(-3 * math.pi, 3 * math.pi)), float(rng.normal()),
+                          None if rng.random() < 0.3 else rng.normal(0.0, 3.0, 3))
+            for a in agents}
+
+
+def fleet_state(agents: list[int], states: dict[int, AgentState]) -> FleetState:
+    nan3 = np.full(3, np.nan)
+    return FleetState(
+        position=np.array([states[a].position for a in agents]),
+        velocity=np.array([states[a].velocity for a in agents]),
+        yaw=np.array([states[a].yaw for a in agents]),
+        yaw_rate=np.array([states[a].yaw_rate for a in agents]),
+        acceleration=np.array([nan3 if states[a].acceleration is None
+                               else states[a].acceleration for a in agents]))
+
+
+class ReferencePath:
+    """The per-agent pass: commands persist from tick to tick (zero before the first), so
+    a neighbour later in the order is read as of the previous tick."""
+
+    def __init__(self, graph: FormationGraph, laws: dict) -> None:
+        self.graph, self.laws, self.order = graph, laws, graph.order()
+        z = np.zeros(3)
+        self.commands = {a: Command(z, z, 0.0, 0.0, 0.0) for a in graph.vertices}
+
+    def tick(self, t: float, states: dict[int, AgentState],
+             measured: dict[int, tuple[np.ndarray, np.ndarray, float]] | None
+             ) -> dict[int, Command]:
+        for i in self.order:
+            law = self.laws[i]
+            if isinstance(law, LeaderTracking):
+                self.commands[i] = law.command(t, states[i])
+                continue
+            nbs = {}
+            for j in self.graph.neighbours(i):
+                if measured is not None:
+                    nbs[j] = NeighbourState(states[j], *measured[j])
+                else:
+                    c = self.commands[j]
+                    nbs[j] = NeighbourState(states[j], c.r, c.r_dot, c.yaw_acceleration,
+                                            c.yaw_jerk)
+            self.commands[i] = law.command(t, states[i], nbs)
+        return dict(self.commands)
+
+
+@settings(max_examples=120, deadline=None)
+@given(kind=st.sampled_from(GRAPH_KINDS), n=st.integers(1, 9),
+       source=st.sampled_from(("commanded", "measured")), mapping=st.sampled_from(("paper",
+                                                                                  "exact")),
+       seed=st.integers(0, 2**32 - 1))
+def test_fleet_pass_equals_the_per_agent_path(kind: str, n: int, source: str, mapping: str,
+                                              seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    graph = random_graph(kind, max(n, 2) if kind != "centred" else n, rng)
+    laws = build_laws(graph, rng)
+    reference = ReferencePath(graph, laws)
+    fleet = FormationFleet(graph.order(), laws)
+    agents = fleet.agents
+    assert agents == graph.order()
+    hover = rng.uniform(0.2, 0.8, len(agents))
+    t = float(rng.uniform(0.0, 100.0))
+    for _ in range(3):
+        states = random_states(agents, rng)
+        measured = None
+        derivatives = None
+        if source == "measured":
+            derivatives = NeighbourDerivatives(rng.normal(size=(len(agents), 3)),
+                                               rng.normal(size=(len(agents), 3)),
+                                               rng.normal(size=len(agents)),
+                                               np.zeros(len(agents)))
+            measured = {a: (derivatives.acceleration[k], derivatives.jerk[k],
+                            float(derivatives.yaw_acceleration[k]))
+                        for k, a in enumerate(agents)}
+        expected = reference.tick(t, states, measured)
+        got = fleet.command(t, fleet_state(agents, states), derivatives)
+        targets = attitude_targets(got.r, got.r_dot, got.yaw, got.yaw_rate, hover, mapping)
+        for k, a in enumerate(agents):
+            e = expected[a]
+            np.testing.assert_allclose(got.r[k], e.r, **TOL)
+            np.testing.assert_allclose(got.r_dot[k], e.r_dot, **TOL)
+            np.testing.assert_allclose(got.error[k], e.error, **TOL)
+            np.testing.assert_allclose(got.error_rate[k], e.error_rate, **TOL)
+            np.testing.assert_allclose(
+                [got.yaw[k], got.yaw_rate[k], got.yaw_acceleration[k], got.yaw_jerk[k]],
+                [e.yaw, e.yaw_rate, e.yaw_acceleration, e.yaw_jerk], **TOL)
+            one = attitude_from_acceleration(e.r, e.r_dot, e.yaw, e.yaw_rate,
+                                             float(hover[k]), mapping)
+            assert_target_equal(targets.target(k), one)
+        t += 0.02
+
+
+def assert_target_equal(got, expected) -> None:
+    """Every field of AttitudeTarget within 1e-12; q up to its sign where w is ~0 (q and -q
+    are one attitude and rounding picks the sign)."""
+    q, q_ref = np.asarray(got.q), np.asarray(expected.q)
+    if float(q @ q_ref) < 0.0:
+        assert abs(q_ref[0]) < 1e-12
+        q = -q
+    np.testing.assert_allclose(q, q_ref, **TOL)
+    np.testing.assert_allclose(got.body_rates, expected.body_rates, rtol=1e-12, atol=1e-11)
+    np.testing.assert_allclose(
+        [got.thrust, got.roll, got.pitch, got.yaw, got.specific_thrust],
+        [expected.thrust, expected.roll, expected.pitch, expected.yaw,
+         expected.specific_thrust], **TOL)
+
+
+@settings(max_examples=200, deadline=None)
+@given(mapping=st.sampled_from(("paper", "exact")), seed=st.integers(0, 2**32 - 1))
+def test_fleet_mapping_equals_the_per_agent_mapping_and_clamps_thrust(mapping: str,
+                                                                     seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n = 40
+    r = rng.normal(0.0, 4.0, (n, 3))
+    r[: n // 4, 2] = rng.uniform(15.0, 40.0, n // 4)  # beyond full thrust
+    r[n // 4: n // 2, 2] = rng.uniform(-9.5, -8.5, n // 4)  # near free fall: thrust ~ 0
+    r_dot = rng.normal(0.0, 3.0, (n, 3))
+    yaw = rng.uniform(-10.0, 10.0, n)
+    yaw_rate = rng.normal(0.0, 1.0, n)
+    hover = rng.uniform(0.05, 0.95, n)
+    targets = attitude_targets(r, r_dot, yaw, yaw_rate, hover, mapping)
+    assert np.all((targets.thrust >= 0.0) & (targets.thrust <= 1.0))
+    assert np.any(targets.thrust == 1.0)
+    for k in range(n):
+        one = attitude_from_acceleration(r[k], r_dot[k], float(yaw[k]), float(yaw_rate[k]),
+                                         float(hover[k]), mapping)
+        assert_target_equal(targets.target(k), one)
+
+
+def test_fleet_mapping_refuses_what_the_per_agent_one_refuses() -> None:
+    z = np.zeros((2, 3))
+    with pytest.raises(ValueError, match="mapping"):
+        attitude_targets(z, z, np.zeros(2), np.zeros(2), np.full(2, 0.5), "linear")
+    with pytest.raises(ValueError, match="hover_thrust"):
+        attitude_targets(z, z, np.zeros(2), np.zeros(2), np.array([0.5, 1.5]))
+    fall = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, -9.81]])
+    with pytest.raises(ValueError, match=r"free fall\) for rows \[1\]"):
+        attitude_targets(fall, z, np.zeros(2), np.zeros(2), np.full(2, 0.5), "exact")
+
+
+def test_levels_are_the_graph_walk_from_the_leader() -> None:
+    """Leader-centred: one level of followers; a chain 3 -> 2 -> 1: one level each; a
+    follower with neighbours on two levels comes after both."""
+    gains = Gains.of(1.0, 1.0)
+    centred = FormationGraph.leader_centred(5, {i: [float(i), 0.0, 0.0] for i in range(1, 5)})
+    chain = FormationGraph.tree(3, {2: (3, [-1.0, 0.0, 0.0]), 1: (2, [-1.0, 0.0, 0.0])})
+    both = FormationGraph(
+        [1, 2, 3], 3, {(3, 2): [-1.0, 0.0, 0.0], (3, 1): [-2.0, 0.0, 0.0],
+                       (2, 1): [-1.0, 0.0, 0.0]})
+    both.validate()
+    for graph, levels in ((centred, [[1, 2, 3, 4]]), (chain, [[2], [1]]), (both, [[2], [1]])):
+        rng = np.random.default_rng(0)
+        laws = build_laws(graph, rng)
+        laws[graph.leader] = LeaderTracking(Lemniscate(), gains)
+        fleet = FormationFleet(graph.order(), laws)
+        assert [fleet.agents[lv.rows] for lv in fleet.levels] == levels
+
+
+def test_fleet_refuses_an_order_that_does_not_start_with_the_leader() -> None:
+    graph = FormationGraph.leader_centred(2, {1: [1.0, 0.0, 0.0]})
+    laws = build_laws(graph, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="agent 1 comes first"):
+        FormationFleet([1, 2], laws)
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), tau=st.floats(0.0, 0.5))
+def test_fleet_derivatives_equal_measured_derivatives(seed: int, tau: float) -> None:
+    rng = np.random.default_rng(seed)
+    n, dt = 5, 0.02
+    per_agent = [MeasuredDerivatives(dt, tau) for _ in range(n)]
+    fleet = FleetDerivatives(dt, tau)
+    for _ in range(6):
+        v, w = rng.normal(size=(n, 3)), rng.normal(size=n)
+        got = fleet.update(v, w)
+        for k, d in enumerate(per_agent):
+            nb = d.update(AgentState(np.zeros(3), v[k], 0.0, float(w[k])))
+            np.testing.assert_allclose(got.acceleration[k], nb.acceleration, **TOL)
+            np.testing.assert_allclose(got.jerk[k], nb.jerk, **TOL)
+            np.testing.assert_allclose(got.yaw_acceleration[k], nb.yaw_acceleration, **TOL)
+            assert got.yaw_jerk[k] == nb.yaw_jerk == 0.0

@@ -1,0 +1,94 @@
+"""FleetPlacement.measure equals Placement.measure vehicle by vehicle, on pymavlink messages."""
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs.estimation import GeodeticPoint, Placement
+from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
+from gcs.fleet_mapping import FleetHoverThrust
+from gcs.mapping import HoverThrustEstimator
+
+MISSION_ORIGIN = GeodeticPoint(47.397742, 8.545594, 488.0)
+TOL = {"rtol": 1e-12, "atol": 1e-12}
+
+
+def _telemetry(rng: np.random.Generator, with_imu: bool) -> dict[str, object]:
+    """One vehicle's latest LOCAL_POSITION_NED, ATTITUDE and (maybe) HIGHRES_IMU."""
+    p, v = rng.normal(0.0, 20.0, 3), rng.normal(0.0, 3.0, 3)
+    roll, pitch = rng.uniform(-1.3, 1.3, 2)
+    latest: dict[str, object] = {
+        "LOCAL_POSITION_NED": mavlink.MAVLink_local_position_ned_message(
+            int(rng.integers(0, 10**7)), *p, *v),
+        "ATTITUDE": mavlink.MAVLink_attitude_message(
+            0, roll, pitch, rng.uniform(-np.pi, np.pi), *rng.normal(0.0, 1.0, 3)),
+    }
+    if with_imu:
+        acc = rng.normal(0.0, 3.0, 3) + np.array([0.0, 0.0, -9.81])
+        latest["HIGHRES_IMU"] = mavlink.MAVLink_highres_imu_message(
+            0, *acc, *np.zeros(3), *np.zeros(3), 1013.0, 0.0, 488.0, 20.0, 0)
+    return latest
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 8))
+def test_fleet_measure_equals_placement_measure(seed: int, n: int) -> None:
+    """Shared and distinct origins, with and without IMU, rows in an order of one's own."""
+    rng = np.random.default_rng(seed)
+    agents = [int(a) for a in rng.permutation(np.arange(1, n + 1))]
+    placements = {}
+    for a in agents:
+        shared = rng.random() < 0.5
+        origin = MISSION_ORIGIN if shared else GeodeticPoint(
+            MISSION_ORIGIN.lat + rng.normal(0.0, 1e-4), MISSION_ORIGIN.lon + rng.normal(0.0, 1e-4),
+            MISSION_ORIGIN.alt + rng.normal(0.0, 2.0))
+        placements[a] = Placement(origin, MISSION_ORIGIN)
+    latest = [_telemetry(rng, with_imu=rng.random() < 0.7) for _ in agents]
+    fleet = FleetPlacement(agents, placements).measure(latest)
+    assert isinstance(fleet, FleetMeasurement) and list(fleet) == agents and len(fleet) == n
+    for k, a in enumerate(agents):
+        m = latest[k]
+        expected = placements[a].measure(m["LOCAL_POSITION_NED"], m["ATTITUDE"],
+                                         m.get("HIGHRES_IMU"))
+        got = fleet[a]
+        assert got.time == expected.time
+        np.testing.assert_allclose(got.state.position, expected.state.position, **TOL)
+        np.testing.assert_allclose(got.state.velocity, expected.state.velocity, **TOL)
+        np.testing.assert_allclose([got.state.yaw, got.state.yaw_rate, got.roll, got.pitch],
+                                   [expected.state.yaw, expected.state.yaw_rate,
+                                    expected.roll, expected.pitch], **TOL)
+        if expected.state.acceleration is None:
+            assert got.state.acceleration is None
+            assert np.isnan(fleet.specific_force_up[k])
+        else:
+            np.testing.assert_allclose(got.state.acceleration, expected.state.acceleration,
+                                       **TOL)
+            assert fleet.specific_force_up[k] == -m["HIGHRES_IMU"].zacc
+    again = FleetMeasurement.from_measurements(agents, {a: fleet[a] for a in agents})
+    np.testing.assert_array_equal(again.state.position, fleet.state.position)
+    np.testing.assert_array_equal(again.state.acceleration, fleet.state.acceleration)
+    np.testing.assert_array_equal(again.time, fleet.time)
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1))
+def test_fleet_hover_thrust_equals_the_estimator(seed: int) -> None:
+    """Same estimates step by step, through ground time, saturated commands, near free fall
+    and missing IMU samples."""
+    rng = np.random.default_rng(seed)
+    n, dt = 6, 0.02
+    initial = rng.uniform(0.0, 1.0, n)
+    one = [HoverThrustEstimator(float(h), tau=1.5) for h in initial]
+    fleet = FleetHoverThrust(initial, tau=1.5)
+    np.testing.assert_array_equal(fleet.value, [e.value for e in one])
+    for _ in range(40):
+        thrust = rng.choice([0.0, 0.01, 0.3, 0.5, 0.99, 1.0], n) * rng.uniform(0.9, 1.0, n)
+        force = rng.uniform(-2.0, 15.0, n)
+        force[rng.random(n) < 0.2] = np.nan
+        airborne = rng.random(n) < 0.8
+        got = fleet.update(dt, thrust, force, airborne)
+        for k, e in enumerate(one):
+            if not np.isnan(force[k]):
+                e.update(dt, float(thrust[k]), float(force[k]), bool(airborne[k]))
+            assert got[k] == e.value
