@@ -1,4 +1,4 @@
-"""The `formation` command: run, check, plot, sim, gcs, schema.
+"""The `formation` command: run, check, plot, sim, gcs, schema, relay.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -17,6 +18,7 @@ from types import FrameType
 import numpy as np
 
 EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a command its reader left
 
 
 def _fail(message: str) -> int:
@@ -64,7 +66,10 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
         return _fail(f"--speed: expected > 0, got {args.speed:g}")
     progress = None if args.quiet else ProgressLine(duration or mission.duration)
     _sigterm_as_interrupt()
-    result = fly(mission, out, args.clock, args.speed, duration, progress, args.connect_timeout)
+    result = fly(
+        mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
+        getattr(args, "ardupilot", None),
+    )  # fmt: skip
     if result.status == "refused":
         return _fail(f"{args.mission}: {result.reason}")
     if result.summary and not args.quiet:
@@ -180,29 +185,47 @@ def _run_options(p: argparse.ArgumentParser) -> None:
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
 
 
+def cmd_sim(argv: list[str]) -> int:
+    """``formation sim ARGS`` is ``python -m vehicle_sim ARGS``, run in this process's place
+    (same pid, signals and exit code): the station never imports the simulator."""
+    os.execv(sys.executable, [sys.executable, "-m", "vehicle_sim", *argv])
+    return EXIT_USAGE  # not reached
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from vehicle_sim import cli as sim_cli
+    from gcs import relay_cli
 
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    _run_options(sub.add_parser("run", help="spawn vehicles, fly a mission, write its record"))
+    p = sub.add_parser("run", help="spawn vehicles, fly a mission, write its record")
+    _run_options(p)
+    p.add_argument("--ardupilot", metavar="PATH",
+                   help="ArduCopter SITL binary for vehicle.simulator ardupilot "
+                   "(default $ARDUPILOT_SITL, then the mission's vehicle.binary)")
     _run_options(sub.add_parser("gcs", help="station only, against vehicles already running"))
     p = sub.add_parser("check", help="validate a mission; print graph, gains, eigenvalues")
     p.add_argument("mission")
     p = sub.add_parser("plot", help="the paper's figures from a run folder")
     p.add_argument("run_dir")
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
-    sim_cli.add_arguments(sub.add_parser("sim", help="simulated PX4-like vehicles"))
+    sub.add_parser("sim", add_help=False,
+                   help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
+    relay_cli.add_arguments(
+        sub.add_parser("relay", help="a lossy, late UDP link in front of a MAVLink endpoint")
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sim"]:
+        return cmd_sim(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command == "sim":
-        from vehicle_sim import cli as sim_cli
+    if args.command == "relay":
+        from gcs import relay_cli
 
-        return sim_cli.run(args)
+        return relay_cli.run(args)
     handlers = {
         "run": cmd_run,
         "gcs": lambda a: cmd_run(a, station_only=True),
@@ -211,9 +234,17 @@ def main(argv: list[str] | None = None) -> int:
         "schema": cmd_schema,
     }
     try:
-        return handlers[args.command](args)
+        code = handlers[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # The reader went away (`formation check MISSION | head`): stop quietly, as a
+        # command killed by SIGPIPE would, and keep Python's exit flush from failing again.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":
