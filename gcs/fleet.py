@@ -18,15 +18,39 @@ trajectory, labels and gains; it keeps its own yaw-unwrapping memory.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Generic, TypeVar
 
 import numpy as np
 
-from gcs.control import FollowerFormation, LeaderTracking
+from gcs.control import Command, FollowerFormation, LeaderTracking
 from gcs.trajectory import unwrap
 
 TWO_PI = 2.0 * math.pi
+T = TypeVar("T")
+
+
+class AgentRows(Mapping[int, T], Generic[T]):
+    """Read-only mapping agent -> per-agent object, built from its row on first access: the
+    per-agent view of fleet arrays for code that looks at one agent."""
+
+    def __init__(self, agents: Sequence[int], of_row: Callable[[int], T]) -> None:
+        self._row = {a: k for k, a in enumerate(agents)}
+        self._of_row = of_row
+        self._built: dict[int, T] = {}
+
+    def __getitem__(self, agent: int) -> T:
+        item = self._built.get(agent)
+        if item is None:
+            item = self._built[agent] = self._of_row(self._row[agent])
+        return item
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._row)
+
+    def __len__(self) -> int:
+        return len(self._row)
 
 
 @dataclass(frozen=True)
@@ -71,6 +95,12 @@ class FleetCommand:
     """(N, 3) e_i of (35)/(36), m (mean over the edges)."""
     error_rate: np.ndarray
     """(N, 3) e_i', m/s."""
+
+    def command(self, k: int) -> Command:
+        """Row k as the per-agent Command."""
+        return Command(self.r[k], self.r_dot[k], float(self.yaw[k]), float(self.yaw_rate[k]),
+                       float(self.yaw_acceleration[k]), float(self.yaw_jerk[k]),
+                       self.error[k], self.error_rate[k])
 
 
 @dataclass(frozen=True)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,9 +33,12 @@ from gcs.control import (
     NeighbourState,
 )
 from gcs.estimation import GeodeticPoint, Measurement, Placement
+from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
+from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
+from gcs.fleet_mapping import FleetAttitudeTargets, FleetHoverThrust, attitude_targets
 from gcs.formation import FormationGraph
 from gcs.link import LinkError, Network
-from gcs.mapping import AttitudeTarget, HoverThrustEstimator, attitude_from_acceleration
+from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder
 
 LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
@@ -111,8 +114,14 @@ class Station:
         self.estimators: dict[int, HoverThrustEstimator] = {}
         self.derivatives: dict[int, MeasuredDerivatives] = {}
         self.measured: dict[int, NeighbourState] = {}
-        self.commands: dict[int, Command] = {}
-        self.targets: dict[int, AttitudeTarget] = {}
+        self.commands: Mapping[int, Command] = {}
+        self.targets: Mapping[int, AttitudeTarget] = {}
+        # the whole fleet's pass per tick (gcs.fleet): rows in graph order
+        self.fleet = FormationFleet(self.order, laws)
+        self.fleet_targets: FleetAttitudeTargets | None = None
+        self._fleet_placement: FleetPlacement | None = None
+        self._fleet_derivatives = FleetDerivatives(self.dt)
+        self._fleet_hover: FleetHoverThrust | None = None
         self.grant_ms = 0
         self.t0: dict[int, float] = {}
         self.failsafes: list[dict[str, object]] = []
@@ -202,73 +211,82 @@ class Station:
 
     # -- control --------------------------------------------------------------------------
 
-    def measure(self) -> dict[int, Measurement]:
-        out = {}
-        for sysid, link in self.net.links.items():
-            out[sysid] = self.placement[sysid].measure(
-                link.latest["LOCAL_POSITION_NED"],
-                link.latest["ATTITUDE"],
-                link.latest.get("HIGHRES_IMU"),
-            )
-        return out
+    def measure(self) -> FleetMeasurement:
+        """Every vehicle's latest telemetry placed in the mission ENU frame, as arrays in graph
+        order (also a mapping sysid -> Measurement)."""
+        if self._fleet_placement is None:
+            self._fleet_placement = FleetPlacement(self.order, self.placement)
+        links = self.net.links
+        return self._fleet_placement.measure([links[s].latest for s in self.order])
 
     def mission_time(self, sysid: int, m: Measurement) -> float:
         return m.time - self.t0.get(sysid, m.time)
 
-    def compute(self, meas: dict[int, Measurement]) -> dict[int, AgentSample]:
-        """All agents' commands for one tick, leader first (graph order)."""
-        samples: dict[int, AgentSample] = {}
-        for sysid in self.order:
-            m = meas[sysid]
-            t = self.mission_time(sysid, m)
-            law = self.laws[sysid]
-            if isinstance(law, LeaderTracking):
-                cmd = law.command(t, m.state)
-            else:
-                neighbours = {j: self._neighbour(j, meas[j]) for j in self.graph.neighbours(sysid)}
-                cmd = law.command(t, m.state, neighbours)
-            # the law's error is the paper's (35)/(36), with the measured neighbour yaw
-            reference = m.state.position - cmd.error
-            self.commands[sysid] = cmd
-            target = attitude_from_acceleration(
-                cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, self._hover(sysid), self.cfg.mapping
+    def _fleet_measurement(self, meas: Mapping[int, Measurement]) -> FleetMeasurement:
+        """meas as arrays in graph order (a measurement of `measure` already is)."""
+        if isinstance(meas, FleetMeasurement) and meas.agents == self.order:
+            return meas
+        imus = [self.net.links[s].latest.get("HIGHRES_IMU") for s in self.order]
+        return FleetMeasurement.from_measurements(
+            self.order, meas, [math.nan if i is None else -i.zacc for i in imus])
+
+    def compute(self, meas: Mapping[int, Measurement]) -> dict[int, AgentSample]:
+        """All agents' commands for one tick: the laws level by level from the leader, then the
+        mapping, for the whole fleet at once (gcs.fleet, gcs.fleet_mapping)."""
+        fm = self._fleet_measurement(meas)
+        leader = self.order[0]
+        t = self.mission_time(leader, fm[leader])  # followers' laws (23) need no time
+        measured = None
+        if self.cfg.neighbour_acceleration == "measured":
+            measured = self._fleet_derivatives.value  # None until the first estimate
+        cmd = self.fleet.command(t, fm.state, measured)
+        targets = attitude_targets(cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
+                                   self.cfg.mapping)
+        self.fleet_targets = targets
+        self.commands = AgentRows(self.order, cmd.command)
+        self.targets = AgentRows(self.order, targets.target)
+        s = fm.state
+        # the law's error is the paper's (35)/(36), with the measured neighbour yaw
+        reference = s.position - cmd.error
+        euler = np.column_stack([fm.roll, fm.pitch, s.yaw])
+        euler_d = np.column_stack([targets.roll, targets.pitch, targets.yaw])
+        thrust = targets.thrust.tolist()
+        return {
+            sysid: AgentSample(
+                position=s.position[k],
+                velocity=s.velocity[k],
+                euler=euler[k],
+                euler_d=euler_d[k],
+                reference=reference[k],
+                error=cmd.error[k],
+                r=cmd.r[k],
+                thrust=thrust[k],
             )
-            self.targets[sysid] = target
-            euler = np.array([m.roll, m.pitch, m.state.yaw])
-            samples[sysid] = AgentSample(
-                position=m.state.position,
-                velocity=m.state.velocity,
-                euler=euler,
-                euler_d=np.array([target.roll, target.pitch, target.yaw]),
-                reference=reference,
-                error=cmd.error,
-                r=cmd.r,
-                thrust=target.thrust,
-            )
-        return samples
+            for k, sysid in enumerate(self.order)
+        }
 
-    def _neighbour(self, j: int, m: Measurement) -> NeighbourState:
-        """Neighbour j for the law (23): measured position, velocity, yaw and yaw rate;
-        acceleration, jerk and yaw acceleration either from j's own command this tick (the
-        paper's "calculated mathematically") or by filtered differentiation of telemetry."""
-        if self.cfg.neighbour_acceleration == "measured" and j in self.measured:
-            return self.measured[j]
-        cmd = self.commands[j]
-        return NeighbourState(m.state, cmd.r, cmd.r_dot, cmd.yaw_acceleration, cmd.yaw_jerk)
+    def _hover(self) -> np.ndarray:
+        """Every row's normalised hover thrust: the in-flight estimate or the parameter."""
+        if self.cfg.hover_thrust == "estimate" and self.estimators:
+            if self._fleet_hover is None:
+                ests = [self.estimators[s] for s in self.order]
+                self._fleet_hover = FleetHoverThrust([e.value for e in ests], ests[0].tau,
+                                                     ests[0].g)
+            return self._fleet_hover.value
+        return np.array([self.hover[s] for s in self.order])
 
-    def _hover(self, sysid: int) -> float:
-        est = self.estimators.get(sysid)
-        return est.value if est is not None else self.hover[sysid]
-
-    def _update_estimates(self, meas: dict[int, Measurement]) -> None:
-        for sysid, m in meas.items():
-            self.measured[sysid] = self.derivatives[sysid].update(m.state)
-            est = self.estimators.get(sysid)
-            imu = self.net.links[sysid].latest.get("HIGHRES_IMU")
-            target = self.targets.get(sysid)
-            if est is not None and imu is not None and target is not None:
-                airborne = m.state.position[2] > 0.2
-                est.update(self.dt, target.thrust, -imu.zacc, airborne)
+    def _update_estimates(self, meas: Mapping[int, Measurement]) -> None:
+        """Filtered derivatives of every agent's telemetry (the "measured" neighbour option)
+        and the hover-thrust estimates from the thrust last sent."""
+        fm = self._fleet_measurement(meas)
+        if self.cfg.neighbour_acceleration == "measured":
+            self._fleet_derivatives.update(fm.state.velocity, fm.state.yaw_rate)
+        if self.fleet_targets is not None and self.cfg.hover_thrust == "estimate":
+            self._hover()  # the estimates start from the estimators' initial values
+            if self._fleet_hover is not None:
+                airborne = fm.state.position[:, 2] > 0.2
+                self._fleet_hover.update(self.dt, self.fleet_targets.thrust,
+                                         fm.specific_force_up, airborne)
 
     def send(self, idle: bool = False) -> None:
         """SET_ATTITUDE_TARGET to every vehicle (thrust 0 while not yet flying).

@@ -1,0 +1,185 @@
+"""Benchmark: the station's per-tick work for N agents, per agent (before) and fleet (after).
+
+    python -m gcs.fleet_bench [--sizes 3 25 100 200] [--runs 7] [--ticks 50]
+
+For each size and graph (leader-centred; a binary tree, log2 N levels deep) it times three
+stages of one tick on pymavlink telemetry messages, prints the median over runs of each
+run's median tick, in microseconds:
+- place: telemetry -> ENU state (`Placement.measure` per vehicle vs `FleetPlacement`);
+- control: laws (17)/(23) and the mapping (6) to attitude targets (the per-agent classes with
+  `attitude_from_acceleration` vs `FormationFleet` with `attitude_targets`);
+- total: place + control + the recorder's samples, as `Station.compute` builds them.
+The numbers are wall time on a shared machine: read the medians, not single runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import time
+from collections.abc import Callable
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from gcs.control import (
+    PAPER_GAINS,
+    FollowerFormation,
+    LeaderTracking,
+    NeighbourState,
+)
+from gcs.estimation import GeodeticPoint, Measurement, Placement
+from gcs.fleet import FormationFleet
+from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
+from gcs.fleet_mapping import attitude_targets
+from gcs.formation import FormationGraph
+from gcs.mapping import attitude_from_acceleration
+from gcs.record import AgentSample
+from gcs.trajectory import Lemniscate
+
+ORIGIN = GeodeticPoint(47.397742, 8.545594, 488.0)
+
+
+def graph_of(kind: str, n: int) -> FormationGraph:
+    """Agents 1..n, leader 1: all following the leader, or a binary tree (i follows i // 2)."""
+    if kind == "centred":
+        return FormationGraph.leader_centred(1, {i: [1.5 * (i % 10), 1.5 * (i // 10), 0.0]
+                                                 for i in range(2, n + 1)})
+    return FormationGraph.tree(1, {i: (i // 2, [-1.0, 0.5 * (-1) ** i, 0.0])
+                                   for i in range(2, n + 1)})
+
+
+def telemetry(n: int, rng: np.random.Generator) -> list[dict[str, object]]:
+    out = []
+    for _ in range(n):
+        p, v = rng.normal(0.0, 5.0, 3), rng.normal(0.0, 1.0, 3)
+        out.append({
+            "LOCAL_POSITION_NED": mavlink.MAVLink_local_position_ned_message(1000, *p, *v),
+            "ATTITUDE": mavlink.MAVLink_attitude_message(1000, *rng.normal(0.0, 0.1, 3),
+                                                         *rng.normal(0.0, 0.1, 3)),
+            "HIGHRES_IMU": mavlink.MAVLink_highres_imu_message(
+                0, *rng.normal(0.0, 0.5, 2), -9.81, *np.zeros(6), 1013.0, 0.0, 488.0, 20.0, 0),
+        })
+    return out
+
+
+class Case:
+    """One fleet: its graph, laws and telemetry, and the two ways of running a tick."""
+
+    def __init__(self, kind: str, n: int) -> None:
+        rng = np.random.default_rng(n)
+        self.graph = graph_of(kind, n)
+        self.order = self.graph.order()
+        self.laws: dict[int, LeaderTracking | FollowerFormation] = {
+            1: LeaderTracking(Lemniscate(), PAPER_GAINS)}
+        for i in self.graph.followers:
+            self.laws[i] = FollowerFormation(
+                {j: self.graph.label(j, i) for j in self.graph.neighbours(i)}, PAPER_GAINS)
+        self.latest = telemetry(n, rng)
+        self.placement = {a: Placement(ORIGIN, ORIGIN) for a in self.order}
+        self.neighbours = {i: self.graph.neighbours(i) for i in self.order}
+        self.fleet = FormationFleet(self.order, self.laws)
+        self.fleet_placement = FleetPlacement(self.order, self.placement)
+        self.hover = np.full(n, 0.5)
+
+    # -- before -------------------------------------------------------------------------
+    def place_before(self) -> dict[int, Measurement]:
+        return {a: self.placement[a].measure(m["LOCAL_POSITION_NED"], m["ATTITUDE"],
+                                             m.get("HIGHRES_IMU"))
+                for a, m in zip(self.order, self.latest, strict=True)}
+
+    def control_before(self, meas: dict[int, Measurement]) -> dict:
+        commands, targets = {}, {}
+        for i in self.order:
+            law, m = self.laws[i], meas[i]
+            if isinstance(law, LeaderTracking):
+                cmd = law.command(1.0, m.state)
+            else:
+                nbs = {}
+                for j in self.neighbours[i]:
+                    c = commands[j]
+                    nbs[j] = NeighbourState(meas[j].state, c.r, c.r_dot, c.yaw_acceleration,
+                                            c.yaw_jerk)
+                cmd = law.command(1.0, m.state, nbs)
+            commands[i] = cmd
+            targets[i] = attitude_from_acceleration(cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate,
+                                                    0.5, "paper")
+        return {"commands": commands, "targets": targets}
+
+    def total_before(self) -> dict[int, AgentSample]:
+        meas = self.place_before()
+        out = self.control_before(meas)
+        samples = {}
+        for i in self.order:
+            m, cmd, t = meas[i], out["commands"][i], out["targets"][i]
+            samples[i] = AgentSample(m.state.position, m.state.velocity,
+                                     np.array([m.roll, m.pitch, m.state.yaw]),
+                                     np.array([t.roll, t.pitch, t.yaw]),
+                                     m.state.position - cmd.error, cmd.error, cmd.r, t.thrust)
+        return samples
+
+    # -- after --------------------------------------------------------------------------
+    def place_after(self) -> FleetMeasurement:
+        return self.fleet_placement.measure(self.latest)
+
+    def control_after(self, fm: FleetMeasurement) -> object:
+        cmd = self.fleet.command(1.0, fm.state)
+        return cmd, attitude_targets(cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, self.hover)
+
+    def total_after(self) -> dict[int, AgentSample]:
+        fm = self.place_after()
+        cmd, t = self.control_after(fm)  # type: ignore[misc]
+        s = fm.state
+        euler = np.column_stack([fm.roll, fm.pitch, s.yaw])
+        euler_d = np.column_stack([t.roll, t.pitch, t.yaw])
+        reference = s.position - cmd.error
+        return {a: AgentSample(s.position[k], s.velocity[k], euler[k], euler_d[k],
+                               reference[k], cmd.error[k], cmd.r[k], float(t.thrust[k]))
+                for k, a in enumerate(self.order)}
+
+
+def median_tick(fn: Callable[[], object], ticks: int, runs: int) -> float:
+    """Median over runs of the median tick, s."""
+    fn()  # warm caches (first trajectory sample, numpy dispatch)
+    medians = []
+    for _ in range(runs):
+        times = []
+        for _ in range(ticks):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        medians.append(statistics.median(times))
+    return statistics.median(medians)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[3, 25, 100, 200])
+    parser.add_argument("--runs", type=int, default=7)
+    parser.add_argument("--ticks", type=int, default=50)
+    args = parser.parse_args(argv)
+    print("| graph | N | levels | place before | place after | control before | control after "
+          "| total before | total after | speed-up |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    for kind in ("centred", "tree"):
+        for n in args.sizes:
+            c = Case(kind, n)
+            meas, fm = c.place_before(), c.place_after()
+            row = [median_tick(c.place_before, args.ticks, args.runs),
+                   median_tick(c.place_after, args.ticks, args.runs),
+                   median_tick(lambda c=c, meas=meas: c.control_before(meas), args.ticks,
+                               args.runs),
+                   median_tick(lambda c=c, fm=fm: c.control_after(fm), args.ticks, args.runs),
+                   median_tick(c.total_before, args.ticks, args.runs),
+                   median_tick(c.total_after, args.ticks, args.runs)]
+            cells = " | ".join(f"{1e6 * v:,.0f} us" for v in row)
+            depth = 1 + len(c.fleet.levels)
+            print(f"| {kind} | {n} | {depth} | {cells} | {row[4] / row[5]:.0f}x |", flush=True)
+    print(f"\nmedian of {args.runs} runs x {args.ticks} ticks; levels = the leader's plus the "
+          f"followers' (tree: ceil(log2(N + 1)) = {math.ceil(math.log2(args.sizes[-1] + 1))} "
+          f"at N = {args.sizes[-1]})")
+
+
+if __name__ == "__main__":
+    main()
