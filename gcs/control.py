@@ -124,6 +124,33 @@ class NeighbourState:
     yaw_jerk: float = 0.0
     """psi_j''', rad/s^3 (only enters r_i'; 0 when unknown)."""
 
+    def at(self, dt: float) -> NeighbourState:
+        """This neighbour ``dt`` s later (earlier for dt < 0), by Taylor expansion in its own
+        derivatives: xi + xi' dt + xi'' dt^2/2 + xi^(3) dt^3/6, xi' + xi'' dt + xi^(3) dt^2/2,
+        xi'' + xi^(3) dt (jerk held), and the same for the yaw.
+
+        Law (23) compares agent i with its neighbour j at one instant: e_i(t) = xi_i(t) -
+        xi_j(t) - R(psi_j(t)) c. Two vehicles' samples are taken at different times (other
+        stream phases, other rates, one delayed on the link); using j's sample as if it were
+        taken at i's sample time would add (xi_j' + C') (t_i - t_j) to the error, 1 cm at
+        0.5 m/s and 20 ms. The station therefore moves j's state to i's sample time with this.
+        ``at(0.0)`` is this very object (lockstep samples are simultaneous)."""
+        if dt == 0.0:
+            return self
+        st = self.state
+        a = np.asarray(self.acceleration, dtype=float)
+        j = np.asarray(self.jerk, dtype=float)
+        dt2, dt3 = dt * dt / 2.0, dt * dt * dt / 6.0
+        v0 = np.asarray(st.velocity, dtype=float)
+        position = np.asarray(st.position, dtype=float) + v0 * dt + a * dt2 + j * dt3
+        velocity = v0 + a * dt + j * dt2
+        ya, yj = self.yaw_acceleration, self.yaw_jerk
+        yaw = st.yaw + st.yaw_rate * dt + ya * dt2 + yj * dt3
+        yaw_rate = st.yaw_rate + ya * dt + yj * dt2
+        measured = None if st.acceleration is None else np.asarray(st.acceleration) + j * dt
+        return NeighbourState(AgentState(position, velocity, yaw, yaw_rate, measured),
+                              a + j * dt, j, ya + yj * dt, yj)
+
     @classmethod
     def from_command(cls, measured: AgentState, command: Command) -> NeighbourState:
         """The "commanded" option: measured position and velocity; acceleration r_j, jerk
@@ -149,14 +176,19 @@ class Differentiator:
         self._last: np.ndarray | None = None
         self.value: np.ndarray = np.zeros(())
 
-    def update(self, x: ArrayLike) -> np.ndarray:
-        """Feed the next sample (taken dt after the previous one); returns the derivative.
-        The first sample only primes the filter (derivative 0)."""
+    def update(self, x: ArrayLike, dt: float | None = None) -> np.ndarray:
+        """Feed the next sample, taken ``dt`` s after the previous one (the fixed step when
+        None); returns the derivative. The first sample only primes the filter (derivative
+        0); a sample not newer than the previous one (dt <= 0: repeated or reordered) is
+        not differentiated (the value stays)."""
         x = np.asarray(x, dtype=float)
+        step = self.dt if dt is None else float(dt)
         if self._last is None:
             self.value = np.zeros_like(x)
+        elif step <= 0.0:
+            return self.value
         else:
-            self.value = (self.tau * self.value + (x - self._last)) / (self.tau + self.dt)
+            self.value = (self.tau * self.value + (x - self._last)) / (self.tau + step)
         self._last = x.copy()
         return self.value
 
@@ -164,17 +196,18 @@ class Differentiator:
 class MeasuredDerivatives:
     """The "measured" option: one neighbour's acceleration, jerk and yaw acceleration from
     telemetry by cascaded filtered differentiation (velocity -> acceleration -> jerk,
-    yaw rate -> yaw acceleration). Call `update` once per station step, dt apart."""
+    yaw rate -> yaw acceleration). Call `update` once per new sample, with the samples'
+    real spacing (dt s; the fixed step when None)."""
 
     def __init__(self, dt: float, tau: float = 0.1) -> None:
         self._acc = Differentiator(dt, tau)
         self._jerk = Differentiator(dt, tau)
         self._yaw_acc = Differentiator(dt, tau)
 
-    def update(self, measured: AgentState) -> NeighbourState:
-        acc = self._acc.update(measured.velocity)
-        jerk = self._jerk.update(acc)
-        yaw_acc = float(self._yaw_acc.update(measured.yaw_rate))
+    def update(self, measured: AgentState, dt: float | None = None) -> NeighbourState:
+        acc = self._acc.update(measured.velocity, dt)
+        jerk = self._jerk.update(acc, dt)
+        yaw_acc = float(self._yaw_acc.update(measured.yaw_rate, dt))
         return NeighbourState(measured, acc.copy(), jerk.copy(), yaw_acc)
 
 

@@ -29,6 +29,11 @@ the order given to :class:`RunRecorder` (ids ascending in practice), 22 columns 
     ``thrust``                   normalised collective thrust sent, 0..1
     ===========================  ==============================================================
 
+After the agents, the station's deadlines at that tick (real time; empty in lockstep, which
+has none): ``tick_late_ms`` how long after its deadline the tick started, ``telemetry_age_ms``
+the age of the oldest sample it flew on (definition in :mod:`gcs.timing`), ``compute_ms`` the
+time from the tick's start to this row.
+
 An agent without a sample at an instant (a lost vehicle) gets empty cells, read back as NaN.
 The file is flushed after every row, so a run that is killed leaves a readable log.
 
@@ -51,6 +56,7 @@ import threading
 import time
 import warnings
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -69,6 +75,9 @@ AGENT_COLUMNS: tuple[str, ...] = (
     "rx", "ry", "rz",
     "thrust",
 )  # fmt: skip
+
+#: The per-tick timing columns after the agents' (module docstring).
+TIMING_COLUMNS: tuple[str, ...] = ("tick_late_ms", "telemetry_age_ms", "compute_ms")
 
 #: How load_log groups an agent's columns: key suffix -> slice of AGENT_COLUMNS.
 _GROUPS: dict[str, slice] = {
@@ -252,6 +261,7 @@ class RunRecorder:
 
         self._csv = open(self.out_dir / "log.csv", "w", encoding="utf-8")  # noqa: SIM115
         header = ["t"] + [f"a{i}_{c}" for i in self.agents for c in AGENT_COLUMNS]
+        header += TIMING_COLUMNS
         self._csv.write(",".join(header) + "\n")
         self._csv.flush()
         self._events_file = open(self.out_dir / "events.log", "w", encoding="utf-8")  # noqa: SIM115
@@ -267,6 +277,8 @@ class RunRecorder:
         self._events_total = 0
         self._next_summary_t = _SUMMARY_PERIOD
         # Window statistics as running sums, used when the window is the whole run.
+        self.timing: Callable[[], dict[str, Any]] | None = None
+        """Gives the run's deadline measurements for summary.json's ``timing`` (the station's)."""
         self._sum_sq = np.zeros(len(self.agents))
         self._count = np.zeros(len(self.agents))
         self._max_e = np.full(len(self.agents), np.nan)
@@ -288,9 +300,11 @@ class RunRecorder:
 
     # -- data --------------------------------------------------------------------------
 
-    def log(self, t: float, samples: dict[int, AgentSample]) -> None:
+    def log(self, t: float, samples: dict[int, AgentSample],
+            timing: tuple[float, float, float] | None = None) -> None:
         """Append one control instant at sim time t (s); agents missing from samples get
-        empty cells."""
+        empty cells; ``timing`` is the tick's (lateness, telemetry age, compute time), ms
+        (None in lockstep: empty cells)."""
         if self._closed:
             return
         cells = [f"{t:.6f}"]
@@ -305,6 +319,10 @@ class RunRecorder:
             e_norms[k] = float(np.linalg.norm(sample.error))
             att_errors[k] = np.abs(attitude_error(sample.euler, sample.euler_d))
             self._stats[agent].update(t, e_norms[k])
+        if timing is None:
+            cells.extend([""] * len(TIMING_COLUMNS))
+        else:
+            cells.extend("" if not math.isfinite(v) else f"{v:.3f}" for v in timing)
         self._csv.write(",".join(cells) + "\n")
         self._csv.flush()
 
@@ -421,6 +439,8 @@ class RunRecorder:
             "events": list(self._events),
             "tlog_frames": self._tlog.frames if self._tlog is not None else 0,
         }
+        if self.timing is not None:
+            self._summary["timing"] = self.timing()
         _write_json_atomically(self.out_dir / "summary.json", self._summary)
         return _finite_or_none(self._summary)
 
@@ -445,7 +465,7 @@ def load_log(run_dir: Path) -> dict[str, np.ndarray]:
     data = np.array(rows, dtype=float).reshape(-1, len(header))
     out: dict[str, np.ndarray] = {name: data[:, k] for k, name in enumerate(header)}
     agents = sorted(
-        {int(name.split("_", 1)[0][1:]) for name in header[1:]},
+        {int(name.split("_", 1)[0][1:]) for name in header[1:] if name not in TIMING_COLUMNS},
         key=lambda i: header.index(f"a{i}_x"),
     )
     out["agents"] = np.array(agents, dtype=int)

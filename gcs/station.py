@@ -11,11 +11,19 @@ The reference is evaluated at the telemetry's own timestamp, so link latency doe
 Clock: in ``lockstep`` the station is the clock master of vehicle_sim: after computing the
 setpoints for time T it grants the vehicles T + dt with SYSTEM_TIME(time_boot_ms) and waits
 for each vehicle's SYSTEM_TIME acknowledgement, which follows that vehicle's telemetry at
-T + dt. In ``realtime`` it ticks on the wall clock (divided by the vehicle speed-up factor).
+T + dt. In ``realtime`` the station ticks on its own clock (`gcs.timing.TickSchedule`:
+absolute deadlines at the mission rate divided by the vehicle speed-up) and never waits for
+a sample: each tick uses each vehicle's freshest sample, with that sample's own time_boot_ms
+(a reordered or repeated one never replaces it, and is never differentiated). Every tick's
+lateness, telemetry age, compute and send time are measured (`gcs.timing.DeadlineMonitor`);
+telemetry older than the mission's bound for longer than its grace period, or a sustained
+fraction of missed ticks, stops the formation with the mission's safe action (status
+``degraded``).
 """
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Callable
@@ -37,8 +45,20 @@ from gcs.formation import FormationGraph
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator, attitude_from_acceleration
 from gcs.record import AgentSample, RunRecorder
+from gcs.timing import (
+    DeadlineMonitor,
+    SafetyLimits,
+    TickSchedule,
+    VehicleClock,
+    lower_priority,
+    raise_priority,
+)
 
 LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
+
+STAMP_FIELDS = {"LOCAL_POSITION_NED": "time_boot_ms", "ATTITUDE": "time_boot_ms",
+                "HIGHRES_IMU": "time_usec"}
+"""Telemetry the station flies on, and the field with the vehicle time it is about."""
 
 
 class StationStop(Exception):
@@ -66,6 +86,15 @@ class StationConfig:
     discovery_timeout: float = 10.0
     lockstep_timeout: float = 5.0  # wall s to wait for a grant's acknowledgement
     land_timeout: float = 30.0  # vehicle s for the end action to finish
+    max_telemetry_age: float | None = None  # vehicle s; None: 3 ticks (3 / rate_hz)
+    telemetry_grace: float = 0.5  # vehicle s the age may exceed the bound before stopping
+    max_missed_fraction: float = 0.2  # of the ticks of the last 2 s (timing.MISSED_WINDOW_S)
+    safe_action: str = "hold"  # hold | land: what a degraded run ends with
+
+    def limits(self) -> SafetyLimits:
+        age = self.max_telemetry_age
+        return SafetyLimits(3.0 / self.rate_hz if age is None else age,
+                            self.telemetry_grace, self.max_missed_fraction)
 
 
 @dataclass
@@ -76,6 +105,10 @@ class Progress:
     wall: float  # wall time since start of flight, s
     worst_error: float  # largest |e_i| now, m
     phase: str
+    late_ticks: int = 0  # so far
+    missed_ticks: int = 0  # so far
+    telemetry_age: float = 0.0  # oldest sample this tick, vehicle s
+    max_telemetry_age: float = math.inf  # the mission's bound, vehicle s
 
 
 Law = LeaderTracking | FollowerFormation
@@ -118,6 +151,13 @@ class Station:
         self.failsafes: list[dict[str, object]] = []
         self.armed_once = False
         self.last_t = 0.0  # mission time of the latest tick, s
+        self.monitor = DeadlineMonitor(config.rate_hz, config.speed, config.limits())
+        self.clocks = {sysid: VehicleClock(config.speed) for sysid in network.links}
+        self.last_frame: dict[int, float] = {}  # station monotonic s of the latest valid frame
+        self._freshest: dict[int, dict[str, mavlink.MAVLink_message]] = {
+            sysid: {} for sysid in network.links}
+        self.out_of_order = 0  # samples not newer than the freshest one (dropped)
+        self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
         network.on_message = self._on_message
 
     def _event(self, text: str) -> None:
@@ -125,8 +165,25 @@ class Station:
             self.recorder.event(self.last_t, text)
 
     def _on_message(self, sysid: int, msg: mavlink.MAVLink_message) -> None:
-        """Vehicles' STATUSTEXT (mode changes, failsafes) go into the record's events."""
-        if msg.get_type() == "STATUSTEXT":
+        """Every valid frame is proof of life; the telemetry flown on is the freshest by its
+        own timestamp (an older or repeated sample arriving later is dropped, never used);
+        position arrivals relate the vehicle's clock to the station's; STATUSTEXT (mode
+        changes, failsafes) goes into the record's events."""
+        now = time.monotonic()
+        self.last_frame[sysid] = now
+        kind = msg.get_type()
+        stamp_field = STAMP_FIELDS.get(kind)
+        if stamp_field is not None:
+            freshest = self._freshest[sysid]
+            held = freshest.get(kind)
+            if held is not None and getattr(msg, stamp_field) <= getattr(held, stamp_field):
+                self.out_of_order += held is not msg
+                self.net.links[sysid].latest[kind] = held
+                return
+            freshest[kind] = msg
+            if kind == "LOCAL_POSITION_NED":
+                self.clocks[sysid].observe(msg.time_boot_ms * 1e-3, now)
+        elif kind == "STATUSTEXT":
             self._event(f"vehicle {sysid}: {msg.text}")
 
     # -- setup ----------------------------------------------------------------------------
@@ -223,7 +280,9 @@ class Station:
             if isinstance(law, LeaderTracking):
                 cmd = law.command(t, m.state)
             else:
-                neighbours = {j: self._neighbour(j, meas[j]) for j in self.graph.neighbours(sysid)}
+                # each neighbour moved to this agent's sample time (NeighbourState.at)
+                neighbours = {j: self._neighbour(j, meas[j]).at(t - self.mission_time(j, meas[j]))
+                              for j in self.graph.neighbours(sysid)}
                 cmd = law.command(t, m.state, neighbours)
             # the law's error is the paper's (35)/(36), with the measured neighbour yaw
             reference = m.state.position - cmd.error
@@ -258,15 +317,20 @@ class Station:
         est = self.estimators.get(sysid)
         return est.value if est is not None else self.hover[sysid]
 
-    def _update_estimates(self, meas: dict[int, Measurement]) -> None:
+    def _update_estimates(self, meas: dict[int, Measurement], spacing: dict[int, float]) -> None:
+        """Derivative and hover estimators, fed each new sample with its real spacing
+        (vehicle s since the previous one); a repeated sample (spacing 0) is skipped."""
         for sysid, m in meas.items():
-            self.measured[sysid] = self.derivatives[sysid].update(m.state)
+            dt = spacing[sysid]
+            if dt <= 0.0:
+                continue
+            self.measured[sysid] = self.derivatives[sysid].update(m.state, dt)
             est = self.estimators.get(sysid)
             imu = self.net.links[sysid].latest.get("HIGHRES_IMU")
             target = self.targets.get(sysid)
             if est is not None and imu is not None and target is not None:
                 airborne = m.state.position[2] > 0.2
-                est.update(self.dt, target.thrust, -imu.zacc, airborne)
+                est.update(dt, target.thrust, -imu.zacc, airborne)
 
     def send(self, idle: bool = False) -> None:
         """SET_ATTITUDE_TARGET to every vehicle (thrust 0 while not yet flying).
@@ -297,6 +361,11 @@ class Station:
         sysids = list(self.net.links)
         lockstep = self.cfg.clock == "lockstep"
         self.connect()
+        if not lockstep:
+            # Collect the start-up garbage once and freeze the rest (modules, compiled code):
+            # no collection during the flight walks it (a full one took 100-300 ms).
+            gc.collect()
+            gc.freeze()
         meas = self.measure()
         self.compute(meas)
 
@@ -324,52 +393,141 @@ class Station:
         for link in self.net.links.values():
             # judge the mode only from heartbeats sent after engaging
             link.latest.pop("HEARTBEAT", None)
-        meas = self.measure()
-        for sysid, m in meas.items():
-            self.t0[sysid] = m.time
-        samples = self.fly(meas, lockstep)
+        if lockstep:
+            meas = self.measure()
+            for sysid, m in meas.items():
+                self.t0[sysid] = m.time
+        else:
+            # Mission time 0 is now, on the station's clock; each vehicle's clock reading at
+            # this instant (from its sample arrivals) is that vehicle's t0.
+            start = time.monotonic()
+            self.net.poll(0.0)
+            meas = self.measure()
+            for sysid in sysids:
+                self.t0[sysid] = self.clocks[sysid].vehicle_time(start)
+        try:
+            samples = self.fly(meas, lockstep)
+        except StationStop as stop:
+            if stop.status == "degraded":
+                self._safe_action(stop)
+            raise
+        finally:
+            lower_priority()
         self.end(lockstep)
         return samples
 
     def fly(self, meas: dict[int, Measurement], lockstep: bool) -> dict[int, AgentSample]:
+        """The formation flight: one tick per period until ``duration``.
+
+        Lockstep: tick k computes from the telemetry at k dt, sends, and grants (k + 1) dt.
+        Realtime: tick k starts at its deadline on the station's clock (`TickSchedule`),
+        reads whatever has arrived, and flies on each vehicle's freshest sample; a tick that
+        starts a period or more late skips the deadlines it overran (missed ticks)."""
         steps = round(self.cfg.duration * self.cfg.rate_hz)
         wall0 = time.monotonic()
+        schedule = TickSchedule(self.dt / self.cfg.speed, wall0)
+        mon = self.monitor
+        self._used_ms = {s: self._position_ms(s) for s in self.net.links}
+        if not lockstep:
+            raise_priority()
         samples: dict[int, AgentSample] = {}
-        for k in range(steps + 1):
+        while True:
+            late = math.nan
+            if schedule.k > 0:
+                if not lockstep:
+                    self._pump_until(schedule.deadline())
+                    late, missed = schedule.begin(time.monotonic())
+                    if schedule.k > steps:
+                        break
+                    mon.tick(late, missed)
+                meas = self.measure()
+                self._update_estimates(meas, self._spacing())
+            t_begin = time.monotonic()
+            if not lockstep:
+                self._judge_telemetry(t_begin)
             self._check_vehicles(lockstep)
             samples = self.compute(meas)
             t = self.mission_time(self.order[0], meas[self.order[0]])
             self.last_t = t
             if self.recorder is not None:
-                self.recorder.log(t, samples)
+                timing = None if lockstep else (
+                    1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
+                self.recorder.log(t, samples, timing)
             if self.progress is not None:
                 worst = max(float(np.linalg.norm(s.error)) for s in samples.values())
-                self.progress(Progress(t, time.monotonic() - wall0, worst, "fly"))
-            if k == steps:
+                self.progress(Progress(t, time.monotonic() - wall0, worst, "fly",
+                                       mon.late_ticks, mon.missed_ticks, mon.last_age,
+                                       mon.limits.max_telemetry_age))
+            if lockstep and schedule.k == steps:
                 break
+            t_send = time.monotonic()
+            mon.compute.add(t_send - t_begin)
             self.send()
+            mon.send.add(time.monotonic() - t_send)
             if lockstep:
                 self._grant(self.grant_ms + self.dt_ms)
-            else:
-                self._wait_next_sample(meas)
-            meas = self.measure()
-            self._update_estimates(meas)
+            schedule.end()
         return samples
 
-    def _wait_next_sample(self, meas: dict[int, Measurement]) -> None:
-        """Realtime: tick on the vehicles' own clocks. Wait until every vehicle's position is
-        stamped at least one period after the one just used (each vehicle on its own clock),
-        or for 3 periods of wall time at most (then fly with the freshest there is)."""
-        due = {s: round(1000 * m.time) + self.dt_ms for s, m in meas.items()}
+    def _position_ms(self, sysid: int) -> int:
+        lp = self.net.links[sysid].latest.get("LOCAL_POSITION_NED")
+        return -1 if lp is None else int(lp.time_boot_ms)
 
-        def fresh() -> bool:
-            for sysid, link in self.net.links.items():
-                lp = link.latest.get("LOCAL_POSITION_NED")
-                if lp is None or lp.time_boot_ms < due[sysid]:
-                    return False
-            return True
+    def _spacing(self) -> dict[int, float]:
+        """Per vehicle, vehicle s between the position sample flown on now and the previous
+        one (0 when it is the same sample: nothing new to differentiate). Whole milliseconds
+        divided once, so lockstep's spacing is exactly the period."""
+        out = {}
+        for sysid in self.net.links:
+            ms = self._position_ms(sysid)
+            last = self._used_ms.get(sysid, ms)
+            out[sysid] = max(0, ms - last) / 1000.0 if last >= 0 else 0.0
+            self._used_ms[sysid] = ms
+        return out
 
-        self.net.wait_for(fresh, 3.0 * self.dt / self.cfg.speed, poll_interval=0.001)
+    def _pump_until(self, deadline: float) -> None:
+        """Realtime: handle traffic until ``deadline`` (station monotonic s), then read what
+        is pending at it. Never waits for a sample."""
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0.0:
+                break
+            self.net.poll(remaining)
+        self.net.poll(0.0)
+
+    def _judge_telemetry(self, now: float) -> None:
+        """Realtime: the age of every vehicle's sample in use; stop when the deadlines fail."""
+        ages = {}
+        for sysid in self.net.links:
+            ms = self._position_ms(sysid)
+            ages[sysid] = self.clocks[sysid].age(ms * 1e-3, now) if ms >= 0 else math.inf
+        self.monitor.telemetry(ages, now)
+        reason = self.monitor.verdict(now, ages)
+        if reason is not None:
+            raise StationStop("degraded", reason)
+
+    def _safe_action(self, stop: StationStop) -> None:
+        """The mission's safe action for every vehicle after a degraded run (best effort: a
+        vehicle that does not answer is named in the reason)."""
+        sysids = list(self.net.links)
+        action = self.profile.hold if self.cfg.safe_action == "hold" else self.profile.land
+        try:
+            action(self.net, sysids)
+            self._event(f"station: safe action {self.cfg.safe_action}")
+        except LinkError as exc:
+            stop.reason += f"; safe action {self.cfg.safe_action}: {exc}"
+            self._event(f"station: safe action {self.cfg.safe_action} incomplete: {exc}")
+
+    def timing(self) -> dict[str, object]:
+        """The run's deadline measurements for summary.json."""
+        out: dict[str, object] = {"clock": self.cfg.clock, **self.monitor.summary()}
+        out["out_of_order_samples"] = self.out_of_order
+        if self.cfg.clock == "lockstep":
+            for key in ("tick_lateness_ms", "telemetry_age_ms", "max_telemetry_age_ms_per_vehicle",
+                        "late_ticks", "missed_ticks", "late_threshold_ms"):
+                out.pop(key, None)
+            out["ticks"] = self.monitor.compute.count + 1
+        return out
 
     def _check_vehicles(self, lockstep: bool) -> None:
         for sysid, link in self.net.links.items():
@@ -380,11 +538,14 @@ class Station:
                 raise StationStop("failsafe", f"vehicle {sysid} left the control mode: {text}")
             if hb is not None and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
                 raise StationStop("failsafe", f"vehicle {sysid} disarmed in flight")
-            if not lockstep and link.last_heartbeat_wall is not None:
-                age = time.monotonic() - link.last_heartbeat_wall
-                if age > max(3.0 / self.cfg.speed, 1.5):
+            # any valid frame from a vehicle is proof that it is alive, not only HEARTBEAT
+            last = self.last_frame.get(sysid, link.last_heartbeat_wall)
+            if not lockstep and last is not None:
+                silent = time.monotonic() - last
+                if silent > max(3.0 / self.cfg.speed, 1.5):
                     raise StationStop(
-                        "vehicle_lost", f"vehicle {sysid} at {link.url}: no heartbeat"
+                        "vehicle_lost",
+                        f"vehicle {sysid} at {link.url}: nothing received for {silent:.1f} s",
                     )
 
     def end(self, lockstep: bool) -> None:

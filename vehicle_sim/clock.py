@@ -17,6 +17,9 @@ master never trips them.
 
 from __future__ import annotations
 
+import contextlib
+import gc
+import os
 import time
 from collections import deque
 from collections.abc import Callable
@@ -81,6 +84,35 @@ class RealtimeClock:
     def wall_until(self, k: int) -> float:
         """Wall seconds until step ``k`` falls due (<= 0 when already due)."""
         return k / (self.steps.rate_hz * self.speed) - (self._wall() - self._t0)
+
+
+def prepare_realtime() -> str:
+    """Before a real-time loop starts: collect the start-up garbage once and freeze what is
+    left (imports, compiled code, tables), so that no later collection walks it (a full
+    collection of the start-up heap took 165 ms on a loaded 2-core machine, all of it late
+    telemetry); then ask for SCHED_FIFO at a low real-time priority, or failing that a lower
+    nice value, falling back silently (with two busy loops on 2 cores the loop's wake-up
+    latency went from p99 26 ms to p99 2 ms). Returns what was granted: "fifo", "nice" or
+    "normal"."""
+    gc.collect()
+    gc.freeze()
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+        return "fifo"
+    except (AttributeError, OSError):
+        pass
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, -10)
+        return "nice"
+    except (AttributeError, OSError):
+        return "normal"
+
+
+def ordinary_priority() -> None:
+    """Back to ordinary scheduling: a real-time loop that cannot keep up anyway must not
+    starve the rest of the machine."""
+    with contextlib.suppress(AttributeError, OSError):
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 class LockstepClock:

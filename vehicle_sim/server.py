@@ -40,7 +40,13 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
-from vehicle_sim.clock import LockstepClock, RealtimeClock, StepTime
+from vehicle_sim.clock import (
+    LockstepClock,
+    RealtimeClock,
+    StepTime,
+    ordinary_priority,
+    prepare_realtime,
+)
 from vehicle_sim.codec import encoder
 from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS
 from vehicle_sim.link import COMPONENT_ID, VehicleLink
@@ -448,6 +454,7 @@ class Simulation:
     def _run_realtime(self) -> None:
         clock = self.clock
         assert isinstance(clock, RealtimeClock)
+        prepare_realtime()
         clock.start()
         self._emit_due()
         self._flush()
@@ -460,6 +467,7 @@ class Simulation:
                 print(f"vehicle_sim: running {LAG_WARNING_S:g} s behind real time: "
                       f"{self.n} vehicles at x{self.config.speed:g} need more CPU than this "
                       "process gets", file=sys.stderr, flush=True)
+                ordinary_priority()
             if self.k < due:
                 self._advance(min(due, self.k + MAX_STEPS_PER_PASS))
                 self._poll(0.0)
