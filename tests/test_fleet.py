@@ -106,8 +106,8 @@ class ReferencePath:
         self.commands = {a: Command(z, z, 0.0, 0.0, 0.0) for a in graph.vertices}
 
     def tick(self, t: float, states: dict[int, AgentState],
-             measured: dict[int, tuple[np.ndarray, np.ndarray, float]] | None
-             ) -> dict[int, Command]:
+             measured: dict[int, tuple[np.ndarray, np.ndarray, float]] | None,
+             times: dict[int, float] | None = None) -> dict[int, Command]:
         for i in self.order:
             law = self.laws[i]
             if isinstance(law, LeaderTracking):
@@ -121,6 +121,8 @@ class ReferencePath:
                     c = self.commands[j]
                     nbs[j] = NeighbourState(states[j], c.r, c.r_dot, c.yaw_acceleration,
                                             c.yaw_jerk)
+                if times is not None:
+                    nbs[j] = nbs[j].at(times[i] - times[j])
             self.commands[i] = law.command(t, states[i], nbs)
         return dict(self.commands)
 
@@ -260,3 +262,69 @@ def test_fleet_derivatives_equal_measured_derivatives(seed: int, tau: float) -> 
             np.testing.assert_allclose(got.jerk[k], nb.jerk, **TOL)
             np.testing.assert_allclose(got.yaw_acceleration[k], nb.yaw_acceleration, **TOL)
             assert got.yaw_jerk[k] == nb.yaw_jerk == 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(kind=st.sampled_from(GRAPH_KINDS), n=st.integers(2, 9),
+       source=st.sampled_from(("commanded", "measured")), seed=st.integers(0, 2**32 - 1))
+def test_fleet_pass_moves_neighbours_to_each_followers_sample_time(
+        kind: str, n: int, source: str, seed: int) -> None:
+    """Samples taken at different times (real time): each edge moves the neighbour's state
+    to the follower's sample time, as `NeighbourState.at` does on the per-agent path."""
+    rng = np.random.default_rng(seed)
+    graph = random_graph(kind, n, rng)
+    laws = build_laws(graph, rng)
+    reference = ReferencePath(graph, laws)
+    fleet = FormationFleet(graph.order(), laws)
+    agents = fleet.agents
+    t = float(rng.uniform(0.0, 100.0))
+    shifted = 0.0
+    for _ in range(3):
+        states = random_states(agents, rng)
+        sample_t = t + rng.uniform(-0.04, 0.0, len(agents))
+        times = {a: float(sample_t[k]) for k, a in enumerate(agents)}
+        derivatives, measured = None, None
+        if source == "measured":
+            derivatives = NeighbourDerivatives(rng.normal(size=(len(agents), 3)),
+                                               rng.normal(size=(len(agents), 3)),
+                                               rng.normal(size=len(agents)),
+                                               rng.normal(size=len(agents)))
+            measured = {a: (derivatives.acceleration[k], derivatives.jerk[k],
+                            float(derivatives.yaw_acceleration[k]),
+                            float(derivatives.yaw_jerk[k]))
+                        for k, a in enumerate(agents)}
+        expected = reference.tick(t, states, measured, times)
+        got = fleet.command(t, fleet_state(agents, states), derivatives, sample_t)
+        plain = FormationFleet(graph.order(), laws).command(
+            t, fleet_state(agents, states), derivatives)
+        shifted = max(shifted, float(np.abs(plain.error - got.error).max()))
+        for k, a in enumerate(agents):
+            np.testing.assert_allclose(got.r[k], expected[a].r, **TOL)
+            np.testing.assert_allclose(got.r_dot[k], expected[a].r_dot, **TOL)
+            np.testing.assert_allclose(got.error[k], expected[a].error, **TOL)
+        t += 0.02
+    assert shifted > 1e-6  # the shift really changed the followers' errors
+
+
+@settings(max_examples=50, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), tau=st.floats(0.0, 0.5))
+def test_fleet_derivatives_take_each_rows_spacing_and_skip_repeats(seed: int, tau: float
+                                                                   ) -> None:
+    """Rows sampled at their own spacing (0: no new sample, the row is left as it was)."""
+    rng = np.random.default_rng(seed)
+    n = 5
+    per_agent = [MeasuredDerivatives(0.02, tau) for _ in range(n)]
+    last = [None] * n
+    fleet = FleetDerivatives(0.02, tau)
+    for step in range(8):
+        v, w = rng.normal(size=(n, 3)), rng.normal(size=n)
+        dt = rng.choice([0.0, 0.01, 0.02, 0.033], size=n) if step else np.full(n, 0.02)
+        got = fleet.update(v, w, dt)
+        for k, d in enumerate(per_agent):
+            if dt[k] > 0:
+                last[k] = d.update(AgentState(np.zeros(3), v[k], 0.0, float(w[k])),
+                                   float(dt[k]))
+            nb = last[k]
+            np.testing.assert_allclose(got.acceleration[k], nb.acceleration, **TOL)
+            np.testing.assert_allclose(got.jerk[k], nb.jerk, **TOL)
+            np.testing.assert_allclose(got.yaw_acceleration[k], nb.yaw_acceleration, **TOL)
