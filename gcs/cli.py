@@ -71,7 +71,7 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
         return _fail(f"{args.mission}: {result.reason}")
     if result.summary and not args.quiet:
         _print_summary(result.summary)
-    if result.status == "finished":
+    if result.status in ("finished", "out_of_tolerance") and not args.no_figures:
         _maybe_plot(out, args.quiet)
     print(f"{result.status}: {result.reason}; record in {out}", file=sys.stderr)
     return result.exit_code
@@ -89,6 +89,13 @@ def _print_summary(summary: dict) -> None:
             f"{aid:>6} {a.get('role', ''):>8} {fmt(a.get('convergence_time_5cm_s'), '8.2f')} "
             f"{fmt(a.get('convergence_time_1cm_s'), '8.2f')} "
             f"{fmt(a.get('rms_error_mm'), '9.3f')} {fmt(a.get('max_error_mm'), '9.3f')}"
+        )
+    for e in summary.get("expectations", []):
+        measured = "-" if e["measured"] is None else f"{e['measured']:.3f}"
+        sign = ">=" if e["expectation"] == "min_separation_m" else "<="
+        print(
+            f"expect {e['expectation']} {sign} {e['bound']:g} {e['unit']}: measured {measured} "
+            f"{e['unit']} ({'ok' if e['pass'] else 'VIOLATED'})"
         )
 
 
@@ -178,6 +185,8 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, help="realtime speed-up factor of the vehicles")
     p.add_argument("--duration", type=float, help="override the flight duration, s")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary table")
+    p.add_argument("--no-figures", action="store_true",
+                   help="skip the figures (draw them later with formation plot RUN_DIR)")
     p.add_argument("--connect-timeout", type=float, default=10.0,
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
 

@@ -28,6 +28,7 @@ from pydantic import (
 )
 
 from gcs.control import Gains
+from gcs.expectations import Expect
 from gcs.formation import FormationGraph
 from gcs.trajectory import Trajectory, make_trajectory
 
@@ -411,6 +412,11 @@ class Mission(_Block):
         default_factory=VehicleParams, description="Airframe of spawned vehicles."
     )
     takeoff: Takeoff | None = Field(None, description="Optional climb first. Default none.")
+    expect: Expect | None = Field(
+        None,
+        description="What the flight must show (error bounds per role, minimum separation); "
+        "a violated expectation ends the run out_of_tolerance, exit code 1. Default none.",
+    )
     link: Link = Field(default_factory=Link, description="Reserved; must be empty.")
     signing: None = Field(None, description="Reserved for MAVLink 2 signing; must be null.")
 
@@ -446,6 +452,14 @@ class Mission(_Block):
         trajectories, else 10 s; never longer than the flight."""
         period = getattr(self.trajectory, "period", 10.0)
         return min(float(period), self.duration)
+
+    def expectation_start(self) -> float:
+        """Mission time, s, from which the expect block's errors are judged: its from_s, else
+        the start of the planned flight's evaluation window (a flight shortened with
+        ``--duration`` keeps the mission's span, so its bounds mean what they say)."""
+        if self.expect is not None and self.expect.from_s is not None:
+            return self.expect.from_s
+        return self.duration - self.evaluation_window()
 
     def gains_for(self, agent: int) -> tuple[Gains, np.ndarray, np.ndarray]:
         """(position Gains, attitude kp, attitude kd) of one agent, defaults overridden by

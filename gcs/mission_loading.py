@@ -238,6 +238,13 @@ def _check(mission: Mission) -> None:
             "lockstep needs vehicles the station can step; ArduPilot runs on its own clock: "
             "use realtime",
         )
+    expect = mission.expect
+    if expect is not None and expect.from_s is not None and expect.from_s >= mission.duration:
+        raise _Problem(
+            "expect.from_s",
+            f"must be before the end of the flight (duration {mission.duration:g} s), "
+            f"got {expect.from_s:g}",
+        )
     weight = mission.vehicle.mass * G
     if mission.vehicle.max_thrust is not None and mission.vehicle.max_thrust <= weight:
         raise _Problem(

@@ -39,6 +39,11 @@ settles), ``rms_error_mm`` and ``max_error_mm`` over the evaluation window (the 
 ``max_error_mm_run`` over the whole run, ``final_error_mm``, and ``max_attitude_error_deg``
 (roll, pitch, yaw; |eta - eta_d| over the window, yaw wrapped to +-180). Memory stays
 bounded: running values for the whole run, and a buffer of the window only.
+
+``summary.json`` ``expectations``: one entry per bound of the mission's ``expect:`` block
+(:mod:`gcs.expectations`): ``expectation`` (``leader.max_mm``, ``formation.rms_mm``,
+``min_separation_m``, ...), ``bound``, ``measured`` (the worst agent's value), ``agent`` (or
+``agents`` for a pair), ``t_s`` when it was worst, the judged ``span_s`` and ``pass``.
 """
 
 from __future__ import annotations
@@ -57,6 +62,8 @@ from typing import IO, Any
 
 import numpy as np
 import yaml
+
+from gcs.expectations import ExpectationMonitor
 
 #: Column suffixes of one agent's group in log.csv, in order.
 AGENT_COLUMNS: tuple[str, ...] = (
@@ -271,6 +278,7 @@ class RunRecorder:
         self._count = np.zeros(len(self.agents))
         self._max_e = np.full(len(self.agents), np.nan)
         self._max_att = np.full((len(self.agents), 3), np.nan)
+        self._monitor: ExpectationMonitor | None = None
         self._write_summary("running", {}, [])
 
     # -- files -------------------------------------------------------------------------
@@ -296,17 +304,21 @@ class RunRecorder:
         cells = [f"{t:.6f}"]
         e_norms = np.full(len(self.agents), np.nan)
         att_errors = np.full((len(self.agents), 3), np.nan)
+        positions = np.full((len(self.agents), 3), np.nan)
         for k, agent in enumerate(self.agents):
             sample = samples.get(agent)
             if sample is None:
                 cells.extend([""] * len(AGENT_COLUMNS))
                 continue
             cells.extend(f"{v:.9g}" for v in sample.row())
+            positions[k] = sample.position
             e_norms[k] = float(np.linalg.norm(sample.error))
             att_errors[k] = np.abs(attitude_error(sample.euler, sample.euler_d))
             self._stats[agent].update(t, e_norms[k])
         self._csv.write(",".join(cells) + "\n")
         self._csv.flush()
+        if self._monitor is not None:
+            self._monitor.update(t, e_norms, positions)
 
         if self._t_first is None:
             self._t_first = t
@@ -347,6 +359,17 @@ class RunRecorder:
         if self._tlog is not None:
             self._tlog.close()
         return self._write_summary(status, link_stats, failsafes)
+
+    # -- expectations ------------------------------------------------------------------
+
+    def watch(self, monitor: ExpectationMonitor) -> None:
+        """Check the mission's expectations from every logged instant (gcs.expectations);
+        the summary's ``expectations`` lists each with its measured value and pass/fail."""
+        self._monitor = monitor
+
+    def expectation_results(self) -> list[dict[str, Any]]:
+        """Each expectation so far (empty without a monitor)."""
+        return self._monitor.results() if self._monitor is not None else []
 
     # -- summary -----------------------------------------------------------------------
 
@@ -420,6 +443,7 @@ class RunRecorder:
             "events_total": self._events_total,
             "events": list(self._events),
             "tlog_frames": self._tlog.frames if self._tlog is not None else 0,
+            "expectations": self.expectation_results(),
         }
         _write_json_atomically(self.out_dir / "summary.json", self._summary)
         return _finite_or_none(self._summary)

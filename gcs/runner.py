@@ -17,6 +17,7 @@ from pathlib import Path
 from gcs.autopilots import make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
+from gcs.expectations import ExpectationMonitor, verdict
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
 from gcs.record import RunRecorder
@@ -106,6 +107,24 @@ def _set_agent_attitude_gains(net: Network, mission: Mission, spawned: list[int]
             net.param_set(sysid, name, float(value), 9, bytewise=True)  # REAL32
 
 
+def _watch_expectations(recorder: RunRecorder, mission: Mission, duration: float) -> None:
+    """The mission's expect block, checked from every logged instant (gcs.expectations)."""
+    if mission.expect is None:
+        return
+    start_z = {v.id: v.start.z for v in mission.vehicles}
+    agents = sorted(mission.ids)
+    recorder.watch(
+        ExpectationMonitor(
+            mission.expect,
+            agents,
+            mission.leader,
+            [start_z[a] for a in agents],
+            mission.expectation_start(),
+            duration,
+        )
+    )
+
+
 def fly(
     mission: Mission,
     out_dir: Path,
@@ -115,7 +134,10 @@ def fly(
     progress: Callable[[Progress], None] | None = None,
     connect_timeout: float = 10.0,
 ) -> RunResult:
-    """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures."""
+    """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures.
+
+    A flight that ran to its end is ``finished`` only if every expectation of the mission's
+    expect block held; else ``out_of_tolerance`` (exit 1) with the first violation's line."""
     clock = clock or mission.clock.mode
     speed = speed or mission.clock.speed
     duration = duration or mission.duration
@@ -136,6 +158,7 @@ def fly(
     resolved["duration"] = duration
     resolved["clock"] = {"mode": clock, "speed": speed}
     recorder.write_mission(resolved)
+    _watch_expectations(recorder, mission, duration)
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
     station: Station | None = None
@@ -178,6 +201,16 @@ def fly(
         failsafes = station.failsafes if station is not None else []
         if net is not None:
             net.close()
+        if status == "finished":
+            violated = verdict(recorder.expectation_results())
+            if violated is not None:
+                status, code, reason = "out_of_tolerance", EXIT_FAILED, violated
+            elif any(r["pass"] is None for r in recorder.expectation_results()):
+                reason = (
+                    f"flown for {duration:g} s of the planned {mission.duration:g} s; error "
+                    f"expectations not judged (they start at t="
+                    f"{mission.expectation_start():g} s)"
+                )
         if status != "finished":
             recorder.event(station.last_t if station is not None else 0.0, f"{status}: {reason}")
         summary = recorder.close(status, {str(k): v for k, v in stats.items()}, failsafes)

@@ -41,3 +41,11 @@ rate_hz: 50
 duration: 100.0
 clock: {mode: lockstep}
 vehicle: {mass: 0.42}
+
+# What the flight must show; measured in lockstep (`formation run` of this file): over the
+# second period (50-100 s) leader 0.54 mm, followers 4.56 mm max. The bounds are the paper's
+# claims (leader under 1 mm, formation under 1 cm), not a fit to this simulator.
+expect:
+  leader: {max_mm: 1.0}
+  formation: {max_mm: 10.0}
+  min_separation_m: 1.0
