@@ -1,4 +1,4 @@
-"""The `formation` command: run, check, plot, sim, gcs, schema.
+"""The `formation` command: run, check, plot, sim, gcs, schema, relay.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -66,7 +66,10 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
         return _fail(f"--speed: expected > 0, got {args.speed:g}")
     progress = None if args.quiet else ProgressLine(duration or mission.duration)
     _sigterm_as_interrupt()
-    result = fly(mission, out, args.clock, args.speed, duration, progress, args.connect_timeout)
+    result = fly(
+        mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
+        getattr(args, "ardupilot", None),
+    )  # fmt: skip
     if result.status == "refused":
         return _fail(f"{args.mission}: {result.reason}")
     if result.summary and not args.quiet:
@@ -191,29 +194,47 @@ def _run_options(p: argparse.ArgumentParser) -> None:
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
 
 
+def cmd_sim(argv: list[str]) -> int:
+    """``formation sim ARGS`` is ``python -m vehicle_sim ARGS``, run in this process's place
+    (same pid, signals and exit code): the station never imports the simulator."""
+    os.execv(sys.executable, [sys.executable, "-m", "vehicle_sim", *argv])
+    return EXIT_USAGE  # not reached
+
+
 def build_parser() -> argparse.ArgumentParser:
-    from vehicle_sim import cli as sim_cli
+    from gcs import relay_cli
 
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    _run_options(sub.add_parser("run", help="spawn vehicles, fly a mission, write its record"))
+    p = sub.add_parser("run", help="spawn vehicles, fly a mission, write its record")
+    _run_options(p)
+    p.add_argument("--ardupilot", metavar="PATH",
+                   help="ArduCopter SITL binary for vehicle.simulator ardupilot "
+                   "(default $ARDUPILOT_SITL, then the mission's vehicle.binary)")
     _run_options(sub.add_parser("gcs", help="station only, against vehicles already running"))
     p = sub.add_parser("check", help="validate a mission; print graph, gains, eigenvalues")
     p.add_argument("mission")
     p = sub.add_parser("plot", help="the paper's figures from a run folder")
     p.add_argument("run_dir")
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
-    sim_cli.add_arguments(sub.add_parser("sim", help="simulated PX4-like vehicles"))
+    sub.add_parser("sim", add_help=False,
+                   help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
+    relay_cli.add_arguments(
+        sub.add_parser("relay", help="a lossy, late UDP link in front of a MAVLink endpoint")
+    )
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    from vehicle_sim import cli as sim_cli
-
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sim"]:
+        return cmd_sim(argv[1:])
     parser = build_parser()
-    args = parser.parse_args(sim_cli.join_signed_values(sys.argv[1:] if argv is None else argv))
-    if args.command == "sim":
-        return sim_cli.run(args)
+    args = parser.parse_args(argv)
+    if args.command == "relay":
+        from gcs import relay_cli
+
+        return relay_cli.run(args)
     handlers = {
         "run": cmd_run,
         "gcs": lambda a: cmd_run(a, station_only=True),

@@ -30,6 +30,7 @@ from pydantic import (
 from gcs.control import Gains
 from gcs.expectations import Expect
 from gcs.formation import FormationGraph
+from gcs.mission_link import LinkConfig
 from gcs.trajectory import Trajectory, make_trajectory
 
 if TYPE_CHECKING:
@@ -354,6 +355,17 @@ class VehicleParams(_Block):
         description="Local NED origin each spawned vehicle reports: 'shared' (default) the "
         "mission origin; 'distinct' the point under its own start, as separate autopilots have.",
     )
+    simulator: Literal["vehicle_sim", "ardupilot"] = Field(
+        "vehicle_sim",
+        description="What `formation run` spawns: 'vehicle_sim' (default, this project's "
+        "simulated PX4-like vehicles) or 'ardupilot' (one ArduCopter SITL process per vehicle, "
+        "at its start; needs autopilot: ardupilot and clock realtime).",
+    )
+    binary: str | None = Field(
+        None,
+        description="ArduCopter SITL executable for simulator 'ardupilot' (a path, relative to "
+        "the working directory). Default: --ardupilot PATH or the ARDUPILOT_SITL variable.",
+    )
 
 
 class Takeoff(_Block):
@@ -362,10 +374,6 @@ class Takeoff(_Block):
 
     altitude: Positive = Field(description="Climb to this height above the start, m.")
     speed: Positive = Field(0.5, description="Climb rate, m/s. Default 0.5.")
-
-
-class Link(_Block):
-    """Reserved for link impairments (loss, delay); takes no keys yet."""
 
 
 class Mission(_Block):
@@ -417,7 +425,11 @@ class Mission(_Block):
         description="What the flight must show (error bounds per role, minimum separation); "
         "a violated expectation ends the run out_of_tolerance, exit code 1. Default none.",
     )
-    link: Link = Field(default_factory=Link, description="Reserved; must be empty.")
+    link: LinkConfig = Field(
+        default_factory=LinkConfig,
+        description="A simulated radio between station and vehicles (loss, delay, jitter, "
+        "duplication, bandwidth). Default: a perfect link.",
+    )
     signing: None = Field(None, description="Reserved for MAVLink 2 signing; must be null.")
 
     @field_validator("signing", mode="before")
