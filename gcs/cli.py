@@ -201,6 +201,12 @@ def cmd_sim(argv: list[str]) -> int:
     return EXIT_USAGE  # not reached
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from gcs import bench
+
+    return bench.run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from gcs import relay_cli
 
@@ -222,6 +228,9 @@ def build_parser() -> argparse.ArgumentParser:
     relay_cli.add_arguments(
         sub.add_parser("relay", help="a lossy, late UDP link in front of a MAVLink endpoint")
     )
+    from gcs import bench
+
+    bench.add_arguments(sub.add_parser("bench", help="speed of the whole chain: table + JSON"))
     return parser
 
 
@@ -241,6 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         "check": cmd_check,
         "plot": cmd_plot,
         "schema": cmd_schema,
+        "bench": cmd_bench,
     }
     try:
         code = handlers[args.command](args)

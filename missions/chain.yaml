@@ -27,3 +27,12 @@ trajectory:
 rate_hz: 50
 duration: 120.0
 clock: {mode: lockstep}
+
+# Measured in lockstep (formation run missions/chain.yaml: the flight is deterministic) over
+# the second period, 60-120 s: leader 0.26 mm, worst follower 4.37 mm max (1.83 mm RMS);
+# closest pair 1.11 m (R2 and R3, t = 3.6 s, climbing). Bounds: about 2-4x the measurement,
+# so that a change that doubles an error fails, rounded to a plain number.
+expect:
+  leader: {max_mm: 1.0}
+  formation: {max_mm: 10.0, rms_mm: 4.0}
+  min_separation_m: 0.8

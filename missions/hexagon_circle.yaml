@@ -34,3 +34,12 @@ trajectory:
 rate_hz: 50
 duration: 80.0
 clock: {mode: lockstep}
+
+# Measured in lockstep (formation run missions/hexagon_circle.yaml; deterministic) over the
+# second period, 40-80 s: leader 0.50 mm, worst follower 0.53 mm max; closest pair 1.26 m
+# (R1 and R6, t = 2.8 s, climbing; 1.5 m apart in formation). Bounds: about 4x the
+# measurement, rounded.
+expect:
+  leader: {max_mm: 2.0}
+  formation: {max_mm: 2.0}
+  min_separation_m: 1.0

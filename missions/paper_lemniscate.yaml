@@ -43,8 +43,9 @@ clock: {mode: lockstep}
 vehicle: {mass: 0.42}
 
 # What the flight must show; measured in lockstep (`formation run` of this file): over the
-# second period (50-100 s) leader 0.54 mm, followers 4.56 mm max. The bounds are the paper's
-# claims (leader under 1 mm, formation under 1 cm), not a fit to this simulator.
+# second period (50-100 s) leader 0.54 mm, followers 4.56 mm max; closest pair 1.17 m (a
+# follower and the leader while climbing; 1.4 m in formation). The error bounds are the
+# paper's claims (leader under 1 mm, formation under 1 cm), not a fit to this simulator.
 expect:
   leader: {max_mm: 1.0}
   formation: {max_mm: 10.0}

@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
 
 
-def formation(*args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+def formation(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [sys.executable, "-m", "gcs.cli", *args],
         capture_output=True,

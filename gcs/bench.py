@@ -1,0 +1,275 @@
+"""``formation bench``: how fast the whole chain flies, as a table (and a JSON file).
+
+Rows (each figure the median of ``--repeat`` runs; every run is a real ``formation run``
+subprocess with its own simulator process, so start-up is included where it says so):
+
+- ``lockstep paper``: the paper's mission (100 s, 3 vehicles), the whole
+  ``formation run --no-figures`` command including start-up; real-time factor = flown mission
+  seconds / wall seconds of the command.
+- ``lockstep swarm N`` (N = 25, 100): the grid missions, the same measure.
+- ``realtime N`` (N = 25, 50, 100, 200; simulator and station on this machine): the station's
+  tick p99 and telemetry age p99 (from summary.json's ``timing`` when the station records it,
+  else from the tlog: the p99 of the intervals between the setpoint bursts, and the age of each
+  LOCAL_POSITION_NED at arrival relative to the freshest one of the run); setpoints per second
+  reaching each vehicle (from the tlog: SET_ATTITUDE_TARGET frames per vehicle per flown
+  second, the slowest vehicle and the median); worst formation error over the evaluation span
+  beside the same flight in lockstep.
+- ``station codec``: decode/encode messages per second of the station's codec vs pymavlink,
+  from ``gcs.bench_codec`` where it exists.
+
+Not a test: the numbers depend on the machine and on what else runs on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+MISSIONS = ROOT / "missions"
+LOCKSTEP_SWARMS = (25, 100)
+REALTIME_SWARMS = (25, 50, 100, 200)
+
+
+def grid_mission(n: int, duration: float, clock: str) -> dict[str, Any]:
+    """The swarm missions' design for any n: leader R1 ahead, n - 1 followers in a grid of
+    ceil(sqrt(n - 1)) + 1 columns 1.5 m apart behind it (rows 1.5 m apart, the first 2 m
+    behind); a circle of radius 20 m at 3 m, period 240 s. missions/swarm100.yaml is this for
+    n = 100 (9 rows of 11)."""
+    cols = math.ceil(math.sqrt(n - 1)) + 1
+    vehicles = [{"id": 1, "start": {"x": 20.0, "y": 0.0, "yaw_deg": 90.0}}]
+    offsets: dict[int, list[float]] = {}
+    for k in range(n - 1):
+        r, c = divmod(k, cols)
+        dx, dy = -2.0 - 1.5 * r, 1.5 * (c - (cols - 1) / 2)
+        vehicles.append({"id": k + 2, "start": {"x": 20.0 - dy, "y": dx, "yaw_deg": 90.0}})
+        offsets[k + 2] = [dx, dy, 0.0]
+    return {
+        "name": f"grid{n}",
+        "vehicles": vehicles,
+        "leader": 1,
+        "formation": {"offsets": offsets},
+        "trajectory": {"kind": "circle", "radius": 20.0, "altitude": 3.0, "period": 240.0},
+        "rate_hz": 50,
+        "duration": duration,
+        "clock": {"mode": clock},
+    }
+
+
+def formation_run(mission: Path, out: Path, *extra: str) -> tuple[float, dict[str, Any]]:
+    """Wall seconds of one whole ``formation run --no-figures --quiet`` and its summary."""
+    cmd = [sys.executable, "-m", "gcs.cli", "run", str(mission), "--out", str(out),
+           "--quiet", "--no-figures", *extra]  # fmt: skip
+    t0 = time.monotonic()
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=3600,
+                          env={**os.environ, "MAVLINK20": "1"})  # fmt: skip
+    wall = time.monotonic() - t0
+    summary_path = out / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    if done.returncode not in (0, 1):
+        tail = done.stderr.strip().splitlines()[-1:] or ["no output"]
+        raise RuntimeError(f"formation run {mission.name}: exit {done.returncode}: {tail[0]}")
+    return wall, summary
+
+
+def worst_formation_mm(summary: dict[str, Any]) -> float:
+    """Largest follower max_error_mm over the evaluation window."""
+    values = [a["max_error_mm"] for a in summary.get("per_agent", {}).values()
+              if a.get("role") == "follower" and a.get("max_error_mm") is not None]
+    return max(values) if values else math.nan
+
+
+def tlog_figures(run_dir: Path, flown_s: float) -> dict[str, float]:
+    """From the tlog: setpoint bursts' interval p99 (ms), telemetry age p99 relative to the
+    freshest sample (ms), SET_ATTITUDE_TARGET per second per vehicle (min, median)."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(run_dir / "telemetry.tlog"))
+    setpoints: dict[int, list[float]] = defaultdict(list)
+    lag: list[float] = []
+    while (msg := log.recv_match(type=["SET_ATTITUDE_TARGET", "LOCAL_POSITION_NED"])) is not None:
+        stamp = float(msg._timestamp)
+        if msg.get_type() == "SET_ATTITUDE_TARGET":
+            setpoints[msg.target_system].append(stamp)
+        else:
+            lag.append(stamp - msg.time_boot_ms / 1000.0)
+    first = min(setpoints, default=None)
+    intervals = np.diff(setpoints[first]) if first is not None else np.array([])
+    age = (np.array(lag) - min(lag)) if lag else np.array([])
+    rates = [len(v) / flown_s for v in setpoints.values()] if flown_s > 0 else []
+    return {
+        "tick_p99_ms": 1e3 * float(np.percentile(intervals, 99)) if intervals.size else math.nan,
+        "age_p99_ms": 1e3 * float(np.percentile(age, 99)) if age.size else math.nan,
+        "setpoints_per_s_min": min(rates, default=math.nan),
+        "setpoints_per_s_median": statistics.median(rates) if rates else math.nan,
+    }
+
+
+def _p99(timing: dict[str, Any], key: str) -> float | None:
+    value = timing.get(key)
+    return value.get("p99") if isinstance(value, dict) else None
+
+
+def realtime_figures(run_dir: Path, summary: dict[str, Any]) -> dict[str, float]:
+    """Tick and age p99 from summary.json's timing if recorded, else the tlog's estimates."""
+    figures = tlog_figures(run_dir, float(summary.get("duration_s") or 0.0))
+    timing = summary.get("timing") or {}
+    tick, age = _p99(timing, "tick_lateness_ms"), _p99(timing, "telemetry_age_ms")
+    if tick is not None:
+        figures["tick_p99_ms"], figures["tick_source"] = tick, "summary: tick lateness"
+    else:
+        figures["tick_source"] = "tlog: setpoint interval"  # type: ignore[assignment]
+    if age is not None:
+        figures["age_p99_ms"], figures["age_source"] = age, "summary"
+    else:
+        figures["age_source"] = "tlog: relative to freshest"  # type: ignore[assignment]
+    return figures
+
+
+def median_dict(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key in runs[0]:
+        values = [r[key] for r in runs]
+        numeric = all(isinstance(v, int | float) for v in values)
+        out[key] = statistics.median(values) if numeric else values[0]
+    return out
+
+
+def bench_lockstep(work: Path, repeat: int, swarm_duration: float) -> list[dict[str, Any]]:
+    rows = []
+    cases: list[tuple[str, Path, list[str], float]] = [
+        ("lockstep paper (3)", MISSIONS / "paper_lemniscate.yaml", [], 100.0)]
+    for n in LOCKSTEP_SWARMS:
+        path = work / f"lockstep{n}.yaml"
+        path.write_text(yaml.safe_dump(grid_mission(n, swarm_duration, "lockstep")))
+        cases.append((f"lockstep swarm {n}", path, [], swarm_duration))
+    for what, mission, extra, flown in cases:
+        runs = []
+        for k in range(repeat):
+            wall, summary = formation_run(mission, work / f"{mission.stem}-{k}", *extra)
+            runs.append({"wall_s": wall, "flown_s": flown, "rtf": flown / wall,
+                         "status": summary.get("status")})  # fmt: skip
+        rows.append({"what": what, **median_dict(runs)})
+    return rows
+
+
+def bench_realtime(work: Path, repeat: int, duration: float,
+                   sizes: tuple[int, ...] = REALTIME_SWARMS) -> list[dict[str, Any]]:  # fmt: skip
+    rows = []
+    for n in sizes:
+        path = work / f"realtime{n}.yaml"
+        path.write_text(yaml.safe_dump(grid_mission(n, duration, "realtime")))
+        _, lock = formation_run(path, work / f"rt{n}-lockstep", "--clock", "lockstep")
+        runs = []
+        for k in range(repeat):
+            out = work / f"rt{n}-{k}"
+            wall, summary = formation_run(path, out)
+            runs.append({**realtime_figures(out, summary), "wall_s": wall,
+                         "formation_mm": worst_formation_mm(summary),
+                         "status": summary.get("status")})  # fmt: skip
+        rows.append({"what": f"realtime {n}", "lockstep_formation_mm": worst_formation_mm(lock),
+                     **median_dict(runs)})  # fmt: skip
+    return rows
+
+
+def bench_codec(repeat: int) -> list[dict[str, Any]]:
+    try:
+        from gcs import bench_codec  # type: ignore[attr-defined]
+    except ImportError:
+        return [{"what": "station codec", "note": "gcs.bench_codec not available yet"}]
+    rows = bench_codec.run(max(repeat, 3))
+    return [{"what": f"codec {what}", "pymavlink_per_s": a, "station_per_s": b}
+            for what, a, b in rows]  # fmt: skip
+
+
+def _fmt(value: Any, spec: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return format(value, spec)
+
+
+def print_table(report: dict[str, Any]) -> None:
+    print(f"formation bench, medians of {report['repeat']} runs ({report['cpus']} CPUs, "
+          f"load average {report['load_average']:.1f} at start)")  # fmt: skip
+    lock = report.get("lockstep", [])
+    if lock:
+        print("\n| lockstep, whole command | flown s | wall s | real-time factor | status |")
+        print("| --- | ---: | ---: | ---: | --- |")
+        for r in lock:
+            print(f"| {r['what']} | {r['flown_s']:g} | {r['wall_s']:.1f} | {r['rtf']:.2f} | "
+                  f"{r['status']} |")  # fmt: skip
+    rt = report.get("realtime", [])
+    if rt:
+        print("\n| real time | tick p99 ms | telemetry age p99 ms | setpoints/s per vehicle "
+              "(min / median) | formation max mm | lockstep mm | status |")
+        print("| --- | ---: | ---: | ---: | ---: | ---: | --- |")
+        for r in rt:
+            print(f"| {r['what']} | {_fmt(r['tick_p99_ms'], '.1f')} | "
+                  f"{_fmt(r['age_p99_ms'], '.1f')} | {_fmt(r['setpoints_per_s_min'], '.1f')} / "
+                  f"{_fmt(r['setpoints_per_s_median'], '.1f')} | "
+                  f"{_fmt(r['formation_mm'], '.1f')} | {_fmt(r['lockstep_formation_mm'], '.1f')}"
+                  f" | {r['status']} |")
+        print(f"(tick: {rt[0]['tick_source']}; age: {rt[0]['age_source']})")
+    for r in report.get("codec", []):
+        if "note" in r:
+            print(f"\n{r['what']}: {r['note']}")
+        else:
+            print(f"{r['what']}: pymavlink {r['pymavlink_per_s']:,.0f}/s, station "
+                  f"{r['station_per_s']:,.0f}/s")
+
+
+PARTS = ("lockstep", "realtime", "codec")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--repeat", type=int, default=3, help="runs per row (median; default 3)")
+    p.add_argument("--only", choices=PARTS, action="append", help="run only these parts")
+    p.add_argument("--swarm-duration", type=float, default=20.0,
+                   help="flown s of the lockstep swarm rows (default 20)")
+    p.add_argument("--realtime-duration", type=float, default=20.0,
+                   help="flown s of each real-time row (default 20)")
+    p.add_argument("--sizes", default=",".join(map(str, REALTIME_SWARMS)),
+                   help="vehicle counts of the real-time rows (default 25,50,100,200)")
+    p.add_argument("--json", default="bench.json", help="where to write the JSON (bench.json)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """The ``formation bench`` subcommand: table on stdout, JSON to --json; 2 on bad input."""
+    if args.repeat < 1:
+        print(f"formation: --repeat: expected at least 1, got {args.repeat}", file=sys.stderr)
+        return 2
+    try:
+        sizes = tuple(int(s) for s in args.sizes.split(","))
+        if any(not 2 <= n <= 254 for n in sizes):
+            raise ValueError
+    except ValueError:
+        print(f"formation: --sizes: expected counts 2..254, got {args.sizes!r}", file=sys.stderr)
+        return 2
+    parts = args.only or list(PARTS)
+    report: dict[str, Any] = {"repeat": args.repeat, "cpus": os.cpu_count(),
+                              "load_average": os.getloadavg()[0], "started_unix": time.time()}
+    with tempfile.TemporaryDirectory(prefix="formation-bench-") as tmp:
+        work = Path(tmp)
+        if "lockstep" in parts:
+            report["lockstep"] = bench_lockstep(work, args.repeat, args.swarm_duration)
+        if "realtime" in parts:
+            report["realtime"] = bench_realtime(work, args.repeat, args.realtime_duration, sizes)
+        if "codec" in parts:
+            report["codec"] = bench_codec(args.repeat)
+    Path(args.json).write_text(json.dumps(report, indent=2, default=str) + "\n")
+    print_table(report)
+    print(f"\nJSON: {args.json}")
+    return 0

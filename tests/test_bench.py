@@ -1,0 +1,48 @@
+"""`formation bench`'s own parts that are not measurements: its grid missions, its inputs."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from gcs.bench import grid_mission
+from gcs.mission import parse_mission
+from tests.test_cli import _one_line_error
+from tests.test_flight import MISSIONS, formation
+
+
+@pytest.mark.parametrize("n", [25, 50, 100, 200])
+def test_grid_missions_are_valid_and_keep_their_spacing(n: int) -> None:
+    mission = parse_mission(grid_mission(n, 20.0, "realtime"), f"grid{n}")
+    assert len(mission.vehicles) == n
+    starts = [(v.start.x, v.start.y) for v in mission.vehicles]
+    gaps = [((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5
+            for k, a in enumerate(starts) for b in starts[k + 1:]]
+    assert min(gaps) == pytest.approx(1.5)
+
+
+def test_swarm100_is_the_bench_grid_of_100() -> None:
+    shipped = yaml.safe_load((MISSIONS / "swarm100.yaml").read_text())
+    grid = grid_mission(100, shipped["duration"], "realtime")
+    assert shipped["vehicles"] == grid["vehicles"]
+    assert {int(k): v for k, v in shipped["formation"]["offsets"].items()} == \
+        grid["formation"]["offsets"]
+    assert shipped["trajectory"] == grid["trajectory"]
+    assert shipped["clock"]["mode"] == "realtime"
+
+
+def test_bench_inputs_are_one_line_errors(tmp_path: Path) -> None:
+    _one_line_error(formation("bench", "--repeat", "0"), "--repeat")
+    _one_line_error(formation("bench", "--sizes", "3,many"), "--sizes")
+
+
+def test_bench_codec_part_writes_its_json(tmp_path: Path) -> None:
+    out = tmp_path / "bench.json"
+    proc = formation("bench", "--only", "codec", "--repeat", "1", "--json", str(out))
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(out.read_text())
+    assert report["repeat"] == 1 and report["codec"]
+    assert "codec" in proc.stdout
