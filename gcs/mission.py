@@ -366,6 +366,11 @@ class VehicleParams(_Block):
         description="ArduCopter SITL executable for simulator 'ardupilot' (a path, relative to "
         "the working directory). Default: --ardupilot PATH or the ARDUPILOT_SITL variable.",
     )
+    params: dict[Annotated[str, Field(pattern=r"^[A-Z][A-Z0-9_]{0,15}$")], Number] = Field(
+        default_factory=dict,
+        description="Autopilot parameters the spawned ArduCopter SITL vehicles boot with "
+        "(name -> value, e.g. ATC_INPUT_TC: 0.1), after ArduPilot's SITL defaults.",
+    )
 
 
 class Takeoff(_Block):
@@ -432,6 +437,12 @@ class Mission(_Block):
         "param",
         description="'param' (default): read MPC_THR_HOVER/MOT_THST_HOVER; 'estimate': learn "
         "it in flight from commanded thrust vs measured specific force.",
+    )
+    rotor_drag: Literal["none", "estimate"] = Field(
+        "none",
+        description="'none' (default; the paper's model has no drag) or 'estimate': learn the "
+        "rotor drag coefficient in flight from the accelerometer and add it to the thrust "
+        "vector (real and ArduPilot SITL vehicles).",
     )
     neighbour_acceleration: Literal["commanded", "measured"] = Field(
         "commanded",

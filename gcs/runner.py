@@ -69,6 +69,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         speed=speed,
         mapping=mission.mapping,
         hover_thrust=mission.hover_thrust,
+        rotor_drag=mission.rotor_drag,
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
@@ -110,7 +111,8 @@ def _vehicles(
             SitlVehicle.at_start(v.id, home, (v.start.x, v.start.y, v.start.z), v.start.yaw_deg)
             for v in spawned
         ]
-        with spawn_ardupilot(ardupilot, homes, run_dir, speed) as fleet:
+        params = mission.vehicle.params
+        with spawn_ardupilot(ardupilot, homes, run_dir, speed, params) as fleet:
             yield fleet
         return
     poses = [
