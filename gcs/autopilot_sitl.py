@@ -27,7 +27,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
-from gcs.frames import enu_to_ned, ned_to_geodetic
+from mavwire.frames import enu_to_ned
+from mavwire.geodesy import ned_to_geodetic
 
 HOST = "127.0.0.1"
 ENV_ARDUPILOT = "ARDUPILOT_SITL"

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -17,6 +18,7 @@ from types import FrameType
 import numpy as np
 
 EXIT_USAGE = 2
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a command its reader left
 
 
 def _fail(message: str) -> int:
@@ -72,7 +74,7 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
         return _fail(f"{args.mission}: {result.reason}")
     if result.summary and not args.quiet:
         _print_summary(result.summary)
-    if result.status == "finished":
+    if result.status in ("finished", "out_of_tolerance") and not args.no_figures:
         _maybe_plot(out, args.quiet)
     print(f"{result.status}: {result.reason}; record in {out}", file=sys.stderr)
     return result.exit_code
@@ -90,6 +92,13 @@ def _print_summary(summary: dict) -> None:
             f"{aid:>6} {a.get('role', ''):>8} {fmt(a.get('convergence_time_5cm_s'), '8.2f')} "
             f"{fmt(a.get('convergence_time_1cm_s'), '8.2f')} "
             f"{fmt(a.get('rms_error_mm'), '9.3f')} {fmt(a.get('max_error_mm'), '9.3f')}"
+        )
+    for e in summary.get("expectations", []):
+        measured = "-" if e["measured"] is None else f"{e['measured']:.3f}"
+        sign = ">=" if e["expectation"] == "min_separation_m" else "<="
+        print(
+            f"expect {e['expectation']} {sign} {e['bound']:g} {e['unit']}: measured {measured} "
+            f"{e['unit']} ({'ok' if e['pass'] else 'VIOLATED'})"
         )
 
 
@@ -179,13 +188,27 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, help="realtime speed-up factor of the vehicles")
     p.add_argument("--duration", type=float, help="override the flight duration, s")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary table")
+    p.add_argument("--no-figures", action="store_true",
+                   help="skip the figures (draw them later with formation plot RUN_DIR)")
     p.add_argument("--connect-timeout", type=float, default=10.0,
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
 
 
+def cmd_sim(argv: list[str]) -> int:
+    """``formation sim ARGS`` is ``python -m vehicle_sim ARGS``, run in this process's place
+    (same pid, signals and exit code): the station never imports the simulator."""
+    os.execv(sys.executable, [sys.executable, "-m", "vehicle_sim", *argv])
+    return EXIT_USAGE  # not reached
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from gcs import bench
+
+    return bench.run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from gcs import relay_cli
-    from vehicle_sim import cli as sim_cli
 
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -200,20 +223,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="the paper's figures from a run folder")
     p.add_argument("run_dir")
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
-    sim_cli.add_arguments(sub.add_parser("sim", help="simulated PX4-like vehicles"))
+    sub.add_parser("sim", add_help=False,
+                   help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
     relay_cli.add_arguments(
         sub.add_parser("relay", help="a lossy, late UDP link in front of a MAVLink endpoint")
     )
+    from gcs import bench
+
+    bench.add_arguments(sub.add_parser("bench", help="speed of the whole chain: table + JSON"))
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["sim"]:
+        return cmd_sim(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.command == "sim":
-        from vehicle_sim import cli as sim_cli
-
-        return sim_cli.run(args)
     if args.command == "relay":
         from gcs import relay_cli
 
@@ -224,11 +250,20 @@ def main(argv: list[str] | None = None) -> int:
         "check": cmd_check,
         "plot": cmd_plot,
         "schema": cmd_schema,
+        "bench": cmd_bench,
     }
     try:
-        return handlers[args.command](args)
+        code = handlers[args.command](args)
+        sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
+        return code
     except KeyboardInterrupt:
         return 130
+    except BrokenPipeError:
+        # The reader went away (`formation check MISSION | head`): stop quietly, as a
+        # command killed by SIGPIPE would, and keep Python's exit flush from failing again.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

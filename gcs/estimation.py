@@ -15,12 +15,12 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from gcs.control import AgentState
-from gcs.frames import (
+from mavwire.frames import ned_to_enu, yaw_enu_from_ned
+from mavwire.geodesy import (
+    GeodeticOrigin,
     flat_earth_to_geodetic,
     geodetic_to_ned,
-    ned_to_enu,
-    ned_to_geodetic,
-    yaw_enu_from_ned,
+    ned_between_planes,
 )
 
 G = 9.81  # gravity, m/s^2 (the simulator's; a real IMU's error is far larger)
@@ -37,7 +37,7 @@ class GeodeticPoint:
     @classmethod
     def from_origin_message(cls, msg: object) -> GeodeticPoint:
         """GPS_GLOBAL_ORIGIN / HOME_POSITION: degE7 and mm."""
-        return cls(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)  # type: ignore[attr-defined]
+        return cls(*GeodeticOrigin.from_message(msg).degrees)
 
 
 @dataclass(frozen=True)
@@ -58,7 +58,7 @@ class Placement:
 
     ``projection`` is how the vehicle itself relates its local NED to latitude and longitude:
     "tangent" (PX4, vehicle_sim: the local tangent plane at its origin) or "flat_earth"
-    (ArduPilot's own projection, `gcs.frames.flat_earth_to_geodetic`). Either way the geodetic
+    (ArduPilot's own projection, `mavwire.geodesy.flat_earth_to_geodetic`). Either way the geodetic
     point is then put into the tangent plane at the mission origin."""
 
     def __init__(
@@ -77,9 +77,11 @@ class Placement:
         if self.shared:
             return ned_to_enu(local_ned)
         o, m = self.origin, self.mission_origin
-        to_geodetic = flat_earth_to_geodetic if self.flat_earth else ned_to_geodetic
-        lat, lon, alt = to_geodetic(local_ned, o.lat, o.lon, o.alt)
-        return ned_to_enu(geodetic_to_ned(lat, lon, alt, m.lat, m.lon, m.alt))
+        if self.flat_earth:
+            lat, lon, alt = flat_earth_to_geodetic(local_ned, o.lat, o.lon, o.alt)
+            return ned_to_enu(geodetic_to_ned(lat, lon, alt, m.lat, m.lon, m.alt))
+        return ned_to_enu(ned_between_planes(local_ned, (o.lat, o.lon, o.alt),
+                                             (m.lat, m.lon, m.alt)))
 
     def measure(
         self, local_position: object, attitude: object, imu: object | None = None

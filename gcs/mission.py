@@ -28,7 +28,9 @@ from pydantic import (
 )
 
 from gcs.control import Gains
+from gcs.expectations import Expect
 from gcs.formation import FormationGraph
+from gcs.mission_link import LinkConfig
 from gcs.trajectory import Trajectory, make_trajectory
 
 if TYPE_CHECKING:
@@ -379,8 +381,29 @@ class Takeoff(_Block):
     speed: Positive = Field(0.5, description="Climb rate, m/s. Default 0.5.")
 
 
-class Link(_Block):
-    """Reserved for link impairments (loss, delay); takes no keys yet."""
+class Safety(_Block):
+    """When a real-time flight must stop (the station cannot fly on stale data), and how.
+
+    Times are vehicle seconds. The station stops the formation with ``safe_action`` and ends
+    with status ``degraded`` (exit code 1) when any vehicle's telemetry stays older than
+    ``max_telemetry_age_s`` for longer than ``telemetry_grace_s``, or when more than
+    ``max_missed_tick_fraction`` of its ticks over the last 2 s were missed. Lockstep has no
+    deadlines and never trips these."""
+
+    max_telemetry_age_s: Positive | None = Field(
+        None, description="Oldest telemetry the station flies on, s. Default 3 ticks "
+        "(3 / rate_hz: 60 ms at 50 Hz).")
+    telemetry_grace_s: Positive = Field(
+        0.5, description="How long telemetry may stay older than the bound before the "
+        "station stops, s. Default 0.5: rides out a scheduling stall or a lost burst of "
+        "packets, short beside the formation's closed-loop time constants (about 2 s with "
+        "the paper's gains).")
+    max_missed_tick_fraction: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.2, description="Fraction of missed ticks over the last 2 s beyond which the "
+        "station has fallen behind. Default 0.2 (below 40 of 50 ticks/s).")
+    safe_action: Literal["hold", "land"] = Field(
+        "hold", description="What the vehicles do when the station stops: 'hold' (default; "
+        "the autopilot's position hold) or 'land'.")
 
 
 class Mission(_Block):
@@ -433,7 +456,18 @@ class Mission(_Block):
         default_factory=VehicleParams, description="Airframe of spawned vehicles."
     )
     takeoff: Takeoff | None = Field(None, description="Optional climb first. Default none.")
-    link: Link = Field(default_factory=Link, description="Reserved; must be empty.")
+    safety: Safety = Field(
+        default_factory=Safety, description="Real-time deadlines and the safe action.")
+    expect: Expect | None = Field(
+        None,
+        description="What the flight must show (error bounds per role, minimum separation); "
+        "a violated expectation ends the run out_of_tolerance, exit code 1. Default none.",
+    )
+    link: LinkConfig = Field(
+        default_factory=LinkConfig,
+        description="A simulated radio between station and vehicles (loss, delay, jitter, "
+        "duplication, bandwidth). Default: a perfect link.",
+    )
     signing: None = Field(None, description="Reserved for MAVLink 2 signing; must be null.")
 
     @field_validator("signing", mode="before")
@@ -468,6 +502,14 @@ class Mission(_Block):
         trajectories, else 10 s; never longer than the flight."""
         period = getattr(self.trajectory, "period", 10.0)
         return min(float(period), self.duration)
+
+    def expectation_start(self) -> float:
+        """Mission time, s, from which the expect block's errors are judged: its from_s, else
+        the start of the planned flight's evaluation window (a flight shortened with
+        ``--duration`` keeps the mission's span, so its bounds mean what they say)."""
+        if self.expect is not None and self.expect.from_s is not None:
+            return self.expect.from_s
+        return self.duration - self.evaluation_window()
 
     def gains_for(self, agent: int) -> tuple[Gains, np.ndarray, np.ndarray]:
         """(position Gains, attitude kp, attitude kd) of one agent, defaults overridden by

@@ -18,7 +18,7 @@ import pytest
 
 from gcs.autopilot_sitl import ENV_ARDUPILOT, SitlVehicle
 from gcs.estimation import GeodeticPoint, Placement
-from gcs.frames import flat_earth_to_geodetic, geodetic_to_flat_earth, geodetic_to_ned
+from mavwire.geodesy import flat_earth_to_geodetic, geodetic_to_flat_earth, geodetic_to_ned
 from tests.test_flight import formation, with_changes
 
 BINARY = os.environ.get(ENV_ARDUPILOT, "")
