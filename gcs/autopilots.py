@@ -34,6 +34,9 @@ class AutopilotProfile(ABC):
     stream_before_engage: ClassVar[bool]
     #: how the vehicle maps its local NED to latitude/longitude (`gcs.estimation.Placement`)
     local_projection: ClassVar[str] = "tangent"
+    #: station s over which a vehicle's clock offset is re-estimated (`gcs.timing.VehicleClock`);
+    #: None when the vehicle's clock keeps pace with the station's host
+    clock_window: ClassVar[float | None] = None
 
     def __init__(self) -> None:
         self.speed = 1.0  # vehicle clock speed-up: waits bounded in vehicle s last 1/speed
@@ -129,6 +132,7 @@ class ArduPilot(AutopilotProfile):
     hover_param = "MOT_THST_HOVER"
     stream_before_engage = False
     local_projection = "flat_earth"
+    clock_window = 2.0  # SITL paces its own sped-up clock and falls behind on a loaded host
 
     #: Copter flight modes (HEARTBEAT custom_mode), ArduCopter/mode.h
     MODES: ClassVar[dict[int, str]] = {

@@ -164,7 +164,9 @@ class Station:
         self.armed_once = False
         self.last_t = 0.0  # mission time of the latest tick, s
         self.monitor = DeadlineMonitor(config.rate_hz, config.speed, config.limits())
-        self.clocks = {sysid: VehicleClock(config.speed) for sysid in network.links}
+        self.clocks = {
+            sysid: VehicleClock(config.speed, profile.clock_window) for sysid in network.links
+        }
         self.last_frame: dict[int, float] = {}  # station monotonic s of the latest valid frame
         self._freshest: dict[int, dict[str, mavlink.MAVLink_message]] = {
             sysid: {} for sysid in network.links}

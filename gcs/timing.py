@@ -122,16 +122,33 @@ class VehicleClock:
     used the moment it arrives over an uncongested link is ~0 s old.
     """
 
-    def __init__(self, speed: float = 1.0) -> None:
+    def __init__(self, speed: float = 1.0, window: float | None = None) -> None:
         self.speed = speed
+        self.window = window
+        """None: the minimum over all samples (a clock paced by the station's host). Else
+        the minimum over the last ``window`` to 2 ``window`` station s, for a vehicle whose
+        clock runs at its own pace (an ArduCopter SITL process paces its sped-up clock
+        itself and falls behind when the host is loaded): the estimate then follows it."""
         self.zero: float | None = None
         """Station monotonic s at vehicle time 0 (None before the first sample)."""
+        self._current: float | None = None  # minimum of the window being filled
+        self._previous: float | None = None  # minimum of the window before it
+        self._window_start = -math.inf
 
     def observe(self, vehicle_time: float, arrival: float) -> None:
         """A sample stamped ``vehicle_time`` (s) arrived at station time ``arrival`` (s)."""
         zero = arrival - vehicle_time / self.speed
-        if self.zero is None or zero < self.zero:
-            self.zero = zero
+        if self.window is None:
+            if self.zero is None or zero < self.zero:
+                self.zero = zero
+            return
+        if arrival - self._window_start >= self.window:
+            self._previous, self._current = self._current, None
+            self._window_start = arrival
+        if self._current is None or zero < self._current:
+            self._current = zero
+        self.zero = self._current if self._previous is None else min(self._previous,
+                                                                     self._current)
 
     def age(self, vehicle_time: float, now: float) -> float:
         """Age at station time ``now`` of the sample stamped ``vehicle_time``, vehicle s."""

@@ -38,6 +38,9 @@ def ardupilot_mission(tmp_path: Path, **changes: object) -> Path:
         tmp_path, "paper_lemniscate.yaml", autopilot="ardupilot", hover_thrust="estimate",
         rotor_drag="estimate", clock={"mode": "realtime", "speed": SPEEDUP},
         vehicle={"simulator": "ardupilot"},
+        # the 50 Hz streams run out of phase with the ticks (ages up to ~55 ms unloaded); a
+        # SITL process starved on a loaded host pauses its clock for a moment
+        safety={"max_telemetry_age_s": 0.1, "telemetry_grace_s": 1.0},
         **changes,
     )  # fmt: skip
 
@@ -174,3 +177,20 @@ def test_every_arducopter_has_its_own_folder_and_is_stopped(sitl_run: tuple[Path
         if proc.name.isdigit() and str(cwd).startswith(str(out.resolve())):
             alive.append(proc.name)
     assert alive == []
+
+
+def test_a_windowed_vehicle_clock_follows_a_clock_that_falls_behind() -> None:
+    """A vehicle clock at speed-up 1.5 that runs 3 % slow (a starved SITL process): with the
+    all-time minimum a sample used on arrival looks ever older (3.1 s of vehicle time after
+    100 s); with a 2 s window it stays within the drift over two windows (3 % of 4 station s,
+    times 1.5: under 0.2 s)."""
+    from gcs.timing import VehicleClock
+
+    fixed, windowed = VehicleClock(1.5), VehicleClock(1.5, window=2.0)
+    for k in range(5001):
+        arrival = 0.02 * k / 1.5 / 0.97 + 0.005  # station s; vehicle time 0.02 k
+        for clock in (fixed, windowed):
+            clock.observe(0.02 * k, arrival)
+    now = arrival
+    assert fixed.age(100.0, now) == pytest.approx(1.5 * 100.0 / 1.5 * 0.03 / 0.97, rel=0.01)
+    assert 0.0 <= windowed.age(100.0, now) < 0.2
