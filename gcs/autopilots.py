@@ -132,7 +132,7 @@ class ArduPilot(AutopilotProfile):
     hover_param = "MOT_THST_HOVER"
     stream_before_engage = False
     local_projection = "flat_earth"
-    clock_window = 2.0  # SITL paces its own sped-up clock and falls behind on a loaded host
+    clock_window = 1.0  # SITL paces its own sped-up clock and falls behind on a loaded host
 
     #: Copter flight modes (HEARTBEAT custom_mode), ArduCopter/mode.h
     MODES: ClassVar[dict[int, str]] = {

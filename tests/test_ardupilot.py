@@ -38,9 +38,16 @@ def ardupilot_mission(tmp_path: Path, **changes: object) -> Path:
         tmp_path, "paper_lemniscate.yaml", autopilot="ardupilot", hover_thrust="estimate",
         rotor_drag="estimate", clock={"mode": "realtime", "speed": SPEEDUP},
         vehicle={"simulator": "ardupilot"},
-        # the 50 Hz streams run out of phase with the ticks (ages up to ~55 ms unloaded); a
-        # SITL process starved on a loaded host pauses its clock for a moment
-        safety={"max_telemetry_age_s": 0.1, "telemetry_grace_s": 1.0},
+        # The 50 Hz streams run out of phase with the ticks (ages up to ~55 ms unloaded), and a
+        # SITL process starved on a loaded host pauses its clock (0.5 s pauses were seen with
+        # a load average of 8 on two cores); its vehicle pauses with it, so the flight is
+        # judged by its errors here, and the age bound only catches a vehicle that went away.
+        safety={"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0},
+        # ArduPilot-sized bounds (README, Real autopilots: measured followers 10-14 mm RMS and
+        # 30-35 mm max, leader 45-47 mm RMS and 60-65 mm max with k_p 2, k_d 3), judged by the
+        # station itself: a violation ends the run out_of_tolerance.
+        expect={"leader": {"rms_mm": 70.0, "max_mm": 100.0},
+                "formation": {"rms_mm": 25.0, "max_mm": 80.0}, "min_separation_m": 1.0},
         **changes,
     )  # fmt: skip
 
