@@ -74,6 +74,27 @@ class Px4(AutopilotProfile):
     OFFBOARD = 6 << 16
     LAND = (4 << 16) | (6 << 24)
     LOITER = (4 << 16) | (3 << 24)
+    #: what the station's loop reads, at the mission rate: PX4's onboard link streams
+    #: LOCAL_POSITION_NED at 30 Hz by default (and its rate differs per link mode)
+    STREAMS = (
+        mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        mavlink.MAVLINK_MSG_ID_ATTITUDE,
+        mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+    )
+
+    def __init__(self, rate_hz: float = 50.0) -> None:
+        self.rate_hz = rate_hz
+
+    def prepare(self, net: Network, sysids: Sequence[int]) -> None:
+        """Ask for the telemetry the station ticks on at ``rate_hz`` (SET_MESSAGE_INTERVAL)."""
+        interval_us = round(1e6 / self.rate_hz)
+        for msg_id in self.STREAMS:
+            net.require_accepted(
+                net.command_long(sysids, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                 [msg_id, interval_us]),
+                f"SET_MESSAGE_INTERVAL {msg_id} {interval_us} us",
+            )
+        super().prepare(net, sysids)
 
     def _set_mode(self, net: Network, sysids: Sequence[int], custom: int, what: str) -> None:
         main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
@@ -153,7 +174,10 @@ class ArduPilot(AutopilotProfile):
 PROFILES: dict[str, type[AutopilotProfile]] = {"px4": Px4, "ardupilot": ArduPilot}
 
 
-def make_profile(name: str) -> AutopilotProfile:
+def make_profile(name: str, rate_hz: float = 50.0) -> AutopilotProfile:
+    """The profile ``name``; ``rate_hz`` is the station's loop rate (telemetry asked for)."""
+    if name == "px4":
+        return Px4(rate_hz)
     try:
         return PROFILES[name]()
     except KeyError:

@@ -64,7 +64,8 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
         return _fail(f"--speed: expected > 0, got {args.speed:g}")
     progress = None if args.quiet else ProgressLine(duration or mission.duration)
     _sigterm_as_interrupt()
-    result = fly(mission, out, args.clock, args.speed, duration, progress, args.connect_timeout)
+    result = fly(mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
+                 getattr(args, "px4", None))
     if result.status == "refused":
         return _fail(f"{args.mission}: {result.reason}")
     if result.summary and not args.quiet:
@@ -176,6 +177,9 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, help="realtime speed-up factor of the vehicles")
     p.add_argument("--duration", type=float, help="override the flight duration, s")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary table")
+    p.add_argument("--px4", metavar="PATH",
+                   help="PX4 SITL folder (bin/px4, etc/) for vehicle.simulator px4 "
+                   "(default: the mission's vehicle.px4, then $PX4_SITL)")
     p.add_argument("--connect-timeout", type=float, default=10.0,
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
 

@@ -353,6 +353,26 @@ class VehicleParams(_Block):
         description="Local NED origin each spawned vehicle reports: 'shared' (default) the "
         "mission origin; 'distinct' the point under its own start, as separate autopilots have.",
     )
+    simulator: Literal["vehicle_sim", "px4"] = Field(
+        "vehicle_sim",
+        description="What flies the spawned vehicles: 'vehicle_sim' (default) or 'px4', one "
+        "real PX4 SITL instance (SIH model) per vehicle, realtime only; its folder (bin/px4, "
+        "etc/) from --px4, `px4` or $PX4_SITL.",
+    )
+    px4: str | None = Field(
+        None, description="PX4 SITL folder for simulator px4 (relative to the current directory)."
+    )
+    attitude_loop: Literal["paper", "px4"] = Field(
+        "paper",
+        description="vehicle_sim's inner loop: 'paper' (default) the computed torque (26) with "
+        "the attitude gains; 'px4' PX4's attitude P and rate PID as PX4 runs an attitude "
+        "setpoint (roll/pitch rates ignored, yaw rate feed-forward, MC_* parameters).",
+    )
+    drag: Annotated[Number, Field(ge=0)] = Field(
+        0.0,
+        description="vehicle_sim: linear drag, N per m/s of velocity (PX4 SIH's SIH_KDV, 1.0 "
+        "by default there). Default 0 (the paper's model).",
+    )
 
 
 class Takeoff(_Block):
@@ -403,6 +423,11 @@ class Mission(_Block):
         "commanded",
         description="xi_j'' in (23): 'commanded' (default) the neighbour's r_j; 'measured' "
         "from its telemetry.",
+    )
+    drag_compensation: Annotated[Number, Field(ge=0)] = Field(
+        0.0,
+        description="c, 1/s: linear drag per unit mass the station feeds forward (asks for "
+        "r + c v). Default 0 (the paper's drag-free model); PX4 SIH has SIH_KDV / SIH_MASS = 1.",
     )
     end_action: Literal["land", "hold"] = Field(
         "land", description="After `duration`: 'land' (default) or 'hold'."

@@ -19,6 +19,7 @@ from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
+from gcs.px4_sitl import Px4Fleet, Px4SpawnError, resolve_px4_dir, spawn_px4
 from gcs.record import RunRecorder
 from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
 from gcs.station import Law, Progress, Station, StationConfig, StationStop
@@ -62,6 +63,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         hover_thrust=mission.hover_thrust,
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
+        drag_compensation=mission.drag_compensation,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
     )
 
@@ -76,11 +78,17 @@ def _sim_params(mission: Mission) -> dict[str, float]:
         params["SIM_THRUST_MAX"] = v.max_thrust
     att = mission.gains.attitude
     params |= dict(zip(ATTITUDE_PARAMS, (*att.kp, *att.kd), strict=True))
+    if v.attitude_loop == "px4":
+        params["SIM_ATT_MODE"] = 2
+    if v.drag:
+        params["SIM_DRAG"] = v.drag
     return params
 
 
 @contextlib.contextmanager
-def _vehicles(mission: Mission, clock: str, speed: float) -> Iterator[SimProcess | None]:
+def _vehicles(
+    mission: Mission, clock: str, speed: float, out_dir: Path, px4: str | None
+) -> Iterator[SimProcess | Px4Fleet | None]:
     spawned = [
         SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg)
         for v in mission.vehicles
@@ -90,6 +98,12 @@ def _vehicles(mission: Mission, clock: str, speed: float) -> Iterator[SimProcess
         yield None
         return
     o = mission.origin
+    if mission.vehicle.simulator == "px4":
+        px4_dir = resolve_px4_dir(px4, mission.vehicle.px4)
+        with spawn_px4(spawned, px4_dir, out_dir, (o.lat, o.lon, o.alt),
+                       progress=lambda line: print(line, file=sys.stderr, flush=True)) as fleet:
+            yield fleet
+        return
     distinct = mission.vehicle.origins == "distinct"
     home = (o.lat, o.lon, o.alt)
     with spawn_vehicles(spawned, clock, speed, home, _sim_params(mission), distinct) as sim:
@@ -114,6 +128,7 @@ def fly(
     duration: float | None = None,
     progress: Callable[[Progress], None] | None = None,
     connect_timeout: float = 10.0,
+    px4: str | None = None,
 ) -> RunResult:
     """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures."""
     clock = clock or mission.clock.mode
@@ -126,6 +141,11 @@ def fly(
             EXIT_USAGE,
             f"clock lockstep needs simulated vehicles; {external} are external",
             {},
+        )
+    if mission.vehicle.simulator == "px4" and (clock == "lockstep" or speed != 1.0):
+        return RunResult(
+            "refused", EXIT_USAGE, "vehicle.simulator px4 runs in real time only "
+            "(clock realtime, speed 1)", {},
         )
     laws = build_laws(mission)
     graph = mission.graph()
@@ -140,7 +160,7 @@ def fly(
     net: Network | None = None
     station: Station | None = None
     try:
-        with _vehicles(mission, clock, speed) as sim:
+        with _vehicles(mission, clock, speed, out_dir, px4) as sim:
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
@@ -151,7 +171,7 @@ def fly(
                 graph,
                 laws,
                 net,
-                make_profile(mission.autopilot),
+                make_profile(mission.autopilot, mission.rate_hz),
                 recorder,
                 progress,
             )
@@ -161,14 +181,17 @@ def fly(
             except LinkError as exc:
                 failure = sim.failure() if sim else None
                 raise LinkError(failure or str(exc)) from exc
-            _set_agent_attitude_gains(
-                net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
-            )
+            if mission.vehicle.simulator == "vehicle_sim":
+                _set_agent_attitude_gains(
+                    net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
+                )
             station.run()
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
     except LinkError as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
+    except Px4SpawnError as exc:
+        status, code, reason = "spawn_failed", EXIT_USAGE, str(exc)
     except KeyboardInterrupt:
         status, code, reason = "interrupted", EXIT_INTERRUPTED, "interrupted"
     finally:

@@ -62,6 +62,7 @@ class StationConfig:
     hover_thrust: str = "param"  # param | estimate
     neighbour_acceleration: str = "commanded"  # commanded | measured
     end_action: str = "land"  # land | hold
+    drag_compensation: float = 0.0  # c, 1/s: linear drag per unit mass fed forward (r + c v)
     origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(47.397742, 8.545594, 488.0))
     discovery_timeout: float = 10.0
     lockstep_timeout: float = 5.0  # wall s to wait for a grant's acknowledgement
@@ -228,8 +229,15 @@ class Station:
             # the law's error is the paper's (35)/(36), with the measured neighbour yaw
             reference = m.state.position - cmd.error
             self.commands[sysid] = cmd
+            r, r_dot = cmd.r, cmd.r_dot
+            c = self.cfg.drag_compensation
+            if c:
+                # The vehicle loses c v to drag (m v' = F - k v, c = k / m): ask for that much
+                # more, so that r (the law's acceleration, also its neighbours' feed-forward) is
+                # what it gets; d/dt (c v) = c v' ~ c r.
+                r, r_dot = r + c * m.state.velocity, r_dot + c * cmd.r
             target = attitude_from_acceleration(
-                cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, self._hover(sysid), self.cfg.mapping
+                r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(sysid), self.cfg.mapping
             )
             self.targets[sysid] = target
             euler = np.array([m.roll, m.pitch, m.state.yaw])

@@ -1,51 +1,46 @@
-# The paper's triangle flown by three external PX4 SITL instances (OFFBOARD attitude setpoints).
+# The paper's simulation (section 5) flown by three real PX4 SITL instances (PX4's own SIH
+# quad-rotor model), started by `formation run` itself: one instance per vehicle at its start,
+# each in its own folder inside the run folder, all stopped at the end.
 #
-# Start the simulators first, from a PX4-Autopilot checkout built with `make px4_sitl`, one
-# terminal per instance i = 0, 1, 2 (instance i is MAVLink sysid i+1 and sends its offboard
-# link to UDP 14540+i, where the station listens). The first instance starts Gazebo:
+#   formation run missions/px4_sitl.yaml --px4 ../shared/peers/px4
 #
-#   PX4_SYS_AUTOSTART=4001 PX4_SIM_MODEL=gz_x500 PX4_GZ_MODEL_POSE="0,0" \
-#       ./build/px4_sitl_default/bin/px4 -i 0
-#   PX4_SYS_AUTOSTART=4001 PX4_SIM_MODEL=gz_x500 PX4_GZ_MODEL_POSE="-2,-2" \
-#       ./build/px4_sitl_default/bin/px4 -i 1
-#   PX4_SYS_AUTOSTART=4001 PX4_SIM_MODEL=gz_x500 PX4_GZ_MODEL_POSE="2,-2" \
-#       ./build/px4_sitl_default/bin/px4 -i 2
-#
-# Gazebo poses are ENU x,y in m (yaw 0 = east), like the starts below. Each instance reports
-# its own EKF origin; the station places every vehicle in this mission's ENU frame from them.
-# PX4 runs its own attitude loop, so the attitude gains and the vehicle block do not apply.
+# (or set PX4_SITL to the folder holding bin/px4 and etc/). Vehicle id i is PX4 instance i-1:
+# MAVLink sysid i, offboard link on UDP 14580+i-1 -> 14540+i-1, where the station listens.
+# PX4 runs its own attitude loop (MC_ROLL_P, MC_PITCH_P, rate PID), so the attitude gains and
+# the airframe keys of the vehicle block do not apply; its SIH airframe is 1 kg with a linear
+# drag of 1 N per m/s (SIH_KDV), which the paper's law does not model (see the README).
 name: px4_sitl
 description: >-
-  Three PX4 SITL x500 quad-rotors: leader R1 on a lemniscate (amplitudes 4 m and 2 m, 2.5 m
-  up, period 60 s), R2 and R3 in a triangle 2 m behind it, in real time.
+  Section 5 of the paper on PX4 SIH: leader R3 tracks m(t) = [3 cos(2 pi t/T),
+  1.5 sin(4 pi t/T), 1.5], T = 50 s; R1 and R2 keep c31 and c32 in the leader's yaw frame.
+  Gains k_p = k_d = 1; 50 Hz; two periods; real time.
 
 vehicles:
-  - {id: 1, connection: "udpin:127.0.0.1:14540", start: {x: 0.0, y: 0.0}}
-  # m(0) = (0, 0) heading north: the slots R(pi/2) c1i are (-2, -2) and (2, -2).
-  - {id: 2, connection: "udpin:127.0.0.1:14541", start: {x: -2.0, y: -2.0}}
-  - {id: 3, connection: "udpin:127.0.0.1:14542", start: {x: 2.0, y: -2.0}}
-leader: 1
+  - {id: 1, start: {x: 2.0, y: -1.0, yaw_deg: 90.0}}
+  - {id: 2, start: {x: 4.0, y: -1.0, yaw_deg: 90.0}}
+  - {id: 3, start: {x: 3.0, y: 0.0, yaw_deg: 90.0}}
+leader: 3
 
 formation:
   offsets:
-    # 2 m behind the leader and 2 m to either side, in its yaw frame (x ahead, y left).
-    2: [-2.0, 2.0, 0.0]
-    3: [-2.0, -2.0, 0.0]
+    1: [-0.98994949366117, 0.98994949366117, 0.0]
+    2: [-0.98994949366117, -0.98994949366117, 0.0]
 
 trajectory:
   kind: lemniscate
-  amplitude_x: 4.0
-  amplitude_y: 2.0
-  altitude: 2.5
-  period: 60.0
-  center: [-4.0, 0.0]   # so that m(0) = (0, 0, 2.5) is straight above the leader's start
+  amplitude_x: 3.0
+  amplitude_y: 1.5
+  altitude: 1.5
+  period: 50.0
 
 gains:
   position: {kp: 1.0, kd: 1.0}
 
 autopilot: px4
-hover_thrust: param          # MPC_THR_HOVER, read from each vehicle
+hover_thrust: estimate   # MPC_THR_HOVER is 0.5; SIH hovers at 1 kg g / 20 N = 0.49
+mapping: paper
 rate_hz: 50
-duration: 120.0
+duration: 100.0
 clock: {mode: realtime}
 end_action: land
+vehicle: {simulator: px4}
