@@ -20,6 +20,7 @@ from gcs.estimation import GeodeticPoint
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
 from gcs.px4_sitl import Px4Fleet, Px4SpawnError, resolve_px4_dir, spawn_px4
+from gcs.radio import radio
 from gcs.record import RunRecorder
 from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
 from gcs.station import Law, Progress, Station, StationConfig, StationStop
@@ -160,11 +161,13 @@ def fly(
     net: Network | None = None
     station: Station | None = None
     try:
-        with _vehicles(mission, clock, speed, out_dir, px4) as sim:
+        with contextlib.ExitStack() as stack:
+            sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, px4))
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
             }
+            urls = stack.enter_context(radio(mission.link, urls, out_dir))
             net = Network(urls, sink=recorder.tlog())
             station = Station(
                 station_config(mission, clock, speed, duration),
