@@ -10,8 +10,11 @@ keep up to date (no per-vehicle Python in the step):
   (no thrust, no torque) when on the ground;
 - disarmed: nothing, zero thrust and torque.
 
-The inner loop is the paper's computed torque (26) or the PX4-like rate PID, per vehicle by
-SIM_ATT_MODE; the second is evaluated only when some vehicle uses it.
+The inner loop is, per vehicle by SIM_ATT_MODE, the paper's computed torque (26) (0), the
+PX4-like rate PID on the extrapolated reference with rate and acceleration feed-forward (1),
+or PX4's own attitude loop as it runs an attitude setpoint (2, :mod:`px4_attitude`: the
+last setpoint held, roll/pitch rates ignored, yaw rate fed forward); the others are evaluated
+only when some vehicle uses them.
 
 :meth:`step_many` runs several steps in one call through the compiled twin of this step
 (:mod:`vehicle_sim.kernel`) when every vehicle is either flying the setpoint stream with the
@@ -26,9 +29,10 @@ import numpy as np
 
 from vehicle_sim import attitude
 from vehicle_sim.attitude import AttitudeSetpoints, ComputedTorque, RatePid
-from vehicle_sim.dynamics import Fleet
+from vehicle_sim.dynamics import Fleet, body_rates_from_euler_rates, quaternion_from_euler
 from vehicle_sim.hold import HoldController
 from vehicle_sim.params import VehicleParams
+from vehicle_sim.px4_attitude import PX4_YAW_WEIGHT, Px4Attitude
 from vehicle_sim.telemetry import CommandState
 
 HOLD_RATE_HZ = 50.0
@@ -59,6 +63,12 @@ class BatchPhysics:
         """(n, 3) each: PX4's normalised MC_*RATE_P/I/D (see :meth:`rebuild_controllers`)."""
         self.use_pid = np.zeros(n, dtype=bool)
         """(n,) SIM_ATT_MODE = 1: the PX4-like rate PID instead of computed torque."""
+        self.use_px4 = np.zeros(n, dtype=bool)
+        """(n,) SIM_ATT_MODE = 2: PX4's attitude loop on the held setpoint."""
+        self.rate_max = np.tile(np.radians([220.0, 220.0, 200.0]), (n, 1))
+        """(n, 3) PX4's MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX, rad/s."""
+        self.yaw_weight = PX4_YAW_WEIGHT
+        """PX4's MC_YAW_WEIGHT (one value for the fleet)."""
         self.flies_setpoints = np.zeros(n, dtype=bool)
         self.holds = np.zeros(n, dtype=bool)
         self.command = CommandState(np.zeros((n, 3)), np.zeros((n, 3)), np.zeros(n))
@@ -82,7 +92,11 @@ class BatchPhysics:
         self.rate_pid = RatePid(
             p, kp_att=self.kp_att.copy(), kp_rate=self.px4_rate_gains["p"] * scale,
             ki_rate=self.px4_rate_gains["i"] * scale, kd_rate=self.px4_rate_gains["d"] * scale,
-            dt=self.dt)
+            rate_max=self.rate_max.copy(), dt=self.dt)
+        self.px4_attitude = Px4Attitude(
+            p, kp_att=self.kp_att.copy(), kp_rate=self.px4_rate_gains["p"] * scale,
+            ki_rate=self.px4_rate_gains["i"] * scale, kd_rate=self.px4_rate_gains["d"] * scale,
+            rate_max=self.rate_max.copy(), yaw_weight=self.yaw_weight, dt=self.dt)
 
     def set_airframe(self, params: VehicleParams) -> None:
         """Change the simulated airframe of every vehicle, keeping the state of motion."""
@@ -141,6 +155,18 @@ class BatchPhysics:
         if self.use_pid.any():
             pid = self.rate_pid.torque(fleet, eta, eta_dot, eta_ddot, self.dt)
             torque = np.where(self.use_pid[:, None], pid, torque)
+        if self.use_px4.any():
+            # PX4 holds the last setpoint as sent (no extrapolation) and feeds forward only
+            # its yaw rate; the hold controller's reference for vehicles that hold.
+            sp = self.setpoints
+            h = holds[:, None]
+            held = np.where(h, self.hold.eta, sp.eta)
+            # the message's body_yaw_rate (W(eta_d) eta_d' gives back the rates sent), which
+            # PX4 takes as a rate about the world z axis
+            yaw_rate = body_rates_from_euler_rates(
+                held, np.where(h, self.hold.eta_dot, sp.eta_dot))[:, 2]
+            px4 = self.px4_attitude.torque(fleet, quaternion_from_euler(held), yaw_rate, self.dt)
+            torque = np.where(self.use_px4[:, None], px4, torque)
         thrust = np.where(active, thrust, 0.0)
         torque = np.where(active[:, None], torque, 0.0)
         fleet.step(self.dt, thrust * self.params.max_thrust, torque)
@@ -158,8 +184,9 @@ class BatchPhysics:
             self._step_each(k, steps)
             return
         any_flies, any_holds, all_flies, covers = _modes()(
-            self.flies_setpoints, self.holds, self.use_pid, self.fleet.external_force)
-        if not covers:
+            self.flies_setpoints, self.holds, self.use_pid | self.use_px4,
+            self.fleet.external_force)
+        if not covers or self.params.drag:  # the compiled step has neither
             self._step_each(k, steps)
         elif not any_holds:
             self._advance_compiled(advance, k, steps, any_flies, all_flies, holding=False)

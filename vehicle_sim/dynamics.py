@@ -119,7 +119,8 @@ class Fleet:
     """n quad-rotors sharing one parameter set, stepped together.
 
     Translational dynamics (eq. (1) in NED, with thrust along -z body):
-        m p'' = F R(q) (0, 0, -1) + m g (0, 0, 1) + f_ext.
+        m p'' = F R(q) (0, 0, -1) + m g (0, 0, 1) + f_ext - k p'
+    (k = ``params.drag``, linear drag, N per m/s; 0 by default).
     Rotational dynamics (Newton-Euler in body axes):
         J omega' + omega x (J omega) = tau.
     This is eq. (2)'s J(eta) eta'' + C(eta, eta') eta' = tau written in body rates: with
@@ -224,6 +225,8 @@ class Fleet:
         ds[:, 3:6] = thrust_axis_ned(q) * (thrust / m)[:, None]
         ds[:, 5] += self.params.gravity
         ds[:, 3:6] += f_ext / m
+        if self.params.drag:
+            ds[:, 3:6] -= (self.params.drag / m) * s[:, 3:6]
         # q' = q (x) (0, omega) / 2, omega in body axes.
         p, r_q, r = w[:, 0], w[:, 1], w[:, 2]
         ds[:, 6] = 0.5 * (-qx * p - qy * r_q - qz * r)
@@ -295,9 +298,10 @@ class Fleet:
         """Accelerometer reading, FRD m/s^2: (a - g) expressed in body axes."""
         sf = np.zeros((self.n, 3))
         sf[:, 2] = -thrust / self.params.mass
-        if np.any(f_ext):
+        drag = self.params.drag
+        if np.any(f_ext) or drag:
             rot = Rotation.from_quat(self._state[:, 6:10], scalar_first=True)
-            sf += rot.apply(f_ext / self.params.mass, inverse=True)
+            sf += rot.apply((f_ext - drag * self._state[:, 3:6]) / self.params.mass, inverse=True)
         # Sitting (level) on the ground the reaction cancels gravity and everything else:
         # a = 0, so the reading is -g along body z.
         sf[self.landed] = -self.params.gravity * _DOWN_NED

@@ -43,7 +43,7 @@ ATT_GAINS: dict[str, tuple[str, int]] = {
     "SIM_ATT_KD_R": ("kd", 0), "SIM_ATT_KD_P": ("kd", 1), "SIM_ATT_KD_Y": ("kd", 2),
 }
 AXES = ("ROLL", "PITCH", "YAW")
-PHYSICAL = ("SIM_MASS", "SIM_JXX", "SIM_JYY", "SIM_JZZ", "SIM_THRUST_MAX")
+PHYSICAL = ("SIM_MASS", "SIM_JXX", "SIM_JYY", "SIM_JZZ", "SIM_THRUST_MAX", "SIM_DRAG")
 
 
 def airframe(base: VehicleParams, values: dict[str, float]) -> VehicleParams:
@@ -56,7 +56,8 @@ def airframe(base: VehicleParams, values: dict[str, float]) -> VehicleParams:
     torque = base.max_torque
     if thrust != base.max_thrust:
         torque = rotor_limited_torque(thrust, base.arm_length)
-    return base.replace(mass=mass, inertia=j, max_thrust=thrust, max_torque=torque)
+    drag = values.get("SIM_DRAG", base.drag)
+    return base.replace(mass=mass, inertia=j, max_thrust=thrust, max_torque=torque, drag=drag)
 
 
 class ParamEffects:
@@ -134,8 +135,11 @@ class ParamEffects:
             physics.rebuild_controllers()
         elif name == "SIM_ATT_MODE":
             physics.use_pid[i] = int(value) == 1
+            physics.use_px4[i] = int(value) == 2
         elif name.startswith("MC_"):
             physics.kp_att[i] = [table[f"MC_{a}_P"] for a in AXES]
+            physics.rate_max[i] = [math.radians(table[f"MC_{a}RATE_MAX"]) for a in AXES]
+            physics.yaw_weight = table["MC_YAW_WEIGHT"]
             for g in "PID":
                 physics.px4_rate_gains[g.lower()][i] = [table[f"MC_{a}RATE_{g}"] for a in AXES]
             physics.rebuild_controllers()

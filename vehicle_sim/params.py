@@ -76,6 +76,9 @@ class VehicleParams:
     """Per-axis torque limit (roll, pitch, yaw) about body FRD axes, N m."""
     gravity: float = GRAVITY
     """Gravitational acceleration, m/s^2, acting along +z NED (down)."""
+    drag: float = 0.0
+    """Linear drag, N per m/s: the force -drag v opposes the velocity (PX4 SIH's SIH_KDV,
+    1.0 there); 0 is the paper's drag-free model (1)."""
 
     def __post_init__(self) -> None:
         if not self.mass > 0:
@@ -86,6 +89,8 @@ class VehicleParams:
             raise ValueError(f"max_thrust: expected a positive number of N, got {self.max_thrust}")
         if len(self.max_torque) != 3 or not all(t > 0 for t in self.max_torque):
             raise ValueError(f"max_torque: expected three positive N m, got {self.max_torque}")
+        if not self.drag >= 0:
+            raise ValueError(f"drag: expected >= 0 N per m/s, got {self.drag}")
 
     @property
     def hover_thrust(self) -> float:

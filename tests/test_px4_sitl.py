@@ -1,0 +1,96 @@
+"""`formation run` with real PX4 SITL (SIH) instances: spawning, bad input, and a flight.
+
+The flight needs PX4's SITL build: PX4_SITL names the folder with bin/px4 and etc/ (`.ci/run`
+sets it to ../shared/peers/px4 when that exists); without it the flight is skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import pytest
+import yaml
+
+from gcs.mission import parse_mission
+from gcs.px4_sitl import check_free, home_of
+from gcs.runner import _sim_params
+from gcs.sitl import SpawnedVehicle
+from tests.test_flight import MISSIONS, formation
+
+PX4 = os.environ.get("PX4_SITL", "")
+HAVE_PX4 = bool(PX4) and (Path(PX4) / "bin" / "px4").is_file()
+
+
+def _mission(tmp_path: Path, **vehicle: object) -> Path:
+    data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
+    data["vehicle"] = {**data["vehicle"], **vehicle}
+    path = tmp_path / "px4.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_missing_px4_folder_is_one_line(tmp_path: Path) -> None:
+    mission = _mission(tmp_path, px4=str(tmp_path / "nowhere"))
+    proc = formation("run", str(mission), "--out", str(tmp_path / "run"), "--quiet")
+    assert proc.returncode == 2
+    lines = [x for x in proc.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "vehicle.px4" in lines[0] and "bin/px4 and etc/" in lines[0]
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["status"] == "spawn_failed"
+
+
+def test_px4_refuses_lockstep(tmp_path: Path) -> None:
+    proc = formation("run", str(MISSIONS / "px4_sitl.yaml"), "--clock", "lockstep",
+                     "--out", str(tmp_path / "run"), "--quiet")
+    assert proc.returncode == 2
+    assert "real time only" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_instances_beyond_ten_are_refused_by_name() -> None:
+    with pytest.raises(RuntimeError, match="id 11"):
+        check_free([10])
+
+
+def test_home_of_a_start_is_its_ned_offset() -> None:
+    """The start (2 m east, 1 m south) of the origin: 1 m south is -1/111132 deg of latitude
+    at 47.4 deg N (to 1 %), 2 m east 2/(111320 cos(lat)) deg of longitude."""
+    lat, lon, alt = home_of(SpawnedVehicle(1, 2.0, -1.0, 0.0, 90.0), (47.397742, 8.545594, 488.0))
+    assert abs((lat - 47.397742) * 111_200 + 1.0) < 0.01
+    assert abs((lon - 8.545594) * 111_320 * 0.6771 - 2.0) < 0.02
+    assert abs(alt - 488.0) < 1e-3
+
+
+def test_attitude_loop_and_drag_map_onto_vehicle_sim_parameters() -> None:
+    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    paper = parse_mission(data, "paper")
+    assert "SIM_ATT_MODE" not in _sim_params(paper) and "SIM_DRAG" not in _sim_params(paper)
+    data["vehicle"] = {"mass": 1.0, "attitude_loop": "px4", "drag": 1.0}
+    px4 = parse_mission(data, "px4")
+    params = _sim_params(px4)
+    assert params["SIM_ATT_MODE"] == 2 and params["SIM_DRAG"] == 1.0
+
+
+@pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder "
+                    "(bin/px4, etc/); .ci/run sets it to ../shared/peers/px4 when present")
+def test_three_px4_sih_instances_fly_the_paper_mission(tmp_path: Path) -> None:
+    """Three PX4 instances spawned, flown one period (50 s) and stopped: the flight finishes,
+    errors stay bounded, and every instance's ports are free again afterwards."""
+    out = tmp_path / "run"
+    proc = formation("run", str(MISSIONS / "px4_sitl.yaml"), "--px4", PX4, "--out", str(out),
+                     "--quiet", "--duration", "50", timeout=240)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "finished"
+    for aid, agent in summary["per_agent"].items():
+        print(aid, agent["role"], f"rms {agent['rms_error_mm']:.0f} mm",
+              f"max {agent['max_error_mm']:.0f} mm")
+        assert agent["max_error_mm"] < MAX_ERROR_MM, (aid, agent)
+    for i in (1, 2, 3):
+        assert (out / "px4" / f"vehicle{i}" / "px4.log").read_text().count("Ready for takeoff")
+    check_free([0, 1, 2])  # nothing of theirs is left running
+
+
+MAX_ERROR_MM = 1000.0
