@@ -354,11 +354,18 @@ class VehicleParams(_Block):
         description="Local NED origin each spawned vehicle reports: 'shared' (default) the "
         "mission origin; 'distinct' the point under its own start, as separate autopilots have.",
     )
-    simulator: Literal["vehicle_sim", "px4"] = Field(
+    simulator: Literal["vehicle_sim", "ardupilot", "px4"] = Field(
         "vehicle_sim",
-        description="What flies the spawned vehicles: 'vehicle_sim' (default) or 'px4', one "
-        "real PX4 SITL instance (SIH model) per vehicle, realtime only; its folder (bin/px4, "
-        "etc/) from --px4, `px4` or $PX4_SITL.",
+        description="What `formation run` spawns: 'vehicle_sim' (default, this project's "
+        "simulated PX4-like vehicles), 'ardupilot' (one ArduCopter SITL process per vehicle, "
+        "at its start; needs autopilot: ardupilot and clock realtime) or 'px4' (one PX4 SITL "
+        "instance with its SIH model per vehicle, at its start; clock realtime, speed 1; its "
+        "folder from --px4, `px4` or $PX4_SITL).",
+    )
+    binary: str | None = Field(
+        None,
+        description="ArduCopter SITL executable for simulator 'ardupilot' (a path, relative to "
+        "the working directory). Default: --ardupilot PATH or the ARDUPILOT_SITL variable.",
     )
     px4: str | None = Field(
         None, description="PX4 SITL folder for simulator px4 (relative to the current directory)."

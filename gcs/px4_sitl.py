@@ -29,11 +29,10 @@ import subprocess
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
 
-from gcs.frames import enu_to_ned, ned_to_geodetic
-from gcs.sitl import HOST, SpawnedVehicle
+from gcs.autopilot_sitl import SitlError, SitlFleet, SitlVehicle
+from gcs.sitl import HOST
 
 ENV_VAR = "PX4_SITL"
 """Environment variable naming the PX4 folder (``bin/px4`` and ``etc/``)."""
@@ -48,17 +47,17 @@ READY_TIMEOUT = 90.0
 """Wall seconds for every instance to become ready (about 15-20 s each on a quiet machine)."""
 
 
-class Px4SpawnError(RuntimeError):
+class Px4SpawnError(SitlError):
     """PX4 could not be started as asked; the message is one line for the user."""
 
 
 def resolve_px4_dir(option: str | None, mission_path: str | None) -> Path:
-    """The PX4 folder: ``--px4`` first, then the mission's ``vehicle.px4``, then $PX4_SITL.
+    """The PX4 folder: ``--px4`` first, then $PX4_SITL, then the mission's ``vehicle.px4``.
 
     Relative mission paths are taken from the current directory (as every path on the command
     line). Raises Px4SpawnError naming the source when the folder lacks bin/px4 or etc/."""
-    for source, value in (("--px4", option), ("vehicle.px4", mission_path),
-                          (ENV_VAR, os.environ.get(ENV_VAR))):  # fmt: skip
+    for source, value in (("--px4", option), (ENV_VAR, os.environ.get(ENV_VAR)),
+                          ("vehicle.px4", mission_path)):  # fmt: skip
         if value:
             path = Path(value).expanduser().resolve()
             if not (path / "bin" / "px4").is_file() or not (path / "etc").is_dir():
@@ -116,140 +115,118 @@ def _server_alive(instance: int) -> bool:
     return True
 
 
-def home_of(v: SpawnedVehicle, origin: tuple[float, float, float]) -> tuple[float, float, float]:
-    """(lat deg, lon deg, alt m) of the point under vehicle ``v``'s start (ENU x, y from the
-    mission origin; the start's height is ignored: PX4 boots on the ground)."""
-    lat, lon, alt = ned_to_geodetic(enu_to_ned([v.x, v.y, 0.0]), *origin)
-    return float(lat), float(lon), float(alt)
+def environment(v: SitlVehicle, params: dict[str, float]) -> dict[str, str]:
+    """The environment of vehicle ``v``'s PX4 process: airframe, home (SIH starts level,
+    heading north whatever the mission says), flight logs off, ``params`` as
+    PX4_PARAM_<NAME>."""
+    env = dict(os.environ)
+    env.update(AIRFRAME)
+    env.update({"PX4_HOME_LAT": f"{v.lat:.9f}", "PX4_HOME_LON": f"{v.lon:.9f}",
+                "PX4_HOME_ALT": f"{v.alt:.3f}", "PX4_PARAM_SDLOG_MODE": "-1"})  # fmt: skip
+    for name, value in params.items():
+        env[f"PX4_PARAM_{name}"] = f"{value:g}"
+    return env
 
 
-@dataclass
-class Px4Instance:
-    """One running PX4 process and what it has printed."""
-
-    vehicle: SpawnedVehicle
-    instance: int
-    process: subprocess.Popen[bytes]
-    workdir: Path
-    ready: threading.Event = field(default_factory=threading.Event)
-    lines: list[str] = field(default_factory=list)
-
-    def read_output(self) -> None:
-        """Copy PX4's console to ``px4.log`` in its working directory; set ``ready``."""
-        assert self.process.stdout is not None
-        with open(self.workdir / "px4.log", "wb") as log:
-            for raw in self.process.stdout:
-                log.write(raw)
-                log.flush()
-                line = re.sub(r"\x1b\[[0-9;]*m", "", raw.decode(errors="replace")).strip()
-                self.lines = [*self.lines[-19:], line]
-                if READY in line:
-                    self.ready.set()
+def _copy_console(proc: subprocess.Popen[bytes], log: Path, ready: threading.Event) -> None:
+    """PX4's console into ``log`` (colour codes dropped); ``ready`` once it can arm."""
+    assert proc.stdout is not None
+    with log.open("w") as out:
+        for raw in proc.stdout:
+            line = re.sub(r"\x1b\[[0-9;]*m", "", raw.decode(errors="replace"))
+            out.write(line)
+            out.flush()
+            if READY in line:
+                ready.set()
 
 
-@dataclass
-class Px4Fleet:
-    """Running PX4 instances, and the station-side connection string per sysid."""
+class Px4Sitl(SitlFleet):
+    """PX4 SITL with SIH, one ``bin/px4`` process per vehicle (instance = sysid - 1)."""
 
-    instances: list[Px4Instance]
-    urls: dict[int, str]
+    kind = "px4"
 
-    def failure(self) -> str | None:
-        """The first exited instance's last error line, else None."""
-        for inst in self.instances:
-            code = inst.process.poll()
-            if code is not None:
-                errors = [x for x in inst.lines if "ERROR" in x] or inst.lines
-                last = errors[-1] if errors else ""
-                return f"PX4 instance {inst.instance} (vehicle {inst.vehicle.sysid}) exited " \
-                       f"with code {code}: {last}".rstrip(": ")
-        return None
+    def __init__(self, px4_dir: Path, run_dir: Path, params: dict[str, float] | None = None,
+                 progress: Callable[[str], None] | None = None,
+                 ready_timeout: float = READY_TIMEOUT) -> None:
+        super().__init__()
+        self.px4_dir = px4_dir
+        self.run_dir = run_dir
+        self.params = params or {}
+        self.progress = progress
+        self.ready_timeout = ready_timeout
+        self.ready: dict[int, threading.Event] = {}
+
+    def start(self, vehicles: Sequence[SitlVehicle]) -> dict[int, str]:
+        check_free([v.sysid - 1 for v in vehicles])
+        for v in vehicles:
+            workdir = self.run_dir / "px4" / f"vehicle{v.sysid}"
+            workdir.mkdir(parents=True, exist_ok=True)
+            proc = subprocess.Popen(
+                [str(self.px4_dir / "bin" / "px4"), "-i", str(v.sysid - 1),
+                 "-d", str(self.px4_dir / "etc")],
+                cwd=workdir, env=environment(v, self.params),
+                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                start_new_session=True,  # a terminal's Ctrl-C reaches the runner, which stops it
+            )  # fmt: skip
+            self.processes[v.sysid] = proc
+            self.logs[v.sysid] = workdir / "px4.log"
+            self.ready[v.sysid] = threading.Event()
+            threading.Thread(target=_copy_console, args=(proc, self.logs[v.sysid],
+                             self.ready[v.sysid]), daemon=True).start()
+            self.urls[v.sysid] = f"udpin:{HOST}:{14540 + v.sysid - 1}"
+        self._wait_ready()
+        return dict(self.urls)
 
     def stop(self, grace: float = 10.0) -> None:
-        """SIGTERM every instance (by its own process id), SIGKILL what is left after
-        ``grace`` s."""
-        for inst in self.instances:
-            if inst.process.poll() is None:
-                inst.process.send_signal(signal.SIGTERM)
+        """SIGTERM to each instance's own process id, SIGKILL after ``grace`` s."""
+        for proc in self.processes.values():
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGTERM)
         deadline = time.monotonic() + grace
-        for inst in self.instances:
+        for proc in self.processes.values():
             try:
-                inst.process.wait(max(0.1, deadline - time.monotonic()))
+                proc.wait(max(0.1, deadline - time.monotonic()))
             except subprocess.TimeoutExpired:
-                inst.process.kill()
-                inst.process.wait()
+                proc.kill()
+                proc.wait()
 
-    def wait_ready(self, timeout: float, progress: Callable[[str], None] | None = None) -> None:
-        """Block until every instance is ready to arm; Px4SpawnError on exit or timeout."""
+    def _wait_ready(self) -> None:
+        """Until every instance is ready to arm (bounded, a progress line every 5 s)."""
         start = time.monotonic()
         next_line = start
         while True:
             failure = self.failure()
             if failure:
                 raise Px4SpawnError(failure)
-            ready = sum(inst.ready.is_set() for inst in self.instances)
+            ready = sum(e.is_set() for e in self.ready.values())
             now = time.monotonic()
-            if progress is not None and (now >= next_line or ready == len(self.instances)):
-                progress(f"px4: {ready}/{len(self.instances)} instances ready "
-                         f"({now - start:.0f} s)")
+            if self.progress is not None and (now >= next_line or ready == len(self.ready)):
+                self.progress(f"px4: {ready}/{len(self.ready)} instances ready "
+                              f"({now - start:.0f} s)")
                 next_line = now + 5.0
-            if ready == len(self.instances):
+            if ready == len(self.ready):
                 return
-            if now - start > timeout:
-                late = [i.vehicle.sysid for i in self.instances if not i.ready.is_set()]
+            if now - start > self.ready_timeout:
+                late = sorted(s for s, e in self.ready.items() if not e.is_set())
                 raise Px4SpawnError(
-                    f"PX4 vehicles {late} not ready after {timeout:.0f} s "
-                    f"(see px4.log in their folders)"
+                    f"PX4 vehicles {late} not ready after {self.ready_timeout:.0f} s "
+                    f"(px4.log in {self.run_dir / 'px4'})"
                 )
             time.sleep(0.2)
 
 
-def environment(v: SpawnedVehicle, origin: tuple[float, float, float],
-                params: dict[str, float]) -> dict[str, str]:
-    """The environment of vehicle ``v``'s PX4 process: airframe, home, parameters (flight
-    logs off, ``params`` as PX4_PARAM_<NAME>)."""
-    lat, lon, alt = home_of(v, origin)
-    env = dict(os.environ)
-    env.update(AIRFRAME)
-    env.update({"PX4_HOME_LAT": f"{lat:.9f}", "PX4_HOME_LON": f"{lon:.9f}",
-                "PX4_HOME_ALT": f"{alt:.3f}", "PX4_PARAM_SDLOG_MODE": "-1"})  # fmt: skip
-    for name, value in params.items():
-        env[f"PX4_PARAM_{name}"] = f"{value:g}"
-    return env
-
-
 @contextlib.contextmanager
 def spawn_px4(
-    vehicles: Sequence[SpawnedVehicle],
     px4_dir: Path,
+    vehicles: Sequence[SitlVehicle],
     run_dir: Path,
-    origin: tuple[float, float, float],
     params: dict[str, float] | None = None,
     progress: Callable[[str], None] | None = None,
-    ready_timeout: float = READY_TIMEOUT,
-) -> Iterator[Px4Fleet]:
-    """Start one PX4 SIH instance per vehicle, wait until all are ready, always stop them.
-
-    ``origin`` is the mission origin (lat deg, lon deg, alt m); ``params`` PX4 parameters set
-    at boot. Raises Px4SpawnError (one line) when a port is taken, PX4 exits or never gets
-    ready."""
-    instances = [v.sysid - 1 for v in vehicles]
-    check_free(instances)
-    fleet = Px4Fleet([], {v.sysid: f"udpin:{HOST}:{14540 + v.sysid - 1}" for v in vehicles})
+) -> Iterator[SitlFleet]:
+    """Start one PX4 SIH instance per vehicle, wait until all are ready, always stop them."""
+    fleet = Px4Sitl(px4_dir, run_dir, params, progress)
     try:
-        for v, n in zip(vehicles, instances, strict=True):
-            workdir = run_dir / "px4" / f"vehicle{v.sysid}"
-            workdir.mkdir(parents=True, exist_ok=True)
-            proc = subprocess.Popen(
-                [str(px4_dir / "bin" / "px4"), "-i", str(n), "-d", str(px4_dir / "etc")],
-                cwd=workdir, env=environment(v, origin, params or {}),
-                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                start_new_session=True,  # a terminal's Ctrl-C reaches the runner, which stops it
-            )
-            inst = Px4Instance(v, n, proc, workdir)
-            fleet.instances.append(inst)
-            threading.Thread(target=inst.read_output, daemon=True).start()
-        fleet.wait_ready(ready_timeout, progress)
+        fleet.start(vehicles)
         yield fleet
     finally:
         fleet.stop()

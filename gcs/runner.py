@@ -14,15 +14,22 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.autopilot_sitl import (
+    SitlError,
+    SitlFleet,
+    SitlVehicle,
+    find_ardupilot,
+    spawn_ardupilot,
+)
 from gcs.autopilots import make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
-from gcs.px4_sitl import Px4Fleet, Px4SpawnError, resolve_px4_dir, spawn_px4
+from gcs.px4_sitl import resolve_px4_dir, spawn_px4
 from gcs.radio import radio
 from gcs.record import RunRecorder
-from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
+from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
 from gcs.station import Law, Progress, Station, StationConfig, StationStop
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -86,28 +93,45 @@ def _sim_params(mission: Mission) -> dict[str, float]:
     return params
 
 
+def _sitl_homes(mission: Mission, spawned: list) -> list[SitlVehicle]:
+    """Where each spawned autopilot is put: its start in the mission's tangent plane."""
+    o = mission.origin
+    return [
+        SitlVehicle.at_start(v.id, (o.lat, o.lon, o.alt), (v.start.x, v.start.y, v.start.z),
+                             v.start.yaw_deg)
+        for v in spawned
+    ]
+
+
 @contextlib.contextmanager
 def _vehicles(
-    mission: Mission, clock: str, speed: float, out_dir: Path, px4: str | None
-) -> Iterator[SimProcess | Px4Fleet | None]:
-    spawned = [
-        SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg)
-        for v in mission.vehicles
-        if v.connection == "spawn"
-    ]
+    mission: Mission, clock: str, speed: float, run_dir: Path, sitl: Path | None,
+    report: Callable[[str], None] | None = None,
+) -> Iterator[SimProcess | SitlFleet | None]:
+    """The mission's spawned vehicles: one vehicle_sim process for all, or one ArduCopter or
+    PX4 SITL process each (``vehicle.simulator``; ``sitl`` its binary or folder); all stopped
+    when the context ends. ``report`` gets start-up progress lines."""
+    spawned = [v for v in mission.vehicles if v.connection == "spawn"]
     if not spawned:
         yield None
         return
     o = mission.origin
     if mission.vehicle.simulator == "px4":
-        px4_dir = resolve_px4_dir(px4, mission.vehicle.px4)
-        with spawn_px4(spawned, px4_dir, out_dir, (o.lat, o.lon, o.alt),
-                       progress=lambda line: print(line, file=sys.stderr, flush=True)) as fleet:
+        assert sitl is not None
+        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report) as fleet:
             yield fleet
         return
-    distinct = mission.vehicle.origins == "distinct"
     home = (o.lat, o.lon, o.alt)
-    with spawn_vehicles(spawned, clock, speed, home, _sim_params(mission), distinct) as sim:
+    if mission.vehicle.simulator == "ardupilot":
+        assert sitl is not None
+        with spawn_ardupilot(sitl, _sitl_homes(mission, spawned), run_dir, speed) as fleet:
+            yield fleet
+        return
+    poses = [
+        SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg) for v in spawned
+    ]
+    distinct = mission.vehicle.origins == "distinct"
+    with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct) as sim:
         yield sim
 
 
@@ -130,8 +154,11 @@ def fly(
     progress: Callable[[Progress], None] | None = None,
     connect_timeout: float = 10.0,
     px4: str | None = None,
+    ardupilot: str | None = None,
 ) -> RunResult:
-    """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures."""
+    """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures.
+    ``ardupilot``: the ArduCopter SITL binary for ``vehicle.simulator: ardupilot`` (else
+    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``)."""
     clock = clock or mission.clock.mode
     speed = speed or mission.clock.speed
     duration = duration or mission.duration
@@ -143,11 +170,27 @@ def fly(
             f"clock lockstep needs simulated vehicles; {external} are external",
             {},
         )
-    if mission.vehicle.simulator == "px4" and (clock == "lockstep" or speed != 1.0):
-        return RunResult(
-            "refused", EXIT_USAGE, "vehicle.simulator px4 runs in real time only "
-            "(clock realtime, speed 1)", {},
-        )
+    sitl_binary: Path | None = None
+    if mission.vehicle.simulator == "px4":
+        if clock == "lockstep" or speed != 1.0:
+            return RunResult(
+                "refused", EXIT_USAGE, "vehicle.simulator px4 runs in real time only "
+                "(clock realtime, speed 1)", {},
+            )  # fmt: skip
+        try:
+            sitl_binary = resolve_px4_dir(px4, mission.vehicle.px4)
+        except SitlError as exc:
+            return RunResult("refused", EXIT_USAGE, str(exc), {})
+    if mission.vehicle.simulator == "ardupilot":
+        if clock == "lockstep":
+            return RunResult(
+                "refused", EXIT_USAGE,
+                "clock lockstep: ArduCopter SITL runs on its own clock: use realtime", {},
+            )  # fmt: skip
+        try:
+            sitl_binary = find_ardupilot(ardupilot, mission.vehicle.binary)
+        except SitlError as exc:
+            return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
     recorder = RunRecorder(
@@ -162,7 +205,8 @@ def fly(
     station: Station | None = None
     try:
         with contextlib.ExitStack() as stack:
-            sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, px4))
+            sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary,
+                                                _reporter(recorder, progress)))
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
@@ -174,7 +218,8 @@ def fly(
                 graph,
                 laws,
                 net,
-                make_profile(mission.autopilot, mission.rate_hz),
+                make_profile(mission.autopilot, speed, _reporter(recorder, progress),
+                             mission.rate_hz),
                 recorder,
                 progress,
             )
@@ -191,10 +236,10 @@ def fly(
             station.run()
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
-    except LinkError as exc:
+    except (LinkError, SitlError) as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
-    except Px4SpawnError as exc:
-        status, code, reason = "spawn_failed", EXIT_USAGE, str(exc)
+    except SimStartError as exc:
+        status, code, reason = "start_failed", EXIT_USAGE, str(exc)
     except KeyboardInterrupt:
         status, code, reason = "interrupted", EXIT_INTERRUPTED, "interrupted"
     finally:
@@ -206,6 +251,20 @@ def fly(
             recorder.event(station.last_t if station is not None else 0.0, f"{status}: {reason}")
         summary = recorder.close(status, {str(k): v for k, v in stats.items()}, failsafes)
     return RunResult(status, code, reason, summary)
+
+
+def _reporter(
+    recorder: RunRecorder, progress: Callable[[Progress], None] | None
+) -> Callable[[str], None]:
+    """Where an autopilot profile's waiting lines go: the record's events, and stderr unless
+    the run is quiet (no progress display)."""
+
+    def report(text: str) -> None:
+        recorder.event(0.0, text)
+        if progress is not None:
+            print(text, file=sys.stderr, flush=True)
+
+    return report
 
 
 class ProgressLine:

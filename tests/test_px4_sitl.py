@@ -8,16 +8,17 @@ from __future__ import annotations
 
 import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 import yaml
 
 from gcs.mission import parse_mission
-from gcs.px4_sitl import check_free, home_of
+from gcs.px4_sitl import check_free
 from gcs.runner import _sim_params
-from gcs.sitl import SpawnedVehicle
-from tests.test_flight import MISSIONS, formation
+from tests.test_flight import MISSIONS, ROOT, formation
 
 PX4 = os.environ.get("PX4_SITL", "")
 HAVE_PX4 = bool(PX4) and (Path(PX4) / "bin" / "px4").is_file()
@@ -33,13 +34,14 @@ def _mission(tmp_path: Path, **vehicle: object) -> Path:
 
 def test_a_missing_px4_folder_is_one_line(tmp_path: Path) -> None:
     mission = _mission(tmp_path, px4=str(tmp_path / "nowhere"))
-    proc = formation("run", str(mission), "--out", str(tmp_path / "run"), "--quiet")
+    env_free = {k: v for k, v in os.environ.items() if k != "PX4_SITL"}
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "run", str(mission), "--out",
+                           str(tmp_path / "run"), "--quiet"], capture_output=True, text=True,
+                          timeout=120, env=env_free, cwd=ROOT)
     assert proc.returncode == 2
     lines = [x for x in proc.stderr.splitlines() if x.strip()]
     assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
     assert "vehicle.px4" in lines[0] and "bin/px4 and etc/" in lines[0]
-    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert summary["status"] == "spawn_failed"
 
 
 def test_px4_refuses_lockstep(tmp_path: Path) -> None:
@@ -52,15 +54,6 @@ def test_px4_refuses_lockstep(tmp_path: Path) -> None:
 def test_instances_beyond_ten_are_refused_by_name() -> None:
     with pytest.raises(RuntimeError, match="id 11"):
         check_free([10])
-
-
-def test_home_of_a_start_is_its_ned_offset() -> None:
-    """The start (2 m east, 1 m south) of the origin: 1 m south is -1/111132 deg of latitude
-    at 47.4 deg N (to 1 %), 2 m east 2/(111320 cos(lat)) deg of longitude."""
-    lat, lon, alt = home_of(SpawnedVehicle(1, 2.0, -1.0, 0.0, 90.0), (47.397742, 8.545594, 488.0))
-    assert abs((lat - 47.397742) * 111_200 + 1.0) < 0.01
-    assert abs((lon - 8.545594) * 111_320 * 0.6771 - 2.0) < 0.02
-    assert abs(alt - 488.0) < 1e-3
 
 
 def test_attitude_loop_and_drag_map_onto_vehicle_sim_parameters() -> None:
