@@ -87,6 +87,7 @@ class StationConfig:
     rotor_drag: str = "none"  # none | estimate (gcs/drag.py)
     neighbour_acceleration: str = "commanded"  # commanded | measured
     end_action: str = "land"  # land | hold
+    drag_compensation: float = 0.0  # c, 1/s: linear drag per unit mass fed forward (r + c v)
     origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(47.397742, 8.545594, 488.0))
     discovery_timeout: float = 10.0
     lockstep_timeout: float = 5.0  # wall s to wait for a grant's acknowledgement
@@ -306,6 +307,12 @@ class Station:
         times = np.array([self.mission_time(s, fm[s]) for s in self.order])
         cmd = self.fleet.command(t, fm.state, measured, times)
         r, r_dot = cmd.r, cmd.r_dot
+        c = self.cfg.drag_compensation
+        if c:
+            # The vehicles lose c v to drag (m v' = F - k v, c = k / m): ask for that much more,
+            # so that r (the law's acceleration, also the neighbours' feed-forward) is what they
+            # get; d/dt (c v) = c v' ~ c r.
+            r, r_dot = r + c * fm.state.velocity, r_dot + c * cmd.r
         if self.drag:  # the thrust vector carries the rotor drag too
             r, r_dot = r.copy(), r_dot.copy()
             for k, sysid in enumerate(self.order):
