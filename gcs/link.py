@@ -33,6 +33,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.codec import FrameEncoder, encoder
+from mavwire.signing import sign_link
 from mavwire.stream import Record, TelemetryDecoder
 
 STATION_SYSID = 255
@@ -242,12 +243,17 @@ class Network:
     """All the station's links, keyed by the vehicles' system ids."""
 
     def __init__(
-        self, urls: dict[int, str], sink: FrameSink | None = None, fast: bool = True
+        self, urls: dict[int, str], sink: FrameSink | None = None, fast: bool = True,
+        signing_key: bytes | None = None,
     ) -> None:
         self.links: dict[int, VehicleLink] = {}
         try:
             for sysid, url in urls.items():
                 self.links[sysid] = VehicleLink(sysid, url, sink, fast=fast)
+                if signing_key is not None:
+                    # sign everything, accept only signed frames (but HEARTBEAT and
+                    # RADIO_STATUS), with a replay window that forged frames cannot move
+                    sign_link(self.links[sysid].mav, signing_key, int(time.time() * 1e6))
         except LinkError:
             self.close()
             raise

@@ -31,6 +31,7 @@ from gcs.control import Gains
 from gcs.expectations import Expect
 from gcs.formation import FormationGraph
 from gcs.mission_link import LinkConfig
+from gcs.mission_signing import SigningConfig
 from gcs.trajectory import Trajectory, make_trajectory
 
 if TYPE_CHECKING:
@@ -489,14 +490,11 @@ class Mission(_Block):
         description="A simulated radio between station and vehicles (loss, delay, jitter, "
         "duplication, bandwidth). Default: a perfect link.",
     )
-    signing: None = Field(None, description="Reserved for MAVLink 2 signing; must be null.")
-
-    @field_validator("signing", mode="before")
-    @classmethod
-    def _signing(cls, value: Any) -> None:
-        if value is not None:
-            raise ValueError("must be null (reserved for MAVLink signing)")
-        return None
+    signing: SigningConfig | None = Field(
+        None,
+        description="MAVLink 2 signing with a key from a file or the environment: the station "
+        "signs everything and accepts only signed frames. Default none.",
+    )
 
     # -- derived ---------------------------------------------------------------------------
     @property

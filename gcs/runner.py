@@ -112,7 +112,7 @@ def _sitl_homes(mission: Mission, spawned: list) -> list[SitlVehicle]:
 @contextlib.contextmanager
 def _vehicles(
     mission: Mission, clock: str, speed: float, run_dir: Path, sitl: Path | None,
-    report: Callable[[str], None] | None = None,
+    report: Callable[[str], None] | None = None, signing_key: bytes | None = None,
 ) -> Iterator[SimProcess | SitlFleet | None]:
     """The mission's spawned vehicles: one vehicle_sim process for all, or one ArduCopter or
     PX4 SITL process each (``vehicle.simulator``; ``sitl`` its binary or folder); all stopped
@@ -138,7 +138,8 @@ def _vehicles(
         SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg) for v in spawned
     ]
     distinct = mission.vehicle.origins == "distinct"
-    with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct) as sim:
+    with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct,
+                        signing_key) as sim:
         yield sim
 
 
@@ -222,6 +223,16 @@ def fly(
             sitl_binary = find_ardupilot(ardupilot, mission.vehicle.binary)
         except SitlError as exc:
             return RunResult("refused", EXIT_USAGE, str(exc), {})
+    signing_key = None
+    if mission.signing is not None:
+        if simulator in ("px4", "ardupilot"):
+            return RunResult("refused", EXIT_USAGE, f"signing: spawned {simulator} SITL "
+                             "vehicles are not given keys; sign with vehicle_sim, or fly "
+                             "autopilots set up for signing as external vehicles", {})
+        try:
+            signing_key = mission.signing.key()
+        except ValueError as exc:
+            return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
     recorder = RunRecorder(
@@ -238,13 +249,13 @@ def fly(
     try:
         with contextlib.ExitStack() as stack:
             sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary,
-                                                _reporter(recorder, progress)))
+                                                _reporter(recorder, progress), signing_key))
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
             }
             urls = stack.enter_context(radio(mission.link, urls, out_dir))
-            net = Network(urls, sink=recorder.tlog())
+            net = Network(urls, sink=recorder.tlog(), signing_key=signing_key)
             station = Station(
                 station_config(mission, clock, speed, duration),
                 graph,

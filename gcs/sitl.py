@@ -28,6 +28,8 @@ from dataclasses import dataclass
 from typing import Any
 
 HOST = "127.0.0.1"
+SIGNING_ENV = "FORMATION_SIGNING_KEY"
+"""The environment variable a spawned simulator reads its signing key from."""
 
 READY_TIMEOUT_S = 180.0
 """Wall s to wait for ``ready``: generous, a first start compiles the kernels (tens of
@@ -142,12 +144,15 @@ def start_simulator(
     stdout: int | None = subprocess.DEVNULL,
     text: bool = False,
     ports: Callable[[], Sequence[str]] | None = None,
+    env: dict[str, str] | None = None,
 ) -> subprocess.Popen[Any]:
     """``python -m vehicle_sim ARGS`` once it is ready (sockets bound, code loaded).
 
     ``ports``, if given, returns fresh port options for each attempt (appended to ``args``):
     a start that failed because a port was taken meanwhile is retried on others. Raises
-    SimStartError (one line) if the simulator cannot start."""
+    SimStartError (one line) if the simulator cannot start. ``env``: extra environment
+    variables for it."""
+    environment = {**os.environ, **env} if env else None
     for attempt in range(START_ATTEMPTS):
         read_end, write_end = os.pipe()
         cmd = [sys.executable, "-m", "vehicle_sim", *args, *(ports() if ports else ()),
@@ -155,7 +160,7 @@ def start_simulator(
         try:
             proc = subprocess.Popen(
                 cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=subprocess.PIPE,
-                pass_fds=(write_end,), text=text,
+                pass_fds=(write_end,), text=text, env=environment,
             )  # fmt: skip
         finally:
             os.close(write_end)  # the child holds its own copy: EOF once it closes or dies
@@ -190,8 +195,11 @@ def spawn_vehicles(
     home: tuple[float, float, float],
     params: dict[str, float],
     distinct_origins: bool = False,
+    signing_key: bytes | None = None,
 ) -> Iterator[SimProcess]:
     """Start vehicle_sim for ``vehicles``, wait until it is ready, always stop it afterwards.
+    ``signing_key``: MAVLink 2 signing, handed over in the environment (never argv, which
+    other users of the machine can read).
 
     Raises SimStartError (one line) if it cannot start."""
     n = len(vehicles)
@@ -220,7 +228,11 @@ def spawn_vehicles(
         args.append("--distinct-origins")
     for name, value in params.items():
         args += ["--param", f"{name}={value:g}"]
-    proc = start_simulator(args, ports=ports)
+    env = None
+    if signing_key is not None:
+        env = {SIGNING_ENV: signing_key.hex()}
+        args += ["--signing-key-env", SIGNING_ENV]
+    proc = start_simulator(args, ports=ports, env=env)
     target = chosen[1]
     sim = SimProcess(proc, {v.sysid: f"udpin:{HOST}:{target + k}" for k, v in enumerate(vehicles)})
     try:

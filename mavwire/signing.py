@@ -64,3 +64,33 @@ def guard(codec: mavlink.MAVLink) -> mavlink.MAVLink:
     """Make ``codec`` check incoming signatures with `check_signature`; returns it."""
     codec.check_signature = types.MethodType(check_signature, codec)  # type: ignore[method-assign]
     return codec
+
+
+UNSIGNED_ALLOWED = frozenset({0, 109})
+"""HEARTBEAT and RADIO_STATUS: what a signed link may still take unsigned (MAVLink spec)."""
+
+
+def key_from_text(text: str) -> bytes:
+    """The 32-byte secret: 64 hex digits as they are, anything else the SHA-256 of it as a
+    passphrase (as MAVProxy's ``signing setup``). Raises ValueError on an empty text."""
+    text = text.strip()
+    if not text:
+        raise ValueError("expected 64 hex digits or a passphrase, got nothing")
+    if len(text) == 64:
+        try:
+            return bytes.fromhex(text)
+        except ValueError:
+            pass
+    return hashlib.sha256(text.encode()).digest()
+
+
+def sign_link(codec: mavlink.MAVLink, key: bytes, unix_us: int, link_id: int = 0) -> None:
+    """Sign everything ``codec`` sends and accept only signed frames (but HEARTBEAT and
+    RADIO_STATUS), with the replay window of `check_signature`."""
+    guard(codec)
+    signing = codec.signing
+    signing.secret_key = key
+    signing.sign_outgoing = True
+    signing.link_id = link_id
+    signing.timestamp = max(signing.timestamp, timestamp_now(unix_us))
+    signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import hashlib
 import math
 import os
 import re
@@ -28,6 +27,7 @@ from collections.abc import Sequence
 
 import yaml
 
+from mavwire.signing import key_from_text
 from vehicle_sim.origins import DEFAULT_HOME
 from vehicle_sim.server import SimConfig, Simulation, UsageError
 
@@ -68,6 +68,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "close it (nothing is written if the start fails)")
     parser.add_argument("--signing-key", default=None, metavar="KEY",
                         help="MAVLink 2 signing: 64 hex digits, or a passphrase (its SHA-256)")
+    parser.add_argument("--signing-key-env", default=None, metavar="NAME",
+                        help="MAVLink 2 signing: the key from environment variable NAME")
 
 
 def _floats(text: str, count: int, what: str) -> list[float]:
@@ -131,18 +133,25 @@ def _params(items: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def signing_key(text: str | None) -> bytes | None:
-    """32-byte secret from 64 hex digits, else the SHA-256 of the passphrase (as MAVProxy)."""
+def signing_key(text: str | None, env: str | None = None) -> bytes | None:
+    """32-byte secret from 64 hex digits, else the SHA-256 of the passphrase (as MAVProxy):
+    from --signing-key, or from the environment variable --signing-key-env names (which keeps
+    the key off the command line, where other users of the machine can read it)."""
+    if env is not None:
+        if text is not None:
+            raise UsageError("--signing-key and --signing-key-env: give one of them")
+        text = os.environ.get(env)
+        if text is None:
+            raise UsageError(f"--signing-key-env: the environment has no {env}")
+        option = f"--signing-key-env {env}"
+    else:
+        option = "--signing-key"
     if text is None:
         return None
-    if not text:
-        raise UsageError("--signing-key: expected 64 hex digits or a passphrase, got ''")
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text)
-        except ValueError:
-            pass
-    return hashlib.sha256(text.encode()).digest()
+    try:
+        return key_from_text(text)
+    except ValueError as exc:
+        raise UsageError(f"{option}: {exc}") from None
 
 
 def config_from_args(args: argparse.Namespace) -> SimConfig:
@@ -176,7 +185,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         target_base=args.target_base, spawn=_spawn(args), home=home,  # type: ignore[arg-type]
         distinct_origins=args.distinct_origins, params=_params(args.param),
         physics_rate=args.physics_rate, clock=args.clock, speed=args.speed, quiet=args.quiet,
-        signing_key=signing_key(args.signing_key),
+        signing_key=signing_key(args.signing_key, args.signing_key_env),
     )
 
 

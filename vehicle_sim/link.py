@@ -35,7 +35,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.codec import FrameDecoder, encoder, wire_index
-from mavwire.signing import guard, timestamp_now
+from mavwire.signing import sign_link, timestamp_now
 from vehicle_sim.autopilot import Autopilot, custom_mode
 from vehicle_sim.parameters import ParamTable
 from vehicle_sim.telemetry import DATA_STREAM_GROUPS, StreamSchedule
@@ -49,7 +49,6 @@ MAX_STATUSTEXT = 50
 MAX_DATAGRAM = 1472
 """Largest datagram sent, bytes: an Ethernet MTU (1500) less the IPv4 and UDP headers."""
 PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL
-UNSIGNED_ALLOWED = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
 _FAST_INPUT = FrameDecoder([M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SYSTEM_TIME,
                             M.MAVLINK_MSG_ID_HEARTBEAT])
 """What a station sends every vehicle at the stream rate (and its heartbeat)."""
@@ -141,13 +140,7 @@ class VehicleLink:
     def enable_signing(self, key: bytes, unix_us: int) -> None:
         """Sign everything sent with ``key`` (32 bytes); accept only signed input (but
         HEARTBEAT and RADIO_STATUS). Outgoing timestamps start at ``unix_us``."""
-        guard(self.codec)  # pymavlink's own check lets a forged frame move the replay window
-        signing = self.codec.signing
-        signing.secret_key = key
-        signing.sign_outgoing = True
-        signing.link_id = 0
-        signing.timestamp = timestamp_now(unix_us)
-        signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
+        sign_link(self.codec, key, unix_us)
 
     def signing_clock(self, unix_us: int) -> None:
         """Move the outgoing signing timestamp up to ``unix_us`` (never back)."""
