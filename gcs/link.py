@@ -212,22 +212,14 @@ class VehicleLink:
             self.sink.write(frame)
 
     def send_attitude_target(
-        self,
-        time_boot_ms: int,
-        target_system: int,
-        target_component: int,
-        type_mask: int,
-        q: Sequence[float],
-        body_roll_rate: float,
-        body_pitch_rate: float,
-        body_yaw_rate: float,
-        thrust: float,
+        self, time_boot_ms: int, target_system: int, target_component: int, type_mask: int,
+        q: Sequence[float], roll_rate: float, pitch_rate: float, yaw_rate: float, thrust: float
     ) -> None:
         """SET_ATTITUDE_TARGET, with the arguments of pymavlink's ``set_attitude_target_send``
         (q (w, x, y, z) FRD->NED, body rates rad/s FRD, normalised thrust)."""
-        self.send_fields(_SET_ATTITUDE_TARGET, (
-            time_boot_ms, target_system, target_component, type_mask, q,
-            body_roll_rate, body_pitch_rate, body_yaw_rate, thrust))
+        self.send_fields(_SET_ATTITUDE_TARGET, (time_boot_ms, target_system, target_component,
+                                                type_mask, q, roll_rate, pitch_rate, yaw_rate,
+                                                thrust))
 
     def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
         """SYSTEM_TIME (in lockstep, the grant to run to ``time_boot_ms``)."""
