@@ -53,7 +53,7 @@ def telemetry_datagrams(sysid: int = 1) -> list[bytes]:
     for k in range(TICKS):
         ms = 20 * (k + 1)
         s = math.sin(0.1 * k)
-        msgs: list[M.MAVLink_message] = [
+        msgs: list[mavlink.MAVLink_message] = [
             M.MAVLink_attitude_message(ms, 0.01 * s, -0.02 * s, 1.2 + s, 0.1, -0.1, 0.05),
             M.MAVLink_attitude_quaternion_message(ms, 0.99, 0.01 * s, -0.01, 0.1, 0.1, -0.1,
                                                   0.05, [0.0, 0.0, 0.0, 0.0]),

@@ -23,7 +23,7 @@ import struct
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeAlias
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -54,7 +54,7 @@ _SET_ATTITUDE_TARGET = encoder(mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 _SYSTEM_TIME = encoder(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
 _HEARTBEAT = encoder(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
 
-Message = mavlink.MAVLink_message | Record
+Message: TypeAlias = mavlink.MAVLink_message | Record
 """What a link hands on: pymavlink's message, or a fast-path record with the same fields."""
 
 
