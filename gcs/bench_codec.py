@@ -190,9 +190,11 @@ def run(runs: int = 5, seconds: float = 0.3) -> list[tuple[str, float, float]]:
         cases.append(("link over UDP: send setpoint", slow.send, fast.send))
         rows = []
         for what, pymav, lean in cases:
-            a = statistics.median(_rate(pymav, seconds) for _ in range(runs))
-            b = statistics.median(_rate(lean, seconds) for _ in range(runs))
-            rows.append((what, a, b))
+            a, b = [], []
+            for _ in range(runs):  # interleaved, so that both see the same load
+                a.append(_rate(pymav, seconds))
+                b.append(_rate(lean, seconds))
+            rows.append((what, statistics.median(a), statistics.median(b)))
     finally:
         slow.close()
         fast.close()
