@@ -28,6 +28,7 @@ from pydantic import (
 )
 
 from gcs.control import Gains
+from gcs.expectations import Expect
 from gcs.formation import FormationGraph
 from gcs.mission_link import LinkConfig
 from gcs.trajectory import Trajectory, make_trajectory
@@ -354,6 +355,38 @@ class VehicleParams(_Block):
         description="Local NED origin each spawned vehicle reports: 'shared' (default) the "
         "mission origin; 'distinct' the point under its own start, as separate autopilots have.",
     )
+    simulator: Literal["vehicle_sim", "ardupilot", "px4"] = Field(
+        "vehicle_sim",
+        description="What `formation run` spawns: 'vehicle_sim' (default, this project's "
+        "simulated PX4-like vehicles), 'ardupilot' (one ArduCopter SITL process per vehicle, "
+        "at its start; needs autopilot: ardupilot and clock realtime) or 'px4' (one PX4 SITL "
+        "instance with its SIH model per vehicle, at its start; clock realtime, speed 1; its "
+        "folder from --px4, `px4` or $PX4_SITL).",
+    )
+    binary: str | None = Field(
+        None,
+        description="ArduCopter SITL executable for simulator 'ardupilot' (a path, relative to "
+        "the working directory). Default: --ardupilot PATH or the ARDUPILOT_SITL variable.",
+    )
+    params: dict[Annotated[str, Field(pattern=r"^[A-Z][A-Z0-9_]{0,15}$")], Number] = Field(
+        default_factory=dict,
+        description="Autopilot parameters the spawned ArduCopter SITL vehicles boot with "
+        "(name -> value, e.g. ATC_INPUT_TC: 0.1), after ArduPilot's SITL defaults.",
+    )
+    px4: str | None = Field(
+        None, description="PX4 SITL folder for simulator px4 (relative to the current directory)."
+    )
+    attitude_loop: Literal["paper", "px4"] = Field(
+        "paper",
+        description="vehicle_sim's inner loop: 'paper' (default) the computed torque (26) with "
+        "the attitude gains; 'px4' PX4's attitude P and rate PID as PX4 runs an attitude "
+        "setpoint (roll/pitch rates ignored, yaw rate feed-forward, MC_* parameters).",
+    )
+    drag: Annotated[Number, Field(ge=0)] = Field(
+        0.0,
+        description="vehicle_sim: linear drag, N per m/s of velocity (PX4 SIH's SIH_KDV, 1.0 "
+        "by default there). Default 0 (the paper's model).",
+    )
 
 
 class Takeoff(_Block):
@@ -362,6 +395,31 @@ class Takeoff(_Block):
 
     altitude: Positive = Field(description="Climb to this height above the start, m.")
     speed: Positive = Field(0.5, description="Climb rate, m/s. Default 0.5.")
+
+
+class Safety(_Block):
+    """When a real-time flight must stop (the station cannot fly on stale data), and how.
+
+    Times are vehicle seconds. The station stops the formation with ``safe_action`` and ends
+    with status ``degraded`` (exit code 1) when any vehicle's telemetry stays older than
+    ``max_telemetry_age_s`` for longer than ``telemetry_grace_s``, or when more than
+    ``max_missed_tick_fraction`` of its ticks over the last 2 s were missed. Lockstep has no
+    deadlines and never trips these."""
+
+    max_telemetry_age_s: Positive | None = Field(
+        None, description="Oldest telemetry the station flies on, s. Default 3 ticks "
+        "(3 / rate_hz: 60 ms at 50 Hz).")
+    telemetry_grace_s: Positive = Field(
+        0.5, description="How long telemetry may stay older than the bound before the "
+        "station stops, s. Default 0.5: rides out a scheduling stall or a lost burst of "
+        "packets, short beside the formation's closed-loop time constants (about 2 s with "
+        "the paper's gains).")
+    max_missed_tick_fraction: Annotated[float, Field(gt=0, le=1)] = Field(
+        0.2, description="Fraction of missed ticks over the last 2 s beyond which the "
+        "station has fallen behind. Default 0.2 (below 40 of 50 ticks/s).")
+    safe_action: Literal["hold", "land"] = Field(
+        "hold", description="What the vehicles do when the station stops: 'hold' (default; "
+        "the autopilot's position hold) or 'land'.")
 
 
 class Mission(_Block):
@@ -396,10 +454,21 @@ class Mission(_Block):
         description="'param' (default): read MPC_THR_HOVER/MOT_THST_HOVER; 'estimate': learn "
         "it in flight from commanded thrust vs measured specific force.",
     )
+    rotor_drag: Literal["none", "estimate"] = Field(
+        "none",
+        description="'none' (default; the paper's model has no drag) or 'estimate': learn the "
+        "rotor drag coefficient in flight from the accelerometer and add it to the thrust "
+        "vector (real and ArduPilot SITL vehicles).",
+    )
     neighbour_acceleration: Literal["commanded", "measured"] = Field(
         "commanded",
         description="xi_j'' in (23): 'commanded' (default) the neighbour's r_j; 'measured' "
         "from its telemetry.",
+    )
+    drag_compensation: Annotated[Number, Field(ge=0)] = Field(
+        0.0,
+        description="c, 1/s: linear drag per unit mass the station feeds forward (asks for "
+        "r + c v). Default 0 (the paper's drag-free model); PX4 SIH has SIH_KDV / SIH_MASS = 1.",
     )
     end_action: Literal["land", "hold"] = Field(
         "land", description="After `duration`: 'land' (default) or 'hold'."
@@ -408,6 +477,13 @@ class Mission(_Block):
         default_factory=VehicleParams, description="Airframe of spawned vehicles."
     )
     takeoff: Takeoff | None = Field(None, description="Optional climb first. Default none.")
+    safety: Safety = Field(
+        default_factory=Safety, description="Real-time deadlines and the safe action.")
+    expect: Expect | None = Field(
+        None,
+        description="What the flight must show (error bounds per role, minimum separation); "
+        "a violated expectation ends the run out_of_tolerance, exit code 1. Default none.",
+    )
     link: LinkConfig = Field(
         default_factory=LinkConfig,
         description="A simulated radio between station and vehicles (loss, delay, jitter, "
@@ -447,6 +523,14 @@ class Mission(_Block):
         trajectories, else 10 s; never longer than the flight."""
         period = getattr(self.trajectory, "period", 10.0)
         return min(float(period), self.duration)
+
+    def expectation_start(self) -> float:
+        """Mission time, s, from which the expect block's errors are judged: its from_s, else
+        the start of the planned flight's evaluation window (a flight shortened with
+        ``--duration`` keeps the mission's span, so its bounds mean what they say)."""
+        if self.expect is not None and self.expect.from_s is not None:
+            return self.expect.from_s
+        return self.duration - self.evaluation_window()
 
     def gains_for(self, agent: int) -> tuple[Gains, np.ndarray, np.ndarray]:
         """(position Gains, attitude kp, attitude kd) of one agent, defaults overridden by
