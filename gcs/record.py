@@ -61,7 +61,7 @@ import threading
 import time
 import warnings
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any
@@ -141,6 +141,41 @@ class AgentSample:
         values = [float(v) for part in parts for v in np.asarray(part, dtype=float).reshape(3)]
         values.append(float(self.thrust))
         return values
+
+
+class SampleTable(Mapping[int, AgentSample]):
+    """Every agent's sample of one control instant as one table: row k is agent agents[k],
+    its 22 columns in AGENT_COLUMNS order (m, m/s, rad, m/s^2; thrust 0..1). It reads as a
+    mapping agent -> AgentSample (views of the row, built on access); the recorder formats
+    and judges the table as a whole."""
+
+    def __init__(self, agents: Sequence[int], table: np.ndarray) -> None:
+        if table.shape != (len(agents), len(AGENT_COLUMNS)):
+            raise ValueError(f"sample table: expected shape ({len(agents)}, "
+                             f"{len(AGENT_COLUMNS)}), got {table.shape}")
+        self.agents = list(agents)
+        self.table = table
+        self._row = {a: k for k, a in enumerate(self.agents)}
+
+    @classmethod
+    def of(cls, agents: Sequence[int], position: np.ndarray, velocity: np.ndarray,
+           euler: np.ndarray, euler_d: np.ndarray, reference: np.ndarray, error: np.ndarray,
+           r: np.ndarray, thrust: np.ndarray) -> SampleTable:
+        """From (N, 3) columns of AgentSample's fields and (N,) thrusts, rows in agents order."""
+        return cls(agents, np.concatenate([position, velocity, euler, euler_d, reference,
+                                           error, r, thrust[:, None]], axis=1))
+
+    def __getitem__(self, agent: int) -> AgentSample:
+        row = self.table[self._row[agent]]
+        return AgentSample(position=row[0:3], velocity=row[3:6], euler=row[6:9],
+                           euler_d=row[9:12], reference=row[12:15], error=row[15:18],
+                           r=row[18:21], thrust=float(row[21]))
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self.agents)
+
+    def __len__(self) -> int:
+        return len(self.agents)
 
 
 def attitude_error(euler: np.ndarray, euler_d: np.ndarray) -> np.ndarray:
@@ -291,6 +326,9 @@ class RunRecorder:
         self._max_e = np.full(len(self.agents), np.nan)
         self._max_att = np.full((len(self.agents), 3), np.nan)
         self._monitor: ExpectationMonitor | None = None
+        self._row_format = ",".join(["%.9g"] * (len(AGENT_COLUMNS) * len(self.agents)))
+        self._table_agents: list[int] = []
+        self._table_index = np.arange(len(self.agents))
         self._write_summary("running", {}, [])
 
     # -- files -------------------------------------------------------------------------
@@ -308,7 +346,7 @@ class RunRecorder:
 
     # -- data --------------------------------------------------------------------------
 
-    def log(self, t: float, samples: dict[int, AgentSample],
+    def log(self, t: float, samples: Mapping[int, AgentSample],
             timing: tuple[float, float, float] | None = None) -> None:
         """Append one control instant at sim time t (s); agents missing from samples get
         empty cells; ``timing`` is the tick's (lateness, telemetry age, compute time), ms
@@ -316,19 +354,29 @@ class RunRecorder:
         if self._closed:
             return
         cells = [f"{t:.6f}"]
-        e_norms = np.full(len(self.agents), np.nan)
-        att_errors = np.full((len(self.agents), 3), np.nan)
-        positions = np.full((len(self.agents), 3), np.nan)
-        for k, agent in enumerate(self.agents):
-            sample = samples.get(agent)
-            if sample is None:
-                cells.extend([""] * len(AGENT_COLUMNS))
-                continue
-            cells.extend(f"{v:.9g}" for v in sample.row())
-            positions[k] = sample.position
-            e_norms[k] = float(np.linalg.norm(sample.error))
-            att_errors[k] = np.abs(attitude_error(sample.euler, sample.euler_d))
-            self._stats[agent].update(t, e_norms[k])
+        table = self._table_rows(samples)
+        if table is not None:
+            # the whole instant at once: one formatting call, the norms and errors by rows
+            cells.append(self._row_format % tuple(table.ravel().tolist()))
+            positions = table[:, 0:3]
+            e_norms = np.linalg.norm(table[:, 15:18], axis=1)
+            att_errors = np.abs(attitude_error(table[:, 6:9], table[:, 9:12]))
+            for agent, e_norm in zip(self.agents, e_norms.tolist(), strict=True):
+                self._stats[agent].update(t, e_norm)
+        else:
+            e_norms = np.full(len(self.agents), np.nan)
+            att_errors = np.full((len(self.agents), 3), np.nan)
+            positions = np.full((len(self.agents), 3), np.nan)
+            for k, agent in enumerate(self.agents):
+                sample = samples.get(agent)
+                if sample is None:
+                    cells.extend([""] * len(AGENT_COLUMNS))
+                    continue
+                cells.extend(f"{v:.9g}" for v in sample.row())
+                positions[k] = sample.position
+                e_norms[k] = float(np.linalg.norm(sample.error))
+                att_errors[k] = np.abs(attitude_error(sample.euler, sample.euler_d))
+                self._stats[agent].update(t, e_norms[k])
         if timing is None:
             cells.extend([""] * len(TIMING_COLUMNS))
         else:
@@ -353,6 +401,17 @@ class RunRecorder:
         if t >= self._next_summary_t:
             self._next_summary_t = t + _SUMMARY_PERIOD
             self._write_summary("running", {}, [])
+
+    def _table_rows(self, samples: Mapping[int, AgentSample]) -> np.ndarray | None:
+        """A SampleTable's rows in this recorder's agent order, when it has every agent."""
+        if not isinstance(samples, SampleTable):
+            return None
+        if samples.agents != self._table_agents:
+            if set(samples.agents) != set(self.agents):
+                return None
+            self._table_agents = samples.agents
+            self._table_index = np.array([samples.agents.index(a) for a in self.agents])
+        return samples.table[self._table_index]
 
     def event(self, t: float, text: str) -> None:
         """Record an event (failsafe, mode change, vehicle lost, ...) at sim time t, s."""

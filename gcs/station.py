@@ -47,7 +47,7 @@ from gcs.fleet_mapping import FleetAttitudeTargets, FleetHoverThrust, attitude_t
 from gcs.formation import FormationGraph
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
-from gcs.record import AgentSample, RunRecorder
+from gcs.record import AgentSample, RunRecorder, SampleTable
 from gcs.timing import (
     DeadlineMonitor,
     SafetyLimits,
@@ -279,6 +279,11 @@ class Station:
     def mission_time(self, sysid: int, m: Measurement) -> float:
         return m.time - self.t0.get(sysid, m.time)
 
+    def _mission_times(self, fm: FleetMeasurement) -> np.ndarray:
+        """`mission_time` of every row (0 for a vehicle without t0 yet)."""
+        t0 = np.array([self.t0.get(s, math.nan) for s in self.order])
+        return np.where(np.isnan(t0), 0.0, fm.time - t0)
+
     def _fleet_measurement(self, meas: Mapping[int, Measurement]) -> FleetMeasurement:
         """meas as arrays in graph order (a measurement of `measure` already is)."""
         if isinstance(meas, FleetMeasurement) and meas.agents == self.order:
@@ -287,19 +292,17 @@ class Station:
         return FleetMeasurement.from_measurements(
             self.order, meas, [math.nan if i is None else -i.zacc for i in imus])
 
-    def compute(self, meas: Mapping[int, Measurement]) -> dict[int, AgentSample]:
+    def compute(self, meas: Mapping[int, Measurement]) -> SampleTable:
         """All agents' commands for one tick: the laws level by level from the leader, then the
         mapping, for the whole fleet at once (gcs.fleet, gcs.fleet_mapping)."""
         fm = self._fleet_measurement(meas)
-        leader = self.order[0]
-        t = self.mission_time(leader, fm[leader])  # followers' laws (23) need no time
+        # each row's sample time on the mission clock: the leader's is its reference time,
+        # and a follower's law (23) moves its neighbours' states to its own sample time
+        times = self._mission_times(fm)
         measured = None
         if self.cfg.neighbour_acceleration == "measured":
             measured = self._fleet_derivatives.value  # None until the first estimate
-        # each row's sample time on the mission clock: a follower's law (23) moves its
-        # neighbours' states to its own sample time (see FormationFleet.command)
-        times = np.array([self.mission_time(s, fm[s]) for s in self.order])
-        cmd = self.fleet.command(t, fm.state, measured, times)
+        cmd = self.fleet.command(float(times[0]), fm.state, measured, times)
         targets = attitude_targets(cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
         self.fleet_targets = targets
@@ -307,23 +310,10 @@ class Station:
         self.targets = AgentRows(self.order, targets.target)
         s = fm.state
         # the law's error is the paper's (35)/(36), with the measured neighbour yaw
-        reference = s.position - cmd.error
-        euler = np.column_stack([fm.roll, fm.pitch, s.yaw])
-        euler_d = np.column_stack([targets.roll, targets.pitch, targets.yaw])
-        thrust = targets.thrust.tolist()
-        return {
-            sysid: AgentSample(
-                position=s.position[k],
-                velocity=s.velocity[k],
-                euler=euler[k],
-                euler_d=euler_d[k],
-                reference=reference[k],
-                error=cmd.error[k],
-                r=cmd.r[k],
-                thrust=thrust[k],
-            )
-            for k, sysid in enumerate(self.order)
-        }
+        return SampleTable.of(self.order, s.position, s.velocity,
+                              np.column_stack([fm.roll, fm.pitch, s.yaw]),
+                              np.column_stack([targets.roll, targets.pitch, targets.yaw]),
+                              s.position - cmd.error, cmd.error, cmd.r, targets.thrust)
 
     def _hover(self) -> np.ndarray:
         """Every row's normalised hover thrust: the in-flight estimate or the parameter."""
@@ -376,7 +366,7 @@ class Station:
 
     # -- the flight -----------------------------------------------------------------------
 
-    def run(self) -> dict[int, AgentSample]:
+    def run(self) -> Mapping[int, AgentSample]:
         """Fly the mission; raises StationStop on failsafe/loss, KeyboardInterrupt passes."""
         sysids = list(self.net.links)
         lockstep = self.cfg.clock == "lockstep"
@@ -436,7 +426,8 @@ class Station:
         self.end(lockstep)
         return samples
 
-    def fly(self, meas: dict[int, Measurement], lockstep: bool) -> dict[int, AgentSample]:
+    def fly(self, meas: Mapping[int, Measurement], lockstep: bool
+            ) -> Mapping[int, AgentSample]:
         """The formation flight: one tick per period until ``duration``.
 
         Lockstep: tick k computes from the telemetry at k dt, sends, and grants (k + 1) dt.
@@ -450,7 +441,7 @@ class Station:
         self._used_ms = {s: self._position_ms(s) for s in self.net.links}
         if not lockstep:
             raise_priority()
-        samples: dict[int, AgentSample] = {}
+        samples: Mapping[int, AgentSample] = {}
         while True:
             late = math.nan
             if schedule.k > 0:
