@@ -2,14 +2,16 @@
 
     python -m gcs.fleet_bench [--sizes 3 25 100 200] [--runs 7] [--ticks 50]
 
-For each size and graph (leader-centred; a binary tree, log2 N levels deep) it times three
-stages of one tick on pymavlink telemetry messages, prints the median over runs of each
+For each size and graph (leader-centred; a binary tree, log2 N levels deep) it times the
+stages of one tick on pymavlink telemetry messages and prints the median over runs of each
 run's median tick, in microseconds:
 - place: telemetry -> ENU state (`Placement.measure` per vehicle vs `FleetPlacement`);
 - control: laws (17)/(23) and the mapping (6) to attitude targets (the per-agent classes with
   `attitude_from_acceleration` vs `FormationFleet` with `attitude_targets`);
-- total: place + control + the recorder's samples, as `Station.compute` builds them.
-The numbers are wall time on a shared machine: read the medians, not single runs.
+- record: `RunRecorder.log` of the tick's samples (AgentSample by agent vs one SampleTable);
+- tick: place + control + samples + record, as the station's tick runs them.
+Times are the thread's CPU time (what the tick costs; other processes' load on a shared
+machine inflates wall time, not this) and, in a second table, wall time.
 """
 
 from __future__ import annotations
@@ -17,8 +19,10 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -35,7 +39,7 @@ from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
 from gcs.fleet_mapping import attitude_targets
 from gcs.formation import FormationGraph
 from gcs.mapping import attitude_from_acceleration
-from gcs.record import AgentSample
+from gcs.record import AgentSample, RunRecorder, SampleTable
 from gcs.trajectory import Lemniscate
 
 ORIGIN = GeodeticPoint(47.397742, 8.545594, 488.0)
@@ -82,6 +86,19 @@ class Case:
         self.fleet = FormationFleet(self.order, self.laws)
         self.fleet_placement = FleetPlacement(self.order, self.placement)
         self.hover = np.full(n, 0.5)
+        self._dir = tempfile.TemporaryDirectory()
+        self.recorders = [RunRecorder(Path(self._dir.name) / name, sorted(self.order), 1, 1.0)
+                          for name in ("before", "after")]
+        self._t = 0.0
+
+    def close(self) -> None:
+        for rec in self.recorders:
+            rec.close("finished", {}, [])
+        self._dir.cleanup()
+
+    def record(self, which: int, samples: object) -> None:
+        self._t += 0.02
+        self.recorders[which].log(self._t, samples)  # type: ignore[arg-type]
 
     # -- before -------------------------------------------------------------------------
     def place_before(self) -> dict[int, Measurement]:
@@ -127,30 +144,39 @@ class Case:
         cmd = self.fleet.command(1.0, fm.state)
         return cmd, attitude_targets(cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, self.hover)
 
-    def total_after(self) -> dict[int, AgentSample]:
+    def total_after(self) -> SampleTable:
         fm = self.place_after()
         cmd, t = self.control_after(fm)  # type: ignore[misc]
         s = fm.state
-        euler = np.column_stack([fm.roll, fm.pitch, s.yaw])
-        euler_d = np.column_stack([t.roll, t.pitch, t.yaw])
-        reference = s.position - cmd.error
-        return {a: AgentSample(s.position[k], s.velocity[k], euler[k], euler_d[k],
-                               reference[k], cmd.error[k], cmd.r[k], float(t.thrust[k]))
-                for k, a in enumerate(self.order)}
+        return SampleTable.of(self.order, s.position, s.velocity,
+                              np.column_stack([fm.roll, fm.pitch, s.yaw]),
+                              np.column_stack([t.roll, t.pitch, t.yaw]),
+                              s.position - cmd.error, cmd.error, cmd.r, t.thrust)
+
+    def tick_before(self) -> None:
+        self.record(0, self.total_before())
+
+    def tick_after(self) -> None:
+        self.record(1, self.total_after())
 
 
-def median_tick(fn: Callable[[], object], ticks: int, runs: int) -> float:
-    """Median over runs of the median tick, s."""
+def median_tick(fn: Callable[[], object], ticks: int, runs: int) -> tuple[float, float]:
+    """Median over runs of the median tick: (thread CPU time, wall time), s."""
     fn()  # warm caches (first trajectory sample, numpy dispatch)
-    medians = []
+    cpu, wall = [], []
     for _ in range(runs):
-        times = []
+        c_times, w_times = [], []
         for _ in range(ticks):
-            t0 = time.perf_counter()
+            c0, w0 = time.thread_time(), time.perf_counter()
             fn()
-            times.append(time.perf_counter() - t0)
-        medians.append(statistics.median(times))
-    return statistics.median(medians)
+            w_times.append(time.perf_counter() - w0)
+            c_times.append(time.thread_time() - c0)
+        cpu.append(statistics.median(c_times))
+        wall.append(statistics.median(w_times))
+    return statistics.median(cpu), statistics.median(wall)
+
+
+STAGES = ("place", "control", "record", "tick")
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -159,26 +185,33 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--runs", type=int, default=7)
     parser.add_argument("--ticks", type=int, default=50)
     args = parser.parse_args(argv)
-    print("| graph | N | levels | place before | place after | control before | control after "
-          "| total before | total after | speed-up |")
-    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    rows: list[tuple[str, int, int, list[tuple[float, float]]]] = []
     for kind in ("centred", "tree"):
         for n in args.sizes:
             c = Case(kind, n)
             meas, fm = c.place_before(), c.place_after()
-            row = [median_tick(c.place_before, args.ticks, args.runs),
-                   median_tick(c.place_after, args.ticks, args.runs),
-                   median_tick(lambda c=c, meas=meas: c.control_before(meas), args.ticks,
-                               args.runs),
-                   median_tick(lambda c=c, fm=fm: c.control_after(fm), args.ticks, args.runs),
-                   median_tick(c.total_before, args.ticks, args.runs),
-                   median_tick(c.total_after, args.ticks, args.runs)]
-            cells = " | ".join(f"{1e6 * v:,.0f} us" for v in row)
-            depth = 1 + len(c.fleet.levels)
-            print(f"| {kind} | {n} | {depth} | {cells} | {row[4] / row[5]:.0f}x |", flush=True)
-    print(f"\nmedian of {args.runs} runs x {args.ticks} ticks; levels = the leader's plus the "
-          f"followers' (tree: ceil(log2(N + 1)) = {math.ceil(math.log2(args.sizes[-1] + 1))} "
-          f"at N = {args.sizes[-1]})")
+            before_samples, after_samples = c.total_before(), c.total_after()
+            fns = [c.place_before, c.place_after,
+                   lambda c=c, meas=meas: c.control_before(meas),
+                   lambda c=c, fm=fm: c.control_after(fm),
+                   lambda c=c, s=before_samples: c.record(0, s),
+                   lambda c=c, s=after_samples: c.record(1, s),
+                   c.tick_before, c.tick_after]
+            rows.append((kind, n, 1 + len(c.fleet.levels),
+                         [median_tick(f, args.ticks, args.runs) for f in fns]))
+            c.close()
+    for title, which in (("thread CPU time", 0), ("wall time", 1)):
+        print(f"\nper tick, {title}, us (median of {args.runs} runs x {args.ticks} ticks); "
+              "before = per agent, after = fleet")
+        head = " | ".join(f"{s} before | {s} after" for s in STAGES)
+        print(f"| graph | N | levels | {head} | tick speed-up |")
+        print("| --- | ---: | ---: |" + " ---: |" * (2 * len(STAGES) + 1))
+        for kind, n, depth, times in rows:
+            v = [t[which] for t in times]
+            cells = " | ".join(f"{1e6 * x:,.0f}" for x in v)
+            print(f"| {kind} | {n} | {depth} | {cells} | {v[6] / v[7]:.0f}x |")
+    print(f"\nlevels: the leader's plus the followers' (tree: ceil(log2(N + 1)) = "
+          f"{math.ceil(math.log2(args.sizes[-1] + 1))} at N = {args.sizes[-1]})")
 
 
 if __name__ == "__main__":
