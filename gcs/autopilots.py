@@ -90,6 +90,26 @@ class Px4(AutopilotProfile):
     OFFBOARD = 6 << 16
     LAND = (4 << 16) | (6 << 24)
     LOITER = (4 << 16) | (3 << 24)
+    #: what the station's loop reads, at the mission rate: PX4's onboard link streams
+    #: LOCAL_POSITION_NED at 30 Hz by default (and its rate differs per link mode)
+    STREAMS = (
+        mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        mavlink.MAVLINK_MSG_ID_ATTITUDE,
+        mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+    )
+
+    rate_hz = 50.0  # the station's loop rate (make_profile sets it)
+
+    def prepare(self, net: Network, sysids: Sequence[int]) -> None:
+        """Ask for the telemetry the station ticks on at ``rate_hz`` (SET_MESSAGE_INTERVAL)."""
+        interval_us = round(1e6 / self.rate_hz)
+        for msg_id in self.STREAMS:
+            net.require_accepted(
+                net.command_long(sysids, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                 [msg_id, interval_us]),
+                f"SET_MESSAGE_INTERVAL {msg_id} {interval_us} us",
+            )
+        super().prepare(net, sysids)
 
     def _set_mode(self, net: Network, sysids: Sequence[int], custom: int, what: str) -> None:
         main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
@@ -165,6 +185,14 @@ class ArduPilot(AutopilotProfile):
                                  [message_id, self.STREAM_INTERVAL_US]),
                 f"SET_MESSAGE_INTERVAL {mavlink.mavlink_map[message_id].msgname}",
             )
+        guid_timeout = net.param_read(sysids[0], "GUID_TIMEOUT", False,
+                                      retries=self.PARAM_RETRIES)
+        if guid_timeout / self.speed < 1.0:
+            self._report(
+                f"ardupilot: GUID_TIMEOUT {guid_timeout:g} s of vehicle time is "
+                f"{guid_timeout / self.speed:.2f} s of wall time at speed-up {self.speed:g}: a "
+                "longer pause of the station's setpoints levels the vehicles"
+            )
         self.wait_for_origin(net, sysids)
 
     def _set_checked(self, net: Network, sysid: int, name: str, param_type: int,
@@ -231,36 +259,36 @@ class ArduPilot(AutopilotProfile):
         self._set_mode(net, sysids, self.GUIDED_NOGPS, "GUIDED_NOGPS")
 
     def arm(self, net: Network, sysids: Sequence[int]) -> None:
-        """Arm when the pre-arm checks allow it: retried once a vehicle second, bounded; a
-        refusal names each vehicle's latest STATUSTEXT reason."""
-        pending = list(sysids)
+        """Arm when the pre-arm checks allow it: ARM to every vehicle once a vehicle second
+        until all accept in the same round (an armed vehicle accepts again, and one that
+        disarmed itself meanwhile, DISARM_DELAY after arming without thrust, is armed again);
+        bounded, and a refusal names each vehicle's latest STATUSTEXT reason."""
         wall0 = time.monotonic()
         timeout = self.ARM_TIMEOUT / self.speed + 5.0
         reported = 0.0
         while True:
-            marks = {s: len(net.links[s].statustext) for s in pending}
-            results = net.command_long(pending, ARM, [1, 0])
+            marks = {s: len(net.links[s].statustext) for s in sysids}
+            results = net.command_long(sysids, ARM, [1, 0])
             refused = [s for s, r in results.items() if r != mavlink.MAV_RESULT_ACCEPTED]
+            if not refused:
+                return
             net.wait_for(lambda: False, 0.05)  # the reason follows the COMMAND_ACK
             for s in refused:
                 texts = net.links[s].statustext[marks[s]:] or net.links[s].statustext
                 reasons = [t for t in texts if "arm" in t.lower()]
                 if reasons:
                     self.refusals[s] = reasons[-1]
-            pending = refused
-            if not pending:
-                return
             elapsed = time.monotonic() - wall0
             if elapsed > timeout:
                 why = ", ".join(
                     f"vehicle {s}: {self.refusals.get(s, 'refused, no reason given')}"
-                    for s in pending
+                    for s in refused
                 )
                 raise LinkError(f"arming refused for {elapsed:.0f} s by {why}")
             if elapsed >= reported + 5.0:
                 reported = elapsed
                 self._report(f"ardupilot: arming refused ({elapsed:.0f} s): " + ", ".join(
-                    f"vehicle {s}: {self.refusals.get(s, '?')}" for s in pending))
+                    f"vehicle {s}: {self.refusals.get(s, '?')}" for s in refused))
             net.wait_for(lambda: False, max(0.2, 1.0 / self.speed))
 
     def land(self, net: Network, sysids: Sequence[int]) -> None:
@@ -280,10 +308,12 @@ PROFILES: dict[str, type[AutopilotProfile]] = {"px4": Px4, "ardupilot": ArduPilo
 
 
 def make_profile(
-    name: str, speed: float = 1.0, report: Callable[[str], None] | None = None
+    name: str, speed: float = 1.0, report: Callable[[str], None] | None = None,
+    rate_hz: float = 50.0,
 ) -> AutopilotProfile:
     """The profile called ``name``; ``speed`` is the vehicles' clock speed-up (bounds of waits
-    counted in vehicle time), ``report`` receives progress lines while it waits."""
+    counted in vehicle time), ``report`` receives progress lines while it waits, ``rate_hz``
+    the station's loop rate (the telemetry rate a PX4 is asked for)."""
     try:
         profile = PROFILES[name]()
     except KeyError:
@@ -292,4 +322,6 @@ def make_profile(
         ) from None
     profile.speed = speed
     profile.report = report
+    if isinstance(profile, Px4):
+        profile.rate_hz = rate_hz
     return profile

@@ -355,16 +355,37 @@ class VehicleParams(_Block):
         description="Local NED origin each spawned vehicle reports: 'shared' (default) the "
         "mission origin; 'distinct' the point under its own start, as separate autopilots have.",
     )
-    simulator: Literal["vehicle_sim", "ardupilot"] = Field(
+    simulator: Literal["vehicle_sim", "ardupilot", "px4"] = Field(
         "vehicle_sim",
         description="What `formation run` spawns: 'vehicle_sim' (default, this project's "
-        "simulated PX4-like vehicles) or 'ardupilot' (one ArduCopter SITL process per vehicle, "
-        "at its start; needs autopilot: ardupilot and clock realtime).",
+        "simulated PX4-like vehicles), 'ardupilot' (one ArduCopter SITL process per vehicle, "
+        "at its start; needs autopilot: ardupilot and clock realtime) or 'px4' (one PX4 SITL "
+        "instance with its SIH model per vehicle, at its start; clock realtime, speed 1; its "
+        "folder from --px4, `px4` or $PX4_SITL).",
     )
     binary: str | None = Field(
         None,
         description="ArduCopter SITL executable for simulator 'ardupilot' (a path, relative to "
         "the working directory). Default: --ardupilot PATH or the ARDUPILOT_SITL variable.",
+    )
+    params: dict[Annotated[str, Field(pattern=r"^[A-Z][A-Z0-9_]{0,15}$")], Number] = Field(
+        default_factory=dict,
+        description="Autopilot parameters the spawned ArduCopter SITL vehicles boot with "
+        "(name -> value, e.g. ATC_INPUT_TC: 0.1), after ArduPilot's SITL defaults.",
+    )
+    px4: str | None = Field(
+        None, description="PX4 SITL folder for simulator px4 (relative to the current directory)."
+    )
+    attitude_loop: Literal["paper", "px4"] = Field(
+        "paper",
+        description="vehicle_sim's inner loop: 'paper' (default) the computed torque (26) with "
+        "the attitude gains; 'px4' PX4's attitude P and rate PID as PX4 runs an attitude "
+        "setpoint (roll/pitch rates ignored, yaw rate feed-forward, MC_* parameters).",
+    )
+    drag: Annotated[Number, Field(ge=0)] = Field(
+        0.0,
+        description="vehicle_sim: linear drag, N per m/s of velocity (PX4 SIH's SIH_KDV, 1.0 "
+        "by default there). Default 0 (the paper's model).",
     )
 
 
@@ -433,10 +454,21 @@ class Mission(_Block):
         description="'param' (default): read MPC_THR_HOVER/MOT_THST_HOVER; 'estimate': learn "
         "it in flight from commanded thrust vs measured specific force.",
     )
+    rotor_drag: Literal["none", "estimate"] = Field(
+        "none",
+        description="'none' (default; the paper's model has no drag) or 'estimate': learn the "
+        "rotor drag coefficient in flight from the accelerometer and add it to the thrust "
+        "vector (real and ArduPilot SITL vehicles).",
+    )
     neighbour_acceleration: Literal["commanded", "measured"] = Field(
         "commanded",
         description="xi_j'' in (23): 'commanded' (default) the neighbour's r_j; 'measured' "
         "from its telemetry.",
+    )
+    drag_compensation: Annotated[Number, Field(ge=0)] = Field(
+        0.0,
+        description="c, 1/s: linear drag per unit mass the station feeds forward (asks for "
+        "r + c v). Default 0 (the paper's drag-free model); PX4 SIH has SIH_KDV / SIH_MASS = 1.",
     )
     end_action: Literal["land", "hold"] = Field(
         "land", description="After `duration`: 'land' (default) or 'hold'."

@@ -43,9 +43,9 @@ def test_sample_table_logs_as_its_samples(tmp_path: Path) -> None:
     for s in summaries:
         s.pop("started_unix", None)
         s.pop("wall_time_s", None)
-    one, two = (json.dumps(s, sort_keys=True) for s in summaries)
-    assert json.loads(one)["per_agent"]["1"]["convergence_time_1cm_s"] is not None
-    per_agent = [s["per_agent"] for s in summaries]
+    per_agent = [s.pop("per_agent") for s in summaries]
+    assert json.dumps(summaries[0], sort_keys=True) == json.dumps(summaries[1], sort_keys=True)
+    assert per_agent[0]["1"]["convergence_time_1cm_s"] is not None
     for a in map(str, agents):
         for key, value in per_agent[1][a].items():
             if isinstance(value, float):  # norms by rows: equal to the last bit or so
