@@ -76,6 +76,13 @@ class Placement:
         phi, theta = att.roll, att.pitch  # type: ignore[attr-defined]
         q, r = att.pitchspeed, att.yawspeed  # type: ignore[attr-defined]
         psi_dot_ned = (q * math.sin(phi) + r * math.cos(phi)) / math.cos(theta)
+        # ATTITUDE may be sampled at another time than the position (PX4 streams them at
+        # different rates): move the yaw, which C(t) = R(psi) c turns into metres, to the
+        # position's time with its own rate. Equal stamps (vehicle_sim, lockstep) change nothing.
+        yaw_ned = att.yaw  # type: ignore[attr-defined]
+        skew = (lp.time_boot_ms - att.time_boot_ms) * 1e-3  # type: ignore[attr-defined]
+        if skew != 0.0:
+            yaw_ned += psi_dot_ned * skew
         acceleration = None
         if imu is not None:
             f_frd = np.array([imu.xacc, imu.yacc, imu.zacc], dtype=float)  # type: ignore[attr-defined]
@@ -84,7 +91,7 @@ class Placement:
         state = AgentState(
             position=p,
             velocity=v,
-            yaw=yaw_enu_from_ned(att.yaw),  # type: ignore[attr-defined]
+            yaw=yaw_enu_from_ned(yaw_ned),
             yaw_rate=-psi_dot_ned,
             acceleration=acceleration,
         )

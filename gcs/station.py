@@ -50,6 +50,7 @@ from gcs.timing import (
     SafetyLimits,
     TickSchedule,
     VehicleClock,
+    aligned_start,
     lower_priority,
     raise_priority,
 )
@@ -425,11 +426,17 @@ class Station:
         starts a period or more late skips the deadlines it overran (missed ticks)."""
         steps = round(self.cfg.duration * self.cfg.rate_hz)
         wall0 = time.monotonic()
-        schedule = TickSchedule(self.dt / self.cfg.speed, wall0)
+        period = self.dt / self.cfg.speed
         mon = self.monitor
         self._used_ms = {s: self._position_ms(s) for s in self.net.links}
+        start = wall0
         if not lockstep:
             raise_priority()
+            # ticks phased just after the leader's samples arrive (timing.aligned_start)
+            lead = self.order[0]
+            arrival = self.clocks[lead].station_time(self._used_ms[lead] * 1e-3)
+            start = aligned_start(arrival, period, wall0)
+        schedule = TickSchedule(period, start)
         samples: dict[int, AgentSample] = {}
         while True:
             late = math.nan

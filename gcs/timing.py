@@ -139,6 +139,10 @@ class VehicleClock:
             return math.inf
         return self.speed * (now - self.zero) - vehicle_time
 
+    def station_time(self, vehicle_time: float) -> float:
+        """When a sample stamped ``vehicle_time`` (s) arrives at best, station monotonic s."""
+        return (self.zero or 0.0) + vehicle_time / self.speed
+
     def vehicle_time(self, station_time: float) -> float:
         """The vehicle's clock (s) at station monotonic time ``station_time``."""
         return self.speed * (station_time - (self.zero or 0.0))
@@ -265,3 +269,23 @@ def lower_priority() -> None:
     with contextlib.suppress(AttributeError, OSError):
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
+
+
+ALIGN_MARGIN_S = 0.002
+"""How long after a sample's fastest possible arrival a tick is placed, station s (above the
+arrival jitter of a real-time-priority loop, p99 about 2 ms on a loaded 2-core machine)."""
+
+
+def aligned_start(sample_arrival: float, period: float, now: float,
+                  margin: float = ALIGN_MARGIN_S) -> float:
+    """The start of a tick schedule whose ticks fall ``margin`` s after the sample stream's
+    arrivals (``sample_arrival``: when one sample of the stream arrives at best, station s),
+    placed so that tick 1 is the first such instant after ``now`` (tick 0 is run at once).
+
+    The phase matters as much as the rate: a 50 Hz station beside a 50 Hz stream otherwise
+    flies on samples of a fixed but arbitrary age between 0 and 20 ms, a delay in the loop
+    that lockstep does not have. Telemetry at another rate (PX4: 30 Hz) cannot be aligned
+    with every tick; its samples are then simply used at whatever age they have."""
+    base = sample_arrival + margin
+    n = math.ceil((now - base) / period)
+    return base + (n - 1) * period
