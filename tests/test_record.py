@@ -12,7 +12,14 @@ import yaml
 from pymavlink import mavutil  # MAVLINK20 is set by conftest before this import
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.record import AGENT_COLUMNS, AgentSample, RunRecorder, attitude_error, load_log
+from gcs.record import (
+    AGENT_COLUMNS,
+    TIMING_COLUMNS,
+    AgentSample,
+    RunRecorder,
+    attitude_error,
+    load_log,
+)
 
 AGENTS = [1, 2, 3]
 LEADER = 3
@@ -37,15 +44,17 @@ def test_csv_layout_and_roundtrip(tmp_path: Path) -> None:
     rec = RunRecorder(tmp_path / "run", AGENTS, LEADER, evaluation_window=1.0)
     for n in range(5):
         t = 0.02 * n
-        rec.log(t, {i: sample(np.array([0.1 * i, 0.0, 0.0]), k=i + n) for i in AGENTS})
+        timing = None if n == 0 else (0.1 * n, 2.0 + n, 1.5)
+        rec.log(t, {i: sample(np.array([0.1 * i, 0.0, 0.0]), k=i + n) for i in AGENTS}, timing)
     rec.close("finished", {}, [])
 
     lines = (tmp_path / "run" / "log.csv").read_text().splitlines()
     header = lines[0].split(",")
     assert len(AGENT_COLUMNS) == 22
-    assert len(header) == 1 + 3 * 22
+    assert len(header) == 1 + 3 * 22 + len(TIMING_COLUMNS)
     assert header[:4] == ["t", "a1_x", "a1_y", "a1_z"]
-    assert header[22] == "a1_thrust" and header[23] == "a2_x" and header[-1] == "a3_thrust"
+    assert header[22] == "a1_thrust" and header[23] == "a2_x" and header[66] == "a3_thrust"
+    assert header[67:] == ["tick_late_ms", "telemetry_age_ms", "compute_ms"]
     assert header[header.index("a2_ex") : header.index("a2_ez") + 1] == ["a2_ex", "a2_ey", "a2_ez"]
     assert len(lines) == 6
 
@@ -61,6 +70,10 @@ def test_csv_layout_and_roundtrip(tmp_path: Path) -> None:
     np.testing.assert_allclose(log["a2_r"][3], [65, 66, 67])
     np.testing.assert_allclose(log["a2_thrust"], 0.5 + (2 + np.arange(5)) / 100)
     np.testing.assert_allclose(log["a3_ex"], 0.3)
+    # the tick timing columns: empty (NaN) without timing (lockstep), else as given
+    assert np.isnan(log["telemetry_age_ms"][0])
+    np.testing.assert_allclose(log["telemetry_age_ms"][1:], 2.0 + np.arange(1, 5))
+    np.testing.assert_allclose(log["tick_late_ms"][1:], 0.1 * np.arange(1, 5))
 
 
 def test_missing_agent_is_nan(tmp_path: Path) -> None:

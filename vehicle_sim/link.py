@@ -59,7 +59,6 @@ _SP_TS, _SP_TC, _SP_MASK, _SP_Q, _SP_P, _SP_QR, _SP_R, _SP_THRUST = (
     wire_index(_SP_CLASS, f) for f in ("target_system", "target_component", "type_mask", "q",
                                        "body_roll_rate", "body_pitch_rate", "body_yaw_rate",
                                        "thrust"))
-_SP_BOOT = wire_index(_SP_CLASS, "time_boot_ms")
 _ST_UNIX, _ST_BOOT = (wire_index(M.MAVLink_system_time_message, f)
                       for f in ("time_unix_usec", "time_boot_ms"))
 RATE_IGNORE_BITS = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
@@ -100,7 +99,7 @@ class World(Protocol):
     def now(self) -> float: ...
     def landed(self, i: int) -> bool: ...
     def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
-                        thrust: float, stamp_ms: int | None = None) -> None: ...
+                        thrust: float) -> None: ...
     def grant(self, i: int, t_ms: int, unix_us: int) -> None: ...
     def message(self, i: int, msg_id: int) -> mavlink.MAVLink_message | None: ...
     def autopilot_changed(self, i: int) -> None: ...
@@ -235,8 +234,7 @@ class VehicleLink:
                 msg_id, src_system, _, t = hit
                 if msg_id == M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
                     self._setpoint(t[_SP_TS], t[_SP_TC], t[_SP_MASK], t[_SP_Q:_SP_Q + 4],
-                                   t[_SP_P], t[_SP_QR], t[_SP_R], t[_SP_THRUST],
-                                   stamp_ms=t[_SP_BOOT])
+                                   t[_SP_P], t[_SP_QR], t[_SP_R], t[_SP_THRUST])
                 elif msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
                     self._system_time(src_system, t[_ST_UNIX], t[_ST_BOOT])
                 if self._notices:
@@ -281,14 +279,12 @@ class VehicleLink:
     def _on_set_attitude_target(self, msg: mavlink.MAVLink_set_attitude_target_message) -> None:
         self._setpoint(msg.target_system, msg.target_component, msg.type_mask, msg.q,
                        msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate, msg.thrust,
-                       getattr(msg, "thrust_body", None), msg.time_boot_ms)
+                       getattr(msg, "thrust_body", None))
 
     def _setpoint(self, target_system: int, target_component: int, type_mask: int,
                   q: Sequence[float], roll_rate: float, pitch_rate: float, yaw_rate: float,
-                  thrust: float, thrust_body: Sequence[float] | None = None,
-                  stamp_ms: int | None = None) -> None:
-        """SET_ATTITUDE_TARGET's fields; ``stamp_ms`` its time_boot_ms (the time of the state
-        the setpoint was computed from, on this vehicle's clock, as the station stamps it)."""
+                  thrust: float, thrust_body: Sequence[float] | None = None) -> None:
+        """SET_ATTITUDE_TARGET's fields (but time_boot_ms, which a vehicle does not use)."""
         if not self._addressed(target_system, target_component):
             return
         parsed = self._parse_setpoint(type_mask, q, roll_rate, pitch_rate, yaw_rate, thrust,
@@ -299,7 +295,7 @@ class VehicleLink:
         q_unit, rates, thrust_01 = parsed
         self._last_q, self._last_thrust = q_unit, thrust_01
         world = self.world
-        world.accept_setpoint(self.index, q_unit, rates, thrust_01, stamp_ms)
+        world.accept_setpoint(self.index, q_unit, rates, thrust_01)
         self.autopilot.setpoint_accepted(world.now())
 
     def _parse_setpoint(

@@ -75,9 +75,6 @@ TICK_S = 0.02
 DISCOVERY_HEARTBEAT_WALL_S = 1.0
 MAX_STEPS_PER_PASS = 25
 """Realtime: physics steps run before the sockets are looked at again (bounds the latency)."""
-MAX_SETPOINT_LAG_S = 0.5
-"""Realtime: a setpoint stamped further back than this is taken at its arrival instead, s
-(a sender that stamps with some other clock)."""
 LAG_WARNING_S = 0.5
 """Realtime: warn (once) when vehicle time falls this far behind the clock, s."""
 RECV_BYTES = 4096
@@ -149,7 +146,6 @@ class Simulation:
         self._unix_t0_us = int(time.time() * 1e6)
         self._last_grant_unix: list[int] = [0] * n
         self._restarted = False
-        self._setpoint_stamp = [0.0] * n  # realtime: time_boot_ms of the last setpoint used, s
 
     # -- setup -------------------------------------------------------------------------------
     def open(self) -> None:
@@ -228,22 +224,8 @@ class Simulation:
         return bool(self.physics.fleet.landed[i])
 
     def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
-                        thrust: float, stamp_ms: int | None = None) -> None:
-        """A setpoint from the stream. In real time it is taken at the time it is about: its
-        time_boot_ms (the state it was computed from, on this vehicle's clock) when that is a
-        plausible time of ours (not ahead of now, at most ``MAX_SETPOINT_LAG_S`` behind), so
-        that its derivative estimates see the station's sample spacing, not the link's jitter,
-        and the reference is extrapolated over the real delay; one older than the last used
-        (reordered on the link) is dropped. Otherwise, and always in lockstep (where the two
-        are the same instant), at its arrival."""
-        t = self.now()
-        if stamp_ms and not self.lockstep:
-            stamp = stamp_ms / 1000.0
-            if t - MAX_SETPOINT_LAG_S <= stamp <= t:
-                if stamp < self._setpoint_stamp[i]:
-                    return
-                self._setpoint_stamp[i] = t = stamp
-        self.physics.setpoints.update(i, t, q, rates, thrust)
+                        thrust: float) -> None:
+        self.physics.setpoints.update(i, self.now(), q, rates, thrust)
 
     def grant(self, i: int, t_ms: int, unix_us: int) -> None:
         assert isinstance(self.clock, LockstepClock)
