@@ -15,7 +15,13 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from gcs.control import AgentState
-from gcs.frames import geodetic_to_ned, ned_to_enu, ned_to_geodetic, yaw_enu_from_ned
+from mavwire.frames import ned_to_enu, yaw_enu_from_ned
+from mavwire.geodesy import (
+    GeodeticOrigin,
+    flat_earth_to_geodetic,
+    geodetic_to_ned,
+    ned_between_planes,
+)
 
 G = 9.81  # gravity, m/s^2 (the simulator's; a real IMU's error is far larger)
 
@@ -31,7 +37,7 @@ class GeodeticPoint:
     @classmethod
     def from_origin_message(cls, msg: object) -> GeodeticPoint:
         """GPS_GLOBAL_ORIGIN / HOME_POSITION: degE7 and mm."""
-        return cls(msg.latitude * 1e-7, msg.longitude * 1e-7, msg.altitude * 1e-3)  # type: ignore[attr-defined]
+        return cls(*GeodeticOrigin.from_message(msg).degrees)
 
 
 @dataclass(frozen=True)
@@ -44,21 +50,38 @@ class Measurement:
     pitch: float
 
 
-class Placement:
-    """Maps one vehicle's local NED into the mission's ENU frame."""
+PROJECTIONS = ("tangent", "flat_earth")
 
-    def __init__(self, origin: GeodeticPoint, mission_origin: GeodeticPoint) -> None:
+
+class Placement:
+    """Maps one vehicle's local NED into the mission's ENU frame.
+
+    ``projection`` is how the vehicle itself relates its local NED to latitude and longitude:
+    "tangent" (PX4, vehicle_sim: the local tangent plane at its origin) or "flat_earth"
+    (ArduPilot's own projection, `mavwire.geodesy.flat_earth_to_geodetic`). Either way the geodetic
+    point is then put into the tangent plane at the mission origin."""
+
+    def __init__(
+        self, origin: GeodeticPoint, mission_origin: GeodeticPoint, projection: str = "tangent"
+    ) -> None:
+        if projection not in PROJECTIONS:
+            raise ValueError(f"projection: expected one of {PROJECTIONS}, got {projection!r}")
         self.origin = origin
         self.mission_origin = mission_origin
-        self.shared = origin == mission_origin
+        self.flat_earth = projection == "flat_earth"
+        # a tangent-plane vehicle on the mission origin needs no conversion at all
+        self.shared = origin == mission_origin and not self.flat_earth
 
     def position_enu(self, local_ned: np.ndarray) -> np.ndarray:
         """Local NED position (m, about the vehicle's origin) -> mission ENU position (m)."""
         if self.shared:
             return ned_to_enu(local_ned)
         o, m = self.origin, self.mission_origin
-        lat, lon, alt = ned_to_geodetic(local_ned, o.lat, o.lon, o.alt)
-        return ned_to_enu(geodetic_to_ned(lat, lon, alt, m.lat, m.lon, m.alt))
+        if self.flat_earth:
+            lat, lon, alt = flat_earth_to_geodetic(local_ned, o.lat, o.lon, o.alt)
+            return ned_to_enu(geodetic_to_ned(lat, lon, alt, m.lat, m.lon, m.alt))
+        return ned_to_enu(ned_between_planes(local_ned, (o.lat, o.lon, o.alt),
+                                             (m.lat, m.lon, m.alt)))
 
     def measure(
         self, local_position: object, attitude: object, imu: object | None = None

@@ -28,7 +28,9 @@ from pydantic import (
 )
 
 from gcs.control import Gains
+from gcs.expectations import Expect
 from gcs.formation import FormationGraph
+from gcs.mission_link import LinkConfig
 from gcs.trajectory import Trajectory, make_trajectory
 
 if TYPE_CHECKING:
@@ -353,6 +355,22 @@ class VehicleParams(_Block):
         description="Local NED origin each spawned vehicle reports: 'shared' (default) the "
         "mission origin; 'distinct' the point under its own start, as separate autopilots have.",
     )
+    simulator: Literal["vehicle_sim", "ardupilot"] = Field(
+        "vehicle_sim",
+        description="What `formation run` spawns: 'vehicle_sim' (default, this project's "
+        "simulated PX4-like vehicles) or 'ardupilot' (one ArduCopter SITL process per vehicle, "
+        "at its start; needs autopilot: ardupilot and clock realtime).",
+    )
+    binary: str | None = Field(
+        None,
+        description="ArduCopter SITL executable for simulator 'ardupilot' (a path, relative to "
+        "the working directory). Default: --ardupilot PATH or the ARDUPILOT_SITL variable.",
+    )
+    params: dict[Annotated[str, Field(pattern=r"^[A-Z][A-Z0-9_]{0,15}$")], Number] = Field(
+        default_factory=dict,
+        description="Autopilot parameters the spawned ArduCopter SITL vehicles boot with "
+        "(name -> value, e.g. ATC_INPUT_TC: 0.1), after ArduPilot's SITL defaults.",
+    )
 
 
 class Takeoff(_Block):
@@ -388,10 +406,6 @@ class Safety(_Block):
         "the autopilot's position hold) or 'land'.")
 
 
-class Link(_Block):
-    """Reserved for link impairments (loss, delay); takes no keys yet."""
-
-
 class Mission(_Block):
     """A formation flight: who flies, in what formation, along which m(t), with which gains."""
 
@@ -424,6 +438,12 @@ class Mission(_Block):
         description="'param' (default): read MPC_THR_HOVER/MOT_THST_HOVER; 'estimate': learn "
         "it in flight from commanded thrust vs measured specific force.",
     )
+    rotor_drag: Literal["none", "estimate"] = Field(
+        "none",
+        description="'none' (default; the paper's model has no drag) or 'estimate': learn the "
+        "rotor drag coefficient in flight from the accelerometer and add it to the thrust "
+        "vector (real and ArduPilot SITL vehicles).",
+    )
     neighbour_acceleration: Literal["commanded", "measured"] = Field(
         "commanded",
         description="xi_j'' in (23): 'commanded' (default) the neighbour's r_j; 'measured' "
@@ -438,7 +458,16 @@ class Mission(_Block):
     takeoff: Takeoff | None = Field(None, description="Optional climb first. Default none.")
     safety: Safety = Field(
         default_factory=Safety, description="Real-time deadlines and the safe action.")
-    link: Link = Field(default_factory=Link, description="Reserved; must be empty.")
+    expect: Expect | None = Field(
+        None,
+        description="What the flight must show (error bounds per role, minimum separation); "
+        "a violated expectation ends the run out_of_tolerance, exit code 1. Default none.",
+    )
+    link: LinkConfig = Field(
+        default_factory=LinkConfig,
+        description="A simulated radio between station and vehicles (loss, delay, jitter, "
+        "duplication, bandwidth). Default: a perfect link.",
+    )
     signing: None = Field(None, description="Reserved for MAVLink 2 signing; must be null.")
 
     @field_validator("signing", mode="before")
@@ -473,6 +502,14 @@ class Mission(_Block):
         trajectories, else 10 s; never longer than the flight."""
         period = getattr(self.trajectory, "period", 10.0)
         return min(float(period), self.duration)
+
+    def expectation_start(self) -> float:
+        """Mission time, s, from which the expect block's errors are judged: its from_s, else
+        the start of the planned flight's evaluation window (a flight shortened with
+        ``--duration`` keeps the mission's span, so its bounds mean what they say)."""
+        if self.expect is not None and self.expect.from_s is not None:
+            return self.expect.from_s
+        return self.duration - self.evaluation_window()
 
     def gains_for(self, agent: int) -> tuple[Gains, np.ndarray, np.ndarray]:
         """(position Gains, attitude kp, attitude kd) of one agent, defaults overridden by
