@@ -53,6 +53,7 @@ def external_mission(tmp_path: Path, urls: dict[int, str], duration: float) -> P
         v["connection"] = urls[v["id"]]
     data["clock"] = {"mode": "realtime"}
     data["duration"] = duration
+    data.pop("expect", None)  # judged over the second period of the full flight; not this one
     path = tmp_path / "mission.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
