@@ -473,8 +473,15 @@ class Simulation:
                 self._poll(0.0)
             else:
                 # Sleep until the next step where something is sent or timed, or until a
-                # datagram arrives; the steps in between then run as one batch.
-                self._poll(max(0.0, clock.wall_until(self._next_event())))
+                # datagram arrives; the steps in between then run as one batch. A datagram is
+                # handled at the step its arrival falls in (the physics first catches up to
+                # it), not at the last step run, up to an event period earlier: the physics
+                # flies the old setpoint until the new one has arrived.
+                if self._selector.select(max(0.0, clock.wall_until(self._next_event()))):
+                    due = clock.due_step()
+                    if self.k < due:
+                        self._advance(min(due, self.k + MAX_STEPS_PER_PASS))
+                self._poll(0.0)
 
     def _run_lockstep(self) -> None:
         clock = self.clock
