@@ -223,12 +223,15 @@ def print_table(report: dict[str, Any]) -> None:
                   f"{_fmt(r['formation_mm'], '.1f')} | {_fmt(r['lockstep_formation_mm'], '.1f')}"
                   f" | {r['status']} |")
         print(f"(tick: {rt[0]['tick_source']}; age: {rt[0]['age_source']})")
-    for r in report.get("codec", []):
-        if "note" in r:
-            print(f"\n{r['what']}: {r['note']}")
-        else:
-            print(f"{r['what']}: pymavlink {r['pymavlink_per_s']:,.0f}/s, station "
-                  f"{r['station_per_s']:,.0f}/s")
+    codec = report.get("codec", [])
+    if codec and "note" in codec[0]:
+        print(f"\n{codec[0]['what']}: {codec[0]['note']}")
+    elif codec:
+        print("\n| station codec, messages/s | pymavlink | station | ratio |")
+        print("| --- | ---: | ---: | ---: |")
+        for r in codec:
+            a, b = r["pymavlink_per_s"], r["station_per_s"]
+            print(f"| {r['what'].removeprefix('codec ')} | {a:,.0f} | {b:,.0f} | {b / a:.1f}x |")
 
 
 PARTS = ("lockstep", "realtime", "codec")

@@ -49,3 +49,13 @@ rate_hz: 50
 duration: 120.0
 clock: {mode: realtime}
 end_action: land
+
+# Not measured here: these are external PX4 SITL vehicles (their own rate loops, airframe and
+# estimator), not vehicle_sim, so a lockstep measurement would not say what they do. The
+# bounds are the formation's geometry instead, over the second period (60-120 s): the leader
+# within 0.5 m of m(t), each follower within 0.5 m of its slot (a quarter of the 2 m
+# spacing), and no two vehicles closer than 1 m (2 m apart in formation).
+expect:
+  leader: {max_mm: 500.0}
+  formation: {max_mm: 500.0}
+  min_separation_m: 1.0

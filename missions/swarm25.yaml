@@ -73,3 +73,14 @@ trajectory:
 rate_hz: 50
 duration: 160.0
 clock: {mode: lockstep}
+
+# Measured in lockstep (formation run missions/swarm25.yaml; deterministic) from t = 40 s
+# (settled) to the end: leader 0.008 mm, worst follower 0.009 mm max (the circle is slow:
+# 0.02 m/s^2 centripetal at the leader, so the small-angle mapping costs next to nothing);
+# closest pair 1.26 m (R12 and R13, t = 3.6 s, climbing; 1.5 m in the grid). Bounds: 0.1 mm,
+# about 10x the measurement; separation 1 m.
+expect:
+  from_s: 40.0
+  leader: {max_mm: 0.1}
+  formation: {max_mm: 0.1}
+  min_separation_m: 1.0

@@ -37,3 +37,14 @@ mapping: exact
 rate_hz: 50
 duration: 60.0
 clock: {mode: lockstep}
+
+# Measured in lockstep (formation run missions/v_circle.yaml; deterministic) over 30-60 s,
+# after half a period to settle: leader 0.001 mm, worst follower 0.0012 mm max (the exact
+# mapping leaves only numerical error); closest pair 0.79 m (R1 and R4, t = 3.0 s, climbing;
+# 1 m apart in the V). Bounds: 0.05 mm still catches any mismatch between the mapping and the
+# vehicle (the paper's mapping (6) gives millimetres here); separation with 0.19 m to spare.
+expect:
+  from_s: 30.0
+  leader: {max_mm: 0.05}
+  formation: {max_mm: 0.05}
+  min_separation_m: 0.6

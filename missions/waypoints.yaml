@@ -31,3 +31,12 @@ trajectory:
 rate_hz: 50
 duration: 50.0
 clock: {mode: lockstep}
+
+# Measured in lockstep (formation run missions/waypoints.yaml; deterministic) over the last
+# 10 s (40-50 s, the hover after the path): leader 0.48 mm, worst follower 14.5 mm max and
+# 6.7 mm RMS (R2, still settling from the last corner at 41.5 s); closest pair 1.40 m (R2
+# and R3, t = 5.8 s). Bounds: about 2x the measurement, rounded.
+expect:
+  leader: {max_mm: 1.0}
+  formation: {max_mm: 30.0, rms_mm: 15.0}
+  min_separation_m: 1.0

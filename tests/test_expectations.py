@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -171,3 +172,11 @@ def test_a_shortened_flight_says_its_error_bounds_were_not_judged(tmp_path: Path
     assert {r["expectation"]: r["pass"] for r in results} == {
         "leader.max_mm": None, "formation.max_mm": None, "min_separation_m": True}
 
+
+
+def test_every_shipped_mission_carries_expectations() -> None:
+    for path in sorted(MISSIONS.glob("*.yaml")):
+        data = yaml.safe_load(path.read_text())
+        assert "expect" in data, path.name
+        expect = Expect.model_validate(data["expect"])
+        assert expect.formation.max_mm is not None and expect.leader.max_mm is not None, path
