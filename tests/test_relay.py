@@ -18,7 +18,7 @@ from collections.abc import Iterator
 import pytest
 
 from gcs.relay import Direction, Impairment, Pair, Relay, parse_impairment
-from gcs.sitl import free_port_range
+from gcs.sitl import free_port_range, start_simulator
 
 HOST = "127.0.0.1"
 HEADER = struct.Struct("<Id")  # sequence number, send time (monotonic s)
@@ -236,11 +236,9 @@ def test_cli_relays_a_simulated_vehicle_with_its_impairment(tmp_path) -> None:
 
     base = free_port_range(3)
     vehicle_in, relay_front, station = base, base + 1, base + 2
-    sim = subprocess.Popen(
-        [sys.executable, "-m", "vehicle_sim", "--count", "1", "--listen-base", str(vehicle_in),
-         "--target-base", str(relay_front), "--clock", "realtime", "--quiet"],
-        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-    )
+    sim = start_simulator(  # returns once the simulator is ready (the --ready-fd contract)
+        ["--count", "1", "--listen-base", str(vehicle_in), "--target-base", str(relay_front),
+         "--clock", "realtime", "--quiet"])
     relay = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli", "relay", "--listen", f"{HOST}:{relay_front}",
          "--target", f"{HOST}:{station}", "--impair", "delay_ms=40,loss=0.2", "--seed", "1"],
