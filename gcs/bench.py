@@ -27,11 +27,13 @@ import json
 import math
 import os
 import statistics
+import struct
 import subprocess
 import sys
 import tempfile
 import time
 from collections import defaultdict
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -92,23 +94,43 @@ def worst_formation_mm(summary: dict[str, Any]) -> float:
     return max(values) if values else math.nan
 
 
+SET_ATTITUDE_TARGET_ID, LOCAL_POSITION_NED_ID = 82, 32
+_TARGET_SYSTEM_AT = 36  # SET_ATTITUDE_TARGET payload: u32, float[4], 3 floats, float, then u8
+
+
+def tlog_frames(path: Path) -> Iterator[tuple[float, int, int, bytes]]:
+    """(unix time s, sysid, message id, payload) of each MAVLink 2 frame of a tlog (8-byte
+    big-endian microseconds, then the frame); a few struct reads a frame, so the tlog of a
+    200-vehicle run is read in seconds (pymavlink's parser takes minutes)."""
+    data = path.read_bytes()
+    k, end = 0, len(data)
+    while k + 8 + 12 <= end:
+        stamp = struct.unpack_from(">Q", data, k)[0] / 1e6
+        f = k + 8
+        if data[f] != 0xFD:  # not MAVLink 2 (none are written): stop rather than misread
+            return
+        length, incompat = data[f + 1], data[f + 2]
+        sysid = data[f + 5]
+        msgid = data[f + 7] | data[f + 8] << 8 | data[f + 9] << 16
+        yield stamp, sysid, msgid, data[f + 10 : f + 10 + length]
+        k = f + 10 + length + 2 + (13 if incompat & 1 else 0)
+
+
 def tlog_figures(run_dir: Path, flown_s: float) -> dict[str, float]:
     """From the tlog: setpoint bursts' interval p99 (ms), telemetry age p99 relative to the
-    freshest sample (ms), SET_ATTITUDE_TARGET per second per vehicle (min, median)."""
-    from pymavlink import mavutil
-
-    log = mavutil.mavlink_connection(str(run_dir / "telemetry.tlog"))
+    freshest sample of each vehicle (ms), SET_ATTITUDE_TARGET per second per vehicle (min,
+    median)."""
     setpoints: dict[int, list[float]] = defaultdict(list)
-    lag: list[float] = []
-    while (msg := log.recv_match(type=["SET_ATTITUDE_TARGET", "LOCAL_POSITION_NED"])) is not None:
-        stamp = float(msg._timestamp)
-        if msg.get_type() == "SET_ATTITUDE_TARGET":
-            setpoints[msg.target_system].append(stamp)
-        else:
-            lag.append(stamp - msg.time_boot_ms / 1000.0)
+    lag: dict[int, list[float]] = defaultdict(list)
+    for stamp, sysid, msgid, payload in tlog_frames(run_dir / "telemetry.tlog"):
+        if msgid == SET_ATTITUDE_TARGET_ID and len(payload) > _TARGET_SYSTEM_AT:
+            setpoints[payload[_TARGET_SYSTEM_AT]].append(stamp)
+        elif msgid == LOCAL_POSITION_NED_ID and len(payload) >= 4:
+            lag[sysid].append(stamp - struct.unpack_from("<I", payload)[0] / 1000.0)
     first = min(setpoints, default=None)
     intervals = np.diff(setpoints[first]) if first is not None else np.array([])
-    age = (np.array(lag) - min(lag)) if lag else np.array([])
+    ages = [np.array(v) - min(v) for v in lag.values()]
+    age = np.concatenate(ages) if ages else np.array([])
     rates = [len(v) / flown_s for v in setpoints.values()] if flown_s > 0 else []
     return {
         "tick_p99_ms": 1e3 * float(np.percentile(intervals, 99)) if intervals.size else math.nan,

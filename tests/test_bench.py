@@ -46,3 +46,37 @@ def test_bench_codec_part_writes_its_json(tmp_path: Path) -> None:
     report = json.loads(out.read_text())
     assert report["repeat"] == 1 and report["codec"]
     assert "codec" in proc.stdout
+
+
+def test_tlog_reader_agrees_with_pymavlink(tmp_path: Path) -> None:
+    """Frames written by the recorder's tlog writer, read back: the same ids, senders and
+    payloads as pymavlink's parser sees, and the setpoint rate counted per target."""
+    import os
+
+    os.environ["MAVLINK20"] = "1"
+    from pymavlink import mavutil
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from gcs.bench import tlog_figures, tlog_frames
+    from gcs.record import TlogWriter
+
+    station = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    vehicle = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)
+    writer = TlogWriter(tmp_path / "telemetry.tlog")
+    t0 = 1.7e9
+    for k in range(100):  # 2 s at 50 Hz
+        sp = station.set_attitude_target_encode(k, 7, 1, 0, [1, 0, 0, 0], 0, 0, 0, 0.5)
+        writer.write(sp.pack(station), t0 + 0.02 * k)
+        lp = vehicle.local_position_ned_encode(20 * k, 1.0, 2.0, -3.0, 0, 0, 0)
+        writer.write(lp.pack(vehicle), t0 + 0.02 * k + 0.001 * (k % 3))
+    writer.close()
+    ours = [(sysid, msgid) for _, sysid, msgid, _ in tlog_frames(tmp_path / "telemetry.tlog")]
+    log = mavutil.mavlink_connection(str(tmp_path / "telemetry.tlog"))
+    theirs = []
+    while (msg := log.recv_match()) is not None:
+        theirs.append((msg.get_srcSystem(), msg.get_msgId()))
+    assert ours == theirs and len(ours) == 200
+    figures = tlog_figures(tmp_path, 2.0)
+    assert figures["setpoints_per_s_min"] == figures["setpoints_per_s_median"] == 50.0
+    assert figures["tick_p99_ms"] == pytest.approx(20.0, abs=1e-3)
+    assert figures["age_p99_ms"] == pytest.approx(2.0, abs=1e-3)
