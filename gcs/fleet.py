@@ -129,19 +129,33 @@ class FleetDerivatives:
         self.value: NeighbourDerivatives | None = None
         """The latest derivatives, None before the first update."""
 
-    def _step(self, y: np.ndarray, x: np.ndarray, last: np.ndarray) -> np.ndarray:
-        return (self.tau * y + (x - last)) / (self.tau + self.dt)
+    def _step(self, y: np.ndarray, x: np.ndarray, last: np.ndarray, dt: np.ndarray
+              ) -> np.ndarray:
+        d = dt if y.ndim == 1 else dt[:, None]
+        return (self.tau * y + (x - last)) / (self.tau + d)
 
-    def update(self, velocity: np.ndarray, yaw_rate: np.ndarray) -> NeighbourDerivatives:
-        """Feed every row's velocity (N, 3), m/s, and yaw rate (N,), rad/s."""
+    def update(self, velocity: np.ndarray, yaw_rate: np.ndarray,
+               dt: np.ndarray | None = None) -> NeighbourDerivatives:
+        """Feed every row's velocity (N, 3), m/s, and yaw rate (N,), rad/s, sampled dt (N,)
+        s after its previous sample (None: the nominal period). A row with dt <= 0 brings no
+        new sample (a repeat): it keeps its derivatives and filter state."""
         v, w = np.array(velocity, dtype=float), np.array(yaw_rate, dtype=float)
+        step = np.full(len(w), self.dt) if dt is None else np.asarray(dt, dtype=float)
         if self._last is None or self.value is None:
             acc, jerk, yaw_acc = np.zeros_like(v), np.zeros_like(v), np.zeros_like(w)
         else:
             last_v, last_acc, last_w = self._last
-            acc = self._step(self.value.acceleration, v, last_v)
-            jerk = self._step(self.value.jerk, acc, last_acc)
-            yaw_acc = self._step(self.value.yaw_acceleration, w, last_w)
+            fresh = step > 0.0
+            safe = np.where(fresh, step, 1.0)
+            acc = self._step(self.value.acceleration, v, last_v, safe)
+            jerk = self._step(self.value.jerk, acc, last_acc, safe)
+            yaw_acc = self._step(self.value.yaw_acceleration, w, last_w, safe)
+            if not fresh.all():
+                acc = np.where(fresh[:, None], acc, self.value.acceleration)
+                jerk = np.where(fresh[:, None], jerk, self.value.jerk)
+                yaw_acc = np.where(fresh, yaw_acc, self.value.yaw_acceleration)
+                v = np.where(fresh[:, None], v, last_v)
+                w = np.where(fresh, w, last_w)
         self._last = (v, acc, w)
         self.value = NeighbourDerivatives(acc, jerk, yaw_acc, np.zeros_like(w))
         return self.value
@@ -194,6 +208,7 @@ class FormationFleet:
                              "not the leader's tracking law (17)")
         self.leader = leader
         self.levels: list[_Level] = []
+        self._times: np.ndarray | None = None
         follower_laws = []
         for a in self.agents[1:]:
             law = laws[a]
@@ -246,11 +261,21 @@ class FormationFleet:
                       single=bool(np.all(counts == 1.0)))
 
     def command(self, t: float, state: FleetState,
-                measured: NeighbourDerivatives | None = None) -> FleetCommand:
+                measured: NeighbourDerivatives | None = None,
+                times: np.ndarray | None = None) -> FleetCommand:
         """Every agent's command at mission time t, s (the leader's reference time) for the
         state of every row. measured: the "measured" option's derivatives, which followers
         then read in place of their neighbours' commanded r_j, r_j', psi_jd'', psi_jd'''
-        (None: the commanded ones, the paper's "calculated mathematically")."""
+        (None: the commanded ones, the paper's "calculated mathematically").
+
+        times: (N,) each row's sample time, s, on one clock. Law (23) compares agent i with
+        its neighbour j at one instant, but two vehicles' samples are taken at different
+        times (other stream phases and rates, a late link): using j's sample as if it were
+        taken at i's would add (xi_j' + C') (t_i - t_j) to the error, 1 cm at 0.5 m/s and
+        20 ms. So each edge moves j's state to t_i by Taylor expansion in j's own
+        derivatives (as `NeighbourState.at`). None (lockstep: simultaneous samples): no
+        shift."""
+        self._times = times
         n = len(self.agents)
         out = FleetCommand(r=np.empty((n, 3)), r_dot=np.empty((n, 3)), yaw=np.empty(n),
                            yaw_rate=np.empty(n), yaw_acceleration=np.empty(n),
@@ -299,9 +324,23 @@ class FormationFleet:
         """(23) on every edge of the level, then the mean over each follower's edges; see
         `FollowerFormation.command` and `gcs.formation.offset` / `offset_jerk`."""
         j, rows = lv.neighbour, lv.rows
+        own = rows.start + lv.owner
         psi, psi1 = state.yaw[j], state.yaw_rate[j]
         nb = self._offered[j]
         psi2, psi3 = nb[:, 6], nb[:, 7]
+        pos_j, vel_j, acc_j = state.position[j], state.velocity[j], nb[:, 0:3]
+        times = self._times
+        if times is not None:
+            h = times[own] - times[j]  # (E,) s from j's sample to i's
+            if np.any(h != 0.0):
+                h1, h2, h3 = h[:, None], (h * h / 2.0)[:, None], (h**3 / 6.0)[:, None]
+                jerk = nb[:, 3:6]
+                pos_j = pos_j + vel_j * h1 + acc_j * h2 + jerk * h3
+                vel_j = vel_j + acc_j * h1 + jerk * h2
+                acc_j = acc_j + jerk * h1
+                psi = psi + psi1 * h + psi2 * h * h / 2.0 + psi3 * h**3 / 6.0
+                psi1 = psi1 + psi2 * h + psi3 * h * h / 2.0
+                psi2 = psi2 + psi3 * h
         c, s = np.cos(psi), np.sin(psi)
         cx, cy, cz = lv.label[:, 0], lv.label[:, 1], lv.label[:, 2]
         # R(psi) c, dR/dpsi c and d^2R/dpsi^2 c, per edge
@@ -311,10 +350,9 @@ class FormationFleet:
         big_c1 = d1c * psi1[:, None]
         big_c2 = d1c * psi2[:, None] + d2c * (psi1**2)[:, None]
         big_c3 = d1c * (psi3 - psi1**3)[:, None] + 3.0 * d2c * psi1[:, None] * psi2[:, None]
-        own = rows.start + lv.owner
-        e = state.position[own] - state.position[j] - rc
-        e_dot = state.velocity[own] - state.velocity[j] - big_c1
-        ff = nb[:, 0:3] + big_c2
+        e = state.position[own] - pos_j - rc
+        e_dot = state.velocity[own] - vel_j - big_c1
+        ff = acc_j + big_c2
         n_e = lv.count_edge
         r = lv.mean((-lv.kd_edge * e_dot - lv.kp_edge * e + ff) / n_e)
         feed = lv.mean(ff / n_e)
