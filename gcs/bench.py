@@ -154,6 +154,8 @@ def realtime_figures(run_dir: Path, summary: dict[str, Any]) -> dict[str, float]
         figures["tick_p99_ms"], figures["tick_source"] = tick, "summary: tick lateness"
     else:
         figures["tick_source"] = "tlog: setpoint interval"  # type: ignore[assignment]
+    compute = _p99(timing, "compute_ms")
+    figures["compute_p99_ms"] = compute if compute is not None else math.nan
     if age is not None:
         figures["age_p99_ms"], figures["age_source"] = age, "summary"
     else:
@@ -235,11 +237,12 @@ def print_table(report: dict[str, Any]) -> None:
                   f"{r['status']} |")  # fmt: skip
     rt = report.get("realtime", [])
     if rt:
-        print("\n| real time | tick p99 ms | telemetry age p99 ms | setpoints/s per vehicle "
-              "(min / median) | formation max mm | lockstep mm | status |")
-        print("| --- | ---: | ---: | ---: | ---: | ---: | --- |")
+        print("\n| real time | tick p99 ms | compute p99 ms | telemetry age p99 ms | "
+              "setpoints/s per vehicle (min / median) | formation max mm | lockstep mm | status |")
+        print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
         for r in rt:
             print(f"| {r['what']} | {_fmt(r['tick_p99_ms'], '.1f')} | "
+                  f"{_fmt(r['compute_p99_ms'], '.1f')} | "
                   f"{_fmt(r['age_p99_ms'], '.1f')} | {_fmt(r['setpoints_per_s_min'], '.1f')} / "
                   f"{_fmt(r['setpoints_per_s_median'], '.1f')} | "
                   f"{_fmt(r['formation_mm'], '.1f')} | {_fmt(r['lockstep_formation_mm'], '.1f')}"

@@ -225,3 +225,15 @@ trajectory:
 rate_hz: 50
 duration: 120.0
 clock: {mode: realtime}
+
+# Measured from t = 60 s (settled) to the end. In lockstep (formation run --clock lockstep;
+# deterministic): leader 0.010 mm, worst follower 0.014 mm max; closest pair 1.50 m. In real
+# time, simulator and station on one loaded 2-core machine (load average about 8; one run):
+# leader 0.013 mm, worst follower 17.5 mm max and 4.3 mm RMS (R88, telemetry age and tick
+# jitter, not the law), closest pair 1.19 m (R25 and R36 at 4.5 s, climbing). The mission flies
+# in real time, so the bounds are set on the real-time figures with about 3x margin.
+expect:
+  from_s: 60.0
+  leader: {max_mm: 1.0}
+  formation: {max_mm: 50.0, rms_mm: 15.0}
+  min_separation_m: 1.0
