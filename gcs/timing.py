@@ -26,6 +26,9 @@ LATE_FRACTION = 0.25
 """A tick is late when it starts more than this fraction of a period after its deadline
 (scheduler wake-up jitter of a fraction of a millisecond is not lateness)."""
 
+DRIFT_WINDOW_S = 2.0
+"""Station seconds over which a vehicle's fastest sample fixes its clock offset."""
+
 MISSED_WINDOW_S = 2.0
 """Station seconds over which the fraction of missed ticks is judged ("sustained")."""
 
@@ -114,8 +117,11 @@ class VehicleClock:
 
     The station time at which the vehicle's clock read 0 is estimated as
     ``b = min over samples (arrival - time_boot / speed)``: the sample that travelled fastest
-    bounds it best (a minimum-delay filter, as NTP uses; the vehicles of one host share the
-    station's monotonic clock, so there is no drift to track). The *telemetry age* of a sample
+    bounds it best (a minimum-delay filter, as NTP uses). The minimum is taken over the last
+    ``DRIFT_WINDOW_S`` station seconds, not over all samples: a vehicle's clock may run off
+    the station's (PX4 SITL under load ran at 0.988 of the wall clock, 1.2 %, which an
+    all-time minimum would turn into an age growing by 12 ms every second); the window keeps
+    that bias under rate error x window (24 ms at 1.2 %). The *telemetry age* of a sample
     is then how far the vehicle's clock has moved on since the sample was taken, in vehicle
     seconds: ``speed * (now - b) - time_boot``. It counts the time the sample waited in
     buffers and in the station plus the link latency beyond the fastest one seen; a sample
@@ -124,14 +130,21 @@ class VehicleClock:
 
     def __init__(self, speed: float = 1.0) -> None:
         self.speed = speed
+        self._window: deque[tuple[float, float]] = deque()  # (arrival, zero) candidates
         self.zero: float | None = None
         """Station monotonic s at vehicle time 0 (None before the first sample)."""
 
     def observe(self, vehicle_time: float, arrival: float) -> None:
         """A sample stamped ``vehicle_time`` (s) arrived at station time ``arrival`` (s)."""
         zero = arrival - vehicle_time / self.speed
-        if self.zero is None or zero < self.zero:
-            self.zero = zero
+        window = self._window
+        # sliding-window minimum: candidates in arrival order with increasing zero
+        while window and window[-1][1] >= zero:
+            window.pop()
+        window.append((arrival, zero))
+        while window[0][0] < arrival - DRIFT_WINDOW_S:
+            window.popleft()
+        self.zero = window[0][1]
 
     def age(self, vehicle_time: float, now: float) -> float:
         """Age at station time ``now`` of the sample stamped ``vehicle_time``, vehicle s."""

@@ -43,4 +43,7 @@ rate_hz: 50
 duration: 100.0
 clock: {mode: realtime}
 end_action: land
+# SIH's drag, SIH_KDV / SIH_MASS = 1 N s/m / 1 kg: fed forward by the station (r + c v), else
+# the law's PD alone leaves about c |v| / k_p of error (0.5 m at the paper's 0.5 m/s).
+drag_compensation: 1.0
 vehicle: {simulator: px4}
