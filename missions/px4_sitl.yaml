@@ -47,3 +47,17 @@ end_action: land
 # the law's PD alone leaves about c |v| / k_p of error (0.5 m at the paper's 0.5 m/s).
 drag_compensation: 1.0
 vehicle: {simulator: px4}
+# What PX4 SIH achieves is bounded by its own estimator, not by the laws: each vehicle's EKF
+# (SIH's GPS: white noise 0.2 m horizontal, 0.5 m vertical, at 8 Hz) is 12-17 cm (horizontal)
+# and 26-34 cm (vertical) off the truth (std, measured against SIH's ground truth), so the
+# station flies two independent estimates about 25-45 cm apart. Measured over 50-100 s:
+# formation max 558-763 mm, leader max 572 mm (README). The bounds are twice that; the
+# separation is the slots' closest approach (1.4 m) less the estimators' spread.
+# PX4's telemetry arrives older than vehicle_sim's: its LOCAL_POSITION_NED stamps lag their
+# arrival by 44 ms (median; p99 57 ms, max 83 ms, one flight on the shared 2-core machine),
+# over the default bound of 3 ticks (60 ms); 150 ms still stops a stalled link in 0.5 s.
+safety: {max_telemetry_age_s: 0.15}
+expect:
+  leader: {max_mm: 1500.0}
+  formation: {max_mm: 1500.0}
+  min_separation_m: 0.5
