@@ -5,7 +5,7 @@ costs tens of microseconds in object set-up for a handful of multiplications, so
 pass uses the formulas themselves, elementwise over agents; `tests/test_fleet_frames.py`
 checks every one against scipy's `Rotation` to 1e-12.
 
-Conventions are those of `gcs.frames`: the paper's ZYX Euler angles (roll phi, pitch theta,
+Conventions are those of `mavwire.frames`: the paper's ZYX Euler angles (roll phi, pitch theta,
 yaw psi) of the FLU body in the ENU world, R_enu_flu = Rz(psi) Ry(theta) Rx(phi); the wire's
 NED world / FRD body with R_ned_frd = T R_enu_flu F, T = [[0,1,0],[1,0,0],[0,0,-1]],
 F = diag(1,-1,-1); quaternions (w, x, y, z).
@@ -38,7 +38,7 @@ def _compose(cr: np.ndarray, sr: np.ndarray, cp: np.ndarray, sp: np.ndarray, cy:
 
 def quaternion_ned_frd(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> np.ndarray:
     """Quaternions (w, x, y, z), shape (..., 4), rotating FRD body vectors into NED, from the
-    paper's ZYX Euler angles (rad) of the FLU body in ENU; w >= 0 (as `gcs.frames`).
+    paper's ZYX Euler angles (rad) of the FLU body in ENU; w >= 0 (as `mavwire.frames`).
 
     T Rz(psi) Ry(theta) Rx(phi) F = Rz(pi/2 - psi) Ry(-theta) Rx(phi): roll keeps its sign,
     pitch flips (the body y axis flips) and the heading is pi/2 - psi. The half-angle

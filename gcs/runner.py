@@ -70,6 +70,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         speed=speed,
         mapping=mission.mapping,
         hover_thrust=mission.hover_thrust,
+        rotor_drag=mission.rotor_drag,
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
         drag_compensation=mission.drag_compensation,
@@ -129,7 +130,8 @@ def _vehicles(
     home = (o.lat, o.lon, o.alt)
     if mission.vehicle.simulator == "ardupilot":
         assert sitl is not None
-        with spawn_ardupilot(sitl, _sitl_homes(mission, spawned), run_dir, speed) as fleet:
+        params = mission.vehicle.params
+        with spawn_ardupilot(sitl, _sitl_homes(mission, spawned), run_dir, speed, params) as fleet:
             yield fleet
         return
     poses = [
@@ -197,7 +199,10 @@ def fly(
             {},
         )
     sitl_binary: Path | None = None
-    if mission.vehicle.simulator == "px4":
+    # the simulator is only needed for the vehicles the run spawns itself
+    simulator = mission.vehicle.simulator if any(
+        v.connection == "spawn" for v in mission.vehicles) else None
+    if simulator == "px4":
         if clock == "lockstep" or speed != 1.0:
             return RunResult(
                 "refused", EXIT_USAGE, "vehicle.simulator px4 runs in real time only "
@@ -207,7 +212,7 @@ def fly(
             sitl_binary = resolve_px4_dir(px4, mission.vehicle.px4)
         except SitlError as exc:
             return RunResult("refused", EXIT_USAGE, str(exc), {})
-    if mission.vehicle.simulator == "ardupilot":
+    if simulator == "ardupilot":
         if clock == "lockstep":
             return RunResult(
                 "refused", EXIT_USAGE,

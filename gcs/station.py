@@ -40,6 +40,7 @@ from gcs.control import (
     MeasuredDerivatives,
     NeighbourState,
 )
+from gcs.drag import RotorDragEstimator
 from gcs.estimation import GeodeticPoint, Measurement, Placement
 from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
@@ -83,6 +84,7 @@ class StationConfig:
     speed: float = 1.0  # vehicle speed-up factor in realtime
     mapping: str = "paper"  # paper | exact
     hover_thrust: str = "param"  # param | estimate
+    rotor_drag: str = "none"  # none | estimate (gcs/drag.py)
     neighbour_acceleration: str = "commanded"  # commanded | measured
     end_action: str = "land"  # land | hold
     drag_compensation: float = 0.0  # c, 1/s: linear drag per unit mass fed forward (r + c v)
@@ -146,6 +148,7 @@ class Station:
         self.placement: dict[int, Placement] = {}
         self.hover: dict[int, float] = {}
         self.estimators: dict[int, HoverThrustEstimator] = {}
+        self.drag: dict[int, RotorDragEstimator] = {}
         self.derivatives: dict[int, MeasuredDerivatives] = {}
         self.measured: dict[int, NeighbourState] = {}
         self.commands: Mapping[int, Command] = {}
@@ -215,6 +218,8 @@ class Station:
             self.hover[sysid] = hover
             if self.cfg.hover_thrust == "estimate":
                 self.estimators[sysid] = HoverThrustEstimator(hover)
+            if self.cfg.rotor_drag == "estimate":
+                self.drag[sysid] = RotorDragEstimator()
             self.derivatives[sysid] = MeasuredDerivatives(dt=self.dt)
         link_of = self.net.links
         ok = self.net.wait_for(
@@ -308,6 +313,14 @@ class Station:
             # so that r (the law's acceleration, also the neighbours' feed-forward) is what they
             # get; d/dt (c v) = c v' ~ c r.
             r, r_dot = r + c * fm.state.velocity, r_dot + c * cmd.r
+        if self.drag:  # the thrust vector carries the rotor drag too
+            r, r_dot = r.copy(), r_dot.copy()
+            for k, sysid in enumerate(self.order):
+                drag = self.drag.get(sysid)
+                if drag is not None:
+                    dr, dr_dot = drag.compensation(fm.state.velocity[k], cmd.r[k])
+                    r[k] += dr
+                    r_dot[k] += dr_dot
         targets = attitude_targets(r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
         self.fleet_targets = targets
@@ -359,6 +372,14 @@ class Station:
                 airborne = fm.state.position[:, 2] > 0.2
                 self._fleet_hover.update(dt, self.fleet_targets.thrust,
                                          fm.specific_force_up, airborne)
+        for k, sysid in enumerate(self.order):
+            drag = self.drag.get(sysid)
+            imu = self.net.links[sysid].latest.get("HIGHRES_IMU")
+            if drag is not None and imu is not None and dt[k] > 0.0:
+                f_flu = np.array([imu.xacc, -imu.yacc, -imu.zacc])
+                drag.update(float(dt[k]), f_flu, fm.state.velocity[k], float(fm.roll[k]),
+                            float(fm.pitch[k]), float(fm.state.yaw[k]),
+                            bool(fm.state.position[k, 2] > 0.2))
 
     def send(self, idle: bool = False) -> None:
         """SET_ATTITUDE_TARGET to every vehicle (thrust 0 while not yet flying).
@@ -435,6 +456,11 @@ class Station:
                 self.t0[sysid] = self.clocks[sysid].vehicle_time(start)
         try:
             samples = self.fly(meas, lockstep)
+            hover = dict(zip(self.order, self._hover().tolist(), strict=True))
+            self._event("station: in-flight estimates: " + ", ".join(
+                f"vehicle {s} hover thrust {hover[s]:.4f}"
+                + (f" rotor drag {self.drag[s].value:.3f}/s" if s in self.drag else "")
+                for s in sysids))  # fmt: skip
         except StationStop as stop:
             if stop.status == "degraded":
                 self._safe_action(stop)
