@@ -16,6 +16,7 @@ from typing import ClassVar
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.link import LinkError, Network
+from gcs.timing import DRIFT_WINDOW_S
 
 MODE_FLAG = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
@@ -36,7 +37,8 @@ class AutopilotProfile(ABC):
     local_projection: ClassVar[str] = "tangent"
     #: station s over which a vehicle's clock offset is re-estimated (`gcs.timing.VehicleClock`);
     #: None when the vehicle's clock keeps pace with the station's host
-    clock_window: ClassVar[float | None] = None
+    #: station s over which a vehicle's clock offset is estimated (gcs.timing.VehicleClock)
+    clock_window: ClassVar[float | None] = DRIFT_WINDOW_S
 
     def __init__(self) -> None:
         self.speed = 1.0  # vehicle clock speed-up: waits bounded in vehicle s last 1/speed
@@ -152,7 +154,6 @@ class ArduPilot(AutopilotProfile):
     hover_param = "MOT_THST_HOVER"
     stream_before_engage = False
     local_projection = "flat_earth"
-    clock_window = 2.0  # SITL paces its own sped-up clock and falls behind on a loaded host
 
     #: Copter flight modes (HEARTBEAT custom_mode), ArduCopter/mode.h
     MODES: ClassVar[dict[int, str]] = {
