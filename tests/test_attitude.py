@@ -9,6 +9,7 @@ from vehicle_sim.attitude import (
     ComputedTorque,
     RatePid,
     euler_from_wxyz,
+    setpoint_time,
     wrap_angle,
 )
 from vehicle_sim.dynamics import (
@@ -131,14 +132,15 @@ def test_closed_form_euler_equals_scipy() -> None:
 
 def test_setpoint_derivatives_follow_the_array_formulas() -> None:
     """eta_d' from body rates is W(eta)^-1 omega as dynamics computes it, and masked rates
-    are differenced; both to 1e-12."""
-    rng = np.random.default_rng(3)
+    of a smooth stream are differenced; both to 1e-12."""
     sp = AttitudeSetpoints(1)
     last = None
     for k in range(50):
-        eta = np.array([0.4 * np.sin(0.3 * k), -0.3 * np.cos(0.2 * k), 0.1 * k])
-        rates = rng.normal(size=3) if k % 2 else None
-        sp.update(0, 0.02 * k, quaternion_from_euler(eta), rates, 0.5)
+        t = 0.02 * k
+        eta = np.array([0.4 * np.sin(3.0 * t), -0.3 * np.cos(2.0 * t), 0.5 * t])
+        eta_dot = np.array([1.2 * np.cos(3.0 * t), 0.6 * np.sin(2.0 * t), 0.5])
+        rates = body_rates_from_euler_rates(eta, eta_dot) if k % 2 else None
+        sp.update(0, t, quaternion_from_euler(eta), rates, 0.5)
         np.testing.assert_allclose(sp.eta[0], eta, atol=1e-12)
         if rates is not None:
             expected = euler_rates_from_body_rates(eta, rates)
@@ -150,18 +152,89 @@ def test_setpoint_derivatives_follow_the_array_formulas() -> None:
 
 def test_setpoint_rates_and_yaw_unwrapping() -> None:
     sp = AttitudeSetpoints(2)
-    eta = np.array([0.1, -0.2, 3.1])
+    eta = np.array([0.1, -0.2, 3.135])
     eta_dot = np.array([0.3, 0.2, 0.5])
     sp.update(1, 0.0, quaternion_from_euler(eta), body_rates_from_euler_rates(eta, eta_dot), 0.6)
     np.testing.assert_allclose(sp.eta[1], eta, atol=1e-12)
     np.testing.assert_allclose(sp.eta_dot[1], eta_dot, atol=1e-12)  # W^-1 undid W
-    # Yaw 3.1 -> 3.1 + 0.1 arrives as -3.083 from the quaternion: unwrapped to 3.2.
-    eta2 = np.array([0.1, -0.2, 3.2])
+    # Yaw 3.135 -> 3.145 arrives as -3.138 from the quaternion: unwrapped to 3.145.
+    eta2 = eta + eta_dot * 0.02
     sp.update(1, 0.02, quaternion_from_euler(eta2), None, 1.7)
-    assert sp.eta[1, 2] == pytest.approx(3.2, abs=1e-12)
-    np.testing.assert_allclose(sp.eta_dot[1], [0.0, 0.0, 5.0], atol=1e-9)  # masked: differenced
+    assert sp.eta[1, 2] == pytest.approx(3.145, abs=1e-12)
+    np.testing.assert_allclose(sp.eta_dot[1], eta_dot, atol=1e-9)  # masked: differenced
     assert sp.thrust[1] == 1.0  # clipped
     np.testing.assert_array_equal(sp.eta[0], 0.0)  # the other vehicle is untouched
+
+
+def _masked(sp: AttitudeSetpoints, t: float, roll: float, stamped: bool = False) -> bool:
+    return sp.update(0, t, quaternion_from_euler(np.array([roll, 0.0, 0.0])), None, 0.5,
+                     stamped)
+
+
+def test_a_masked_stream_is_differenced_only_where_it_is_a_trajectory() -> None:
+    """The first sample has no rate, the second gives the first rate (no acceleration from
+    it), the third the first acceleration; a step is held as a step (no feed-forward, so the
+    reference never passes it), and the trajectory after it starts afresh."""
+    sp = AttitudeSetpoints(1)
+    _masked(sp, 0.0, 0.0)
+    _masked(sp, 0.02, 0.002)  # 0.1 rad/s from rest: its rate, but no 5 rad/s^2 from it
+    assert sp.eta_dot[0, 0] == pytest.approx(0.1) and sp.eta_ddot[0, 0] == 0.0
+    _masked(sp, 0.04, 0.0042)  # 0.11 rad/s: 0.5 rad/s^2
+    assert sp.eta_dot[0, 0] == pytest.approx(0.11) and sp.eta_ddot[0, 0] == pytest.approx(0.5)
+    step = np.radians(10.0)
+    _masked(sp, 0.06, step)  # 8.7 rad/s in one interval: a step
+    np.testing.assert_array_equal(sp.eta_dot[0], 0.0)
+    np.testing.assert_array_equal(sp.eta_ddot[0], 0.0)
+    for s in (0.0, 0.01, 0.02, 0.1):
+        eta, eta_dot, eta_ddot = sp.reference(0.06 + s)
+        assert eta[0, 0] == pytest.approx(step, abs=1e-12)
+        assert eta_dot[0, 0] == 0.0 and eta_ddot[0, 0] == 0.0
+    # Held after the step: the next sample's rate is 0 (known), no acceleration yet.
+    _masked(sp, 0.08, step)
+    assert sp.eta_dot[0, 0] == 0.0 and sp.eta_ddot[0, 0] == 0.0
+    # 0.3 deg against a rest (13 rad/s^2) is still a trajectory; 0.9 deg more in the next
+    # interval, 0.6 deg against that trend (26 rad/s^2), is not.
+    _masked(sp, 0.10, step + np.radians(0.3))
+    assert sp.eta_dot[0, 0] == pytest.approx(np.radians(0.3) / 0.02)
+    _masked(sp, 0.12, step + np.radians(1.2))
+    assert sp.eta_dot[0, 0] == 0.0
+
+
+def test_stamped_samples_ignore_reordering_and_never_mix_with_arrival_times() -> None:
+    sp = AttitudeSetpoints(1)
+    assert _masked(sp, 1.00, 0.00, stamped=True)
+    assert _masked(sp, 1.02, 0.002, stamped=True)
+    assert sp.eta_dot[0, 0] == pytest.approx(0.1)
+    # An older stamp (reordered on the way) is ignored; the same stamp replaces the sample.
+    assert not _masked(sp, 1.00, 0.5, stamped=True)
+    assert sp.eta[0, 0] == pytest.approx(0.002) and sp.time[0] == 1.02
+    assert _masked(sp, 1.02, 0.0021, stamped=True)
+    assert sp.eta[0, 0] == pytest.approx(0.0021) and sp.eta_dot[0, 0] == pytest.approx(0.1)
+    # An arrival time after stamps (or the other way round) is not differenced against them,
+    # even when it is "older" (the stamps ran ahead of arrival): a fresh start.
+    assert _masked(sp, 1.01, 0.003, stamped=False)
+    assert sp.time[0] == 1.01 and sp.eta_dot[0, 0] == 0.0
+    assert _masked(sp, 1.03, 0.005, stamped=False)
+    assert sp.eta_dot[0, 0] == pytest.approx(0.1)
+    assert _masked(sp, 1.04, 0.006, stamped=True)
+    assert sp.eta_dot[0, 0] == 0.0
+
+
+def test_a_stamp_is_the_setpoint_time_only_when_it_is_the_vehicle_clock() -> None:
+    rate = 500
+    k = 5000  # vehicle time 10 s
+    assert setpoint_time(10_000, k, rate) == (10.0, True)
+    assert setpoint_time(9_600, k, rate) == (9.6, True)  # 0.4 s old: a slow link
+    assert setpoint_time(10_008, k, rate) == (10.008, True)  # a TIMESYNC estimate, ahead
+    for untrusted in (0, 9_400, 10_020, 123, 4_000_000_000):  # unset, stale, ahead, own clock
+        assert setpoint_time(untrusted, k, rate) == (10.0, False)
+    # At 400 Hz steps are 2.5 ms and telemetry stamps round down to whole ms: a stamp maps
+    # back to the step it was sent at, bit for bit the arrival time when nothing elapsed.
+    for step in range(1, 400, 7):
+        ms = step * 1000 // 400
+        assert setpoint_time(ms, step + 8, 400) == (step / 400, True)
+    assert setpoint_time(0, 0, 400) == (0.0, True)  # unset, but at time 0 it is the time
+    assert setpoint_time(0, 1, 400) == (1 / 400, False)
 
 
 def test_constant_acceleration_is_recovered_exactly() -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import queue
+import random
 import re
 import shutil
 import subprocess
@@ -25,10 +26,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
+from scipy.spatial.transform import Rotation
 
-from tests.simproc import HOST, Sim, spawn_vehicles
+from tests.simproc import HOST, LockstepDriver, Sim, spawn_vehicles, wait_message
 from vehicle_sim.autopilot import Autopilot, Mode, custom_mode
 from vehicle_sim.origins import DEFAULT_HOME
 from vehicle_sim.parameters import INT32, ParamTable, default_specs
@@ -230,20 +233,6 @@ def test_mavsdk_sees_the_vehicle_its_telemetry_and_parameters() -> None:
         assert ints["COM_OBL_RC_ACT"] == 4 and floats["COM_OF_LOSS_T"] == pytest.approx(2.5)
 
 
-def _land_or_xfail(c: Client) -> None:
-    """action.land (MAV_CMD_NAV_LAND); an expected failure while the vehicle's command
-    dispatch does not yet pass navigation commands to Autopilot.command."""
-    from mavsdk.plugins.action import ActionError, ActionResult
-
-    try:
-        c.action.land()
-    except ActionError as e:
-        if e.result == ActionResult.UNSUPPORTED:
-            pytest.xfail("the vehicle answers MAV_CMD_NAV_LAND with UNSUPPORTED: its link does "
-                         "not hand navigation commands to Autopilot.command")
-        raise
-
-
 def _wait_landed_and_disarmed(c: Client, timeout: float) -> None:
     from mavsdk.plugins.telemetry import LandedState
 
@@ -290,15 +279,12 @@ def test_mavsdk_flies_offboard_then_holds_and_lands() -> None:
         assert c.telemetry.armed() and c.telemetry.in_air()
         wait_until(lambda: abs(c.telemetry.velocity_ned().down_m_s) < 0.3, 4.0, "climb stopped")
 
-        _land_or_xfail(c)
+        c.action.land()  # MAV_CMD_NAV_LAND, position params NaN
         wait_until(lambda: c.telemetry.flight_mode() == FlightMode.LAND, 2.0, "LAND")
         wait_until(lambda: c.telemetry.landed_state() == LandedState.LANDING, 2.0, "LANDING")
         _wait_landed_and_disarmed(c, 15.0)
 
 
-@pytest.mark.xfail(strict=True, reason="a rate-masked step in the attitude setpoint is "
-                   "differenced into rate and acceleration spikes that the loop flies (peaks "
-                   "of 16 to 160 deg for a 10 deg step)")
 def test_mavsdk_attitude_step_is_approached_without_overshoot() -> None:
     """A 10 deg roll step (FRD, right) with the vertical share of thrust kept: the vehicle
     rolls toward it without overshoot and accelerates east. MAVSDK masks the body rates
@@ -326,7 +312,6 @@ def test_mavsdk_attitude_step_is_approached_without_overshoot() -> None:
 
 def test_mavsdk_takes_off_to_the_takeoff_altitude_and_lands() -> None:
     _mavsdk()
-    from mavsdk.plugins.action import ActionError, ActionResult
     from mavsdk.plugins.telemetry import FlightMode
 
     with spawn_vehicles(count=1) as sim, mavsdk_client(sim) as c:
@@ -336,18 +321,138 @@ def test_mavsdk_takes_off_to_the_takeoff_altitude_and_lands() -> None:
         assert c.action.get_takeoff_altitude() == pytest.approx(2.0)
         c.param.set_param_float("MPC_LAND_SPEED", 1.5)
         c.action.arm()
-        try:
-            c.action.takeoff()  # MAV_CMD_NAV_TAKEOFF, every param NaN
-        except ActionError as e:
-            if e.result == ActionResult.UNSUPPORTED:
-                pytest.xfail("the vehicle answers MAV_CMD_NAV_TAKEOFF with UNSUPPORTED: no "
-                             "climb callback wired to its autopilot, or no command dispatch")
-            raise
+        c.action.takeoff()  # MAV_CMD_NAV_TAKEOFF, every param NaN
         wait_until(lambda: c.telemetry.flight_mode() == FlightMode.TAKEOFF, 2.0, "TAKEOFF")
         wait_until(lambda: abs(c.telemetry.position().relative_altitude_m - 2.0) < 0.1, 8.0,
                    "at 2.0 m")
-        _land_or_xfail(c)
+        c.action.land()  # MAV_CMD_NAV_LAND, position params NaN
         _wait_landed_and_disarmed(c, 10.0)
+
+
+# -- a hand-written pymavlink client ----------------------------------------------------------
+
+G = 9.81
+
+
+def q_frd(roll_deg: float, pitch_deg: float, yaw_deg: float = 0.0) -> list[float]:
+    """(w, x, y, z) of ZYX Euler angles in deg, body FRD -> NED."""
+    r = Rotation.from_euler("ZYX", [yaw_deg, pitch_deg, roll_deg], degrees=True)
+    return [float(v) for v in r.as_quat(scalar_first=True)]
+
+
+class RatelessClient:
+    """What most scripts do: SET_ATTITUDE_TARGET with the rate bits set (type_mask 7) at about
+    50 Hz from a sleep loop, reading telemetry in between. ``stamps``: time_boot_ms 0, the
+    client's own clock (ms since it started, plus an offset), or that clock with the loop's
+    period jittered by +-8 ms."""
+
+    def __init__(self, conn: Any, stamps: str, seed: int = 1) -> None:
+        self.conn = conn
+        self.stamps = stamps
+        self.t0 = time.monotonic()
+        self.rng = random.Random(seed)
+        self.log: list[Any] = []
+
+    def stream(self, q: list[float], thrust: float, duration: float) -> list[Any]:
+        """Stream ``q``/``thrust`` for ``duration`` wall s; the telemetry read meanwhile."""
+        got: list[Any] = []
+        end = time.monotonic() + duration
+        while time.monotonic() < end:
+            ms = 0 if self.stamps == "zero" else int((time.monotonic() - self.t0) * 1e3) + 4321
+            self.conn.mav.set_attitude_target_send(ms, 1, 1, 7, q, 0, 0, 0, thrust)
+            while (msg := self.conn.recv_match(blocking=False)) is not None:
+                got.append(msg)
+            jitter = self.rng.uniform(-0.008, 0.008) if self.stamps == "jittered" else 0.0
+            time.sleep(0.02 + jitter)
+        self.log += got
+        return got
+
+    def command(self, command: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(1, 1, command, 0, *p)
+
+
+def _kind(msgs: list[Any], kind: str) -> list[Any]:
+    return [m for m in msgs if m.get_type() == kind]
+
+
+def _slope(msgs: list[Any], field: str) -> float:
+    """Least-squares d(field)/dt of LOCAL_POSITION_NED messages over their own time stamps."""
+    t = np.array([m.time_boot_ms * 1e-3 for m in msgs])
+    v = np.array([getattr(m, field) for m in msgs])
+    return float(np.polyfit(t, v, 1)[0])
+
+
+@pytest.mark.parametrize("stamps", ["zero", "own", "jittered"])
+def test_a_rateless_client_holds_level_and_a_nose_down_setpoint_accelerates_forward(
+        stamps: str) -> None:
+    """Real time, the fleet of `formation sim --count 3`, vehicle 1 flown by the client: level
+    at hover thrust holds position (drift under 5 cm in 3 s), then 5 deg nose-down (yaw 0, the
+    vertical share of thrust kept) accelerates north at about g tan 5 deg = 0.86 m/s^2,
+    pitching no further than 5.5 deg, never backwards."""
+    with spawn_vehicles(count=3) as sim:
+        conn = sim.connect(0)
+        wait_message(conn, "HEARTBEAT", 5.0)
+        client = RatelessClient(conn, stamps)
+        hover = 0.5  # MPC_THR_HOVER
+        client.stream(q_frd(0, 0), 0.0, 0.3)
+        client.command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0)
+        client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        client.stream(q_frd(0, 0), hover + 0.1, 1.5)
+        client.stream(q_frd(0, 0), hover - 0.1, 1.0)
+        level = _kind(client.stream(q_frd(0, 0), hover, 3.0), "LOCAL_POSITION_NED")
+        assert len(level) > 100 and level[0].z < -0.5, "not airborne"
+        assert custom_mode(6, 0) == _kind(client.log, "HEARTBEAT")[-1].custom_mode
+        drift = math.hypot(level[-1].x - level[0].x, level[-1].y - level[0].y)
+        assert drift < 0.05, f"drift {drift * 100:.1f} cm in 3 s"
+
+        tilt = 5.0
+        got = client.stream(q_frd(0, -tilt), hover / math.cos(math.radians(tilt)), 4.0)
+        attitude = _kind(got, "ATTITUDE")
+        peak = max(-math.degrees(m.pitch) for m in attitude)
+        assert peak < tilt * 1.1, f"pitch peaked at {peak:.2f} deg"
+        lp = _kind(got, "LOCAL_POSITION_NED")
+        assert min(m.vx for m in lp) > -0.05, "moved backwards"
+        late = [m for m in lp if m.time_boot_ms >= lp[-1].time_boot_ms - 1000]
+        expected = G * math.tan(math.radians(tilt))
+        a_north, a_east = _slope(late, "vx"), _slope(late, "vy")
+        # kp 2, kd 3 without feed-forward: pitch is 4.5 deg after 3 s, 4.8 after 4.
+        assert 0.8 * expected < a_north < 1.05 * expected, a_north
+        assert abs(a_east) < 0.05 * expected, a_east
+
+
+@pytest.mark.parametrize("stamped", [False, True])
+def test_a_rateless_step_in_lockstep_settles_without_overshoot(stamped: bool) -> None:
+    """Lockstep (the test is the clock master): a 10 deg roll step streamed at 50 Hz with the
+    rate bits set, time_boot_ms 0 or the vehicle's time, rises monotonically to 10 deg
+    (overshoot under 10 %: none at all) and settles there."""
+    with spawn_vehicles(count=1, clock="lockstep") as sim:
+        conn = sim.connect(0)
+        wait_message(conn, "HEARTBEAT", 5.0)
+        driver = LockstepDriver([conn])
+        driver.grant(0)
+
+        def fly(q: list[float], thrust: float, ms: int) -> list[Any]:
+            got: list[Any] = []
+            end = driver.t_ms + ms
+            while driver.t_ms < end:
+                stamp = driver.t_ms if stamped else 0
+                conn.mav.set_attitude_target_send(stamp, 1, 1, 7, q, 0, 0, 0, thrust)
+                got += driver.grant(driver.t_ms + 20)[0]
+            return got
+
+        fly(q_frd(0, 0), 0.0, 200)
+        conn.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+        conn.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        fly(q_frd(0, 0), 0.6, 1500)
+        fly(q_frd(0, 0), 0.4, 1000)
+        roll = 10.0
+        got = fly(q_frd(roll, 0), 0.5 / math.cos(math.radians(roll)), 6000)
+        rolls = np.degrees([m.roll for m in _kind(got, "ATTITUDE")])
+        assert len(rolls) == 300
+        assert rolls.max() < roll * 1.1, rolls.max()
+        assert (np.diff(rolls) > -1e-3).all(), "not monotonic"
+        assert abs(rolls[-1] - roll) < 0.1  # kp 2, kd 3: 0.05 deg off after 6 s
 
 
 # -- MAVProxy -------------------------------------------------------------------------------

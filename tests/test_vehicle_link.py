@@ -161,7 +161,7 @@ def test_modes_arming_and_offboard_gate_with_their_acks() -> None:
         assert _heartbeat_after(conn, _now_ms(conn)).custom_mode == OFFBOARD
         # Unknown commands: UNSUPPORTED, always acknowledged.
         assert _command(conn, 31999, NAN).result == M.MAV_RESULT_UNSUPPORTED
-        assert _command(conn, M.MAV_CMD_NAV_TAKEOFF).result == M.MAV_RESULT_UNSUPPORTED
+        assert _command(conn, M.MAV_CMD_NAV_RETURN_TO_LAUNCH).result == M.MAV_RESULT_UNSUPPORTED
 
 
 def test_requests_timesync_and_ping_are_answered() -> None:

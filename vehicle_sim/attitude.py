@@ -39,6 +39,19 @@ MAX_EXTRAPOLATION = 0.1
 MAX_DIFFERENCING_GAP = 0.25
 """Samples further apart than this, s, are not differentiated: the stream restarted."""
 
+MAX_MASKED_ACCEL = 20.0
+"""Largest change of eta_d' per second, rad/s^2 on any axis, that differencing a rate-masked
+stream may imply (about 1150 deg/s^2; a smooth 50 Hz stream of 0.2 rad at 0.5 Hz implies 2):
+a bigger jump between two samples is a step, not a trajectory, and is flown without
+feed-forward (at 50 Hz, any jump over 0.46 deg against the trend)."""
+
+MAX_STAMP_AGE = 0.5
+"""Oldest time_boot_ms, s before the vehicle's present, taken as the setpoint's time."""
+
+MAX_STAMP_LEAD = 0.01
+"""Latest time_boot_ms, s after the vehicle's present, taken as the setpoint's time (a
+sender's estimate of the vehicle clock, by TIMESYNC, can run a little ahead)."""
+
 
 RECORD_COLUMNS = 19
 """Columns of ``AttitudeSetpoints.record``."""
@@ -80,6 +93,24 @@ def euler_from_wxyz(w: float, x: float, y: float, z: float) -> tuple[float, floa
             math.atan2(r10, r00) + 0.0)
 
 
+def setpoint_time(time_boot_ms: int, k: int, rate_hz: int) -> tuple[float, bool]:
+    """(vehicle time s, stamped) of a setpoint with ``time_boot_ms`` that arrived at physics
+    step ``k`` (``rate_hz`` steps a second).
+
+    The stamp is the setpoint's time when it is a plausible vehicle-clock stamp: at most
+    ``MAX_STAMP_AGE`` s old and ``MAX_STAMP_LEAD`` s ahead of the vehicle's present, and not 0
+    (what many senders put there) but at vehicle time 0, where it is the arrival time anyway;
+    a stamp taken from this vehicle's telemetry (as the station's are) maps back to the very
+    step it was sent at. Otherwise (0, the sender's own clock) the time is the arrival
+    step's. Whether the stamps keep increasing is for the stream to tell
+    (:meth:`AttitudeSetpoints.update` never differences across the two time bases)."""
+    if time_boot_ms > 0 or k == 0:
+        stamp_k = -((-time_boot_ms * rate_hz) // 1000)  # the first step of that whole ms
+        if -MAX_STAMP_LEAD * rate_hz <= k - stamp_k <= MAX_STAMP_AGE * rate_hz:
+            return stamp_k / rate_hz, True
+    return k / rate_hz, False
+
+
 def _gain(value: float | np.ndarray, name: str) -> np.ndarray:
     """A gain as a (3,) or (n, 3) array; n is checked against the fleet at use."""
     g = np.asarray(value, dtype=float)
@@ -101,8 +132,16 @@ class AttitudeSetpoints:
 
     Each accepted setpoint stores eta_d (from its quaternion, yaw unwrapped against the previous
     one), eta_d' (from its body rates through W^-1, or by differencing consecutive eta_d when the
-    rates are masked), and eta_d'' by differencing the eta_d' stream over the real time between
+    rates are masked), and eta_d'' by differencing the eta_d' stream over the time between
     samples, low-pass filtered (first order, time constant ``rate_filter_tau`` s).
+
+    A rate-masked stream (MAVSDK's ``offboard.set_attitude``, most hand-written clients) is
+    differenced only where it is a trajectory: its first sample has no eta_d' (the next one
+    gives the first rate, the one after that the first eta_d''), and a jump implying more than
+    ``MAX_MASKED_ACCEL`` (a step) starts the stream afresh, so a step is flown as a step, with
+    no feed-forward, instead of as a rate spike and its acceleration spikes. Sample times are
+    the sender's stamps only when plausible (:func:`setpoint_time`), else arrival times, and
+    samples of the two kinds are never differenced against each other.
 
     ``reference(t)`` extrapolates from the last sample with these derivatives. The difference
     quotient and the filter make eta_d'' late: for a steadily changing acceleration the estimate
@@ -165,7 +204,7 @@ class AttitudeSetpoints:
         """Load the compiled update now (on copies: nothing changes)."""
         setpoint_sample(self.record.copy(), self._accel_count.copy(), self._flags.copy(), 0,
                         0.0, 1.0, 0.0, 0.0, 0.0, False, 0.0, 0.0, 0.0, 0.0,
-                        self.rate_filter_tau, MAX_DIFFERENCING_GAP)
+                        self.rate_filter_tau, MAX_DIFFERENCING_GAP, False, MAX_MASKED_ACCEL)
 
     def update(
         self,
@@ -174,11 +213,16 @@ class AttitudeSetpoints:
         q_wxyz: Sequence[float] | np.ndarray,
         body_rates: Sequence[float] | np.ndarray | None,
         thrust: float,
-    ) -> None:
-        """Store the setpoint vehicle ``i`` accepted at vehicle time ``t`` (s).
+        stamped: bool = False,
+    ) -> bool:
+        """Store the setpoint vehicle ``i`` accepted, of vehicle time ``t`` (s); False when it
+        was ignored (an older stamp than the stored sample's: reordered).
 
         ``q_wxyz`` attitude FRD -> NED; ``body_rates`` (p, q, r) FRD rad/s, or None when the
-        setpoint masks them; ``thrust`` normalised collective, clipped to 0..1.
+        setpoint masks them; ``thrust`` normalised collective, clipped to 0..1; ``stamped``:
+        ``t`` is the sender's time_boot_ms (see :func:`setpoint_time`), else the arrival time.
+        Samples are differenced only against one of the same time base; a sample of the same
+        time replaces the stored one.
 
         One vehicle's sample is a handful of numbers, so this is one compiled call
         (`kernel.setpoint_sample`, numpy's per-call cost on 3-vectors would be most of the
@@ -190,9 +234,10 @@ class AttitudeSetpoints:
             p = q = r = 0.0
         else:
             p, q, r = map(float, body_rates)
-        setpoint_sample(self.record, self._accel_count, self._flags, i, float(t), w, x, y, z,
-                        body_rates is not None, p, q, r, float(thrust), self.rate_filter_tau,
-                        MAX_DIFFERENCING_GAP)
+        return bool(setpoint_sample(
+            self.record, self._accel_count, self._flags, i, float(t), w, x, y, z,
+            body_rates is not None, p, q, r, float(thrust), self.rate_filter_tau,
+            MAX_DIFFERENCING_GAP, bool(stamped), MAX_MASKED_ACCEL))
 
     def hold(self, i: int, q_wxyz: np.ndarray, thrust: float, t: float | None = None) -> None:
         """Hold attitude ``q_wxyz`` with zero rates and accelerations (hold and land modes).

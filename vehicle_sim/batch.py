@@ -105,6 +105,12 @@ class BatchPhysics:
         self.hold.capture(i, self.fleet.position[i].copy(), yaw, landing)
         self._hold_fresh = False
 
+    def capture_takeoff(self, i: int, height: float) -> None:
+        """Climb ``height`` m straight up from vehicle ``i``'s present position and hold there
+        (AUTO.TAKEOFF), at its present heading."""
+        self.capture_hold(i, False)
+        self.hold.target[i, 2] -= height
+
     def _update_hold(self, k: int) -> np.ndarray:
         """Run the hold controller when due (every ``HOLD_RATE_HZ``, or right after a
         capture); returns the (n,) mask of holding vehicles idle on the ground."""

@@ -378,14 +378,12 @@ def due_streams_split(next_due: np.ndarray, interval: np.ndarray, k: int, first:
 def setpoint_sample(record: np.ndarray, counts: np.ndarray, flags: np.ndarray, i: int,
                     t: float, w: float, x: float, y: float, z: float, has_rates: bool,
                     p: float, q: float, r: float, thrust: float, tau: float,
-                    max_gap: float) -> None:
-    """Store vehicle ``i``'s setpoint at vehicle time ``t`` s in its row of
+                    max_gap: float, stamped: bool, max_accel: float) -> bool:
+    """Store vehicle ``i``'s setpoint of vehicle time ``t`` s in its row of
     `attitude.AttitudeSetpoints` (``record``, ``counts`` of derivative samples, ``flags``: bit 0
-    has a sample, bit 1 differentiable), as its ``update`` documents: eta_d from the quaternion
-    (w, x, y, z) (yaw unwrapped against the last sample), eta_d' from the body rates (p, q, r)
-    rad/s when ``has_rates`` else by differencing, eta_d'' by differencing eta_d' through a
-    first-order filter of time constant ``tau`` s, with its jerk, snap and delay; samples more
-    than ``max_gap`` s apart start the estimates afresh."""
+    has a sample, bit 1 differentiable, bit 2 its time was the sender's stamp, bit 3 its
+    eta_d' is known), as its ``update`` documents; False when the setpoint is older than the
+    stored one (both stamped) and was ignored."""
     row = record[i]
     last_t = row[1]
     s = 1.0 / (w * w + x * x + y * y + z * z)  # attitude.euler_from_wxyz, term for term
@@ -401,27 +399,45 @@ def setpoint_sample(record: np.ndarray, counts: np.ndarray, flags: np.ndarray, i
     if has_sample:
         e2 = row[4] + _wrap(e2 - row[4])
     thrust = min(max(thrust, 0.0), 1.0)
+    base = 4 if stamped else 0
+    same_base = has_sample != 0 and (flags[i] & 4) == base
     if has_rates:  # W(eta)^-1 omega, as dynamics.euler_rates_from_body_rates
         sph, cph = math.sin(e0), math.cos(e0)
         cth, tth = math.cos(e1), math.tan(e1)
         n0, n1, n2 = p + tth * (sph * q + cph * r), cph * q - sph * r, (sph * q + cph * r) / cth
     dt = t - last_t
-    if dt <= 0.0 and has_sample:
-        # Same instant (or a clock step back): the newer setpoint replaces the last one.
+    if same_base and dt <= 0.0:
+        if stamped and dt < 0.0:
+            return False  # reordered: an older stamp than the stored sample's
+        # Same instant: the newer setpoint replaces the last one (a copy changes nothing).
         row[0] = thrust
         row[2], row[3], row[4] = e0, e1, e2
         if has_rates:
             row[5], row[6], row[7] = n0, n1, n2
-        return
-    differentiate = (flags[i] & 2) != 0 and dt <= max_gap
+        return True
+    # Samples are differenced only on one time base (stamps or arrival times, never a mix).
+    differentiate = same_base and (flags[i] & 2) != 0 and dt <= max_gap
+    known = has_rates
     if not has_rates:
+        n0 = n1 = n2 = 0.0
         if differentiate:
-            n0, n1, n2 = (e0 - row[2]) / dt, (e1 - row[3]) / dt, (e2 - row[4]) / dt
-        else:
-            n0 = n1 = n2 = 0.0
+            d0, d1, d2 = (e0 - row[2]) / dt, (e1 - row[3]) / dt, (e2 - row[4]) / dt
+            if (flags[i] & 8) == 0:
+                # The last sample's eta_d' is unknown (a first sample): this quotient is the
+                # first rate; differencing it against zero would be a false acceleration.
+                n0, n1, n2 = d0, d1, d2
+                known = True
+                differentiate = False
+            elif max(abs(d0 - row[5]), abs(d1 - row[6]), abs(d2 - row[7])) <= max_accel * dt:
+                n0, n1, n2 = d0, d1, d2
+                known = True
+            else:
+                # A jump no attitude trajectory makes (a step): not a rate, the stream starts
+                # afresh from this sample.
+                differentiate = False
     count = counts[i]
     if not differentiate:
-        # A first sample, or the stream restarted: derivative estimates start afresh.
+        # A first sample, or the stream restarted: acceleration estimates start afresh.
         for j in range(8, 18):
             row[j] = 0.0
         count = 0
@@ -454,4 +470,5 @@ def setpoint_sample(record: np.ndarray, counts: np.ndarray, flags: np.ndarray, i
     row[2], row[3], row[4] = e0, e1, e2
     row[5], row[6], row[7] = n0, n1, n2
     counts[i] = count
-    flags[i] = 3
+    flags[i] = 3 | base | (8 if known else 0)
+    return True

@@ -34,10 +34,11 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from vehicle_sim.autopilot import Autopilot, custom_mode
+from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.codec import FrameDecoder, encoder, wire_index
+from vehicle_sim.commands import Commands
 from vehicle_sim.parameters import ParamTable
-from vehicle_sim.telemetry import DATA_STREAM_GROUPS, StreamSchedule
+from vehicle_sim.telemetry import StreamSchedule
 
 M = mavlink
 COMPONENT_ID = M.MAV_COMP_ID_AUTOPILOT1
@@ -47,7 +48,6 @@ QUATERNION_TOLERANCE = 1e-3
 MAX_STATUSTEXT = 50
 MAX_DATAGRAM = 1472
 """Largest datagram sent, bytes: an Ethernet MTU (1500) less the IPv4 and UDP headers."""
-PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL
 UNSIGNED_ALLOWED = frozenset({M.MAVLINK_MSG_ID_HEARTBEAT, M.MAVLINK_MSG_ID_RADIO_STATUS})
 SIGNING_EPOCH_US = 1_420_070_400_000_000
 """2015-01-01T00:00:00Z in Unix µs: the origin of MAVLink 2 signing timestamps (10 µs units)."""
@@ -55,21 +55,15 @@ _FAST_INPUT = FrameDecoder([M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, M.MAVLINK_MSG_
                             M.MAVLINK_MSG_ID_HEARTBEAT])
 """What a station sends every vehicle at the stream rate (and its heartbeat)."""
 _SP_CLASS = M.MAVLink_set_attitude_target_message
-_SP_TS, _SP_TC, _SP_MASK, _SP_Q, _SP_P, _SP_QR, _SP_R, _SP_THRUST = (
-    wire_index(_SP_CLASS, f) for f in ("target_system", "target_component", "type_mask", "q",
-                                       "body_roll_rate", "body_pitch_rate", "body_yaw_rate",
-                                       "thrust"))
+_SP_MS, _SP_TS, _SP_TC, _SP_MASK, _SP_Q, _SP_P, _SP_QR, _SP_R, _SP_THRUST = (
+    wire_index(_SP_CLASS, f) for f in ("time_boot_ms", "target_system", "target_component",
+                                       "type_mask", "q", "body_roll_rate", "body_pitch_rate",
+                                       "body_yaw_rate", "thrust"))
 _ST_UNIX, _ST_BOOT = (wire_index(M.MAVLink_system_time_message, f)
                       for f in ("time_unix_usec", "time_boot_ms"))
 RATE_IGNORE_BITS = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
-CAPABILITIES = (
-    M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
-    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-)
 
 
 @dataclass
@@ -99,13 +93,13 @@ class World(Protocol):
     def now(self) -> float: ...
     def landed(self, i: int) -> bool: ...
     def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
-                        thrust: float) -> None: ...
+                        thrust: float, time_boot_ms: int) -> bool: ...
     def grant(self, i: int, t_ms: int, unix_us: int) -> None: ...
     def message(self, i: int, msg_id: int) -> mavlink.MAVLink_message | None: ...
     def autopilot_changed(self, i: int) -> None: ...
 
 
-class VehicleLink:
+class VehicleLink(Commands):
     """Socket, codec, parameters, autopilot and input handling of vehicle ``index``."""
 
     def __init__(
@@ -218,10 +212,6 @@ class VehicleLink:
             self.send(M.MAVLink_statustext_message(severity, text[:MAX_STATUSTEXT].encode()))
         self._notices.clear()
 
-    def _ack(self, msg: mavlink.MAVLink_message, command: int, result: int) -> None:
-        self.send(M.MAVLink_command_ack_message(
-            command, result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()))
-
     # -- input -------------------------------------------------------------------------------
     def receive(self, data: bytes) -> None:
         """Handle one datagram: every complete frame in it, garbage counted."""
@@ -233,8 +223,9 @@ class VehicleLink:
             if hit is not None:
                 msg_id, src_system, _, t = hit
                 if msg_id == M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
-                    self._setpoint(t[_SP_TS], t[_SP_TC], t[_SP_MASK], t[_SP_Q:_SP_Q + 4],
-                                   t[_SP_P], t[_SP_QR], t[_SP_R], t[_SP_THRUST])
+                    self._setpoint(t[_SP_MS], t[_SP_TS], t[_SP_TC], t[_SP_MASK],
+                                   t[_SP_Q:_SP_Q + 4], t[_SP_P], t[_SP_QR], t[_SP_R],
+                                   t[_SP_THRUST])
                 elif msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
                     self._system_time(src_system, t[_ST_UNIX], t[_ST_BOOT])
                 if self._notices:
@@ -277,14 +268,17 @@ class VehicleLink:
                 self.flush_notices()
 
     def _on_set_attitude_target(self, msg: mavlink.MAVLink_set_attitude_target_message) -> None:
-        self._setpoint(msg.target_system, msg.target_component, msg.type_mask, msg.q,
+        self._setpoint(msg.time_boot_ms, msg.target_system, msg.target_component,
+                       msg.type_mask, msg.q,
                        msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate, msg.thrust,
                        getattr(msg, "thrust_body", None))
 
-    def _setpoint(self, target_system: int, target_component: int, type_mask: int,
-                  q: Sequence[float], roll_rate: float, pitch_rate: float, yaw_rate: float,
-                  thrust: float, thrust_body: Sequence[float] | None = None) -> None:
-        """SET_ATTITUDE_TARGET's fields (but time_boot_ms, which a vehicle does not use)."""
+    def _setpoint(self, time_boot_ms: int, target_system: int, target_component: int,
+                  type_mask: int, q: Sequence[float], roll_rate: float, pitch_rate: float,
+                  yaw_rate: float, thrust: float,
+                  thrust_body: Sequence[float] | None = None) -> None:
+        """SET_ATTITUDE_TARGET's fields; time_boot_ms is the setpoint's time when it is a
+        plausible stamp of this vehicle's clock (see attitude.setpoint_time)."""
         if not self._addressed(target_system, target_component):
             return
         parsed = self._parse_setpoint(type_mask, q, roll_rate, pitch_rate, yaw_rate, thrust,
@@ -293,9 +287,10 @@ class VehicleLink:
             self.rx.bad_setpoint += 1
             return
         q_unit, rates, thrust_01 = parsed
-        self._last_q, self._last_thrust = q_unit, thrust_01
         world = self.world
-        world.accept_setpoint(self.index, q_unit, rates, thrust_01)
+        if world.accept_setpoint(self.index, q_unit, rates, thrust_01, time_boot_ms):
+            self._last_q, self._last_thrust = q_unit, thrust_01
+        # Valid, even if older than the last one (reordered): proof of life all the same.
         self.autopilot.setpoint_accepted(world.now())
 
     def _parse_setpoint(
@@ -339,147 +334,6 @@ class VehicleLink:
         """SYSTEM_TIME from ``src_system``: in lockstep, the clock master's grant."""
         if self.world.lockstep and src_system == CLOCK_MASTER_SYSID:
             self.world.grant(self.index, time_boot_ms, time_unix_usec)
-
-    def _on_timesync(self, msg: mavlink.MAVLink_timesync_message) -> None:
-        if msg.tc1 == 0:
-            # tc1 = 0 marks a request: at vehicle time 0 answer 1 ns, or it would read as one.
-            now_ns = max(1, round(self.world.now() * 1e9))
-            self.send(M.MAVLink_timesync_message(now_ns, msg.ts1))
-
-    def _on_ping(self, msg: mavlink.MAVLink_ping_message) -> None:
-        if msg.target_system == 0 and msg.target_component == 0:
-            self.send(M.MAVLink_ping_message(
-                msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()))
-
-    def _on_set_mode(self, msg: mavlink.MAVLink_set_mode_message) -> None:
-        if msg.target_system not in (0, self.sysid):
-            self.rx.wrong_target += 1
-            return
-        if not msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            self.rx.unknown += 1
-            result = M.MAV_RESULT_UNSUPPORTED
-        else:
-            result = self._set_mode(msg.custom_mode)
-        self._ack(msg, M.MAV_CMD_DO_SET_MODE, result)
-
-    def _set_mode(self, mode: int) -> int:
-        result = self.autopilot.set_mode(mode, self.world.now())
-        if result == M.MAV_RESULT_UNSUPPORTED:
-            self.rx.unknown += 1
-        self.world.autopilot_changed(self.index)
-        return result
-
-    def _on_command_long(self, msg: mavlink.MAVLink_message) -> None:
-        if not self._for_me(msg):
-            return
-        p = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
-        self._command(msg, msg.command, p)
-
-    def _on_command_int(self, msg: mavlink.MAVLink_message) -> None:
-        if not self._for_me(msg):
-            return
-        p = [msg.param1, msg.param2, msg.param3, msg.param4, float(msg.x), float(msg.y), msg.z]
-        self._command(msg, msg.command, p)
-
-    def _command(self, msg: mavlink.MAVLink_message, command: int, p: list[float]) -> None:
-        """Every command gets exactly one COMMAND_ACK to its sender, then any reply."""
-        reply: mavlink.MAVLink_message | None = None
-        if command == M.MAV_CMD_DO_SET_MODE:
-            mode = custom_mode(p[1], p[2])
-            if not (math.isfinite(p[0]) and int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
-                result = M.MAV_RESULT_UNSUPPORTED
-                self.rx.unknown += 1
-            elif mode is None:
-                result = M.MAV_RESULT_DENIED
-            else:
-                result = self._set_mode(mode)
-        elif command == M.MAV_CMD_COMPONENT_ARM_DISARM:
-            i = self.index
-            result = self.autopilot.arm_disarm(p[0], p[1], self.world.now(), self.world.landed(i))
-            self.world.autopilot_changed(i)
-        elif command == M.MAV_CMD_SET_MESSAGE_INTERVAL:
-            result = self._set_interval(p[0], p[1])
-        elif command == M.MAV_CMD_GET_MESSAGE_INTERVAL:
-            msg_id = int(p[0]) if math.isfinite(p[0]) else -1
-            if msg_id in self.world.schedule:
-                interval = self.world.schedule.interval_us(self.index, msg_id)
-                reply = M.MAVLink_message_interval_message(msg_id, interval)
-                result = M.MAV_RESULT_ACCEPTED
-            else:
-                result = M.MAV_RESULT_DENIED
-        elif command in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
-                         M.MAV_CMD_GET_HOME_POSITION):
-            wanted = {M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-                      M.MAV_CMD_GET_HOME_POSITION: M.MAVLINK_MSG_ID_HOME_POSITION}.get(command)
-            if wanted is None:
-                wanted = int(p[0]) if math.isfinite(p[0]) else -1
-            reply = self._requested(wanted)
-            result = M.MAV_RESULT_ACCEPTED if reply is not None else M.MAV_RESULT_DENIED
-        else:
-            result = M.MAV_RESULT_UNSUPPORTED
-            self.rx.unknown += 1
-        self._ack(msg, command, result)
-        if reply is not None:
-            self.send(reply)
-
-    def _set_interval(self, msg_id_f: float, interval_us: float) -> int:
-        if not (math.isfinite(msg_id_f) and math.isfinite(interval_us)):
-            return M.MAV_RESULT_DENIED
-        msg_id = int(msg_id_f)
-        if msg_id not in self.world.schedule or interval_us < -1:
-            return M.MAV_RESULT_DENIED
-        if self.world.lockstep and msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
-            # In lockstep SYSTEM_TIME is the grant acknowledgement, never a stream.
-            return M.MAV_RESULT_DENIED
-        self.world.schedule.set_interval_us(self.index, msg_id, interval_us, self.world.step())
-        return M.MAV_RESULT_ACCEPTED
-
-    def _requested(self, msg_id: int) -> mavlink.MAVLink_message | None:
-        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
-            return M.MAVLink_autopilot_version_message(
-                CAPABILITIES, PX4_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, self.sysid)
-        return self.world.message(self.index, msg_id)
-
-    def _on_request_data_stream(self, msg: mavlink.MAVLink_message) -> None:
-        if not self._for_me(msg):
-            return
-        ids = DATA_STREAM_GROUPS.get(msg.req_stream_id)
-        if ids is None:
-            self.rx.unknown += 1
-            return
-        k = self.world.step()
-        for msg_id in ids:
-            if self.world.lockstep and msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
-                continue
-            if msg.start_stop == 0:
-                self.world.schedule.set_interval_us(self.index, msg_id, -1, k)
-            elif msg.req_message_rate > 0:
-                self.world.schedule.set_rate_hz(self.index, msg_id, msg.req_message_rate, k)
-            else:
-                self.world.schedule.set_interval_us(self.index, msg_id, 0, k)
-
-    def _on_param_request_list(self, msg: mavlink.MAVLink_message) -> None:
-        if self._for_me(msg):
-            for reply in self.params.request_list():
-                self.send(reply)
-
-    def _on_param_request_read(self, msg: mavlink.MAVLink_message) -> None:
-        if not self._for_me(msg):
-            return
-        reply = self.params.request_read(msg.param_id, msg.param_index)
-        if reply is None:
-            self.rx.unknown += 1
-        else:
-            self.send(reply)
-
-    def _on_param_set(self, msg: mavlink.MAVLink_message) -> None:
-        if not self._for_me(msg):
-            return
-        reply, ok = self.params.request_set(msg.param_id, msg.param_value, msg.param_type)
-        if not ok:
-            self.rx.unknown += 1
-        if reply is not None:
-            self.send(reply)
 
 
 _HANDLERS: dict[str, Callable[[VehicleLink, mavlink.MAVLink_message], None]] = {

@@ -38,6 +38,7 @@ import contextlib
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from vehicle_sim.attitude import setpoint_time
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import LockstepClock, RealtimeClock, StepTime
@@ -187,7 +188,8 @@ class Simulation:
     def _autopilot_for(self, link: VehicleLink) -> Autopilot:
         i = link.index
         return Autopilot(link.params, link.statustext,
-                         lambda landing: self.physics.capture_hold(i, landing))
+                         lambda landing: self.physics.capture_hold(i, landing),
+                         lambda height: self.physics.capture_takeoff(i, height))
 
     def close(self) -> None:
         for link in self.links:
@@ -218,8 +220,9 @@ class Simulation:
         return bool(self.physics.fleet.landed[i])
 
     def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
-                        thrust: float) -> None:
-        self.physics.setpoints.update(i, self.now(), q, rates, thrust)
+                        thrust: float, time_boot_ms: int) -> bool:
+        t, stamped = setpoint_time(time_boot_ms, self.k, self.steps.rate_hz)
+        return self.physics.setpoints.update(i, t, q, rates, thrust, stamped)
 
     def grant(self, i: int, t_ms: int, unix_us: int) -> None:
         assert isinstance(self.clock, LockstepClock)
