@@ -14,13 +14,22 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from gcs.autopilot_sitl import (
+    SitlError,
+    SitlFleet,
+    SitlVehicle,
+    find_ardupilot,
+    spawn_ardupilot,
+)
 from gcs.autopilots import make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
+from gcs.expectations import ExpectationMonitor, verdict
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
+from gcs.radio import radio
 from gcs.record import RunRecorder
-from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
+from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
 from gcs.station import Law, Progress, Station, StationConfig, StationStop
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -63,6 +72,10 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
+        max_telemetry_age=mission.safety.max_telemetry_age_s,
+        telemetry_grace=mission.safety.telemetry_grace_s,
+        max_missed_fraction=mission.safety.max_missed_tick_fraction,
+        safe_action=mission.safety.safe_action,
     )
 
 
@@ -80,19 +93,31 @@ def _sim_params(mission: Mission) -> dict[str, float]:
 
 
 @contextlib.contextmanager
-def _vehicles(mission: Mission, clock: str, speed: float) -> Iterator[SimProcess | None]:
-    spawned = [
-        SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg)
-        for v in mission.vehicles
-        if v.connection == "spawn"
-    ]
+def _vehicles(
+    mission: Mission, clock: str, speed: float, run_dir: Path, ardupilot: Path | None
+) -> Iterator[SimProcess | SitlFleet | None]:
+    """The mission's spawned vehicles: one vehicle_sim process for all, or one ArduCopter SITL
+    process each (``vehicle.simulator``); all stopped when the context ends."""
+    spawned = [v for v in mission.vehicles if v.connection == "spawn"]
     if not spawned:
         yield None
         return
     o = mission.origin
-    distinct = mission.vehicle.origins == "distinct"
     home = (o.lat, o.lon, o.alt)
-    with spawn_vehicles(spawned, clock, speed, home, _sim_params(mission), distinct) as sim:
+    if mission.vehicle.simulator == "ardupilot":
+        assert ardupilot is not None
+        homes = [
+            SitlVehicle.at_start(v.id, home, (v.start.x, v.start.y, v.start.z), v.start.yaw_deg)
+            for v in spawned
+        ]
+        with spawn_ardupilot(ardupilot, homes, run_dir, speed) as fleet:
+            yield fleet
+        return
+    poses = [
+        SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg) for v in spawned
+    ]
+    distinct = mission.vehicle.origins == "distinct"
+    with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct) as sim:
         yield sim
 
 
@@ -106,6 +131,24 @@ def _set_agent_attitude_gains(net: Network, mission: Mission, spawned: list[int]
             net.param_set(sysid, name, float(value), 9, bytewise=True)  # REAL32
 
 
+def _watch_expectations(recorder: RunRecorder, mission: Mission, duration: float) -> None:
+    """The mission's expect block, checked from every logged instant (gcs.expectations)."""
+    if mission.expect is None:
+        return
+    start_z = {v.id: v.start.z for v in mission.vehicles}
+    agents = sorted(mission.ids)
+    recorder.watch(
+        ExpectationMonitor(
+            mission.expect,
+            agents,
+            mission.leader,
+            [start_z[a] for a in agents],
+            mission.expectation_start(),
+            duration,
+        )
+    )
+
+
 def fly(
     mission: Mission,
     out_dir: Path,
@@ -114,8 +157,14 @@ def fly(
     duration: float | None = None,
     progress: Callable[[Progress], None] | None = None,
     connect_timeout: float = 10.0,
+    ardupilot: str | None = None,
 ) -> RunResult:
-    """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures."""
+    """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures.
+
+    A flight that ran to its end is ``finished`` only if every expectation of the mission's
+    expect block held; else ``out_of_tolerance`` (exit 1) with the first violation's line.
+    ``ardupilot``: the ArduCopter SITL binary for ``vehicle.simulator: ardupilot`` (else
+    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``)."""
     clock = clock or mission.clock.mode
     speed = speed or mission.clock.speed
     duration = duration or mission.duration
@@ -127,6 +176,17 @@ def fly(
             f"clock lockstep needs simulated vehicles; {external} are external",
             {},
         )
+    sitl_binary: Path | None = None
+    if mission.vehicle.simulator == "ardupilot":
+        if clock == "lockstep":
+            return RunResult(
+                "refused", EXIT_USAGE,
+                "clock lockstep: ArduCopter SITL runs on its own clock: use realtime", {},
+            )  # fmt: skip
+        try:
+            sitl_binary = find_ardupilot(ardupilot, mission.vehicle.binary)
+        except SitlError as exc:
+            return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
     recorder = RunRecorder(
@@ -136,39 +196,46 @@ def fly(
     resolved["duration"] = duration
     resolved["clock"] = {"mode": clock, "speed": speed}
     recorder.write_mission(resolved)
+    _watch_expectations(recorder, mission, duration)
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
     station: Station | None = None
     try:
-        with _vehicles(mission, clock, speed) as sim:
+        with contextlib.ExitStack() as stack:
+            sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary))
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
             }
+            urls = stack.enter_context(radio(mission.link, urls, out_dir))
             net = Network(urls, sink=recorder.tlog())
             station = Station(
                 station_config(mission, clock, speed, duration),
                 graph,
                 laws,
                 net,
-                make_profile(mission.autopilot),
+                make_profile(mission.autopilot, speed, _reporter(recorder, progress)),
                 recorder,
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
+            recorder.timing = station.timing
             try:
                 net.discover(station.cfg.discovery_timeout)
             except LinkError as exc:
                 failure = sim.failure() if sim else None
                 raise LinkError(failure or str(exc)) from exc
-            _set_agent_attitude_gains(
-                net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
-            )
+            if mission.vehicle.simulator == "vehicle_sim":
+                _set_agent_attitude_gains(
+                    net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
+                )
             station.run()
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
-    except LinkError as exc:
+    except (LinkError, SitlError) as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
+    except SimStartError as exc:
+        status, code, reason = "start_failed", EXIT_USAGE, str(exc)
     except KeyboardInterrupt:
         status, code, reason = "interrupted", EXIT_INTERRUPTED, "interrupted"
     finally:
@@ -176,39 +243,84 @@ def fly(
         failsafes = station.failsafes if station is not None else []
         if net is not None:
             net.close()
+        if status == "finished":
+            violated = verdict(recorder.expectation_results())
+            if violated is not None:
+                status, code, reason = "out_of_tolerance", EXIT_FAILED, violated
+            elif any(r["pass"] is None for r in recorder.expectation_results()):
+                reason = (
+                    f"flown for {duration:g} s of the planned {mission.duration:g} s; error "
+                    f"expectations not judged (they start at t="
+                    f"{mission.expectation_start():g} s)"
+                )
         if status != "finished":
             recorder.event(station.last_t if station is not None else 0.0, f"{status}: {reason}")
         summary = recorder.close(status, {str(k): v for k, v in stats.items()}, failsafes)
     return RunResult(status, code, reason, summary)
 
 
+def _reporter(
+    recorder: RunRecorder, progress: Callable[[Progress], None] | None
+) -> Callable[[str], None]:
+    """Where an autopilot profile's waiting lines go: the record's events, and stderr unless
+    the run is quiet (no progress display)."""
+
+    def report(text: str) -> None:
+        recorder.event(0.0, text)
+        if progress is not None:
+            print(text, file=sys.stderr, flush=True)
+
+    return report
+
+
 class ProgressLine:
     """Sim time, wall time and worst formation error: a live line on a TTY, plain lines
-    (every 10 s of sim time) otherwise."""
+    (every 10 s of sim time) otherwise. When the station has fallen behind since the last
+    line (late or missed ticks, or telemetry older than the mission's bound), the line says
+    so at once: "behind: 12 late ticks, 3 missed, telemetry 84 ms old"."""
 
     def __init__(self, duration: float, stream=sys.stderr) -> None:
         self.duration = duration
         self.stream = stream
         self.tty = stream.isatty()
         self._next = 0.0
+        self._ticks_seen = (0, 0)
+        self._next_behind = 0.0
+
+    def _behind(self, p: Progress) -> str:
+        late = p.late_ticks - self._ticks_seen[0]
+        missed = p.missed_ticks - self._ticks_seen[1]
+        self._ticks_seen = (p.late_ticks, p.missed_ticks)
+        if not late and not missed and p.telemetry_age <= p.max_telemetry_age:
+            return ""
+        parts = [f"{late} late ticks"] + ([f"{missed} missed"] if missed else [])
+        return f"  behind: {', '.join(parts)}, telemetry {1000 * p.telemetry_age:.0f} ms old"
 
     def __call__(self, p: Progress) -> None:
-        if p.t < self._next and p.t < self.duration - 1e-9:
+        trouble = (p.late_ticks, p.missed_ticks) != self._ticks_seen or (
+            p.telemetry_age > p.max_telemetry_age)
+        due = p.t >= self._next or p.t >= self.duration - 1e-9
+        if not due and not (trouble and p.t >= self._next_behind):
             return
+        if trouble:
+            # a line about falling behind at once, then at most one per sim second
+            self._next_behind = p.t + 1.0
+        behind = self._behind(p)
         if self.tty:
             self._next = p.t + 0.25
             frac = min(1.0, max(0.0, p.t / self.duration))
             bar = "#" * int(30 * frac)
             self.stream.write(
                 f"\r[{bar:<30}] sim {p.t:7.2f} s  wall {p.wall:6.1f} s  "
-                f"worst error {1000 * p.worst_error:8.2f} mm"
+                f"worst error {1000 * p.worst_error:8.2f} mm{behind:<48}"
             )
             if p.t >= self.duration - 1e-9:
                 self.stream.write("\n")
         else:
-            self._next = p.t + 10.0
+            if due:
+                self._next = p.t + 10.0
             self.stream.write(
                 f"sim {p.t:7.2f} s  wall {p.wall:6.1f} s  worst error "
-                f"{1000 * p.worst_error:8.2f} mm\n"
+                f"{1000 * p.worst_error:8.2f} mm{behind}\n"
             )
         self.stream.flush()
