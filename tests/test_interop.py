@@ -184,7 +184,7 @@ def test_mavsdk_sees_the_vehicle_its_telemetry_and_parameters() -> None:
     _mavsdk()
     from mavsdk import Autopilot, Vehicle
     from mavsdk.plugins.param import ParamError, ParamResult
-    from mavsdk.plugins.telemetry import FlightMode, LandedState
+    from mavsdk.plugins.telemetry import BatteryFunction, FixType, FlightMode, LandedState
 
     with spawn_vehicles(count=1) as sim, mavsdk_client(sim) as c:
         assert c.system.get_system_id() == 1
@@ -206,6 +206,20 @@ def test_mavsdk_sees_the_vehicle_its_telemetry_and_parameters() -> None:
         assert abs(position.relative_altitude_m) < 0.01
         home = c.telemetry.home()
         assert (home.latitude_deg, home.longitude_deg) == pytest.approx((lat, lon), abs=1e-6)
+        # GPS_RAW_INT: a 3D fix at the vehicle's position; BATTERY_STATUS: a full 4S pack.
+        gps = wait_until(lambda: (g := c.telemetry.gps_info()).fix_type == FixType.FIX_3D and g,
+                         3.0, "a GPS_RAW_INT with a 3D fix")
+        assert gps.num_satellites == 10
+        raw = c.telemetry.raw_gps()
+        assert (raw.latitude_deg, raw.longitude_deg) == pytest.approx((lat, lon), abs=1e-6)
+        assert raw.absolute_altitude_m == pytest.approx(alt, abs=0.01)
+        assert raw.hdop == pytest.approx(0.8, abs=1e-6)  # float32
+        assert raw.horizontal_uncertainty_m == pytest.approx(0.4, abs=1e-6)
+        battery = wait_until(
+            lambda: (b := c.telemetry.battery()).battery_function == BatteryFunction.ALL and b,
+            5.0, "a BATTERY_STATUS")  # 0.5 Hz
+        assert battery.voltage_v == pytest.approx(16.2) and battery.remaining_percent == 100
+        assert math.isnan(battery.temperature_degc) and math.isnan(battery.current_battery_a)
         origin = c.telemetry.get_gps_global_origin()  # MAV_CMD_REQUEST_MESSAGE 49
         assert origin.altitude_m == pytest.approx(alt, abs=0.01)
         euler = c.telemetry.attitude_euler()

@@ -112,7 +112,7 @@ def test_telemetry_geodesy_equals_the_origins_conversion() -> None:
     pass are the integers the numpy conversion of the origins gives, kilometres around."""
     from vehicle_sim.clock import StepTime
     from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
-    from vehicle_sim.telemetry import CommandState, Snapshot
+    from vehicle_sim.snapshot import CommandState, Snapshot
 
     rng = np.random.default_rng(2)
     n = 5000

@@ -8,8 +8,9 @@ from pymavlink.dialects.v20 import common as M
 from mavwire.codec import FrameEncoder
 from vehicle_sim.clock import StepTime
 from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS, FrameTables, _frame
+from vehicle_sim.messages import BUILDERS
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
-from vehicle_sim.telemetry import BUILDERS, CommandState, Snapshot
+from vehicle_sim.snapshot import CommandState, Snapshot
 
 
 class _Autopilot:

@@ -29,7 +29,7 @@ from vehicle_sim.attitude import AttitudeSetpoints, ComputedTorque, RatePid
 from vehicle_sim.dynamics import Fleet
 from vehicle_sim.hold import HoldController
 from vehicle_sim.params import VehicleParams
-from vehicle_sim.telemetry import CommandState
+from vehicle_sim.snapshot import CommandState
 
 HOLD_RATE_HZ = 50.0
 """Rate of the vehicle's own position controller, Hz (as PX4's mc_pos_control long ran)."""

@@ -51,18 +51,13 @@ from vehicle_sim.clock import (
 )
 from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS
 from vehicle_sim.link import COMPONENT_ID, VehicleLink
+from vehicle_sim.messages import BUILDERS
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
 from vehicle_sim.parameters import ParamTable, default_specs
 from vehicle_sim.params import VehicleParams
-from vehicle_sim.telemetry import (
-    BUILDERS,
-    HOT_FIRST,
-    HOT_LAST,
-    STREAM_IDS,
-    Snapshot,
-    StreamSchedule,
-)
+from vehicle_sim.snapshot import Snapshot
+from vehicle_sim.telemetry import HOT_FIRST, HOT_LAST, STREAM_IDS, StreamSchedule
 
 M = mavlink
 SYSTEM_TIME = M.MAVLINK_MSG_ID_SYSTEM_TIME
