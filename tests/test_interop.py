@@ -18,6 +18,7 @@ import random
 import re
 import shutil
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -545,10 +546,18 @@ class Console:
         self._reader.join(timeout=2)
 
 
-def test_mavproxy_fetches_parameters_and_changes_mode_and_arming(tmp_path: Path) -> None:
-    exe = shutil.which("mavproxy.py")
+def _mavproxy() -> str:
+    """mavproxy.py on PATH or beside this interpreter (a virtual environment used without
+    activating it), or skip."""
+    beside = Path(sys.executable).parent / "mavproxy.py"
+    exe = shutil.which("mavproxy.py") or (str(beside) if beside.exists() else None)
     if exe is None:
-        pytest.skip("mavproxy.py is not installed")
+        pytest.skip("mavproxy.py is not installed (the test extra has it)")
+    return exe
+
+
+def test_mavproxy_fetches_parameters_and_changes_mode_and_arming(tmp_path: Path) -> None:
+    exe = _mavproxy()
     with spawn_vehicles(count=1) as sim:
         # MAVProxy first asks for the parameters over MAVFTP; the vehicle has no MAVFTP, and
         # MAVProxy spends about 11 s on retries before falling back to PARAM_REQUEST_LIST.
