@@ -17,6 +17,7 @@ import queue
 import random
 import re
 import shutil
+import socket
 import subprocess
 import sys
 import threading
@@ -29,6 +30,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
@@ -468,6 +470,126 @@ def test_a_rateless_step_in_lockstep_settles_without_overshoot(stamped: bool) ->
         assert rolls.max() < roll * 1.1, rolls.max()
         assert (np.diff(rolls) > -1e-3).all(), "not monotonic"
         assert abs(rolls[-1] - roll) < 0.1  # kp 2, kd 3: 0.05 deg off after 6 s
+
+
+# -- the ground-control output ------------------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+GCS_COMPID = 191
+"""The listener's component id: not the station's 190, so that the answers to each tell apart
+(both outputs carry everything a vehicle sends)."""
+
+
+class GcsListener:
+    """A ground-control station on its own UDP port (QGroundControl's 14550 in real use):
+    collects every vehicle's messages and remembers where each sysid's datagrams come from,
+    to answer it there."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((HOST, 0))
+        self.sock.settimeout(0.05)
+        self.port: int = self.sock.getsockname()[1]
+        self.codec = M.MAVLink(None, 255, GCS_COMPID)
+        self.msgs: list[Any] = []
+        self.source: dict[int, tuple[str, int]] = {}
+
+    def pump(self, duration: float) -> None:
+        end = time.monotonic() + duration
+        while time.monotonic() < end:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except TimeoutError:
+                continue
+            for msg in self.codec.parse_buffer(data) or []:
+                self.msgs.append(msg)
+                self.source[msg.get_srcSystem()] = addr
+
+    def send(self, sysid: int, msg: Any) -> None:
+        self.sock.sendto(msg.pack(self.codec), self.source[sysid])
+        self.codec.seq = (self.codec.seq + 1) % 256
+
+    def of(self, sysid: int, kind: str) -> list[Any]:
+        return [m for m in self.msgs if m.get_srcSystem() == sysid and m.get_type() == kind]
+
+
+def _flying(gcs: GcsListener, sysid: int) -> bool:
+    """Seen armed in OFFBOARD."""
+    return any(b.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and b.custom_mode == custom_mode(6, 0)
+               for b in gcs.of(sysid, "HEARTBEAT"))
+
+
+def test_a_gcs_port_watches_every_vehicle_the_station_flies_and_is_answered(
+        tmp_path: Path) -> None:
+    """Three vehicles with --gcs-port at a listener's port; the station (`formation gcs`) flies
+    them from their own ports. The listener sees every vehicle's heartbeat (armed, OFFBOARD)
+    and telemetry at their rates, and its own requests are answered on its port."""
+    gcs = GcsListener()
+    try:
+        with spawn_vehicles(count=3, extra_args=["--gcs-port", str(gcs.port)]) as sim:
+            data = yaml.safe_load((ROOT / "missions" / "px4_sitl.yaml").read_text())
+            for v, port in zip(data["vehicles"], sim.target_ports, strict=True):
+                v["connection"] = f"udpin:{HOST}:{port}"
+            mission = tmp_path / "watched.yaml"
+            mission.write_text(yaml.safe_dump(data))
+            station = subprocess.Popen(
+                [sys.executable, "-m", "gcs.cli", "gcs", str(mission), "--out",
+                 str(tmp_path / "run"), "--quiet", "--duration", "4"],
+                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                env={**os.environ, "MAVLINK20": "1"})
+            try:
+                asked = False
+                deadline = time.monotonic() + 60.0
+                while station.poll() is None and time.monotonic() < deadline:
+                    gcs.pump(0.5)
+                    if not asked and all(_flying(gcs, sysid) for sysid in (1, 2, 3)):
+                        asked = True
+                        for sysid in (1, 2, 3):  # the watcher's own request, on its port
+                            gcs.send(sysid, M.MAVLink_command_long_message(
+                                sysid, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0))
+                gcs.pump(0.5)
+            finally:
+                _, err = station.communicate(timeout=60)
+        assert station.returncode == 0, err
+    finally:
+        gcs.sock.close()
+    for sysid in (1, 2, 3):
+        beats = gcs.of(sysid, "HEARTBEAT")
+        assert len(beats) >= 5, (sysid, len(beats))
+        assert _flying(gcs, sysid), f"vehicle {sysid}: never seen armed in OFFBOARD"
+        lp = gcs.of(sysid, "LOCAL_POSITION_NED")
+        assert len(lp) > 40 * 4, (sysid, len(lp))  # 50 Hz over more than the 4 s flight
+        assert min(m.z for m in lp) < -1.0  # it took off
+        for kind in ("ATTITUDE", "GLOBAL_POSITION_INT", "SYS_STATUS", "GPS_RAW_INT"):
+            assert gcs.of(sysid, kind), (sysid, kind)
+        acks = [a for a in gcs.of(sysid, "COMMAND_ACK")
+                if a.command == M.MAV_CMD_REQUEST_MESSAGE and a.target_component == GCS_COMPID]
+        assert [a.result for a in acks] == [M.MAV_RESULT_ACCEPTED], (sysid, acks)
+        assert gcs.of(sysid, "AUTOPILOT_VERSION")
+
+
+def test_in_lockstep_only_the_station_grants_time() -> None:
+    """A ground-control station is sysid 255 too and may send SYSTEM_TIME: on the GCS port it
+    is no grant; the station's, on its own port, is (and its acknowledgement reaches both)."""
+    gcs = GcsListener()
+    try:
+        with spawn_vehicles(count=1, clock="lockstep",
+                            extra_args=["--gcs-port", str(gcs.port)]) as sim:
+            conn = sim.connect(0)
+            wait_message(conn, "HEARTBEAT", 3.0)  # the station's port knows the vehicle
+            gcs.pump(1.5)  # a discovery heartbeat (every wall second before the first grant)
+            assert gcs.of(1, "HEARTBEAT")
+            gcs.send(1, M.MAVLink_system_time_message(0, 500))
+            gcs.pump(1.0)
+            assert not [m for m in gcs.of(1, "SYSTEM_TIME") if m.time_boot_ms == 500]
+            driver = LockstepDriver([conn])
+            got = driver.grant(100)[0]
+            assert not [m for m in got if m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == 500]
+            gcs.pump(0.5)
+            assert [m.time_boot_ms for m in gcs.of(1, "SYSTEM_TIME")] == [100]
+    finally:
+        gcs.sock.close()
 
 
 # -- MAVProxy -------------------------------------------------------------------------------

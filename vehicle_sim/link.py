@@ -16,6 +16,12 @@ Rejected input never changes state and is counted in four classes, reported in S
 frames and (with a signing key) unsigned or replayed frames; messages for another system or
 component; invalid setpoints; unknown commands, parameters and mode requests.
 
+A second output (optional, as PX4 SITL's GCS link to UDP 14550): a socket of its own that
+sends everything the vehicle sends to a ground-control port too, so QGroundControl or MAVProxy
+watch a formation a station flies; what comes in on it is handled like the station's input
+(commands, parameters, even setpoints), except that its SYSTEM_TIME is never a lockstep grant
+(only the station is the clock master). Both outputs carry the same frames, one sequence.
+
 MAVLink 2 signing (optional): with a key, everything sent is signed and only signed frames
 are accepted, except HEARTBEAT and RADIO_STATUS; pymavlink's parser rejects bad signatures
 and old timestamps (replays) per (link, system, component) stream.
@@ -23,6 +29,7 @@ and old timestamps (replays) per (link, system, component) stream.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import socket
@@ -98,6 +105,19 @@ class World(Protocol):
     def autopilot_changed(self, i: int) -> None: ...
 
 
+@dataclass
+class GcsOutput:
+    """A vehicle's ground-control output: its own socket, sending to ``target``; a selector
+    hands what arrives on it to :meth:`receive`."""
+
+    link: VehicleLink
+    sock: socket.socket
+    target: tuple[str, int]
+
+    def receive(self, data: bytes) -> None:
+        self.link.receive(data, from_gcs=True)
+
+
 class VehicleLink(Commands):
     """Socket, codec, parameters, autopilot and input handling of vehicle ``index``."""
 
@@ -130,6 +150,9 @@ class VehicleLink(Commands):
         """The last accepted setpoint's attitude (w, x, y, z) and thrust, for the masks."""
         self._last_thrust = 0.0
         self._notices: list[tuple[int, str]] = []
+        self.gcs: GcsOutput | None = None
+        """The ground-control output, when there is one."""
+        self._from_gcs = False
         self.autopilot = make_autopilot(self)
 
     def enable_signing(self, key: bytes, unix_us: int) -> None:
@@ -202,6 +225,10 @@ class VehicleLink(Commands):
         except OSError:
             # Nobody listening yet (ICMP port unreachable) or a full buffer: UDP drops it.
             pass
+        gcs = self.gcs
+        if gcs is not None:
+            with contextlib.suppress(OSError):  # no ground-control station: the usual case
+                gcs.sock.sendto(data, gcs.target)
 
     def statustext(self, severity: int, text: str) -> None:
         """Queue a STATUSTEXT; sent by :meth:`flush_notices`, after any COMMAND_ACK."""
@@ -213,8 +240,10 @@ class VehicleLink(Commands):
         self._notices.clear()
 
     # -- input -------------------------------------------------------------------------------
-    def receive(self, data: bytes) -> None:
-        """Handle one datagram: every complete frame in it, garbage counted."""
+    def receive(self, data: bytes, from_gcs: bool = False) -> None:
+        """Handle one datagram: every complete frame in it, garbage counted; ``from_gcs``:
+        it came in on the ground-control output's socket."""
+        self._from_gcs = from_gcs
         if self.codec.signing.secret_key is None:
             # The setpoint stream and the lockstep grants: one frame a datagram, unpacked
             # without pymavlink's per-byte parser and message objects; the rest (and anything
@@ -331,8 +360,9 @@ class VehicleLink(Commands):
         self._system_time(msg.get_srcSystem(), msg.time_unix_usec, msg.time_boot_ms)
 
     def _system_time(self, src_system: int, time_unix_usec: int, time_boot_ms: int) -> None:
-        """SYSTEM_TIME from ``src_system``: in lockstep, the clock master's grant."""
-        if self.world.lockstep and src_system == CLOCK_MASTER_SYSID:
+        """SYSTEM_TIME from ``src_system``: in lockstep, the clock master's grant (from the
+        station's port: a ground-control station has sysid 255 too, and sends SYSTEM_TIME)."""
+        if self.world.lockstep and src_system == CLOCK_MASTER_SYSID and not self._from_gcs:
             self.world.grant(self.index, time_boot_ms, time_unix_usec)
 
 

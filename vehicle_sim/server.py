@@ -50,7 +50,7 @@ from vehicle_sim.clock import (
     prepare_realtime,
 )
 from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS
-from vehicle_sim.link import COMPONENT_ID, VehicleLink
+from vehicle_sim.link import COMPONENT_ID, GcsOutput, VehicleLink
 from vehicle_sim.messages import BUILDERS
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
@@ -103,6 +103,13 @@ class SimConfig:
     quiet: bool = False
     signing_key: bytes | None = None
     """MAVLink 2 signing secret (32 bytes), or None for unsigned operation."""
+    gcs_port: int = 14550
+    """Ground-control output: every vehicle also sends to host:gcs_port (PX4 SITL's GCS link,
+    on by default as there); 0 turns it off."""
+    gcs_listen_base: int = 0
+    """Port vehicle i's ground-control socket binds, base + i (PX4 uses 18570 + i); 0 (the
+    default) lets the system pick free ones, so that simulators side by side never collide
+    (a ground-control station answers to wherever the datagrams come from)."""
 
 
 class Simulation:
@@ -144,20 +151,25 @@ class Simulation:
         self._restarted = False
 
     # -- setup -------------------------------------------------------------------------------
+    def _bind(self, host: str, port: int) -> socket.socket:
+        """A non-blocking UDP socket bound to host:port; a port in use raises UsageError
+        naming host:port (after closing everything opened so far)."""
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind((host, port))
+        except OSError as e:
+            sock.close()
+            self.close()
+            what = "address already in use" if e.errno == errno.EADDRINUSE else e.strerror
+            raise UsageError(f"cannot bind UDP {host}:{port}: {what}") from None
+        sock.setblocking(False)
+        return sock
+
     def open(self) -> None:
-        """Bind every vehicle's socket; a port in use raises UsageError naming host:port."""
+        """Bind every vehicle's socket(s); a port in use raises UsageError naming host:port."""
         host = self.config.host
         for i in range(self.n):
-            port = self.config.listen_base + i
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            try:
-                sock.bind((host, port))
-            except OSError as e:
-                sock.close()
-                self.close()
-                what = "address already in use" if e.errno == errno.EADDRINUSE else e.strerror
-                raise UsageError(f"cannot bind UDP {host}:{port}: {what}") from None
-            sock.setblocking(False)
+            sock = self._bind(host, self.config.listen_base + i)
             target = (host, self.config.target_base + i)
             params = ParamTable(default_specs(self.effects.base, self._sysids[i]))
             link = VehicleLink(i, self._sysids[i], sock, target, params, self._autopilot_for,
@@ -170,6 +182,11 @@ class Simulation:
                 link.enable_signing(self.config.signing_key, start)
             self.links.append(link)
             self._selector.register(sock, selectors.EVENT_READ, link)
+            if self.config.gcs_port:
+                base = self.config.gcs_listen_base
+                gcs_sock = self._bind(host, base + i if base else 0)
+                link.gcs = GcsOutput(link, gcs_sock, (host, self.config.gcs_port))
+                self._selector.register(gcs_sock, selectors.EVENT_READ, link.gcs)
         self._selector.register(self._wake_r, selectors.EVENT_READ, None)
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
@@ -194,8 +211,10 @@ class Simulation:
 
     def close(self) -> None:
         for link in self.links:
-            self._selector.unregister(link.sock)
-            link.sock.close()
+            for sock in (link.sock, link.gcs.sock if link.gcs is not None else None):
+                if sock is not None:
+                    self._selector.unregister(sock)
+                    sock.close()
         self.links = []
 
     def install_signal_handlers(self) -> None:
