@@ -28,6 +28,9 @@ def _args(*argv: str) -> argparse.Namespace:
         (["--param", "MPC_THR_HOVER"], "--param 'MPC_THR_HOVER': expected NAME=VALUE"),
         (["--count", "2", "--sysids", "3"], "--sysids: expected 2 ids (--count), got 1"),
         (["--speed", "0"], "--speed: expected a positive factor, got 0.0"),
+        (["--gcs-port", "70000"], "--gcs-port: expected a UDP port (0 = off), got 70000"),
+        (["--count", "3", "--gcs-listen-base", "65534"],
+         "--gcs-listen-base: ports 65534..65536 are not all valid"),
     ],
 )
 def test_usage_errors_are_one_line_and_exit_code_2(
@@ -57,3 +60,16 @@ def test_spawn_file_gives_ned_poses(tmp_path: Path) -> None:
     f.write_text("- {north: 1, heading: 3}\n")
     with pytest.raises(UsageError, match="entry 1: unknown field 'heading'"):
         config_from_args(_args("--spawn-file", str(f)))
+
+
+def test_the_ground_control_output_is_on_in_real_time_and_off_in_lockstep() -> None:
+    """As PX4 SITL (real time only): UDP 14550 unless told otherwise; lockstep only when asked."""
+    from vehicle_sim.server import Simulation
+
+    def port(*argv: str) -> int:
+        return Simulation(config_from_args(_args(*argv))).gcs_port
+
+    assert port() == 14550
+    assert port("--clock", "lockstep") == 0
+    assert port("--clock", "lockstep", "--gcs-port", "14551") == 14551
+    assert port("--gcs-port", "0") == 0

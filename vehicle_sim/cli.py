@@ -2,10 +2,10 @@
 
 Vehicle i (0-based) is sysid ``sysid_base + i`` (or the i-th of ``--sysids``), listens on
 host:(listen_base + i) and sends to host:(target_base + i), as PX4 SITL multi-vehicle does.
-As PX4 SITL's GCS link, every vehicle also sends to host:14550 (``--gcs-port``, 0 = off) from a
-socket of its own, so QGroundControl or MAVProxy (``udpin:<host>:14550``) watch the fleet a
-station flies, and are answered. Mistakes a user can make end in one line on stderr and exit
-code 2.
+As PX4 SITL's GCS link, every vehicle also sends to host:14550 (``--gcs-port``, 0 = off; off
+by default in lockstep) from a socket of its own, so QGroundControl or MAVProxy
+(``udpin:<host>:14550``) watch the fleet a station flies, and are answered. Mistakes a user
+can make end in one line on stderr and exit code 2.
 
 Readiness (``--ready-fd FD``): once every socket is bound, the compiled code is loaded and the
 signal handlers are in place, the simulator writes the line ``ready`` to file descriptor FD
@@ -49,10 +49,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="UDP port vehicle 0 listens on; vehicle i uses base + i")
     parser.add_argument("--target-base", type=int, default=14540,
                         help="UDP port vehicle 0 sends to; vehicle i uses base + i")
-    parser.add_argument("--gcs-port", type=int, default=14550, metavar="PORT",
+    parser.add_argument("--gcs-port", type=int, default=None, metavar="PORT",
                         help="every vehicle also sends its MAVLink to host:PORT, for "
                              "QGroundControl or MAVProxy, and answers it (PX4 SITL's GCS link; "
-                             "default 14550, 0 = off)")
+                             "default 14550 in real time, off in lockstep; 0 = off)")
     parser.add_argument("--gcs-listen-base", type=int, default=0, metavar="PORT",
                         help="port vehicle i's ground-control socket binds, PORT + i (PX4 "
                              "SITL: 18570); default: any free port")
@@ -174,7 +174,7 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     for opt, base in (("--listen-base", args.listen_base), ("--target-base", args.target_base)):
         if not base >= 1 or base + args.count - 1 > 65535:
             raise UsageError(f"{opt}: ports {base}..{base + args.count - 1} are not all valid")
-    if not 0 <= args.gcs_port <= 65535:
+    if args.gcs_port is not None and not 0 <= args.gcs_port <= 65535:
         raise UsageError(f"--gcs-port: expected a UDP port (0 = off), got {args.gcs_port}")
     gcs_base = args.gcs_listen_base
     if gcs_base and (gcs_base < 1 or gcs_base + args.count - 1 > 65535):

@@ -79,6 +79,10 @@ MAX_POLL_ROUNDS = 32
 flood of input can add)."""
 
 
+DEFAULT_GCS_PORT = 14550
+"""Where PX4 SITL's GCS link sends (QGroundControl listens there)."""
+
+
 class UsageError(Exception):
     """A configuration a user can get wrong (one line, exit code 2)."""
 
@@ -103,9 +107,12 @@ class SimConfig:
     quiet: bool = False
     signing_key: bytes | None = None
     """MAVLink 2 signing secret (32 bytes), or None for unsigned operation."""
-    gcs_port: int = 14550
-    """Ground-control output: every vehicle also sends to host:gcs_port (PX4 SITL's GCS link,
-    on by default as there); 0 turns it off."""
+    gcs_port: int | None = None
+    """Ground-control output: every vehicle also sends to host:gcs_port (PX4 SITL's GCS link);
+    0 turns it off. None (the default): ``DEFAULT_GCS_PORT`` in real time, as PX4 SITL (which
+    always runs in real time), off in lockstep, where the fleet runs many times faster than a
+    watcher could follow and the second copy of every datagram costs (about 17 % more
+    simulator CPU at 100 vehicles; no measurable share in real time)."""
     gcs_listen_base: int = 0
     """Port vehicle i's ground-control socket binds, base + i (PX4 uses 18570 + i); 0 (the
     default) lets the system pick free ones, so that simulators side by side never collide
@@ -139,6 +146,9 @@ class Simulation:
             LockstepClock(self.steps, n) if self.lockstep
             else RealtimeClock(self.steps, config.speed))
         self.links: list[VehicleLink] = []
+        gcs_port = config.gcs_port
+        self.gcs_port = (0 if self.lockstep else DEFAULT_GCS_PORT) if gcs_port is None else gcs_port
+        """The ground-control output's port, 0 when off."""
         self._sysids = sysids
         self._selector = selectors.DefaultSelector()
         self._stop = False
@@ -182,10 +192,10 @@ class Simulation:
                 link.enable_signing(self.config.signing_key, start)
             self.links.append(link)
             self._selector.register(sock, selectors.EVENT_READ, link)
-            if self.config.gcs_port:
+            if self.gcs_port:
                 base = self.config.gcs_listen_base
                 gcs_sock = self._bind(host, base + i if base else 0)
-                link.gcs = GcsOutput(link, gcs_sock, (host, self.config.gcs_port))
+                link.gcs = GcsOutput(link, gcs_sock, (host, self.gcs_port))
                 self._selector.register(gcs_sock, selectors.EVENT_READ, link.gcs)
         self._selector.register(self._wake_r, selectors.EVENT_READ, None)
         self._wake_r.setblocking(False)
