@@ -23,7 +23,7 @@ import struct
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeAlias
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -33,6 +33,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.codec import FrameEncoder, encoder
+from mavwire.signing import sign_link
 from mavwire.stream import Record, TelemetryDecoder
 
 STATION_SYSID = 255
@@ -54,7 +55,7 @@ _SET_ATTITUDE_TARGET = encoder(mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 _SYSTEM_TIME = encoder(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
 _HEARTBEAT = encoder(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
 
-Message = mavlink.MAVLink_message | Record
+Message: TypeAlias = mavlink.MAVLink_message | Record
 """What a link hands on: pymavlink's message, or a fast-path record with the same fields."""
 
 
@@ -212,22 +213,14 @@ class VehicleLink:
             self.sink.write(frame)
 
     def send_attitude_target(
-        self,
-        time_boot_ms: int,
-        target_system: int,
-        target_component: int,
-        type_mask: int,
-        q: Sequence[float],
-        body_roll_rate: float,
-        body_pitch_rate: float,
-        body_yaw_rate: float,
-        thrust: float,
+        self, time_boot_ms: int, target_system: int, target_component: int, type_mask: int,
+        q: Sequence[float], roll_rate: float, pitch_rate: float, yaw_rate: float, thrust: float
     ) -> None:
         """SET_ATTITUDE_TARGET, with the arguments of pymavlink's ``set_attitude_target_send``
         (q (w, x, y, z) FRD->NED, body rates rad/s FRD, normalised thrust)."""
-        self.send_fields(_SET_ATTITUDE_TARGET, (
-            time_boot_ms, target_system, target_component, type_mask, q,
-            body_roll_rate, body_pitch_rate, body_yaw_rate, thrust))
+        self.send_fields(_SET_ATTITUDE_TARGET, (time_boot_ms, target_system, target_component,
+                                                type_mask, q, roll_rate, pitch_rate, yaw_rate,
+                                                thrust))
 
     def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
         """SYSTEM_TIME (in lockstep, the grant to run to ``time_boot_ms``)."""
@@ -242,12 +235,17 @@ class Network:
     """All the station's links, keyed by the vehicles' system ids."""
 
     def __init__(
-        self, urls: dict[int, str], sink: FrameSink | None = None, fast: bool = True
+        self, urls: dict[int, str], sink: FrameSink | None = None, fast: bool = True,
+        signing_key: bytes | None = None,
     ) -> None:
         self.links: dict[int, VehicleLink] = {}
         try:
             for sysid, url in urls.items():
                 self.links[sysid] = VehicleLink(sysid, url, sink, fast=fast)
+                if signing_key is not None:
+                    # sign everything, accept only signed frames (but HEARTBEAT and
+                    # RADIO_STATUS), with a replay window that forged frames cannot move
+                    sign_link(self.links[sysid].mav, signing_key, int(time.time() * 1e6))
         except LinkError:
             self.close()
             raise

@@ -27,6 +27,7 @@ from gcs.estimation import GeodeticPoint
 from gcs.expectations import ExpectationMonitor, verdict
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
+from gcs.px4_sitl import resolve_px4_dir, spawn_px4
 from gcs.radio import radio
 from gcs.record import RunRecorder
 from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
@@ -72,6 +73,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         rotor_drag=mission.rotor_drag,
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
+        drag_compensation=mission.drag_compensation,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
         max_telemetry_age=mission.safety.max_telemetry_age_s,
         telemetry_grace=mission.safety.telemetry_grace_s,
@@ -90,36 +92,54 @@ def _sim_params(mission: Mission) -> dict[str, float]:
         params["SIM_THRUST_MAX"] = v.max_thrust
     att = mission.gains.attitude
     params |= dict(zip(ATTITUDE_PARAMS, (*att.kp, *att.kd), strict=True))
+    if v.attitude_loop == "px4":
+        params["SIM_ATT_MODE"] = 2
+    if v.drag:
+        params["SIM_DRAG"] = v.drag
     return params
+
+
+def _sitl_homes(mission: Mission, spawned: list) -> list[SitlVehicle]:
+    """Where each spawned autopilot is put: its start in the mission's tangent plane."""
+    o = mission.origin
+    return [
+        SitlVehicle.at_start(v.id, (o.lat, o.lon, o.alt), (v.start.x, v.start.y, v.start.z),
+                             v.start.yaw_deg)
+        for v in spawned
+    ]
 
 
 @contextlib.contextmanager
 def _vehicles(
-    mission: Mission, clock: str, speed: float, run_dir: Path, ardupilot: Path | None
+    mission: Mission, clock: str, speed: float, run_dir: Path, sitl: Path | None,
+    report: Callable[[str], None] | None = None, signing_key: bytes | None = None,
 ) -> Iterator[SimProcess | SitlFleet | None]:
-    """The mission's spawned vehicles: one vehicle_sim process for all, or one ArduCopter SITL
-    process each (``vehicle.simulator``); all stopped when the context ends."""
+    """The mission's spawned vehicles: one vehicle_sim process for all, or one ArduCopter or
+    PX4 SITL process each (``vehicle.simulator``; ``sitl`` its binary or folder); all stopped
+    when the context ends. ``report`` gets start-up progress lines."""
     spawned = [v for v in mission.vehicles if v.connection == "spawn"]
     if not spawned:
         yield None
         return
     o = mission.origin
+    if mission.vehicle.simulator == "px4":
+        assert sitl is not None
+        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report) as fleet:
+            yield fleet
+        return
     home = (o.lat, o.lon, o.alt)
     if mission.vehicle.simulator == "ardupilot":
-        assert ardupilot is not None
-        homes = [
-            SitlVehicle.at_start(v.id, home, (v.start.x, v.start.y, v.start.z), v.start.yaw_deg)
-            for v in spawned
-        ]
+        assert sitl is not None
         params = mission.vehicle.params
-        with spawn_ardupilot(ardupilot, homes, run_dir, speed, params) as fleet:
+        with spawn_ardupilot(sitl, _sitl_homes(mission, spawned), run_dir, speed, params) as fleet:
             yield fleet
         return
     poses = [
         SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg) for v in spawned
     ]
     distinct = mission.vehicle.origins == "distinct"
-    with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct) as sim:
+    with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct,
+                        signing_key) as sim:
         yield sim
 
 
@@ -159,6 +179,7 @@ def fly(
     duration: float | None = None,
     progress: Callable[[Progress], None] | None = None,
     connect_timeout: float = 10.0,
+    px4: str | None = None,
     ardupilot: str | None = None,
 ) -> RunResult:
     """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures.
@@ -179,7 +200,20 @@ def fly(
             {},
         )
     sitl_binary: Path | None = None
-    if mission.vehicle.simulator == "ardupilot":
+    # the simulator is only needed for the vehicles the run spawns itself
+    simulator = mission.vehicle.simulator if any(
+        v.connection == "spawn" for v in mission.vehicles) else None
+    if simulator == "px4":
+        if clock == "lockstep" or speed != 1.0:
+            return RunResult(
+                "refused", EXIT_USAGE, "vehicle.simulator px4 runs in real time only "
+                "(clock realtime, speed 1)", {},
+            )  # fmt: skip
+        try:
+            sitl_binary = resolve_px4_dir(px4, mission.vehicle.px4)
+        except SitlError as exc:
+            return RunResult("refused", EXIT_USAGE, str(exc), {})
+    if simulator == "ardupilot":
         if clock == "lockstep":
             return RunResult(
                 "refused", EXIT_USAGE,
@@ -188,6 +222,16 @@ def fly(
         try:
             sitl_binary = find_ardupilot(ardupilot, mission.vehicle.binary)
         except SitlError as exc:
+            return RunResult("refused", EXIT_USAGE, str(exc), {})
+    signing_key = None
+    if mission.signing is not None:
+        if simulator in ("px4", "ardupilot"):
+            return RunResult("refused", EXIT_USAGE, f"signing: spawned {simulator} SITL "
+                             "vehicles are not given keys; sign with vehicle_sim, or fly "
+                             "autopilots set up for signing as external vehicles", {})
+        try:
+            signing_key = mission.signing.key()
+        except ValueError as exc:
             return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
@@ -204,19 +248,21 @@ def fly(
     station: Station | None = None
     try:
         with contextlib.ExitStack() as stack:
-            sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary))
+            sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary,
+                                                _reporter(recorder, progress), signing_key))
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
             }
             urls = stack.enter_context(radio(mission.link, urls, out_dir))
-            net = Network(urls, sink=recorder.tlog())
+            net = Network(urls, sink=recorder.tlog(), signing_key=signing_key)
             station = Station(
                 station_config(mission, clock, speed, duration),
                 graph,
                 laws,
                 net,
-                make_profile(mission.autopilot, speed, _reporter(recorder, progress)),
+                make_profile(mission.autopilot, speed, _reporter(recorder, progress),
+                             mission.rate_hz),
                 recorder,
                 progress,
             )

@@ -48,12 +48,13 @@ from gcs.fleet_mapping import FleetAttitudeTargets, FleetHoverThrust, attitude_t
 from gcs.formation import FormationGraph
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
-from gcs.record import AgentSample, RunRecorder
+from gcs.record import AgentSample, RunRecorder, SampleTable
 from gcs.timing import (
     DeadlineMonitor,
     SafetyLimits,
     TickSchedule,
     VehicleClock,
+    aligned_start,
     lower_priority,
     raise_priority,
 )
@@ -87,6 +88,7 @@ class StationConfig:
     rotor_drag: str = "none"  # none | estimate (gcs/drag.py)
     neighbour_acceleration: str = "commanded"  # commanded | measured
     end_action: str = "land"  # land | hold
+    drag_compensation: float = 0.0  # c, 1/s: linear drag per unit mass fed forward (r + c v)
     origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(47.397742, 8.545594, 488.0))
     discovery_timeout: float = 10.0
     lockstep_timeout: float = 5.0  # wall s to wait for a grant's acknowledgement
@@ -286,6 +288,11 @@ class Station:
     def mission_time(self, sysid: int, m: Measurement) -> float:
         return m.time - self.t0.get(sysid, m.time)
 
+    def _mission_times(self, fm: FleetMeasurement) -> np.ndarray:
+        """`mission_time` of every row (0 for a vehicle without t0 yet)."""
+        t0 = np.array([self.t0.get(s, math.nan) for s in self.order])
+        return np.where(np.isnan(t0), 0.0, fm.time - t0)
+
     def _fleet_measurement(self, meas: Mapping[int, Measurement]) -> FleetMeasurement:
         """meas as arrays in graph order (a measurement of `measure` already is)."""
         if isinstance(meas, FleetMeasurement) and meas.agents == self.order:
@@ -294,20 +301,24 @@ class Station:
         return FleetMeasurement.from_measurements(
             self.order, meas, [math.nan if i is None else -i.zacc for i in imus])
 
-    def compute(self, meas: Mapping[int, Measurement]) -> dict[int, AgentSample]:
+    def compute(self, meas: Mapping[int, Measurement]) -> SampleTable:
         """All agents' commands for one tick: the laws level by level from the leader, then the
         mapping, for the whole fleet at once (gcs.fleet, gcs.fleet_mapping)."""
         fm = self._fleet_measurement(meas)
-        leader = self.order[0]
-        t = self.mission_time(leader, fm[leader])  # followers' laws (23) need no time
+        # each row's sample time on the mission clock: the leader's is its reference time,
+        # and a follower's law (23) moves its neighbours' states to its own sample time
+        times = self._mission_times(fm)
         measured = None
         if self.cfg.neighbour_acceleration == "measured":
             measured = self._fleet_derivatives.value  # None until the first estimate
-        # each row's sample time on the mission clock: a follower's law (23) moves its
-        # neighbours' states to its own sample time (see FormationFleet.command)
-        times = np.array([self.mission_time(s, fm[s]) for s in self.order])
-        cmd = self.fleet.command(t, fm.state, measured, times)
+        cmd = self.fleet.command(float(times[0]), fm.state, measured, times)
         r, r_dot = cmd.r, cmd.r_dot
+        c = self.cfg.drag_compensation
+        if c:
+            # The vehicles lose c v to drag (m v' = F - k v, c = k / m): ask for that much more,
+            # so that r (the law's acceleration, also the neighbours' feed-forward) is what they
+            # get; d/dt (c v) = c v' ~ c r.
+            r, r_dot = r + c * fm.state.velocity, r_dot + c * cmd.r
         if self.drag:  # the thrust vector carries the rotor drag too
             r, r_dot = r.copy(), r_dot.copy()
             for k, sysid in enumerate(self.order):
@@ -323,23 +334,10 @@ class Station:
         self.targets = AgentRows(self.order, targets.target)
         s = fm.state
         # the law's error is the paper's (35)/(36), with the measured neighbour yaw
-        reference = s.position - cmd.error
-        euler = np.column_stack([fm.roll, fm.pitch, s.yaw])
-        euler_d = np.column_stack([targets.roll, targets.pitch, targets.yaw])
-        thrust = targets.thrust.tolist()
-        return {
-            sysid: AgentSample(
-                position=s.position[k],
-                velocity=s.velocity[k],
-                euler=euler[k],
-                euler_d=euler_d[k],
-                reference=reference[k],
-                error=cmd.error[k],
-                r=cmd.r[k],
-                thrust=thrust[k],
-            )
-            for k, sysid in enumerate(self.order)
-        }
+        return SampleTable.of(self.order, s.position, s.velocity,
+                              np.column_stack([fm.roll, fm.pitch, s.yaw]),
+                              np.column_stack([targets.roll, targets.pitch, targets.yaw]),
+                              s.position - cmd.error, cmd.error, cmd.r, targets.thrust)
 
     def _hover(self) -> np.ndarray:
         """Every row's normalised hover thrust: the in-flight estimate or the parameter."""
@@ -400,7 +398,7 @@ class Station:
 
     # -- the flight -----------------------------------------------------------------------
 
-    def run(self) -> dict[int, AgentSample]:
+    def run(self) -> Mapping[int, AgentSample]:
         """Fly the mission; raises StationStop on failsafe/loss, KeyboardInterrupt passes."""
         sysids = list(self.net.links)
         lockstep = self.cfg.clock == "lockstep"
@@ -465,7 +463,8 @@ class Station:
         self.end(lockstep)
         return samples
 
-    def fly(self, meas: dict[int, Measurement], lockstep: bool) -> dict[int, AgentSample]:
+    def fly(self, meas: Mapping[int, Measurement], lockstep: bool
+            ) -> Mapping[int, AgentSample]:
         """The formation flight: one tick per period until ``duration``.
 
         Lockstep: tick k computes from the telemetry at k dt, sends, and grants (k + 1) dt.
@@ -474,12 +473,18 @@ class Station:
         starts a period or more late skips the deadlines it overran (missed ticks)."""
         steps = round(self.cfg.duration * self.cfg.rate_hz)
         wall0 = time.monotonic()
-        schedule = TickSchedule(self.dt / self.cfg.speed, wall0)
+        period = self.dt / self.cfg.speed
         mon = self.monitor
         self._used_ms = {s: self._position_ms(s) for s in self.net.links}
+        start = wall0
         if not lockstep:
             raise_priority()
-        samples: dict[int, AgentSample] = {}
+            # ticks phased just after the leader's samples arrive (timing.aligned_start)
+            lead = self.order[0]
+            arrival = self.clocks[lead].station_time(self._used_ms[lead] * 1e-3)
+            start = aligned_start(arrival, period, wall0)
+        schedule = TickSchedule(period, start)
+        samples: Mapping[int, AgentSample] = {}
         while True:
             late = math.nan
             if schedule.k > 0:
