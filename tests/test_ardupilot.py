@@ -43,11 +43,13 @@ def ardupilot_mission(tmp_path: Path, **changes: object) -> Path:
         # a load average of 8 on two cores); its vehicle pauses with it, so the flight is
         # judged by its errors here, and the age bound only catches a vehicle that went away.
         safety={"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0},
-        # ArduPilot-sized bounds (README, Real autopilots: measured followers 10-14 mm RMS and
-        # 30-35 mm max, leader 45-47 mm RMS and 60-65 mm max with k_p 2, k_d 3), judged by the
-        # station itself: a violation ends the run out_of_tolerance.
+        # ArduPilot-sized bounds (README, Real autopilots: measured followers 13-15 mm RMS and
+        # 29-35 mm max, leader 47 mm RMS and 64-65 mm max with k_p 2, k_d 3; one run of six on
+        # the loaded machine reached 28 mm RMS, 51 mm max; uncompensated drag alone would leave
+        # about 40 mm RMS), judged by the station itself: a violation ends the run
+        # out_of_tolerance.
         expect={"leader": {"rms_mm": 70.0, "max_mm": 100.0},
-                "formation": {"rms_mm": 25.0, "max_mm": 80.0}, "min_separation_m": 1.0},
+                "formation": {"rms_mm": 32.0, "max_mm": 80.0}, "min_separation_m": 1.0},
         **changes,
     )  # fmt: skip
 
@@ -156,10 +158,10 @@ def test_three_arducopters_fly_the_paper_formation(sitl_run: tuple[Path, dict]) 
         print(aid, a["role"], "rms mm", a["rms_error_mm"], "max mm", a["max_error_mm"])
     followers = [a for a in agents.values() if a["role"] == "follower"]
     leader = next(a for a in agents.values() if a["role"] == "leader")
-    # Measured on a loaded two-core machine (README, Real autopilots): followers 10-13 mm RMS,
-    # 30-35 mm max; the leader 45 mm RMS, 60-65 mm max. Stalls of the loaded machine add
+    # Measured on a loaded two-core machine (README, Real autopilots): followers 13-15 mm RMS,
+    # 29-35 mm max; the leader 47 mm RMS, 64-65 mm max. Stalls of the loaded machine add
     # short spikes, so the tight bounds are on the RMS.
-    assert max(a["rms_error_mm"] for a in followers) < 25.0
+    assert max(a["rms_error_mm"] for a in followers) < 32.0
     assert leader["rms_error_mm"] < 70.0
     assert max(a["max_error_mm"] for a in agents.values()) < 300.0
     texts = [e["text"] for e in summary["events"]]
