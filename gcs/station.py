@@ -245,7 +245,7 @@ class Station:
         self.grant_ms = t_ms
         for _sysid, link in self.net.links.items():
             link.latest.pop("SYSTEM_TIME", None)
-            link.mav.system_time_send(LOCKSTEP_EPOCH_US + 1000 * t_ms, t_ms)
+            link.send_system_time(LOCKSTEP_EPOCH_US + 1000 * t_ms, t_ms)
 
         def acked() -> bool:
             for link in self.net.links.values():
