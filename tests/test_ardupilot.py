@@ -186,7 +186,7 @@ def test_a_windowed_vehicle_clock_follows_a_clock_that_falls_behind() -> None:
     times 1.5: under 0.2 s)."""
     from gcs.timing import VehicleClock
 
-    fixed, windowed = VehicleClock(1.5), VehicleClock(1.5, window=2.0)
+    fixed, windowed = VehicleClock(1.5, window=None), VehicleClock(1.5, window=2.0)
     for k in range(5001):
         arrival = 0.02 * k / 1.5 / 0.97 + 0.005  # station s; vehicle time 0.02 k
         for clock in (fixed, windowed):
