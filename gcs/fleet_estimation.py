@@ -27,7 +27,7 @@ from gcs.fleet import FleetState
 from gcs.fleet_frames import rotate_zyx
 
 _POSITION = attrgetter("time_boot_ms", "x", "y", "z", "vx", "vy", "vz")
-_ATTITUDE = attrgetter("roll", "pitch", "yaw", "pitchspeed", "yawspeed")
+_ATTITUDE = attrgetter("roll", "pitch", "yaw", "pitchspeed", "yawspeed", "time_boot_ms")
 _IMU = attrgetter("xacc", "yacc", "zacc")
 _NO_IMU = (math.nan, math.nan, math.nan)
 
@@ -108,9 +108,9 @@ class FleetPlacement:
 
     def from_arrays(self, lp: np.ndarray, att: np.ndarray, f_frd: np.ndarray
                     ) -> FleetMeasurement:
-        """lp (N, 7): time_boot_ms, x, y, z, vx, vy, vz (ms, m, m/s; NED); att (N, 5): roll,
-        pitch, yaw, pitchspeed, yawspeed (rad, rad/s; NED/FRD); f_frd (N, 3): HIGHRES_IMU
-        xacc, yacc, zacc (m/s^2, FRD), NaN rows without one."""
+        """lp (N, 7): time_boot_ms, x, y, z, vx, vy, vz (ms, m, m/s; NED); att (N, 6): roll,
+        pitch, yaw, pitchspeed, yawspeed, time_boot_ms (rad, rad/s, ms; NED/FRD); f_frd (N, 3):
+        HIGHRES_IMU xacc, yacc, zacc (m/s^2, FRD), NaN rows without one."""
         position = lp[:, [2, 1, 3]] * np.array([1.0, 1.0, -1.0])  # NED -> ENU
         for k in self.own_origin:
             position[k] = self.placements[k].position_enu(lp[k, 1:4])
@@ -118,10 +118,14 @@ class FleetPlacement:
         phi, theta, psi = att[:, 0], att[:, 1], att[:, 2]
         q, r = att[:, 3], att[:, 4]
         psi_dot_ned = (q * np.sin(phi) + r * np.cos(phi)) / np.cos(theta)
+        # ATTITUDE may be sampled at another time than the position (PX4 streams them at
+        # different rates): the yaw, which C(t) = R(psi) c turns into metres, is moved to the
+        # position's time with its own rate (as `Placement.measure`); equal stamps: no change.
+        psi_at_position = psi + psi_dot_ned * ((lp[:, 0] - att[:, 5]) * 1e-3)
         # measured, not differentiated: the specific force in NED plus gravity, then ENU
         a_ned = rotate_zyx(phi, theta, psi, f_frd)
         a_ned[:, 2] += G
-        state = FleetState(position=position, velocity=velocity, yaw=np.pi / 2.0 - psi,
+        state = FleetState(position=position, velocity=velocity, yaw=np.pi / 2.0 - psi_at_position,
                            yaw_rate=-psi_dot_ned,
                            acceleration=a_ned[:, [1, 0, 2]] * np.array([1.0, 1.0, -1.0]))
         return FleetMeasurement(self.agents, lp[:, 0] * 1e-3, state, phi.copy(), -theta,
