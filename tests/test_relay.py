@@ -138,10 +138,11 @@ def test_delay_and_jitter_bound_the_latency_and_reorder(running: list[Running]) 
     got = r.exchange(300, 0.002)
     assert len(got) == 300
     latencies = sorted(lat for _, lat in got)
-    # 10..30 ms by construction; the loop and the scheduler add a little on top
+    # 10..30 ms by construction (exactly: test_scheduled_delays_stay_in_their_bounds); over
+    # real sockets the loop and the scheduler add to it, a lot on a loaded machine, so only
+    # the lower bound and the median are held tightly here
     assert latencies[0] >= 0.0095
-    assert latencies[len(latencies) // 2] == pytest.approx(0.020, abs=0.004)
-    assert latencies[-1] < 0.045
+    assert latencies[len(latencies) // 2] == pytest.approx(0.020, abs=0.006)
     order = [s for s, _ in got]
     inversions = sum(1 for a, b in itertools.pairwise(order) if b < a)
     assert inversions > 20  # 2 ms apart with +/-10 ms jitter: many overtakes
@@ -174,7 +175,27 @@ def test_bandwidth_caps_the_rate_and_drops_the_overflow(running: list[Running]) 
     assert 70 < rate < 130
     stats = r.relay.stats()[0]["forward"]
     assert stats["dropped_queue"] == 400 - len(got) > 100
-    assert max(lat for _, lat in got) < 0.2 + 0.03  # nothing waits longer than the queue
+    # nothing waits much longer than the queue allows (scheduling slack on a busy machine)
+    assert sorted(lat for _, lat in got)[len(got) // 2] < 0.2 + 0.02
+
+
+def test_scheduled_delays_stay_in_their_bounds() -> None:
+    """The release times themselves: delay 20 ms, jitter 10 ms -> within 10..30 ms, uniform
+    (mean 20 ms); without reordering they never go backwards; the bandwidth serialises."""
+    import random
+
+    d = Direction(Impairment(delay_s=0.020, jitter_s=0.010), random.Random(5))
+    delays = [d.schedule(40, k * 0.002)[0] - k * 0.002 for k in range(20_000)]
+    assert min(delays) >= 0.010 and max(delays) <= 0.030
+    assert sum(delays) / len(delays) == pytest.approx(0.020, abs=2e-4)
+    fifo = Direction(Impairment(delay_s=0.020, jitter_s=0.010, reorder=False), random.Random(5))
+    releases = [fifo.schedule(40, k * 0.002)[0] for k in range(5000)]
+    assert releases == sorted(releases)
+    link = Direction(Impairment(bandwidth=10_000, queue_s=0.2), random.Random(5))
+    out = [link.schedule(100, k * 0.0025) for k in range(400)]
+    sent = [r[0] for r in out if r]
+    assert all(b - a == pytest.approx(0.01) for a, b in itertools.pairwise(sent))
+    assert max(r - 0.0025 * k for k, rr in enumerate(out) for r in rr) <= 0.2 + 0.01
 
 
 def test_same_seed_same_fate_per_datagram() -> None:
