@@ -362,7 +362,7 @@ class Station:
                 airborne = fm.state.position[:, 2] > 0.2
                 self._fleet_hover.update(dt, self.fleet_targets.thrust,
                                          fm.specific_force_up, airborne)
-        for k, sysid in enumerate(self.order):
+        for k, sysid in enumerate(self.order if self.drag else ()):
             drag = self.drag.get(sysid)
             imu = self.net.links[sysid].latest.get("HIGHRES_IMU")
             if drag is not None and imu is not None and dt[k] > 0.0:
