@@ -54,6 +54,7 @@ from gcs.timing import (
     SafetyLimits,
     TickSchedule,
     VehicleClock,
+    aligned_start,
     lower_priority,
     raise_priority,
 )
@@ -165,7 +166,9 @@ class Station:
         self.armed_once = False
         self.last_t = 0.0  # mission time of the latest tick, s
         self.monitor = DeadlineMonitor(config.rate_hz, config.speed, config.limits())
-        self.clocks = {sysid: VehicleClock(config.speed) for sysid in network.links}
+        self.clocks = {
+            sysid: VehicleClock(config.speed, profile.clock_window) for sysid in network.links
+        }
         self.last_frame: dict[int, float] = {}  # station monotonic s of the latest valid frame
         self._freshest: dict[int, dict[str, mavlink.MAVLink_message]] = {
             sysid: {} for sysid in network.links}
@@ -242,7 +245,7 @@ class Station:
         self.grant_ms = t_ms
         for _sysid, link in self.net.links.items():
             link.latest.pop("SYSTEM_TIME", None)
-            link.mav.system_time_send(LOCKSTEP_EPOCH_US + 1000 * t_ms, t_ms)
+            link.send_system_time(LOCKSTEP_EPOCH_US + 1000 * t_ms, t_ms)
 
         def acked() -> bool:
             for link in self.net.links.values():
@@ -470,11 +473,17 @@ class Station:
         starts a period or more late skips the deadlines it overran (missed ticks)."""
         steps = round(self.cfg.duration * self.cfg.rate_hz)
         wall0 = time.monotonic()
-        schedule = TickSchedule(self.dt / self.cfg.speed, wall0)
+        period = self.dt / self.cfg.speed
         mon = self.monitor
         self._used_ms = {s: self._position_ms(s) for s in self.net.links}
+        start = wall0
         if not lockstep:
             raise_priority()
+            # ticks phased just after the leader's samples arrive (timing.aligned_start)
+            lead = self.order[0]
+            arrival = self.clocks[lead].station_time(self._used_ms[lead] * 1e-3)
+            start = aligned_start(arrival, period, wall0)
+        schedule = TickSchedule(period, start)
         samples: Mapping[int, AgentSample] = {}
         while True:
             late = math.nan

@@ -26,6 +26,9 @@ LATE_FRACTION = 0.25
 """A tick is late when it starts more than this fraction of a period after its deadline
 (scheduler wake-up jitter of a fraction of a millisecond is not lateness)."""
 
+DRIFT_WINDOW_S = 2.0
+"""Station seconds over which a vehicle's fastest sample fixes its clock offset."""
+
 MISSED_WINDOW_S = 2.0
 """Station seconds over which the fraction of missed ticks is judged ("sustained")."""
 
@@ -114,30 +117,50 @@ class VehicleClock:
 
     The station time at which the vehicle's clock read 0 is estimated as
     ``b = min over samples (arrival - time_boot / speed)``: the sample that travelled fastest
-    bounds it best (a minimum-delay filter, as NTP uses; the vehicles of one host share the
-    station's monotonic clock, so there is no drift to track). The *telemetry age* of a sample
+    bounds it best (a minimum-delay filter, as NTP uses). The minimum is taken over the last
+    ``DRIFT_WINDOW_S`` station seconds, not over all samples: a vehicle's clock may run off
+    the station's (PX4 SITL under load ran at 0.988 of the wall clock, 1.2 %, which an
+    all-time minimum would turn into an age growing by 12 ms every second); the window keeps
+    that bias under rate error x window (24 ms at 1.2 %). The *telemetry age* of a sample
     is then how far the vehicle's clock has moved on since the sample was taken, in vehicle
     seconds: ``speed * (now - b) - time_boot``. It counts the time the sample waited in
     buffers and in the station plus the link latency beyond the fastest one seen; a sample
     used the moment it arrives over an uncongested link is ~0 s old.
     """
 
-    def __init__(self, speed: float = 1.0) -> None:
+    def __init__(self, speed: float = 1.0, window: float | None = DRIFT_WINDOW_S) -> None:
         self.speed = speed
+        self.window = window
+        """Station s over which the fastest sample fixes the offset (None: all samples)."""
+        self._window: deque[tuple[float, float]] = deque()  # (arrival, zero) candidates
         self.zero: float | None = None
         """Station monotonic s at vehicle time 0 (None before the first sample)."""
 
     def observe(self, vehicle_time: float, arrival: float) -> None:
         """A sample stamped ``vehicle_time`` (s) arrived at station time ``arrival`` (s)."""
         zero = arrival - vehicle_time / self.speed
-        if self.zero is None or zero < self.zero:
-            self.zero = zero
+        if self.window is None:
+            if self.zero is None or zero < self.zero:
+                self.zero = zero
+            return
+        window = self._window
+        # sliding-window minimum: candidates in arrival order with increasing zero
+        while window and window[-1][1] >= zero:
+            window.pop()
+        window.append((arrival, zero))
+        while window[0][0] < arrival - self.window:
+            window.popleft()
+        self.zero = window[0][1]
 
     def age(self, vehicle_time: float, now: float) -> float:
         """Age at station time ``now`` of the sample stamped ``vehicle_time``, vehicle s."""
         if self.zero is None:
             return math.inf
         return self.speed * (now - self.zero) - vehicle_time
+
+    def station_time(self, vehicle_time: float) -> float:
+        """When a sample stamped ``vehicle_time`` (s) arrives at best, station monotonic s."""
+        return (self.zero or 0.0) + vehicle_time / self.speed
 
     def vehicle_time(self, station_time: float) -> float:
         """The vehicle's clock (s) at station monotonic time ``station_time``."""
@@ -265,3 +288,23 @@ def lower_priority() -> None:
     with contextlib.suppress(AttributeError, OSError):
         os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
+
+
+ALIGN_MARGIN_S = 0.002
+"""How long after a sample's fastest possible arrival a tick is placed, station s (above the
+arrival jitter of a real-time-priority loop, p99 about 2 ms on a loaded 2-core machine)."""
+
+
+def aligned_start(sample_arrival: float, period: float, now: float,
+                  margin: float = ALIGN_MARGIN_S) -> float:
+    """The start of a tick schedule whose ticks fall ``margin`` s after the sample stream's
+    arrivals (``sample_arrival``: when one sample of the stream arrives at best, station s),
+    placed so that tick 1 is the first such instant after ``now`` (tick 0 is run at once).
+
+    The phase matters as much as the rate: a 50 Hz station beside a 50 Hz stream otherwise
+    flies on samples of a fixed but arbitrary age between 0 and 20 ms, a delay in the loop
+    that lockstep does not have. Telemetry at another rate (PX4: 30 Hz) cannot be aligned
+    with every tick; its samples are then simply used at whatever age they have."""
+    base = sample_arrival + margin
+    n = math.ceil((now - base) / period)
+    return base + (n - 1) * period

@@ -39,6 +39,7 @@ import contextlib
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.codec import encoder
+from vehicle_sim.attitude import setpoint_time
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import (
@@ -49,19 +50,14 @@ from vehicle_sim.clock import (
     prepare_realtime,
 )
 from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS
-from vehicle_sim.link import COMPONENT_ID, VehicleLink
+from vehicle_sim.link import COMPONENT_ID, GcsOutput, VehicleLink
+from vehicle_sim.messages import BUILDERS
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
 from vehicle_sim.parameters import ParamTable, default_specs
 from vehicle_sim.params import VehicleParams
-from vehicle_sim.telemetry import (
-    BUILDERS,
-    HOT_FIRST,
-    HOT_LAST,
-    STREAM_IDS,
-    Snapshot,
-    StreamSchedule,
-)
+from vehicle_sim.snapshot import Snapshot
+from vehicle_sim.telemetry import HOT_FIRST, HOT_LAST, STREAM_IDS, StreamSchedule
 
 M = mavlink
 SYSTEM_TIME = M.MAVLINK_MSG_ID_SYSTEM_TIME
@@ -81,6 +77,10 @@ RECV_BYTES = 4096
 MAX_POLL_ROUNDS = 32
 """Datagrams read from one socket before the loop runs the clock again (bounds the latency a
 flood of input can add)."""
+
+
+DEFAULT_GCS_PORT = 14550
+"""Where PX4 SITL's GCS link sends (QGroundControl listens there)."""
 
 
 class UsageError(Exception):
@@ -107,6 +107,16 @@ class SimConfig:
     quiet: bool = False
     signing_key: bytes | None = None
     """MAVLink 2 signing secret (32 bytes), or None for unsigned operation."""
+    gcs_port: int | None = None
+    """Ground-control output: every vehicle also sends to host:gcs_port (PX4 SITL's GCS link);
+    0 turns it off. None (the default): ``DEFAULT_GCS_PORT`` in real time, as PX4 SITL (which
+    always runs in real time), off in lockstep, where the fleet runs many times faster than a
+    watcher could follow and the second copy of every datagram costs (about 17 % more
+    simulator CPU at 100 vehicles; no measurable share in real time)."""
+    gcs_listen_base: int = 0
+    """Port vehicle i's ground-control socket binds, base + i (PX4 uses 18570 + i); 0 (the
+    default) lets the system pick free ones, so that simulators side by side never collide
+    (a ground-control station answers to wherever the datagrams come from)."""
 
 
 class Simulation:
@@ -136,6 +146,9 @@ class Simulation:
             LockstepClock(self.steps, n) if self.lockstep
             else RealtimeClock(self.steps, config.speed))
         self.links: list[VehicleLink] = []
+        gcs_port = config.gcs_port
+        self.gcs_port = (0 if self.lockstep else DEFAULT_GCS_PORT) if gcs_port is None else gcs_port
+        """The ground-control output's port, 0 when off."""
         self._sysids = sysids
         self._selector = selectors.DefaultSelector()
         self._stop = False
@@ -148,20 +161,25 @@ class Simulation:
         self._restarted = False
 
     # -- setup -------------------------------------------------------------------------------
+    def _bind(self, host: str, port: int) -> socket.socket:
+        """A non-blocking UDP socket bound to host:port; a port in use raises UsageError
+        naming host:port (after closing everything opened so far)."""
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind((host, port))
+        except OSError as e:
+            sock.close()
+            self.close()
+            what = "address already in use" if e.errno == errno.EADDRINUSE else e.strerror
+            raise UsageError(f"cannot bind UDP {host}:{port}: {what}") from None
+        sock.setblocking(False)
+        return sock
+
     def open(self) -> None:
-        """Bind every vehicle's socket; a port in use raises UsageError naming host:port."""
+        """Bind every vehicle's socket(s); a port in use raises UsageError naming host:port."""
         host = self.config.host
         for i in range(self.n):
-            port = self.config.listen_base + i
-            sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-            try:
-                sock.bind((host, port))
-            except OSError as e:
-                sock.close()
-                self.close()
-                what = "address already in use" if e.errno == errno.EADDRINUSE else e.strerror
-                raise UsageError(f"cannot bind UDP {host}:{port}: {what}") from None
-            sock.setblocking(False)
+            sock = self._bind(host, self.config.listen_base + i)
             target = (host, self.config.target_base + i)
             params = ParamTable(default_specs(self.effects.base, self._sysids[i]))
             link = VehicleLink(i, self._sysids[i], sock, target, params, self._autopilot_for,
@@ -174,6 +192,11 @@ class Simulation:
                 link.enable_signing(self.config.signing_key, start)
             self.links.append(link)
             self._selector.register(sock, selectors.EVENT_READ, link)
+            if self.gcs_port:
+                base = self.config.gcs_listen_base
+                gcs_sock = self._bind(host, base + i if base else 0)
+                link.gcs = GcsOutput(link, gcs_sock, (host, self.gcs_port))
+                self._selector.register(gcs_sock, selectors.EVENT_READ, link.gcs)
         self._selector.register(self._wake_r, selectors.EVENT_READ, None)
         self._wake_r.setblocking(False)
         self._wake_w.setblocking(False)
@@ -193,12 +216,15 @@ class Simulation:
     def _autopilot_for(self, link: VehicleLink) -> Autopilot:
         i = link.index
         return Autopilot(link.params, link.statustext,
-                         lambda landing: self.physics.capture_hold(i, landing))
+                         lambda landing: self.physics.capture_hold(i, landing),
+                         lambda height: self.physics.capture_takeoff(i, height))
 
     def close(self) -> None:
         for link in self.links:
-            self._selector.unregister(link.sock)
-            link.sock.close()
+            for sock in (link.sock, link.gcs.sock if link.gcs is not None else None):
+                if sock is not None:
+                    self._selector.unregister(sock)
+                    sock.close()
         self.links = []
 
     def install_signal_handlers(self) -> None:
@@ -224,8 +250,9 @@ class Simulation:
         return bool(self.physics.fleet.landed[i])
 
     def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
-                        thrust: float) -> None:
-        self.physics.setpoints.update(i, self.now(), q, rates, thrust)
+                        thrust: float, time_boot_ms: int) -> bool:
+        t, stamped = setpoint_time(time_boot_ms, self.k, self.steps.rate_hz)
+        return self.physics.setpoints.update(i, t, q, rates, thrust, stamped)
 
     def grant(self, i: int, t_ms: int, unix_us: int) -> None:
         assert isinstance(self.clock, LockstepClock)
@@ -473,8 +500,15 @@ class Simulation:
                 self._poll(0.0)
             else:
                 # Sleep until the next step where something is sent or timed, or until a
-                # datagram arrives; the steps in between then run as one batch.
-                self._poll(max(0.0, clock.wall_until(self._next_event())))
+                # datagram arrives; the steps in between then run as one batch. A datagram is
+                # handled at the step its arrival falls in (the physics first catches up to
+                # it), not at the last step run, up to an event period earlier: the physics
+                # flies the old setpoint until the new one has arrived.
+                if self._selector.select(max(0.0, clock.wall_until(self._next_event()))):
+                    due = clock.due_step()
+                    if self.k < due:
+                        self._advance(min(due, self.k + MAX_STEPS_PER_PASS))
+                self._poll(0.0)
 
     def _run_lockstep(self) -> None:
         clock = self.clock
