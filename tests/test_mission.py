@@ -192,6 +192,12 @@ MALFORMED: list[tuple[str, Any, str, str]] = [
      lambda d: d.update(vehicles=[*d["vehicles"][:2], {"id": 3, "connection": "tcp:h:5760"}],
                         clock={"mode": "lockstep"}),
      "clock.mode", "vehicles [3] are external"),
+    ("safe action unknown", setter("safety", {"safe_action": "panic"}), "safety.safe_action",
+     "must be 'hold' or 'land'"),
+    ("missed tick fraction above 1", setter("safety", {"max_missed_tick_fraction": 2}),
+     "safety.max_missed_tick_fraction", "must be <= 1"),
+    ("telemetry age bound zero", setter("safety", {"max_telemetry_age_s": 0}),
+     "safety.max_telemetry_age_s", "must be > 0"),
 ]  # fmt: skip
 
 

@@ -212,3 +212,23 @@ def test_measured_derivatives_take_the_spacing() -> None:
                        1.0 / 30.0)
     np.testing.assert_allclose(nb.acceleration, [3.0, 0.0, -1.0], rtol=1e-6)
     assert nb.yaw_acceleration == pytest.approx(0.5, rel=1e-6)
+
+
+def test_progress_line_says_when_the_station_falls_behind() -> None:
+    import io
+
+    from gcs.runner import ProgressLine
+    from gcs.station import Progress
+
+    out = io.StringIO()
+    line = ProgressLine(100.0, out)
+    line(Progress(0.0, 0.0, 0.01, "fly", 0, 0, 0.003, 0.06))
+    line(Progress(1.0, 1.0, 0.01, "fly", 0, 0, 0.003, 0.06))  # on time: no line until 10 s
+    line(Progress(2.0, 2.0, 0.01, "fly", 12, 3, 0.084, 0.06))  # behind: a line at once
+    line(Progress(2.5, 2.5, 0.01, "fly", 14, 3, 0.090, 0.06))  # at most one a second
+    line(Progress(10.0, 10.0, 0.01, "fly", 14, 3, 0.003, 0.06))  # caught up
+    lines = out.getvalue().splitlines()
+    assert len(lines) == 3, lines
+    assert "behind" not in lines[0]
+    assert lines[1].endswith("behind: 12 late ticks, 3 missed, telemetry 84 ms old")
+    assert lines[2].endswith("behind: 2 late ticks, telemetry 3 ms old")
