@@ -68,7 +68,7 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
     _sigterm_as_interrupt()
     result = fly(
         mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
-        getattr(args, "ardupilot", None),
+        px4=getattr(args, "px4", None), ardupilot=getattr(args, "ardupilot", None),
     )  # fmt: skip
     if result.status == "refused":
         return _fail(f"{args.mission}: {result.reason}")
@@ -188,6 +188,9 @@ def _run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, help="realtime speed-up factor of the vehicles")
     p.add_argument("--duration", type=float, help="override the flight duration, s")
     p.add_argument("--quiet", action="store_true", help="no progress, no summary table")
+    p.add_argument("--px4", metavar="PATH",
+                   help="PX4 SITL folder (bin/px4, etc/) for vehicle.simulator px4 "
+                   "(default: $PX4_SITL, then the mission's vehicle.px4)")
     p.add_argument("--no-figures", action="store_true",
                    help="skip the figures (draw them later with formation plot RUN_DIR)")
     p.add_argument("--connect-timeout", type=float, default=10.0,

@@ -50,4 +50,17 @@ rate_hz: 50
 duration: 120.0
 clock: {mode: realtime, speed: 1}
 vehicle: {simulator: ardupilot}
+# ArduPilot's 50 Hz streams run on its own scheduler, out of phase with the station's ticks: a
+# sample is up to a period old before it leaves (ages measured: median 21 ms, max 53 ms).
+safety: {max_telemetry_age_s: 0.1}
 end_action: land
+
+# Not measured here: these are external ArduCopter SITL vehicles (their own attitude loops,
+# airframe and estimator), not vehicle_sim, so a lockstep measurement would not say what they
+# do. The bounds are the formation's geometry instead, over the second period (60-120 s): the
+# leader within 0.5 m of m(t), each follower within 0.5 m of its slot (a quarter of the 2 m
+# spacing), and no two vehicles closer than 1 m (2 m apart in formation).
+expect:
+  leader: {max_mm: 500.0}
+  formation: {max_mm: 500.0}
+  min_separation_m: 1.0

@@ -9,6 +9,7 @@ import contextlib
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -17,7 +18,6 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.mission import load_mission
@@ -59,23 +59,20 @@ def external_mission(tmp_path: Path, urls: dict[int, str], duration: float) -> P
     return path
 
 
-def set_position_rate(url: str, sysid: int, rate_hz: float) -> None:
-    """MAV_CMD_SET_MESSAGE_INTERVAL for LOCAL_POSITION_NED, from a short-lived link on the
-    station's port (closed before the station opens it)."""
-    conn = mavutil.mavlink_connection(url, source_system=250, dialect="common")
-    try:
-        assert conn.wait_heartbeat(timeout=30), f"no heartbeat on {url}"
-        for _ in range(5):
-            conn.mav.command_long_send(sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
-                                       mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
-                                       1e6 / rate_hz, 0, 0, 0, 0, 0)
-            ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=1.0)
-            if ack is not None and ack.command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-                assert ack.result == mavlink.MAV_RESULT_ACCEPTED
-                return
-        raise AssertionError(f"SET_MESSAGE_INTERVAL not acknowledged on {url}")
-    finally:
-        conn.close()
+def set_position_rate(sim: SimProcess, rate_hz: float) -> None:
+    """MAV_CMD_SET_MESSAGE_INTERVAL for LOCAL_POSITION_NED to every vehicle of ``sim``, sent
+    straight to the vehicles' listening ports (their answers go to the station, which ignores
+    them): the rate changes under a station that asked for its own rate at start-up."""
+    args = list(sim.process.args)  # type: ignore[arg-type]
+    listen = int(args[args.index("--listen-base") + 1])
+    codec = mavlink.MAVLink(None, srcSystem=250, srcComponent=190)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        for k, sysid in enumerate(sim.urls):
+            msg = codec.command_long_encode(sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                                            1e6 / rate_hz, 0, 0, 0, 0, 0)
+            for _ in range(3):  # idempotent; loopback UDP does not lose them, but be sure
+                sock.sendto(msg.pack(codec), ("127.0.0.1", listen + k))
 
 
 def gcs_command(mission: Path, out: Path) -> list[str]:
@@ -86,15 +83,35 @@ def gcs_command(mission: Path, out: Path) -> list[str]:
 ENV = {**os.environ, "MAVLINK20": "1"}
 
 
+def wait_rows(proc: subprocess.Popen[str], out: Path, rows: int) -> None:
+    """Until the station's log.csv has ``rows`` rows (it is flying)."""
+    deadline = time.monotonic() + 90
+    log = out / "log.csv"
+    while time.monotonic() < deadline and proc.poll() is None:
+        if log.exists() and len(log.read_text().splitlines()) > rows:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"the station did not fly: {proc.communicate()}")
+
+
 def test_station_keeps_its_rate_on_30_hz_telemetry_and_converges(tmp_path: Path) -> None:
+    """PX4's LOCAL_POSITION_NED comes at 30 Hz unless asked otherwise: after 1 s of flight the
+    vehicles are switched to 30 Hz. The station keeps ticking at 50 Hz and the formation
+    converges."""
     duration = 20.0
-    with simulators([[1, 2, 3]]) as (urls, _):
-        for sysid, url in urls.items():
-            set_position_rate(url, sysid, 30.0)
+    with simulators([[1, 2, 3]]) as (urls, sims):
         out = tmp_path / "run"
-        proc = subprocess.run(gcs_command(external_mission(tmp_path, urls, duration), out),
-                              capture_output=True, text=True, timeout=180, cwd=ROOT, env=ENV)
-    assert proc.returncode == 0, proc.stderr
+        proc = subprocess.Popen(gcs_command(external_mission(tmp_path, urls, duration), out),
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                cwd=ROOT, env=ENV)
+        try:
+            wait_rows(proc, out, 50)
+            set_position_rate(sims[0], 30.0)
+            _, stderr = proc.communicate(timeout=180)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == 0, stderr
     summary = json.loads((out / "summary.json").read_text())
     timing = summary["timing"]
     print(json.dumps(timing, indent=1))
@@ -104,7 +121,8 @@ def test_station_keeps_its_rate_on_30_hz_telemetry_and_converges(tmp_path: Path)
     assert timing["missed_ticks"] <= 0.01 * timing["ticks"]
     log = load_log(out)
     rows_per_s = (len(log["t"]) - 1) / duration
-    samples_per_s = len(np.unique(log["t"])) / duration
+    late = log["t"] >= 5.0
+    samples_per_s = len(np.unique(log["t"][late])) / (duration - 5.0)
     print("rows/s", rows_per_s, "distinct leader samples/s", samples_per_s)
     assert 49.0 <= rows_per_s <= 51.0
     # ... while the positions really came at 30 Hz (17 physics steps of 2 ms: 29.4 Hz)
@@ -118,12 +136,13 @@ def test_station_keeps_its_rate_on_30_hz_telemetry_and_converges(tmp_path: Path)
     assert set(timing["max_telemetry_age_ms_per_vehicle"]) == {"1", "2", "3"}
     age = log["telemetry_age_ms"][1:]
     assert np.isfinite(age).all() and np.nanmax(age) < 1000 * timing["max_telemetry_age_s"]
-    # the formation converges as at 50 Hz: every error under 5 cm from 10 s on
+    # the formation converges: every error under 5 cm from 10 s on (the followers settle at
+    # a few cm: their attitude and IMU samples come 14 ms behind the positions)
     for i, agent in summary["per_agent"].items():
         print(i, agent["convergence_time_5cm_s"], agent["final_error_mm"])
         assert agent["convergence_time_5cm_s"] is not None
         assert agent["convergence_time_5cm_s"] <= 10.0
-        assert agent["final_error_mm"] < 20.0
+        assert agent["final_error_mm"] < 50.0
 
 
 def test_a_vehicle_whose_telemetry_stops_degrades_the_flight(tmp_path: Path) -> None:
@@ -137,13 +156,7 @@ def test_a_vehicle_whose_telemetry_stops_degrades_the_flight(tmp_path: Path) -> 
                                 stderr=subprocess.PIPE, text=True, cwd=ROOT, env=ENV)
         victim = sims[1].process
         try:
-            deadline = time.monotonic() + 90
-            while time.monotonic() < deadline and proc.poll() is None:
-                log = out / "log.csv"
-                if log.exists() and len(log.read_text().splitlines()) > 150:  # 3 s flown
-                    break
-                time.sleep(0.1)
-            assert proc.poll() is None, proc.communicate()
+            wait_rows(proc, out, 150)  # 3 s flown
             stopped_at = time.monotonic()
             victim.send_signal(signal.SIGSTOP)
             stdout, stderr = proc.communicate(timeout=60)
