@@ -35,8 +35,6 @@ class AutopilotProfile(ABC):
     stream_before_engage: ClassVar[bool]
     #: how the vehicle maps its local NED to latitude/longitude (`gcs.estimation.Placement`)
     local_projection: ClassVar[str] = "tangent"
-    #: station s over which a vehicle's clock offset is re-estimated (`gcs.timing.VehicleClock`);
-    #: None when the vehicle's clock keeps pace with the station's host
     #: station s over which a vehicle's clock offset is estimated (gcs.timing.VehicleClock)
     clock_window: ClassVar[float | None] = DRIFT_WINDOW_S
 
