@@ -12,8 +12,8 @@ subprocess with its own simulator process, so start-up is included where it says
   else from the tlog: the p99 of the intervals between the setpoint bursts, and the age of each
   LOCAL_POSITION_NED at arrival relative to the freshest one of the run); setpoints per second
   reaching each vehicle (from the tlog: SET_ATTITUDE_TARGET frames per vehicle per flown
-  second, the slowest vehicle and the median); worst formation error over the evaluation span
-  beside the same flight in lockstep.
+  second, the slowest vehicle and the median); worst formation error over the last quarter of
+  the flight (settled; 15-20 s of the default 20 s) beside the same flight in lockstep.
 - ``station codec``: decode/encode messages per second of the station's codec vs pymavlink,
   from ``gcs.bench_codec`` where it exists.
 
@@ -44,6 +44,8 @@ ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
 LOCKSTEP_SWARMS = (25, 100)
 REALTIME_SWARMS = (25, 50, 100, 200)
+SETTLED_FRACTION = 0.75
+"""The formation error is compared over the last quarter of each flight (settled)."""
 
 
 def grid_mission(n: int, duration: float, clock: str) -> dict[str, Any]:
@@ -68,6 +70,10 @@ def grid_mission(n: int, duration: float, clock: str) -> dict[str, Any]:
         "rate_hz": 50,
         "duration": duration,
         "clock": {"mode": clock},
+        # Bounds so wide they never fail: the block is here for its measurement of the
+        # settled formation error (the last quarter of the flight), the same in both clocks.
+        "expect": {"from_s": SETTLED_FRACTION * duration, "leader": {"max_mm": 1e6},
+                   "formation": {"max_mm": 1e6}},
     }
 
 
@@ -88,10 +94,11 @@ def formation_run(mission: Path, out: Path, *extra: str) -> tuple[float, dict[st
 
 
 def worst_formation_mm(summary: dict[str, Any]) -> float:
-    """Largest follower max_error_mm over the evaluation window."""
-    values = [a["max_error_mm"] for a in summary.get("per_agent", {}).values()
-              if a.get("role") == "follower" and a.get("max_error_mm") is not None]
-    return max(values) if values else math.nan
+    """Largest follower |e| over the settled span (the grid missions' expect block), mm."""
+    for e in summary.get("expectations", []):
+        if e["expectation"] == "formation.max_mm" and e["measured"] is not None:
+            return float(e["measured"])
+    return math.nan
 
 
 SET_ATTITUDE_TARGET_ID, LOCAL_POSITION_NED_ID = 82, 32
@@ -238,7 +245,8 @@ def print_table(report: dict[str, Any]) -> None:
     rt = report.get("realtime", [])
     if rt:
         print("\n| real time | tick p99 ms | compute p99 ms | telemetry age p99 ms | "
-              "setpoints/s per vehicle (min / median) | formation max mm | lockstep mm | status |")
+              "setpoints/s per vehicle (min / median) | formation max mm (settled) | lockstep mm | "
+              "status |")
         print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
         for r in rt:
             print(f"| {r['what']} | {_fmt(r['tick_p99_ms'], '.1f')} | "
