@@ -11,9 +11,10 @@ subprocess with its own simulator process, so start-up is included where it says
   tick p99 and telemetry age p99 (from summary.json's ``timing`` when the station records it,
   else from the tlog: the p99 of the intervals between the setpoint bursts, and the age of each
   LOCAL_POSITION_NED at arrival relative to the freshest one of the run); setpoints per second
-  reaching each vehicle (from the tlog: SET_ATTITUDE_TARGET frames per vehicle per flown
-  second, the slowest vehicle and the median); worst formation error over the last quarter of
-  the flight (settled; 15-20 s of the default 20 s) beside the same flight in lockstep.
+  reaching each vehicle (from the tlog: SET_ATTITUDE_TARGET frames per second of each
+  vehicle's stream, the slowest vehicle and the median); worst formation error over the last
+  quarter of the flight (settled; 15-20 s of the default 20 s) beside the same flight in
+  lockstep.
 - ``station codec``: decode/encode messages per second of the station's codec vs pymavlink,
   from ``gcs.bench_codec`` where it exists.
 
@@ -123,7 +124,7 @@ def tlog_frames(path: Path) -> Iterator[tuple[float, int, int, bytes]]:
         k = f + 10 + length + 2 + (13 if incompat & 1 else 0)
 
 
-def tlog_figures(run_dir: Path, flown_s: float) -> dict[str, float]:
+def tlog_figures(run_dir: Path) -> dict[str, float]:
     """From the tlog: setpoint bursts' interval p99 (ms), telemetry age p99 relative to the
     freshest sample of each vehicle (ms), SET_ATTITUDE_TARGET per second per vehicle (min,
     median)."""
@@ -138,7 +139,9 @@ def tlog_figures(run_dir: Path, flown_s: float) -> dict[str, float]:
     intervals = np.diff(setpoints[first]) if first is not None else np.array([])
     ages = [np.array(v) - min(v) for v in lag.values()]
     age = np.concatenate(ages) if ages else np.array([])
-    rates = [len(v) / flown_s for v in setpoints.values()] if flown_s > 0 else []
+    # Each vehicle's rate over its own stream, first to last setpoint (arming included).
+    rates = [(len(v) - 1) / (v[-1] - v[0])
+             for v in setpoints.values() if len(v) > 1 and v[-1] > v[0]]  # fmt: skip
     return {
         "tick_p99_ms": 1e3 * float(np.percentile(intervals, 99)) if intervals.size else math.nan,
         "age_p99_ms": 1e3 * float(np.percentile(age, 99)) if age.size else math.nan,
@@ -154,7 +157,7 @@ def _p99(timing: dict[str, Any], key: str) -> float | None:
 
 def realtime_figures(run_dir: Path, summary: dict[str, Any]) -> dict[str, float]:
     """Tick and age p99 from summary.json's timing if recorded, else the tlog's estimates."""
-    figures = tlog_figures(run_dir, float(summary.get("duration_s") or 0.0))
+    figures = tlog_figures(run_dir)
     timing = summary.get("timing") or {}
     tick, age = _p99(timing, "tick_lateness_ms"), _p99(timing, "telemetry_age_ms")
     if tick is not None:
@@ -280,6 +283,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sizes", default=",".join(map(str, REALTIME_SWARMS)),
                    help="vehicle counts of the real-time rows (default 25,50,100,200)")
     p.add_argument("--json", default="bench.json", help="where to write the JSON (bench.json)")
+    p.add_argument("--keep", metavar="DIR", default=None,
+                   help="keep every run folder under DIR (default: a temporary folder, removed)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -298,7 +303,8 @@ def run(args: argparse.Namespace) -> int:
     report: dict[str, Any] = {"repeat": args.repeat, "cpus": os.cpu_count(),
                               "load_average": os.getloadavg()[0], "started_unix": time.time()}
     with tempfile.TemporaryDirectory(prefix="formation-bench-") as tmp:
-        work = Path(tmp)
+        work = Path(args.keep) if args.keep else Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
         if "lockstep" in parts:
             report["lockstep"] = bench_lockstep(work, args.repeat, args.swarm_duration)
         if "realtime" in parts:

@@ -76,7 +76,8 @@ def test_tlog_reader_agrees_with_pymavlink(tmp_path: Path) -> None:
     while (msg := log.recv_match()) is not None:
         theirs.append((msg.get_srcSystem(), msg.get_msgId()))
     assert ours == theirs and len(ours) == 200
-    figures = tlog_figures(tmp_path, 2.0)
-    assert figures["setpoints_per_s_min"] == figures["setpoints_per_s_median"] == 50.0
+    figures = tlog_figures(tmp_path)
+    assert figures["setpoints_per_s_min"] == pytest.approx(50.0)
+    assert figures["setpoints_per_s_median"] == pytest.approx(50.0)
     assert figures["tick_p99_ms"] == pytest.approx(20.0, abs=1e-3)
     assert figures["age_p99_ms"] == pytest.approx(2.0, abs=1e-3)
