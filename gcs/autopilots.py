@@ -16,6 +16,7 @@ from typing import ClassVar
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.link import LinkError, Network
+from gcs.timing import DRIFT_WINDOW_S
 
 MODE_FLAG = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
@@ -34,6 +35,8 @@ class AutopilotProfile(ABC):
     stream_before_engage: ClassVar[bool]
     #: how the vehicle maps its local NED to latitude/longitude (`gcs.estimation.Placement`)
     local_projection: ClassVar[str] = "tangent"
+    #: station s over which a vehicle's clock offset is estimated (gcs.timing.VehicleClock)
+    clock_window: ClassVar[float | None] = DRIFT_WINDOW_S
 
     def __init__(self) -> None:
         self.speed = 1.0  # vehicle clock speed-up: waits bounded in vehicle s last 1/speed
@@ -90,6 +93,26 @@ class Px4(AutopilotProfile):
     OFFBOARD = 6 << 16
     LAND = (4 << 16) | (6 << 24)
     LOITER = (4 << 16) | (3 << 24)
+    #: what the station's loop reads, at the mission rate: PX4's onboard link streams
+    #: LOCAL_POSITION_NED at 30 Hz by default (and its rate differs per link mode)
+    STREAMS = (
+        mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+        mavlink.MAVLINK_MSG_ID_ATTITUDE,
+        mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
+    )
+
+    rate_hz = 50.0  # the station's loop rate (make_profile sets it)
+
+    def prepare(self, net: Network, sysids: Sequence[int]) -> None:
+        """Ask for the telemetry the station ticks on at ``rate_hz`` (SET_MESSAGE_INTERVAL)."""
+        interval_us = round(1e6 / self.rate_hz)
+        for msg_id in self.STREAMS:
+            net.require_accepted(
+                net.command_long(sysids, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                 [msg_id, interval_us]),
+                f"SET_MESSAGE_INTERVAL {msg_id} {interval_us} us",
+            )
+        super().prepare(net, sysids)
 
     def _set_mode(self, net: Network, sysids: Sequence[int], custom: int, what: str) -> None:
         main, sub = (custom >> 16) & 0xFF, (custom >> 24) & 0xFF
@@ -288,10 +311,12 @@ PROFILES: dict[str, type[AutopilotProfile]] = {"px4": Px4, "ardupilot": ArduPilo
 
 
 def make_profile(
-    name: str, speed: float = 1.0, report: Callable[[str], None] | None = None
+    name: str, speed: float = 1.0, report: Callable[[str], None] | None = None,
+    rate_hz: float = 50.0,
 ) -> AutopilotProfile:
     """The profile called ``name``; ``speed`` is the vehicles' clock speed-up (bounds of waits
-    counted in vehicle time), ``report`` receives progress lines while it waits."""
+    counted in vehicle time), ``report`` receives progress lines while it waits, ``rate_hz``
+    the station's loop rate (the telemetry rate a PX4 is asked for)."""
     try:
         profile = PROFILES[name]()
     except KeyError:
@@ -300,4 +325,6 @@ def make_profile(
         ) from None
     profile.speed = speed
     profile.report = report
+    if isinstance(profile, Px4):
+        profile.rate_hz = rate_hz
     return profile

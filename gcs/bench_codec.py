@@ -53,7 +53,7 @@ def telemetry_datagrams(sysid: int = 1) -> list[bytes]:
     for k in range(TICKS):
         ms = 20 * (k + 1)
         s = math.sin(0.1 * k)
-        msgs: list[M.MAVLink_message] = [
+        msgs: list[mavlink.MAVLink_message] = [
             M.MAVLink_attitude_message(ms, 0.01 * s, -0.02 * s, 1.2 + s, 0.1, -0.1, 0.05),
             M.MAVLink_attitude_quaternion_message(ms, 0.99, 0.01 * s, -0.01, 0.1, 0.1, -0.1,
                                                   0.05, [0.0, 0.0, 0.0, 0.0]),
@@ -190,9 +190,11 @@ def run(runs: int = 5, seconds: float = 0.3) -> list[tuple[str, float, float]]:
         cases.append(("link over UDP: send setpoint", slow.send, fast.send))
         rows = []
         for what, pymav, lean in cases:
-            a = statistics.median(_rate(pymav, seconds) for _ in range(runs))
-            b = statistics.median(_rate(lean, seconds) for _ in range(runs))
-            rows.append((what, a, b))
+            a, b = [], []
+            for _ in range(runs):  # interleaved, so that both see the same load
+                a.append(_rate(pymav, seconds))
+                b.append(_rate(lean, seconds))
+            rows.append((what, statistics.median(a), statistics.median(b)))
     finally:
         slow.close()
         fast.close()

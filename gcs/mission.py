@@ -31,6 +31,7 @@ from gcs.control import Gains
 from gcs.expectations import Expect
 from gcs.formation import FormationGraph
 from gcs.mission_link import LinkConfig
+from gcs.mission_signing import SigningConfig
 from gcs.trajectory import Trajectory, make_trajectory
 
 if TYPE_CHECKING:
@@ -355,11 +356,13 @@ class VehicleParams(_Block):
         description="Local NED origin each spawned vehicle reports: 'shared' (default) the "
         "mission origin; 'distinct' the point under its own start, as separate autopilots have.",
     )
-    simulator: Literal["vehicle_sim", "ardupilot"] = Field(
+    simulator: Literal["vehicle_sim", "ardupilot", "px4"] = Field(
         "vehicle_sim",
         description="What `formation run` spawns: 'vehicle_sim' (default, this project's "
-        "simulated PX4-like vehicles) or 'ardupilot' (one ArduCopter SITL process per vehicle, "
-        "at its start; needs autopilot: ardupilot and clock realtime).",
+        "simulated PX4-like vehicles), 'ardupilot' (one ArduCopter SITL process per vehicle, "
+        "at its start; needs autopilot: ardupilot and clock realtime) or 'px4' (one PX4 SITL "
+        "instance with its SIH model per vehicle, at its start; clock realtime, speed 1; its "
+        "folder from --px4, `px4` or $PX4_SITL).",
     )
     binary: str | None = Field(
         None,
@@ -370,6 +373,20 @@ class VehicleParams(_Block):
         default_factory=dict,
         description="Autopilot parameters the spawned ArduCopter SITL vehicles boot with "
         "(name -> value, e.g. ATC_INPUT_TC: 0.1), after ArduPilot's SITL defaults.",
+    )
+    px4: str | None = Field(
+        None, description="PX4 SITL folder for simulator px4 (relative to the current directory)."
+    )
+    attitude_loop: Literal["paper", "px4"] = Field(
+        "paper",
+        description="vehicle_sim's inner loop: 'paper' (default) the computed torque (26) with "
+        "the attitude gains; 'px4' PX4's attitude P and rate PID as PX4 runs an attitude "
+        "setpoint (roll/pitch rates ignored, yaw rate feed-forward, MC_* parameters).",
+    )
+    drag: Annotated[Number, Field(ge=0)] = Field(
+        0.0,
+        description="vehicle_sim: linear drag, N per m/s of velocity (PX4 SIH's SIH_KDV, 1.0 "
+        "by default there). Default 0 (the paper's model).",
     )
 
 
@@ -449,6 +466,11 @@ class Mission(_Block):
         description="xi_j'' in (23): 'commanded' (default) the neighbour's r_j; 'measured' "
         "from its telemetry.",
     )
+    drag_compensation: Annotated[Number, Field(ge=0)] = Field(
+        0.0,
+        description="c, 1/s: linear drag per unit mass the station feeds forward (asks for "
+        "r + c v). Default 0 (the paper's drag-free model); PX4 SIH has SIH_KDV / SIH_MASS = 1.",
+    )
     end_action: Literal["land", "hold"] = Field(
         "land", description="After `duration`: 'land' (default) or 'hold'."
     )
@@ -468,14 +490,11 @@ class Mission(_Block):
         description="A simulated radio between station and vehicles (loss, delay, jitter, "
         "duplication, bandwidth). Default: a perfect link.",
     )
-    signing: None = Field(None, description="Reserved for MAVLink 2 signing; must be null.")
-
-    @field_validator("signing", mode="before")
-    @classmethod
-    def _signing(cls, value: Any) -> None:
-        if value is not None:
-            raise ValueError("must be null (reserved for MAVLink signing)")
-        return None
+    signing: SigningConfig | None = Field(
+        None,
+        description="MAVLink 2 signing with a key from a file or the environment: the station "
+        "signs everything and accepts only signed frames. Default none.",
+    )
 
     # -- derived ---------------------------------------------------------------------------
     @property

@@ -2,7 +2,10 @@
 
 Vehicle i (0-based) is sysid ``sysid_base + i`` (or the i-th of ``--sysids``), listens on
 host:(listen_base + i) and sends to host:(target_base + i), as PX4 SITL multi-vehicle does.
-Mistakes a user can make end in one line on stderr and exit code 2.
+As PX4 SITL's GCS link, every vehicle also sends to host:14550 (``--gcs-port``, 0 = off; off
+by default in lockstep) from a socket of its own, so QGroundControl or MAVProxy
+(``udpin:<host>:14550``) watch the fleet a station flies, and are answered. Mistakes a user
+can make end in one line on stderr and exit code 2.
 
 Readiness (``--ready-fd FD``): once every socket is bound, the compiled code is loaded and the
 signal handlers are in place, the simulator writes the line ``ready`` to file descriptor FD
@@ -19,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import hashlib
 import math
 import os
 import re
@@ -28,6 +30,7 @@ from collections.abc import Sequence
 
 import yaml
 
+from mavwire.signing import key_from_text
 from vehicle_sim.origins import DEFAULT_HOME
 from vehicle_sim.server import SimConfig, Simulation, UsageError
 
@@ -46,6 +49,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="UDP port vehicle 0 listens on; vehicle i uses base + i")
     parser.add_argument("--target-base", type=int, default=14540,
                         help="UDP port vehicle 0 sends to; vehicle i uses base + i")
+    parser.add_argument("--gcs-port", type=int, default=None, metavar="PORT",
+                        help="every vehicle also sends its MAVLink to host:PORT, for "
+                             "QGroundControl or MAVProxy, and answers it (PX4 SITL's GCS link; "
+                             "default 14550 in real time, off in lockstep; 0 = off)")
+    parser.add_argument("--gcs-listen-base", type=int, default=0, metavar="PORT",
+                        help="port vehicle i's ground-control socket binds, PORT + i (PX4 "
+                             "SITL: 18570); default: any free port")
     parser.add_argument("--spawn", default=None,
                         help="'north,east,down,yaw_deg;...' per vehicle, NED m and deg from home")
     parser.add_argument("--spawn-file", default=None,
@@ -68,6 +78,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "close it (nothing is written if the start fails)")
     parser.add_argument("--signing-key", default=None, metavar="KEY",
                         help="MAVLink 2 signing: 64 hex digits, or a passphrase (its SHA-256)")
+    parser.add_argument("--signing-key-env", default=None, metavar="NAME",
+                        help="MAVLink 2 signing: the key from environment variable NAME")
 
 
 def _floats(text: str, count: int, what: str) -> list[float]:
@@ -131,18 +143,25 @@ def _params(items: Sequence[str]) -> dict[str, float]:
     return out
 
 
-def signing_key(text: str | None) -> bytes | None:
-    """32-byte secret from 64 hex digits, else the SHA-256 of the passphrase (as MAVProxy)."""
+def signing_key(text: str | None, env: str | None = None) -> bytes | None:
+    """32-byte secret from 64 hex digits, else the SHA-256 of the passphrase (as MAVProxy):
+    from --signing-key, or from the environment variable --signing-key-env names (which keeps
+    the key off the command line, where other users of the machine can read it)."""
+    if env is not None:
+        if text is not None:
+            raise UsageError("--signing-key and --signing-key-env: give one of them")
+        text = os.environ.get(env)
+        if text is None:
+            raise UsageError(f"--signing-key-env: the environment has no {env}")
+        option = f"--signing-key-env {env}"
+    else:
+        option = "--signing-key"
     if text is None:
         return None
-    if not text:
-        raise UsageError("--signing-key: expected 64 hex digits or a passphrase, got ''")
-    if len(text) == 64:
-        try:
-            return bytes.fromhex(text)
-        except ValueError:
-            pass
-    return hashlib.sha256(text.encode()).digest()
+    try:
+        return key_from_text(text)
+    except ValueError as exc:
+        raise UsageError(f"{option}: {exc}") from None
 
 
 def config_from_args(args: argparse.Namespace) -> SimConfig:
@@ -164,6 +183,12 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
     for opt, base in (("--listen-base", args.listen_base), ("--target-base", args.target_base)):
         if not base >= 1 or base + args.count - 1 > 65535:
             raise UsageError(f"{opt}: ports {base}..{base + args.count - 1} are not all valid")
+    if args.gcs_port is not None and not 0 <= args.gcs_port <= 65535:
+        raise UsageError(f"--gcs-port: expected a UDP port (0 = off), got {args.gcs_port}")
+    gcs_base = args.gcs_listen_base
+    if gcs_base and (gcs_base < 1 or gcs_base + args.count - 1 > 65535):
+        raise UsageError(f"--gcs-listen-base: ports {gcs_base}..{gcs_base + args.count - 1} "
+                         "are not all valid")
     home = tuple(_floats(args.home, 3, "--home (lat,lon,alt)")) if args.home else DEFAULT_HOME
     if not (-90 <= home[0] <= 90 and -180 <= home[1] <= 180):
         raise UsageError(f"--home: latitude/longitude out of range: {home}")
@@ -176,7 +201,8 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         target_base=args.target_base, spawn=_spawn(args), home=home,  # type: ignore[arg-type]
         distinct_origins=args.distinct_origins, params=_params(args.param),
         physics_rate=args.physics_rate, clock=args.clock, speed=args.speed, quiet=args.quiet,
-        signing_key=signing_key(args.signing_key),
+        signing_key=signing_key(args.signing_key, args.signing_key_env),
+        gcs_port=args.gcs_port, gcs_listen_base=gcs_base,
     )
 
 
