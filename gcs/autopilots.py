@@ -16,6 +16,7 @@ from typing import ClassVar
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.link import LinkError, Network
+from gcs.timing import DRIFT_WINDOW_S
 
 MODE_FLAG = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
@@ -34,6 +35,8 @@ class AutopilotProfile(ABC):
     stream_before_engage: ClassVar[bool]
     #: how the vehicle maps its local NED to latitude/longitude (`gcs.estimation.Placement`)
     local_projection: ClassVar[str] = "tangent"
+    #: station s over which a vehicle's clock offset is estimated (gcs.timing.VehicleClock)
+    clock_window: ClassVar[float | None] = DRIFT_WINDOW_S
 
     def __init__(self) -> None:
         self.speed = 1.0  # vehicle clock speed-up: waits bounded in vehicle s last 1/speed

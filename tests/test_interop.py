@@ -14,9 +14,12 @@ from __future__ import annotations
 import math
 import os
 import queue
+import random
 import re
 import shutil
+import socket
 import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -25,10 +28,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
+import yaml
 from pymavlink.dialects.v20 import common as mavlink
+from scipy.spatial.transform import Rotation
 
-from tests.simproc import HOST, Sim, spawn_vehicles
+from tests.simproc import HOST, LockstepDriver, Sim, spawn_vehicles, wait_message
 from vehicle_sim.autopilot import Autopilot, Mode, custom_mode
 from vehicle_sim.origins import DEFAULT_HOME
 from vehicle_sim.parameters import INT32, ParamTable, default_specs
@@ -181,7 +187,7 @@ def test_mavsdk_sees_the_vehicle_its_telemetry_and_parameters() -> None:
     _mavsdk()
     from mavsdk import Autopilot, Vehicle
     from mavsdk.plugins.param import ParamError, ParamResult
-    from mavsdk.plugins.telemetry import FlightMode, LandedState
+    from mavsdk.plugins.telemetry import BatteryFunction, FixType, FlightMode, LandedState
 
     with spawn_vehicles(count=1) as sim, mavsdk_client(sim) as c:
         assert c.system.get_system_id() == 1
@@ -203,6 +209,20 @@ def test_mavsdk_sees_the_vehicle_its_telemetry_and_parameters() -> None:
         assert abs(position.relative_altitude_m) < 0.01
         home = c.telemetry.home()
         assert (home.latitude_deg, home.longitude_deg) == pytest.approx((lat, lon), abs=1e-6)
+        # GPS_RAW_INT: a 3D fix at the vehicle's position; BATTERY_STATUS: a full 4S pack.
+        gps = wait_until(lambda: (g := c.telemetry.gps_info()).fix_type == FixType.FIX_3D and g,
+                         3.0, "a GPS_RAW_INT with a 3D fix")
+        assert gps.num_satellites == 10
+        raw = c.telemetry.raw_gps()
+        assert (raw.latitude_deg, raw.longitude_deg) == pytest.approx((lat, lon), abs=1e-6)
+        assert raw.absolute_altitude_m == pytest.approx(alt, abs=0.01)
+        assert raw.hdop == pytest.approx(0.8, abs=1e-6)  # float32
+        assert raw.horizontal_uncertainty_m == pytest.approx(0.4, abs=1e-6)
+        battery = wait_until(
+            lambda: (b := c.telemetry.battery()).battery_function == BatteryFunction.ALL and b,
+            5.0, "a BATTERY_STATUS")  # 0.5 Hz
+        assert battery.voltage_v == pytest.approx(16.2) and battery.remaining_percent == 100
+        assert math.isnan(battery.temperature_degc) and math.isnan(battery.current_battery_a)
         origin = c.telemetry.get_gps_global_origin()  # MAV_CMD_REQUEST_MESSAGE 49
         assert origin.altitude_m == pytest.approx(alt, abs=0.01)
         euler = c.telemetry.attitude_euler()
@@ -228,20 +248,6 @@ def test_mavsdk_sees_the_vehicle_its_telemetry_and_parameters() -> None:
         assert set(ints) == {s.name for s in SPECS if s.kind == INT32}
         assert set(floats) == {s.name for s in SPECS if s.kind != INT32}
         assert ints["COM_OBL_RC_ACT"] == 4 and floats["COM_OF_LOSS_T"] == pytest.approx(2.5)
-
-
-def _land_or_xfail(c: Client) -> None:
-    """action.land (MAV_CMD_NAV_LAND); an expected failure while the vehicle's command
-    dispatch does not yet pass navigation commands to Autopilot.command."""
-    from mavsdk.plugins.action import ActionError, ActionResult
-
-    try:
-        c.action.land()
-    except ActionError as e:
-        if e.result == ActionResult.UNSUPPORTED:
-            pytest.xfail("the vehicle answers MAV_CMD_NAV_LAND with UNSUPPORTED: its link does "
-                         "not hand navigation commands to Autopilot.command")
-        raise
 
 
 def _wait_landed_and_disarmed(c: Client, timeout: float) -> None:
@@ -290,15 +296,12 @@ def test_mavsdk_flies_offboard_then_holds_and_lands() -> None:
         assert c.telemetry.armed() and c.telemetry.in_air()
         wait_until(lambda: abs(c.telemetry.velocity_ned().down_m_s) < 0.3, 4.0, "climb stopped")
 
-        _land_or_xfail(c)
+        c.action.land()  # MAV_CMD_NAV_LAND, position params NaN
         wait_until(lambda: c.telemetry.flight_mode() == FlightMode.LAND, 2.0, "LAND")
         wait_until(lambda: c.telemetry.landed_state() == LandedState.LANDING, 2.0, "LANDING")
         _wait_landed_and_disarmed(c, 15.0)
 
 
-@pytest.mark.xfail(strict=True, reason="a rate-masked step in the attitude setpoint is "
-                   "differenced into rate and acceleration spikes that the loop flies (peaks "
-                   "of 16 to 160 deg for a 10 deg step)")
 def test_mavsdk_attitude_step_is_approached_without_overshoot() -> None:
     """A 10 deg roll step (FRD, right) with the vertical share of thrust kept: the vehicle
     rolls toward it without overshoot and accelerates east. MAVSDK masks the body rates
@@ -326,7 +329,6 @@ def test_mavsdk_attitude_step_is_approached_without_overshoot() -> None:
 
 def test_mavsdk_takes_off_to_the_takeoff_altitude_and_lands() -> None:
     _mavsdk()
-    from mavsdk.plugins.action import ActionError, ActionResult
     from mavsdk.plugins.telemetry import FlightMode
 
     with spawn_vehicles(count=1) as sim, mavsdk_client(sim) as c:
@@ -336,18 +338,258 @@ def test_mavsdk_takes_off_to_the_takeoff_altitude_and_lands() -> None:
         assert c.action.get_takeoff_altitude() == pytest.approx(2.0)
         c.param.set_param_float("MPC_LAND_SPEED", 1.5)
         c.action.arm()
-        try:
-            c.action.takeoff()  # MAV_CMD_NAV_TAKEOFF, every param NaN
-        except ActionError as e:
-            if e.result == ActionResult.UNSUPPORTED:
-                pytest.xfail("the vehicle answers MAV_CMD_NAV_TAKEOFF with UNSUPPORTED: no "
-                             "climb callback wired to its autopilot, or no command dispatch")
-            raise
+        c.action.takeoff()  # MAV_CMD_NAV_TAKEOFF, every param NaN
         wait_until(lambda: c.telemetry.flight_mode() == FlightMode.TAKEOFF, 2.0, "TAKEOFF")
         wait_until(lambda: abs(c.telemetry.position().relative_altitude_m - 2.0) < 0.1, 8.0,
                    "at 2.0 m")
-        _land_or_xfail(c)
+        c.action.land()  # MAV_CMD_NAV_LAND, position params NaN
         _wait_landed_and_disarmed(c, 10.0)
+
+
+# -- a hand-written pymavlink client ----------------------------------------------------------
+
+G = 9.81
+
+
+def q_frd(roll_deg: float, pitch_deg: float, yaw_deg: float = 0.0) -> list[float]:
+    """(w, x, y, z) of ZYX Euler angles in deg, body FRD -> NED."""
+    r = Rotation.from_euler("ZYX", [yaw_deg, pitch_deg, roll_deg], degrees=True)
+    return [float(v) for v in r.as_quat(scalar_first=True)]
+
+
+class RatelessClient:
+    """What most scripts do: SET_ATTITUDE_TARGET with the rate bits set (type_mask 7) at about
+    50 Hz from a sleep loop, reading telemetry in between. ``stamps``: time_boot_ms 0, the
+    client's own clock (ms since it started, plus an offset), or that clock with the loop's
+    period jittered by +-8 ms."""
+
+    def __init__(self, conn: Any, stamps: str, seed: int = 1) -> None:
+        self.conn = conn
+        self.stamps = stamps
+        self.t0 = time.monotonic()
+        self.rng = random.Random(seed)
+        self.log: list[Any] = []
+
+    def stream(self, q: list[float], thrust: float, duration: float) -> list[Any]:
+        """Stream ``q``/``thrust`` for ``duration`` wall s; the telemetry read meanwhile."""
+        got: list[Any] = []
+        end = time.monotonic() + duration
+        while time.monotonic() < end:
+            ms = 0 if self.stamps == "zero" else int((time.monotonic() - self.t0) * 1e3) + 4321
+            self.conn.mav.set_attitude_target_send(ms, 1, 1, 7, q, 0, 0, 0, thrust)
+            while (msg := self.conn.recv_match(blocking=False)) is not None:
+                got.append(msg)
+            jitter = self.rng.uniform(-0.008, 0.008) if self.stamps == "jittered" else 0.0
+            time.sleep(0.02 + jitter)
+        self.log += got
+        return got
+
+    def command(self, command: int, *params: float) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.conn.mav.command_long_send(1, 1, command, 0, *p)
+
+
+def _kind(msgs: list[Any], kind: str) -> list[Any]:
+    return [m for m in msgs if m.get_type() == kind]
+
+
+def _slope(msgs: list[Any], field: str) -> float:
+    """Least-squares d(field)/dt of LOCAL_POSITION_NED messages over their own time stamps."""
+    t = np.array([m.time_boot_ms * 1e-3 for m in msgs])
+    v = np.array([getattr(m, field) for m in msgs])
+    return float(np.polyfit(t, v, 1)[0])
+
+
+@pytest.mark.parametrize("stamps", ["zero", "own", "jittered"])
+def test_a_rateless_client_holds_level_and_a_nose_down_setpoint_accelerates_forward(
+        stamps: str) -> None:
+    """Real time, the fleet of `formation sim --count 3`, vehicle 1 flown by the client: level
+    at hover thrust holds position (drift under 5 cm in 3 s), then 5 deg nose-down (yaw 0, the
+    vertical share of thrust kept) accelerates north at about g tan 5 deg = 0.86 m/s^2,
+    pitching no further than 5.5 deg, never backwards."""
+    with spawn_vehicles(count=3) as sim:
+        conn = sim.connect(0)
+        wait_message(conn, "HEARTBEAT", 5.0)
+        client = RatelessClient(conn, stamps)
+        hover = 0.5  # MPC_THR_HOVER
+        client.stream(q_frd(0, 0), 0.0, 0.3)
+        client.command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0)
+        client.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        client.stream(q_frd(0, 0), hover + 0.1, 1.5)
+        client.stream(q_frd(0, 0), hover - 0.1, 1.0)
+        level = _kind(client.stream(q_frd(0, 0), hover, 3.0), "LOCAL_POSITION_NED")
+        assert len(level) > 100 and level[0].z < -0.5, "not airborne"
+        assert custom_mode(6, 0) == _kind(client.log, "HEARTBEAT")[-1].custom_mode
+        drift = math.hypot(level[-1].x - level[0].x, level[-1].y - level[0].y)
+        assert drift < 0.05, f"drift {drift * 100:.1f} cm in 3 s"
+
+        tilt = 5.0
+        got = client.stream(q_frd(0, -tilt), hover / math.cos(math.radians(tilt)), 4.0)
+        attitude = _kind(got, "ATTITUDE")
+        peak = max(-math.degrees(m.pitch) for m in attitude)
+        assert peak < tilt * 1.1, f"pitch peaked at {peak:.2f} deg"
+        lp = _kind(got, "LOCAL_POSITION_NED")
+        assert min(m.vx for m in lp) > -0.05, "moved backwards"
+        late = [m for m in lp if m.time_boot_ms >= lp[-1].time_boot_ms - 1000]
+        expected = G * math.tan(math.radians(tilt))
+        a_north, a_east = _slope(late, "vx"), _slope(late, "vy")
+        # kp 2, kd 3 without feed-forward: pitch is 4.5 deg after 3 s, 4.8 after 4.
+        assert 0.8 * expected < a_north < 1.05 * expected, a_north
+        assert abs(a_east) < 0.05 * expected, a_east
+
+
+@pytest.mark.parametrize("stamped", [False, True])
+def test_a_rateless_step_in_lockstep_settles_without_overshoot(stamped: bool) -> None:
+    """Lockstep (the test is the clock master): a 10 deg roll step streamed at 50 Hz with the
+    rate bits set, time_boot_ms 0 or the vehicle's time, rises monotonically to 10 deg
+    (overshoot under 10 %: none at all) and settles there."""
+    with spawn_vehicles(count=1, clock="lockstep") as sim:
+        conn = sim.connect(0)
+        wait_message(conn, "HEARTBEAT", 5.0)
+        driver = LockstepDriver([conn])
+        driver.grant(0)
+
+        def fly(q: list[float], thrust: float, ms: int) -> list[Any]:
+            got: list[Any] = []
+            end = driver.t_ms + ms
+            while driver.t_ms < end:
+                stamp = driver.t_ms if stamped else 0
+                conn.mav.set_attitude_target_send(stamp, 1, 1, 7, q, 0, 0, 0, thrust)
+                got += driver.grant(driver.t_ms + 20)[0]
+            return got
+
+        fly(q_frd(0, 0), 0.0, 200)
+        conn.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+        conn.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        fly(q_frd(0, 0), 0.6, 1500)
+        fly(q_frd(0, 0), 0.4, 1000)
+        roll = 10.0
+        got = fly(q_frd(roll, 0), 0.5 / math.cos(math.radians(roll)), 6000)
+        rolls = np.degrees([m.roll for m in _kind(got, "ATTITUDE")])
+        assert len(rolls) == 300
+        assert rolls.max() < roll * 1.1, rolls.max()
+        assert (np.diff(rolls) > -1e-3).all(), "not monotonic"
+        assert abs(rolls[-1] - roll) < 0.1  # kp 2, kd 3: 0.05 deg off after 6 s
+
+
+# -- the ground-control output ------------------------------------------------------------------
+
+ROOT = Path(__file__).resolve().parents[1]
+GCS_COMPID = 191
+"""The listener's component id: not the station's 190, so that the answers to each tell apart
+(both outputs carry everything a vehicle sends)."""
+
+
+class GcsListener:
+    """A ground-control station on its own UDP port (QGroundControl's 14550 in real use):
+    collects every vehicle's messages and remembers where each sysid's datagrams come from,
+    to answer it there."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind((HOST, 0))
+        self.sock.settimeout(0.05)
+        self.port: int = self.sock.getsockname()[1]
+        self.codec = M.MAVLink(None, 255, GCS_COMPID)
+        self.msgs: list[Any] = []
+        self.source: dict[int, tuple[str, int]] = {}
+
+    def pump(self, duration: float) -> None:
+        end = time.monotonic() + duration
+        while time.monotonic() < end:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except TimeoutError:
+                continue
+            for msg in self.codec.parse_buffer(data) or []:
+                self.msgs.append(msg)
+                self.source[msg.get_srcSystem()] = addr
+
+    def send(self, sysid: int, msg: Any) -> None:
+        self.sock.sendto(msg.pack(self.codec), self.source[sysid])
+        self.codec.seq = (self.codec.seq + 1) % 256
+
+    def of(self, sysid: int, kind: str) -> list[Any]:
+        return [m for m in self.msgs if m.get_srcSystem() == sysid and m.get_type() == kind]
+
+
+def _flying(gcs: GcsListener, sysid: int) -> bool:
+    """Seen armed in OFFBOARD."""
+    return any(b.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and b.custom_mode == custom_mode(6, 0)
+               for b in gcs.of(sysid, "HEARTBEAT"))
+
+
+def test_a_gcs_port_watches_every_vehicle_the_station_flies_and_is_answered(
+        tmp_path: Path) -> None:
+    """Three vehicles with --gcs-port at a listener's port; the station (`formation gcs`) flies
+    them from their own ports. The listener sees every vehicle's heartbeat (armed, OFFBOARD)
+    and telemetry at their rates, and its own requests are answered on its port."""
+    gcs = GcsListener()
+    try:
+        with spawn_vehicles(count=3, extra_args=["--gcs-port", str(gcs.port)]) as sim:
+            data = yaml.safe_load((ROOT / "missions" / "px4_sitl.yaml").read_text())
+            for v, port in zip(data["vehicles"], sim.target_ports, strict=True):
+                v["connection"] = f"udpin:{HOST}:{port}"
+            mission = tmp_path / "watched.yaml"
+            mission.write_text(yaml.safe_dump(data))
+            station = subprocess.Popen(
+                [sys.executable, "-m", "gcs.cli", "gcs", str(mission), "--out",
+                 str(tmp_path / "run"), "--quiet", "--duration", "4"],
+                cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                env={**os.environ, "MAVLINK20": "1"})
+            try:
+                asked = False
+                deadline = time.monotonic() + 60.0
+                while station.poll() is None and time.monotonic() < deadline:
+                    gcs.pump(0.5)
+                    if not asked and all(_flying(gcs, sysid) for sysid in (1, 2, 3)):
+                        asked = True
+                        for sysid in (1, 2, 3):  # the watcher's own request, on its port
+                            gcs.send(sysid, M.MAVLink_command_long_message(
+                                sysid, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0))
+                gcs.pump(0.5)
+            finally:
+                _, err = station.communicate(timeout=60)
+        assert station.returncode == 0, err
+    finally:
+        gcs.sock.close()
+    for sysid in (1, 2, 3):
+        beats = gcs.of(sysid, "HEARTBEAT")
+        assert len(beats) >= 5, (sysid, len(beats))
+        assert _flying(gcs, sysid), f"vehicle {sysid}: never seen armed in OFFBOARD"
+        lp = gcs.of(sysid, "LOCAL_POSITION_NED")
+        assert len(lp) > 40 * 4, (sysid, len(lp))  # 50 Hz over more than the 4 s flight
+        assert min(m.z for m in lp) < -1.0  # it took off
+        for kind in ("ATTITUDE", "GLOBAL_POSITION_INT", "SYS_STATUS", "GPS_RAW_INT"):
+            assert gcs.of(sysid, kind), (sysid, kind)
+        acks = [a for a in gcs.of(sysid, "COMMAND_ACK")
+                if a.command == M.MAV_CMD_REQUEST_MESSAGE and a.target_component == GCS_COMPID]
+        assert [a.result for a in acks] == [M.MAV_RESULT_ACCEPTED], (sysid, acks)
+        assert gcs.of(sysid, "AUTOPILOT_VERSION")
+
+
+def test_in_lockstep_only_the_station_grants_time() -> None:
+    """A ground-control station is sysid 255 too and may send SYSTEM_TIME: on the GCS port it
+    is no grant; the station's, on its own port, is (and its acknowledgement reaches both)."""
+    gcs = GcsListener()
+    try:
+        with spawn_vehicles(count=1, clock="lockstep",
+                            extra_args=["--gcs-port", str(gcs.port)]) as sim:
+            conn = sim.connect(0)
+            wait_message(conn, "HEARTBEAT", 3.0)  # the station's port knows the vehicle
+            gcs.pump(1.5)  # a discovery heartbeat (every wall second before the first grant)
+            assert gcs.of(1, "HEARTBEAT")
+            gcs.send(1, M.MAVLink_system_time_message(0, 500))
+            gcs.pump(1.0)
+            assert not [m for m in gcs.of(1, "SYSTEM_TIME") if m.time_boot_ms == 500]
+            driver = LockstepDriver([conn])
+            got = driver.grant(100)[0]
+            assert not [m for m in got if m.get_type() == "SYSTEM_TIME" and m.time_boot_ms == 500]
+            gcs.pump(0.5)
+            assert [m.time_boot_ms for m in gcs.of(1, "SYSTEM_TIME")] == [100]
+    finally:
+        gcs.sock.close()
 
 
 # -- MAVProxy -------------------------------------------------------------------------------
@@ -426,10 +668,18 @@ class Console:
         self._reader.join(timeout=2)
 
 
-def test_mavproxy_fetches_parameters_and_changes_mode_and_arming(tmp_path: Path) -> None:
-    exe = shutil.which("mavproxy.py")
+def _mavproxy() -> str:
+    """mavproxy.py on PATH or beside this interpreter (a virtual environment used without
+    activating it), or skip."""
+    beside = Path(sys.executable).parent / "mavproxy.py"
+    exe = shutil.which("mavproxy.py") or (str(beside) if beside.exists() else None)
     if exe is None:
-        pytest.skip("mavproxy.py is not installed")
+        pytest.skip("mavproxy.py is not installed (the test extra has it)")
+    return exe
+
+
+def test_mavproxy_fetches_parameters_and_changes_mode_and_arming(tmp_path: Path) -> None:
+    exe = _mavproxy()
     with spawn_vehicles(count=1) as sim:
         # MAVProxy first asks for the parameters over MAVFTP; the vehicle has no MAVFTP, and
         # MAVProxy spends about 11 s on retries before falling back to PARAM_REQUEST_LIST.

@@ -33,7 +33,7 @@ from vehicle_sim.dynamics import Fleet, body_rates_from_euler_rates, quaternion_
 from vehicle_sim.hold import HoldController
 from vehicle_sim.params import VehicleParams
 from vehicle_sim.px4_attitude import PX4_YAW_WEIGHT, Px4Attitude
-from vehicle_sim.telemetry import CommandState
+from vehicle_sim.snapshot import CommandState
 
 HOLD_RATE_HZ = 50.0
 """Rate of the vehicle's own position controller, Hz (as PX4's mc_pos_control long ran)."""
@@ -118,6 +118,12 @@ class BatchPhysics:
         yaw = float(self.fleet.euler()[i, 2])
         self.hold.capture(i, self.fleet.position[i].copy(), yaw, landing)
         self._hold_fresh = False
+
+    def capture_takeoff(self, i: int, height: float) -> None:
+        """Climb ``height`` m straight up from vehicle ``i``'s present position and hold there
+        (AUTO.TAKEOFF), at its present heading."""
+        self.capture_hold(i, False)
+        self.hold.target[i, 2] -= height
 
     def _update_hold(self, k: int) -> np.ndarray:
         """Run the hold controller when due (every ``HOLD_RATE_HZ``, or right after a
