@@ -526,8 +526,14 @@ def test_a_gcs_port_watches_every_vehicle_the_station_flies_and_is_answered(
     and telemetry at their rates, and its own requests are answered on its port."""
     gcs = GcsListener()
     try:
-        with spawn_vehicles(count=3, extra_args=["--gcs-port", str(gcs.port)]) as sim:
-            data = yaml.safe_load((ROOT / "missions" / "px4_sitl.yaml").read_text())
+        data = yaml.safe_load((ROOT / "missions" / "px4_sitl.yaml").read_text())
+        # Where the mission starts them: ENU x, y, yaw from east -> NED north = y, east = x,
+        # yaw from north = 90 deg - yaw.
+        spawn = ";".join(
+            f"{v['start']['y']},{v['start']['x']},0,{90.0 - v['start'].get('yaw_deg', 90.0)}"
+            for v in data["vehicles"])
+        with spawn_vehicles(count=3, extra_args=["--gcs-port", str(gcs.port),
+                                                 "--spawn", spawn]) as sim:
             for v, port in zip(data["vehicles"], sim.target_ports, strict=True):
                 v["connection"] = f"udpin:{HOST}:{port}"
             mission = tmp_path / "watched.yaml"
