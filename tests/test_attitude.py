@@ -4,14 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from vehicle_sim.attitude import (
-    AttitudeSetpoints,
-    ComputedTorque,
-    RatePid,
-    euler_from_wxyz,
-    setpoint_time,
-    wrap_angle,
-)
+from vehicle_sim.attitude import ComputedTorque, RatePid, wrap_angle
 from vehicle_sim.dynamics import (
     PHYSICS_RATE_HZ,
     Fleet,
@@ -20,6 +13,7 @@ from vehicle_sim.dynamics import (
     quaternion_from_euler,
 )
 from vehicle_sim.params import VehicleParams
+from vehicle_sim.setpoints import AttitudeSetpoints, euler_from_wxyz, setpoint_time
 
 DT = 1.0 / PHYSICS_RATE_HZ
 SETPOINT_PERIOD = 0.02  # 50 Hz

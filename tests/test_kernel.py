@@ -88,7 +88,7 @@ def test_telemetry_conversions_equal_scipy() -> None:
     from scipy.spatial.transform import Rotation
 
     from vehicle_sim.dynamics import body_rates_from_euler_rates
-    from vehicle_sim.kernel import attitude_telemetry, target_telemetry
+    from vehicle_sim.telemetry_kernel import attitude_telemetry, target_telemetry
 
     rng = np.random.default_rng(11)
     q = np.vstack([rng.normal(size=(2000, 4)), [[0.8, 0.0, 0.0, 0.6], [1.0, 0.0, 0.0, 0.0]]])

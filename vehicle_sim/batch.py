@@ -27,12 +27,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from vehicle_sim import attitude
-from vehicle_sim.attitude import AttitudeSetpoints, ComputedTorque, RatePid
+from vehicle_sim.attitude import ComputedTorque, RatePid
 from vehicle_sim.dynamics import Fleet, body_rates_from_euler_rates, quaternion_from_euler
 from vehicle_sim.hold import HoldController
 from vehicle_sim.params import VehicleParams
 from vehicle_sim.px4_attitude import PX4_YAW_WEIGHT, Px4Attitude
+from vehicle_sim.setpoints import MAX_EXTRAPOLATION, AttitudeSetpoints
 from vehicle_sim.snapshot import CommandState
 
 HOLD_RATE_HZ = 50.0
@@ -256,7 +256,7 @@ class BatchPhysics:
         # of Fleet.step, AttitudeSetpoints.reference and ComputedTorque.torque.
         advance(
             fleet._state, fleet.landed, fleet.specific_force, fleet.thrust, fleet.torque,
-            eta, eta_dot, active, *src, sp.lead_order, attitude.MAX_EXTRAPOLATION,
+            eta, eta_dot, active, *src, sp.lead_order, MAX_EXTRAPOLATION,
             np.ascontiguousarray(self.kp, dtype=float), np.ascontiguousarray(self.kd, dtype=float),
             self._inertia, self._max_torque, p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
         )

@@ -28,6 +28,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
+from functools import partial
 
 import numpy as np
 
@@ -342,7 +343,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     rows: list[tuple[str, str]] = []
     for n in (1, 10, 100, 1000) if "physics" in parts else ():
         for batch, how in ((1, "numpy, 1 step a call"), (10, "compiled, 10 steps a call")):
-            rate = median_of(runs, lambda n=n, b=batch: physics_steps_per_second(n, b))
+            rate = median_of(runs, partial(physics_steps_per_second, n, batch))
             rows.append((f"physics steps/s, {n} vehicles, {how}",
                          f"{rate:,.0f}  ({rate / 500:.1f}x 500 Hz)"))
             print(*rows[-1], sep=": ", flush=True)
@@ -369,7 +370,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(*rows[-1], sep=": ", flush=True)
     realtime = ((False, "holding position"), (True, "OFFBOARD, 50 Hz setpoints"))
     for offboard, what in realtime if "realtime" in parts else ():
-        share = median_of(runs, lambda o=offboard: realtime_cpu_share(100, o))
+        share = median_of(runs, partial(realtime_cpu_share, 100, offboard))
         rows.append((f"CPU of one core, 100 vehicles at 500 Hz real time, {what}",
                      f"{share:.2f}"))
         print(*rows[-1], sep=": ", flush=True)

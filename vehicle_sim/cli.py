@@ -27,6 +27,7 @@ import os
 import re
 import sys
 from collections.abc import Sequence
+from typing import NoReturn
 
 import yaml
 
@@ -267,7 +268,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit code 2, as for every usage error
+    def error(self, message: str) -> NoReturn:  # one line, exit code 2, as for every usage error
         self.exit(EXIT_USAGE, f"vehicle_sim: {message}\n")
 
 

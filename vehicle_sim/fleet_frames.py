@@ -7,7 +7,7 @@ datagram they are nine of every ten frames. Built one by one in Python they cost
 more than the physics; :func:`hot_frames` computes their field values and frames them, for
 every vehicle that has them due, as one block of consecutive frames per vehicle. It is the
 compiled twin of the ``telemetry`` builders of these messages and of ``codec.FrameEncoder``
-(the conversions are the kernel's, shared with the builders): ``tests/
+(the conversions are `telemetry_kernel`'s, shared with the builders): ``tests/
 test_vehicle_fleet_frames.py`` checks the blocks equal, byte for byte, what those give. Message
 layouts (field order, types, offsets, CRC extra, id) are read from pymavlink's generated
 classes (:class:`FrameTables`), not written here.
@@ -27,7 +27,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.jit_cache import disk_cache_available
-from vehicle_sim.kernel import attitude_row, geodetic_row, target_row
+from vehicle_sim.telemetry_kernel import attitude_row, geodetic_row, target_row
 
 M = mavlink
 HOT_IDS = (M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
@@ -271,10 +271,15 @@ def hot_frames(
     return buf[:pos], ends
 
 
+Arrays3 = tuple[np.ndarray, np.ndarray, np.ndarray]
+"""Three arrays of the fleet, as ``fleet_blocks`` takes them (see its docstring)."""
+Arrays5 = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""Five arrays of the fleet, as ``fleet_blocks`` takes them (see its docstring)."""
+
+
 def fleet_blocks(per_vehicle: np.ndarray, compid: int, time_boot_ms: int, time_usec: int,
-                 state: tuple[np.ndarray, ...], origin: tuple[np.ndarray, ...],
-                 target: tuple[np.ndarray, ...], field_ned: np.ndarray, temperature: float,
-                 tangent: tuple[np.ndarray, ...]) -> tuple[bytes, list[int]]:
+                 state: Arrays5, origin: Arrays3, target: Arrays3, field_ned: np.ndarray,
+                 temperature: float, tangent: Arrays3) -> tuple[bytes, list[int]]:
     """:func:`hot_frames` with the tables filled in, the frames as bytes and the block ends.
     ``state``: (quaternion, rates, position, velocity, specific force); ``origin``: (local map,
     local offset, altitude m); ``target``: (eta, eta', thrust); ``tangent``: (R, home ECEF,

@@ -21,7 +21,9 @@ def disk_cache_available(module_file: str) -> bool:
     namespace: dict[str, object] = {}
     exec(compile("def _probe():\n    return 0\n", module_file, "exec"), namespace)
     try:
-        numba.njit(cache=True)(namespace["_probe"])
+        probe = namespace["_probe"]
+        assert callable(probe)
+        numba.njit(cache=True)(probe)
     except RuntimeError:  # "cannot cache function ...: no locator available for file ..."
         return False
     return True

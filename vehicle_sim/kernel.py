@@ -1,6 +1,6 @@
 """Compiled fast path of the physics step: many steps of many vehicles in one call.
 
-The numpy implementation (`dynamics.Fleet`, `attitude.AttitudeSetpoints.reference`,
+The numpy implementation (`dynamics.Fleet`, `setpoints.AttitudeSetpoints.reference`,
 `attitude.ComputedTorque`) is the reference: legible, vectorised over vehicles. For small
 fleets its cost is numpy's per-call overhead (about 0.4 ms a step whatever n), which caps
 lockstep at a few times real time. This module runs the same equations, written out per
@@ -10,12 +10,13 @@ at the 500 Hz physics rate. `tests/test_kernel.py` checks that both give the sam
 
 Covered: vehicles flying the setpoint stream with the paper's computed torque (26), holding
 ones (their reference as a sample that is not extrapolated), and unpowered ones. The PX4-like
-rate PID and external forces use the numpy path.
+rate PID and external forces use the numpy path. The fleet's mode flags (`fleet_modes`), which
+decide whether this path covers the fleet, are one compiled call instead of a numpy reduction
+each.
 
-The same applies to the per-step work around the physics: the attitude, target and geodetic
-conversions telemetry needs (`attitude_telemetry`, `target_telemetry`, `geodetic_telemetry`,
-each tested equal to scipy or `mavwire.frames`), the stream schedule's scan (`due_streams`) and the
-fleet's mode flags (`fleet_modes`) are one compiled call each instead of a dozen numpy calls.
+The same applies to the per-step work around the physics, compiled in modules of their own:
+the telemetry conversions (`telemetry_kernel`), the stream schedule's scan (`schedule_kernel`)
+and the setpoint intake (`setpoint_kernel`).
 """
 
 from __future__ import annotations
@@ -185,114 +186,6 @@ def advance(
             specific_force[i, 2] = -g if sits else -f / mass
 
 
-# -- telemetry ------------------------------------------------------------------------------
-# One vehicle's conversions write into a row ``out`` so that the fleet functions below and the
-# compiled framing (`fleet_frames`) share them: the same numbers whichever path frames them.
-@numba.njit(cache=_CACHE)
-def attitude_row(out: np.ndarray, w: float, x: float, y: float, z: float, bx: float, by: float,
-                 bz: float) -> None:
-    """``out[:6]``: ZYX (roll, pitch, yaw) rad of quaternion (w, x, y, z) FRD -> NED (any
-    norm), as scipy's ``as_euler("ZYX")`` gives them (roll and yaw in (-pi, pi], the closed form
-    of `attitude.euler_from_wxyz`), then the NED vector (bx, by, bz) in body axes, R^T b."""
-    s = 1.0 / (w * w + x * x + y * y + z * z)
-    r00 = 1.0 - 2.0 * (y * y + z * z) * s
-    r01 = 2.0 * (x * y - w * z) * s
-    r02 = 2.0 * (x * z + w * y) * s
-    r10 = 2.0 * (x * y + w * z) * s
-    r11 = 1.0 - 2.0 * (x * x + z * z) * s
-    r12 = 2.0 * (y * z - w * x) * s
-    r20 = 2.0 * (x * z - w * y) * s
-    r21 = 2.0 * (y * z + w * x) * s
-    r22 = 1.0 - 2.0 * (x * x + y * y) * s
-    # + 0.0 turns atan2's -0.0 into the +0.0 scipy reports (level vehicles, on the wire)
-    out[0] = math.atan2(r21, r22) + 0.0
-    out[1] = math.atan2(-r20, math.sqrt(r21 * r21 + r22 * r22)) + 0.0
-    out[2] = math.atan2(r10, r00) + 0.0
-    out[3] = r00 * bx + r10 * by + r20 * bz
-    out[4] = r01 * bx + r11 * by + r21 * bz
-    out[5] = r02 * bx + r12 * by + r22 * bz
-
-
-@numba.njit(cache=_CACHE)
-def target_row(out: np.ndarray, ph: float, th: float, ps: float, phd: float, thd: float,
-               psd: float) -> None:
-    """``out[:7]``: the quaternion (w, x, y, z) of ZYX angles (roll, pitch, yaw) rad, as
-    scipy's ``from_euler("ZYX", (yaw, pitch, roll))`` composes it (no sign change for yaw
-    beyond +-pi), then the body rates W(eta) eta' rad/s of the angle rates."""
-    cr, sr = math.cos(0.5 * ph), math.sin(0.5 * ph)
-    cp, sp = math.cos(0.5 * th), math.sin(0.5 * th)
-    cy, sy = math.cos(0.5 * ps), math.sin(0.5 * ps)
-    out[0] = cy * cp * cr + sy * sp * sr
-    out[1] = cy * cp * sr - sy * sp * cr
-    out[2] = cy * sp * cr + sy * cp * sr
-    out[3] = sy * cp * cr - cy * sp * sr
-    sph, cph = math.sin(ph), math.cos(ph)
-    sth, cth = math.sin(th), math.cos(th)
-    out[4] = phd - sth * psd
-    out[5] = cph * thd + sph * cth * psd
-    out[6] = -sph * thd + cph * cth * psd
-
-
-@numba.njit(cache=_CACHE)
-def geodetic_row(out: np.ndarray, north: float, east: float, down: float,
-                 ned_to_ecef: np.ndarray, home_ecef: np.ndarray, a: float, b: float, e2: float,
-                 ep2: float, f: float) -> None:
-    """``out[:3]``: (lat deg, lon deg, alt m) of a world NED point m: ECEF = p R + home
-    (``ned_to_ecef`` R (3, 3) with rows N, E, D in ECEF), then Bowring's iteration on the
-    ellipsoid (a, b, e^2, e'^2, f); `mavwire.geodesy.ned_to_geodetic` step for step."""
-    r = ned_to_ecef
-    x = (north * r[0, 0] + east * r[1, 0] + down * r[2, 0]) + home_ecef[0]
-    y = (north * r[0, 1] + east * r[1, 1] + down * r[2, 1]) + home_ecef[1]
-    z = (north * r[0, 2] + east * r[1, 2] + down * r[2, 2]) + home_ecef[2]
-    lon = math.atan2(y, x)
-    p = math.hypot(x, y)
-    beta = math.atan2(z * a, p * b)
-    lat = beta
-    for _ in range(4):
-        lat = math.atan2(z + ep2 * b * math.sin(beta) ** 3, p - e2 * a * math.cos(beta) ** 3)
-        beta = math.atan2((1.0 - f) * math.sin(lat), math.cos(lat))
-    sin_lat, cos_lat = math.sin(lat), math.cos(lat)
-    nu = a / math.sqrt(1.0 - e2 * sin_lat**2)
-    out[0] = math.degrees(lat)
-    out[1] = math.degrees(lon)
-    out[2] = p * cos_lat + z * sin_lat - a**2 / nu
-
-
-@numba.njit(cache=_CACHE)
-def attitude_telemetry(quaternion: np.ndarray, field_ned: np.ndarray) -> np.ndarray:
-    """(n, 6) per vehicle: `attitude_row` of quaternions (n, 4) and the NED vector
-    ``field_ned`` (3,)."""
-    n = quaternion.shape[0]
-    out = np.empty((n, 6))
-    for i in range(n):
-        attitude_row(out[i], quaternion[i, 0], quaternion[i, 1], quaternion[i, 2],
-                     quaternion[i, 3], field_ned[0], field_ned[1], field_ned[2])
-    return out
-
-
-@numba.njit(cache=_CACHE)
-def target_telemetry(eta: np.ndarray, eta_dot: np.ndarray) -> np.ndarray:
-    """(n, 7) per vehicle: `target_row` of ZYX angles ``eta`` (n, 3) and their rates."""
-    n = eta.shape[0]
-    out = np.empty((n, 7))
-    for i in range(n):
-        target_row(out[i], eta[i, 0], eta[i, 1], eta[i, 2], eta_dot[i, 0], eta_dot[i, 1],
-                   eta_dot[i, 2])
-    return out
-
-
-@numba.njit(cache=_CACHE)
-def geodetic_telemetry(world_ned: np.ndarray, ned_to_ecef: np.ndarray, home_ecef: np.ndarray,
-                       a: float, b: float, e2: float, ep2: float, f: float) -> np.ndarray:
-    """(n, 3) per vehicle: `geodetic_row` of world NED positions (n, 3) m."""
-    n = world_ned.shape[0]
-    out = np.empty((n, 3))
-    for i in range(n):
-        geodetic_row(out[i], world_ned[i, 0], world_ned[i, 1], world_ned[i, 2], ned_to_ecef,
-                     home_ecef, a, b, e2, ep2, f)
-    return out
-
-
 @numba.njit(cache=_CACHE)
 def fleet_modes(flies: np.ndarray, holds: np.ndarray, use_pid: np.ndarray,
                 external_force: np.ndarray) -> tuple[bool, bool, bool, bool]:
@@ -313,166 +206,3 @@ def fleet_modes(flies: np.ndarray, holds: np.ndarray, use_pid: np.ndarray,
             if external_force[i, j] != 0.0:
                 covers = False
     return any_flies, any_holds, all_flies, covers
-
-
-@numba.njit(cache=_CACHE)
-def due_streams(next_due: np.ndarray, interval: np.ndarray, k: int) -> tuple[np.ndarray, int]:
-    """Streams due at step ``k`` as flat indices row * S + column of the (n, S) schedule, in
-    row-major order, each moved on by its interval (from ``k`` when it fell behind), in
-    place; and the smallest next due step afterwards (`telemetry.StreamSchedule.due`)."""
-    n, s = next_due.shape
-    hits = np.empty(n * s, np.int64)
-    m = 0
-    smallest = np.iinfo(np.int64).max
-    for i in range(n):
-        for c in range(s):
-            at = next_due[i, c]
-            if at <= k:
-                hits[m] = i * s + c
-                m += 1
-                at += interval[i, c]
-                if at <= k:
-                    at = k + interval[i, c]
-                next_due[i, c] = at
-            smallest = min(smallest, at)
-    return hits[:m], smallest
-
-
-@numba.njit(cache=_CACHE)
-def due_streams_split(next_due: np.ndarray, interval: np.ndarray, k: int, first: int,
-                      last: int, skip: int
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, int]:
-    """`due_streams`, split for framing: the due streams outside columns first..last as flat
-    indices (row-major), those inside as bits per row (bit c - first), the count per row of
-    due streams before column ``first``; column ``skip`` (or none, -1) is rescheduled but
-    left out of all three; the bits of all rows or-ed; and the smallest next due step
-    afterwards."""
-    n, s = next_due.shape
-    cold = np.empty(n * s, np.int64)
-    bits = np.zeros(n, np.int64)
-    before = np.zeros(n, np.int64)
-    m = 0
-    smallest = np.iinfo(np.int64).max
-    for i in range(n):
-        for c in range(s):
-            at = next_due[i, c]
-            if at <= k:
-                if c == skip:
-                    pass
-                elif first <= c <= last:
-                    bits[i] |= 1 << (c - first)
-                else:
-                    cold[m] = i * s + c
-                    m += 1
-                    if c < first:
-                        before[i] += 1
-                at += interval[i, c]
-                if at <= k:
-                    at = k + interval[i, c]
-                next_due[i, c] = at
-            smallest = min(smallest, at)
-    union = 0
-    for i in range(n):
-        union |= bits[i]
-    return cold[:m], bits, before, union, smallest
-
-
-# -- setpoints --------------------------------------------------------------------------------
-@numba.njit(cache=_CACHE)
-def setpoint_sample(record: np.ndarray, counts: np.ndarray, flags: np.ndarray, i: int,
-                    t: float, w: float, x: float, y: float, z: float, has_rates: bool,
-                    p: float, q: float, r: float, thrust: float, tau: float,
-                    max_gap: float, stamped: bool, max_accel: float) -> bool:
-    """Store vehicle ``i``'s setpoint of vehicle time ``t`` s in its row of
-    `attitude.AttitudeSetpoints` (``record``, ``counts`` of derivative samples, ``flags``: bit 0
-    has a sample, bit 1 differentiable, bit 2 its time was the sender's stamp, bit 3 its
-    eta_d' is known), as its ``update`` documents; False when the setpoint is older than the
-    stored one (both stamped) and was ignored."""
-    row = record[i]
-    last_t = row[1]
-    s = 1.0 / (w * w + x * x + y * y + z * z)  # attitude.euler_from_wxyz, term for term
-    r21 = 2.0 * (w * x + y * z) * s
-    r22 = 1.0 - 2.0 * (x * x + y * y) * s
-    r10 = 2.0 * (w * z + x * y) * s
-    r00 = 1.0 - 2.0 * (y * y + z * z) * s
-    r20 = 2.0 * (x * z - w * y) * s
-    e0 = math.atan2(r21, r22) + 0.0
-    e1 = math.atan2(-r20, math.sqrt(r21 * r21 + r22 * r22)) + 0.0
-    e2 = math.atan2(r10, r00) + 0.0
-    has_sample = flags[i] & 1
-    if has_sample:
-        e2 = row[4] + _wrap(e2 - row[4])
-    thrust = min(max(thrust, 0.0), 1.0)
-    base = 4 if stamped else 0
-    same_base = has_sample != 0 and (flags[i] & 4) == base
-    if has_rates:  # W(eta)^-1 omega, as dynamics.euler_rates_from_body_rates
-        sph, cph = math.sin(e0), math.cos(e0)
-        cth, tth = math.cos(e1), math.tan(e1)
-        n0, n1, n2 = p + tth * (sph * q + cph * r), cph * q - sph * r, (sph * q + cph * r) / cth
-    dt = t - last_t
-    if same_base and dt <= 0.0:
-        if stamped and dt < 0.0:
-            return False  # reordered: an older stamp than the stored sample's
-        # Same instant: the newer setpoint replaces the last one (a copy changes nothing).
-        row[0] = thrust
-        row[2], row[3], row[4] = e0, e1, e2
-        if has_rates:
-            row[5], row[6], row[7] = n0, n1, n2
-        return True
-    # Samples are differenced only on one time base (stamps or arrival times, never a mix).
-    differentiate = same_base and (flags[i] & 2) != 0 and dt <= max_gap
-    known = has_rates
-    if not has_rates:
-        n0 = n1 = n2 = 0.0
-        if differentiate:
-            d0, d1, d2 = (e0 - row[2]) / dt, (e1 - row[3]) / dt, (e2 - row[4]) / dt
-            if (flags[i] & 8) == 0:
-                # The last sample's eta_d' is unknown (a first sample): this quotient is the
-                # first rate; differencing it against zero would be a false acceleration.
-                n0, n1, n2 = d0, d1, d2
-                known = True
-                differentiate = False
-            elif max(abs(d0 - row[5]), abs(d1 - row[6]), abs(d2 - row[7])) <= max_accel * dt:
-                n0, n1, n2 = d0, d1, d2
-                known = True
-            else:
-                # A jump no attitude trajectory makes (a step): not a rate, the stream starts
-                # afresh from this sample.
-                differentiate = False
-    count = counts[i]
-    if not differentiate:
-        # A first sample, or the stream restarted: acceleration estimates start afresh.
-        for j in range(8, 18):
-            row[j] = 0.0
-        count = 0
-    else:
-        # Fold the difference quotient of eta_d' (rad/s^2) over dt into the filter.
-        r0, r1, r2 = (n0 - row[5]) / dt, (n1 - row[6]) / dt, (n2 - row[7]) / dt
-        alpha = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
-        if count == 0:
-            # Start the filter at the first quotient rather than at zero: a stream that
-            # begins mid-manoeuvre would otherwise see a large false jerk.
-            row[8], row[9], row[10] = r0, r1, r2
-            row[17] = 0.5 * dt
-        else:
-            a0, a1, a2 = row[8], row[9], row[10]
-            f0, f1, f2 = a0 + alpha * (r0 - a0), a1 + alpha * (r1 - a1), a2 + alpha * (r2 - a2)
-            k0, k1, k2 = (f0 - a0) / dt, (f1 - a1) / dt, (f2 - a2) / dt
-            if count >= 2:
-                row[14], row[15], row[16] = ((k0 - row[11]) / dt, (k1 - row[12]) / dt,
-                                             (k2 - row[13]) / dt)
-            else:
-                row[14] = row[15] = row[16] = 0.0
-            row[11], row[12], row[13] = k0, k1, k2
-            row[8], row[9], row[10] = f0, f1, f2
-            # Lag of a difference quotient (dt / 2) plus that of the discrete first-order
-            # filter (dt (1 - alpha) / alpha) for an acceleration changing at a steady rate.
-            row[17] = 0.5 * dt + dt * (1.0 - alpha) / alpha
-        row[18] = dt
-        count += 1
-    row[0], row[1] = thrust, t
-    row[2], row[3], row[4] = e0, e1, e2
-    row[5], row[6], row[7] = n0, n1, n2
-    counts[i] = count
-    flags[i] = 3 | base | (8 if known else 0)
-    return True

@@ -301,7 +301,7 @@ class VehicleLink(Commands):
                   yaw_rate: float, thrust: float,
                   thrust_body: Sequence[float] | None = None) -> None:
         """SET_ATTITUDE_TARGET's fields; time_boot_ms is the setpoint's time when it is a
-        plausible stamp of this vehicle's clock (see attitude.setpoint_time)."""
+        plausible stamp of this vehicle's clock (see setpoints.setpoint_time)."""
         if not self._addressed(target_system, target_component):
             return
         parsed = self._parse_setpoint(type_mask, q, roll_rate, pitch_rate, yaw_rate, thrust,

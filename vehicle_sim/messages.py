@@ -58,9 +58,13 @@ def pressure_hpa(alt_amsl_m: float) -> float:
 
 
 class _AutopilotState(Protocol):
-    base_mode: int
-    custom_mode: int
-    system_status: int
+    # Read-only members: the autopilot computes them (properties), telemetry only reads them.
+    @property
+    def base_mode(self) -> int: ...
+    @property
+    def custom_mode(self) -> int: ...
+    @property
+    def system_status(self) -> int: ...
 
     def landed_state(self, landed: bool) -> int: ...
 
@@ -72,8 +76,10 @@ class _RxCounts(Protocol):
 class VehicleStatus(Protocol):
     """What telemetry reads from a vehicle besides the fleet state (a VehicleLink)."""
 
-    autopilot: _AutopilotState
-    rx: _RxCounts
+    @property
+    def autopilot(self) -> _AutopilotState: ...
+    @property
+    def rx(self) -> _RxCounts: ...
 
 
 Fields = tuple[Any, ...]

@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vehicle_sim.attitude import PX4_RATE_MAX, _gain, _per_vehicle
+from vehicle_sim.attitude import PX4_RATE_MAX, Gain, _gain, _per_vehicle
 from vehicle_sim.dynamics import Fleet
 from vehicle_sim.params import VehicleParams
 
@@ -108,11 +108,11 @@ class Px4Attitude:
     def __init__(
         self,
         params: VehicleParams,
-        kp_att: float | np.ndarray = PX4_ATT_P,
-        kp_rate: float | np.ndarray = (18.0, 18.0, 12.0),
-        ki_rate: float | np.ndarray = (24.0, 24.0, 6.0),
-        kd_rate: float | np.ndarray = 0.0,
-        rate_max: float | np.ndarray = PX4_RATE_MAX,
+        kp_att: Gain = PX4_ATT_P,
+        kp_rate: Gain = (18.0, 18.0, 12.0),
+        ki_rate: Gain = (24.0, 24.0, 6.0),
+        kd_rate: Gain = 0.0,
+        rate_max: Gain = PX4_RATE_MAX,
         yaw_weight: float = PX4_YAW_WEIGHT,
         dt: float = 0.002,
     ) -> None:

@@ -39,7 +39,6 @@ import contextlib
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.codec import encoder
-from vehicle_sim.attitude import setpoint_time
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import (
@@ -56,6 +55,7 @@ from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
 from vehicle_sim.parameters import ParamTable, default_specs
 from vehicle_sim.params import VehicleParams
+from vehicle_sim.setpoints import setpoint_time
 from vehicle_sim.snapshot import Snapshot
 from vehicle_sim.telemetry import HOT_FIRST, HOT_LAST, STREAM_IDS, StreamSchedule
 

@@ -18,8 +18,12 @@ import numpy as np
 from mavwire import geodesy
 from vehicle_sim.clock import StepTime
 from vehicle_sim.fleet_frames import fleet_blocks
-from vehicle_sim.kernel import attitude_telemetry, geodetic_telemetry, target_telemetry
 from vehicle_sim.origins import VehicleOrigins
+from vehicle_sim.telemetry_kernel import (
+    attitude_telemetry,
+    geodetic_telemetry,
+    target_telemetry,
+)
 
 EARTH_FIELD_NED_GAUSS = np.array([0.216, 0.011, 0.425])
 """Magnetic field at PX4's default home (WMM, about 2024), NED, gauss."""

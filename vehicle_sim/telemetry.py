@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.clock import StepTime
 from vehicle_sim.fleet_frames import HOT_IDS
-from vehicle_sim.kernel import due_streams, due_streams_split
+from vehicle_sim.schedule_kernel import due_streams, due_streams_split
 
 M = mavlink
 DEFAULT_RATES_HZ: dict[int, float] = {
