@@ -33,7 +33,8 @@ import yaml
 
 from mavwire.signing import key_from_text
 from vehicle_sim.origins import DEFAULT_HOME
-from vehicle_sim.server import SimConfig, Simulation, UsageError
+from vehicle_sim.server import Simulation
+from vehicle_sim.sim_config import SimConfig, UsageError
 
 EXIT_USAGE = 2
 

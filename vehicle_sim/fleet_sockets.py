@@ -1,0 +1,102 @@
+"""The fleet's UDP sockets and the one selector that watches them all.
+
+Every vehicle has a socket it listens on (and sends from), and optionally a ground-control
+one; a datagram that arrives on either is handed to what the socket was registered with
+(:meth:`~vehicle_sim.link.VehicleLink.receive` or :meth:`~vehicle_sim.link.GcsOutput.receive`).
+A socket pair wakes the selector when a signal arrives, so that a signal ends a wait at once.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import selectors
+import socket
+from typing import Protocol, cast
+
+from vehicle_sim.sim_config import UsageError
+
+RECV_BYTES = 4096
+MAX_POLL_ROUNDS = 32
+"""Datagrams read from one socket before the loop runs the clock again (bounds the latency a
+flood of input can add)."""
+
+
+class Receiver(Protocol):
+    """What a socket's datagrams go to."""
+
+    def receive(self, data: bytes) -> None: ...
+
+
+class FleetSockets:
+    """Non-blocking UDP sockets, each handing its datagrams to a :class:`Receiver`."""
+
+    def __init__(self) -> None:
+        self._selector = selectors.DefaultSelector()
+        self._socks: list[socket.socket] = []
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._wake_w.setblocking(False)
+        self._selector.register(self._wake_r, selectors.EVENT_READ, None)
+
+    def bind(self, host: str, port: int) -> socket.socket:
+        """A non-blocking UDP socket bound to host:port (0: a free port); a port in use raises
+        UsageError naming host:port (after closing every socket opened so far)."""
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.bind((host, port))
+        except OSError as e:
+            sock.close()
+            self.close()
+            what = "address already in use" if e.errno == errno.EADDRINUSE else e.strerror
+            raise UsageError(f"cannot bind UDP {host}:{port}: {what}") from None
+        sock.setblocking(False)
+        self._socks.append(sock)
+        return sock
+
+    def watch(self, sock: socket.socket, receiver: Receiver) -> None:
+        """Hand what arrives on ``sock`` (one of :meth:`bind`'s) to ``receiver``."""
+        self._selector.register(sock, selectors.EVENT_READ, receiver)
+
+    def wake_fd(self) -> int:
+        """The descriptor whose write wakes a wait (for ``signal.set_wakeup_fd``)."""
+        return self._wake_w.fileno()
+
+    def wait(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` s for a datagram (or a wake-up); True if one is ready (it is
+        left to :meth:`poll`)."""
+        return bool(self._selector.select(timeout))
+
+    def poll(self, timeout: float) -> None:
+        """Handle what arrives within ``timeout`` s: in rounds of one datagram from each ready
+        socket (a round's readiness is one system call for all of them, where draining each
+        socket costs a failing read), until none is left or ``MAX_POLL_ROUNDS``."""
+        select = self._selector.select
+        ready = select(timeout)
+        rounds = 0
+        while ready:
+            for key, _ in ready:
+                receiver = key.data
+                if receiver is None:
+                    with contextlib.suppress(OSError):
+                        self._wake_r.recv(512)
+                    continue
+                try:
+                    data = cast(socket.socket, key.fileobj).recv(RECV_BYTES)  # as bound
+                except OSError:
+                    # Nothing after all, or an ICMP port unreachable from an earlier send
+                    # (not input): the next round reads on.
+                    continue
+                receiver.receive(data)
+            rounds += 1
+            if rounds == MAX_POLL_ROUNDS:
+                return
+            ready = select(0.0)
+
+    def close(self) -> None:
+        """Close every socket :meth:`bind` opened (the wake-up pair stays for signals)."""
+        for sock in self._socks:
+            with contextlib.suppress(KeyError):  # bound, not yet watched
+                self._selector.unregister(sock)
+            sock.close()
+        self._socks = []
