@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from typing import TYPE_CHECKING
 
 os.environ["MAVLINK20"] = "1"
 
@@ -23,9 +22,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from vehicle_sim.autopilot import Autopilot, custom_mode
 from vehicle_sim.parameters import ParamTable
 from vehicle_sim.telemetry import DATA_STREAM_GROUPS
-
-if TYPE_CHECKING:
-    from vehicle_sim.link import RxCounts, World
+from vehicle_sim.world import RxCounts, World
 
 M = mavlink
 PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL

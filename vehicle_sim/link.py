@@ -35,7 +35,7 @@ import os
 import socket
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 os.environ["MAVLINK20"] = "1"
 
@@ -46,7 +46,7 @@ from mavwire.signing import sign_link, timestamp_now
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.commands import Commands
 from vehicle_sim.parameters import ParamTable
-from vehicle_sim.telemetry import StreamSchedule
+from vehicle_sim.world import RxCounts, World
 
 M = mavlink
 COMPONENT_ID = M.MAV_COMP_ID_AUTOPILOT1
@@ -70,39 +70,6 @@ _ST_UNIX, _ST_BOOT = (wire_index(M.MAVLink_system_time_message, f)
 RATE_IGNORE_BITS = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE
                     | M.ATTITUDE_TARGET_TYPEMASK_BODY_YAW_RATE_IGNORE)
-
-
-@dataclass
-class RxCounts:
-    """Rejected input of one vehicle, by class."""
-
-    garbage: int = 0
-    wrong_target: int = 0
-    bad_setpoint: int = 0
-    unknown: int = 0
-
-    def as_tuple(self) -> tuple[int, int, int, int]:
-        return (self.garbage, self.wrong_target, self.bad_setpoint, self.unknown)
-
-    @property
-    def total(self) -> int:
-        return sum(self.as_tuple())
-
-
-class World(Protocol):
-    """What a link needs from the simulation around it."""
-
-    lockstep: bool
-    schedule: StreamSchedule
-
-    def step(self) -> int: ...
-    def now(self) -> float: ...
-    def landed(self, i: int) -> bool: ...
-    def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
-                        thrust: float, time_boot_ms: int) -> bool: ...
-    def grant(self, i: int, t_ms: int, unix_us: int) -> None: ...
-    def message(self, i: int, msg_id: int) -> mavlink.MAVLink_message | None: ...
-    def autopilot_changed(self, i: int) -> None: ...
 
 
 @dataclass
