@@ -146,6 +146,27 @@ def test_stream_schedule_gives_the_configured_rates_over_ten_seconds() -> None:
     assert sched.interval_us(0, M.MAVLINK_MSG_ID_ATTITUDE) == 20_000
 
 
+def test_asking_for_the_same_rate_keeps_the_phase_and_a_new_rate_joins_its_grid() -> None:
+    """A station asking every stream for the default 50 Hz at some step must not put them out
+    of phase (position, attitude and IMU of one physics step, together); a new rate starts on
+    the multiples of its own interval."""
+    st = StepTime(500)
+    sched = StreamSchedule(1, st)
+    for k in range(7):
+        sched.due(k)
+    ids = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE,
+           M.MAVLINK_MSG_ID_HIGHRES_IMU)
+    for msg_id in ids:
+        sched.set_interval_us(0, msg_id, 20_000, 7)  # 50 Hz, already the rate
+    sched.set_interval_us(0, M.MAVLINK_MSG_ID_ATTITUDE_TARGET, 40_000, 7)  # 10 -> 25 Hz
+    steps: dict[int, list[int]] = {}
+    for k in range(7, 200):
+        for _, msg_id in sched.due(k):
+            steps.setdefault(msg_id, []).append(k)
+    assert steps[ids[0]] == steps[ids[1]] == steps[ids[2]] == list(range(10, 200, 10))
+    assert steps[M.MAVLINK_MSG_ID_ATTITUDE_TARGET] == list(range(20, 200, 20))
+
+
 # -- hold controller ----------------------------------------------------------------------------
 def test_attitude_from_body_z_points_thrust_where_asked() -> None:
     rng = np.random.default_rng(4)

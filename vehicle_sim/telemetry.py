@@ -88,7 +88,11 @@ class StreamSchedule:
     def set_interval_us(self, i: int, msg_id: int, interval_us: float, k: int) -> None:
         """MAV_CMD_SET_MESSAGE_INTERVAL semantics: -1 off, 0 default, > 0 interval in µs.
 
-        The stream restarts at step ``k`` (sent at once) so a client sees the change."""
+        A stream asked for the interval it already has keeps its schedule. A changed stream
+        restarts at the first multiple of its interval from step 0 at or after step ``k``:
+        streams of one rate stay in phase (a station that asks every stream for 50 Hz gets
+        position, attitude and IMU from the same physics step, in one datagram), and a
+        client sees the change within one interval."""
         c = self._col[msg_id]
         self._next = -1
         if interval_us < 0:
@@ -96,10 +100,13 @@ class StreamSchedule:
             self.next_due[i, c] = NEVER
             return
         if interval_us == 0:
-            self.interval[i, c] = self.default_interval[c]
+            steps = int(self.default_interval[c])
         else:
-            self.interval[i, c] = self.steps.steps_in_seconds(interval_us * 1e-6)
-        self.next_due[i, c] = k
+            steps = self.steps.steps_in_seconds(interval_us * 1e-6)
+        if steps == self.interval[i, c] and self.next_due[i, c] != NEVER:
+            return
+        self.interval[i, c] = steps
+        self.next_due[i, c] = -(-k // steps) * steps if steps > 0 else k
 
     def set_rate_hz(self, i: int, msg_id: int, rate_hz: float, k: int) -> None:
         """REQUEST_DATA_STREAM semantics: rate in Hz, 0 = off."""
