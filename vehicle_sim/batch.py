@@ -285,23 +285,28 @@ class BatchPhysics:
         fleet.step(self.dt, np.zeros(self.n), np.zeros((self.n, 3)))
 
 
-_ADVANCE: object = None
-_MODES: object = None
+Modes = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], tuple[bool, bool, bool, bool]]
+"""`kernel.fleet_modes`' signature."""
+_ADVANCE: Callable[..., None] | bool | None = None
+"""The compiled step once imported, False where numba is missing, None before the first ask."""
+_MODES: Modes | None = None
 
 
-def _kernel():  # the numba dispatcher, or None
+def _kernel() -> Callable[..., None] | None:
     """The compiled ``advance`` (compiled once, cached on disk), None where numba is missing."""
     global _ADVANCE
     if _ADVANCE is None:
         try:
             from vehicle_sim.kernel import advance
         except ImportError:
-            advance = False
-        _ADVANCE = advance
-    return _ADVANCE or None
+            _ADVANCE = False
+        else:
+            _ADVANCE = advance
+    return _ADVANCE if callable(_ADVANCE) else None
 
 
-def _modes():  # the compiled fleet_modes (only asked for when the kernel imported)
+def _modes() -> Modes:
+    """The compiled ``fleet_modes`` (only asked for when the kernel imported)."""
     global _MODES
     if _MODES is None:
         from vehicle_sim.kernel import fleet_modes
