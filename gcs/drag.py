@@ -18,6 +18,7 @@ drag and the vehicle's acceleration is r again.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -82,3 +83,29 @@ class RotorDragEstimator:
             np.array([c * velocity_enu[0], c * velocity_enu[1], 0.0]),
             np.array([c * acceleration_enu[0], c * acceleration_enu[1], 0.0]),
         )
+
+
+def drag_feed_forward(
+    r: np.ndarray,
+    r_dot: np.ndarray,
+    velocity: np.ndarray,
+    linear: float,
+    estimators: Sequence[RotorDragEstimator | None],
+) -> tuple[np.ndarray, np.ndarray]:
+    """The accelerations (N, 3) to ask for so that the vehicles get r (the law's, also their
+    neighbours' feed-forward) despite drag, and their derivatives.
+
+    ``linear`` c, 1/s: a known linear drag (m v' = F - k v, c = k / m), asked for as r + c v,
+    d/dt (c v) = c v' ~ c r. ``estimators``: per row, an in-flight rotor drag estimate (or
+    None), whose compensation is added on top."""
+    out, out_dot = r, r_dot
+    if linear:
+        out, out_dot = r + linear * velocity, r_dot + linear * r
+    if any(e is not None for e in estimators):
+        out, out_dot = out.copy(), out_dot.copy()
+        for k, est in enumerate(estimators):
+            if est is not None:
+                dr, dr_dot = est.compensation(velocity[k], r[k])
+                out[k] += dr
+                out_dot[k] += dr_dot
+    return out, out_dot

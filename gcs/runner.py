@@ -31,7 +31,8 @@ from gcs.px4_sitl import resolve_px4_dir, spawn_px4
 from gcs.radio import radio
 from gcs.record import RunRecorder
 from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
-from gcs.station import Law, Progress, Station, StationConfig, StationStop
+from gcs.station import Station
+from gcs.station_config import Law, Progress, StationConfig, StationStop
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 ATTITUDE_PARAMS = ("SIM_ATT_KP_R", "SIM_ATT_KP_P", "SIM_ATT_KP_Y",

@@ -27,20 +27,13 @@ import gc
 import math
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.autopilots import AutopilotProfile
-from gcs.control import (
-    Command,
-    FollowerFormation,
-    LeaderTracking,
-    MeasuredDerivatives,
-    NeighbourState,
-)
-from gcs.drag import RotorDragEstimator
+from gcs.control import Command
+from gcs.drag import RotorDragEstimator, drag_feed_forward
 from gcs.estimation import GeodeticPoint, Measurement, Placement
 from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
@@ -49,9 +42,9 @@ from gcs.formation import FormationGraph
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
+from gcs.station_config import Law, Progress, StationConfig, StationStop
 from gcs.timing import (
     DeadlineMonitor,
-    SafetyLimits,
     TickSchedule,
     VehicleClock,
     aligned_start,
@@ -66,59 +59,6 @@ STAMP_FIELDS = {"LOCAL_POSITION_NED": "time_boot_ms", "ATTITUDE": "time_boot_ms"
 """Telemetry the station flies on, and the field with the vehicle time it is about."""
 
 
-class StationStop(Exception):
-    """The mission ended early for a reason a user should read (status, one-line reason)."""
-
-    def __init__(self, status: str, reason: str) -> None:
-        super().__init__(reason)
-        self.status = status
-        self.reason = reason
-
-
-@dataclass
-class StationConfig:
-    """Options of one station run (the mission file fills these)."""
-
-    rate_hz: float = 50.0
-    duration: float = 100.0
-    clock: str = "lockstep"  # lockstep | realtime
-    speed: float = 1.0  # vehicle speed-up factor in realtime
-    mapping: str = "paper"  # paper | exact
-    hover_thrust: str = "param"  # param | estimate
-    rotor_drag: str = "none"  # none | estimate (gcs/drag.py)
-    neighbour_acceleration: str = "commanded"  # commanded | measured
-    end_action: str = "land"  # land | hold
-    drag_compensation: float = 0.0  # c, 1/s: linear drag per unit mass fed forward (r + c v)
-    origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(47.397742, 8.545594, 488.0))
-    discovery_timeout: float = 10.0
-    lockstep_timeout: float = 5.0  # wall s to wait for a grant's acknowledgement
-    land_timeout: float = 30.0  # vehicle s for the end action to finish
-    max_telemetry_age: float | None = None  # vehicle s; None: 3 ticks (3 / rate_hz)
-    telemetry_grace: float = 0.5  # vehicle s the age may exceed the bound before stopping
-    max_missed_fraction: float = 0.2  # of the ticks of the last 2 s (timing.MISSED_WINDOW_S)
-    safe_action: str = "hold"  # hold | land: what a degraded run ends with
-
-    def limits(self) -> SafetyLimits:
-        age = self.max_telemetry_age
-        return SafetyLimits(3.0 / self.rate_hz if age is None else age,
-                            self.telemetry_grace, self.max_missed_fraction)
-
-
-@dataclass
-class Progress:
-    """What a progress display shows after each tick."""
-
-    t: float  # mission time, s
-    wall: float  # wall time since start of flight, s
-    worst_error: float  # largest |e_i| now, m
-    phase: str
-    late_ticks: int = 0  # so far
-    missed_ticks: int = 0  # so far
-    telemetry_age: float = 0.0  # oldest sample this tick, vehicle s
-    max_telemetry_age: float = math.inf  # the mission's bound, vehicle s
-
-
-Law = LeaderTracking | FollowerFormation
 
 
 class Station:
@@ -150,8 +90,6 @@ class Station:
         self.hover: dict[int, float] = {}
         self.estimators: dict[int, HoverThrustEstimator] = {}
         self.drag: dict[int, RotorDragEstimator] = {}
-        self.derivatives: dict[int, MeasuredDerivatives] = {}
-        self.measured: dict[int, NeighbourState] = {}
         self.commands: Mapping[int, Command] = {}
         self.targets: Mapping[int, AttitudeTarget] = {}
         # the whole fleet's pass per tick (gcs.fleet): rows in graph order
@@ -223,7 +161,6 @@ class Station:
                 self.estimators[sysid] = HoverThrustEstimator(hover)
             if self.cfg.rotor_drag == "estimate":
                 self.drag[sysid] = RotorDragEstimator()
-            self.derivatives[sysid] = MeasuredDerivatives(dt=self.dt)
         link_of = self.net.links
         ok = self.net.wait_for(
             lambda: all("GPS_GLOBAL_ORIGIN" in link_of[s].latest for s in sysids), 3.0
@@ -312,21 +249,9 @@ class Station:
         if self.cfg.neighbour_acceleration == "measured":
             measured = self._fleet_derivatives.value  # None until the first estimate
         cmd = self.fleet.command(float(times[0]), fm.state, measured, times)
-        r, r_dot = cmd.r, cmd.r_dot
-        c = self.cfg.drag_compensation
-        if c:
-            # The vehicles lose c v to drag (m v' = F - k v, c = k / m): ask for that much more,
-            # so that r (the law's acceleration, also the neighbours' feed-forward) is what they
-            # get; d/dt (c v) = c v' ~ c r.
-            r, r_dot = r + c * fm.state.velocity, r_dot + c * cmd.r
-        if self.drag:  # the thrust vector carries the rotor drag too
-            r, r_dot = r.copy(), r_dot.copy()
-            for k, sysid in enumerate(self.order):
-                drag = self.drag.get(sysid)
-                if drag is not None:
-                    dr, dr_dot = drag.compensation(fm.state.velocity[k], cmd.r[k])
-                    r[k] += dr
-                    r_dot[k] += dr_dot
+        r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, fm.state.velocity,
+                                     self.cfg.drag_compensation,
+                                     [self.drag.get(s) for s in self.order])
         targets = attitude_targets(r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
         self.fleet_targets = targets
@@ -632,20 +557,3 @@ class Station:
         elif not self.net.wait_for(all_disarmed, self.cfg.land_timeout / self.cfg.speed):
             raise StationStop("land_timeout", "vehicles did not land and disarm in time")
 
-
-def build_laws(
-    graph: FormationGraph, leader_law: LeaderTracking, follower_gains: dict[int, object]
-) -> dict[int, Law]:
-    """The paper's laws per agent: (17) for the leader, (23) per edge for followers."""
-    laws: dict[int, Law] = {graph.leader: leader_law}
-    for i in graph.vertices:
-        if i == graph.leader:
-            continue
-        labels = {j: graph.labels[(j, i)] for j in graph.neighbours(i)}
-        laws[i] = FollowerFormation(labels, follower_gains[i])  # type: ignore[arg-type]
-    return laws
-
-
-def wrap(angle: float) -> float:
-    """Angle to [-pi, pi)."""
-    return (angle + math.pi) % (2 * math.pi) - math.pi

@@ -49,3 +49,22 @@ def test_compensation_adds_c_times_the_horizontal_velocity() -> None:
     dr, dr_dot = est.compensation(np.array([1.0, -2.0, 3.0]), np.array([0.5, 0.25, 9.0]))
     assert np.allclose(dr, [0.2, -0.4, 0.0])
     assert np.allclose(dr_dot, [0.1, 0.05, 0.0])
+
+
+def test_drag_feed_forward_adds_the_linear_drag_and_each_rows_estimate() -> None:
+    from gcs.drag import drag_feed_forward
+
+    rng = np.random.default_rng(3)
+    r, r_dot, v = rng.normal(size=(3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))
+    same, same_dot = drag_feed_forward(r, r_dot, v, 0.0, [None, None, None])
+    assert same is r and same_dot is r_dot
+    lin, lin_dot = drag_feed_forward(r, r_dot, v, 0.7, [None, None, None])
+    np.testing.assert_allclose(lin, r + 0.7 * v, rtol=1e-15)
+    np.testing.assert_allclose(lin_dot, r_dot + 0.7 * r, rtol=1e-15)
+    est = RotorDragEstimator(initial=0.3)
+    both, both_dot = drag_feed_forward(r, r_dot, v, 0.7, [None, est, None])
+    dr, dr_dot = est.compensation(v[1], r[1])
+    np.testing.assert_allclose(both[1], r[1] + 0.7 * v[1] + dr, rtol=1e-14)
+    np.testing.assert_allclose(both_dot[1], r_dot[1] + 0.7 * r[1] + dr_dot, rtol=1e-14)
+    np.testing.assert_array_equal(both[[0, 2]], lin[[0, 2]])
+    assert np.linalg.norm(dr) > 0.0

@@ -219,7 +219,7 @@ def test_progress_line_says_when_the_station_falls_behind() -> None:
     import io
 
     from gcs.runner import ProgressLine
-    from gcs.station import Progress
+    from gcs.station_config import Progress
 
     out = io.StringIO()
     line = ProgressLine(100.0, out)
