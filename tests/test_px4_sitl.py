@@ -74,7 +74,13 @@ def test_three_px4_sih_instances_fly_the_paper_mission(tmp_path: Path) -> None:
     over 0.5 m), RMS errors under 0.8 m (about twice the 0.26-0.38 m measured: PX4's EKF
     noise, see the mission), and every instance's ports are free again afterwards."""
     out = tmp_path / "run"
-    proc = formation("run", str(MISSIONS / "px4_sitl.yaml"), "--px4", PX4, "--out", str(out),
+    # a shared CI machine starves the three PX4 processes for a few hundred ms at times: the
+    # test judges the flight, so the deadline bound is the ArduCopter test's (0.5 s, 2 s grace)
+    data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
+    data["safety"] = {"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0}
+    mission = tmp_path / "px4_sitl.yaml"
+    mission.write_text(yaml.safe_dump(data))
+    proc = formation("run", str(mission), "--px4", PX4, "--out", str(out),
                      "--quiet", "--duration", "70", timeout=240)
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads((out / "summary.json").read_text())
