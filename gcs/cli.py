@@ -27,7 +27,7 @@ def _fail(message: str) -> int:
 
 
 def _load(path: str):
-    from gcs.mission import load_mission
+    from gcs.mission_loading import load_mission
 
     return load_mission(Path(path))
 
@@ -40,7 +40,7 @@ def _sigterm_as_interrupt() -> None:
 
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
-    from gcs.mission import MissionError
+    from gcs.mission_loading import MissionError
     from gcs.runner import ProgressLine, fly
 
     try:
@@ -115,7 +115,7 @@ def _maybe_plot(out: Path, quiet: bool) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from gcs.mission import MissionError
+    from gcs.mission_loading import MissionError
     from gcs.stability import check_stability
 
     try:

@@ -1,10 +1,10 @@
 """Loading mission files: YAML reading, cross checks, and one-line errors.
 
 ``load_mission`` checks, in order: YAML syntax (duplicate keys refused), the schema of
-:mod:`gcs.mission`, the cross references (unique sysids, the leader is a vehicle, every
-vehicle is in the formation graph), the formation graph (Definition 1), the trajectory, and
-the closed-loop stability of the gains (45). Any failure is a :class:`MissionError` whose
-str() is one line, ``<file>: <field.path>: <what was expected>``.
+:mod:`gcs.mission` and its blocks, the cross references (unique sysids, the leader is a
+vehicle, every vehicle is in the formation graph), the formation graph (Definition 1), the
+trajectory, and the closed-loop stability of the gains (45). Any failure is a
+:class:`MissionError` whose str() is one line, ``<file>: <field.path>: <what was expected>``.
 """
 
 from __future__ import annotations
@@ -17,8 +17,12 @@ import yaml
 from pydantic import BaseModel, ValidationError
 
 from gcs.formation import FormationError
-from gcs.mission import _KIND_MODELS, TRAJECTORY_KINDS, G, Mission
+from gcs.mission import Mission
+from gcs.mission_trajectory import KIND_MODELS, TRAJECTORY_KINDS
 from gcs.stability import check_stability
+
+G = 9.81
+"""Gravity, m/s^2 (the paper's value), for the thrust-to-weight check."""
 
 
 class MissionError(Exception):
@@ -92,7 +96,7 @@ def _allowed_keys(loc: tuple[int | str, ...]) -> list[str] | None:
             skip_index = False
             continue
         if isinstance(node, tuple):  # the trajectory union: the next part is the kind
-            node = _KIND_MODELS.get(str(part))
+            node = KIND_MODELS.get(str(part))
             continue
         if not (isinstance(node, type) and issubclass(node, BaseModel)):
             return None

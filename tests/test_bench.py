@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from gcs.bench import grid_mission
-from gcs.mission import parse_mission
+from gcs.mission_loading import parse_mission
 from tests.test_cli import _one_line_error
 from tests.test_flight import MISSIONS, formation
 

@@ -14,13 +14,8 @@ import pytest
 import yaml
 
 from gcs.formation import offset
-from gcs.mission import (
-    Mission,
-    MissionError,
-    load_mission,
-    mission_json_schema,
-    parse_mission,
-)
+from gcs.mission import Mission, mission_json_schema
+from gcs.mission_loading import MissionError, load_mission, parse_mission
 
 MISSIONS = sorted((Path(__file__).resolve().parents[1] / "missions").glob("*.yaml"))
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from gcs.mission import parse_mission
+from gcs.mission_loading import parse_mission
 from gcs.px4_sitl import check_free
 from gcs.runner import _sim_params
 from tests.test_flight import MISSIONS, ROOT, formation

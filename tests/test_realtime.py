@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.mission import load_mission
+from gcs.mission_loading import load_mission
 from gcs.record import load_log
 from gcs.runner import _sim_params
 from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
