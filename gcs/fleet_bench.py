@@ -39,7 +39,8 @@ from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
 from gcs.fleet_mapping import attitude_targets
 from gcs.formation import FormationGraph
 from gcs.mapping import attitude_from_acceleration
-from gcs.record import AgentSample, RunRecorder, SampleTable
+from gcs.record import RunRecorder
+from gcs.record_samples import AgentSample, SampleTable
 from gcs.trajectory import Lemniscate
 
 ORIGIN = GeodeticPoint(47.397742, 8.545594, 488.0)

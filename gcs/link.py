@@ -64,7 +64,7 @@ class LinkError(RuntimeError):
 
 
 class FrameSink(Protocol):
-    """Where raw frames go for the telemetry log (``record.TlogWriter``)."""
+    """Where raw frames go for the telemetry log (``record_tlog.TlogWriter``)."""
 
     def write(self, frame: bytes, t_unix: float | None = None) -> None: ...
 

@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from gcs.record import attitude_error, load_log
+from gcs.record_csv import load_log
+from gcs.record_stats import attitude_error
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

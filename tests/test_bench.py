@@ -58,7 +58,7 @@ def test_tlog_reader_agrees_with_pymavlink(tmp_path: Path) -> None:
     from pymavlink.dialects.v20 import common as mavlink
 
     from gcs.bench import tlog_figures, tlog_frames
-    from gcs.record import TlogWriter
+    from gcs.record_tlog import TlogWriter
 
     station = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     vehicle = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)

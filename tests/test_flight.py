@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import yaml
 
-from gcs.record import load_log
+from gcs.record_csv import load_log
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from gcs.plots import PlotError, _outline, plot_run
-from gcs.record import AgentSample, RunRecorder
+from gcs.record import RunRecorder
+from gcs.record_samples import AgentSample
 
 C31 = np.array([-1.4 * math.sin(math.pi / 4), 1.4 * math.cos(math.pi / 4), 0.0])
 C32 = np.array([-1.4 * math.sin(math.pi / 4), -1.4 * math.cos(math.pi / 4), 0.0])

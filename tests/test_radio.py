@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from gcs.record import load_log
+from gcs.record_csv import load_log
 from tests.test_flight import fly, with_changes
 
 

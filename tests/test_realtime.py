@@ -21,7 +21,7 @@ import yaml
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.mission_loading import load_mission
-from gcs.record import load_log
+from gcs.record_csv import load_log
 from gcs.runner import _sim_params
 from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
 from tests.test_flight import MISSIONS, ROOT

@@ -1,0 +1,37 @@
+"""summary.json on disk: JSON-safe values (NaN as null) and whole-file writes."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["finite_or_none", "write_json_atomically"]
+
+
+def finite_or_none(value: Any) -> Any:
+    """JSON-safe copy: numpy scalars to Python, NaN/inf to null (JSON has no NaN)."""
+    if isinstance(value, dict):
+        return {str(k): finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_or_none(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return [finite_or_none(v) for v in value.tolist()]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_json_atomically(path: Path, data: dict) -> None:
+    """Write JSON through a temporary file and a rename, so readers never see half a file."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(finite_or_none(data), f, indent=2, allow_nan=False)
+        f.write("\n")
+    os.replace(tmp, path)
