@@ -155,21 +155,22 @@ def _p99(timing: dict[str, Any], key: str) -> float | None:
     return value.get("p99") if isinstance(value, dict) else None
 
 
-def realtime_figures(run_dir: Path, summary: dict[str, Any]) -> dict[str, float]:
-    """Tick and age p99 from summary.json's timing if recorded, else the tlog's estimates."""
-    figures = tlog_figures(run_dir)
+def realtime_figures(run_dir: Path, summary: dict[str, Any]) -> dict[str, float | str]:
+    """Tick and age p99 from summary.json's timing if recorded, else the tlog's estimates
+    (ms), and where each came from (``tick_source``, ``age_source``)."""
+    figures: dict[str, float | str] = dict(tlog_figures(run_dir))
     timing = summary.get("timing") or {}
     tick, age = _p99(timing, "tick_lateness_ms"), _p99(timing, "telemetry_age_ms")
     if tick is not None:
         figures["tick_p99_ms"], figures["tick_source"] = tick, "summary: tick lateness"
     else:
-        figures["tick_source"] = "tlog: setpoint interval"  # type: ignore[assignment]
+        figures["tick_source"] = "tlog: setpoint interval"
     compute = _p99(timing, "compute_ms")
     figures["compute_p99_ms"] = compute if compute is not None else math.nan
     if age is not None:
         figures["age_p99_ms"], figures["age_source"] = age, "summary"
     else:
-        figures["age_source"] = "tlog: relative to freshest"  # type: ignore[assignment]
+        figures["age_source"] = "tlog: relative to freshest"
     return figures
 
 
@@ -221,7 +222,7 @@ def bench_realtime(work: Path, repeat: int, duration: float,
 
 def bench_codec(repeat: int) -> list[dict[str, Any]]:
     try:
-        from gcs import bench_codec  # type: ignore[attr-defined]
+        from gcs import bench_codec
     except ImportError:
         return [{"what": "station codec", "note": "gcs.bench_codec not available yet"}]
     rows = bench_codec.run(max(repeat, 3))

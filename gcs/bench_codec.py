@@ -209,8 +209,9 @@ def tick_cost_us(rows: list[tuple[str, float, float]], vehicles: int = 3) -> tup
     per_tick = sum(len(parser.parse_buffer(d) or ()) for d in telemetry_datagrams()) / TICKS
     by = {what: (a, b) for what, a, b in rows}
     poll, send = by["link over UDP: poll"], by["link over UDP: send setpoint"]
-    return tuple(  # type: ignore[return-value]
+    pymavlink_us, mavwire_us = (
         1e6 * vehicles * (per_tick / poll[i] + 2 / send[i]) for i in (0, 1))
+    return pymavlink_us, mavwire_us
 
 
 def main(argv: list[str] | None = None) -> int:

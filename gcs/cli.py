@@ -14,8 +14,12 @@ import sys
 import time
 from pathlib import Path
 from types import FrameType
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # the mission modules load on demand: `formation --help` stays quick
+    from gcs.mission import Mission
 
 EXIT_USAGE = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a command its reader left
@@ -26,7 +30,7 @@ def _fail(message: str) -> int:
     return EXIT_USAGE
 
 
-def _load(path: str):
+def _load(path: str) -> Mission:
     from gcs.mission_loading import load_mission
 
     return load_mission(Path(path))

@@ -12,6 +12,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
 from gcs.control import AgentState
@@ -84,7 +85,10 @@ class Placement:
                                              (m.lat, m.lon, m.alt)))
 
     def measure(
-        self, local_position: object, attitude: object, imu: object | None = None
+        self,
+        local_position: mavlink.MAVLink_message,
+        attitude: mavlink.MAVLink_message,
+        imu: mavlink.MAVLink_message | None = None,
     ) -> Measurement:
         """LOCAL_POSITION_NED + ATTITUDE (+ HIGHRES_IMU) (NED/FRD) -> Measurement in ENU/FLU.
 
@@ -94,22 +98,22 @@ class Placement:
         measured, not differentiated.
         """
         lp, att = local_position, attitude
-        p = self.position_enu(np.array([lp.x, lp.y, lp.z], dtype=float))  # type: ignore[attr-defined]
-        v = ned_to_enu(np.array([lp.vx, lp.vy, lp.vz], dtype=float))  # type: ignore[attr-defined]
-        phi, theta = att.roll, att.pitch  # type: ignore[attr-defined]
-        q, r = att.pitchspeed, att.yawspeed  # type: ignore[attr-defined]
+        p = self.position_enu(np.array([lp.x, lp.y, lp.z], dtype=float))
+        v = ned_to_enu(np.array([lp.vx, lp.vy, lp.vz], dtype=float))
+        phi, theta = att.roll, att.pitch
+        q, r = att.pitchspeed, att.yawspeed
         psi_dot_ned = (q * math.sin(phi) + r * math.cos(phi)) / math.cos(theta)
         # ATTITUDE may be sampled at another time than the position (PX4 streams them at
         # different rates): move the yaw, which C(t) = R(psi) c turns into metres, to the
         # position's time with its own rate. Equal stamps (vehicle_sim, lockstep) change nothing.
-        yaw_ned = att.yaw  # type: ignore[attr-defined]
-        skew = (lp.time_boot_ms - att.time_boot_ms) * 1e-3  # type: ignore[attr-defined]
+        yaw_ned = att.yaw
+        skew = (lp.time_boot_ms - att.time_boot_ms) * 1e-3
         if skew != 0.0:
             yaw_ned += psi_dot_ned * skew
         acceleration = None
         if imu is not None:
-            f_frd = np.array([imu.xacc, imu.yacc, imu.zacc], dtype=float)  # type: ignore[attr-defined]
-            r_ned_frd = Rotation.from_euler("ZYX", [att.yaw, theta, phi])  # type: ignore[attr-defined]
+            f_frd = np.array([imu.xacc, imu.yacc, imu.zacc], dtype=float)
+            r_ned_frd = Rotation.from_euler("ZYX", [att.yaw, theta, phi])
             acceleration = ned_to_enu(r_ned_frd.apply(f_frd) + np.array([0.0, 0.0, G]))
         state = AgentState(
             position=p,
@@ -118,4 +122,4 @@ class Placement:
             yaw_rate=-psi_dot_ned,
             acceleration=acceleration,
         )
-        return Measurement(time=lp.time_boot_ms * 1e-3, state=state, roll=phi, pitch=-theta)  # type: ignore[attr-defined]
+        return Measurement(time=lp.time_boot_ms * 1e-3, state=state, roll=phi, pitch=-theta)

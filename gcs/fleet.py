@@ -240,8 +240,13 @@ class FormationFleet:
                 start = k
 
     def _level(self, start: int, stop: int, laws: list[FollowerFormation]) -> _Level:
-        owner, neighbour, label, first, count = [], [], [], [], []
-        kp_e, kd_e = [], []
+        owner: list[int] = []  # per edge: the follower's index in the level
+        neighbour: list[int] = []  # per edge: j's row
+        label: list[np.ndarray] = []  # per edge: c_ji, m
+        first: list[int] = []  # per follower: its first edge
+        count: list[int] = []  # per follower: card N_i
+        kp_e: list[np.ndarray] = []
+        kd_e: list[np.ndarray] = []
         for i, law in enumerate(laws):
             first.append(len(owner))
             count.append(len(law.labels))

@@ -21,7 +21,8 @@ import math
 import statistics
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -29,16 +30,17 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.control import (
     PAPER_GAINS,
+    Command,
     FollowerFormation,
     LeaderTracking,
     NeighbourState,
 )
 from gcs.estimation import GeodeticPoint, Measurement, Placement
-from gcs.fleet import FormationFleet
+from gcs.fleet import FleetCommand, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
-from gcs.fleet_mapping import attitude_targets
+from gcs.fleet_mapping import FleetAttitudeTargets, attitude_targets
 from gcs.formation import FormationGraph
-from gcs.mapping import attitude_from_acceleration
+from gcs.mapping import AttitudeTarget, attitude_from_acceleration
 from gcs.record import RunRecorder
 from gcs.record_samples import AgentSample, SampleTable
 from gcs.trajectory import Lemniscate
@@ -97,9 +99,9 @@ class Case:
             rec.close("finished", {}, [])
         self._dir.cleanup()
 
-    def record(self, which: int, samples: object) -> None:
+    def record(self, which: int, samples: Mapping[int, AgentSample]) -> None:
         self._t += 0.02
-        self.recorders[which].log(self._t, samples)  # type: ignore[arg-type]
+        self.recorders[which].log(self._t, samples)
 
     # -- before -------------------------------------------------------------------------
     def place_before(self) -> dict[int, Measurement]:
@@ -107,14 +109,16 @@ class Case:
                                              m.get("HIGHRES_IMU"))
                 for a, m in zip(self.order, self.latest, strict=True)}
 
-    def control_before(self, meas: dict[int, Measurement]) -> dict:
-        commands, targets = {}, {}
+    def control_before(self, meas: dict[int, Measurement]
+                       ) -> tuple[dict[int, Command], dict[int, AttitudeTarget]]:
+        commands: dict[int, Command] = {}
+        targets: dict[int, AttitudeTarget] = {}
         for i in self.order:
             law, m = self.laws[i], meas[i]
             if isinstance(law, LeaderTracking):
                 cmd = law.command(1.0, m.state)
             else:
-                nbs = {}
+                nbs: dict[int, NeighbourState] = {}
                 for j in self.neighbours[i]:
                     c = commands[j]
                     nbs[j] = NeighbourState(meas[j].state, c.r, c.r_dot, c.yaw_acceleration,
@@ -123,14 +127,14 @@ class Case:
             commands[i] = cmd
             targets[i] = attitude_from_acceleration(cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate,
                                                     0.5, "paper")
-        return {"commands": commands, "targets": targets}
+        return commands, targets
 
     def total_before(self) -> dict[int, AgentSample]:
         meas = self.place_before()
-        out = self.control_before(meas)
-        samples = {}
+        commands, targets = self.control_before(meas)
+        samples: dict[int, AgentSample] = {}
         for i in self.order:
-            m, cmd, t = meas[i], out["commands"][i], out["targets"][i]
+            m, cmd, t = meas[i], commands[i], targets[i]
             samples[i] = AgentSample(m.state.position, m.state.velocity,
                                      np.array([m.roll, m.pitch, m.state.yaw]),
                                      np.array([t.roll, t.pitch, t.yaw]),
@@ -141,13 +145,14 @@ class Case:
     def place_after(self) -> FleetMeasurement:
         return self.fleet_placement.measure(self.latest)
 
-    def control_after(self, fm: FleetMeasurement) -> object:
+    def control_after(self, fm: FleetMeasurement
+                      ) -> tuple[FleetCommand, FleetAttitudeTargets]:
         cmd = self.fleet.command(1.0, fm.state)
         return cmd, attitude_targets(cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, self.hover)
 
     def total_after(self) -> SampleTable:
         fm = self.place_after()
-        cmd, t = self.control_after(fm)  # type: ignore[misc]
+        cmd, t = self.control_after(fm)
         s = fm.state
         return SampleTable.of(self.order, s.position, s.velocity,
                               np.column_stack([fm.roll, fm.pitch, s.yaw]),
@@ -192,12 +197,11 @@ def main(argv: list[str] | None = None) -> None:
             c = Case(kind, n)
             meas, fm = c.place_before(), c.place_after()
             before_samples, after_samples = c.total_before(), c.total_after()
-            fns = [c.place_before, c.place_after,
-                   lambda c=c, meas=meas: c.control_before(meas),
-                   lambda c=c, fm=fm: c.control_after(fm),
-                   lambda c=c, s=before_samples: c.record(0, s),
-                   lambda c=c, s=after_samples: c.record(1, s),
-                   c.tick_before, c.tick_after]
+            fns: list[Callable[[], object]] = [
+                c.place_before, c.place_after,
+                partial(c.control_before, meas), partial(c.control_after, fm),
+                partial(c.record, 0, before_samples), partial(c.record, 1, after_samples),
+                c.tick_before, c.tick_after]
             rows.append((kind, n, 1 + len(c.fleet.levels),
                          [median_tick(f, args.ticks, args.runs) for f in fns]))
             c.close()

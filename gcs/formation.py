@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -184,7 +184,8 @@ class FormationGraph:
 
     # ----------------------------------------------------------------------------------------
     @classmethod
-    def leader_centred(cls, leader: int, offsets: dict[int, Sequence[float]]) -> FormationGraph:
+    def leader_centred(cls, leader: int,
+                       offsets: Mapping[int, Sequence[float] | np.ndarray]) -> FormationGraph:
         """Directed leader-centred graph (Fig. 2, Fig. 3): N_i = {leader} for every follower
         i, with offsets[i] = c_ni (m, leader-yaw frame). Vertices in increasing id order."""
         vertices = sorted({leader, *offsets})
@@ -195,7 +196,7 @@ class FormationGraph:
 
     @classmethod
     def tree(cls, leader: int,
-             parents: dict[int, tuple[int, Sequence[float]]]) -> FormationGraph:
+             parents: Mapping[int, tuple[int, Sequence[float] | np.ndarray]]) -> FormationGraph:
         """Leader-rooted tree: follower i follows parents[i] = (j, c_ji) (m, leader-yaw
         frame), e.g. a chain leader -> 1 -> 2. Vertices in increasing id order."""
         vertices = sorted({leader, *parents, *(j for j, _ in parents.values())})

@@ -13,15 +13,27 @@ __all__ = ["AgentGains", "AttitudeGains", "GainOverride", "GainsConfig", "Positi
 class PositionGains(Block):
     """Outer loop (17)/(23): K_P xi, K_D xi, diagonal (a number or [x, y, z])."""
 
-    kp: GainValue = Field(1.0, description="k_p, 1/s^2, > 0. Default 1 (paper).")
-    kd: GainValue = Field(1.0, description="k_d, 1/s, > 0. Default 1 (paper).")
+    kp: GainValue = Field(
+        1.0, validate_default=True,  # validated into the tuple
+        description="k_p, 1/s^2, > 0. Default 1 (paper).",
+    )
+    kd: GainValue = Field(
+        1.0, validate_default=True,  # validated into the tuple
+        description="k_d, 1/s, > 0. Default 1 (paper).",
+    )
 
 
 class AttitudeGains(Block):
     """Vehicle attitude loop (26): K_P eta, K_D eta for roll, pitch, yaw."""
 
-    kp: GainValue = Field(2.0, description="k_p, 1/s^2, > 0. Default 2 (paper).")
-    kd: GainValue = Field(3.0, description="k_d, 1/s, > 0. Default 3 (paper).")
+    kp: GainValue = Field(
+        2.0, validate_default=True,  # validated into the tuple
+        description="k_p, 1/s^2, > 0. Default 2 (paper).",
+    )
+    kd: GainValue = Field(
+        3.0, validate_default=True,  # validated into the tuple
+        description="k_d, 1/s, > 0. Default 3 (paper).",
+    )
 
 
 class GainOverride(Block):

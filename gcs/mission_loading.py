@@ -15,6 +15,7 @@ from typing import Any, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ValidationError
+from pydantic_core import ErrorDetails
 
 from gcs.formation import FormationError
 from gcs.mission import Mission
@@ -125,7 +126,7 @@ def _element(annotation: Any) -> tuple[Any, bool]:
     return annotation, False
 
 
-def _describe(error: dict[str, Any]) -> str:
+def _describe(error: ErrorDetails) -> str:
     kind, msg, ctx = error["type"], error["msg"], error.get("ctx", {})
     got = error.get("input")
     tail = f", got {got!r}" if isinstance(got, int | float | str | bool) else ""

@@ -36,7 +36,7 @@ import select
 import socket
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 
 Address = tuple[str, int]
 MAX_DATAGRAM = 65535
@@ -298,7 +298,7 @@ def parse_impairment(text: str, base: Impairment | None = None) -> Impairment:
             values[name] = float(raw) * scale
         except ValueError:
             raise ValueError(f"{key}: expected a number, got {raw.strip()!r}") from None
-    return replace(base or Impairment(), **values)  # type: ignore[arg-type]
+    return Impairment(**(asdict(base or Impairment()) | values))
 
 
 def parse_address(text: str) -> Address:

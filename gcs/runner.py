@@ -13,6 +13,7 @@ import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TextIO
 
 from gcs.autopilot_sitl import (
     SitlError,
@@ -327,7 +328,7 @@ class ProgressLine:
     line (late or missed ticks, or telemetry older than the mission's bound), the line says
     so at once: "behind: 12 late ticks, 3 missed, telemetry 84 ms old"."""
 
-    def __init__(self, duration: float, stream=sys.stderr) -> None:
+    def __init__(self, duration: float, stream: TextIO = sys.stderr) -> None:
         self.duration = duration
         self.stream = stream
         self.tty = stream.isatty()

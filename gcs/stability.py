@@ -111,8 +111,8 @@ def check_stability(graph: FormationGraph,
     m = closed_loop_matrix(ordered)
     for a, agent in enumerate(graph.vertices):
         for j, axis in enumerate(AXES):
-            k = 6 * a + 2 * j
-            block = np.linalg.eigvals(m[k : k + 2, k : k + 2])
+            first = 6 * a + 2 * j  # the block's first state, e_ax (42)
+            block = np.linalg.eigvals(m[first : first + 2, first : first + 2])
             if np.max(block.real) >= 0.0:
                 raise ValueError(f"agent {agent}, axis {axis}: closed-loop eigenvalues "
                                  f"{block.tolist()} are not in the open left half-plane")
