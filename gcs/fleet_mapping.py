@@ -117,11 +117,12 @@ class FleetHoverThrust:
         lo, hi = HoverThrustEstimator.LOWER, HoverThrustEstimator.UPPER
         self.value = np.minimum(hi, np.maximum(lo, np.asarray(initial, dtype=float)))
 
-    def update(self, dt: float, thrust: np.ndarray, specific_force_up: np.ndarray,
+    def update(self, dt: float | np.ndarray, thrust: np.ndarray, specific_force_up: np.ndarray,
                airborne: np.ndarray) -> np.ndarray:
-        """One sample per row dt (s) after the previous: commanded normalised thrust, measured
-        specific force along body up (m/s^2; NaN where unknown: that row is skipped) and
-        whether the agent is airborne. Returns the estimates (N,)."""
+        """One sample per row dt (s; a scalar or one per row, 0 leaves that row as it is)
+        after the previous: commanded normalised thrust, measured specific force along body up
+        (m/s^2; NaN where unknown: that row is skipped) and whether the agent is airborne.
+        Returns the estimates (N,)."""
         margin = HoverThrustEstimator.SATURATION_MARGIN
         with np.errstate(invalid="ignore", divide="ignore"):
             use = (airborne & (margin < thrust) & (thrust < 1.0 - margin)

@@ -99,6 +99,7 @@ class Station:
         self._fleet_derivatives = FleetDerivatives(self.dt)
         self._fleet_hover: FleetHoverThrust | None = None
         self.grant_ms = 0
+        self._next_idle = 0.0  # station monotonic s of the next idle setpoint (before flight)
         self.t0: dict[int, float] = {}
         self.failsafes: list[dict[str, object]] = []
         self.armed_once = False
