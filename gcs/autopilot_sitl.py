@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
+from gcs.sitl import udp_port_free
 from mavwire.frames import enu_to_ned
 from mavwire.geodesy import ned_to_geodetic
 
@@ -127,15 +128,6 @@ def _tcp_free(port: int) -> bool:
     return True
 
 
-def _udp_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind(("", port))
-        except OSError:
-            return False
-    return True
-
-
 def find_ardupilot(option: str | None, mission_value: str | None) -> Path:
     """The ArduCopter SITL executable: ``--ardupilot`` if given, else $ARDUPILOT_SITL, else
     the mission's ``vehicle.binary``; SitlError (one line) when none is given or it is not an
@@ -192,7 +184,7 @@ class ArduPilotSitl(SitlFleet):
         for k in range(self.MAX_INSTANCE):
             n = (first + k) % self.MAX_INSTANCE
             tcp, udp = self.ports(n)
-            if all(map(_tcp_free, tcp)) and all(map(_udp_free, udp)):
+            if all(map(_tcp_free, tcp)) and all(map(udp_port_free, udp)):
                 found.append(n)
                 if len(found) == count:
                     return found

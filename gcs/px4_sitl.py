@@ -32,7 +32,7 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from gcs.autopilot_sitl import SitlError, SitlFleet, SitlVehicle
-from gcs.sitl import HOST
+from gcs.sitl import HOST, udp_port_free
 
 ENV_VAR = "PX4_SITL"
 """Environment variable naming the PX4 folder (``bin/px4`` and ``etc/``)."""
@@ -77,15 +77,6 @@ def instance_ports(instance: int) -> list[int]:
     return [14580 + n, 18570 + n, 14280 + n, 13030 + n, 19450 + n, 14540 + n]
 
 
-def _udp_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind((HOST, port))
-        except OSError:
-            return False
-    return True
-
-
 def check_free(instances: Sequence[int]) -> None:
     """Raise Px4SpawnError naming the first port in use, or an instance number PX4 cannot
     give its own ports."""
@@ -96,7 +87,7 @@ def check_free(instances: Sequence[int]) -> None:
                 f"ports only to instances 0..{MAX_INSTANCES - 1}; use ids 1..{MAX_INSTANCES}"
             )
         for port in instance_ports(n):
-            if not _udp_free(port):
+            if not udp_port_free(port):
                 raise Px4SpawnError(
                     f"UDP {HOST}:{port} (PX4 instance {n}, vehicle {n + 1}) is in use: another "
                     f"PX4 instance or station is running there"

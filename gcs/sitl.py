@@ -43,7 +43,8 @@ class SimStartError(Exception):
     """The simulator did not become ready; the message is one line (its own error if any)."""
 
 
-def _free(port: int) -> bool:
+def udp_port_free(port: int) -> bool:
+    """Whether UDP ``port`` can be bound on loopback now."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         try:
             s.bind((HOST, port))
@@ -60,7 +61,7 @@ def free_port_range(count: int, avoid: Sequence[range] = (), attempts: int = 200
         span = range(base, base + count)
         if any(set(span) & set(r) for r in avoid):
             continue
-        if all(_free(p) for p in span):
+        if all(udp_port_free(p) for p in span):
             return base
     raise OSError(f"no {count} consecutive free UDP ports on {HOST}")
 
