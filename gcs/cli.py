@@ -14,8 +14,12 @@ import sys
 import time
 from pathlib import Path
 from types import FrameType
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # the mission modules load on demand: `formation --help` stays quick
+    from gcs.mission import Mission
 
 EXIT_USAGE = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a command its reader left
@@ -26,8 +30,8 @@ def _fail(message: str) -> int:
     return EXIT_USAGE
 
 
-def _load(path: str):
-    from gcs.mission import load_mission
+def _load(path: str) -> Mission:
+    from gcs.mission_loading import load_mission
 
     return load_mission(Path(path))
 
@@ -40,7 +44,7 @@ def _sigterm_as_interrupt() -> None:
 
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
-    from gcs.mission import MissionError
+    from gcs.mission_loading import MissionError
     from gcs.runner import ProgressLine, fly
 
     try:
@@ -115,7 +119,7 @@ def _maybe_plot(out: Path, quiet: bool) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from gcs.mission import MissionError
+    from gcs.mission_loading import MissionError
     from gcs.stability import check_stability
 
     try:
