@@ -48,9 +48,8 @@ from gcs.timing import (
     TickSchedule,
     VehicleClock,
     aligned_start,
-    lower_priority,
-    raise_priority,
 )
+from mavwire.scheduling import ordinary_priority, raise_priority
 
 LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
 
@@ -385,7 +384,7 @@ class Station:
                 self._safe_action(stop)
             raise
         finally:
-            lower_priority()
+            ordinary_priority()
         self.end(lockstep)
         return samples
 

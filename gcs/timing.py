@@ -16,9 +16,7 @@ Times are seconds. Vehicle time runs ``speed`` times faster than the station's c
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
 from collections import deque
 from dataclasses import dataclass
 
@@ -262,31 +260,6 @@ class DeadlineMonitor:
             "max_telemetry_age_s": self.limits.max_telemetry_age,
             "telemetry_grace_s": self.limits.grace,
         }
-
-
-def raise_priority() -> str:
-    """Ask the OS to run this process ahead of ordinary work: SCHED_FIFO at a low real-time
-    priority where permitted, else a lower nice value, else nothing (silently). On a loaded
-    2-core machine this takes the wake-up latency of a sleeping real-time loop from tens of
-    milliseconds (p99 26 ms, max 33 ms with two busy loops running) to about 2 ms. Returns
-    what was granted: "fifo", "nice" or "normal"."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-        return "fifo"
-    except (AttributeError, OSError):
-        pass
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, -10)
-        return "nice"
-    except (AttributeError, OSError):
-        return "normal"
-
-
-def lower_priority() -> None:
-    """Back to ordinary scheduling (a real-time process that cannot keep up must not starve
-    the machine)."""
-    with contextlib.suppress(AttributeError, OSError):
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
 
 
 

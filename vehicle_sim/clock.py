@@ -17,12 +17,12 @@ master never trips them.
 
 from __future__ import annotations
 
-import contextlib
 import gc
-import os
 import time
 from collections import deque
 from collections.abc import Callable
+
+from mavwire.scheduling import raise_priority
 
 MS_PER_S = 1000
 
@@ -96,23 +96,7 @@ def prepare_realtime() -> str:
     "normal"."""
     gc.collect()
     gc.freeze()
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
-        return "fifo"
-    except (AttributeError, OSError):
-        pass
-    try:
-        os.setpriority(os.PRIO_PROCESS, 0, -10)
-        return "nice"
-    except (AttributeError, OSError):
-        return "normal"
-
-
-def ordinary_priority() -> None:
-    """Back to ordinary scheduling: a real-time loop that cannot keep up anyway must not
-    starve the rest of the machine."""
-    with contextlib.suppress(AttributeError, OSError):
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    return raise_priority()
 
 
 class LockstepClock:

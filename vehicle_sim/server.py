@@ -33,13 +33,13 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from mavwire.scheduling import ordinary_priority
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import (
     LockstepClock,
     RealtimeClock,
     StepTime,
-    ordinary_priority,
     prepare_realtime,
 )
 from vehicle_sim.emitter import TelemetryEmitter
