@@ -132,10 +132,9 @@ class FrameDecoder:
             self._types[msg_id] = (cls, unpacker, bytes([cls.crc_extra]), layout, flat,
                                    [at for at, _ in layout], strings)
 
-    def wire(self, data: bytes) -> tuple[int, int, int, tuple[Any, ...]] | None:
-        """(message id, source system, source component, the payload's struct items in wire
-        order, arrays spread) of a one-frame datagram ``data``, or None (see the class); see
-        :func:`wire_index` for where a field sits."""
+    def _unpack(self, data: bytes) -> tuple[int, tuple[Any, ...], tuple[Any, ...]] | None:
+        """(message id, its spec, the payload's struct items) of a one-frame unsigned MAVLink 2
+        datagram of a chosen type with a good CRC, else None."""
         n = len(data)
         if n < 12 or data[0] != MAGIC_V2 or data[2] != 0 or n != 12 + data[1]:
             return None
@@ -147,30 +146,28 @@ class FrameDecoder:
         if _CRC.unpack_from(data, n - 2)[0] != crc16(data[1:n - 2] + spec[2]):
             return None
         size = unpacker.size
-        if n - 12 < size:
-            return msg_id, data[5], data[6], unpacker.unpack(
-                data[10:n - 2] + bytes(size - (n - 12)))  # MAVLink 2 cuts trailing zeros
-        return msg_id, data[5], data[6], unpacker.unpack_from(data, 10)
+        if n - 12 < size:  # MAVLink 2 cuts trailing zeros
+            return msg_id, spec, unpacker.unpack(data[10:n - 2] + bytes(size - (n - 12)))
+        return msg_id, spec, unpacker.unpack_from(data, 10)
+
+    def wire(self, data: bytes) -> tuple[int, int, int, tuple[Any, ...]] | None:
+        """(message id, source system, source component, the payload's struct items in wire
+        order, arrays spread) of a one-frame datagram ``data``, or None (see the class); see
+        :func:`wire_index` for where a field sits."""
+        hit = self._unpack(data)
+        if hit is None:
+            return None
+        return hit[0], data[5], data[6], hit[2]
 
     def fields(self, data: bytes) -> tuple[int, int, int, list[Any]] | None:
         """(message id, source system, source component, field values in constructor order)
         of a one-frame datagram ``data``, or None (see the class): what the message object
         of :meth:`decode` holds, without building it."""
-        n = len(data)
-        if n < 12 or data[0] != MAGIC_V2 or data[2] != 0 or n != 12 + data[1]:
+        hit = self._unpack(data)
+        if hit is None:
             return None
-        msg_id = data[7] | data[8] << 8 | data[9] << 16
-        spec = self._types.get(msg_id)
-        if spec is None:
-            return None
-        _cls, unpacker, crc_extra, layout, flat, at, strings = spec
-        if _CRC.unpack_from(data, n - 2)[0] != crc16(data[1:n - 2] + crc_extra):
-            return None
-        size = unpacker.size
-        if n - 12 < size:
-            t = unpacker.unpack(data[10:n - 2] + bytes(size - (n - 12)))  # MAVLink 2 cuts zeros
-        else:
-            t = unpacker.unpack_from(data, 10)
+        msg_id, spec, t = hit
+        _cls, _unpacker, _crc_extra, layout, flat, at, strings = spec
         if flat:
             values: list[Any] = [t[a] for a in at]
         else:
