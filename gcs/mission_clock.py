@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
+from gcs.mission_safety import LossAndSeparation
 from gcs.mission_types import Block, Positive
 
 __all__ = ["Clock", "Safety"]
@@ -21,8 +22,9 @@ class Clock(Block):
     speed: Positive = Field(1.0, description="Sim seconds per wall second (realtime). Default 1.")
 
 
-class Safety(Block):
-    """When a real-time flight must stop (the station cannot fly on stale data), and how.
+class Safety(LossAndSeparation):
+    """When a real-time flight must stop (the station cannot fly on stale data), and how;
+    vehicle loss, separation and geofence (``gcs.mission_safety``).
 
     Times are vehicle seconds. The station stops the formation with ``safe_action`` and ends
     with status ``degraded`` (exit code 1) when any vehicle's telemetry stays older than

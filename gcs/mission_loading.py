@@ -19,6 +19,7 @@ from pydantic_core import ErrorDetails
 
 from gcs.formation import FormationError
 from gcs.mission import Mission
+from gcs.mission_safety import safety_problem
 from gcs.mission_trajectory import KIND_MODELS, TRAJECTORY_KINDS
 from gcs.stability import check_stability
 
@@ -272,6 +273,9 @@ def _check(mission: Mission) -> None:
                 "vehicle.simulator",
                 "ardupilot spawns vehicles with connection 'spawn'; every vehicle is external",
             )
+    problem = safety_problem(mission.safety, mission.vehicles, mission.leader)
+    if problem is not None:
+        raise _Problem(*problem)
     weight = mission.vehicle.mass * G
     if mission.vehicle.max_thrust is not None and mission.vehicle.max_thrust <= weight:
         raise _Problem(

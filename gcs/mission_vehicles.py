@@ -99,6 +99,12 @@ class VehicleParams(Block):
         "instance with its SIH model per vehicle, at its start; clock realtime, speed 1; its "
         "folder from --px4, `px4` or $PX4_SITL).",
     )
+    processes: Literal["fleet", "per_vehicle"] = Field(
+        "fleet",
+        description="vehicle_sim processes `formation run` starts: 'fleet' (default) one for "
+        "all, stepped as one batch; 'per_vehicle' one each, so that one vehicle can be "
+        "stopped or killed alone (its process id is in events.log).",
+    )
     binary: str | None = Field(
         None,
         description="ArduCopter SITL executable for simulator 'ardupilot' (a path, relative to "

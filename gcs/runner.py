@@ -141,7 +141,10 @@ def _vehicles(
     ]
     distinct = mission.vehicle.origins == "distinct"
     with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct,
-                        signing_key) as sim:
+                        signing_key, mission.vehicle.processes == "per_vehicle") as sim:
+        if report is not None:
+            report("station: simulated by vehicle_sim: " + ", ".join(
+                f"vehicle {s} process {pid} at {sim.urls[s]}" for s, pid in sim.pids.items()))
         yield sim
 
 

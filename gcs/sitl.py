@@ -24,7 +24,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 HOST = "127.0.0.1"
@@ -79,19 +79,25 @@ class SpawnedVehicle:
 
 @dataclass
 class SimProcess:
-    """A running vehicle_sim process and the station-side connection string per sysid."""
+    """A running vehicle_sim process and the station-side connection string per sysid;
+    ``others``: further processes of the same fleet (one per vehicle: `spawn_vehicles`
+    with ``per_vehicle``), ``pids`` which process simulates which vehicle."""
 
     process: subprocess.Popen[bytes]
     urls: dict[int, str]
+    others: list[subprocess.Popen[bytes]] = field(default_factory=list)
+    pids: dict[int, int] = field(default_factory=dict)
 
     def stop(self) -> None:
-        _stop(self.process)
+        for proc in (self.process, *self.others):
+            _stop(proc)
 
     def failure(self) -> str | None:
-        """The simulator's last error line if it has exited, else None."""
-        if self.process.poll() is None:
-            return None
-        return _last_line(self.process)
+        """The last error line of a simulator that has exited, else None."""
+        for proc in (self.process, *self.others):
+            if proc.poll() is not None:
+                return _last_line(proc)
+        return None
 
 
 def _last_line(proc: subprocess.Popen[Any]) -> str:
@@ -197,12 +203,25 @@ def spawn_vehicles(
     params: dict[str, float],
     distinct_origins: bool = False,
     signing_key: bytes | None = None,
+    per_vehicle: bool = False,
 ) -> Iterator[SimProcess]:
     """Start vehicle_sim for ``vehicles``, wait until it is ready, always stop it afterwards.
     ``signing_key``: MAVLink 2 signing, handed over in the environment (never argv, which
-    other users of the machine can read).
+    other users of the machine can read). ``per_vehicle``: one process per vehicle (each
+    can be stopped alone) instead of one for the fleet.
 
     Raises SimStartError (one line) if it cannot start."""
+    if per_vehicle and len(vehicles) > 1:
+        with contextlib.ExitStack() as stack:
+            parts = [stack.enter_context(spawn_vehicles(
+                [v], clock, speed, home, params, distinct_origins, signing_key))
+                for v in vehicles]  # fmt: skip
+            first = parts[0]
+            fleet = SimProcess(first.process, {s: u for p in parts for s, u in p.urls.items()},
+                               [p.process for p in parts[1:]],
+                               {s: i for p in parts for s, i in p.pids.items()})
+            yield fleet
+        return
     n = len(vehicles)
     chosen: list[int] = []
 
@@ -235,7 +254,8 @@ def spawn_vehicles(
         args += ["--signing-key-env", SIGNING_ENV]
     proc = start_simulator(args, ports=ports, env=env)
     target = chosen[1]
-    sim = SimProcess(proc, {v.sysid: f"udpin:{HOST}:{target + k}" for k, v in enumerate(vehicles)})
+    sim = SimProcess(proc, {v.sysid: f"udpin:{HOST}:{target + k}" for k, v in enumerate(vehicles)},
+                     pids={v.sysid: proc.pid for v in vehicles})
     try:
         yield sim
     finally:
