@@ -249,6 +249,8 @@ class Network:
         except LinkError:
             self.close()
             raise
+        self.dropped: dict[int, VehicleLink] = {}
+        """Links of lost vehicles (`drop`): closed, kept for their counters."""
         self.on_idle: Callable[[], None] | None = None
         self.on_message: Callable[[int, Message], None] | None = None
         self._next_heartbeat = 0.0
@@ -259,6 +261,13 @@ class Network:
     def close(self) -> None:
         for link in self.links.values():
             link.close()
+
+    def drop(self, sysid: int) -> None:
+        """Stop using a (lost) vehicle's link: closed and out of `links`; `stats` still
+        reports it."""
+        link = self.links.pop(sysid)
+        link.close()
+        self.dropped[sysid] = link
 
     # -- pumping --------------------------------------------------------------------------
 
@@ -429,7 +438,8 @@ class Network:
         return self.command_long(sysids, mavlink.MAV_CMD_REQUEST_MESSAGE, [message_id])
 
     def stats(self) -> dict[int, dict[str, int]]:
-        return {sysid: link.stats.as_dict() for sysid, link in self.links.items()}
+        links = {**self.links, **self.dropped}
+        return {sysid: links[sysid].stats.as_dict() for sysid in sorted(links)}
 
 
 def decode_param(value: float, param_type: int, bytewise: bool) -> float:

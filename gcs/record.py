@@ -32,7 +32,8 @@ the order given to :class:`RunRecorder` (ids ascending in practice), 22 columns 
 After the agents, the station's deadlines at that tick (real time; empty in lockstep, which
 has none): ``tick_late_ms`` how long after its deadline the tick started, ``telemetry_age_ms``
 the age of the oldest sample it flew on (definition in :mod:`gcs.timing`), ``compute_ms`` the
-time from the tick's start to this row.
+time from the tick's start to this row. Last, ``min_separation_m``: the smallest
+distance between any two vehicles at that instant, m (lost vehicles left out).
 
 An agent without a sample at an instant (a lost vehicle) gets empty cells, read back as NaN.
 The file is flushed after every row, so a run that is killed leaves a readable log.
@@ -44,6 +45,11 @@ settles), ``rms_error_mm`` and ``max_error_mm`` over the evaluation window (the 
 ``max_error_mm_run`` over the whole run, ``final_error_mm``, and ``max_attitude_error_deg``
 (roll, pitch, yaw; |eta - eta_d| over the window, yaw wrapped to +-180). Memory stays
 bounded: running values for the whole run, and a buffer of the window only.
+
+``summary.json`` ``min_separation``: the smallest distance between any two vehicles over the
+whole run (``m``), which two (``agents``) and when (``t_s``); ``safety``: the station's loss
+and keep-out record (`gcs.station_guard`): vehicles lost (when, how long silent, what the
+formation did), the graph flown at the end, and why the formation was stopped, if it was.
 
 ``summary.json`` ``expectations``: one entry per bound of the mission's ``expect:`` block
 (:mod:`gcs.expectations`): ``expectation`` (``leader.max_mm``, ``formation.rms_mm``,
@@ -74,6 +80,7 @@ from gcs.record_samples import AGENT_COLUMNS, AgentSample, SampleTable
 from gcs.record_stats import ErrorStatistics, attitude_error
 from gcs.record_summary import finite_or_none, write_json_atomically
 from gcs.record_tlog import TlogWriter
+from gcs.separation import closest_pair
 
 # The recorder takes AgentSample/SampleTable instants: they are part of its interface.
 __all__ = ["AgentSample", "RunRecorder", "SampleTable"]
@@ -119,6 +126,9 @@ class RunRecorder:
         self.timing: Callable[[], dict[str, Any]] | None = None
         """Gives the run's deadline measurements for summary.json's ``timing`` (the station's)."""
         self._monitor: ExpectationMonitor | None = None
+        self.safety: Callable[[], dict[str, Any]] | None = None
+        """Gives summary.json's ``safety`` block (the station's guard)."""
+        self._closest: dict[str, Any] = {"m": math.inf, "agents": None, "t_s": None}
         self._row_format = ",".join(["%.9g"] * (len(AGENT_COLUMNS) * len(self.agents)))
         self._table_agents: list[int] = []
         self._table_index = np.arange(len(self.agents))
@@ -171,6 +181,10 @@ class RunRecorder:
             cells.extend([""] * len(TIMING_COLUMNS))
         else:
             cells.extend("" if not math.isfinite(v) else f"{v:.3f}" for v in timing)
+        d, a, b = closest_pair(positions)
+        cells.append(f"{d:.6f}" if math.isfinite(d) else "")
+        if d < self._closest["m"]:
+            self._closest = {"m": d, "agents": [self.agents[a], self.agents[b]], "t_s": t}
         self._csv.write(",".join(cells) + "\n")
         self._csv.flush()
         if self._monitor is not None:
@@ -247,7 +261,10 @@ class RunRecorder:
             "events": self._events.recent(),
             "tlog_frames": self._tlog.frames if self._tlog is not None else 0,
             "expectations": self.expectation_results(),
+            "min_separation": dict(self._closest),
         }
+        if self.safety is not None:
+            self._summary["safety"] = self.safety()
         if self.timing is not None:
             self._summary["timing"] = self.timing()
         write_json_atomically(self.out_dir / "summary.json", self._summary)

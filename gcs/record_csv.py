@@ -12,10 +12,12 @@ import numpy as np
 
 from gcs.record_samples import AGENT_COLUMNS
 
-__all__ = ["TIMING_COLUMNS", "header", "load_log"]
+__all__ = ["SEPARATION_COLUMNS", "TIMING_COLUMNS", "header", "load_log"]
 
 #: The per-tick timing columns after the agents' (module docstring).
 TIMING_COLUMNS: tuple[str, ...] = ("tick_late_ms", "telemetry_age_ms", "compute_ms")
+#: After them, the smallest distance between any two vehicles at that instant, m.
+SEPARATION_COLUMNS: tuple[str, ...] = ("min_separation_m",)
 
 #: How load_log groups an agent's columns: key suffix -> slice of AGENT_COLUMNS.
 _GROUPS: dict[str, slice] = {
@@ -32,7 +34,8 @@ _GROUPS: dict[str, slice] = {
 
 def header(agents: Sequence[int]) -> list[str]:
     """The column names of log.csv for these agents (in column order)."""
-    return ["t", *(f"a{i}_{c}" for i in agents for c in AGENT_COLUMNS), *TIMING_COLUMNS]
+    return ["t", *(f"a{i}_{c}" for i in agents for c in AGENT_COLUMNS), *TIMING_COLUMNS,
+            *SEPARATION_COLUMNS]
 
 
 def load_log(run_dir: Path) -> dict[str, np.ndarray]:
@@ -55,7 +58,8 @@ def load_log(run_dir: Path) -> dict[str, np.ndarray]:
     data = np.array(rows, dtype=float).reshape(-1, len(header))
     out: dict[str, np.ndarray] = {name: data[:, k] for k, name in enumerate(header)}
     agents = sorted(
-        {int(name.split("_", 1)[0][1:]) for name in header[1:] if name not in TIMING_COLUMNS},
+        {int(name.split("_", 1)[0][1:]) for name in header[1:]
+         if name not in TIMING_COLUMNS + SEPARATION_COLUMNS},
         key=lambda i: header.index(f"a{i}_x"),
     )
     out["agents"] = np.array(agents, dtype=int)

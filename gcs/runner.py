@@ -81,6 +81,14 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         telemetry_grace=mission.safety.telemetry_grace_s,
         max_missed_fraction=mission.safety.max_missed_tick_fraction,
         safe_action=mission.safety.safe_action,
+        vehicle_timeout=mission.safety.vehicle_timeout_s,
+        leader_loss=mission.safety.leader_loss,
+        promotion_order=mission.safety.promotion_order or [
+            i for i in mission.ids if i != mission.leader],
+        min_separation=mission.safety.min_separation_m,
+        geofence=None if mission.safety.geofence is None else (
+            mission.safety.geofence.min, mission.safety.geofence.max),
+        stop_horizon=mission.safety.stop_horizon_s,
     )
 
 
@@ -273,6 +281,7 @@ def fly(
             )
             station.cfg.discovery_timeout = connect_timeout
             recorder.timing = station.timing
+            recorder.safety = station.guard.summary
             try:
                 net.discover(station.cfg.discovery_timeout)
             except LinkError as exc:
@@ -296,6 +305,11 @@ def fly(
         failsafes = station.failsafes if station is not None else []
         if net is not None:
             net.close()
+        lost = station.guard.policy.losses if station is not None else []
+        if status == "finished" and lost:
+            status, code = "vehicle_lost", EXIT_FAILED
+            reason = ("lost " + ", ".join(f"vehicle {x.vehicle} at t={x.t:.2f} s" for x in lost)
+                      + "; the others flew the mission to its end")
         if status == "finished":
             violated = verdict(recorder.expectation_results())
             if violated is not None:

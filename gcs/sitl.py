@@ -14,6 +14,7 @@ that lost a race for its ports is started again on others.
 
 from __future__ import annotations
 
+import concurrent.futures
 import contextlib
 import math
 import os
@@ -208,20 +209,33 @@ def spawn_vehicles(
     """Start vehicle_sim for ``vehicles``, wait until it is ready, always stop it afterwards.
     ``signing_key``: MAVLink 2 signing, handed over in the environment (never argv, which
     other users of the machine can read). ``per_vehicle``: one process per vehicle (each
-    can be stopped alone) instead of one for the fleet.
+    can be stopped alone) instead of one for the fleet, started side by side.
 
     Raises SimStartError (one line) if it cannot start."""
-    if per_vehicle and len(vehicles) > 1:
-        with contextlib.ExitStack() as stack:
-            parts = [stack.enter_context(spawn_vehicles(
-                [v], clock, speed, home, params, distinct_origins, signing_key))
-                for v in vehicles]  # fmt: skip
-            first = parts[0]
-            fleet = SimProcess(first.process, {s: u for p in parts for s, u in p.urls.items()},
-                               [p.process for p in parts[1:]],
-                               {s: i for p in parts for s, i in p.pids.items()})
-            yield fleet
-        return
+    groups = [[v] for v in vehicles] if per_vehicle else [list(vehicles)]
+    started: list[SimProcess] = []
+
+    def start(group: list[SpawnedVehicle]) -> SimProcess:
+        sim = _start(group, clock, speed, home, params, distinct_origins, signing_key)
+        started.append(sim)
+        return sim
+
+    try:
+        with concurrent.futures.ThreadPoolExecutor(len(groups)) as pool:
+            parts = list(pool.map(start, groups))
+        first = parts[0]
+        yield SimProcess(first.process, {s: u for p in parts for s, u in p.urls.items()},
+                         [p.process for p in parts[1:]],
+                         {s: i for p in parts for s, i in p.pids.items()})
+    finally:
+        for sim in started:
+            sim.stop()
+
+
+def _start(vehicles: Sequence[SpawnedVehicle], clock: str, speed: float,
+           home: tuple[float, float, float], params: dict[str, float],
+           distinct_origins: bool, signing_key: bytes | None) -> SimProcess:
+    """One vehicle_sim process for ``vehicles``, ready (see `spawn_vehicles`)."""
     n = len(vehicles)
     chosen: list[int] = []
 
@@ -254,9 +268,6 @@ def spawn_vehicles(
         args += ["--signing-key-env", SIGNING_ENV]
     proc = start_simulator(args, ports=ports, env=env)
     target = chosen[1]
-    sim = SimProcess(proc, {v.sysid: f"udpin:{HOST}:{target + k}" for k, v in enumerate(vehicles)},
-                     pids={v.sysid: proc.pid for v in vehicles})
-    try:
-        yield sim
-    finally:
-        sim.stop()
+    return SimProcess(proc, {v.sysid: f"udpin:{HOST}:{target + k}"
+                             for k, v in enumerate(vehicles)},
+                      pids={v.sysid: proc.pid for v in vehicles})

@@ -43,6 +43,7 @@ from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
 from gcs.station_config import Law, Progress, StationConfig, StationStop
+from gcs.station_guard import StationGuard
 from gcs.timing import (
     DeadlineMonitor,
     TickSchedule,
@@ -113,10 +114,26 @@ class Station:
         self.out_of_order = 0  # samples not newer than the freshest one (dropped)
         self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
         network.on_message = self._on_message
+        self.guard = StationGuard(self)  # losses and keep-out limits (gcs.station_guard)
 
     def _event(self, text: str) -> None:
         if self.recorder is not None:
             self.recorder.event(self.last_t, text)
+
+    recorder_event = _event
+
+    def refly(self, graph: FormationGraph, laws: dict[int, Law]) -> None:
+        """Fly ``graph`` with ``laws`` from the next tick on (after a loss): the fleet pass
+        and every per-row cache rebuilt in its order, the hover estimates carried over."""
+        hover = dict(zip(self.order, self._hover().tolist(), strict=True))
+        self.graph, self.laws, self.order = graph, laws, graph.order()
+        self.fleet = FormationFleet(self.order, laws)
+        self._fleet_placement = None
+        self._fleet_derivatives = FleetDerivatives(self.dt)
+        self.fleet_targets = None
+        if self._fleet_hover is not None:
+            self._fleet_hover = FleetHoverThrust([hover[s] for s in self.order],
+                                                 self._fleet_hover.tau, self._fleet_hover.g)
 
     def _on_message(self, sysid: int, msg: mavlink.MAVLink_message) -> None:
         """Every valid frame is proof of life; the telemetry flown on is the freshest by its
@@ -191,13 +208,20 @@ class Station:
                     return False
             return True
 
-        if not self.net.wait_for(acked, self.cfg.lockstep_timeout, poll_interval=0.0005):
-            late = [
-                f"vehicle {s} at {link.url}"
-                for s, link in self.net.links.items()
-                if "SYSTEM_TIME" not in link.latest
-            ]
+        timeout = self.cfg.vehicle_timeout if self.guard.flying else self.cfg.lockstep_timeout
+        if not self.net.wait_for(acked, timeout, poll_interval=0.0005):
+            silent = [s for s, link in self.net.links.items()
+                      if link.latest.get("SYSTEM_TIME") is None
+                      or link.latest["SYSTEM_TIME"].time_boot_ms < t_ms]
+            if self.guard.flying:  # the rest fly on (gcs.station_guard)
+                self.guard.lose({s: timeout for s in silent})
+                return
+            late = [f"vehicle {s} at {self.net.links[s].url}" for s in silent]
             raise StationStop("vehicle_lost", f"no lockstep acknowledgement from {', '.join(late)}")
+
+    def grant_more(self) -> None:
+        """Lockstep: one more period for every vehicle."""
+        self._grant(self.grant_ms + self.dt_ms)
 
     def _wait_telemetry(self, t_ms: int) -> None:
         """Wait until every vehicle has sent position and attitude (stamped >= t_ms)."""
@@ -373,17 +397,24 @@ class Station:
             for sysid in sysids:
                 self.t0[sysid] = self.clocks[sysid].vehicle_time(start)
         try:
+            self.guard.flying = True
             samples = self.fly(meas, lockstep)
             hover = dict(zip(self.order, self._hover().tolist(), strict=True))
             self._event("station: in-flight estimates: " + ", ".join(
                 f"vehicle {s} hover thrust {hover[s]:.4f}"
                 + (f" rotor drag {self.drag[s].value:.3f}/s" if s in self.drag else "")
-                for s in sysids))  # fmt: skip
+                for s in self.order))  # fmt: skip
         except StationStop as stop:
-            if stop.status == "degraded":
+            self.guard.flying = False
+            if stop.status == "degraded" and stop.action is None:
+                stop.action = self.cfg.safe_action
+            if stop.action is not None:
+                self.guard.stopped = stop.reason
                 self._safe_action(stop)
+                self.guard.observe(lockstep)
             raise
         finally:
+            self.guard.flying = False
             ordinary_priority()
         self.end(lockstep)
         return samples
@@ -423,9 +454,13 @@ class Station:
                 self._update_estimates(meas, self._spacing())
             t_begin = time.monotonic()
             if not lockstep:
+                if self.guard.watch(t_begin):
+                    meas = self.measure()  # in the order now flown
                 self._judge_telemetry(t_begin)
             self._check_vehicles(lockstep)
             samples = self.compute(meas)
+            state = self._fleet_measurement(meas).state
+            self.guard.check_keep_out(state.position, state.velocity)
             t = self.mission_time(self.order[0], meas[self.order[0]])
             self.last_t = t
             if self.recorder is not None:
@@ -477,7 +512,11 @@ class Station:
     def _judge_telemetry(self, now: float) -> None:
         """Realtime: the age of every vehicle's sample in use; stop when the deadlines fail."""
         ages = {}
+        # a silent vehicle is a loss to wait for (gcs.station_guard), not a late station
+        silent = self.guard.silent_beyond(now, self.monitor.limits.max_telemetry_age)
         for sysid in self.net.links:
+            if sysid in silent:
+                continue
             ms = self._position_ms(sysid)
             ages[sysid] = self.clocks[sysid].age(ms * 1e-3, now) if ms >= 0 else math.inf
         self.monitor.telemetry(ages, now)
@@ -489,13 +528,14 @@ class Station:
         """The mission's safe action for every vehicle after a degraded run (best effort: a
         vehicle that does not answer is named in the reason)."""
         sysids = list(self.net.links)
-        action = self.profile.hold if self.cfg.safe_action == "hold" else self.profile.land
+        name = stop.action or self.cfg.safe_action
+        action = self.profile.hold if name == "hold" else self.profile.land
         try:
             action(self.net, sysids)
-            self._event(f"station: safe action {self.cfg.safe_action}")
+            self._event(f"station: safe action {name}")
         except LinkError as exc:
-            stop.reason += f"; safe action {self.cfg.safe_action}: {exc}"
-            self._event(f"station: safe action {self.cfg.safe_action} incomplete: {exc}")
+            stop.reason += f"; safe action {name}: {exc}"
+            self._event(f"station: safe action {name} incomplete: {exc}")
 
     def timing(self) -> dict[str, object]:
         """The run's deadline measurements for summary.json."""
@@ -520,15 +560,7 @@ class Station:
                 )
             if hb is not None and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
                 raise StationStop("failsafe", f"vehicle {sysid} disarmed in flight")
-            # any valid frame from a vehicle is proof that it is alive, not only HEARTBEAT
-            last = self.last_frame.get(sysid, link.last_heartbeat_wall)
-            if not lockstep and last is not None:
-                silent = time.monotonic() - last
-                if silent > max(3.0 / self.cfg.speed, 1.5):
-                    raise StationStop(
-                        "vehicle_lost",
-                        f"vehicle {sysid} at {link.url}: nothing received for {silent:.1f} s",
-                    )
+            # silence (no valid frame at all) is judged by the guard: gcs.station_guard
 
     def end(self, lockstep: bool) -> None:
         """The end action: land and wait for disarm, or switch to hold."""

@@ -14,10 +14,12 @@ from gcs.timing import SafetyLimits
 class StationStop(Exception):
     """The mission ended early for a reason a user should read (status, one-line reason)."""
 
-    def __init__(self, status: str, reason: str) -> None:
+    def __init__(self, status: str, reason: str, action: str | None = None) -> None:
         super().__init__(reason)
         self.status = status
         self.reason = reason
+        self.action = action
+        """hold | land: what the vehicles still flying are told to do; None: nothing."""
 
 
 @dataclass
@@ -42,6 +44,12 @@ class StationConfig:
     telemetry_grace: float = 0.5  # vehicle s the age may exceed the bound before stopping
     max_missed_fraction: float = 0.2  # of the ticks of the last 2 s (timing.MISSED_WINDOW_S)
     safe_action: str = "hold"  # hold | land: what a degraded run ends with
+    vehicle_timeout: float = 3.0  # vehicle s without any frame before a vehicle is lost
+    leader_loss: str = "hold"  # hold | land | promote (gcs.loss_policy)
+    promotion_order: list[int] | None = None  # who leads next; None: the followers in order
+    min_separation: float | None = None  # m, between any two vehicles (gcs.separation)
+    geofence: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # (min, max) ENU, m
+    stop_horizon: float = 1.0  # vehicle s the keep-out checks look ahead
 
     def limits(self) -> SafetyLimits:
         age = self.max_telemetry_age

@@ -227,10 +227,15 @@ class DeadlineMonitor:
         self.last_age = worst
         self.age.add(worst)
 
+    def forget(self, sysid: int) -> None:
+        """A vehicle no longer flown (lost): its staleness no longer counts."""
+        self._too_old_since.pop(sysid, None)
+
     def verdict(self, now: float, ages: dict[int, float]) -> str | None:
         """None while the deadlines hold, else the one-line reason to stop."""
         grace_s = self.limits.grace / self.speed
-        stale = sorted(s for s, t in self._too_old_since.items() if now - t > grace_s)
+        stale = sorted(s for s, t in self._too_old_since.items()
+                       if s in ages and now - t > grace_s)
         if stale:
             parts = ", ".join(f"vehicle {s} {1e3 * ages[s]:.0f} ms" for s in stale)
             return (f"telemetry too old: {parts} (bound {1e3 * self.limits.max_telemetry_age:.0f}"

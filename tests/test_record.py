@@ -13,7 +13,7 @@ from pymavlink import mavutil  # MAVLINK20 is set by conftest before this import
 from pymavlink.dialects.v20 import common as mavlink2
 
 from gcs.record import RunRecorder
-from gcs.record_csv import TIMING_COLUMNS, load_log
+from gcs.record_csv import SEPARATION_COLUMNS, TIMING_COLUMNS, load_log
 from gcs.record_samples import AGENT_COLUMNS, AgentSample
 from gcs.record_stats import attitude_error
 
@@ -47,10 +47,10 @@ def test_csv_layout_and_roundtrip(tmp_path: Path) -> None:
     lines = (tmp_path / "run" / "log.csv").read_text().splitlines()
     header = lines[0].split(",")
     assert len(AGENT_COLUMNS) == 22
-    assert len(header) == 1 + 3 * 22 + len(TIMING_COLUMNS)
+    assert len(header) == 1 + 3 * 22 + len(TIMING_COLUMNS) + len(SEPARATION_COLUMNS)
     assert header[:4] == ["t", "a1_x", "a1_y", "a1_z"]
     assert header[22] == "a1_thrust" and header[23] == "a2_x" and header[66] == "a3_thrust"
-    assert header[67:] == ["tick_late_ms", "telemetry_age_ms", "compute_ms"]
+    assert header[67:] == ["tick_late_ms", "telemetry_age_ms", "compute_ms", "min_separation_m"]
     assert header[header.index("a2_ex") : header.index("a2_ez") + 1] == ["a2_ex", "a2_ey", "a2_ez"]
     assert len(lines) == 6
 
@@ -70,6 +70,11 @@ def test_csv_layout_and_roundtrip(tmp_path: Path) -> None:
     assert np.isnan(log["telemetry_age_ms"][0])
     np.testing.assert_allclose(log["telemetry_age_ms"][1:], 2.0 + np.arange(1, 5))
     np.testing.assert_allclose(log["tick_late_ms"][1:], 0.1 * np.arange(1, 5))
+    # agents i and i + 1 are [1, 1, 1] m apart at every row: sqrt(3) m
+    np.testing.assert_allclose(log["min_separation_m"], np.sqrt(3.0), rtol=1e-6)
+    closest = json.loads((tmp_path / "run" / "summary.json").read_text())["min_separation"]
+    assert closest["agents"] == [1, 2] and closest["t_s"] == 0.0
+    assert abs(closest["m"] - np.sqrt(3.0)) < 1e-12
 
 
 def test_missing_agent_is_nan(tmp_path: Path) -> None:
