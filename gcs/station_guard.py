@@ -41,7 +41,7 @@ if TYPE_CHECKING:
 
 __all__ = ["StationGuard"]
 
-OBSERVE_S = 4.0
+OBSERVE_S = 3.0
 """Longest recording after a stop, vehicle s."""
 STILL_M_S = 0.05
 """Every vehicle slower than this, m/s: the recording after a stop ends."""

@@ -8,7 +8,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
 import socket
 import subprocess
 import sys
@@ -73,6 +72,20 @@ def set_position_rate(sim: SimProcess, rate_hz: float) -> None:
                                             1e6 / rate_hz, 0, 0, 0, 0, 0)
             for _ in range(3):  # idempotent; loopback UDP does not lose them, but be sure
                 sock.sendto(msg.pack(codec), ("127.0.0.1", listen + k))
+
+
+def set_interval(sim: SimProcess, k: int, msg_id: int, interval_us: float) -> None:
+    """MAV_CMD_SET_MESSAGE_INTERVAL to vehicle k of ``sim``, straight to its listening port
+    (its answer goes to the station, which ignores it)."""
+    args = list(sim.process.args)  # type: ignore[arg-type]
+    listen = int(args[args.index("--listen-base") + 1])
+    sysid = list(sim.urls)[k]
+    codec = mavlink.MAVLink(None, srcSystem=250, srcComponent=190)
+    msg = codec.command_long_encode(sysid, 1, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                    msg_id, interval_us, 0, 0, 0, 0, 0)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        for _ in range(3):  # idempotent
+            sock.sendto(msg.pack(codec), ("127.0.0.1", listen + k))
 
 
 def gcs_command(mission: Path, out: Path) -> list[str]:
@@ -146,23 +159,22 @@ def test_station_keeps_its_rate_on_30_hz_telemetry_and_converges(tmp_path: Path)
 
 
 def test_a_vehicle_whose_telemetry_stops_degrades_the_flight(tmp_path: Path) -> None:
-    """Follower 2 runs in a simulator of its own, which is stopped (SIGSTOP) mid-flight: the
-    station stops the formation (safe action hold) with status degraded and exit code 1,
-    naming vehicle 2 and how old its telemetry was, within the bound plus the grace."""
+    """Follower 2 runs in a simulator of its own, whose position stream is switched off
+    mid-flight (its heartbeats, attitude and IMU flow on: it is alive, not lost): the station
+    stops the formation (safe action hold) with status degraded and exit code 1, naming
+    vehicle 2 and how old its telemetry was, within the bound plus the grace."""
     with simulators([[1, 3], [2]]) as (urls, sims):
         out = tmp_path / "run"
         mission = external_mission(tmp_path, urls, 60.0)
         proc = subprocess.Popen(gcs_command(mission, out), stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, cwd=ROOT, env=ENV)
-        victim = sims[1].process
         try:
             wait_rows(proc, out, 150)  # 3 s flown
             stopped_at = time.monotonic()
-            victim.send_signal(signal.SIGSTOP)
+            set_interval(sims[1], 0, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED, -1)
             stdout, stderr = proc.communicate(timeout=60)
             ended = time.monotonic() - stopped_at
         finally:
-            victim.send_signal(signal.SIGCONT)
             if proc.poll() is None:
                 proc.kill()
     print(stdout, stderr, "ended", ended, "s after the stop")
@@ -172,8 +184,8 @@ def test_a_vehicle_whose_telemetry_stops_degrades_the_flight(tmp_path: Path) -> 
     lines = [line for line in (stdout + stderr).splitlines() if line.startswith("degraded")]
     assert len(lines) == 1, stdout + stderr
     assert "vehicle 2" in lines[0] and "vehicle 1" not in lines[0] and " ms" in lines[0]
-    # 60 ms bound + 0.5 s grace, then the hold command (vehicle 2 cannot answer it: up to
-    # 2 s of retries); far sooner than the heartbeat-loss check's
+    # 60 ms bound + 0.5 s grace, then the hold command and at most 3 s of recording the
+    # vehicles coming to rest (gcs.station_guard.OBSERVE_S)
     assert ended < 6.0
     assert summary["timing"]["max_telemetry_age_ms_per_vehicle"]["2"] > 500.0
     assert any("safe action hold" in e["text"] for e in summary["events"])
