@@ -17,8 +17,10 @@ of summary.json's ``safety.lost``; the rest fly on with the repaired graph, or t
 stops (status ``vehicle_lost``, exit code 1) when the leader's policy says so.
 
 After a stop with an action (hold or land) the station goes on recording for up to
-``OBSERVE_S`` vehicle s, until every vehicle is slower than ``STILL_M_S``: the record shows
-where the vehicles came to rest, and its smallest separation includes the braking.
+``OBSERVE_S`` vehicle s, until every vehicle has been slower than ``STILL_M_S`` for
+``STILL_S``: the record shows where the vehicles came to rest, and its smallest separation
+includes the braking (a hold overshoots its target and comes back: a speed of zero for an
+instant is the turn, not the rest).
 """
 
 from __future__ import annotations
@@ -44,7 +46,8 @@ __all__ = ["StationGuard"]
 OBSERVE_S = 3.0
 """Longest recording after a stop, vehicle s."""
 STILL_M_S = 0.05
-"""Every vehicle slower than this, m/s: the recording after a stop ends."""
+"""Every vehicle slower than this, m/s, for STILL_S: the recording after a stop ends."""
+STILL_S = 0.5
 
 
 class StationGuard:
@@ -124,6 +127,7 @@ class StationGuard:
             return
         placement = FleetPlacement(agents, st.placement)
         nan = np.full((len(agents), 3), math.nan)
+        still = 0
         for _ in range(round(OBSERVE_S * st.cfg.rate_hz)):
             if lockstep:
                 st.grant_more()
@@ -136,7 +140,9 @@ class StationGuard:
             st.recorder.log(st.last_t, SampleTable.of(
                 agents, s.position, s.velocity, np.column_stack([fm.roll, fm.pitch, s.yaw]),
                 nan, nan, nan, nan, np.full(len(agents), math.nan)), None)
-            if float(np.max(np.linalg.norm(s.velocity, axis=1))) < STILL_M_S:
+            slow = float(np.max(np.linalg.norm(s.velocity, axis=1))) < STILL_M_S
+            still = still + 1 if slow else 0
+            if still >= STILL_S * st.cfg.rate_hz:
                 break
 
     def summary(self) -> dict[str, object]:
