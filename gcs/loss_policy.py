@@ -47,6 +47,8 @@ class Verdict:
     graph: FormationGraph | None = None
     laws: dict[int, Law] | None = None
     stop: str | None = None
+    outcome: str = ""
+    """What the formation did, one phrase (the record's)."""
 
 
 class LossPolicy:
@@ -80,23 +82,25 @@ class LossPolicy:
         leader = self.graph.leader
         self._roles = {v: "leader" if v == leader else "follower" for v in silent}
         if not survivors:
-            verdict = Verdict(f"lost {names}: no vehicle left", stop="hold")
+            verdict = Verdict(f"lost {names}: no vehicle left", stop="hold",
+                              outcome="no vehicle left")
         elif leader in silent and self.leader_loss != "promote":
-            verdict = Verdict(f"lost {names}: the leader; formation stopped, survivors "
-                              f"{self.leader_loss}", stop=self.leader_loss)
+            what = f"the leader; formation stopped, survivors {self.leader_loss}"
+            verdict = Verdict(f"lost {names}: {what}", stop=self.leader_loss, outcome=what)
         else:
             if leader in silent:
                 nxt = [i for i in self.promotion_order if i not in gone]
                 if not nxt:
-                    verdict = Verdict(f"lost {names}: the leader, and no one left in the "
-                                      "promotion order; formation stopped, survivors hold",
-                                      stop="hold")
+                    what = ("the leader, and no one left in the promotion order; formation "
+                            "stopped, survivors hold")
+                    verdict = Verdict(f"lost {names}: {what}", stop="hold", outcome=what)
                     self._keep(silent, t, verdict)
                     return verdict
                 leader = nxt[0]
             graph = repaired_graph(self.original, gone, leader)
             laws = repaired_laws(graph, self.original, self.original_laws)
-            verdict = Verdict(f"lost {names}; " + self._change(graph), graph, laws)
+            what = self._change(graph)
+            verdict = Verdict(f"lost {names}; {what}", graph, laws, outcome=what)
             self.graph, self.laws = graph, laws
         self._keep(silent, t, verdict)
         return verdict
@@ -116,9 +120,8 @@ class LossPolicy:
         return "; ".join(parts) if parts else "the rest fly on"
 
     def _keep(self, silent: Mapping[int, float], t: float, verdict: Verdict) -> None:
-        outcome = verdict.line.split("; ", 1)[1] if "; " in verdict.line else verdict.line
         for s in sorted(silent):
-            self.losses.append(Loss(s, t, silent[s], self._roles[s], outcome))
+            self.losses.append(Loss(s, t, silent[s], self._roles[s], verdict.outcome))
 
     def summary(self) -> dict[str, object]:
         """For summary.json: the losses and the graph flown at the end."""

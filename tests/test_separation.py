@@ -1,0 +1,119 @@
+"""The keep-out checks with numbers: the closest pair against brute force, the closest approach
+along straight lines against a dense sampling of the horizon, the geofence's walls; and the
+loss policy's verdicts (who follows whom, who leads, when it stops)."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from gcs.control import FollowerFormation, Gains, LeaderTracking
+from gcs.formation import FormationGraph, paper_formation
+from gcs.graph_repair import ShiftedTrajectory
+from gcs.loss_policy import LossPolicy
+from gcs.separation import KeepOut, closest_pair
+from gcs.trajectory import Lemniscate
+
+coords = st.floats(-20.0, 20.0, allow_nan=False)
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(coords, coords, coords), min_size=2, max_size=12))
+def test_closest_pair_is_the_brute_force_one(points: list[tuple[float, float, float]]) -> None:
+    p = np.array(points)
+    d, a, b = closest_pair(p)
+    brute = min(math.dist(p[i], p[j]) for i, j in itertools.combinations(range(len(p)), 2))
+    assert a < b and abs(d - brute) < 1e-9 and abs(math.dist(p[a], p[b]) - d) < 1e-9
+
+
+def test_closest_pair_leaves_out_vehicles_without_a_sample() -> None:
+    p = np.array([[0.0, 0.0, 0.0], [np.nan] * 3, [0.0, 0.0, 0.1], [5.0, 0.0, 0.0]])
+    assert closest_pair(p) == pytest.approx((0.1, 0, 2))
+    assert closest_pair(p[:2])[0] == math.inf
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.tuples(coords, coords, coords), st.tuples(coords, coords, coords),
+       st.floats(0.1, 3.0))
+def test_predicted_closest_approach_against_sampling(dp: tuple, dv: tuple, horizon: float
+                                                     ) -> None:
+    """The pair's distance min over [0, horizon] (sampled every 1e-4 of the horizon) decides
+    the stop: a limit just above it stops, one just below does not."""
+    p = np.array([[0.0, 0.0, 0.0], dp])
+    v = np.array([[0.0, 0.0, 0.0], dv]) / 4.0
+    tau = np.linspace(0.0, horizon, 10001)
+    sampled = np.linalg.norm(p[1] + np.outer(tau, v[1]), axis=1).min()
+    if sampled < 1e-3:
+        return
+    assert KeepOut(sampled * 1.001 + 1e-6, None, horizon).check([1, 2], p, v) is not None
+    assert KeepOut(sampled * 0.999, None, horizon).check([1, 2], p, v) is None
+
+
+def test_head_on_pair_stops_one_horizon_ahead() -> None:
+    """4 m apart closing at 2 m/s: within 1 m in 1.5 s; a 1 s horizon waits, 2 s stops."""
+    p = np.array([[0.0, 0.0, 1.0], [4.0, 0.0, 1.0]])
+    v = np.array([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]])
+    assert KeepOut(1.0, None, 1.0).check([1, 2], p, v) is None
+    reason = KeepOut(1.0, None, 2.0).check([1, 2], p, v)
+    assert reason is not None and reason.startswith("vehicles 1 and 2 4.000 m apart")
+    assert "within 0.000 m in 2.00 s" in reason  # they would meet at tau = 2 s
+
+
+def test_geofence_now_and_ahead() -> None:
+    fence = KeepOut(None, ((-1.0, -1.0, 0.0), (1.0, 1.0, 2.0)), 0.5)
+    p = np.array([[0.0, 0.0, 1.0], [0.9, 0.0, 1.0]])
+    still = np.zeros((2, 3))
+    assert fence.check([7, 8], p, still) is None
+    moving = np.array([[0.0, 0.0, 0.0], [0.3, 0.0, 0.0]])  # x 0.9 + 0.15 > 1 in 0.5 s
+    reason = fence.check([7, 8], p, moving)
+    assert reason is not None and reason.startswith("vehicle 8 would be outside the geofence")
+    assert "x +1.050" in reason
+    out = fence.check([7, 8], p + np.array([0.0, 0.0, 1.5]), still)  # z 2.5 > 2 now
+    assert out is not None and out.startswith("vehicle 7 is outside the geofence (z +2.500")
+
+
+def _paper_laws() -> dict[int, LeaderTracking | FollowerFormation]:
+    graph, gains = paper_formation(), Gains(kp=np.ones(3), kd=np.ones(3))
+    laws: dict[int, LeaderTracking | FollowerFormation] = {3: LeaderTracking(Lemniscate(), gains)}
+    for i in (1, 2):
+        laws[i] = FollowerFormation({3: graph.label(3, i)}, gains)
+    return laws
+
+
+def test_loss_policy_verdicts() -> None:
+    graph = paper_formation()
+    hold = LossPolicy(graph, _paper_laws(), "land")
+    v = hold.lose({3: 3.2}, 12.0)
+    assert v.stop == "land" and v.graph is None
+    assert v.line == "lost vehicle 3 (3.2 s silent): the leader; formation stopped, survivors land"
+    assert hold.summary()["lost"] == [{"vehicle": 3, "t_s": 12.0, "silent_s": 3.2,
+                                       "role": "leader", "outcome": v.outcome}]
+    promote = LossPolicy(graph, _paper_laws(), "promote", [2, 1])
+    v = promote.lose({1: 3.0}, 5.0)
+    assert v.stop is None and v.line.endswith("the rest fly on")
+    assert v.graph is not None and v.graph.vertices == [2, 3]
+    v = promote.lose({3: 3.0}, 9.0)
+    assert v.stop is None and v.graph is not None and v.graph.leader == 2
+    assert "vehicle 2 leads" in v.line
+    assert v.laws is not None and isinstance(v.laws[2], LeaderTracking)
+    assert isinstance(v.laws[2].trajectory, ShiftedTrajectory)
+    v = promote.lose({2: 3.0}, 11.0)
+    assert v.stop == "hold" and "no vehicle left" in v.line
+    assert [x["role"] for x in promote.summary()["lost"]] == ["follower", "leader", "leader"]
+
+
+def test_loss_policy_with_an_exhausted_promotion_order() -> None:
+    chain = FormationGraph.tree(3, {2: (3, [-1.0, 0.0, 0.0]), 1: (2, [-1.0, 0.0, 0.0])})
+    gains = Gains(kp=np.ones(3), kd=np.ones(3))
+    laws: dict[int, LeaderTracking | FollowerFormation] = {
+        3: LeaderTracking(Lemniscate(), gains),
+        2: FollowerFormation({3: [-1.0, 0.0, 0.0]}, gains),
+        1: FollowerFormation({2: [-1.0, 0.0, 0.0]}, gains)}
+    policy = LossPolicy(chain, laws, "promote", [2])
+    v = policy.lose({2: 3.0, 3: 3.0}, 4.0)
+    assert v.stop == "hold" and "no one left in the promotion order" in v.line
