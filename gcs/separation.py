@@ -8,6 +8,10 @@ and the formation is stopped as soon as the closest approach of some pair over [
 or some vehicle's path over it, breaks the limit. Along straight lines the relative position
 of a pair is d(tau) = dp + dv tau, closest at tau* = -dp.dv / |dv|^2 clamped to the horizon;
 a path leaves a box iff one of its ends is outside it (boxes are convex).
+
+A lost vehicle is not gone: one whose link failed holds near where it was last seen (its
+offboard-loss failsafe). Its last known position stays an obstacle that no vehicle may pass
+closer than the minimum (`KeepOut.obstacles`), judged the same way with dv = v.
 """
 
 from __future__ import annotations
@@ -52,6 +56,24 @@ class KeepOut:
         self.low = None if fence is None else np.asarray(fence[0], dtype=float)
         self.high = None if fence is None else np.asarray(fence[1], dtype=float)
         self.horizon = float(horizon)
+        self.obstacles: dict[int, np.ndarray] = {}
+        """Lost vehicles' last known positions, ENU m (module docstring)."""
+
+    def _closest(self, dp: np.ndarray, dv: np.ndarray
+                 ) -> tuple[int, float, float, float] | None:
+        """The row whose relative path dp + dv tau comes closest over the horizon, if under
+        the minimum: (row, distance now, closest distance, when), m, m, s."""
+        assert self.min_separation is not None
+        speed2 = np.einsum("ij,ij->i", dv, dv)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tau = np.clip(-np.einsum("ij,ij->i", dp, dv) / speed2, 0.0, self.horizon)
+        tau = np.where(speed2 > 0.0, tau, 0.0)
+        d = np.linalg.norm(dp + dv * tau[:, None], axis=1)
+        d = np.where(np.isfinite(d), d, math.inf)
+        k = int(np.argmin(d)) if len(d) else -1
+        if k < 0 or d[k] >= self.min_separation:
+            return None
+        return k, float(np.linalg.norm(dp[k])), float(d[k]), float(tau[k])
 
     @property
     def active(self) -> bool:
@@ -67,19 +89,21 @@ class KeepOut:
             reach = self.min_separation + 2.0 * fastest * self.horizon
             near = np.flatnonzero(pdist(p) < reach)
             a, b = (rows[near] for rows in _pairs(len(agents)))
-            dp, dv = p[b] - p[a], v[b] - v[a]
-            speed2 = np.einsum("ij,ij->i", dv, dv)
-            with np.errstate(invalid="ignore", divide="ignore"):
-                tau = np.clip(-np.einsum("ij,ij->i", dp, dv) / speed2, 0.0, self.horizon)
-            tau = np.where(speed2 > 0.0, tau, 0.0)
-            d = np.linalg.norm(dp + dv * tau[:, None], axis=1)
-            d = np.where(np.isfinite(d), d, math.inf)
-            k = int(np.argmin(d)) if len(d) else -1
-            if k >= 0 and d[k] < self.min_separation:
-                now = float(np.linalg.norm(dp[k]))
+            pair = self._closest(p[b] - p[a], v[b] - v[a])
+            if pair is not None:
+                k, now, d, tau = pair
                 return (f"vehicles {agents[a[k]]} and {agents[b[k]]} {now:.3f} m apart would "
-                        f"come within {d[k]:.3f} m in {tau[k]:.2f} s (min separation "
+                        f"come within {d:.3f} m in {tau:.2f} s (min separation "
                         f"{self.min_separation:g} m)")
+        if self.min_separation is not None:
+            for lost, o in self.obstacles.items():
+                dp = p - o
+                reason = self._closest(dp, v)
+                if reason is not None:
+                    k, now, d, tau = reason
+                    return (f"vehicle {agents[k]} {now:.3f} m from where vehicle {lost} was "
+                            f"lost would come within {d:.3f} m in {tau:.2f} s (min "
+                            f"separation {self.min_separation:g} m)")
         if self.low is not None and self.high is not None:
             ahead = p + v * self.horizon
             for where, q in (("is", p), ("would be", ahead)):

@@ -89,6 +89,10 @@ class StationGuard:
         recorded; the station flies the repaired graph, or stops (StationStop)."""
         st = self.station
         for sysid in silent:
+            lp = st.net.links[sysid].latest.get("LOCAL_POSITION_NED")
+            if lp is not None and sysid in st.placement:  # an obstacle where last seen
+                self.keep_out.obstacles[sysid] = st.placement[sysid].position_enu(
+                    np.array([lp.x, lp.y, lp.z]))
             st.net.drop(sysid)
             st.monitor.forget(sysid)
         if not self.flying:

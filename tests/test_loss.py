@@ -152,7 +152,8 @@ def test_a_lost_leader_is_replaced_by_the_next_in_the_promotion_order(tmp_path: 
         assert err.max() < 0.02
 
 
-@pytest.mark.parametrize("policy", ["hold", pytest.param("land", marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("policy", ["hold", "land"])
 def test_a_lost_leader_stops_the_formation(tmp_path: Path, policy: str) -> None:
     """leader_loss hold (land): the survivors are told to hold (land) and the run says it
     stopped; the record goes on until they come to rest (or for 3 s)."""

@@ -104,6 +104,7 @@ def test_a_killed_station_leaves_every_vehicle_holding(tmp_path: Path) -> None:
             at_failsafe: dict[int, np.ndarray] = {}
             speed0: dict[int, float] = {}
             loiter_at: dict[int, float] = {}
+            notice_at: dict[int, float] = {}
             critical: dict[int, bool] = {}
             speeds: dict[int, float] = {}
             while time.monotonic() - killed < 5.0:
@@ -118,6 +119,8 @@ def test_a_killed_station_leaves_every_vehicle_holding(tmp_path: Path) -> None:
                             last[i] = p
                             speeds[i] = float(np.linalg.norm([msg.vx, msg.vy, msg.vz]))
                             speed0.setdefault(i, speeds[i])
+                        elif kind == "STATUSTEXT" and "offboard lost" in msg.text:
+                            notice_at.setdefault(i, time.monotonic() - killed)
                         elif (kind == "HEARTBEAT" and msg.get_srcComponent() == 1
                               and msg.custom_mode == LOITER and i not in loiter_at):
                             loiter_at[i] = time.monotonic() - killed
@@ -129,13 +132,17 @@ def test_a_killed_station_leaves_every_vehicle_holding(tmp_path: Path) -> None:
         finally:
             if proc.poll() is None:
                 proc.kill()
-    print("failsafe at", loiter_at, "speed at the kill", speed0, "from the kill",
+    print("failsafe notice at", notice_at, "loiter heartbeat at", loiter_at,
+          "speed at the kill", speed0, "from the kill",
           {i: float(np.linalg.norm(last[i] - first[i])) for i in last}, "from the failsafe",
           {i: float(np.linalg.norm(last[i] - at_failsafe[i])) for i in at_failsafe},
           "speed after 5 s", speeds)
-    assert sorted(loiter_at) == [1, 2, 3]
-    # the failsafe's heartbeat: COM_OF_LOSS_T after the last setpoint, then up to 1 s (1 Hz)
-    assert all(t < COM_OF_LOSS_T + 1.2 for t in loiter_at.values())
+    assert sorted(loiter_at) == sorted(notice_at) == [1, 2, 3]
+    # the failsafe's notice: COM_OF_LOSS_T after the last setpoint, which came before the
+    # kill (earlier when the loaded machine starved the station), plus the vehicle's 20 ms
+    # timer and 0.2 s for the load; its heartbeat within the next second (1 Hz)
+    assert all(t < COM_OF_LOSS_T + 0.2 for t in notice_at.values())
+    assert all(t < notice_at[i] + 1.05 for i, t in loiter_at.items())
     assert all(critical.values())
     for i in (1, 2, 3):
         assert first[i][2] < -1.0  # airborne (NED down)

@@ -77,6 +77,20 @@ def test_geofence_now_and_ahead() -> None:
     assert out is not None and out.startswith("vehicle 7 is outside the geofence (z +2.500")
 
 
+def test_a_lost_vehicle_s_last_position_is_kept_clear() -> None:
+    """A vehicle flying at 1 m/s towards where vehicle 9 was lost, 1.4 m away: within 0.4 m
+    in 1 s; the 1 s horizon stops it, with no other vehicle near."""
+    keep = KeepOut(0.5, None, 1.0)
+    p = np.array([[0.0, 0.0, 1.0], [10.0, 0.0, 1.0]])
+    v = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+    assert keep.check([1, 2], p, v) is None
+    keep.obstacles[9] = np.array([1.4, 0.0, 1.0])
+    reason = keep.check([1, 2], p, v)
+    assert reason is not None and reason.startswith(
+        "vehicle 1 1.400 m from where vehicle 9 was lost would come within 0.400 m in 1.00 s")
+    assert keep.check([1, 2], p, -v) is None  # flying away
+
+
 def _paper_laws() -> dict[int, LeaderTracking | FollowerFormation]:
     graph, gains = paper_formation(), Gains(kp=np.ones(3), kd=np.ones(3))
     laws: dict[int, LeaderTracking | FollowerFormation] = {3: LeaderTracking(Lemniscate(), gains)}
