@@ -82,6 +82,12 @@ class Mission(Block):
         description="c, 1/s: linear drag per unit mass the station feeds forward (asks for "
         "r + c v). Default 0 (the paper's drag-free model); PX4 SIH has SIH_KDV / SIH_MASS = 1.",
     )
+    attitude_lead_s: Annotated[Number, Field(ge=0, le=1)] = Field(
+        0.0,
+        description="tau, s: the attitude is asked for tau ahead (r_h + tau r_h'), for an "
+        "attitude loop that ignores the rate feed-forward and lags by about tau (PX4: "
+        "1 / MC_ROLL_P). Default 0.",
+    )
     end_action: Literal["land", "hold"] = Field(
         "land", description="After `duration`: 'land' (default) or 'hold'."
     )

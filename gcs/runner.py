@@ -76,6 +76,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
         drag_compensation=mission.drag_compensation,
+        attitude_lead=mission.attitude_lead_s,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
         max_telemetry_age=mission.safety.max_telemetry_age_s,
         telemetry_grace=mission.safety.telemetry_grace_s,
@@ -126,7 +127,8 @@ def _vehicles(
     o = mission.origin
     if mission.vehicle.simulator == "px4":
         assert sitl is not None
-        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report) as fleet:
+        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report,
+                       positioning=mission.vehicle.positioning) as fleet:
             yield fleet
         return
     home = (o.lat, o.lon, o.alt)

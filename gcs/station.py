@@ -39,6 +39,7 @@ from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
 from gcs.fleet_mapping import FleetAttitudeTargets, FleetHoverThrust, attitude_targets
 from gcs.formation import FormationGraph
+from gcs.lead import attitude_lead
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
@@ -252,6 +253,7 @@ class Station:
         r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, fm.state.velocity,
                                      self.cfg.drag_compensation,
                                      [self.drag.get(s) for s in self.order])
+        r = attitude_lead(r, r_dot, self.cfg.attitude_lead)
         targets = attitude_targets(r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
         self.fleet_targets = targets
