@@ -112,6 +112,12 @@ class VehicleParams(Block):
     px4: str | None = Field(
         None, description="PX4 SITL folder for simulator px4 (relative to the current directory)."
     )
+    positioning: Literal["gps", "mocap"] = Field(
+        "gps",
+        description="simulator px4: what each EKF fuses: 'gps' (default) SIH's GPS and baro; "
+        "'mocap' SIH's ground truth as external vision, as a motion-capture lab feeds it "
+        "(gcs.px4_mocap).",
+    )
     attitude_loop: Literal["paper", "px4"] = Field(
         "paper",
         description="vehicle_sim's inner loop: 'paper' (default) the computed torque (26) with "

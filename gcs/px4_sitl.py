@@ -32,6 +32,8 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 from gcs.autopilot_sitl import SitlError, SitlFleet, SitlVehicle
+from gcs.px4_mocap import PARAMS as MOCAP_PARAMS
+from gcs.px4_mocap import MocapBridge
 from gcs.sitl import HOST, udp_port_free
 
 ENV_VAR = "PX4_SITL"
@@ -71,10 +73,10 @@ def resolve_px4_dir(option: str | None, mission_path: str | None) -> Path:
 
 
 def instance_ports(instance: int) -> list[int]:
-    """UDP ports PX4 instance ``instance`` binds (its startup scripts), and 14540 + N, where
-    the station listens for it."""
+    """UDP ports PX4 instance ``instance`` binds (its startup scripts), 14540 + N, where
+    the station listens for it, and 19410 + N, where its ground truth goes (gcs.px4_mocap)."""
     n = instance
-    return [14580 + n, 18570 + n, 14280 + n, 13030 + n, 19450 + n, 14540 + n]
+    return [14580 + n, 18570 + n, 14280 + n, 13030 + n, 19450 + n, 14540 + n, 19410 + n]
 
 
 def check_free(instances: Sequence[int]) -> None:
@@ -146,9 +148,12 @@ class Px4Sitl(SitlFleet):
         self.progress = progress
         self.ready_timeout = ready_timeout
         self.ready: dict[int, threading.Event] = {}
+        self.bridge: MocapBridge | None = None
 
     def start(self, vehicles: Sequence[SitlVehicle]) -> dict[int, str]:
         check_free([v.sysid - 1 for v in vehicles])
+        if self.bridge is not None:
+            self.bridge.start()  # before boot: PX4 is ready to arm only once its EKF has a pose
         for v in vehicles:
             workdir = self.run_dir / "px4" / f"vehicle{v.sysid}"
             workdir.mkdir(parents=True, exist_ok=True)
@@ -213,11 +218,41 @@ def spawn_px4(
     run_dir: Path,
     params: dict[str, float] | None = None,
     progress: Callable[[str], None] | None = None,
+    positioning: str = "gps",
 ) -> Iterator[SitlFleet]:
-    """Start one PX4 SIH instance per vehicle, wait until all are ready, always stop them."""
+    """Start one PX4 SIH instance per vehicle, wait until all are ready, always stop them.
+
+    ``positioning`` "mocap": each EKF fed SIH's ground truth as external vision instead of
+    SIH's GPS and baro (gcs.px4_mocap)."""
+    bridge = None
+    if positioning == "mocap":
+        params = MOCAP_PARAMS | (params or {})
+        bridge = MocapBridge({v.sysid: (v.lat, v.lon, v.alt) for v in vehicles})
     fleet = Px4Sitl(px4_dir, run_dir, params, progress)
+    fleet.bridge = bridge
     try:
         fleet.start(vehicles)
+        if bridge is not None:
+            _wait_origins(bridge, progress)
         yield fleet
     finally:
         fleet.stop()
+        if bridge is not None:
+            bridge.stop()
+
+
+def _wait_origins(bridge: MocapBridge, progress: Callable[[str], None] | None,
+                  timeout: float = 30.0) -> None:
+    """Until every EKF has the origin and some poses (bounded; one line naming the late)."""
+    deadline = time.monotonic() + timeout
+    while True:
+        poses = bridge.poses()
+        if all(n >= 100 for n in poses.values()):  # 2 s of poses at 50 Hz
+            if progress is not None:
+                progress(f"px4: motion capture feeding {len(poses)} EKFs")
+            return
+        if time.monotonic() > deadline:
+            late = sorted(s for s, n in poses.items() if n < 100)
+            raise Px4SpawnError(f"PX4 vehicles {late}: no EKF origin or ground truth after "
+                                f"{timeout:.0f} s on the SIH display link (UDP 19450+N)")
+        time.sleep(0.2)
