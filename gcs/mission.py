@@ -29,6 +29,7 @@ from gcs.mission_signing import SigningConfig
 from gcs.mission_trajectory import TrajectoryConfig
 from gcs.mission_types import Block, Number, Positive
 from gcs.mission_vehicles import Origin, Takeoff, Vehicle, VehicleParams
+from gcs.mission_world import Environment, world_json
 from gcs.trajectory import Trajectory, make_trajectory
 
 __all__ = ["Mission", "mission_json_schema"]
@@ -87,6 +88,11 @@ class Mission(Block):
     )
     vehicle: VehicleParams = Field(
         default_factory=VehicleParams, description="Airframe of spawned vehicles."
+    )
+    environment: Environment = Field(
+        default_factory=Environment,
+        description="Wind and turbulence around spawned vehicle_sim vehicles (they push only "
+        "with vehicle.aerodynamics). Default still air.",
     )
     takeoff: Takeoff | None = Field(None, description="Optional climb first. Default none.")
     safety: Safety = Field(
@@ -153,6 +159,11 @@ class Mission(Block):
         att_kp = np.array(over.attitude.kp or att.kp)
         att_kd = np.array(over.attitude.kd or att.kd)
         return Gains(kp=np.array(kp), kd=np.array(kd)), att_kp, att_kd
+
+    def world(self) -> str | None:
+        """The simulator's ``--world`` JSON for this mission (None: the paper's world)."""
+        v = self.vehicle
+        return world_json(self.environment, v.airframe, v.aerodynamics, v.motors, v.sensors)
 
     def resolved(self) -> dict:
         """The mission with every default filled in (plain lists and dicts, YAML-safe);

@@ -24,6 +24,8 @@ from gcs.stability import check_stability
 
 G = 9.81
 """Gravity, m/s^2 (the paper's value), for the thrust-to-weight check."""
+PAPER_MASS = 0.42
+"""The paper's airframe's mass, kg (Section 5), when the mission gives none."""
 
 
 class MissionError(Exception):
@@ -272,8 +274,12 @@ def _check(mission: Mission) -> None:
                 "vehicle.simulator",
                 "ardupilot spawns vehicles with connection 'spawn'; every vehicle is external",
             )
-    weight = mission.vehicle.mass * G
-    if mission.vehicle.max_thrust is not None and mission.vehicle.max_thrust <= weight:
+    mass = mission.vehicle.mass
+    if mass is None and mission.vehicle.airframe == "paper":
+        mass = PAPER_MASS
+    weight = (mass or 0.0) * G
+    if (mission.vehicle.max_thrust is not None and mass is not None
+            and mission.vehicle.max_thrust <= weight):
         raise _Problem(
             "vehicle.max_thrust",
             f"must exceed the weight m g = {weight:.3f} N, got {mission.vehicle.max_thrust}",

@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 from pydantic import Field, field_validator
 
 from gcs.mission_types import Block, Number, Positive, PositiveVec3, SysId
+from gcs.mission_world import Aerodynamics, AirframeName, Motors, Sensors
 
 __all__ = ["PX4_SITL_HOME", "Origin", "Start", "Takeoff", "Vehicle", "VehicleParams"]
 
@@ -79,7 +80,16 @@ class Vehicle(Block):
 class VehicleParams(Block):
     """Airframe of spawned (simulated) vehicles; unset values keep the simulator's defaults."""
 
-    mass: Positive = Field(0.42, description="m, kg. Default 0.42 (paper).")
+    airframe: AirframeName = Field(
+        "paper",
+        description="vehicle_sim's airframe preset, with its published mass, inertia, arm, "
+        "rotor and drag coefficients: 'paper' (default, the paper's 0.42 kg quad), "
+        "'crazyflie' (Crazyflie 2.x, RotorPy's parameters), 'x500' (PX4's x500, its Gazebo "
+        "model). The vehicles report the matching hover thrust (MPC_THR_HOVER).",
+    )
+    mass: Positive | None = Field(
+        None, description="m, kg, overriding the airframe's (0.42 for 'paper'); the "
+        "vehicles' MPC_THR_HOVER stays the airframe's, as with a payload.")
     inertia: PositiveVec3 | None = Field(
         None, description="Diagonal of J, kg m^2 [Jxx, Jyy, Jzz]. Default: simulator's."
     )
@@ -117,6 +127,22 @@ class VehicleParams(Block):
         description="vehicle_sim's inner loop: 'paper' (default) the computed torque (26) with "
         "the attitude gains; 'px4' PX4's attitude P and rate PID as PX4 runs an attitude "
         "setpoint (roll/pitch rates ignored, yaw rate feed-forward, MC_* parameters).",
+    )
+    aerodynamics: bool | Aerodynamics = Field(
+        False,
+        description="vehicle_sim: rotor drag and parasitic frame drag against the air "
+        "(environment.wind) with the airframe's coefficients (true), or with those given. "
+        "Default false (the paper's drag-free model).",
+    )
+    motors: bool | Motors = Field(
+        False,
+        description="vehicle_sim: first-order rotor-speed lag (the airframe's time constant, "
+        "or the one given) and per-rotor thrust saturation. Default false (ideal actuators).",
+    )
+    sensors: Sensors | None = Field(
+        None,
+        description="vehicle_sim: report an estimator's output (noise, bias, delay) instead "
+        "of the truth; the truth is recorded beside it. Default none (perfect sensors).",
     )
     drag: Annotated[Number, Field(ge=0)] = Field(
         0.0,

@@ -87,7 +87,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
 def _sim_params(mission: Mission) -> dict[str, float]:
     """Boot parameters of spawned vehicles: airframe and default attitude gains."""
     v = mission.vehicle
-    params: dict[str, float] = {"SIM_MASS": v.mass}
+    params: dict[str, float] = {} if v.mass is None else {"SIM_MASS": v.mass}
     if v.inertia is not None:
         params |= dict(zip(("SIM_JXX", "SIM_JYY", "SIM_JZZ"), v.inertia, strict=True))
     if v.max_thrust is not None:
@@ -141,7 +141,7 @@ def _vehicles(
     ]
     distinct = mission.vehicle.origins == "distinct"
     with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct,
-                        signing_key) as sim:
+                        signing_key, mission.vehicle.airframe, mission.world()) as sim:
         yield sim
 
 

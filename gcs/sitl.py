@@ -197,10 +197,13 @@ def spawn_vehicles(
     params: dict[str, float],
     distinct_origins: bool = False,
     signing_key: bytes | None = None,
+    airframe: str = "paper",
+    world: str | None = None,
 ) -> Iterator[SimProcess]:
     """Start vehicle_sim for ``vehicles``, wait until it is ready, always stop it afterwards.
     ``signing_key``: MAVLink 2 signing, handed over in the environment (never argv, which
-    other users of the machine can read).
+    other users of the machine can read). ``airframe``, ``world``: the simulator's
+    ``--airframe`` and ``--world`` (vehicle_sim.world_model; None: the paper's world).
 
     Raises SimStartError (one line) if it cannot start."""
     n = len(vehicles)
@@ -227,6 +230,10 @@ def spawn_vehicles(
     ]
     if distinct_origins:
         args.append("--distinct-origins")
+    if airframe != "paper":
+        args += ["--airframe", airframe]
+    if world is not None:
+        args.append(f"--world={world}")
     for name, value in params.items():
         args += ["--param", f"{name}={value:g}"]
     env = None

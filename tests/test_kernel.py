@@ -128,3 +128,35 @@ def test_telemetry_geodesy_equals_the_origins_conversion() -> None:
         expected = [(round(a * 1e7), round(b * 1e7), round(c * 1e3))
                     for a, b, c in zip(lat.tolist(), lon.tolist(), alt.tolist(), strict=True)]
         assert snap.geodetic == expected
+
+
+def test_kernel_matches_the_numpy_step_in_wind_with_drag_and_motors() -> None:
+    """The world model (turbulent wind, rotor and frame drag, rotor lag and saturation) flies
+    the same in both paths."""
+    from vehicle_sim.turbulence import Dryden
+    from vehicle_sim.world_model import WorldConfig
+
+    world = WorldConfig(wind=(2.0, -1.0, 0.0), turbulence=Dryden((1.0, 1.0, 0.5), (20, 20, 3)),
+                        aerodynamics=True, motors=True, motor_time_constant=0.03, seed=3)
+    reference, fast = _make(3), _make(3)
+    for b in (reference, fast):
+        b.apply_world(world)
+    k = 0
+    for sample in range(100):
+        t = sample * 0.02
+        for b in (reference, fast):
+            for i in range(3):
+                q, rates, thrust = _stream(t, i)
+                b.setpoints.update(i, t, q, rates, thrust)
+        for step in range(10):
+            reference.step(k + step)
+        fast.step_many(k, 10)
+        k += 10
+    ref, got = reference.fleet, fast.fleet
+    assert not ref.landed[:2].any() and ref.landed[2]
+    for a, b in ((got._state, ref._state), (got.rotors, ref.rotors),
+                 (got.specific_force, ref.specific_force), (got.thrust, ref.thrust)):
+        assert np.max(np.abs(a - b)) < 1e-9
+    # the world acted: drag is felt in the accelerometer's body x/y, the rotors lag
+    assert np.max(np.abs(ref.aero_force[:2])) > 0.05
+    assert np.max(np.abs(ref.specific_force[:2, :2])) > 0.05

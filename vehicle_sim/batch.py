@@ -34,6 +34,7 @@ from vehicle_sim.params import VehicleParams
 from vehicle_sim.px4_attitude import PX4_YAW_WEIGHT, Px4Attitude
 from vehicle_sim.setpoints import MAX_EXTRAPOLATION, AttitudeSetpoints
 from vehicle_sim.snapshot import CommandState
+from vehicle_sim.world_model import WorldConfig, world_array, world_modes
 
 HOLD_RATE_HZ = 50.0
 """Rate of the vehicle's own position controller, Hz (as PX4's mc_pos_control long ran)."""
@@ -76,7 +77,15 @@ class BatchPhysics:
         self._hold_every = max(1, round(rate_hz / HOLD_RATE_HZ))
         self._hold_thrust = np.zeros(n)
         self._hold_fresh = False
+        self.world_config = WorldConfig()
+        """Wind, drag and motors around the paper's rigid bodies (none by default)."""
         self.rebuild_controllers()
+
+    def apply_world(self, config: WorldConfig) -> None:
+        """Fly every vehicle in ``config``'s world (wind, drag, motors), from now on."""
+        self.world_config = config
+        self.fleet.world = world_array(config, self.params, self.dt)
+        self.fleet.modes = world_modes(config)
 
     def rebuild_controllers(self) -> None:
         """Take the gain arrays and the airframe in (after a parameter change).
@@ -109,8 +118,11 @@ class BatchPhysics:
         new.landed = old.landed.copy()
         new.external_force = old.external_force.copy()
         new.specific_force = old.specific_force.copy()
+        new.modes = old.modes
+        new.rotors = old.rotors.copy()
         self.fleet = new
         self.params = params
+        new.world = world_array(self.world_config, params, self.dt)
         self.rebuild_controllers()
 
     def capture_hold(self, i: int, landing: bool) -> None:
@@ -142,7 +154,7 @@ class BatchPhysics:
         vehicle time k dt)."""
         fleet = self.fleet
         if not (self.flies_setpoints.any() or self.holds.any()):
-            self._step_unpowered()
+            self._step_unpowered(k)
             return
         t = k * self.dt
         eta, eta_dot, eta_ddot = self.setpoints.reference(t)
@@ -175,7 +187,7 @@ class BatchPhysics:
             torque = np.where(self.use_px4[:, None], px4, torque)
         thrust = np.where(active, thrust, 0.0)
         torque = np.where(active[:, None], torque, 0.0)
-        fleet.step(self.dt, thrust * self.params.max_thrust, torque)
+        fleet.step(self.dt, thrust * self.params.max_thrust, torque, t)
         self.command = CommandState(eta, eta_dot, thrust)
 
     def step_many(self, k: int, steps: int) -> None:
@@ -259,6 +271,7 @@ class BatchPhysics:
             eta, eta_dot, active, *src, sp.lead_order, MAX_EXTRAPOLATION,
             np.ascontiguousarray(self.kp, dtype=float), np.ascontiguousarray(self.kd, dtype=float),
             self._inertia, self._max_torque, p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
+            fleet.rotors, fleet.world, fleet.modes, fleet.aero_force,
         )
         if not (holding or any_flies):
             self.command = CommandState(sp.eta.copy(), np.zeros((self.n, 3)), np.zeros(self.n))
@@ -274,7 +287,7 @@ class BatchPhysics:
         thrust = src[-1].copy() if all_flies else np.where(active, src[-1], 0.0)
         self.command = CommandState(eta, eta_dot, thrust)
 
-    def _step_unpowered(self) -> None:
+    def _step_unpowered(self, k: int) -> None:
         """Every vehicle disarmed: no thrust, no torque. Vehicles all sitting on the ground
         with no external force stay exactly as they are, so the step is skipped."""
         fleet = self.fleet
@@ -282,7 +295,7 @@ class BatchPhysics:
         self.command = CommandState(sp.eta, np.zeros((self.n, 3)), np.zeros(self.n))
         if fleet.landed.all() and not fleet.external_force.any():
             return
-        fleet.step(self.dt, np.zeros(self.n), np.zeros((self.n, 3)))
+        fleet.step(self.dt, np.zeros(self.n), np.zeros((self.n, 3)), k * self.dt)
 
 
 Modes = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], tuple[bool, bool, bool, bool]]

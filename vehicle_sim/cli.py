@@ -35,6 +35,7 @@ from mavwire.signing import key_from_text
 from vehicle_sim.origins import DEFAULT_HOME
 from vehicle_sim.server import Simulation
 from vehicle_sim.sim_config import SimConfig, UsageError
+from vehicle_sim.world_model import parse_world
 
 EXIT_USAGE = 2
 
@@ -69,6 +70,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="each vehicle's local origin is the point under its spawn position")
     parser.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                         help="set a parameter on every vehicle at boot (repeatable)")
+    parser.add_argument("--airframe", default="paper",
+                        help="simulated airframe: paper (default, 0.42 kg), crazyflie, x500")
+    parser.add_argument("--world", default=None, metavar="JSON",
+                        help="wind, drag, motors, sensors and seed as one JSON object "
+                             "(vehicle_sim.world_model); default: none of them")
     parser.add_argument("--physics-rate", type=int, default=500, help="physics rate, Hz")
     parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                         help="realtime (with --speed) or lockstep (SYSTEM_TIME grants)")
@@ -204,7 +210,8 @@ def config_from_args(args: argparse.Namespace) -> SimConfig:
         distinct_origins=args.distinct_origins, params=_params(args.param),
         physics_rate=args.physics_rate, clock=args.clock, speed=args.speed, quiet=args.quiet,
         signing_key=signing_key(args.signing_key, args.signing_key_env),
-        gcs_port=args.gcs_port, gcs_listen_base=gcs_base,
+        gcs_port=args.gcs_port, gcs_listen_base=gcs_base, airframe=args.airframe,
+        world=parse_world(args.world),
     )
 
 

@@ -20,6 +20,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from vehicle_sim.params import VehicleParams
+from vehicle_sim.world_kernel import W_AERO, W_MOTORS, W_SIZE, fleet_world_effects
 
 PHYSICS_RATE_HZ = 500.0
 """Physics rate the simulator uses by default, Hz (dt = 0.002 s); ``step`` takes any dt."""
@@ -151,6 +152,15 @@ class Fleet:
         """(n,) N: collective thrust applied in the last step, after saturation."""
         self.torque: np.ndarray = np.zeros((n, 3))
         """(n, 3) N m body FRD: torque applied in the last step, after saturation."""
+        self.world: np.ndarray = np.zeros(W_SIZE)
+        """The world model (:mod:`vehicle_sim.world_kernel`'s layout): all zero is still air
+        and ideal actuators (the paper's model)."""
+        self.modes: np.ndarray = np.zeros((0, 8))
+        """(M, 8) turbulence modes (:mod:`vehicle_sim.turbulence`)."""
+        self.rotors: np.ndarray = np.zeros((n, 4))
+        """(n, 4) rotor speeds, rad/s (when the world model has motors)."""
+        self.aero_force: np.ndarray = np.zeros((n, 3))
+        """(n, 3) NED N: aerodynamic force of the last step (when the world model has it)."""
 
     # State views -----------------------------------------------------------------------
     @property
@@ -207,6 +217,7 @@ class Fleet:
         self._state[idx, 3:6] = 0.0
         self._state[idx, 6:10] = quaternion_from_euler(euler)
         self._state[idx, 10:13] = 0.0
+        self.rotors[idx] = 0.0
         self.landed[idx] = pos[:, 2] >= 0.0
         self.specific_force[idx] = -self.params.gravity * _DOWN_NED
         self.thrust[idx] = 0.0
@@ -241,14 +252,21 @@ class Fleet:
         ds[:, 12] = (torque[:, 2] - (jy - jx) * p * r_q) / jz
         return ds
 
-    def step(self, dt: float, thrust: np.ndarray, torque: np.ndarray) -> None:
+    @property
+    def world_on(self) -> bool:
+        """Whether the world model adds rotors or aerodynamics to the paper's rigid body."""
+        return bool(self.world[W_AERO] or self.world[W_MOTORS])
+
+    def step(self, dt: float, thrust: np.ndarray, torque: np.ndarray, t: float = 0.0) -> None:
         """Advance every vehicle by ``dt`` s (fixed-step RK4, inputs held over the step).
 
         ``thrust`` (n,) collective in N, saturated to [0, max_thrust]; ``torque`` (n, 3) body
         FRD in N m, saturated per axis to +-max_torque. The quaternion is renormalised after
         the step. Then ground contact: a vehicle at or below z = 0 whose net vertical force
         does not lift it sits still (z = 0, zero velocity and rates, level, yaw kept,
-        ``landed``); one with lift is only kept from sinking.
+        ``landed``); one with lift is only kept from sinking. With a world model the rotors
+        turn the saturated command into what they give and the aerodynamic force at vehicle
+        time ``t`` s (held over the step) joins the external force.
         """
         f = np.clip(
             np.broadcast_to(np.asarray(thrust, dtype=float), (self.n,)), 0.0, self.params.max_thrust
@@ -260,6 +278,12 @@ class Fleet:
         )
         f_ext = self.external_force
         s = self._state
+        if self.world_on:
+            f = f.copy()
+            tau = tau.copy()
+            fleet_world_effects(s, f, tau, self.rotors, t, self.world, self.modes,
+                                self.aero_force)
+            f_ext = f_ext + self.aero_force
         start_xy = s[:, 0:2].copy()
         k1 = self._derivative(s, f, tau, f_ext)
         k2 = self._derivative(s + 0.5 * dt * k1, f, tau, f_ext)

@@ -27,6 +27,7 @@ import numba
 import numpy as np
 
 from vehicle_sim.jit_cache import disk_cache_available
+from vehicle_sim.world_kernel import W_AERO, W_MOTORS, world_effects
 
 # Compiled code is cached on disk (beside this file, or numba's user cache directory), so
 # only a first start compiles; where no cache directory is writable it compiles in memory.
@@ -40,16 +41,17 @@ def _wrap(a: float) -> float:
 
 @numba.njit(cache=_CACHE)
 def _derivative(s: np.ndarray, ds: np.ndarray, f: float, tau: np.ndarray, mass: float,
-                g: float, inertia: np.ndarray) -> None:
-    """d/dt of one vehicle's 13-state (as `Fleet._derivative`, no external force)."""
+                g: float, inertia: np.ndarray, f_ext: np.ndarray) -> None:
+    """d/dt of one vehicle's 13-state (as `Fleet._derivative`; ``f_ext`` NED N, the world's
+    force)."""
     qw, qx, qy, qz = s[6], s[7], s[8], s[9]
     p, q, r = s[10], s[11], s[12]
     inv = 1.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
     a = f / mass
     ds[0], ds[1], ds[2] = s[3], s[4], s[5]
-    ds[3] = -2.0 * (qx * qz + qw * qy) * inv * a
-    ds[4] = -2.0 * (qy * qz - qw * qx) * inv * a
-    ds[5] = -(qw * qw - qx * qx - qy * qy + qz * qz) * inv * a + g
+    ds[3] = -2.0 * (qx * qz + qw * qy) * inv * a + f_ext[0] / mass
+    ds[4] = -2.0 * (qy * qz - qw * qx) * inv * a + f_ext[1] / mass
+    ds[5] = -(qw * qw - qx * qx - qy * qy + qz * qz) * inv * a + g + f_ext[2] / mass
     ds[6] = 0.5 * (-qx * p - qy * q - qz * r)
     ds[7] = 0.5 * (qw * p + qy * r - qz * q)
     ds[8] = 0.5 * (qw * q + qz * p - qx * r)
@@ -70,13 +72,16 @@ def advance(
     sp_count: np.ndarray, sp_thrust: np.ndarray, lead_order: int, max_extrapolation: float,
     kp: np.ndarray, kd: np.ndarray, inertia: np.ndarray, max_torque: np.ndarray,
     mass: float, g: float, max_thrust: float, k0: int, steps: int, dt: float,
+    rotors: np.ndarray, world: np.ndarray, modes: np.ndarray, aero: np.ndarray,
 ) -> None:
     """Advance every vehicle from step k0 to k0 + steps (in place).
 
     Per step and vehicle: the setpoint reference extrapolated to t = k dt
     (`AttitudeSetpoints.reference`), the computed torque (26) (`ComputedTorque.torque`), RK4
     under held inputs with saturation, quaternion renormalisation, ground contact and the
-    accelerometer reading (`Fleet.step`). Inactive vehicles get zero thrust and torque.
+    accelerometer reading (`Fleet.step`). Inactive vehicles get zero thrust and torque. The
+    world model (``rotors`` (n, 4) rad/s, ``world``, ``modes``: `world_kernel`) acts as in
+    `Fleet.step`; ``aero`` (n, 3) receives the aerodynamic force, NED N.
     """
     n = state.shape[0]
     tau = np.zeros(3)
@@ -85,6 +90,8 @@ def advance(
     k3 = np.zeros(13)
     k4 = np.zeros(13)
     tmp = np.zeros(13)
+    wind = np.zeros(3)
+    world_on = world[W_AERO] != 0.0 or world[W_MOTORS] != 0.0
     for k in range(k0, k0 + steps):
         t = k * dt
         for i in range(n):
@@ -141,21 +148,25 @@ def advance(
             for ax in range(3):
                 tau[ax] = min(max(tau[ax], -max_torque[ax]), max_torque[ax])
             if not active[i] and landed[i]:
+                aero[i, 0] = aero[i, 1] = aero[i, 2] = 0.0
                 applied_thrust[i] = 0.0
                 for ax in range(3):
                     applied_torque[i, ax] = 0.0
                 continue  # sitting unpowered on the ground: nothing moves
+            fe = aero[i]
+            if world_on:
+                f = world_effects(s, f, tau, rotors[i], t, world, modes, wind, fe)
             x0, y0 = s[0], s[1]
-            _derivative(s, k1, f, tau, mass, g, inertia)
+            _derivative(s, k1, f, tau, mass, g, inertia, fe)
             for j in range(13):
                 tmp[j] = s[j] + 0.5 * dt * k1[j]
-            _derivative(tmp, k2, f, tau, mass, g, inertia)
+            _derivative(tmp, k2, f, tau, mass, g, inertia, fe)
             for j in range(13):
                 tmp[j] = s[j] + 0.5 * dt * k2[j]
-            _derivative(tmp, k3, f, tau, mass, g, inertia)
+            _derivative(tmp, k3, f, tau, mass, g, inertia, fe)
             for j in range(13):
                 tmp[j] = s[j] + dt * k3[j]
-            _derivative(tmp, k4, f, tau, mass, g, inertia)
+            _derivative(tmp, k4, f, tau, mass, g, inertia, fe)
             for j in range(13):
                 s[j] += (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
             norm = math.sqrt(s[6] ** 2 + s[7] ** 2 + s[8] ** 2 + s[9] ** 2)
@@ -169,7 +180,7 @@ def advance(
                 qw, qx, qy, qz = s[6], s[7], s[8], s[9]
                 axis_z = -(qw * qw - qx * qx - qy * qy + qz * qz) / (
                     qw * qw + qx * qx + qy * qy + qz * qz)
-                sits = mass * g + f * axis_z >= 0.0
+                sits = mass * g + f * axis_z + fe[2] >= 0.0
                 s[2] = 0.0
                 s[5] = min(s[5], 0.0)
                 if sits:
@@ -184,6 +195,18 @@ def advance(
             specific_force[i, 0] = 0.0
             specific_force[i, 1] = 0.0
             specific_force[i, 2] = -g if sits else -f / mass
+            if world_on and not sits and (fe[0] != 0.0 or fe[1] != 0.0 or fe[2] != 0.0):
+                # R^T f_ext / m with the quaternion after the step (as Fleet.step reads it)
+                qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+                specific_force[i, 0] += ((qw * qw + qx * qx - qy * qy - qz * qz) * fe[0]
+                                         + 2.0 * (qx * qy + qw * qz) * fe[1]
+                                         + 2.0 * (qx * qz - qw * qy) * fe[2]) / mass
+                specific_force[i, 1] += (2.0 * (qx * qy - qw * qz) * fe[0]
+                                         + (qw * qw - qx * qx + qy * qy - qz * qz) * fe[1]
+                                         + 2.0 * (qy * qz + qw * qx) * fe[2]) / mass
+                specific_force[i, 2] += (2.0 * (qx * qz + qw * qy) * fe[0]
+                                         + 2.0 * (qy * qz - qw * qx) * fe[1]
+                                         + (qw * qw - qx * qx - qy * qy + qz * qz) * fe[2]) / mass
 
 
 @numba.njit(cache=_CACHE)

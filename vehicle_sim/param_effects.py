@@ -55,7 +55,7 @@ def airframe(base: VehicleParams, values: dict[str, float]) -> VehicleParams:
     thrust = values.get("SIM_THRUST_MAX", base.max_thrust)
     torque = base.max_torque
     if thrust != base.max_thrust:
-        torque = rotor_limited_torque(thrust, base.arm_length)
+        torque = rotor_limited_torque(thrust, base.arm_length, base.drag_to_thrust)
     drag = values.get("SIM_DRAG", base.drag)
     return base.replace(mass=mass, inertia=j, max_thrust=thrust, max_torque=torque, drag=drag)
 

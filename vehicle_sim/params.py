@@ -9,6 +9,10 @@ Defaults describe a 0.42 kg X-configuration quad-rotor with 0.17 m arms:
   linearly with mass, so J = (0.42 / 0.500) J_hummingbird.
 - max_thrust: 2 m g, so that hovering needs half of the available thrust (PX4's
   MPC_THR_HOVER = 0.5, the normalised collective the station reads).
+- rotors and aerodynamics (off unless the world model switches them on): the Hummingbird's
+  thrust coefficient k_eta = 5.57e-6 N/(rad/s)^2, motor time constant 5 ms, rotor drag
+  k_d = 1.19e-4 and induced inflow k_z = 2.32e-4 N/(rad m/s^2), parasitic drag
+  c_D = (0.5e-2, 0.5e-2, 1e-2) N/(m/s)^2, all from RotorPy's ``hummingbird_params.py``.
 - max_torque: what four rotors can produce about each axis while the collective thrust stays
   at hover: every rotor can move by +-f_max/8 (half of its own range f_max/4) around hover,
   so roll/pitch reach 4 (f_max/8) (l/sqrt 2) and yaw 4 (f_max/8) kappa, with kappa the
@@ -30,7 +34,8 @@ _HUMMINGBIRD_MASS = 0.500
 _HUMMINGBIRD_INERTIA = (3.65e-3, 3.68e-3, 7.03e-3)
 _DEFAULT_MASS = 0.42
 _DEFAULT_ARM = 0.17
-_DRAG_TO_THRUST = 1.36e-7 / 5.57e-6
+_HUMMINGBIRD_K_ETA = 5.57e-6
+_DRAG_TO_THRUST = 1.36e-7 / _HUMMINGBIRD_K_ETA
 
 
 def _scaled_inertia() -> tuple[float, float, float]:
@@ -79,6 +84,21 @@ class VehicleParams:
     drag: float = 0.0
     """Linear drag, N per m/s: the force -drag v opposes the velocity (PX4 SIH's SIH_KDV,
     1.0 there); 0 is the paper's drag-free model (1)."""
+    # -- rotors and aerodynamics (used only when the world model switches them on) ------------
+    thrust_coefficient: float = _HUMMINGBIRD_K_ETA
+    """k_eta, N per (rad/s)^2: one rotor's thrust k_eta omega^2."""
+    drag_to_thrust: float = _DRAG_TO_THRUST
+    """kappa = k_m / k_eta, m: a rotor's reaction torque per newton of its thrust."""
+    motor_time_constant: float = 0.005
+    """First-order lag of a rotor's speed toward its command when it speeds up, s."""
+    motor_time_constant_down: float = 0.005
+    """The same lag when it slows down, s (Gazebo's motor model has two)."""
+    rotor_drag: float = 1.19e-4
+    """k_d, N per (rad/s) per (m/s): in-plane rotor drag, -omega k_d v_air per rotor."""
+    induced_inflow: float = 2.32e-4
+    """k_z, N per (rad/s) per (m/s): the same along the rotor axis (RotorPy's k_z)."""
+    parasitic_drag: tuple[float, float, float] = (0.5e-2, 0.5e-2, 1e-2)
+    """c_D (body x, y, z), N per (m/s)^2: frame drag -|v_air| c_D v_air (body axes)."""
 
     def __post_init__(self) -> None:
         if not self.mass > 0:
@@ -91,6 +111,22 @@ class VehicleParams:
             raise ValueError(f"max_torque: expected three positive N m, got {self.max_torque}")
         if not self.drag >= 0:
             raise ValueError(f"drag: expected >= 0 N per m/s, got {self.drag}")
+        if not (self.thrust_coefficient > 0 and self.motor_time_constant > 0
+                and self.motor_time_constant_down > 0):
+            raise ValueError("thrust_coefficient and motor time constants: expected > 0")
+        if not (self.rotor_drag >= 0 and self.induced_inflow >= 0
+                and len(self.parasitic_drag) == 3 and min(self.parasitic_drag) >= 0):
+            raise ValueError("rotor_drag, induced_inflow, parasitic_drag: expected >= 0")
+
+    @property
+    def rotor_max_thrust(self) -> float:
+        """One rotor's thrust at full throttle, N (a quarter of ``max_thrust``)."""
+        return self.max_thrust / 4.0
+
+    @property
+    def rotor_speed_max(self) -> float:
+        """A rotor's speed at full throttle, rad/s: sqrt(f_max / k_eta)."""
+        return math.sqrt(self.rotor_max_thrust / self.thrust_coefficient)
 
     @property
     def hover_thrust(self) -> float:

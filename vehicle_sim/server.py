@@ -34,6 +34,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.scheduling import ordinary_priority
+from vehicle_sim.airframes import airframe
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import (
@@ -53,6 +54,7 @@ from vehicle_sim.params import VehicleParams
 from vehicle_sim.setpoints import setpoint_time
 from vehicle_sim.sim_config import DEFAULT_GCS_PORT, SimConfig, UsageError
 from vehicle_sim.telemetry import StreamSchedule
+from vehicle_sim.world_model import WorldConfig
 
 TICK_S = 0.02
 """Autopilot timer period, s of vehicle time (offboard loss, auto-disarm are this exact)."""
@@ -76,7 +78,10 @@ class Simulation:
         sysids = list(config.sysids) or list(range(1, n + 1))
         spawn = np.array(config.spawn if config.spawn else
                          [(0.0, 2.0 * i, 0.0, 0.0) for i in range(n)], dtype=float)
-        base = vehicle or VehicleParams()
+        try:
+            base = vehicle or airframe(config.airframe)
+        except ValueError as e:
+            raise UsageError(f"--airframe: {e}") from None
         self.effects = ParamEffects(base, config.params)
         try:
             self.effects.check_boot(default_specs(base, sysids[0]))
@@ -84,6 +89,11 @@ class Simulation:
             raise UsageError(str(e)) from None
         self.physics = BatchPhysics(self.effects.vehicle, n, config.physics_rate)
         self.physics.fleet.reset(slice(None), spawn[:, :3], np.radians(spawn[:, 3]))
+        self.world = config.world or WorldConfig()
+        if self.world.sensors.enabled:
+            raise UsageError("--world: sensors: the estimator model is not wired to the "
+                             "telemetry yet")
+        self.physics.apply_world(self.world)
         self.origins = VehicleOrigins(config.home, spawn[:, :3], config.distinct_origins)
         self.schedule = StreamSchedule(n, self.steps)
         self.clock: LockstepClock | RealtimeClock = (

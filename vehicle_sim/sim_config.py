@@ -4,8 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from vehicle_sim.origins import DEFAULT_HOME
+
+if TYPE_CHECKING:
+    from vehicle_sim.world_model import WorldConfig
 
 DEFAULT_GCS_PORT = 14550
 """Where PX4 SITL's GCS link sends (QGroundControl listens there)."""
@@ -41,6 +45,10 @@ class SimConfig:
     always runs in real time), off in lockstep, where the fleet runs many times faster than a
     watcher could follow and the second copy of every datagram costs (about 17 % more
     simulator CPU at 100 vehicles; no measurable share in real time)."""
+    airframe: str = "paper"
+    """The simulated airframe, a preset of :mod:`vehicle_sim.airframes`."""
+    world: WorldConfig | None = None
+    """Wind, drag, motors and sensors (:mod:`vehicle_sim.world_model`); None: none."""
     gcs_listen_base: int = 0
     """Port vehicle i's ground-control socket binds, base + i (PX4 uses 18570 + i); 0 (the
     default) lets the system pick free ones, so that simulators side by side never collide
