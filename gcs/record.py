@@ -74,6 +74,7 @@ from gcs.record_samples import AGENT_COLUMNS, AgentSample, SampleTable
 from gcs.record_stats import ErrorStatistics, attitude_error
 from gcs.record_summary import finite_or_none, write_json_atomically
 from gcs.record_tlog import TlogWriter
+from gcs.truth import TRUTH_COLUMNS
 
 # The recorder takes AgentSample/SampleTable instants: they are part of its interface.
 __all__ = ["AgentSample", "RunRecorder", "SampleTable"]
@@ -86,13 +87,15 @@ class RunRecorder:
     """Writes one run folder incrementally (layout in the module docstring)."""
 
     def __init__(
-        self, out_dir: Path, agents: list[int], leader: int, evaluation_window: float
+        self, out_dir: Path, agents: list[int], leader: int, evaluation_window: float,
+        truth: bool = False,
     ) -> None:
         """Create the folder and open its files.
 
         agents: MAVLink sysids in log column order; leader: the leader's sysid;
         evaluation_window: length of the final stretch the RMS/max errors are taken over, s
-        (the trajectory period; <= 0 means the whole run).
+        (the trajectory period; <= 0 means the whole run); truth: log.csv gets the truth
+        columns (``gcs.truth``) after the timing columns.
         """
         if leader not in agents:
             raise ValueError(f"leader {leader} is not one of the agents {agents}")
@@ -109,7 +112,11 @@ class RunRecorder:
         self._summary: dict[str, Any] = {}
 
         self._csv = open(self.out_dir / "log.csv", "w", encoding="utf-8")  # noqa: SIM115
-        self._csv.write(",".join(header(self.agents)) + "\n")
+        self.truth = truth
+        columns = header(self.agents)
+        if truth:
+            columns += [f"a{i}_{c}" for i in self.agents for c in TRUTH_COLUMNS]
+        self._csv.write(",".join(columns) + "\n")
         self._csv.flush()
         self._events = EventLog(self.out_dir / "events.log")
         self._tlog: TlogWriter | None = None
@@ -140,10 +147,12 @@ class RunRecorder:
     # -- data --------------------------------------------------------------------------
 
     def log(self, t: float, samples: Mapping[int, AgentSample],
-            timing: tuple[float, float, float] | None = None) -> None:
+            timing: tuple[float, float, float] | None = None,
+            truth: np.ndarray | None = None) -> None:
         """Append one control instant at sim time t (s); agents missing from samples get
         empty cells; ``timing`` is the tick's (lateness, telemetry age, compute time), ms
-        (None in lockstep: empty cells)."""
+        (None in lockstep: empty cells); ``truth`` (agents, 6) the truth columns (with
+        ``truth`` on; NaN cells empty)."""
         if self._closed:
             return
         cells = [f"{t:.6f}"]
@@ -171,6 +180,10 @@ class RunRecorder:
             cells.extend([""] * len(TIMING_COLUMNS))
         else:
             cells.extend("" if not math.isfinite(v) else f"{v:.3f}" for v in timing)
+        if self.truth:
+            values = (np.full(len(self.agents) * len(TRUTH_COLUMNS), np.nan) if truth is None
+                      else np.asarray(truth, dtype=float).ravel())
+            cells.extend("" if not math.isfinite(v) else f"{v:.9g}" for v in values.tolist())
         self._csv.write(",".join(cells) + "\n")
         self._csv.flush()
         if self._monitor is not None:

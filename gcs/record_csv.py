@@ -41,7 +41,9 @@ def load_log(run_dir: Path) -> dict[str, np.ndarray]:
     Returns ``t`` (N,), s; ``agents`` (sysids, int array); ``leader`` (0-d int array, -1 if
     summary.json is missing); per agent ``a<id>_position``, ``_velocity``, ``_euler``,
     ``_euler_d``, ``_reference``, ``_error``, ``_r`` as (N, 3) and ``a<id>_thrust`` as (N,);
-    also every raw column by its header name. A truncated last row (killed run) is dropped.
+    with the truth columns (``gcs.truth``) also ``a<id>_true_position`` and
+    ``_true_velocity``; also every raw column by its header name. A truncated last row
+    (killed run) is dropped.
     """
     run_dir = Path(run_dir)
     with open(run_dir / "log.csv", encoding="utf-8") as f:
@@ -60,6 +62,10 @@ def load_log(run_dir: Path) -> dict[str, np.ndarray]:
     )
     out["agents"] = np.array(agents, dtype=int)
     for agent in agents:
+        if f"a{agent}_true_x" in header:
+            at = header.index(f"a{agent}_true_x")
+            out[f"a{agent}_true_position"] = data[:, at:at + 3]
+            out[f"a{agent}_true_velocity"] = data[:, at + 3:at + 6]
         first = header.index(f"a{agent}_x")
         for group, cols in _GROUPS.items():
             block = data[:, first + cols.start : first + cols.stop]

@@ -237,8 +237,11 @@ def fly(
             return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
+    # the truth beside the reports, where the spawned vehicles report an estimator's output
+    truth = mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.sensors is not None
     recorder = RunRecorder(
-        out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration)
+        out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration),
+        truth=truth,
     )
     resolved = mission.resolved()
     resolved["duration"] = duration

@@ -49,6 +49,7 @@ from gcs.timing import (
     VehicleClock,
     aligned_start,
 )
+from gcs.truth import truth_enu
 from mavwire.scheduling import ordinary_priority, raise_priority
 
 LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
@@ -431,7 +432,12 @@ class Station:
             if self.recorder is not None:
                 timing = None if lockstep else (
                     1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
-                self.recorder.log(t, samples, timing)
+                truth = None
+                if self.recorder.truth:
+                    links = self.net.links
+                    truth = np.array([truth_enu(links[s].latest.get("SIM_STATE"),
+                                                self.cfg.origin) for s in self.recorder.agents])
+                self.recorder.log(t, samples, timing, truth)
             if self.progress is not None:
                 worst = max(float(np.linalg.norm(s.error)) for s in samples.values())
                 self.progress(Progress(t, time.monotonic() - wall0, worst, "fly",

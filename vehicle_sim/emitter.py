@@ -23,6 +23,7 @@ from vehicle_sim.grants import LockstepGrants
 from vehicle_sim.link import COMPONENT_ID, VehicleLink
 from vehicle_sim.messages import BUILDERS
 from vehicle_sim.origins import VehicleOrigins
+from vehicle_sim.sensors import SensorModel
 from vehicle_sim.snapshot import Snapshot
 from vehicle_sim.telemetry import HOT_FIRST, HOT_LAST, STREAM_IDS, StreamSchedule
 
@@ -55,6 +56,8 @@ class TelemetryEmitter:
         self.signed = signed
         self.unix_t0_us = unix_t0_us
         self._snapshot: Snapshot | None = None
+        self.sensors: SensorModel | None = None
+        """What the vehicles report instead of the truth (None: the truth)."""
 
     @property
     def lockstep(self) -> bool:
@@ -74,10 +77,23 @@ class TelemetryEmitter:
         """The fleet's state at step ``k`` (the current one), converted once per step."""
         if self._snapshot is None or self._snapshot.k != k:
             f = self.physics.fleet
-            self._snapshot = Snapshot(k, self.steps, f.position, f.velocity, f.quaternion,
-                                      f.rates, f.specific_force, f.landed, self.origins,
-                                      self.physics.command)
+            truth = Snapshot(k, self.steps, f.position, f.velocity, f.quaternion, f.rates,
+                             f.specific_force, f.landed, self.origins, self.physics.command)
+            if self.sensors is not None:
+                r = self.sensors.report(self.steps.seconds(k), f.position, f.velocity,
+                                        f.quaternion, f.rates, f.specific_force, f.landed,
+                                        self._imu_rate_hz())
+                snap = Snapshot(k, self.steps, r.position, r.velocity, r.quaternion, r.rates,
+                                r.specific_force, f.landed, self.origins, self.physics.command)
+                snap.truth = truth
+                truth = snap
+            self._snapshot = truth
         return self._snapshot
+
+    def _imu_rate_hz(self) -> float:
+        """The first vehicle's HIGHRES_IMU rate (the bandwidth of its reported noise), Hz."""
+        us = self.schedule.interval_us(0, M.MAVLINK_MSG_ID_HIGHRES_IMU)
+        return 1e6 / us if us > 0 else 50.0
 
     def system_time(self, i: int, k: int, t_ms: int) -> tuple[int, int]:
         """SYSTEM_TIME's fields (time_unix_usec, time_boot_ms) of vehicle ``i`` at step ``k``:

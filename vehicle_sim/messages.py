@@ -166,6 +166,18 @@ def _origin(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
     return (o.lat_e7, o.lon_e7, o.alt_mm, s.time_usec)
 
 
+def _sim_state(s: Snapshot, i: int, v: VehicleStatus) -> Fields:
+    # The truth (whatever the other messages report), as simulators send it: attitude,
+    # specific force and rates in FRD, position as lat/lon (degE7 in lat_int/lon_int; the
+    # float degrees are single precision) and AMSL altitude, velocity in NED.
+    t = s.truth
+    q = t.quaternion[i]
+    lat, lon, alt = t.geodetic_deg[i]
+    vn, ve, vd = t.world_velocity[i]
+    return (*q, *t.euler[i], *t.specific_force[i], *t.rates[i], lat, lon, alt, 0.0, 0.0,
+            vn, ve, vd, round(lat * 1e7), round(lon * 1e7))
+
+
 BUILDERS: dict[int, Callable[[Snapshot, int, VehicleStatus], Fields]] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: _heartbeat,
     M.MAVLINK_MSG_ID_SYS_STATUS: _sys_status,
@@ -180,6 +192,7 @@ BUILDERS: dict[int, Callable[[Snapshot, int, VehicleStatus], Fields]] = {
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: _origin,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: _gps_raw,
     M.MAVLINK_MSG_ID_BATTERY_STATUS: _battery,
+    M.MAVLINK_MSG_ID_SIM_STATE: _sim_state,
 }
 """Field values of the state-derived messages, by id, for ``codec.encoder(id)`` (SYSTEM_TIME
 depends on the clock: the server builds it)."""

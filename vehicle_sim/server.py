@@ -51,6 +51,7 @@ from vehicle_sim.origins import VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
 from vehicle_sim.parameters import ParamTable, default_specs
 from vehicle_sim.params import VehicleParams
+from vehicle_sim.sensors import SensorModel
 from vehicle_sim.setpoints import setpoint_time
 from vehicle_sim.sim_config import DEFAULT_GCS_PORT, SimConfig, UsageError
 from vehicle_sim.telemetry import StreamSchedule
@@ -90,9 +91,6 @@ class Simulation:
         self.physics = BatchPhysics(self.effects.vehicle, n, config.physics_rate)
         self.physics.fleet.reset(slice(None), spawn[:, :3], np.radians(spawn[:, 3]))
         self.world = config.world or WorldConfig()
-        if self.world.sensors.enabled:
-            raise UsageError("--world: sensors: the estimator model is not wired to the "
-                             "telemetry yet")
         self.physics.apply_world(self.world)
         self.origins = VehicleOrigins(config.home, spawn[:, :3], config.distinct_origins)
         self.schedule = StreamSchedule(n, self.steps)
@@ -115,6 +113,12 @@ class Simulation:
         self.telemetry = TelemetryEmitter(self.physics, self.origins, self.steps, self.schedule,
                                           self.links, sysids, self.grants,
                                           config.signing_key is not None, self._unix_t0_us)
+        if self.world.sensors.enabled:
+            # the reports become an estimator's; the truth streams beside them as SIM_STATE
+            self.telemetry.sensors = SensorModel(self.world.sensors, n, self.world.seed)
+            lpn = self.schedule.interval_us(0, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
+            for i in range(n):
+                self.schedule.set_interval_us(i, mavlink.MAVLINK_MSG_ID_SIM_STATE, lpn, 0)
 
     # -- setup -------------------------------------------------------------------------------
     def open(self) -> None:

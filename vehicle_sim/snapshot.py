@@ -103,6 +103,9 @@ class Snapshot:
         self._landed = landed
         self.origins = origins
         self._command = command
+        self.truth: Snapshot = self
+        """The fleet's true state at this step (another snapshot when the reports are an
+        estimator's, :mod:`vehicle_sim.sensors`); SIM_STATE is built from it."""
 
     @cached_property
     def landed(self) -> list[bool]:
@@ -190,6 +193,17 @@ class Snapshot:
         r, home_ecef = _tangent_plane(self.origins.home)
         geo = geodetic_telemetry(self._position, r, home_ecef, *_WGS84.tolist())
         return [(round(a * 1e7), round(b * 1e7), round(c * 1e3)) for a, b, c in geo.tolist()]
+
+    @cached_property
+    def geodetic_deg(self) -> list[list[float]]:
+        """Per vehicle, (lat deg, lon deg, alt m) of the world position, unrounded."""
+        r, home_ecef = _tangent_plane(self.origins.home)
+        return geodetic_telemetry(self._position, r, home_ecef, *_WGS84.tolist()).tolist()
+
+    @cached_property
+    def world_velocity(self) -> list[list[float]]:
+        """Per vehicle, velocity in the simulation's NED world frame, m/s."""
+        return self._velocity.tolist()
 
     @cached_property
     def _target(self) -> list[list[float]]:

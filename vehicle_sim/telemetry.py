@@ -36,8 +36,10 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: 0.5,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
     M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
+    M.MAVLINK_MSG_ID_SIM_STATE: 0.0,
 }
-"""Default stream rates, Hz, by message id (MAVLINK.md)."""
+"""Default stream rates, Hz, by message id (MAVLINK.md); 0: off unless asked for (SIM_STATE,
+the simulator's truth, streams by default only when the reports are not the truth)."""
 
 STREAM_IDS: list[int] = list(DEFAULT_RATES_HZ)
 HOT_FIRST = STREAM_IDS.index(HOT_IDS[0])
@@ -73,11 +75,12 @@ class StreamSchedule:
         self.steps = steps
         self._col = {mid: c for c, mid in enumerate(STREAM_IDS)}
         self.default_interval = np.array(
-            [steps.steps_in_seconds(1.0 / DEFAULT_RATES_HZ[mid]) for mid in STREAM_IDS]
+            [steps.steps_in_seconds(1.0 / DEFAULT_RATES_HZ[mid]) if DEFAULT_RATES_HZ[mid] > 0
+             else 0 for mid in STREAM_IDS]
         )
         self.interval = np.tile(self.default_interval, (n, 1))
         """(n, S) steps between sends; 0 = off."""
-        self.next_due = np.zeros((n, len(STREAM_IDS)), dtype=np.int64)
+        self.next_due = np.where(self.interval > 0, 0, NEVER).astype(np.int64)
         """(n, S) step at which each stream is next sent (all due at step 0); ``NEVER`` when
         the stream is off."""
         self._next = 0  # the smallest of next_due, -1 when it must be recomputed
@@ -95,7 +98,7 @@ class StreamSchedule:
         client sees the change within one interval."""
         c = self._col[msg_id]
         self._next = -1
-        if interval_us < 0:
+        if interval_us < 0 or (interval_us == 0 and self.default_interval[c] == 0):
             self.interval[i, c] = 0
             self.next_due[i, c] = NEVER
             return
