@@ -1,4 +1,4 @@
-"""The `formation` command: run, check, plot, sim, gcs, schema, relay.
+"""The `formation` command: run, check, plot, sim, gcs, schema, relay, bench, budget.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -214,6 +214,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return bench.run(args)
 
 
+def cmd_budget(args: argparse.Namespace) -> int:
+    from gcs import error_budget
+
+    return error_budget.run(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from gcs import relay_cli
 
@@ -238,6 +244,10 @@ def build_parser() -> argparse.ArgumentParser:
     from gcs import bench
 
     bench.add_arguments(sub.add_parser("bench", help="speed of the whole chain: table + JSON"))
+    from gcs import error_budget
+
+    error_budget.add_arguments(sub.add_parser(
+        "budget", help="error budget: the mission in each effect of the simulated world"))
     return parser
 
 
@@ -258,6 +268,7 @@ def main(argv: list[str] | None = None) -> int:
         "plot": cmd_plot,
         "schema": cmd_schema,
         "bench": cmd_bench,
+        "budget": cmd_budget,
     }
     try:
         code = handlers[args.command](args)

@@ -72,16 +72,24 @@ def test_imu_noise_density_and_bias() -> None:
 
 
 def test_reports_and_truth_in_a_flight(tmp_path: Path) -> None:
-    """The paper mission with an EKF-like error model: the log's truth columns (from the
-    vehicles' SIM_STATE) differ from the reports by about the configured errors plus the
-    delay; the paper mission without one has no truth columns and no SIM_STATE on the wire."""
+    """The paper mission with an EKF-like error model (in wind, turbulence, drag and rotor
+    lag): the log's truth columns (from the vehicles' SIM_STATE) differ from the reports by
+    about the configured errors plus the delay, the same on a second run; the paper mission
+    without a sensor model has no truth columns and no SIM_STATE on the wire."""
     data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
     data.pop("expect")
     data["vehicle"] = {"mass": 0.42, "sensors": EKF}
-    data["duration"] = 12.0
+    data["duration"] = 8.0
+    # and the whole world at once, seeded: the same mission twice is the same log
+    data["vehicle"] |= {"aerodynamics": True, "motors": True}
+    data["environment"] = {"wind": [3.0, 0.0, 0.0], "turbulence": {"intensity": "light"},
+                           "seed": 4}
     path = tmp_path / "m.yaml"
     path.write_text(yaml.safe_dump(data))
     assert fly(path, tmp_path / "noisy")["status"] == "finished"
+    assert fly(path, tmp_path / "again")["status"] == "finished"
+    a, b = ((tmp_path / d / "log.csv").read_bytes() for d in ("noisy", "again"))
+    assert a == b
     log = load_log(tmp_path / "noisy")
     late = log["t"] > 4.0
     for agent in (1, 2, 3):
@@ -89,8 +97,8 @@ def test_reports_and_truth_in_a_flight(tmp_path: Path) -> None:
         rms = np.sqrt(np.mean(gap**2, axis=0))
         print(agent, "report - truth RMS mm (east, north, up)", (1e3 * rms).round(1))
         assert not np.isnan(gap).any()
-        # 5-8 cm of Gauss-Markov error (over 12 s: a few correlation times) and 4 cm/s x
-        # 40 ms of delay; the truth's own 1 cm quantisation
+        # 5-8 cm of Gauss-Markov error (over 8 s: a few correlation times) and the 40 ms
+        # delay at up to a metre per second; the truth's own 1 cm quantisation
         assert (rms > 0.01).all() and (rms < 0.2).all()
     plain = MISSIONS / "paper_lemniscate.yaml"
     fly(plain, tmp_path / "plain", "--duration", "2")
@@ -102,3 +110,25 @@ def test_reports_and_truth_in_a_flight(tmp_path: Path) -> None:
     assert tlog.recv_match(type="SIM_STATE") is None
     tlog = mavutil.mavlink_connection(str(tmp_path / "noisy" / "telemetry.tlog"))
     assert tlog.recv_match(type="SIM_STATE") is not None
+
+
+def test_sim_state_is_placed_in_the_mission_frame() -> None:
+    """SIM_STATE's degE7 position and NED velocity -> mission ENU, within its 1 cm
+    quantisation of a point 30 m east, 40 m north, 5 m up; no message: NaN."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from gcs.estimation import GeodeticPoint
+    from gcs.truth import truth_enu
+    from mavwire.geodesy import ned_to_geodetic
+
+    origin = GeodeticPoint(47.397742, 8.545594, 488.0)
+    lat, lon, alt = ned_to_geodetic(np.array([40.0, 30.0, -5.0]), origin.lat, origin.lon,
+                                    origin.alt)
+    msg = mavlink.MAVLink_sim_state_message(1, 0, 0, 0, 0, 0, 0, 0, 0, -9.81, 0, 0, 0,
+                                            float(lat), float(lon), float(alt), 0, 0,
+                                            1.0, 2.0, -0.5, round(float(lat) * 1e7),
+                                            round(float(lon) * 1e7))
+    got = truth_enu(msg, origin)
+    np.testing.assert_allclose(got[:3], [30.0, 40.0, 5.0], atol=0.006)
+    np.testing.assert_allclose(got[3:], [2.0, 1.0, 0.5])
+    assert np.isnan(truth_enu(None, origin)).all()

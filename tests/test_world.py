@@ -91,14 +91,24 @@ def test_bad_world_is_one_line_with_exit_2(text: str, message: str) -> None:
 ])
 def test_bad_world_in_a_mission_names_the_field(tmp_path: Path, block: dict, field: str
                                                  ) -> None:
+    from gcs.mission_loading import MissionError, parse_mission
+
     data = yaml.safe_load((ROOT / "missions" / "paper_lemniscate.yaml").read_text())
     data.update(block)
+    with pytest.raises(MissionError) as err:
+        parse_mission(data, "m.yaml")
+    assert field in str(err.value) and "\n" not in str(err.value)
+
+
+def test_bad_world_in_a_mission_file_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    data = yaml.safe_load((ROOT / "missions" / "paper_lemniscate.yaml").read_text())
+    data["environment"] = {"wind": [3.0, "east", 0.0]}
     path = tmp_path / "m.yaml"
     path.write_text(yaml.safe_dump(data))
     proc = formation("check", str(path))
     assert proc.returncode == 2
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and field in lines[0], proc.stderr
+    assert proc.stderr.strip() == f"formation: {path}: environment.wind: must be a list of 3 " \
+        "finite numbers [x, y, z], got [3.0, 'east', 0.0]"
 
 
 def test_paper_world_passes_nothing_to_the_simulator() -> None:
