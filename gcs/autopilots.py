@@ -102,11 +102,16 @@ class Px4(AutopilotProfile):
     )
 
     rate_hz = 50.0  # the station's loop rate (make_profile sets it)
+    #: PX4 SIH: also ask for its ground truth, HIL_STATE_QUATERNION (the record's truth)
+    truth_stream = False
 
     def prepare(self, net: Network, sysids: Sequence[int]) -> None:
         """Ask for the telemetry the station ticks on at ``rate_hz`` (SET_MESSAGE_INTERVAL)."""
         interval_us = round(1e6 / self.rate_hz)
-        for msg_id in self.STREAMS:
+        streams = list(self.STREAMS)
+        if self.truth_stream:
+            streams.append(mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
+        for msg_id in streams:
             net.require_accepted(
                 net.command_long(sysids, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
                                  [msg_id, interval_us]),

@@ -35,6 +35,7 @@ from gcs.autopilot_sitl import SitlError, SitlFleet, SitlVehicle
 from gcs.px4_mocap import PARAMS as MOCAP_PARAMS
 from gcs.px4_mocap import MocapBridge
 from gcs.sitl import HOST, udp_port_free
+from mavwire.scheduling import REALTIME_PRIORITY
 
 ENV_VAR = "PX4_SITL"
 """Environment variable naming the PX4 folder (``bin/px4`` and ``etc/``)."""
@@ -201,6 +202,8 @@ class Px4Sitl(SitlFleet):
                               f"({now - start:.0f} s)")
                 next_line = now + 5.0
             if ready == len(self.ready):
+                for proc in self.processes.values():
+                    _run_ahead(proc.pid)
                 return
             if now - start > self.ready_timeout:
                 late = sorted(s for s, e in self.ready.items() if not e.is_set())
@@ -209,6 +212,18 @@ class Px4Sitl(SitlFleet):
                     f"(px4.log in {self.run_dir / 'px4'})"
                 )
             time.sleep(0.2)
+
+
+def _run_ahead(pid: int) -> None:
+    """Every thread of PX4 process ``pid`` at the station's real-time priority, where
+    permitted (silently not, elsewhere): PX4 SITL's threads are ordinary ones, and on a loaded
+    machine its estimator and controllers then run late, which no formation law can fly
+    through (SCHED_FIFO is per thread; PX4 has made its threads once it is ready)."""
+    with contextlib.suppress(OSError):
+        for tid in os.listdir(f"/proc/{pid}/task"):
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(int(tid), os.SCHED_FIFO,
+                                      os.sched_param(REALTIME_PRIORITY))
 
 
 @contextlib.contextmanager

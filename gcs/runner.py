@@ -22,7 +22,7 @@ from gcs.autopilot_sitl import (
     find_ardupilot,
     spawn_ardupilot,
 )
-from gcs.autopilots import make_profile
+from gcs.autopilots import Px4, make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.expectations import ExpectationMonitor, verdict
@@ -241,6 +241,8 @@ def fly(
     graph = mission.graph()
     # the truth beside the reports, where the spawned vehicles report an estimator's output
     truth = mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.sensors is not None
+    # PX4's SIH streams its ground truth (HIL_STATE_QUATERNION) when asked
+    truth = truth or mission.vehicle.simulator == "px4"
     recorder = RunRecorder(
         out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration),
         truth=truth,
@@ -274,6 +276,8 @@ def fly(
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
+            if mission.vehicle.simulator == "px4" and isinstance(station.profile, Px4):
+                station.profile.truth_stream = True
             recorder.timing = station.timing
             try:
                 net.discover(station.cfg.discovery_timeout)

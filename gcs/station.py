@@ -39,7 +39,7 @@ from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
 from gcs.fleet_mapping import FleetAttitudeTargets, FleetHoverThrust, attitude_targets
 from gcs.formation import FormationGraph
-from gcs.lead import attitude_lead
+from gcs.lead import AttitudeLead
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
@@ -96,6 +96,7 @@ class Station:
         # the whole fleet's pass per tick (gcs.fleet): rows in graph order
         self.fleet = FormationFleet(self.order, laws)
         self.fleet_targets: FleetAttitudeTargets | None = None
+        self.lead = AttitudeLead(config.attitude_lead)
         self._fleet_placement: FleetPlacement | None = None
         self._fleet_derivatives = FleetDerivatives(self.dt)
         self._fleet_hover: FleetHoverThrust | None = None
@@ -254,7 +255,7 @@ class Station:
         r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, fm.state.velocity,
                                      self.cfg.drag_compensation,
                                      [self.drag.get(s) for s in self.order])
-        r = attitude_lead(r, r_dot, self.cfg.attitude_lead)
+        r = self.lead(r, r_dot, 1.0 / self.cfg.rate_hz)
         targets = attitude_targets(r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
         self.fleet_targets = targets
@@ -437,7 +438,8 @@ class Station:
                 truth = None
                 if self.recorder.truth:
                     links = self.net.links
-                    truth = np.array([truth_enu(links[s].latest.get("SIM_STATE"),
+                    truth = np.array([truth_enu(links[s].latest.get("SIM_STATE")
+                                                or links[s].latest.get("HIL_STATE_QUATERNION"),
                                                 self.cfg.origin) for s in self.recorder.agents])
                 self.recorder.log(t, samples, timing, truth)
             if self.progress is not None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.lead import attitude_lead
+from gcs.lead import AttitudeLead, attitude_lead
 from gcs.mapping import G
 
 
@@ -40,3 +40,24 @@ def test_the_lead_moves_only_the_horizontal_part() -> None:
     led = attitude_lead(r, r_dot, 0.1)
     np.testing.assert_allclose(led, [[2.0, 1.0, 3.0], [0.1, 0.1, 0.0]])
     assert attitude_lead(r, r_dot, 0.0) is r
+
+
+def test_the_filtered_lead_keeps_a_slow_r_dot_and_takes_the_noise_down() -> None:
+    """On 50 Hz ticks: a 0.1 Hz r' passes (gain > 0.99), white noise on r' leaves the lead with
+    its variance cut by the filter's noise bandwidth (2 pi f_c T = 0.25 for f_c = 2 Hz)."""
+    dt, tau = 0.02, 0.15
+    lead = AttitudeLead(tau)
+    rng = np.random.default_rng(1)
+    zero = np.zeros((1, 3))
+    led = []
+    for _ in range(20000):
+        led.append(lead(zero, rng.normal(0.0, 1.0, (1, 3)), dt)[0, 0] / tau)
+    # white noise of unit variance, sampled at dt: the filtered variance is alpha / (2 - alpha)
+    alpha = 1.0 - np.exp(-dt / lead.time_constant)
+    assert abs(np.var(led[100:]) - alpha / (2.0 - alpha)) < 0.02, np.var(led[100:])
+    assert np.var(led[100:]) < 0.25
+    slow = AttitudeLead(tau)
+    w = 2.0 * np.pi * 0.1
+    out = [slow(zero, np.array([[np.sin(w * k * dt), 0.0, 0.0]]), dt)[0, 0] / tau
+           for k in range(5000)]
+    assert 0.99 < max(out[2500:]) <= 1.0

@@ -92,3 +92,35 @@ def test_three_px4_sih_instances_fly_the_paper_mission(tmp_path: Path) -> None:
     for i in (1, 2, 3):
         assert (out / "px4" / f"vehicle{i}" / "px4.log").read_text().count("Ready for takeoff")
     check_free([0, 1, 2])  # nothing of theirs is left running
+
+
+@pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder "
+                    "(bin/px4, etc/); .ci/run sets it to ../shared/peers/px4 when present")
+def test_px4_sih_on_motion_capture_flies_on_an_estimate_close_to_the_truth(
+    tmp_path: Path,
+) -> None:
+    """missions/px4_mocap.yaml for 40 s: each EKF fed SIH's ground truth (gcs.px4_mocap)
+    reports positions within 8 cm (std) of SIH's truth, which the record keeps beside them
+    (measured 2-5 cm; on SIH's GPS 12-17 cm), and the flight finishes."""
+    import numpy as np
+
+    from gcs.record_csv import load_log
+
+    out = tmp_path / "run"
+    data = yaml.safe_load((MISSIONS / "px4_mocap.yaml").read_text())
+    data["safety"] = {"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0}
+    mission = tmp_path / "px4_mocap.yaml"
+    mission.write_text(yaml.safe_dump(data))
+    proc = formation("run", str(mission), "--px4", PX4, "--out", str(out),
+                     "--quiet", "--duration", "40", timeout=200)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads((out / "summary.json").read_text())["status"] == "finished"
+    log = load_log(out)
+    airborne = log["t"] > 10.0
+    for i in (1, 2, 3):
+        off = log[f"a{i}_position"][airborne] - log[f"a{i}_true_position"][airborne]
+        assert not np.isnan(off).any(), i  # the truth arrived with every tick
+        spread = np.std(off, axis=0)
+        print(i, "EKF - truth std mm", np.round(1000 * spread))
+        assert (spread < 0.08).all(), (i, spread)
+    check_free([0, 1, 2])

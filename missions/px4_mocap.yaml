@@ -1,0 +1,64 @@
+# The paper's simulation (section 5) flown by three real PX4 SITL instances (PX4's own SIH
+# quad-rotor model) in a motion-capture lab: each vehicle's EKF fuses SIH's ground truth as
+# external vision (MAVLink ODOMETRY), with GPS and baro off, as indoor formation flight is
+# flown (gcs/px4_mocap.py). Everything else is missions/px4_sitl.yaml.
+#
+#   formation run missions/px4_mocap.yaml --px4 ../shared/peers/px4
+#
+# Without GPS or baro, PX4's EKF keeps its altitude reference at 0 m: the lab's origin is at
+# sea level (origin.alt 0), so that the EKF origin PX4 reports and SIH's ground agree.
+name: px4_mocap
+description: >-
+  Section 5 of the paper on PX4 SIH on motion capture: leader R3 tracks m(t) = [3 cos(2 pi t/T),
+  1.5 sin(4 pi t/T), 1.5], T = 50 s; R1 and R2 keep c31 and c32 in the leader's yaw frame.
+  Gains k_p = k_d = 1; 50 Hz; two periods; real time.
+
+vehicles:
+  - {id: 1, start: {x: 2.0, y: -1.0, yaw_deg: 90.0}}
+  - {id: 2, start: {x: 4.0, y: -1.0, yaw_deg: 90.0}}
+  - {id: 3, start: {x: 3.0, y: 0.0, yaw_deg: 90.0}}
+leader: 3
+
+formation:
+  offsets:
+    1: [-0.98994949366117, 0.98994949366117, 0.0]
+    2: [-0.98994949366117, -0.98994949366117, 0.0]
+
+trajectory:
+  kind: lemniscate
+  amplitude_x: 3.0
+  amplitude_y: 1.5
+  altitude: 1.5
+  period: 50.0
+
+gains:
+  position: {kp: 1.0, kd: 1.0}
+
+autopilot: px4
+hover_thrust: estimate   # MPC_THR_HOVER is 0.5; SIH hovers at 1 kg g / 20 N = 0.49
+mapping: paper
+rate_hz: 50
+duration: 100.0
+clock: {mode: realtime}
+end_action: land
+# SIH's drag, SIH_KDV / SIH_MASS = 1 N s/m / 1 kg: fed forward by the station (r + c v), else
+# the law's PD alone leaves about c |v| / k_p of error (0.5 m at the paper's 0.5 m/s).
+drag_compensation: 1.0
+# PX4 flies the attitude through a P of MC_ROLL_P = MC_PITCH_P = 6.5 and ignores the roll and
+# pitch rates: the attitude is asked for 1/6.5 s ahead (gcs/lead.py)
+attitude_lead_s: 0.154
+vehicle: {simulator: px4, positioning: mocap}
+origin: {lat: 47.397742, lon: 8.545594, alt: 0.0}
+# With motion capture each EKF is 2-5 cm (std) off SIH's truth, against 12-17 cm on SIH's GPS;
+# what is left is PX4 SIH's own closed loop: its vehicles realise 0.7-1.1 of the acceleration
+# asked for, with 0.06-0.10 m/s^2 besides that no model here explains (README, "Real
+# autopilots"); PX4's own position controller flying m(t) with velocity and acceleration
+# feed-forward, on the same machine, was 214 mm RMS and 422 mm max off it.
+# PX4's telemetry arrives older than vehicle_sim's: its LOCAL_POSITION_NED stamps lag their
+# arrival by 44 ms (median; p99 57 ms, max 83 ms, one flight on the shared 2-core machine),
+# over the default bound of 3 ticks (60 ms); 150 ms still stops a stalled link in 0.5 s.
+safety: {max_telemetry_age_s: 0.15}
+expect:
+  leader: {max_mm: 1000.0}
+  formation: {max_mm: 1000.0}
+  min_separation_m: 0.5
