@@ -25,6 +25,8 @@ from gcs.stability import check_stability
 
 G = 9.81
 """Gravity, m/s^2 (the paper's value), for the thrust-to-weight check."""
+PAPER_MASS = 0.42
+"""The paper's airframe's mass, kg (Section 5), when the mission gives none."""
 
 
 class MissionError(Exception):
@@ -276,8 +278,12 @@ def _check(mission: Mission) -> None:
     problem = safety_problem(mission.safety, mission.vehicles, mission.leader)
     if problem is not None:
         raise _Problem(*problem)
-    weight = mission.vehicle.mass * G
-    if mission.vehicle.max_thrust is not None and mission.vehicle.max_thrust <= weight:
+    mass = mission.vehicle.mass
+    if mass is None and mission.vehicle.airframe == "paper":
+        mass = PAPER_MASS
+    weight = (mass or 0.0) * G
+    if (mission.vehicle.max_thrust is not None and mass is not None
+            and mission.vehicle.max_thrust <= weight):
         raise _Problem(
             "vehicle.max_thrust",
             f"must exceed the weight m g = {weight:.3f} N, got {mission.vehicle.max_thrust}",

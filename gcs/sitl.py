@@ -204,19 +204,24 @@ def spawn_vehicles(
     params: dict[str, float],
     distinct_origins: bool = False,
     signing_key: bytes | None = None,
+    airframe: str = "paper",
+    world: str | None = None,
     per_vehicle: bool = False,
 ) -> Iterator[SimProcess]:
     """Start vehicle_sim for ``vehicles``, wait until it is ready, always stop it afterwards.
     ``signing_key``: MAVLink 2 signing, handed over in the environment (never argv, which
-    other users of the machine can read). ``per_vehicle``: one process per vehicle (each
-    can be stopped alone) instead of one for the fleet, started side by side.
+    other users of the machine can read). ``airframe``, ``world``: the simulator's
+    ``--airframe`` and ``--world`` (vehicle_sim.world_model; None: the paper's world).
+    ``per_vehicle``: one process per vehicle (each can be stopped alone) instead of one for
+    the fleet, started side by side.
 
     Raises SimStartError (one line) if it cannot start."""
     groups = [[v] for v in vehicles] if per_vehicle else [list(vehicles)]
     started: list[SimProcess] = []
 
     def start(group: list[SpawnedVehicle]) -> SimProcess:
-        sim = _start(group, clock, speed, home, params, distinct_origins, signing_key)
+        sim = _start(group, clock, speed, home, params, distinct_origins, signing_key,
+                     airframe, world)
         started.append(sim)
         return sim
 
@@ -234,7 +239,8 @@ def spawn_vehicles(
 
 def _start(vehicles: Sequence[SpawnedVehicle], clock: str, speed: float,
            home: tuple[float, float, float], params: dict[str, float],
-           distinct_origins: bool, signing_key: bytes | None) -> SimProcess:
+           distinct_origins: bool, signing_key: bytes | None, airframe: str,
+           world: str | None) -> SimProcess:
     """One vehicle_sim process for ``vehicles``, ready (see `spawn_vehicles`)."""
     n = len(vehicles)
     chosen: list[int] = []
@@ -260,6 +266,10 @@ def _start(vehicles: Sequence[SpawnedVehicle], clock: str, speed: float,
     ]
     if distinct_origins:
         args.append("--distinct-origins")
+    if airframe != "paper":
+        args += ["--airframe", airframe]
+    if world is not None:
+        args.append(f"--world={world}")
     for name, value in params.items():
         args += ["--param", f"{name}={value:g}"]
     env = None
