@@ -18,7 +18,9 @@ a sample: each tick uses each vehicle's freshest sample, with that sample's own 
 lateness, telemetry age, compute and send time are measured (`gcs.timing.DeadlineMonitor`);
 telemetry older than the mission's bound for longer than its grace period, or a sustained
 fraction of missed ticks, stops the formation with the mission's safe action (status
-``degraded``).
+``degraded``). Vehicle loss (silence), the leader-loss policy, separation and geofence are
+watched by `gcs.station_guard`; after a loss the station flies the repaired graph
+(`Station.refly`).
 """
 
 from __future__ import annotations
