@@ -111,6 +111,13 @@ def test_a_lost_follower_s_follower_flies_on_with_the_composed_offset(tmp_path: 
     assert t[-1] >= 20.0 - 1e-6  # flown to the end
     after = t > t_lost + 0.1
     assert np.isnan(log["a2_position"][after]).all()
+    # at the re-attachment 1's error jumps by 2's own error: e_1 = xi_1 - xi_3 - R (c32 +
+    # c21) = (xi_1 - xi_2 - R c21) + (xi_2 - xi_3 - R c32), one yaw for all
+    k = int(np.flatnonzero(np.isnan(log["a2_position"][:, 0]))[0])  # the first row without 2
+    jump = log["a1_error"][k] - log["a1_error"][k - 1]
+    print(f"1's error jumps by {1e3 * np.linalg.norm(jump):.2f} mm; 2's last error "
+          f"{1e3 * np.linalg.norm(log['a2_error'][k - 1]):.2f} mm")
+    assert np.linalg.norm(jump - log["a2_error"][k - 1]) < 1e-3
     # 1 where the whole chain put it: xi_3 + R(psi_3) (c32 + c21), psi_3 measured
     late = t > t[-1] - 4.0
     want = log["a3_position"][late] + yaw_rotate(log["a3_euler"][late, 2], CHAIN_C32 + CHAIN_C21)
