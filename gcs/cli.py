@@ -156,6 +156,17 @@ def cmd_check(args: argparse.Namespace) -> int:
         + ", ".join(f"{z.real:+.4f}{z.imag:+.4f}j" for z in uniq)
     )
     print(f"stable: max real part {eig.real.max():+.4f} < 0")
+    sf = mission.safety
+    order = sf.promotion_order or [i for i in mission.ids if i != mission.leader]
+    fence = sf.geofence
+    print(f"on loss: a vehicle silent {sf.vehicle_timeout_s:g} s is lost; leader loss "
+          f"{sf.leader_loss}" + (f" (order {', '.join(map(str, order))})"
+                                 if sf.leader_loss == "promote" else "")
+          + "; min separation " + (f"{sf.min_separation_m:g} m" if sf.min_separation_m
+                                   else "not enforced")
+          + "; geofence " + (f"{list(fence.min)} to {list(fence.max)} m" if fence else "none")
+          + (f" (looking {sf.stop_horizon_s:g} s ahead)"
+             if sf.min_separation_m or fence else ""))
     return 0
 
 

@@ -54,6 +54,7 @@ def test_check_prints_graph_and_eigenvalues() -> None:
     assert proc.returncode == 0, proc.stderr
     assert "Laplacian (8):" in proc.stdout
     assert "-0.5000+0.8660j" in proc.stdout
+    assert "on loss: a vehicle silent 3 s is lost; leader loss hold;" in proc.stdout
 
 
 def test_check_into_a_closed_pipe_ends_quietly() -> None:
