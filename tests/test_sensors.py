@@ -132,3 +132,21 @@ def test_sim_state_is_placed_in_the_mission_frame() -> None:
     np.testing.assert_allclose(got[:3], [30.0, 40.0, 5.0], atol=0.006)
     np.testing.assert_allclose(got[3:], [2.0, 1.0, 0.5])
     assert np.isnan(truth_enu(None, origin)).all()
+
+
+def test_px4_attitude_loop_with_sensors_lands_disarms_and_finishes(tmp_path: Path) -> None:
+    """The PX4 stand-in (PX4's attitude loop, drag: the numpy step path) with a position error
+    model and the in-flight hover estimate: a short lockstep flight through the CLI lands,
+    disarms and ends ``finished`` with exit 0 (the disarmed fleet's telemetry once took a
+    compilation of its own, longer than the station waits for an acknowledgement; see
+    test_telemetry_layout)."""
+    data = yaml.safe_load((MISSIONS / "px4_standin.yaml").read_text())
+    data.pop("expect")
+    data |= {"hover_thrust": "estimate", "attitude_lead_s": 0.154}
+    data["vehicle"]["sensors"] = {"position": [0.03, 0.03, 0.025]}
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump(data))
+    summary = fly(path, tmp_path / "run", "--duration", "2")  # exit 0 checked there
+    assert summary["status"] == "finished"
+    events = (tmp_path / "run" / "events.log").read_text()
+    assert events.count("Disarmed (landed)") == 3

@@ -292,7 +292,8 @@ class BatchPhysics:
         with no external force stay exactly as they are, so the step is skipped."""
         fleet = self.fleet
         sp = self.setpoints
-        self.command = CommandState(sp.eta, np.zeros((self.n, 3)), np.zeros(self.n))
+        # a copy: the reference as of this step, not a view that later setpoints rewrite
+        self.command = CommandState(sp.eta.copy(), np.zeros((self.n, 3)), np.zeros(self.n))
         if fleet.landed.all() and not fleet.external_force.any():
             return
         fleet.step(self.dt, np.zeros(self.n), np.zeros((self.n, 3)), k * self.dt)

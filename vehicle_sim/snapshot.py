@@ -147,12 +147,16 @@ class Snapshot:
         unix, ms = (zeros, zeros) if acks is None else acks
         per_vehicle = np.array([due, seq0, sysid, zeros if landed_state is None else landed_state,
                                 unix, ms, alt_mm], np.int64)
+        # One memory layout whatever the arrays are views of (the fleet's state, the setpoint
+        # record): each new layout is a compilation of its own, seconds long, that warm-up
+        # would not have done before the clock started.
+        c = np.ascontiguousarray
         return fleet_blocks(
             per_vehicle, compid, self.time_boot_ms, self.time_usec,
-            (self._quaternion, self._rates, self._position, self._velocity,
-             self._specific_force),
+            (c(self._quaternion), c(self._rates), c(self._position), c(self._velocity),
+             c(self._specific_force)),
             (local_map, local_offset, alt_m),
-            (command.eta, command.eta_dot, command.thrust),
+            (c(command.eta), c(command.eta_dot), c(command.thrust)),
             EARTH_FIELD_NED_GAUSS, TEMPERATURE_C, (r, home_ecef, _WGS84))
 
     @cached_property
@@ -207,7 +211,8 @@ class Snapshot:
 
     @cached_property
     def _target(self) -> list[list[float]]:
-        return target_telemetry(self._command.eta, self._command.eta_dot).tolist()
+        c = np.ascontiguousarray  # one compiled layout (see hot_blocks)
+        return target_telemetry(c(self._command.eta), c(self._command.eta_dot)).tolist()
 
     @cached_property
     def target_quaternion(self) -> list[list[float]]:
