@@ -255,6 +255,7 @@ def fly(
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
     station: Station | None = None
+    sim: SimProcess | SitlFleet | None = None
     try:
         with contextlib.ExitStack() as stack:
             sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary,
@@ -291,6 +292,10 @@ def fly(
             station.run()
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
+        # a simulator that died mid-flight says why; the station only saw the silence
+        failure = sim.failure() if sim is not None and status == "vehicle_lost" else None
+        if failure:
+            reason = f"{reason}; the simulator reported: {failure}"
     except (LinkError, SitlError) as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
     except SimStartError as exc:
