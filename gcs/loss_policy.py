@@ -105,6 +105,24 @@ class LossPolicy:
         self._keep(silent, t, verdict)
         return verdict
 
+    def unread(self, suspects: set[int]) -> tuple[FormationGraph, dict[int, Law]]:
+        """The graph to fly while ``suspects`` (followers, silent but not yet lost) cannot be
+        trusted: they keep flying on their own neighbours, but nobody reads them; their
+        followers read the suspects' own neighbours instead (labels composed, as for a
+        loss). No suspects: the graph flown now."""
+        if not suspects:
+            return self.graph, self.laws
+        leader = self.graph.leader
+        around = repaired_graph(self.original, self.lost | suspects, leader)
+        labels = dict(around.labels)
+        for k in suspects:
+            own = repaired_graph(self.original, self.lost | (suspects - {k}), leader)
+            for j in own.neighbours(k):
+                labels[(j, k)] = own.labels[(j, k)]
+        graph = FormationGraph(list(self.graph.vertices), leader, labels)
+        graph.validate()
+        return graph, repaired_laws(graph, self.original, self.original_laws)
+
     def _change(self, graph: FormationGraph) -> str:
         """The new graph in a phrase: the leader if it changed, and who follows whom now."""
         parts = []
@@ -118,6 +136,10 @@ class LossPolicy:
             reads = " and ".join(str(j) for j in graph.neighbours(i))
             parts.append(f"{i} follows {reads}")
         return "; ".join(parts) if parts else "the rest fly on"
+
+    def describe(self, graph: FormationGraph) -> str:
+        """``graph`` against the graph flown now, in a phrase (who follows whom instead)."""
+        return self._change(graph)
 
     def _keep(self, silent: Mapping[int, float], t: float, verdict: Verdict) -> None:
         for s in sorted(silent):

@@ -7,10 +7,12 @@ Silence: every valid frame from a vehicle (telemetry, heartbeat, an answer) is p
 is alive (`Station._on_message` stamps it). In real time a vehicle from which nothing has
 come for ``vehicle_timeout_s`` of vehicle time (wall time times the speed-up) is lost; while
 it is silent for longer than the telemetry bound it is left out of the telemetry-age verdict
-(a silent vehicle is a loss to wait for, not a station falling behind) and its followers fly
-on its last state, carried forward by law (23)'s own shift to their sample times. In
+(a silent vehicle is a loss to wait for, not a station falling behind); a follower silent for
+longer than the bound and its grace is no longer read (`LossPolicy.unread`: its followers
+read past it at once, and read it again when it answers), while a silent leader's followers
+fly on its last state, carried forward by law (23)'s own shift to their sample times. In
 lockstep a vehicle that has not acknowledged a grant after ``vehicle_timeout_s`` of wall time
-is lost.
+is lost (no time passes meanwhile).
 
 A loss is one line on stderr (``vehicle lost: ...``), an event in events.log, and an entry
 of summary.json's ``safety.lost``; the rest fly on with the repaired graph, or the formation
@@ -64,6 +66,7 @@ class StationGuard:
         self.report: Callable[[str], None] = lambda line: print(line, file=sys.stderr,
                                                                 flush=True)
         self.stopped: str | None = None
+        self._unread: set[int] | None = set()  # silent followers no one reads (None: redo)
 
     # -- silence ----------------------------------------------------------------------------
 
@@ -77,12 +80,36 @@ class StationGuard:
         return {s for s, quiet in self.silence(now).items() if quiet > bound}
 
     def watch(self, now: float) -> bool:
-        """Real time: vehicles silent for longer than the timeout are lost; whether any was."""
-        timeout = self.station.cfg.vehicle_timeout
-        lost = {s: q for s, q in self.silence(now).items() if q > timeout}
+        """Real time: vehicles silent for longer than the timeout are lost; followers silent
+        for longer than the telemetry bound and grace are not read until they answer again
+        (`LossPolicy.unread`). Whether the graph flown changed."""
+        st = self.station
+        timeout = st.cfg.vehicle_timeout
+        quiet = self.silence(now)
+        lost = {s: q for s, q in quiet.items() if q > timeout}
         if lost:
             self.lose(lost)
-        return bool(lost)
+            self._unread = None  # the graph changed under the suspects
+        limits = st.monitor.limits
+        stale = limits.max_telemetry_age + limits.grace
+        suspects = {s for s, q in quiet.items()
+                    if q > stale and s not in lost and s != self.policy.graph.leader}
+        if suspects == (self._unread or set()) and self._unread is not None:
+            return bool(lost)
+        before = self._unread or set()
+        self._unread = suspects
+        if not suspects and not before and not lost:
+            return False
+        graph, laws = self.policy.unread(suspects)
+        st.refly(graph, laws)
+        for s in sorted(suspects - before):
+            change = self.policy.describe(graph)
+            line = (f"vehicle {s} silent for {quiet[s]:.2f} s: not read until it answers ("
+                    + ("no one follows it" if change == "the rest fly on" else change) + ")")
+            st.recorder_event(line)
+        for s in sorted(before - suspects - set(lost)):
+            st.recorder_event(f"vehicle {s} answers again: read as before")
+        return True
 
     def lose(self, silent: dict[int, float]) -> None:
         """Vehicles ``silent`` (sysid -> vehicle s without a frame) are lost: reported and

@@ -131,3 +131,27 @@ def test_loss_policy_with_an_exhausted_promotion_order() -> None:
     policy = LossPolicy(chain, laws, "promote", [2])
     v = policy.lose({2: 3.0, 3: 3.0}, 4.0)
     assert v.stop == "hold" and "no one left in the promotion order" in v.line
+
+
+def test_an_unread_suspect_flies_on_while_its_followers_read_past_it() -> None:
+    """Chain 3 -> 2 -> 1 -> 4, 2 silent: 2 still follows 3, 1 reads 3 with c32 + c21, and
+    once 2 answers the graph is the original one."""
+    c = np.array([-1.0, 0.5, 0.0])
+    chain = FormationGraph.tree(3, {2: (3, c), 1: (2, c), 4: (1, c)})
+    gains = Gains(kp=np.ones(3), kd=np.ones(3))
+    laws: dict[int, LeaderTracking | FollowerFormation] = {
+        3: LeaderTracking(Lemniscate(), gains)}
+    for i, j in ((2, 3), (1, 2), (4, 1)):
+        laws[i] = FollowerFormation({j: c}, gains)
+    policy = LossPolicy(chain, laws, "hold")
+    graph, new = policy.unread({2})
+    assert graph.vertices == [1, 2, 3, 4]
+    assert graph.neighbours(2) == [3] and graph.neighbours(1) == [3]
+    assert graph.neighbours(4) == [1]
+    assert np.allclose(graph.label(3, 1), 2 * c) and np.allclose(graph.label(3, 2), c)
+    assert not [i for (j, i) in graph.labels if j == 2]  # nobody reads 2
+    assert isinstance(new[2], FollowerFormation) and list(new[2].labels) == [3]
+    assert policy.unread(set())[0] is chain
+    graph, _ = policy.unread({2, 1})
+    assert graph.neighbours(4) == [3] and np.allclose(graph.label(3, 4), 3 * c)
+    assert graph.neighbours(1) == [3] and np.allclose(graph.label(3, 1), 2 * c)
