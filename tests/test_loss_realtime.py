@@ -64,7 +64,8 @@ def test_a_killed_vehicle_is_lost_and_one_without_heartbeats_is_not(tmp_path: Pa
     lost = summary["safety"]["lost"]
     assert [x["vehicle"] for x in lost] == [2]
     assert 3.0 <= lost[0]["silent_s"] < 3.2
-    assert seen is not None and 3.0 <= seen < 4.0
+    # its last frame came up to one telemetry period (20 ms) before the kill
+    assert seen is not None and 2.95 <= seen < 4.0
     lines = [x for x in stderr.splitlines() if x.startswith("vehicle lost")]
     assert len(lines) == 1 and "vehicle 2" in lines[0] and "vehicle 1" not in lines[0]
     # vehicle 1 really was without heartbeats for longer than the timeout
