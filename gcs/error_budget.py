@@ -15,7 +15,7 @@ Rows (the mission's own world settings are replaced by each row's):
 - turbulence: Dryden light and moderate (MIL-F-8785C at 1.5 m) carried by that wind, with
   drag;
 - motor lag: rotor-speed lag (the airframe's time constant) and saturation; and 50 ms;
-- sensors: EKF-like reports (``EKF_SENSORS``);
+- sensors: EKF-like reports (``EKF_SENSORS``), then its navigation and its IMU parts alone;
 - all: drag, wind, turbulence (light, then moderate), the airframe's motors and the sensors
   together.
 
@@ -64,6 +64,10 @@ ROWS: dict[str, dict[str, Any]] = {
     "motor lag (airframe)": {"motors": True},
     "motor lag 50 ms": {"motors": {"time_constant": 0.05}},
     "sensors (EKF-like)": {"sensors": EKF_SENSORS},
+    "sensors: position/velocity/attitude only": {"sensors": {
+        k: v for k, v in EKF_SENSORS.items() if not k.startswith(("gyro", "accel"))}},
+    "sensors: IMU only": {"sensors": {
+        k: v for k, v in EKF_SENSORS.items() if k.startswith(("gyro", "accel"))}},
     "all (light turbulence)": {"aerodynamics": True, "wind": WIND_ENU, "turbulence": LIGHT,
                                "motors": True, "sensors": EKF_SENSORS},
     "all (moderate turbulence)": {"aerodynamics": True, "wind": WIND_ENU,
@@ -166,9 +170,12 @@ def figure(rows: Sequence[dict[str, Any]], path: Path) -> None:
     """Bars of the formation's and the leader's RMS and max error per row (log scale)."""
     from gcs.plots import _figure
 
+    failed = [r["row"] for r in rows if "reported" not in r]
     rows = [r for r in rows if "reported" in r]
     fig = _figure(8.0, 0.55 * len(rows) + 1.6)
     ax = fig.add_subplot(1, 1, 1)
+    if failed:
+        ax.set_title(f"not flown to the end: {'; '.join(failed)}", fontsize=8)
     y = np.arange(len(rows))
     series = [("formation_max_mm", "formation max", "tab:blue", 0.3),
               ("formation_rms_mm", "formation RMS", "lightsteelblue", 0.1),
@@ -182,7 +189,7 @@ def figure(rows: Sequence[dict[str, Any]], path: Path) -> None:
     ax.set_xscale("log")
     ax.set_xlabel("error over the second period, mm (true where the reports are estimates)")
     ax.grid(axis="x", which="both", alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
 
