@@ -41,17 +41,17 @@ def _wrap(a: float) -> float:
 
 @numba.njit(cache=_CACHE)
 def _derivative(s: np.ndarray, ds: np.ndarray, f: float, tau: np.ndarray, mass: float,
-                g: float, inertia: np.ndarray, f_ext: np.ndarray) -> None:
-    """d/dt of one vehicle's 13-state (as `Fleet._derivative`; ``f_ext`` NED N, the world's
-    force)."""
+                g: float, inertia: np.ndarray, ax: float, ay: float, az: float) -> None:
+    """d/dt of one vehicle's 13-state (as `Fleet._derivative`; (ax, ay, az) NED m/s^2, the
+    world's force per unit mass)."""
     qw, qx, qy, qz = s[6], s[7], s[8], s[9]
     p, q, r = s[10], s[11], s[12]
     inv = 1.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
     a = f / mass
     ds[0], ds[1], ds[2] = s[3], s[4], s[5]
-    ds[3] = -2.0 * (qx * qz + qw * qy) * inv * a + f_ext[0] / mass
-    ds[4] = -2.0 * (qy * qz - qw * qx) * inv * a + f_ext[1] / mass
-    ds[5] = -(qw * qw - qx * qx - qy * qy + qz * qz) * inv * a + g + f_ext[2] / mass
+    ds[3] = -2.0 * (qx * qz + qw * qy) * inv * a + ax
+    ds[4] = -2.0 * (qy * qz - qw * qx) * inv * a + ay
+    ds[5] = -(qw * qw - qx * qx - qy * qy + qz * qz) * inv * a + g + az
     ds[6] = 0.5 * (-qx * p - qy * q - qz * r)
     ds[7] = 0.5 * (qw * p + qy * r - qz * q)
     ds[8] = 0.5 * (qw * q + qz * p - qx * r)
@@ -153,20 +153,22 @@ def advance(
                 for ax in range(3):
                     applied_torque[i, ax] = 0.0
                 continue  # sitting unpowered on the ground: nothing moves
-            fe = aero[i]
+            fwx = fwy = fwz = 0.0
             if world_on:
+                fe = aero[i]
                 f = world_effects(s, f, tau, rotors[i], t, world, modes, wind, fe)
+                fwx, fwy, fwz = fe[0] / mass, fe[1] / mass, fe[2] / mass
             x0, y0 = s[0], s[1]
-            _derivative(s, k1, f, tau, mass, g, inertia, fe)
+            _derivative(s, k1, f, tau, mass, g, inertia, fwx, fwy, fwz)
             for j in range(13):
                 tmp[j] = s[j] + 0.5 * dt * k1[j]
-            _derivative(tmp, k2, f, tau, mass, g, inertia, fe)
+            _derivative(tmp, k2, f, tau, mass, g, inertia, fwx, fwy, fwz)
             for j in range(13):
                 tmp[j] = s[j] + 0.5 * dt * k2[j]
-            _derivative(tmp, k3, f, tau, mass, g, inertia, fe)
+            _derivative(tmp, k3, f, tau, mass, g, inertia, fwx, fwy, fwz)
             for j in range(13):
                 tmp[j] = s[j] + dt * k3[j]
-            _derivative(tmp, k4, f, tau, mass, g, inertia, fe)
+            _derivative(tmp, k4, f, tau, mass, g, inertia, fwx, fwy, fwz)
             for j in range(13):
                 s[j] += (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
             norm = math.sqrt(s[6] ** 2 + s[7] ** 2 + s[8] ** 2 + s[9] ** 2)
@@ -180,7 +182,7 @@ def advance(
                 qw, qx, qy, qz = s[6], s[7], s[8], s[9]
                 axis_z = -(qw * qw - qx * qx - qy * qy + qz * qz) / (
                     qw * qw + qx * qx + qy * qy + qz * qz)
-                sits = mass * g + f * axis_z + fe[2] >= 0.0
+                sits = mass * g + f * axis_z + fwz * mass >= 0.0
                 s[2] = 0.0
                 s[5] = min(s[5], 0.0)
                 if sits:
@@ -195,18 +197,18 @@ def advance(
             specific_force[i, 0] = 0.0
             specific_force[i, 1] = 0.0
             specific_force[i, 2] = -g if sits else -f / mass
-            if world_on and not sits and (fe[0] != 0.0 or fe[1] != 0.0 or fe[2] != 0.0):
+            if world_on and not sits and (fwx != 0.0 or fwy != 0.0 or fwz != 0.0):
                 # R^T f_ext / m with the quaternion after the step (as Fleet.step reads it)
                 qw, qx, qy, qz = s[6], s[7], s[8], s[9]
-                specific_force[i, 0] += ((qw * qw + qx * qx - qy * qy - qz * qz) * fe[0]
-                                         + 2.0 * (qx * qy + qw * qz) * fe[1]
-                                         + 2.0 * (qx * qz - qw * qy) * fe[2]) / mass
-                specific_force[i, 1] += (2.0 * (qx * qy - qw * qz) * fe[0]
-                                         + (qw * qw - qx * qx + qy * qy - qz * qz) * fe[1]
-                                         + 2.0 * (qy * qz + qw * qx) * fe[2]) / mass
-                specific_force[i, 2] += (2.0 * (qx * qz + qw * qy) * fe[0]
-                                         + 2.0 * (qy * qz - qw * qx) * fe[1]
-                                         + (qw * qw - qx * qx - qy * qy + qz * qz) * fe[2]) / mass
+                specific_force[i, 0] += ((qw * qw + qx * qx - qy * qy - qz * qz) * fwx
+                                         + 2.0 * (qx * qy + qw * qz) * fwy
+                                         + 2.0 * (qx * qz - qw * qy) * fwz)
+                specific_force[i, 1] += (2.0 * (qx * qy - qw * qz) * fwx
+                                         + (qw * qw - qx * qx + qy * qy - qz * qz) * fwy
+                                         + 2.0 * (qy * qz + qw * qx) * fwz)
+                specific_force[i, 2] += (2.0 * (qx * qz + qw * qy) * fwx
+                                         + 2.0 * (qy * qz - qw * qx) * fwy
+                                         + (qw * qw - qx * qx - qy * qy + qz * qz) * fwz)
 
 
 @numba.njit(cache=_CACHE)
