@@ -121,7 +121,8 @@ class Fleet:
 
     Translational dynamics (eq. (1) in NED, with thrust along -z body):
         m p'' = F R(q) (0, 0, -1) + m g (0, 0, 1) + f_ext - k p'
-    (k = ``params.drag``, linear drag, N per m/s; 0 by default).
+    (k = ``params.drag``, linear drag, N per m/s; 0 by default; the world model's rotor lag
+    and aerodynamic force, :mod:`vehicle_sim.world_kernel`, when ``world`` switches them on).
     Rotational dynamics (Newton-Euler in body axes):
         J omega' + omega x (J omega) = tau.
     This is eq. (2)'s J(eta) eta'' + C(eta, eta') eta' = tau written in body rates: with

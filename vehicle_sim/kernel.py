@@ -9,8 +9,9 @@ telemetry message or a lockstep grant), so that the Python loop runs at message 
 at the 500 Hz physics rate. `tests/test_kernel.py` checks that both give the same flight.
 
 Covered: vehicles flying the setpoint stream with the paper's computed torque (26), holding
-ones (their reference as a sample that is not extrapolated), and unpowered ones. The PX4-like
-rate PID and external forces use the numpy path. The fleet's mode flags (`fleet_modes`), which
+ones (their reference as a sample that is not extrapolated), and unpowered ones, in the world
+model's wind, drag and rotors (`world_kernel`, shared with the numpy path). The PX4-like
+rate PID, SIH's linear drag and external forces use the numpy path. The fleet's mode flags (`fleet_modes`), which
 decide whether this path covers the fleet, are one compiled call instead of a numpy reduction
 each.
 
