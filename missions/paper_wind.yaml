@@ -47,3 +47,14 @@ vehicle: {mass: 0.42, aerodynamics: true}
 # Hummingbird coefficients): the PD laws keep a steady error d / (m k_p), about 1.57 m
 # downwind for the leader at hover (tests/test_world.py); an integral term removes it.
 environment: {wind: [3.0, 0.0, 0.0]}
+
+# What the flight must show; measured in lockstep (`formation budget
+# missions/paper_lemniscate.yaml --only "wind 3 m/s + drag"`): over the second period the
+# leader 1645 mm RMS, 1879 mm max (the steady error d / (m k_p) = 1.57 m and the drag of its
+# own motion), the followers 2843 mm max; closest pair 0.49 m (the followers are blown off
+# their slots). The bounds are what the PD laws leave, with a
+# margin: an integral term should come in far under them.
+expect:
+  leader: {max_mm: 2500.0}
+  formation: {max_mm: 3500.0}
+  min_separation_m: 0.3
