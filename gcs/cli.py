@@ -1,4 +1,4 @@
-"""The `formation` command: run, check, plot, sim, gcs, schema, relay.
+"""The `formation` command: run, check, plot, view, animate, sim, gcs, schema, relay.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -44,6 +44,7 @@ def _sigterm_as_interrupt() -> None:
 
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
+    from gcs import live_cli
     from gcs.mission_loading import MissionError
     from gcs.runner import ProgressLine, fly
 
@@ -70,10 +71,20 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
         return _fail(f"--speed: expected > 0, got {args.speed:g}")
     progress = None if args.quiet else ProgressLine(duration or mission.duration)
     _sigterm_as_interrupt()
-    result = fly(
-        mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
-        px4=getattr(args, "px4", None), ardupilot=getattr(args, "ardupilot", None),
-    )  # fmt: skip
+    try:
+        live = live_cli.open_live(args, mission, out, duration or mission.duration)
+    except live_cli.LiveError as exc:
+        return _fail(str(exc))
+    result = None
+    try:
+        result = fly(
+            mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
+            px4=getattr(args, "px4", None), ardupilot=getattr(args, "ardupilot", None),
+            live=live.publisher if live is not None else None,
+        )  # fmt: skip
+    finally:
+        if live is not None:
+            live_cli.close_live(live, result)
     if result.status == "refused":
         return _fail(f"{args.mission}: {result.reason}")
     if result.summary and not args.quiet:
@@ -186,6 +197,8 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def _run_options(p: argparse.ArgumentParser) -> None:
+    from gcs import live_cli
+
     p.add_argument("mission", help="mission YAML file")
     p.add_argument("--out", help="run folder (default runs/<name>-<time>)")
     p.add_argument("--clock", choices=["realtime", "lockstep"], help="override the mission clock")
@@ -199,6 +212,7 @@ def _run_options(p: argparse.ArgumentParser) -> None:
                    help="skip the figures (draw them later with formation plot RUN_DIR)")
     p.add_argument("--connect-timeout", type=float, default=10.0,
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
+    live_cli.add_live_options(p)
 
 
 def cmd_sim(argv: list[str]) -> int:
@@ -215,7 +229,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from gcs import relay_cli
+    from gcs import live_cli, relay_cli
 
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -229,6 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("mission")
     p = sub.add_parser("plot", help="the paper's figures from a run folder")
     p.add_argument("run_dir")
+    live_cli.add_commands(sub)
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
     sub.add_parser("sim", add_help=False,
                    help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
@@ -251,6 +266,14 @@ def main(argv: list[str] | None = None) -> int:
         from gcs import relay_cli
 
         return relay_cli.run(args)
+    if args.command in ("view", "animate"):
+        from gcs import live_cli
+
+        _sigterm_as_interrupt()
+        try:
+            return live_cli.run(args)
+        except KeyboardInterrupt:
+            return 130
     handlers = {
         "run": cmd_run,
         "gcs": lambda a: cmd_run(a, station_only=True),

@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from gcs.autopilot_sitl import (
     SitlError,
@@ -34,6 +34,9 @@ from gcs.record import RunRecorder
 from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
 from gcs.station import Station
 from gcs.station_config import Law, Progress, StationConfig, StationStop
+
+if TYPE_CHECKING:
+    from gcs.live import LivePublisher
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 ATTITUDE_PARAMS = ("SIM_ATT_KP_R", "SIM_ATT_KP_P", "SIM_ATT_KP_Y",
@@ -183,13 +186,15 @@ def fly(
     connect_timeout: float = 10.0,
     px4: str | None = None,
     ardupilot: str | None = None,
+    live: LivePublisher | None = None,
 ) -> RunResult:
     """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures.
 
     A flight that ran to its end is ``finished`` only if every expectation of the mission's
     expect block held; else ``out_of_tolerance`` (exit 1) with the first violation's line.
     ``ardupilot``: the ArduCopter SITL binary for ``vehicle.simulator: ardupilot`` (else
-    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``)."""
+    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``); ``live``: where the station
+    publishes each tick for the live view (gcs.live)."""
     clock = clock or mission.clock.mode
     speed = speed or mission.clock.speed
     duration = duration or mission.duration
@@ -269,6 +274,7 @@ def fly(
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
+            station.live = live
             recorder.timing = station.timing
             try:
                 net.discover(station.cfg.discovery_timeout)

@@ -27,6 +27,7 @@ import gc
 import math
 import time
 from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -50,6 +51,9 @@ from gcs.timing import (
     aligned_start,
 )
 from mavwire.scheduling import ordinary_priority, raise_priority
+
+if TYPE_CHECKING:
+    from gcs.live import LivePublisher
 
 LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
 
@@ -112,6 +116,7 @@ class Station:
             sysid: {} for sysid in network.links}
         self.out_of_order = 0  # samples not newer than the freshest one (dropped)
         self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
+        self.live: LivePublisher | None = None  # gcs.live: the page's latest tick
         network.on_message = self._on_message
 
     def _event(self, text: str) -> None:
@@ -428,10 +433,12 @@ class Station:
             samples = self.compute(meas)
             t = self.mission_time(self.order[0], meas[self.order[0]])
             self.last_t = t
+            timing = None if lockstep else (
+                1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
             if self.recorder is not None:
-                timing = None if lockstep else (
-                    1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
                 self.recorder.log(t, samples, timing)
+            if self.live is not None:  # the live view's snapshot: a reference, overwritten
+                self.live.publish(t, samples, timing, mon.late_ticks, mon.missed_ticks)
             if self.progress is not None:
                 worst = max(float(np.linalg.norm(s.error)) for s in samples.values())
                 self.progress(Progress(t, time.monotonic() - wall0, worst, "fly",
