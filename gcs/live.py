@@ -197,17 +197,19 @@ class _HTTPServer(ThreadingHTTPServer):
 
 class LiveServer:
     """The page's server on 127.0.0.1 (port 0: any free one). Live when ``record`` is None
-    (publish through :attr:`publisher`), else a replay serving ``record()`` (JSON bytes).
-    Raises OSError when the port cannot be bound."""
+    (publish through :attr:`publisher`), else a replay serving ``record()`` (JSON bytes);
+    ``history_s``: wall s of frames kept for pages that connect late. Raises OSError when
+    the port cannot be bound."""
 
     def __init__(self, scene: dict[str, Any], port: int = 0, display_hz: float = DISPLAY_HZ,
                  events_path: Path | None = None,
-                 record: Callable[[], bytes] | None = None) -> None:
+                 record: Callable[[], bytes] | None = None, history_s: float = HISTORY_S
+                 ) -> None:
         self.scene_json = json.dumps(scene).encode()
         self.publisher = LivePublisher()
         self.record = record
         self.period = 1.0 / display_hz
-        self.hub = _Hub(max(1, round(HISTORY_S * display_hz)))
+        self.hub = _Hub(max(1, round(history_s * display_hz)))
         self.events_path = events_path
         self.encoder = FrameEncoder(scene["agents"])
         self.encode_s: deque[float] = deque(maxlen=1000)  # wall s per frame encoded

@@ -1,0 +1,54 @@
+"""formation animate: an MP4 and a GIF of a real run folder, with the frames and timing the
+options ask for."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import imageio_ffmpeg
+import numpy as np
+import pytest
+from PIL import Image
+
+from tests.test_flight import MISSIONS, formation
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("animate") / "run"
+    proc = formation("run", str(MISSIONS / "paper_lemniscate.yaml"), "--duration", "8",
+                     "--no-figures", "--quiet", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def test_an_mp4_has_the_frames_the_speed_and_rate_ask_for(run_dir: Path) -> None:
+    out = run_dir / "flight.mp4"
+    proc = formation("animate", str(run_dir), "--fps", "10", "--speed", "4", "--width", "5",
+                     "--dpi", "64")
+    assert proc.returncode == 0, proc.stderr
+    frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert frames == 8 / 4 * 10 + 1  # t = 0, 0.4, ..., 8.0 s of mission time
+    assert seconds == pytest.approx(2.1, abs=0.05)
+
+
+def test_a_gif_moves_with_the_formation(run_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "flight.gif"
+    proc = formation("animate", str(run_dir), "--gif", "--out", str(out), "--fps", "5",
+                     "--speed", "8", "--width", "4", "--dpi", "50")
+    assert proc.returncode == 0, proc.stderr
+    with Image.open(out) as gif:
+        assert gif.n_frames == 8 / 8 * 5 + 1
+        assert gif.info["duration"] == 200  # ms per frame at 5 fps
+        first = np.asarray(gif.convert("RGB"), dtype=float)
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"), dtype=float)
+    assert first.shape == (150, 200, 3)  # 4 x 3 in at 50 dpi
+    assert np.mean(np.abs(first - last)) > 1.0  # the agents took off and flew
+
+
+def test_not_a_run_folder_is_one_line(tmp_path: Path) -> None:
+    for command in ("animate", "view"):
+        proc = formation(command, str(tmp_path))
+        assert proc.returncode == 2
+        assert proc.stderr.strip().count("\n") == 0 and "not a run folder" in proc.stderr
