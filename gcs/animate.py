@@ -52,9 +52,10 @@ def _writer(path: Path, fps: int) -> Any:
                                   extra_args=["-pix_fmt", "yuv420p", "-preset", "veryfast"])
 
 
-def _mission_scene(run_dir: Path) -> tuple[np.ndarray | None, list[tuple[int, int]], Any]:
-    """m(t) sampled every 0.1 s, the graph's edges and the expect block, from mission.yaml
-    (None, [] and None when it is missing or no longer loads)."""
+def _mission_scene(run_dir: Path
+                   ) -> tuple[np.ndarray | None, list[tuple[int, int]], Any, str]:
+    """m(t) sampled every 0.1 s, the graph's edges, the expect block and the mission's name,
+    from mission.yaml (None, [], None and the folder's name when it no longer loads)."""
     from gcs.mission_loading import MissionError, load_mission
 
     try:
@@ -62,9 +63,10 @@ def _mission_scene(run_dir: Path) -> tuple[np.ndarray | None, list[tuple[int, in
         trajectory = mission.build_trajectory()
         times = np.arange(0.0, mission.duration + AHEAD_S + 0.05, 0.1)
         m = np.array([trajectory.sample(float(t)).position for t in times])
-        return m, sorted(mission.graph().labels), (mission.expect, mission.expectation_start())
+        return (m, sorted(mission.graph().labels), (mission.expect, mission.expectation_start()),
+                mission.name)
     except (MissionError, ValueError, OSError):
-        return None, [], None
+        return None, [], None, run_dir.name
 
 
 class _Scene:
@@ -82,8 +84,8 @@ class _Scene:
         self.e_mm = 1000 * np.stack([np.linalg.norm(log[f"a{a}_error"], axis=1)
                                      for a in self.agents], axis=1)  # (T, N)
         self.fig = _figure(width, 0.75 * width)
-        grid = self.fig.add_gridspec(2, 1, height_ratios=[3.0, 1.0], hspace=0.28, left=0.08,
-                                     right=0.98, top=0.93, bottom=0.08)
+        grid = self.fig.add_gridspec(2, 1, height_ratios=[3.0, 1.0], hspace=0.3,
+                                     left=0.8 / width, right=0.98, top=0.93, bottom=0.1)
         self.ax: Axes = self.fig.add_subplot(grid[0])
         self.ex: Axes = self.fig.add_subplot(grid[1])
         self._setup(expect)
@@ -214,10 +216,10 @@ def animate_run(run_dir: Path, out: Path, fps: int = 20, speed: float = 4.0,
     if len(t) < 2:
         raise AnimationError(f"{run_dir / 'log.csv'}: fewer than two samples to animate")
     writer = _writer(out, fps)
-    m, edges, expect = _mission_scene(run_dir)
+    m, edges, expect, name = _mission_scene(run_dir)
     scene = _Scene(log, m, edges, expect, width)
-    scene.fig.suptitle(f"{run_dir.name}: formation in the XY plane, "
-                       f"snapshots every {SNAPSHOT_PERIOD:g} s ({speed:g}x)")
+    scene.fig.suptitle(f"{name}: formation in the XY plane, "
+                       f"snapshots every {SNAPSHOT_PERIOD:g} s ({speed:g}x)", fontsize=10)
     frames = max(1, math.ceil((t[-1] - t[0]) / speed * fps)) + 1
     out.parent.mkdir(parents=True, exist_ok=True)
     with writer.saving(scene.fig, str(out), dpi):

@@ -163,7 +163,7 @@ function drawView(canvas, f, trail, a, b, ur, vr) {
   }
   g.globalAlpha = 1;
   // the graph's edges j -> i between the agents as they are now
-  g.strokeStyle = "#89a"; g.lineWidth = 0.8;
+  g.strokeStyle = n > 20 ? "rgba(136, 153, 170, 0.3)" : "#89a"; g.lineWidth = 0.8;
   for (const [j, i] of sc.edges) {
     const kj = sc.agents.indexOf(j), ki = sc.agents.indexOf(i);
     if (f.p[3 * kj] === null || f.p[3 * ki] === null) continue;
@@ -189,7 +189,7 @@ function drawView(canvas, f, trail, a, b, ur, vr) {
 
 function grid(g, v, canvas, ur, vr) {
   const span = Math.max(ur[1] - ur[0], vr[1] - vr[0]);
-  const step = span > 40 ? 10 : span > 8 ? 1 : 0.5;
+  const step = span > 60 ? 10 : span > 20 ? 5 : span > 6 ? 1 : 0.5;
   g.strokeStyle = "#eee"; g.fillStyle = "#999"; g.lineWidth = 1; g.font = "10px sans-serif";
   for (let u = Math.ceil(ur[0] / step) * step; u <= ur[1]; u += step) {
     g.beginPath(); g.moveTo(v.px(u), 0); g.lineTo(v.px(u), canvas.height); g.stroke();
