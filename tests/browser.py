@@ -31,6 +31,9 @@ def find_chromium() -> str | None:
     return None
 
 
+CHROMIUM = find_chromium()
+
+
 class Browser:
     """One headless Chromium; :meth:`open` a page, :meth:`evaluate` in it, screenshot it."""
 

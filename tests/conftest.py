@@ -1,6 +1,8 @@
-"""Shared pytest configuration: the --runslow flag for long flights."""
+"""Shared pytest configuration: the --runslow flag for long flights; one flight with the
+live view for the live page's and the animation's tests."""
 
 import os
+from typing import Any
 
 import pytest
 
@@ -18,3 +20,11 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if "slow" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(scope="session")
+def live_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The paper's mission in lockstep with --live, watched (tests/live_run.py)."""
+    from tests.live_run import fly_watched
+
+    return fly_watched(tmp_path_factory.mktemp("live"))

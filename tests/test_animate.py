@@ -1,44 +1,42 @@
-"""formation animate: an MP4 and a GIF of a real run folder, with the frames and timing the
-options ask for."""
+"""formation animate: an MP4 and a GIF of a real run folder (the live page's flight), with
+the frames and timing the options ask for."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import imageio_ffmpeg
 import numpy as np
 import pytest
 from PIL import Image
 
-from tests.test_flight import MISSIONS, formation
+from tests.test_flight import formation
 
 
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("animate") / "run"
-    proc = formation("run", str(MISSIONS / "paper_lemniscate.yaml"), "--duration", "8",
-                     "--no-figures", "--quiet", "--out", str(out))
-    assert proc.returncode == 0, proc.stderr
-    return out
+def run_dir(live_run: dict[str, Any]) -> Path:
+    """The 40 s flight of the live page's tests (conftest)."""
+    return Path(live_run["run_dir"])
 
 
 def test_an_mp4_has_the_frames_the_speed_and_rate_ask_for(run_dir: Path) -> None:
     out = run_dir / "flight.mp4"
-    proc = formation("animate", str(run_dir), "--fps", "10", "--speed", "4", "--width", "5",
+    proc = formation("animate", str(run_dir), "--fps", "5", "--speed", "10", "--width", "5",
                      "--dpi", "64")
     assert proc.returncode == 0, proc.stderr
     frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
-    assert frames == 8 / 4 * 10 + 1  # t = 0, 0.4, ..., 8.0 s of mission time
-    assert seconds == pytest.approx(2.1, abs=0.05)
+    assert frames == 40 / 10 * 5 + 1  # t = 0, 2, ..., 40 s of mission time
+    assert seconds == pytest.approx(21 / 5, abs=0.05)
 
 
 def test_a_gif_moves_with_the_formation(run_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "flight.gif"
     proc = formation("animate", str(run_dir), "--gif", "--out", str(out), "--fps", "5",
-                     "--speed", "8", "--width", "4", "--dpi", "50")
+                     "--speed", "20", "--width", "4", "--dpi", "50")
     assert proc.returncode == 0, proc.stderr
     with Image.open(out) as gif:
-        assert gif.n_frames == 8 / 8 * 5 + 1
+        assert gif.n_frames == 40 / 20 * 5 + 1
         assert gif.info["duration"] == 200  # ms per frame at 5 fps
         first = np.asarray(gif.convert("RGB"), dtype=float)
         gif.seek(gif.n_frames - 1)

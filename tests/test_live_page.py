@@ -5,11 +5,6 @@ that never reads does not change a lockstep flight (same log.csv, byte for byte)
 from __future__ import annotations
 
 import json
-import queue
-import socket
-import subprocess
-import sys
-import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -18,90 +13,12 @@ import numpy as np
 import pytest
 
 from gcs.record_csv import load_log
-from tests.browser import Browser, find_chromium
-from tests.test_flight import MISSIONS, ROOT, formation
+from tests.browser import CHROMIUM, Browser
+from tests.live_run import ARTIFACTS, DURATION, STATE, start_formation
+from tests.test_flight import MISSIONS, formation
 
-DURATION = "40"  # mission s: 4-10 s of lockstep flight on the shared machine
-ARTIFACTS = ROOT / "artifacts"
-CHROMIUM = find_chromium()
 needs_browser = pytest.mark.skipif(
     CHROMIUM is None, reason="no Chromium (apt-get install chromium, or set $CHROMIUM)")
-
-
-def _start(*args: str) -> tuple[subprocess.Popen[str], str, queue.Queue[str]]:
-    """A `formation` command in the background and the URL it prints (stderr lines keep
-    being collected)."""
-    proc = subprocess.Popen([sys.executable, "-m", "gcs.cli", *args], cwd=ROOT, text=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    lines: queue.Queue[str] = queue.Queue()
-
-    def read() -> None:
-        assert proc.stderr is not None
-        for line in proc.stderr:
-            lines.put(line)
-
-    threading.Thread(target=read, daemon=True).start()
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            line = lines.get(timeout=1.0)
-        except queue.Empty:
-            assert proc.poll() is None, "the command ended before printing its URL"
-            continue
-        if "http://127.0.0.1:" in line:
-            return proc, "http://" + line.split("http://", 1)[1].split()[0], lines
-    proc.kill()
-    raise AssertionError("no URL printed in 60 s")
-
-
-def _stalled_client(url: str) -> socket.socket:
-    """A page that asks for the stream and never reads it (small receive buffer)."""
-    host, port = url.split("//", 1)[1].rstrip("/").split(":")
-    sock = socket.socket()
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 2048)
-    sock.connect((host, int(port)))
-    sock.sendall(b"GET /stream HTTP/1.1\r\nHost: x\r\n\r\n")
-    return sock
-
-
-STATE = "window.formationState"
-
-
-@pytest.fixture(scope="module")
-def live_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """The paper's mission in lockstep with --live, watched by a page that never reads and,
-    when Chromium is there, by a browser: what the page showed during and after the flight."""
-    tmp = tmp_path_factory.mktemp("live")
-    run_dir = tmp / "run"
-    proc, url, _ = _start("run", str(MISSIONS / "paper_lemniscate.yaml"), "--duration",
-                          DURATION, "--no-figures", "--quiet", "--live", "--out", str(run_dir))
-    stalled = _stalled_client(url)
-    seen: dict[str, Any] = {"run_dir": run_dir, "url": url}
-    browser = Browser(CHROMIUM, tmp / "profile") if CHROMIUM else None
-    try:
-        if browser is not None:
-            page = browser.open(url)
-            seen["mid"] = browser.wait_for(
-                page, f"{STATE} && {STATE}.phase === 'flying' && {STATE}.t > 2 && {STATE}", 60)
-            ARTIFACTS.mkdir(exist_ok=True)
-            seen["screenshot"] = browser.screenshot(page, ARTIFACTS / "live_view.png")
-        assert proc.wait(120) in (0, 1), "the flight did not end in time"
-        seen["exit"] = proc.returncode
-        if browser is not None:
-            seen["end"] = browser.wait_for(
-                page, f"{STATE} && {STATE}.phase === 'finished' && {STATE}", 10)
-            seen["events"] = browser.evaluate(page, "document.getElementById('events')"
-                                              ".innerText")
-        stalled.setblocking(False)
-        seen["stalled_pending"] = len(stalled.recv(1 << 16))
-    finally:
-        stalled.close()
-        if browser is not None:
-            browser.close()
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(10)
-    return seen
 
 
 def _row(log: dict[str, np.ndarray], t: float) -> int:
@@ -160,7 +77,7 @@ def test_a_page_that_never_reads_does_not_change_the_flight(live_run: dict[str, 
 def test_the_replay_plays_and_scrubs(live_run: dict[str, Any], tmp_path: Path) -> None:
     run_dir = live_run["run_dir"]
     log = load_log(run_dir)
-    proc, url, _ = _start("view", str(run_dir))
+    proc, url, _ = start_formation("view", str(run_dir))
     browser = Browser(str(CHROMIUM), tmp_path / "profile")
     try:
         page = browser.open(url)
