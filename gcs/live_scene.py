@@ -38,6 +38,8 @@ M_SPACING_S = 0.1
 M_MAX_SAMPLES = 6000
 #: Display rate of a replay's frames, Hz of mission time.
 REPLAY_HZ = 20.0
+#: At most this many agent samples in a replay (100 agents: 1000 frames, about 7 MB of JSON).
+REPLAY_MAX_POINTS = 100_000
 #: Column slices of a SampleTable / log.csv agent group.
 _P, _YAW, _REF, _E = slice(0, 3), 8, slice(12, 15), slice(15, 18)
 _WIDTH = len(AGENT_COLUMNS)
@@ -150,11 +152,14 @@ def _events(run_dir: Path) -> list[dict[str, Any]]:
 
 def record_payload(run_dir: Path, display_hz: float = REPLAY_HZ) -> str:
     """A run folder's record as one JSON document for the replay page: ``frames`` (at
-    ``display_hz`` of mission time at most), ``events``, ``status`` (from summary.json)."""
+    ``display_hz`` of mission time at most, fewer for a long flight of many agents: at most
+    REPLAY_MAX_POINTS agent samples in all), ``events``, ``status`` (from summary.json)."""
     run_dir = Path(run_dir)
     log = load_log(run_dir)
     agents = log["agents"].tolist()
     t = log["t"]
+    if len(t) > 1:
+        display_hz = min(display_hz, REPLAY_MAX_POINTS / (len(agents) * (t[-1] - t[0])))
     enc = FrameEncoder(agents)
     cols = [log[f"a{a}_{c}"] for a in agents for c in AGENT_COLUMNS]
     table = np.column_stack(cols).reshape(len(t), len(agents), _WIDTH) if len(t) else None
