@@ -212,7 +212,6 @@ class LiveServer:
         self.hub = _Hub(max(1, round(history_s * display_hz)))
         self.events_path = events_path
         self.encoder = FrameEncoder(scene["agents"])
-        self.encode_s: deque[float] = deque(maxlen=1000)  # wall s per frame encoded
         self._stop = threading.Event()
         self._httpd = _HTTPServer(("127.0.0.1", port), _Handler)
         self._httpd.live = self
@@ -240,24 +239,20 @@ class LiveServer:
         """The sampler thread: the latest snapshot as a frame, at the display rate."""
         last: Snapshot | None = None
         events = _EventTail(self.events_path)
-        flying = False
-        while not self._stop.wait(self.period):
+        while True:
+            stopping = self._stop.wait(self.period)
             for t, text in events.read():
                 self.hub.push_log(t, text)
             snap = self.publisher.latest
-            if snap is None or snap is last:
-                continue
-            last = snap
-            begin = time.perf_counter()
-            t, samples, timing, late, missed, wall = snap
-            rows = self.encoder.rows(samples)
-            self.hub.push_frame(self.encoder.encode(t, rows, wall, timing, late, missed))
-            self.encode_s.append(time.perf_counter() - begin)
-            if not flying:
-                flying = True
-                self.status("flying")
-        for t, text in events.read():
-            self.hub.push_log(t, text)
+            if snap is not None and snap is not last:
+                if last is None and not stopping:  # (stopping: the final status is set)
+                    self.status("flying")
+                last = snap
+                t, samples, timing, late, missed, wall = snap
+                rows = self.encoder.rows(samples)
+                self.hub.push_frame(self.encoder.encode(t, rows, wall, timing, late, missed))
+            if stopping:  # the last tick and events are sent before the stream ends
+                return
 
     def close(self, linger: float = 1.0) -> None:
         """Send what is left and the end of the stream (pages keep drawing the last state),
