@@ -116,3 +116,18 @@ def test_a_live_port_in_use_is_one_line_and_exit_2(tmp_path: Any) -> None:
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and f"--live-port {port}" in lines[0], proc.stderr
     assert not (tmp_path / "run").exists()
+
+
+def test_every_file_of_the_page_ships_as_package_data() -> None:
+    import fnmatch
+    import tomllib
+
+    from tests.test_flight import ROOT
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    patterns = config["tool"]["setuptools"]["package-data"]["gcs"]
+    files = sorted(p.relative_to(ROOT / "gcs").as_posix()
+                   for p in (ROOT / "gcs" / "live_page").iterdir())
+    assert {"live_page/index.html", "live_page/app.js", "live_page/style.css"} <= set(files)
+    for name in files:
+        assert any(fnmatch.fnmatch(name, pattern) for pattern in patterns), name
