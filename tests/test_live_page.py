@@ -113,3 +113,29 @@ def test_the_replay_plays_and_scrubs(live_run: dict[str, Any], tmp_path: Path) -
         proc.terminate()
         proc.wait(10)
     assert proc.returncode == 130  # SIGTERM stops the server like Ctrl-C
+
+
+@needs_browser
+def test_in_real_time_the_page_shows_the_clock_and_the_station_timing(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    proc, url, _ = start_formation("run", str(MISSIONS / "paper_lemniscate.yaml"), "--clock",
+                                   "realtime", "--duration", "8", "--no-figures", "--quiet",
+                                   "--live", "--out", str(run_dir))
+    browser = Browser(str(CHROMIUM), tmp_path / "profile")
+    try:
+        page = browser.open(url)
+        shown = browser.wait_for(page, f"{STATE} && {STATE}.t > 3 && {STATE}.rtf && {STATE}", 60)
+        assert proc.wait(120) in (0, 1)
+    finally:
+        browser.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(10)
+    assert shown, "the page never showed the real-time flight"
+    assert 0.8 < shown["rtf"] < 1.2  # mission s per wall s, over the page's last second
+    late, age, compute = shown["tick"]  # the tick's lateness, telemetry age, compute, ms
+    assert 0 <= late < 20 and 0 <= age < 100 and 0 < compute < 20
+    log = load_log(run_dir)
+    _assert_matches_record(shown, log)
+    k = _row(log, shown["t"])
+    assert log["compute_ms"][k] == pytest.approx(compute, abs=1e-3)

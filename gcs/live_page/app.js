@@ -127,7 +127,8 @@ function draw() {
   S.draws++;
   const state = {
     mode: sc.mode, phase: S.status.phase, t: f.t, frames: S.frames.length, draws: S.draws,
-    events: S.events.length, playing: S.playing,
+    events: S.events.length, playing: S.playing, tick: f.tm,
+    rtf: Number.parseFloat($("rtf").textContent) || null,
     agents: sc.agents.map((id, k) => ({ id, x: f.p[3 * k], y: f.p[3 * k + 1],
       z: f.p[3 * k + 2], ref: f.ref.slice(3 * k, 3 * k + 3), error_mm: f.e[k] })),
   };
