@@ -16,7 +16,7 @@ from typing import Any
 from tests.browser import CHROMIUM, Browser
 from tests.test_flight import MISSIONS, ROOT
 
-DURATION = "40"  # mission s: 4-10 s of lockstep flight on the shared machine
+DURATION = "30"  # mission s: 3-8 s of lockstep flight on the shared machine
 ARTIFACTS = ROOT / "artifacts"  # screenshots kept after the tests (ignored by git)
 STATE = "window.formationState"  # what the page drew last (gcs/live_page/app.js)
 

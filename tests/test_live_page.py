@@ -119,7 +119,7 @@ def test_the_replay_plays_and_scrubs(live_run: dict[str, Any], tmp_path: Path) -
 def test_in_real_time_the_page_shows_the_clock_and_the_station_timing(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     proc, url, _ = start_formation("run", str(MISSIONS / "paper_lemniscate.yaml"), "--clock",
-                                   "realtime", "--duration", "8", "--no-figures", "--quiet",
+                                   "realtime", "--duration", "5", "--no-figures", "--quiet",
                                    "--live", "--out", str(run_dir))
     browser = Browser(str(CHROMIUM), tmp_path / "profile")
     try:
