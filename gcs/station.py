@@ -51,6 +51,7 @@ from gcs.timing import (
     VehicleClock,
     aligned_start,
 )
+from gcs.truth import truth_enu
 from mavwire.scheduling import ordinary_priority, raise_priority
 
 if TYPE_CHECKING:
@@ -438,7 +439,12 @@ class Station:
             timing = None if lockstep else (
                 1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
             if self.recorder is not None:
-                self.recorder.log(t, samples, timing)
+                truth = None
+                if self.recorder.truth:
+                    links = self.net.links
+                    truth = np.array([truth_enu(links[s].latest.get("SIM_STATE"),
+                                                self.cfg.origin) for s in self.recorder.agents])
+                self.recorder.log(t, samples, timing, truth)
             if self.live is not None:  # the live view's snapshot: a reference, overwritten
                 self.live.publish(t, samples, timing, mon.late_ticks, mon.missed_ticks)
             if self.progress is not None:
