@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from gcs.autopilot_sitl import (
     SitlError,
@@ -22,7 +22,7 @@ from gcs.autopilot_sitl import (
     find_ardupilot,
     spawn_ardupilot,
 )
-from gcs.autopilots import make_profile
+from gcs.autopilots import Px4, make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.expectations import ExpectationMonitor, verdict
@@ -34,6 +34,9 @@ from gcs.record import RunRecorder
 from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
 from gcs.station import Station
 from gcs.station_config import Law, Progress, StationConfig, StationStop
+
+if TYPE_CHECKING:
+    from gcs.live import LivePublisher
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 ATTITUDE_PARAMS = ("SIM_ATT_KP_R", "SIM_ATT_KP_P", "SIM_ATT_KP_Y",
@@ -185,13 +188,15 @@ def fly(
     connect_timeout: float = 10.0,
     px4: str | None = None,
     ardupilot: str | None = None,
+    live: LivePublisher | None = None,
 ) -> RunResult:
     """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures.
 
     A flight that ran to its end is ``finished`` only if every expectation of the mission's
     expect block held; else ``out_of_tolerance`` (exit 1) with the first violation's line.
     ``ardupilot``: the ArduCopter SITL binary for ``vehicle.simulator: ardupilot`` (else
-    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``)."""
+    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``); ``live``: where the station
+    publishes each tick for the live view (gcs.live)."""
     clock = clock or mission.clock.mode
     speed = speed or mission.clock.speed
     duration = duration or mission.duration
@@ -241,6 +246,8 @@ def fly(
     graph = mission.graph()
     # the truth beside the reports, where the spawned vehicles report an estimator's output
     truth = mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.sensors is not None
+    # PX4's SIH streams its ground truth (HIL_STATE_QUATERNION) when asked
+    truth = truth or mission.vehicle.simulator == "px4"
     recorder = RunRecorder(
         out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration),
         truth=truth,
@@ -253,6 +260,7 @@ def fly(
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
     station: Station | None = None
+    sim: SimProcess | SitlFleet | None = None
     try:
         with contextlib.ExitStack() as stack:
             sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary,
@@ -274,6 +282,9 @@ def fly(
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
+            station.live = live
+            if mission.vehicle.simulator == "px4" and isinstance(station.profile, Px4):
+                station.profile.truth_stream = True
             recorder.timing = station.timing
             try:
                 net.discover(station.cfg.discovery_timeout)
@@ -287,6 +298,10 @@ def fly(
             station.run()
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
+        # a simulator that died mid-flight says why; the station only saw the silence
+        failure = sim.failure() if sim is not None and status == "vehicle_lost" else None
+        if failure:
+            reason = f"{reason}; the simulator reported: {failure}"
     except (LinkError, SitlError) as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
     except SimStartError as exc:
