@@ -11,9 +11,9 @@ at the 500 Hz physics rate. `tests/test_kernel.py` checks that both give the sam
 Covered: vehicles flying the setpoint stream with the paper's computed torque (26), holding
 ones (their reference as a sample that is not extrapolated), and unpowered ones, in the world
 model's wind, drag and rotors (`world_kernel`, shared with the numpy path). The PX4-like
-rate PID, SIH's linear drag and external forces use the numpy path. The fleet's mode flags (`fleet_modes`), which
-decide whether this path covers the fleet, are one compiled call instead of a numpy reduction
-each.
+rate PID, SIH's linear drag and external forces use the numpy path. The fleet's mode flags
+(`fleet_modes`), which decide whether this path covers the fleet, are one compiled call
+instead of a numpy reduction each.
 
 The same applies to the per-step work around the physics, compiled in modules of their own:
 the telemetry conversions (`telemetry_kernel`), the stream schedule's scan (`schedule_kernel`)
