@@ -11,7 +11,11 @@ vehicle's own timestamp (``time_boot_ms``), never the station's receive time.
 Fast path: on an unsigned UDP link each datagram is read whole and the vehicle's telemetry
 streams are decoded by `mavwire.stream` into records (the same attribute names and types as
 pymavlink's messages, a fraction of the cost); every other frame still goes through
-pymavlink's parser. Setpoints and grants are framed by `mavwire.codec` on the link's own
+pymavlink's parser, one datagram at a time (a frame cut short never swallows the next one).
+
+Bad input is dropped and counted per link (`LinkStats`, in summary.json's ``link_stats``):
+malformed bytes, frames of other systems, our vehicle's frames with absurd values or stamps
+(`gcs.link_guard`), and on a signed link unsigned, wrongly signed or replayed frames. Setpoints and grants are framed by `mavwire.codec` on the link's own
 sequence numbers. Everything received and sent, either way, goes to the telemetry log.
 """
 
@@ -19,6 +23,7 @@ from __future__ import annotations
 
 import os
 import select
+import socket
 import struct
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -32,6 +37,7 @@ import contextlib
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs.link_guard import TelemetryGuard
 from mavwire.codec import FrameEncoder, encoder
 from mavwire.signing import sign_link
 from mavwire.stream import Record, TelemetryDecoder
@@ -54,6 +60,12 @@ _TELEMETRY = TelemetryDecoder()
 _SET_ATTITUDE_TARGET = encoder(mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 _SYSTEM_TIME = encoder(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
 _HEARTBEAT = encoder(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
+_PYMAVLINK_ONLY = TelemetryDecoder(())  # frames a datagram, decodes nothing itself
+MAX_DATAGRAMS_PER_POLL = 512
+"""Datagrams read from one link per poll: a flood on one port cannot starve the others."""
+RECEIVE_BUFFER = 4 << 20
+"""Socket receive buffer asked for, bytes (the kernel caps it at net.core.rmem_max): room for
+a burst of telemetry, or of garbage, without dropping the vehicle's frames."""
 
 Message: TypeAlias = mavlink.MAVLink_message | Record
 """What a link hands on: pymavlink's message, or a fast-path record with the same fields."""
@@ -76,10 +88,19 @@ class LinkStats:
     rx: int = 0
     tx: int = 0
     bad: int = 0
+    """Dropped: bytes that are no frame, frames cut short, bad CRCs."""
+    foreign: int = 0
+    """Dropped: well-formed frames of another system id."""
+    implausible: int = 0
+    """Dropped: our vehicle's frames with absurd values or stamps (`gcs.link_guard`)."""
+    rejected_signature: int = 0
+    """Dropped on a signed link: unsigned, wrongly signed, replayed or stale frames."""
     command_retries: int = 0
 
     def as_dict(self) -> dict[str, int]:
-        return {"rx": self.rx, "tx": self.tx, "bad": self.bad, "retries": self.command_retries}
+        return {"rx": self.rx, "tx": self.tx, "bad": self.bad, "foreign": self.foreign,
+                "implausible": self.implausible, "rejected_signature": self.rejected_signature,
+                "retries": self.command_retries}
 
 
 @dataclass
@@ -96,6 +117,7 @@ class VehicleLink:
     stats: LinkStats = field(default_factory=LinkStats)
     statustext: list[str] = field(default_factory=list)
     last_heartbeat_wall: float | None = None
+    guard: TelemetryGuard = field(default_factory=TelemetryGuard)
 
     def __post_init__(self) -> None:
         try:
@@ -113,6 +135,9 @@ class VehicleLink:
         except Exception as exc:  # pymavlink raises bare Exceptions for bad strings
             raise LinkError(f"{self.url}: not a usable connection string: {exc}") from exc
         self.conn.mav.set_send_callback(self._on_send)
+        if isinstance(self.conn, mavutil.mavudp):
+            with contextlib.suppress(OSError):
+                self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
 
     @property
     def mav(self) -> mavlink.MAVLink:
@@ -129,69 +154,111 @@ class VehicleLink:
             self.sink.write(bytes(msg.get_msgbuf()))
 
     def poll(self) -> list[Message]:
-        """Read everything pending; keep the latest message of each type from our vehicle."""
-        out: list[Message] = []
+        """Read everything pending (at most `MAX_DATAGRAMS_PER_POLL` datagrams on UDP); keep
+        the latest message of each type from our vehicle. What is dropped is counted
+        (`LinkStats`)."""
         conn = self.conn
-        if not (self.fast and isinstance(conn, mavutil.mavudp)
-                and conn.mav.signing.secret_key is None):
-            while True:
-                try:
-                    msg = conn.recv_msg()
-                except (OSError, ConnectionError):
-                    break
-                if msg is None:
-                    break
-                self._take(msg, out)
-            return out
-        records: list[Record] = []
-        frames: list[bytes] = []
-        others: list[bytes] = []
-        while True:
+        if isinstance(conn, mavutil.mavudp):
+            return self._poll_datagrams(conn)
+        out: list[Message] = []
+        while True:  # a byte stream (TCP, serial): pymavlink's parser across reads
             try:
-                data = conn.recv()  # one datagram; pymavlink keeps its peer bookkeeping
+                msg = conn.recv_msg()
             except (OSError, ConnectionError):
                 break
-            if not data:
+            if msg is None:
                 break
+            self._take(msg, out)
+        return out
+
+    def _poll_datagrams(self, conn: mavutil.mavudp) -> list[Message]:
+        """UDP: each datagram is whole frames, parsed on its own (a frame cut short is
+        garbage, never the start of the next datagram's). The telemetry streams go through
+        `mavwire.stream`'s decoder on an unsigned fast link, every other frame (all of them
+        on a signed link, whose signatures pymavlink checks) through pymavlink's. A station
+        socket (udpin) answers only addresses that sent a valid frame of its vehicle, so
+        strangers neither receive its setpoints nor grow the list of peers it sends to."""
+        out: list[Message] = []
+        signed = conn.mav.signing.secret_key is not None
+        decoder = _TELEMETRY if self.fast and not signed else _PYMAVLINK_ONLY
+        stats = self.stats
+        for _ in range(MAX_DATAGRAMS_PER_POLL):
+            try:
+                data, address = conn.port.recvfrom(65535)
+            except (OSError, ConnectionError):
+                break  # nothing pending (or an ICMP error of an earlier send)
+            if not data:
+                continue
             if conn.first_byte:
                 conn.auto_mavlink_version(data)
-            self.stats.bad += _TELEMETRY.datagram(data, records, frames, others)
-        sink, sysid, latest = self.sink, self.sysid, self.latest
-        for rec, frame in zip(records, frames, strict=True):
-            if rec[5] != sysid:  # source system
-                continue
-            self.stats.rx += 1
-            if sink is not None:
-                sink.write(frame)
-            kind = rec._type
-            latest[kind] = rec
-            if kind == "HEARTBEAT" and rec[6] == VEHICLE_COMPID:
-                self.last_heartbeat_wall = time.monotonic()
-            out.append(rec)
-        for frame in others:
-            for msg in conn.mav.parse_buffer(frame) or ():
-                conn.post_message(msg)
-                self._take(msg, out)
+            records: list[Record] = []
+            frames: list[bytes] = []
+            others: list[bytes] = []
+            stats.bad += decoder.datagram(data, records, frames, others)
+            taken = len(out)
+            for rec, frame in zip(records, frames, strict=True):
+                if self._admit(rec):
+                    self._keep(rec, frame, out)
+            for frame in others:
+                for msg in self._parse_frame(conn.mav, frame):
+                    conn.post_message(msg)
+                    self._take(msg, out)
+            if len(out) > taken and conn.udp_server and address not in conn.clients:
+                conn.clients.add(address)
+                conn.clients_last_alive[address] = time.time()
         return out
+
+    def _parse_frame(self, mav: mavlink.MAVLink, frame: bytes) -> list[mavlink.MAVLink_message]:
+        """pymavlink's parse of one whole frame, from an empty buffer, never raising."""
+        mav.buf, mav.buf_index = bytearray(), 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        try:
+            msgs = mav.parse_buffer(frame) or []
+        except Exception:  # pymavlink raises several types on malformed input
+            msgs = [mavlink.MAVLink_bad_data(bytearray(frame), "unparseable")]
+        if mav.buf_len() > 0:
+            msgs.append(mavlink.MAVLink_bad_data(bytearray(frame), "cut short"))
+        mav.buf, mav.buf_index = bytearray(), 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        return msgs
+
+    def _admit(self, msg: Message) -> bool:
+        """Whether a well-formed message is our vehicle's and believable; counts the rest."""
+        if msg.get_srcSystem() != self.sysid:
+            self.stats.foreign += 1
+            return False
+        if not self.guard.admit(msg.get_type(), msg):
+            self.stats.implausible += 1
+            return False
+        return True
+
+    def _keep(self, msg: Message, frame: bytes, out: list[Message]) -> None:
+        """Count, log and keep one admitted message of our vehicle. Only the autopilot's
+        HEARTBEAT is the vehicle's (a camera or gimbal of the same system has its own)."""
+        self.stats.rx += 1
+        if self.sink is not None:
+            self.sink.write(frame)
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            if msg.get_srcComponent() != VEHICLE_COMPID:
+                return
+            self.last_heartbeat_wall = time.monotonic()
+        elif kind == "STATUSTEXT":
+            self.statustext.append(msg.text)  # type: ignore[union-attr]
+            del self.statustext[:-50]
+        self.latest[kind] = msg
+        out.append(msg)
 
     def _take(self, msg: mavlink.MAVLink_message, out: list[Message]) -> None:
         """Count, log and keep one message from pymavlink's parser."""
         if msg.get_type() == "BAD_DATA":
-            self.stats.bad += 1
+            if getattr(msg, "reason", "") == "Invalid signature":
+                self.stats.rejected_signature += 1  # unsigned, wrongly signed or replayed
+            else:
+                self.stats.bad += 1
             return
-        if msg.get_srcSystem() != self.sysid:
-            return
-        self.stats.rx += 1
-        if self.sink is not None:
-            self.sink.write(bytes(msg.get_msgbuf()))
-        kind = msg.get_type()
-        self.latest[kind] = msg
-        if kind == "HEARTBEAT" and msg.get_srcComponent() == VEHICLE_COMPID:
-            self.last_heartbeat_wall = time.monotonic()
-        elif kind == "STATUSTEXT":
-            self.statustext.append(msg.text)
-            del self.statustext[:-50]
-        out.append(msg)
+        if self._admit(msg):
+            self._keep(msg, bytes(msg.get_msgbuf()), out)
 
     # -- sending ----------------------------------------------------------------------------
 

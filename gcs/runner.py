@@ -258,6 +258,8 @@ def fly(
             }
             urls = stack.enter_context(radio(mission.link, urls, out_dir))
             net = Network(urls, sink=recorder.tlog(), signing_key=signing_key)
+            for sysid, url in urls.items():
+                recorder.event(0.0, f"station: vehicle {sysid} link {url}")
             station = Station(
                 station_config(mission, clock, speed, duration),
                 graph,

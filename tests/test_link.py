@@ -161,9 +161,9 @@ def test_a_link_keeps_counts_and_logs_what_pymavlink_would(fast: bool) -> None:
     assert link.latest["SYSTEM_TIME"].time_boot_ms == 1220
     assert link.latest["HEARTBEAT"].custom_mode == 6 << 16
     assert link.last_heartbeat_wall is not None and link.statustext == ["Takeoff detected"]
-    # The bad CRC, and the cut frame: pymavlink's parser keeps that one waiting for the rest
-    # of it (which over UDP never comes), the datagram reader counts it.
-    assert link.stats.rx == 6 and link.stats.bad == (2 if fast else 1)
+    # The bad CRC and the cut frame (each datagram is parsed on its own, either way); vehicle
+    # 9's frame is well formed but foreign.
+    assert link.stats.rx == 6 and link.stats.bad == 2 and link.stats.foreign == 1
     assert sorted(sink.frames) == sorted(frames)  # every frame of ours, as received
 
 
