@@ -15,8 +15,11 @@ pymavlink's parser, one datagram at a time (a frame cut short never swallows the
 
 Bad input is dropped and counted per link (`LinkStats`, in summary.json's ``link_stats``):
 malformed bytes, frames of other systems, our vehicle's frames with absurd values or stamps
-(`gcs.link_guard`), and on a signed link unsigned, wrongly signed or replayed frames. Setpoints and grants are framed by `mavwire.codec` on the link's own
-sequence numbers. Everything received and sent, either way, goes to the telemetry log.
+(`gcs.link_guard`), and on a signed link unsigned, wrongly signed or replayed frames. A
+vehicle that talks but never answers is named with the signing mismatch its frames show.
+
+Setpoints and grants are framed by `mavwire.codec` on the link's own sequence numbers.
+Everything received and sent, either way, goes to the telemetry log.
 """
 
 from __future__ import annotations
@@ -39,7 +42,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.link_guard import TelemetryGuard
 from mavwire.codec import FrameEncoder, encoder
-from mavwire.signing import sign_link
+from mavwire.signing import counts, sign_link
 from mavwire.stream import Record, TelemetryDecoder
 
 STATION_SYSID = 255
@@ -95,6 +98,8 @@ class LinkStats:
     """Dropped: our vehicle's frames with absurd values or stamps (`gcs.link_guard`)."""
     rejected_signature: int = 0
     """Dropped on a signed link: unsigned, wrongly signed, replayed or stale frames."""
+    signed_unchecked: int = 0
+    """Signed frames taken on a link without a key (pymavlink cannot check them)."""
     command_retries: int = 0
 
     def as_dict(self) -> dict[str, int]:
@@ -239,6 +244,8 @@ class VehicleLink:
         if self.sink is not None:
             self.sink.write(frame)
         kind = msg.get_type()
+        if frame[0] == 0xFD and frame[2] & 1 and self.mav.signing.secret_key is None:
+            self.stats.signed_unchecked += 1
         if kind == "HEARTBEAT":
             if msg.get_srcComponent() != VEHICLE_COMPID:
                 return
@@ -292,6 +299,22 @@ class VehicleLink:
     def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
         """SYSTEM_TIME (in lockstep, the grant to run to ``time_boot_ms``)."""
         self.send_fields(_SYSTEM_TIME, (time_unix_usec, time_boot_ms))
+
+    def signing_mismatch(self) -> str:
+        """Why a vehicle that talks but does not answer may be ignoring us or being ignored:
+        signing set up on one side only, or with different keys ("" when nothing says so)."""
+        tally = counts(self.mav)
+        if self.mav.signing.secret_key is not None:
+            if tally.unsigned:
+                return (f" (it sends unsigned frames, {tally.unsigned} refused: is it set up "
+                        "for signing?)")
+            if tally.bad_signature:
+                return (f" (its signatures do not verify, {tally.bad_signature} refused: "
+                        "a different key?)")
+        elif self.stats.signed_unchecked:
+            return (" (it signs its frames, so it ignores unsigned commands, and the mission "
+                    "has no signing: block)")
+        return ""
 
     def close(self) -> None:
         with contextlib.suppress(OSError):
@@ -377,7 +400,7 @@ class Network:
         )
         if not ok:
             missing = [
-                f"vehicle {sysid} at {link.url}"
+                f"vehicle {sysid} at {link.url}{link.signing_mismatch()}"
                 for sysid, link in self.links.items()
                 if link.last_heartbeat_wall is None
             ]
@@ -423,7 +446,8 @@ class Network:
             self.wait_for(acked, timeout)
         missing = [s for s in targets if s not in results]
         if missing:
-            names = ", ".join(f"vehicle {s} at {self.links[s].url}" for s in missing)
+            names = ", ".join(f"vehicle {s} at {self.links[s].url}"
+                              f"{self.links[s].signing_mismatch()}" for s in missing)
             raise LinkError(f"no COMMAND_ACK for command {command} from: {names}")
         return results
 
@@ -489,14 +513,28 @@ class Network:
             send(link)
             if self.wait_for(answered, timeout):
                 return got[0]
-        raise LinkError(f"vehicle {sysid} at {link.url}: no PARAM_VALUE for {name}")
+        raise LinkError(f"vehicle {sysid} at {link.url}: no PARAM_VALUE for {name}"
+                        f"{link.signing_mismatch()}")
 
     def request_message(self, sysids: Iterable[int], message_id: int) -> dict[int, int]:
         """MAV_CMD_REQUEST_MESSAGE (512) for one message id."""
         return self.command_long(sysids, mavlink.MAV_CMD_REQUEST_MESSAGE, [message_id])
 
-    def stats(self) -> dict[int, dict[str, int]]:
-        return {sysid: link.stats.as_dict() for sysid, link in self.links.items()}
+    def stats(self) -> dict[int, dict[str, Any]]:
+        """Per link: the station's counters (`LinkStats`), and what the vehicle itself last
+        reported rejecting (SYS_STATUS errors_comm and errors_count1..4; vehicle_sim's
+        classes: garbage, bad CRC and unsigned or badly signed; wrong target; bad setpoints;
+        unknown commands)."""
+        out: dict[int, dict[str, Any]] = {}
+        for sysid, link in self.links.items():
+            out[sysid] = dict(link.stats.as_dict())
+            status = link.latest.get("SYS_STATUS")
+            if status is not None:
+                out[sysid]["vehicle_errors_comm"] = status.errors_comm
+                out[sysid]["vehicle_errors_count"] = [
+                    status.errors_count1, status.errors_count2, status.errors_count3,
+                    status.errors_count4]
+        return out
 
 
 def decode_param(value: float, param_type: int, bytewise: bool) -> float:

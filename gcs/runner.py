@@ -277,6 +277,11 @@ def fly(
             except LinkError as exc:
                 failure = sim.failure() if sim else None
                 raise LinkError(failure or str(exc)) from exc
+            for sysid, link in net.links.items():
+                peers = sorted(getattr(link.conn, "clients", ()))
+                if peers:
+                    recorder.event(0.0, f"station: vehicle {sysid} answers from "
+                                   + ", ".join(f"{h}:{p}" for h, p in peers))
             if mission.vehicle.simulator == "vehicle_sim":
                 _set_agent_attitude_gains(
                     net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]

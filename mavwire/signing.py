@@ -18,6 +18,7 @@ import hashlib
 import hmac
 import struct
 import types
+from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -40,28 +41,67 @@ def signature_ok(key: bytes, frame: bytes | bytearray) -> bool:
     return hmac.compare_digest(digest, bytes(frame[-6:]))
 
 
+@dataclass
+class SigningCounts:
+    """Frames a signed link refused, by why (what a vehicle or station reports)."""
+
+    unsigned: int = 0
+    """Unsigned frames of a type that must be signed."""
+    bad_signature: int = 0
+    """Signatures that do not verify: the wrong key, a forgery, a corrupted frame."""
+    replayed: int = 0
+    """Genuine signatures with a timestamp not newer than the stream's last: a replay of a
+    frame captured earlier (or a stale one from an earlier session)."""
+    stale: int = 0
+    """Genuine signatures starting a new stream more than a minute behind our clock."""
+    failed_check: bool = False
+    """The frame being parsed failed `check_signature` (so the unsigned callback that
+    pymavlink calls next must not count it again)."""
+
+    @property
+    def total(self) -> int:
+        return self.unsigned + self.bad_signature + self.replayed + self.stale
+
+
+def counts(codec: mavlink.MAVLink) -> SigningCounts:
+    """The refusals of a codec `guard` watches (zeros for one never guarded)."""
+    found = getattr(codec.signing, "counts", None)
+    return found if isinstance(found, SigningCounts) else SigningCounts()
+
+
 def check_signature(
     self: mavlink.MAVLink, msgbuf: bytearray, src_system: int, src_component: int
 ) -> bool:
-    """pymavlink's check, in the safe order: signature, then timestamp, then the window."""
+    """pymavlink's check, in the safe order: signature, then timestamp, then the window;
+    every refusal counted by cause (`SigningCounts`)."""
     signing = self.signing
+    tally: SigningCounts = signing.counts
     if signing.secret_key is None or not signature_ok(signing.secret_key, msgbuf):
+        tally.bad_signature += 1
+        tally.failed_check = True
         return False
     tlow, thigh = _TIMESTAMP.unpack(bytes(msgbuf[-12:-6]))
     timestamp = tlow + (thigh << 32)
     stream = (msgbuf[-13], src_system, src_component)
     last = signing.stream_timestamps.get(stream)
     if last is not None and timestamp <= last:
-        return False  # a replay (or a genuine frame duplicated on the way)
+        tally.replayed += 1  # a replay (or a genuine frame duplicated on the way)
+        tally.failed_check = True
+        return False
     if last is None and timestamp + NEW_STREAM_SLACK < signing.timestamp:
-        return False  # a new stream that starts too far in the past: a recorded frame
+        tally.stale += 1  # a new stream that starts too far in the past: a recorded frame
+        tally.failed_check = True
+        return False
     signing.stream_timestamps[stream] = timestamp
     signing.timestamp = max(signing.timestamp, timestamp)
     return True
 
 
 def guard(codec: mavlink.MAVLink) -> mavlink.MAVLink:
-    """Make ``codec`` check incoming signatures with `check_signature`; returns it."""
+    """Make ``codec`` check incoming signatures with `check_signature` (counting refusals in
+    ``codec.signing.counts``); returns it."""
+    if not isinstance(getattr(codec.signing, "counts", None), SigningCounts):
+        codec.signing.counts = SigningCounts()
     codec.check_signature = types.MethodType(check_signature, codec)  # type: ignore[method-assign]
     return codec
 
@@ -93,4 +133,15 @@ def sign_link(codec: mavlink.MAVLink, key: bytes, unix_us: int, link_id: int = 0
     signing.sign_outgoing = True
     signing.link_id = link_id
     signing.timestamp = max(signing.timestamp, timestamp_now(unix_us))
-    signing.allow_unsigned_callback = lambda _mav, msg_id: msg_id in UNSIGNED_ALLOWED
+    tally: SigningCounts = signing.counts
+
+    def allow_unsigned(_mav: mavlink.MAVLink, msg_id: int) -> bool:
+        # pymavlink asks this for unsigned frames and for frames that failed the check
+        failed, tally.failed_check = tally.failed_check, False
+        if msg_id in UNSIGNED_ALLOWED:
+            return True
+        if not failed:
+            tally.unsigned += 1
+        return False
+
+    signing.allow_unsigned_callback = allow_unsigned

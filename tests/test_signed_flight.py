@@ -67,6 +67,8 @@ def test_the_station_does_not_trust_a_vehicle_that_cannot_sign(tmp_path: Path) -
     print(lines[0])
     # its answers to the station's requests are unsigned, hence never taken
     assert "no PARAM_VALUE" in lines[0] or "no COMMAND_ACK" in lines[0], lines[0]
+    # ... and the line says why: the vehicle, and that its frames are unsigned
+    assert "vehicle 1 at" in lines[0] and "(it sends unsigned frames" in lines[0], lines[0]
 
 
 def test_a_missing_key_is_one_line_and_exit_2(tmp_path: Path) -> None:

@@ -117,6 +117,12 @@ def default_specs(params: VehicleParams, sysid: int) -> list[ParamSpec]:
         ParamSpec("SIM_ATT_KD_P", f, 3.0, 0.0, 100.0, "Eq. (26) pitch k_d, 1/s"),
         ParamSpec("SIM_ATT_KD_Y", f, 3.0, 0.0, 100.0, "Eq. (26) yaw k_d, 1/s"),
         ParamSpec("SIM_RX_BAD", i, 0, 0, 2**31 - 1, "Rejected input so far (read-only)", True),
+        ParamSpec("SIM_RX_UNSIGNED", i, 0, 0, 2**31 - 1,
+                  "Signed link: unsigned frames refused so far (read-only)", True),
+        ParamSpec("SIM_RX_BADSIG", i, 0, 0, 2**31 - 1,
+                  "Signed link: frames whose signature did not verify (read-only)", True),
+        ParamSpec("SIM_RX_REPLAY", i, 0, 0, 2**31 - 1,
+                  "Signed link: replayed or stale signed frames refused (read-only)", True),
     ]
 
 

@@ -34,6 +34,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.scheduling import ordinary_priority
+from mavwire.signing import counts
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import (
@@ -118,6 +119,8 @@ class Simulation:
             link = VehicleLink(i, self._sysids[i], sock, target, params, self._autopilot_for,
                                self)
             params.live["SIM_RX_BAD"] = partial(_rejected, link)
+            for name in SIGNING_COUNTERS:
+                params.live[name] = partial(_signing_refused, link, name)
             self.effects.attach(i, params, self.physics)
             if self.config.signing_key is not None:
                 # Lockstep: timestamps follow the master's clock (first grant), not the wall.
@@ -312,9 +315,26 @@ class Simulation:
     def rejected_summary(self) -> str:
         """One line: rejected input by class, over all vehicles."""
         tot = [sum(link.rx.as_tuple()[c] for link in self.links) for c in range(4)]
-        return (f"vehicle_sim: rejected input: {tot[0]} garbage/bad-CRC/unsigned, "
+        line = (f"vehicle_sim: rejected input: {tot[0]} garbage/bad-CRC/unsigned, "
                 f"{tot[1]} wrong target, "
                 f"{tot[2]} bad setpoints, {tot[3]} unknown commands/params")
+        if self.config.signing_key is not None:
+            signing = [counts(link.codec) for link in self.links]
+            line += (f"; signing: {sum(c.unsigned for c in signing)} unsigned, "
+                     f"{sum(c.bad_signature for c in signing)} bad signatures, "
+                     f"{sum(c.replayed + c.stale for c in signing)} replayed or stale")
+        return line
+
+
+SIGNING_COUNTERS = ("SIM_RX_UNSIGNED", "SIM_RX_BADSIG", "SIM_RX_REPLAY")
+"""Read-only parameters with a signed link's refusals by cause (zero without a key)."""
+
+
+def _signing_refused(link: VehicleLink, name: str) -> int:
+    """One of `SIGNING_COUNTERS` of ``link`` (mavwire.signing.SigningCounts)."""
+    c = counts(link.codec)
+    return {"SIM_RX_UNSIGNED": c.unsigned, "SIM_RX_BADSIG": c.bad_signature,
+            "SIM_RX_REPLAY": c.replayed + c.stale}[name]
 
 
 def _rejected(link: VehicleLink) -> int:
