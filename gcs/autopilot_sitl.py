@@ -17,7 +17,6 @@ import contextlib
 import math
 import os
 import random
-import signal
 import socket
 import subprocess
 import time
@@ -27,7 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import ClassVar
 
-from gcs.sitl import udp_port_free
+from gcs.sitl import die_with_parent, udp_port_free
 from mavwire.frames import enu_to_ned
 from mavwire.geodesy import ned_to_geodetic
 
@@ -63,15 +62,6 @@ class SitlVehicle:
         lat, lon, alt = ned_to_geodetic(enu_to_ned(start_enu), *origin)
         heading = (90.0 - yaw_enu_deg) % 360.0
         return cls(sysid, float(lat), float(lon), float(alt), heading)
-
-
-def _parent_death_signal() -> None:
-    """In the child: die with the parent (Linux prctl PR_SET_PDEATHSIG), so that a station
-    killed outright leaves no autopilot behind."""
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
 
 
 class SitlFleet(ABC):
@@ -218,7 +208,7 @@ class ArduPilotSitl(SitlFleet):
                     stdin=subprocess.DEVNULL,
                     stdout=out,
                     stderr=subprocess.STDOUT,
-                    preexec_fn=_parent_death_signal,
+                    preexec_fn=die_with_parent,
                 )
             self.urls[vehicle.sysid] = f"tcp:{HOST}:{self.ports(n)[0][0]}"
         self._wait_listening()

@@ -37,6 +37,10 @@ time from the tick's start to this row.
 An agent without a sample at an instant (a lost vehicle) gets empty cells, read back as NaN.
 The file is flushed after every row, so a run that is killed leaves a readable log.
 
+A disk that refuses a write (full, gone) stops the flight with status ``record_failed``
+(`gcs.record_files`): the files keep what was flushed before, summary.json its last
+complete version.
+
 ``summary.json`` per agent: ``convergence_time_5cm_s`` and ``convergence_time_1cm_s`` (the
 first sample time after which |e| stays below the threshold until the end; null if it never
 settles), ``rms_error_mm`` and ``max_error_mm`` over the evaluation window (the last
@@ -58,6 +62,7 @@ log's header and ``load_log``), ``gcs.record_tlog``, ``gcs.record_events``,
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable, Mapping
@@ -70,10 +75,12 @@ import yaml
 from gcs.expectations import ExpectationMonitor
 from gcs.record_csv import TIMING_COLUMNS, header
 from gcs.record_events import EventLog
+from gcs.record_files import RecordFile, record_failure
 from gcs.record_samples import AGENT_COLUMNS, AgentSample, SampleTable
 from gcs.record_stats import ErrorStatistics, attitude_error
 from gcs.record_summary import finite_or_none, write_json_atomically
 from gcs.record_tlog import TlogWriter
+from gcs.station_config import StationStop
 
 # The recorder takes AgentSample/SampleTable instants: they are part of its interface.
 __all__ = ["AgentSample", "RunRecorder", "SampleTable"]
@@ -108,9 +115,8 @@ class RunRecorder:
         self._closed = False
         self._summary: dict[str, Any] = {}
 
-        self._csv = open(self.out_dir / "log.csv", "w", encoding="utf-8")  # noqa: SIM115
-        self._csv.write(",".join(header(self.agents)) + "\n")
-        self._csv.flush()
+        self._csv = RecordFile(self.out_dir / "log.csv")
+        self._csv.write(",".join(header(self.agents)) + "\n", flush=True)
         self._events = EventLog(self.out_dir / "events.log")
         self._tlog: TlogWriter | None = None
 
@@ -171,8 +177,10 @@ class RunRecorder:
             cells.extend([""] * len(TIMING_COLUMNS))
         else:
             cells.extend("" if not math.isfinite(v) else f"{v:.3f}" for v in timing)
-        self._csv.write(",".join(cells) + "\n")
-        self._csv.flush()
+        self._csv.write(",".join(cells) + "\n", flush=True)
+        stop = self.failure()
+        if stop is not None:
+            raise stop
         if self._monitor is not None:
             self._monitor.update(t, e_norms, positions)
         self._stats.add(t, e_norms, att_errors)
@@ -190,6 +198,18 @@ class RunRecorder:
             self._table_agents = samples.agents
             self._table_index = np.array([samples.agents.index(a) for a in self.agents])
         return samples.table[self._table_index]
+
+    def failure(self) -> StationStop | None:
+        """The ``record_failed`` stop, once a file of the record could not be written."""
+        return record_failure(self._csv, self._events.file,
+                              self._tlog.file if self._tlog is not None else None)
+
+    def flush(self) -> None:
+        """Push every file's buffer to the disk (a failure shows in `failure`)."""
+        self._csv.flush()
+        self._events.file.flush()
+        if self._tlog is not None:
+            self._tlog.flush()
 
     def event(self, t: float, text: str) -> None:
         """Record an event (failsafe, mode change, vehicle lost, ...) at sim time t, s."""
@@ -250,5 +270,7 @@ class RunRecorder:
         }
         if self.timing is not None:
             self._summary["timing"] = self.timing()
-        write_json_atomically(self.out_dir / "summary.json", self._summary)
+        with contextlib.suppress(OSError):
+            # a full disk: the last complete summary.json stays; failure() says why
+            write_json_atomically(self.out_dir / "summary.json", self._summary)
         return finite_or_none(self._summary)

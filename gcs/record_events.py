@@ -7,6 +7,8 @@ from collections import deque
 from pathlib import Path
 from typing import Any
 
+from gcs.record_files import RecordFile
+
 __all__ = ["EventLog"]
 
 #: Events kept in summary.json (all of them are in events.log).
@@ -17,7 +19,8 @@ class EventLog:
     """Writes events.log as events happen (flushed after each) and keeps the latest."""
 
     def __init__(self, path: Path) -> None:
-        self._file = open(path, "w", encoding="utf-8")  # noqa: SIM115 (lives with self)
+        self.file = RecordFile(path)
+        """The file (its ``error`` says when the disk refused it, `gcs.record_files`)."""
         self._recent: deque[dict[str, Any]] = deque(maxlen=_MAX_SUMMARY_EVENTS)
         self.total = 0
         """Events written so far."""
@@ -25,8 +28,7 @@ class EventLog:
     def write(self, t: float, text: str) -> None:
         """Record an event at sim time t, s; its text is put on one line."""
         line = " ".join(str(text).split())  # one event, one line
-        self._file.write(f"{t:.6f}\t{line}\n")
-        self._file.flush()
+        self.file.write(f"{t:.6f}\t{line}\n", flush=True)
         self._recent.append({"t": float(t), "text": line})
         self.total += 1
 
@@ -35,4 +37,4 @@ class EventLog:
         return list(self._recent)
 
     def close(self) -> None:
-        self._file.close()
+        self.file.close()

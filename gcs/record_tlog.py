@@ -7,7 +7,8 @@ import struct
 import threading
 import time
 from pathlib import Path
-from typing import IO
+
+from gcs.record_files import RecordFile
 
 __all__ = ["TlogWriter"]
 
@@ -19,13 +20,17 @@ _TLOG_FLUSH_PERIOD = 0.5
 class TlogWriter:
     """Appends MAVLink frames to a tlog, safely from several links (threads) at once.
 
+    A write error (a full disk) never raises here: it is kept in ``file.error``
+    (`gcs.record_files`) for the recorder to stop the flight.
+
     Format (pymavlink/MAVProxy): for every frame, its receive/send time as an unsigned 64-bit
     big-endian count of microseconds since the unix epoch, then the raw frame bytes.
     """
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
-        self._file: IO[bytes] | None = open(self.path, "wb")  # noqa: SIM115 (lives with self)
+        self.file = RecordFile(self.path, "wb")
+        self._closed = False
         self._lock = threading.Lock()
         self._last_flush = time.monotonic()
         self.frames = 0
@@ -35,24 +40,22 @@ class TlogWriter:
         stamp = time.time() if t_unix is None else t_unix
         data = struct.pack(">Q", round(stamp * 1e6)) + bytes(frame)
         with self._lock:
-            if self._file is None:
+            if self._closed:
                 return  # frames racing the close of the run are dropped, not an error
-            self._file.write(data)
-            self.frames += 1
             now = time.monotonic()
-            if now - self._last_flush >= _TLOG_FLUSH_PERIOD:
-                self._file.flush()
+            flush = now - self._last_flush >= _TLOG_FLUSH_PERIOD
+            if flush:
                 self._last_flush = now
+            if self.file.write(data, flush):
+                self.frames += 1
 
     def flush(self) -> None:
         """Push buffered frames to the file."""
         with self._lock:
-            if self._file is not None:
-                self._file.flush()
+            self.file.flush()
 
     def close(self) -> None:
         """Flush and close; later writes are ignored."""
         with self._lock:
-            if self._file is not None:
-                self._file.close()
-                self._file = None
+            self._closed = True
+            self.file.close()

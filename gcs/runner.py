@@ -237,21 +237,27 @@ def fly(
             return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
-    recorder = RunRecorder(
-        out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration)
-    )
     resolved = mission.resolved()
     resolved["duration"] = duration
     resolved["clock"] = {"mode": clock, "speed": speed}
-    recorder.write_mission(resolved)
+    try:
+        recorder = RunRecorder(out_dir, sorted(mission.ids), mission.leader,
+                               min(mission.evaluation_window(), duration))
+        recorder.write_mission(resolved)
+    except OSError as exc:
+        where = exc.filename or out_dir
+        return RunResult("refused", EXIT_USAGE, f"--out {out_dir}: cannot write the record "
+                         f"({where}: {exc.strerror})", {})
     _watch_expectations(recorder, mission, duration)
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
     station: Station | None = None
+    spawned: SimProcess | SitlFleet | None = None
     try:
         with contextlib.ExitStack() as stack:
             sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary,
                                                 _reporter(recorder, progress), signing_key))
+            spawned = sim
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
@@ -289,6 +295,9 @@ def fly(
             station.run()
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
+        died = spawned.failure() if spawned is not None else None
+        if died:  # a vehicle process that exited is the cause of what the station saw
+            reason = f"{died}; {reason}"
     except (LinkError, SitlError) as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
     except SimStartError as exc:
@@ -300,6 +309,10 @@ def fly(
         failsafes = station.failsafes if station is not None else []
         if net is not None:
             net.close()
+        recorder.flush()
+        broken = recorder.failure()
+        if broken is not None and status in ("finished", "interrupted"):
+            status, code, reason = broken.status, EXIT_FAILED, broken.reason
         if status == "finished":
             violated = verdict(recorder.expectation_results())
             if violated is not None:

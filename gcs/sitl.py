@@ -19,6 +19,7 @@ import math
 import os
 import random
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -139,6 +140,16 @@ def wait_ready(proc: subprocess.Popen[Any], ready_fd: int, timeout: float) -> No
             return
 
 
+def die_with_parent() -> None:
+    """In a spawned child (``preexec_fn``): die with the parent (Linux prctl
+    PR_SET_PDEATHSIG, SIGTERM), so that a station killed outright (SIGKILL, a crash) leaves no
+    simulator or autopilot behind to fly on alone."""
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
+
+
 def start_simulator(
     args: Sequence[str],
     timeout: float = READY_TIMEOUT_S,
@@ -161,7 +172,7 @@ def start_simulator(
         try:
             proc = subprocess.Popen(
                 cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=subprocess.PIPE,
-                pass_fds=(write_end,), text=text, env=environment,
+                pass_fds=(write_end,), text=text, env=environment, preexec_fn=die_with_parent,
             )  # fmt: skip
         finally:
             os.close(write_end)  # the child holds its own copy: EOF once it closes or dies

@@ -380,7 +380,7 @@ class Station:
                 + (f" rotor drag {self.drag[s].value:.3f}/s" if s in self.drag else "")
                 for s in sysids))  # fmt: skip
         except StationStop as stop:
-            if stop.status == "degraded":
+            if stop.status in ("degraded", "record_failed"):
                 self._safe_action(stop)
             raise
         finally:
