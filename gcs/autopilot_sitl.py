@@ -147,6 +147,10 @@ class ArduPilotSitl(SitlFleet):
     SERIAL1/2) and reads RC on UDP 5501 + 10 N; N is chosen so that all four are free. It waits
     for the station's connection before it starts simulating. Its defaults file is ArduPilot's
     SITL ``copter.parm`` when one sits beside the binary (calibrations the pre-arm checks want).
+
+    ``signed``: the station will key it (SETUP_SIGNING, `gcs.signing_setup`) and talks to it on
+    SERIAL1 (5762 + 10 N), since ArduPilot takes unsigned frames on SERIAL0 whatever its key;
+    SERIAL0 then does not wait for a client.
     """
 
     kind = "ardupilot"
@@ -154,9 +158,11 @@ class ArduPilotSitl(SitlFleet):
     START_TIMEOUT = 15.0  # wall s until an instance listens
 
     def __init__(
-        self, binary: Path, run_dir: Path, speedup: float, params: dict[str, float] | None = None
+        self, binary: Path, run_dir: Path, speedup: float, params: dict[str, float] | None = None,
+        signed: bool = False,
     ) -> None:
         super().__init__()
+        self.signed = signed
         self.binary = binary
         self.run_dir = run_dir
         self.speedup = speedup
@@ -186,6 +192,8 @@ class ArduPilotSitl(SitlFleet):
             str(self.binary), "--model", "quad", "--speedup", f"{self.speedup:g}",
             "-I", str(instance), "--sysid", str(vehicle.sysid), "--home", home, "-w",
         ]  # fmt: skip
+        if self.signed:
+            cmd += ["--serial0", "tcp:0"]  # listening, not waiting: the station is on SERIAL1
         return cmd + (["--defaults", ",".join(map(str, defaults))] if defaults else [])
 
     def start(self, vehicles: Sequence[SitlVehicle]) -> dict[int, str]:
@@ -210,12 +218,14 @@ class ArduPilotSitl(SitlFleet):
                     stderr=subprocess.STDOUT,
                     preexec_fn=die_with_parent,
                 )
-            self.urls[vehicle.sysid] = f"tcp:{HOST}:{self.ports(n)[0][0]}"
+            self.urls[vehicle.sysid] = f"tcp:{HOST}:{self.ports(n)[0][1 if self.signed else 0]}"
         self._wait_listening()
         return dict(self.urls)
 
     def _wait_listening(self) -> None:
-        """Until every instance says it waits for its connection (its log), or one dies."""
+        """Until every instance says it waits for its connection (listens on SERIAL1 when
+        signed) in its log, or one dies."""
+        ready = "SERIAL1 on TCP port" if self.signed else "Waiting for connection"
         deadline = time.monotonic() + self.START_TIMEOUT
         waiting = set(self.processes)
         while waiting:
@@ -223,7 +233,7 @@ class ArduPilotSitl(SitlFleet):
             if failure:
                 raise SitlError(failure)
             for sysid in list(waiting):
-                if "Waiting for connection" in self.logs[sysid].read_text(errors="replace"):
+                if ready in self.logs[sysid].read_text(errors="replace"):
                     waiting.discard(sysid)
             if time.monotonic() > deadline:
                 raise SitlError(
@@ -243,12 +253,13 @@ def spawn_ardupilot(
     run_dir: Path,
     speedup: float,
     params: dict[str, float] | None = None,
+    signed: bool = False,
 ) -> Iterator[SitlFleet]:
-    """Start ArduCopter SITL for ``vehicles`` (booting with ``params`` over its defaults) and
-    always stop every instance afterwards."""
+    """Start ArduCopter SITL for ``vehicles`` (booting with ``params`` over its defaults; on
+    SERIAL1 when ``signed``, see `ArduPilotSitl`) and always stop every instance afterwards."""
     if not (speedup > 0 and math.isfinite(speedup)):
         raise SitlError(f"speed-up must be a finite number > 0, got {speedup:g}")
-    fleet = ArduPilotSitl(binary, run_dir, speedup, params)
+    fleet = ArduPilotSitl(binary, run_dir, speedup, params, signed)
     try:
         fleet.start(vehicles)
         yield fleet

@@ -31,6 +31,7 @@ from gcs.mission import Mission
 from gcs.px4_sitl import resolve_px4_dir, spawn_px4
 from gcs.radio import radio
 from gcs.record import RunRecorder
+from gcs.signing_setup import give_keys
 from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
 from gcs.station import Station
 from gcs.station_config import Law, Progress, StationConfig, StationStop
@@ -133,7 +134,8 @@ def _vehicles(
     if mission.vehicle.simulator == "ardupilot":
         assert sitl is not None
         params = mission.vehicle.params
-        with spawn_ardupilot(sitl, _sitl_homes(mission, spawned), run_dir, speed, params) as fleet:
+        with spawn_ardupilot(sitl, _sitl_homes(mission, spawned), run_dir, speed, params,
+                             signing_key is not None) as fleet:
             yield fleet
         return
     poses = [
@@ -227,10 +229,11 @@ def fly(
             return RunResult("refused", EXIT_USAGE, str(exc), {})
     signing_key = None
     if mission.signing is not None:
-        if simulator in ("px4", "ardupilot"):
+        if simulator == "px4" or (simulator == "ardupilot" and mission.autopilot != "ardupilot"):
             return RunResult("refused", EXIT_USAGE, f"signing: spawned {simulator} SITL "
-                             "vehicles are not given keys; sign with vehicle_sim, or fly "
-                             "autopilots set up for signing as external vehicles", {})
+                             "vehicles are given keys only with autopilot: ardupilot; sign "
+                             "with vehicle_sim, or fly autopilots set up for signing as "
+                             "external vehicles", {})
         try:
             signing_key = mission.signing.key()
         except ValueError as exc:
@@ -263,7 +266,11 @@ def fly(
                 for v in mission.vehicles
             }
             urls = stack.enter_context(radio(mission.link, urls, out_dir))
-            net = Network(urls, sink=recorder.tlog(), signing_key=signing_key)
+            # ArduPilot is keyed by the station itself (SETUP_SIGNING, once it answers); every
+            # other vehicle has its key already and the link signs from the first frame
+            keyed_here = signing_key is not None and mission.autopilot == "ardupilot"
+            net = Network(urls, sink=recorder.tlog(),
+                          signing_key=None if keyed_here else signing_key)
             for sysid, url in urls.items():
                 recorder.event(0.0, f"station: vehicle {sysid} link {url}")
             station = Station(
@@ -283,6 +290,9 @@ def fly(
             except LinkError as exc:
                 failure = sim.failure() if sim else None
                 raise LinkError(failure or str(exc)) from exc
+            if keyed_here:
+                assert signing_key is not None
+                give_keys(net, list(net.links), signing_key, _reporter(recorder, progress))
             for sysid, link in net.links.items():
                 peers = sorted(getattr(link.conn, "clients", ()))
                 if peers:
