@@ -125,6 +125,8 @@ class RunRecorder:
         self.timing: Callable[[], dict[str, Any]] | None = None
         """Gives the run's deadline measurements for summary.json's ``timing`` (the station's)."""
         self._monitor: ExpectationMonitor | None = None
+        self.flush_rows = True
+        """Flush log.csv after every row (a killed run loses nothing; `gcs.record_bench`)."""
         self._row_format = ",".join(["%.9g"] * (len(AGENT_COLUMNS) * len(self.agents)))
         self._table_agents: list[int] = []
         self._table_index = np.arange(len(self.agents))
@@ -177,7 +179,7 @@ class RunRecorder:
             cells.extend([""] * len(TIMING_COLUMNS))
         else:
             cells.extend("" if not math.isfinite(v) else f"{v:.3f}" for v in timing)
-        self._csv.write(",".join(cells) + "\n", flush=True)
+        self._csv.write(",".join(cells) + "\n", flush=self.flush_rows)
         stop = self.failure()
         if stop is not None:
             raise stop
