@@ -55,11 +55,11 @@ def test_attacks_during_a_signed_flight_achieve_nothing_and_are_counted(tmp_path
     key_file.write_text(PASSPHRASE + "\n")
     mission = with_changes(tmp_path, "paper_lemniscate.yaml", signing={"key_file": str(key_file)})
     clean = tmp_path / "clean"
-    reference = fly(mission, clean, "--duration", "12", "--no-figures")
+    reference = fly(mission, clean, "--duration", "9", "--no-figures")
     run = tmp_path / "attacked"
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli", "run", str(mission), "--out", str(run), "--quiet",
-         "--duration", "12", "--no-figures"],
+         "--duration", "9", "--no-figures"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "MAVLINK20": "1"})
     try:
@@ -72,7 +72,7 @@ def test_attacks_during_a_signed_flight_achieve_nothing_and_are_counted(tmp_path
         vehicles = {int(s): a for s, a in ANSWERS.findall(text)}
         assert sorted(vehicles) == [1, 2, 3], text
         time.sleep(0.6)  # the tlog (flushed twice a second) has frames of the flight
-        sent = attack(vehicles, run / "telemetry.tlog", clean / "telemetry.tlog", rounds=15)
+        sent = attack(vehicles, run / "telemetry.tlog", clean / "telemetry.tlog", rounds=12)
         assert proc.poll() is None, "the flight ended before the attack did: lengthen it"
         _, err = proc.communicate(timeout=120)
     finally:

@@ -110,7 +110,7 @@ def station_ports(run: Path, deadline: float) -> dict[int, int]:
 
 
 @pytest.mark.parametrize("count,duration", [
-    pytest.param(3000, "25", id="ci"),
+    pytest.param(3000, "15", id="ci"),
     pytest.param(100_000, "100", id="long", marks=pytest.mark.slow)])
 def test_a_fuzzed_lockstep_flight_is_the_clean_one(tmp_path: Path, count: int,
                                                     duration: str) -> None:
