@@ -22,8 +22,8 @@ from gcs.record import RunRecorder, SampleTable
 
 def _table(agents: list[int], rng: np.random.Generator) -> SampleTable:
     n = len(agents)
-    cols = [rng.normal(size=(n, 3)) for _ in range(7)]
-    return SampleTable.of(agents, *cols, rng.uniform(0.3, 0.6, n))
+    p, v, e, ed, ref, err, r = (rng.normal(size=(n, 3)) for _ in range(7))
+    return SampleTable.of(agents, p, v, e, ed, ref, err, r, rng.uniform(0.3, 0.6, n))
 
 
 def per_row_us(agents: int, rows: int, flush: bool) -> float:
