@@ -97,7 +97,8 @@ class LinkStats:
     implausible: int = 0
     """Dropped: our vehicle's frames with absurd values or stamps (`gcs.link_guard`)."""
     rejected_signature: int = 0
-    """Dropped on a signed link: unsigned, wrongly signed, replayed or stale frames."""
+    """Dropped on a signed link: unsigned, wrongly signed, replayed or stale frames (an
+    unsigned HEARTBEAT counts here too: it shows presence, but is not believed)."""
     signed_unchecked: int = 0
     """Signed frames taken on a link without a key (pymavlink cannot check them)."""
     command_retries: int = 0
@@ -140,6 +141,8 @@ class VehicleLink:
         except Exception as exc:  # pymavlink raises bare Exceptions for bad strings
             raise LinkError(f"{self.url}: not a usable connection string: {exc}") from exc
         self.conn.mav.set_send_callback(self._on_send)
+        self._presence = False  # the datagram being read held an unbelieved HEARTBEAT
+        self._believed_peers: set[tuple[str, int]] = set()
         if isinstance(self.conn, mavutil.mavudp):
             with contextlib.suppress(OSError):
                 self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
@@ -208,10 +211,26 @@ class VehicleLink:
                 for msg in self._parse_frame(conn.mav, frame):
                     conn.post_message(msg)
                     self._take(msg, out)
-            if len(out) > taken and conn.udp_server and address not in conn.clients:
-                conn.clients.add(address)
-                conn.clients_last_alive[address] = time.time()
+            if conn.udp_server:
+                self._learn_peer(conn, address, len(out) > taken)
         return out
+
+    def _learn_peer(self, conn: mavutil.mavudp, address: tuple[str, int], believed: bool
+                    ) -> None:
+        """Whom a station socket answers: an address that sent a believed frame of our
+        vehicle (then only such addresses), or, until one has, one that sent its unsigned
+        HEARTBEAT (a signed vehicle_sim in lockstep stamps its first frames before it has
+        heard the station's clock; it needs the station's frames to get past that)."""
+        presence, self._presence = self._presence, False
+        if believed:
+            if address not in self._believed_peers:
+                self._believed_peers.add(address)
+                conn.clients.intersection_update(self._believed_peers)
+        elif not (presence and not conn.clients):
+            return
+        if address not in conn.clients:
+            conn.clients.add(address)
+            conn.clients_last_alive[address] = time.time()
 
     def _parse_frame(self, mav: mavlink.MAVLink, frame: bytes) -> list[mavlink.MAVLink_message]:
         """pymavlink's parse of one whole frame, from an empty buffer, never raising."""
@@ -250,6 +269,13 @@ class VehicleLink:
             if msg.get_srcComponent() != VEHICLE_COMPID:
                 return
             self.last_heartbeat_wall = time.monotonic()
+            if self.mav.signing.secret_key is not None and not msg.get_signed():
+                # The spec lets HEARTBEAT come unsigned: on a signed link it shows that a
+                # vehicle is there (discovery, the signing-mismatch diagnosis) but is not
+                # believed (anyone can send one saying the vehicle disarmed or changed mode).
+                self.stats.rejected_signature += 1
+                self._presence = True
+                return
         elif kind == "STATUSTEXT":
             self.statustext.append(msg.text)  # type: ignore[union-attr]
             del self.statustext[:-50]
@@ -521,13 +547,19 @@ class Network:
         return self.command_long(sysids, mavlink.MAV_CMD_REQUEST_MESSAGE, [message_id])
 
     def stats(self) -> dict[int, dict[str, Any]]:
-        """Per link: the station's counters (`LinkStats`), and what the vehicle itself last
+        """Per link: the station's counters (`LinkStats`; on a signed link also its signature
+        refusals by cause, `mavwire.signing.SigningCounts`), and what the vehicle itself last
         reported rejecting (SYS_STATUS errors_comm and errors_count1..4; vehicle_sim's
         classes: garbage, bad CRC and unsigned or badly signed; wrong target; bad setpoints;
         unknown commands)."""
         out: dict[int, dict[str, Any]] = {}
         for sysid, link in self.links.items():
             out[sysid] = dict(link.stats.as_dict())
+            if link.mav.signing.secret_key is not None:
+                tally = counts(link.mav)
+                out[sysid]["signing_refused"] = {
+                    "unsigned": tally.unsigned, "bad_signature": tally.bad_signature,
+                    "replayed": tally.replayed, "stale": tally.stale}
             status = link.latest.get("SYS_STATUS")
             if status is not None:
                 out[sysid]["vehicle_errors_comm"] = status.errors_comm

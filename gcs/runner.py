@@ -257,12 +257,10 @@ def fly(
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
     station: Station | None = None
-    spawned: SimProcess | SitlFleet | None = None
     try:
         with contextlib.ExitStack() as stack:
             sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary,
                                                 _reporter(recorder, progress), signing_key))
-            spawned = sim
             urls = {
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
@@ -304,12 +302,15 @@ def fly(
                 _set_agent_attitude_gains(
                     net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
                 )
-            station.run()
+            try:
+                station.run()
+            except StationStop as stop:
+                died = sim.failure() if sim else None
+                if died:  # a vehicle process that exited is the cause of what the station saw
+                    stop.reason = f"{died}; {stop.reason}"
+                raise
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
-        died = spawned.failure() if spawned is not None else None
-        if died:  # a vehicle process that exited is the cause of what the station saw
-            reason = f"{died}; {reason}"
     except (LinkError, SitlError) as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
     except SimStartError as exc:

@@ -11,7 +11,11 @@ mode change, PARAM_SET of the simulated mass and an attitude gain; each unsigned
 wrong key, and signed with a wrong key stamped eleven days ahead (to move the replay window
 if the vehicle let it); then the station's genuine signed frames of the same kinds for that
 vehicle captured from an earlier run (stale) and from this run a moment ago (replayed).
-Prints one JSON object: {sysid: {attack: frames sent}}.
+With ``--station``, each round also tells the station's port of each vehicle, as that
+vehicle (compid 1), that it disarmed and changed mode, a position a metre off and a clock far
+ahead: unsigned, signed with a wrong key stamped eleven days ahead (to move the station's
+replay window for the vehicle's stream), and the vehicle's own signed frames replayed.
+Prints one JSON object: {"vehicles": {sysid: {attack: frames sent}}, "station": {...}}.
 """
 
 from __future__ import annotations
@@ -52,8 +56,20 @@ def forged_messages(sysid: int, boot_ms: int) -> list[M.MAVLink_message]:
     ]
 
 
-def codec(key: bytes | None, timestamp: int) -> M.MAVLink:
-    mav = M.MAVLink(None, srcSystem=255, srcComponent=190)
+def forged_telemetry(boot_ms: int) -> list[M.MAVLink_message]:
+    """What an attacker wants a station to believe of a vehicle: disarmed, in another mode,
+    a metre off, its clock far ahead (a lockstep acknowledgement)."""
+    return [
+        M.MAVLink_heartbeat_message(2, 12, 1, 3 << 16, 4, 3),  # disarmed, POSCTL
+        M.MAVLink_local_position_ned_message(boot_ms, 1.0, 1.0, -2.0, 0, 0, 0),
+        M.MAVLink_attitude_message(boot_ms, 0.5, 0.0, 0.0, 0, 0, 0),
+        M.MAVLink_system_time_message(0, boot_ms + 10**6),
+    ]
+
+
+def codec(key: bytes | None, timestamp: int, sysid: int = 255, compid: int = 190,
+          ) -> M.MAVLink:
+    mav = M.MAVLink(None, srcSystem=sysid, srcComponent=compid)
     if key is not None:
         mav.signing.secret_key = key
         mav.signing.sign_outgoing = True
@@ -77,6 +93,11 @@ def tlog_frames(path: Path) -> Iterator[bytes]:
         i = end
 
 
+def captured_from(path: Path, sysid: int) -> list[bytes]:
+    """Vehicle ``sysid``'s own signed frames, from a tlog."""
+    return [f for f in tlog_frames(path) if f[5] == sysid and f[6] == 1 and f[2] & 1]
+
+
 def captured(path: Path, sysid: int) -> list[bytes]:
     """The station's signed frames to vehicle ``sysid`` of the attacked kinds, from a tlog."""
     out = []
@@ -98,17 +119,17 @@ def main() -> None:
     parser.add_argument("--vehicle", action="append", required=True, help="SYSID=HOST:PORT")
     parser.add_argument("--capture", type=Path, required=True, help="this run's tlog")
     parser.add_argument("--stale", type=Path, help="an earlier run's tlog")
+    parser.add_argument("--station", action="append", default=[],
+                        help="SYSID=HOST:PORT: the station's port for that vehicle")
     parser.add_argument("--rounds", type=int, default=20)
     parser.add_argument("--interval", type=float, default=0.02)
     args = parser.parse_args()
-    targets = {}
-    for item in args.vehicle:
-        sysid, address = item.split("=")
-        host, port = address.rsplit(":", 1)
-        targets[int(sysid)] = (host, int(port))
+    targets, stations = addresses(args.vehicle), addresses(args.station)
     stale = {s: captured(args.stale, s)[-60:] if args.stale else [] for s in targets}
     sent = {s: dict.fromkeys(("unsigned", "wrong_key", "future_forged", "stale", "replayed"),
                              0) for s in targets}
+    to_station = {s: dict.fromkeys(("unsigned", "future_forged", "replayed"), 0)
+                  for s in stations}
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     t0 = time.monotonic()
     for k in range(args.rounds):
@@ -127,9 +148,30 @@ def main() -> None:
                 for frame in frames:
                     sock.sendto(frame, address)
                     sent[sysid][attack] += 1
+        for sysid, address in stations.items():  # the station, told lies about its vehicles
+            boot_ms = int(1000 * (time.monotonic() - t0))
+            for attack, key, stamp in (("unsigned", None, 0),
+                                       ("future_forged", WRONG_KEY, now + ELEVEN_DAYS)):
+                mav = codec(key, stamp, sysid=sysid, compid=1)
+                for msg in forged_telemetry(boot_ms):
+                    sock.sendto(bytes(msg.pack(mav)), address)
+                    to_station[sysid][attack] += 1
+            for frame in captured_from(args.capture, sysid)[-4:]:
+                sock.sendto(frame, address)
+                to_station[sysid]["replayed"] += 1
         time.sleep(args.interval)
     sock.close()
-    print(json.dumps(sent))
+    print(json.dumps({"vehicles": sent, "station": to_station}))
+
+
+def addresses(items: list[str]) -> dict[int, tuple[str, int]]:
+    """SYSID=HOST:PORT items as {sysid: (host, port)}."""
+    out = {}
+    for item in items:
+        sysid, address = item.split("=")
+        host, port = address.rsplit(":", 1)
+        out[int(sysid)] = (host, int(port))
+    return out
 
 
 if __name__ == "__main__":

@@ -29,19 +29,22 @@ from tests.test_fuzz import _param
 PASSPHRASE = "correct horse battery staple"
 KEY = key_from_text(PASSPHRASE)
 ANSWERS = re.compile(r"station: vehicle (\d+) answers from (127\.0\.0\.1:\d+)")
+LINKS = re.compile(r"station: vehicle (\d+) link udpin:127\.0\.0\.1:(\d+)")
 
 
-def attack(vehicles: dict[int, str], capture: Path, stale: Path | None, rounds: int
-           ) -> dict[int, dict[str, int]]:
-    """Run the attacker process; {sysid: {attack: frames sent}}."""
+def attack(vehicles: dict[int, str], capture: Path, stale: Path | None, rounds: int,
+           stations: dict[int, str] | None = None) -> dict[str, dict[int, dict[str, int]]]:
+    """Run the attacker process; {"vehicles"|"station": {sysid: {attack: frames sent}}}."""
     args = [sys.executable, "-m", "tests.signing_attacker", "--capture", str(capture),
             "--rounds", str(rounds)]
     args += [f"--vehicle={s}={a}" for s, a in vehicles.items()]
+    args += [f"--station={s}={a}" for s, a in (stations or {}).items()]
     if stale is not None:
         args += ["--stale", str(stale)]
     proc = subprocess.run(args, capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
-    return {int(s): v for s, v in json.loads(proc.stdout).items()}
+    return {side: {int(s): v for s, v in by.items()}
+            for side, by in json.loads(proc.stdout).items()}
 
 
 def events_of_the_flight(run: Path) -> list[str]:
@@ -70,9 +73,12 @@ def test_attacks_during_a_signed_flight_achieve_nothing_and_are_counted(tmp_path
             events = run / "events.log"
             text = events.read_text() if events.exists() else ""
         vehicles = {int(s): a for s, a in ANSWERS.findall(text)}
-        assert sorted(vehicles) == [1, 2, 3], text
+        stations = {int(s): f"127.0.0.1:{p}" for s, p in LINKS.findall(text)}
+        assert sorted(vehicles) == sorted(stations) == [1, 2, 3], text
         time.sleep(0.6)  # the tlog (flushed twice a second) has frames of the flight
-        sent = attack(vehicles, run / "telemetry.tlog", clean / "telemetry.tlog", rounds=12)
+        told = attack(vehicles, run / "telemetry.tlog", clean / "telemetry.tlog", rounds=12,
+                      stations=stations)
+        sent = told["vehicles"]
         assert proc.poll() is None, "the flight ended before the attack did: lengthen it"
         _, err = proc.communicate(timeout=120)
     finally:
@@ -96,7 +102,18 @@ def test_attacks_during_a_signed_flight_achieve_nothing_and_are_counted(tmp_path
         count = summary["link_stats"][str(sysid)]["vehicle_errors_count"][0]
         before = reference["link_stats"][str(sysid)]["vehicle_errors_count"][0]
         assert count - before == sum(by_attack.values()), (sysid, by_attack, count, before)
-    print("\nsent per vehicle:", sent[1])
+        # and every lie told to the station about this vehicle was refused by it
+        # (but a vehicle's first one or two heartbeats, stamped before its clock heard the
+        # station's, which are stale in either flight)
+        lies = told["station"][sysid]
+
+        def refused(stats: dict) -> int:
+            return stats["rejected_signature"] - stats["signing_refused"]["stale"]
+
+        got = refused(summary["link_stats"][str(sysid)])
+        assert got - refused(reference["link_stats"][str(sysid)]) == sum(lies.values()), (
+            sysid, lies, summary["link_stats"][str(sysid)])
+    print("\nsent per vehicle:", sent[1], "; to the station per vehicle:", told["station"][1])
 
 
 def genuine(timestamp: int, msg: M.MAVLink_message, sysid: int = 255) -> bytes:
@@ -129,7 +146,7 @@ def test_a_signed_vehicle_counts_each_attack_by_cause(tmp_path: Path) -> None:
         conn.mav.set_send_callback(None)
         capture = tmp_path / "capture.tlog"
         capture.write_bytes(b"".join(bytes(8) + f for f in captured))
-        sent = attack({1: f"{HOST}:{sim.ports[0]}"}, capture, None, rounds=10)[1]
+        sent = attack({1: f"{HOST}:{sim.ports[0]}"}, capture, None, rounds=10)["vehicles"][1]
         assert sent["replayed"] == 30
         old = timestamp_now(int((time.time() - 120) * 1e6))
         raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
