@@ -78,6 +78,22 @@ def give_keys(net: Network, sysids: Sequence[int], key: bytes,
     if report is not None:
         report("station: signing key given (SETUP_SIGNING) to vehicles "
                + ", ".join(map(str, sysids)) + "; every frame signed from here on")
+        for sysid in sysids:
+            if on_serial0(net.links[sysid].url):
+                report(f"station: vehicle {sysid} at {net.links[sysid].url} is on what looks "
+                       "like ArduPilot's SERIAL0 (SITL TCP 5760 + 10 N, or USB), where it "
+                       "takes unsigned frames whatever its key: connect to a telemetry port "
+                       "(SITL SERIAL1, 5762 + 10 N) for signing to protect the vehicle")
+
+
+def on_serial0(url: str) -> bool:
+    """Whether a connection string looks like ArduPilot's SERIAL0: SITL's TCP 5760 + 10 N or
+    a USB serial device (a guess from the address alone, for a warning)."""
+    parts = url.split(":")
+    if parts[0] == "tcp" and len(parts) == 3 and parts[2].isdigit():
+        port = int(parts[2])
+        return 5760 <= port < 5760 + 10 * 256 and port % 10 == 0
+    return "ttyACM" in url or "usbmodem" in url
 
 
 def _armed(net: Network, sysid: int) -> bool:

@@ -51,3 +51,4 @@ def test_stamps_are_per_stream_and_in_their_own_units() -> None:
     imu.time_usec = 7_000_000  # 1.1 s on: a leap
     assert not guard.admit("HIGHRES_IMU", imu)
     assert guard.admit("LOCAL_POSITION_NED", position(100_000))  # another stream
+
