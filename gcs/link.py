@@ -13,10 +13,8 @@ streams are decoded by `mavwire.stream` into records (the same attribute names a
 pymavlink's messages, a fraction of the cost); every other frame still goes through
 pymavlink's parser, one datagram at a time (a frame cut short never swallows the next one).
 
-Bad input is dropped and counted per link (`LinkStats`, in summary.json's ``link_stats``):
-malformed bytes, frames of other systems, our vehicle's frames with absurd values or stamps
-(`gcs.link_guard`), and on a signed link unsigned, wrongly signed or replayed frames. A
-vehicle that talks but never answers is named with the signing mismatch its frames show.
+Receiving, with what is dropped and counted, is `gcs.link_receive`'s; a vehicle that talks
+but never answers is named with the signing mismatch its frames show.
 
 Setpoints and grants are framed by `mavwire.codec` on the link's own sequence numbers.
 Everything received and sent, either way, goes to the telemetry log.
@@ -31,7 +29,7 @@ import struct
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, TypeAlias
+from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -41,13 +39,12 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.link_guard import TelemetryGuard
+from gcs.link_receive import VEHICLE_COMPID, FrameSink, LinkStats, Message, Receiver
 from mavwire.codec import FrameEncoder, encoder
 from mavwire.signing import counts, sign_link
-from mavwire.stream import Record, TelemetryDecoder
 
 STATION_SYSID = 255
 STATION_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
-VEHICLE_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
 
 INT_PARAM_TYPES = {
     mavlink.MAV_PARAM_TYPE_UINT8,
@@ -59,59 +56,21 @@ INT_PARAM_TYPES = {
 }
 
 
-_TELEMETRY = TelemetryDecoder()
 _SET_ATTITUDE_TARGET = encoder(mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 _SYSTEM_TIME = encoder(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
 _HEARTBEAT = encoder(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
-_PYMAVLINK_ONLY = TelemetryDecoder(())  # frames a datagram, decodes nothing itself
-MAX_DATAGRAMS_PER_POLL = 512
-"""Datagrams read from one link per poll: a flood on one port cannot starve the others."""
 RECEIVE_BUFFER = 4 << 20
 """Socket receive buffer asked for, bytes (the kernel caps it at net.core.rmem_max): room for
 a burst of telemetry, or of garbage, without dropping the vehicle's frames."""
-
-Message: TypeAlias = mavlink.MAVLink_message | Record
-"""What a link hands on: pymavlink's message, or a fast-path record with the same fields."""
-
 
 class LinkError(RuntimeError):
     """A link-level failure a user can cause or fix (no answer, refused command); one line."""
 
 
-class FrameSink(Protocol):
-    """Where raw frames go for the telemetry log (``record_tlog.TlogWriter``)."""
-
-    def write(self, frame: bytes, t_unix: float | None = None) -> None: ...
-
-
 @dataclass
-class LinkStats:
-    """Per-link counters, reported in the run summary."""
-
-    rx: int = 0
-    tx: int = 0
-    bad: int = 0
-    """Dropped: bytes that are no frame, frames cut short, bad CRCs."""
-    foreign: int = 0
-    """Dropped: well-formed frames of another system id."""
-    implausible: int = 0
-    """Dropped: our vehicle's frames with absurd values or stamps (`gcs.link_guard`)."""
-    rejected_signature: int = 0
-    """Dropped on a signed link: unsigned, wrongly signed, replayed or stale frames (an
-    unsigned HEARTBEAT counts here too: it shows presence, but is not believed)."""
-    signed_unchecked: int = 0
-    """Signed frames taken on a link without a key (pymavlink cannot check them)."""
-    command_retries: int = 0
-
-    def as_dict(self) -> dict[str, int]:
-        return {"rx": self.rx, "tx": self.tx, "bad": self.bad, "foreign": self.foreign,
-                "implausible": self.implausible, "rejected_signature": self.rejected_signature,
-                "retries": self.command_retries}
-
-
-@dataclass
-class VehicleLink:
-    """One vehicle's connection (pymavlink connection string) and its latest telemetry.
+class VehicleLink(Receiver):
+    """One vehicle's connection (pymavlink connection string) and its latest telemetry; what
+    it receives is handled by `gcs.link_receive.Receiver`.
 
     ``fast`` False sends and reads everything through pymavlink (for comparison)."""
 
@@ -147,11 +106,6 @@ class VehicleLink:
             with contextlib.suppress(OSError):
                 self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
 
-    @property
-    def mav(self) -> mavlink.MAVLink:
-        """The pymavlink encoder of this link (``link.mav.<message>_send(...)``)."""
-        return self.conn.mav
-
     def fileno(self) -> int | None:
         port = getattr(self.conn, "port", None)
         return port.fileno() if port is not None and hasattr(port, "fileno") else None
@@ -160,138 +114,6 @@ class VehicleLink:
         self.stats.tx += 1
         if self.sink is not None:
             self.sink.write(bytes(msg.get_msgbuf()))
-
-    def poll(self) -> list[Message]:
-        """Read everything pending (at most `MAX_DATAGRAMS_PER_POLL` datagrams on UDP); keep
-        the latest message of each type from our vehicle. What is dropped is counted
-        (`LinkStats`)."""
-        conn = self.conn
-        if isinstance(conn, mavutil.mavudp):
-            return self._poll_datagrams(conn)
-        out: list[Message] = []
-        while True:  # a byte stream (TCP, serial): pymavlink's parser across reads
-            try:
-                msg = conn.recv_msg()
-            except (OSError, ConnectionError):
-                break
-            if msg is None:
-                break
-            self._take(msg, out)
-        return out
-
-    def _poll_datagrams(self, conn: mavutil.mavudp) -> list[Message]:
-        """UDP: each datagram is whole frames, parsed on its own (a frame cut short is
-        garbage, never the start of the next datagram's). The telemetry streams go through
-        `mavwire.stream`'s decoder on an unsigned fast link, every other frame (all of them
-        on a signed link, whose signatures pymavlink checks) through pymavlink's. A station
-        socket (udpin) answers only addresses that sent a valid frame of its vehicle, so
-        strangers neither receive its setpoints nor grow the list of peers it sends to."""
-        out: list[Message] = []
-        signed = conn.mav.signing.secret_key is not None
-        decoder = _TELEMETRY if self.fast and not signed else _PYMAVLINK_ONLY
-        stats = self.stats
-        for _ in range(MAX_DATAGRAMS_PER_POLL):
-            try:
-                data, address = conn.port.recvfrom(65535)
-            except (OSError, ConnectionError):
-                break  # nothing pending (or an ICMP error of an earlier send)
-            if not data:
-                continue
-            if conn.first_byte:
-                conn.auto_mavlink_version(data)
-            records: list[Record] = []
-            frames: list[bytes] = []
-            others: list[bytes] = []
-            stats.bad += decoder.datagram(data, records, frames, others)
-            taken = len(out)
-            for rec, frame in zip(records, frames, strict=True):
-                if self._admit(rec):
-                    self._keep(rec, frame, out)
-            for frame in others:
-                for msg in self._parse_frame(conn.mav, frame):
-                    conn.post_message(msg)
-                    self._take(msg, out)
-            if conn.udp_server:
-                self._learn_peer(conn, address, len(out) > taken)
-        return out
-
-    def _learn_peer(self, conn: mavutil.mavudp, address: tuple[str, int], believed: bool
-                    ) -> None:
-        """Whom a station socket answers: an address that sent a believed frame of our
-        vehicle (then only such addresses), or, until one has, one that sent its unsigned
-        HEARTBEAT (a signed vehicle_sim in lockstep stamps its first frames before it has
-        heard the station's clock; it needs the station's frames to get past that)."""
-        presence, self._presence = self._presence, False
-        if believed:
-            if address not in self._believed_peers:
-                self._believed_peers.add(address)
-                conn.clients.intersection_update(self._believed_peers)
-        elif not (presence and not conn.clients):
-            return
-        if address not in conn.clients:
-            conn.clients.add(address)
-            conn.clients_last_alive[address] = time.time()
-
-    def _parse_frame(self, mav: mavlink.MAVLink, frame: bytes) -> list[mavlink.MAVLink_message]:
-        """pymavlink's parse of one whole frame, from an empty buffer, never raising."""
-        mav.buf, mav.buf_index = bytearray(), 0
-        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-        try:
-            msgs = mav.parse_buffer(frame) or []
-        except Exception:  # pymavlink raises several types on malformed input
-            msgs = [mavlink.MAVLink_bad_data(bytearray(frame), "unparseable")]
-        if mav.buf_len() > 0:
-            msgs.append(mavlink.MAVLink_bad_data(bytearray(frame), "cut short"))
-        mav.buf, mav.buf_index = bytearray(), 0
-        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
-        return msgs
-
-    def _admit(self, msg: Message) -> bool:
-        """Whether a well-formed message is our vehicle's and believable; counts the rest."""
-        if msg.get_srcSystem() != self.sysid:
-            self.stats.foreign += 1
-            return False
-        if not self.guard.admit(msg.get_type(), msg):
-            self.stats.implausible += 1
-            return False
-        return True
-
-    def _keep(self, msg: Message, frame: bytes, out: list[Message]) -> None:
-        """Count, log and keep one admitted message of our vehicle. Only the autopilot's
-        HEARTBEAT is the vehicle's (a camera or gimbal of the same system has its own)."""
-        self.stats.rx += 1
-        if self.sink is not None:
-            self.sink.write(frame)
-        kind = msg.get_type()
-        if frame[0] == 0xFD and frame[2] & 1 and self.mav.signing.secret_key is None:
-            self.stats.signed_unchecked += 1
-        if kind == "HEARTBEAT":
-            if msg.get_srcComponent() != VEHICLE_COMPID:
-                return
-            self.last_heartbeat_wall = time.monotonic()
-            if self.mav.signing.secret_key is not None and not msg.get_signed():
-                # The spec lets HEARTBEAT come unsigned: on a signed link it shows that a
-                # vehicle is there (discovery, the signing-mismatch diagnosis) but is not
-                # believed (anyone can send one saying the vehicle disarmed or changed mode).
-                self.stats.rejected_signature += 1
-                self._presence = True
-                return
-        elif kind == "STATUSTEXT":
-            self.statustext.append(msg.text)  # type: ignore[union-attr]
-            del self.statustext[:-50]
-        self.latest[kind] = msg
-        out.append(msg)
-
-    def _take(self, msg: mavlink.MAVLink_message, out: list[Message]) -> None:
-        """Count, log and keep one message from pymavlink's parser."""
-        if msg.get_type() == "BAD_DATA":
-            if getattr(msg, "reason", "") == "Invalid signature":
-                self.stats.rejected_signature += 1  # unsigned, wrongly signed or replayed
-            else:
-                self.stats.bad += 1
-            return
-        if self._admit(msg):
-            self._keep(msg, bytes(msg.get_msgbuf()), out)
 
     # -- sending ----------------------------------------------------------------------------
 
@@ -325,22 +147,6 @@ class VehicleLink:
     def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
         """SYSTEM_TIME (in lockstep, the grant to run to ``time_boot_ms``)."""
         self.send_fields(_SYSTEM_TIME, (time_unix_usec, time_boot_ms))
-
-    def signing_mismatch(self) -> str:
-        """Why a vehicle that talks but does not answer may be ignoring us or being ignored:
-        signing set up on one side only, or with different keys ("" when nothing says so)."""
-        tally = counts(self.mav)
-        if self.mav.signing.secret_key is not None:
-            if tally.unsigned:
-                return (f" (it sends unsigned frames, {tally.unsigned} refused: is it set up "
-                        "for signing?)")
-            if tally.bad_signature:
-                return (f" (its signatures do not verify, {tally.bad_signature} refused: "
-                        "a different key?)")
-        elif self.stats.signed_unchecked:
-            return (" (it signs its frames, so it ignores unsigned commands, and the mission "
-                    "has no signing: block)")
-        return ""
 
     def close(self) -> None:
         with contextlib.suppress(OSError):

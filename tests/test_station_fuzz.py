@@ -109,12 +109,19 @@ def station_ports(run: Path, deadline: float) -> dict[int, int]:
     raise AssertionError(f"the flight did not start: {text}")
 
 
-@pytest.mark.parametrize("count,duration", [
-    pytest.param(3000, "15", id="ci"),
-    pytest.param(100_000, "100", id="long", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("count,duration,signed", [
+    pytest.param(3000, "15", False, id="ci"),
+    pytest.param(100_000, "100", False, id="long", marks=pytest.mark.slow),
+    pytest.param(100_000, "100", True, id="long-signed", marks=pytest.mark.slow)])
 def test_a_fuzzed_lockstep_flight_is_the_clean_one(tmp_path: Path, count: int,
-                                                    duration: str) -> None:
-    mission = with_changes(tmp_path, "paper_lemniscate.yaml")
+                                                    duration: str, signed: bool) -> None:
+    """(signed: the same on signed links, where every well-formed frame of the fuzz is
+    unsigned and refused for that.)"""
+    changes = {}
+    if signed:
+        (tmp_path / "key.txt").write_text("fuzzed but signed\n")
+        changes["signing"] = {"key_file": str(tmp_path / "key.txt")}
+    mission = with_changes(tmp_path, "paper_lemniscate.yaml", **changes)
     reference = fly(mission, tmp_path / "clean", "--duration", duration, "--no-figures")
     bad = {s: datagrams(count, s, seed=s) for s in (1, 2, 3)}
     run = tmp_path / "fuzzed"
@@ -154,10 +161,12 @@ def test_a_fuzzed_lockstep_flight_is_the_clean_one(tmp_path: Path, count: int,
     rows = []
     for sysid in (1, 2, 3):
         stats = summary["link_stats"][str(sysid)]
-        dropped = stats["bad"] + stats["foreign"] + stats["implausible"]
+        dropped = (stats["bad"] + stats["foreign"] + stats["implausible"]
+                   + stats["rejected_signature"])
         rows.append(f"vehicle {sysid}: sent {count} ({bad[sysid][1]} malformed), dropped "
                     f"bad {stats['bad']}, foreign {stats['foreign']}, implausible "
-                    f"{stats['implausible']}; kernel drops {kernel_drops[sysid]}")
+                    f"{stats['implausible']}, unsigned {stats['rejected_signature']}; "
+                    f"kernel drops {kernel_drops[sysid]}")
         assert kernel_drops[sysid] == 0
         assert stats["bad"] >= bad[sysid][1]  # a lying length may make two bad runs of one
         assert dropped >= count
