@@ -204,3 +204,14 @@ def test_an_injected_write_error_stops_the_run_and_keeps_what_was_written(
     log, _ = readable(out)
     assert log["t"][-1] > 1.0
     print(f"\n{result.reason}; {len(log['t'])} rows kept")
+
+
+def test_an_out_folder_that_cannot_be_made_is_one_line_and_exit_2(tmp_path: Path) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder\n")
+    proc = subprocess.run(
+        [sys.executable, "-m", "gcs.cli", "run", str(PAPER), "--out", str(blocker / "run"),
+         "--quiet"], cwd=ROOT, capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    line = one_line(proc.stderr)
+    assert f"--out {blocker / 'run'}: cannot write the record" in line, line
