@@ -22,7 +22,7 @@ from gcs.autopilot_sitl import (
     find_ardupilot,
     spawn_ardupilot,
 )
-from gcs.autopilots import make_profile
+from gcs.autopilots import Px4, make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.expectations import ExpectationMonitor, verdict
@@ -89,7 +89,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
 def _sim_params(mission: Mission) -> dict[str, float]:
     """Boot parameters of spawned vehicles: airframe and default attitude gains."""
     v = mission.vehicle
-    params: dict[str, float] = {"SIM_MASS": v.mass}
+    params: dict[str, float] = {} if v.mass is None else {"SIM_MASS": v.mass}
     if v.inertia is not None:
         params |= dict(zip(("SIM_JXX", "SIM_JYY", "SIM_JZZ"), v.inertia, strict=True))
     if v.max_thrust is not None:
@@ -145,7 +145,7 @@ def _vehicles(
     ]
     distinct = mission.vehicle.origins == "distinct"
     with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct,
-                        signing_key) as sim:
+                        signing_key, mission.vehicle.airframe, mission.world()) as sim:
         yield sim
 
 
@@ -242,12 +242,16 @@ def fly(
             return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
+    # the truth beside the reports, where the spawned vehicles report an estimator's output
+    truth = mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.sensors is not None
+    # PX4's SIH streams its ground truth (HIL_STATE_QUATERNION) when asked
+    truth = truth or mission.vehicle.simulator == "px4"
     resolved = mission.resolved()
     resolved["duration"] = duration
     resolved["clock"] = {"mode": clock, "speed": speed}
     try:
         recorder = RunRecorder(out_dir, sorted(mission.ids), mission.leader,
-                               min(mission.evaluation_window(), duration))
+                               min(mission.evaluation_window(), duration), truth=truth)
         recorder.write_mission(resolved)
     except OSError as exc:
         where = exc.filename or out_dir
@@ -284,6 +288,8 @@ def fly(
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
+            if mission.vehicle.simulator == "px4" and isinstance(station.profile, Px4):
+                station.profile.truth_stream = True
             recorder.timing = station.timing
             try:
                 net.discover(station.cfg.discovery_timeout)
