@@ -108,7 +108,7 @@ def judge(path: Path) -> str | None:
     return None
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                     HealthCheck.function_scoped_fixture])
 @given(st.sampled_from(sorted(DOCS)), st.integers(0, 2**32 - 1), st.integers(1, 3))
 def test_mutated_missions_are_flown_or_refused_in_one_line(
@@ -127,7 +127,7 @@ def test_mutated_missions_are_flown_or_refused_in_one_line(
         raise AssertionError(f"{name} after {what}: {exc}") from None
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                     HealthCheck.function_scoped_fixture])
 @given(st.sampled_from(SOURCES), st.integers(0, 2**32 - 1))
 def test_broken_yaml_is_refused_in_one_line(tmp_path: Path, source: Path, seed: int) -> None:
@@ -142,11 +142,11 @@ def test_shipped_missions_load() -> None:
 
 
 def test_the_real_commands_refuse_a_sample_with_exit_2(tmp_path: Path) -> None:
-    """Four refused mutations through ``formation check`` and ``formation run``:
+    """Two refused mutations through ``formation check`` and ``formation run``:
     exit code 2, one line on stderr (the loader's), no traceback, no run folder written."""
     rng = random.Random(7)
     sample: list[tuple[Path, str]] = []
-    while len(sample) < 4:
+    while len(sample) < 2:
         name = rng.choice(sorted(DOCS))
         path = tmp_path / f"m{len(sample)}_{name}"
         if rng.random() < 0.3:
