@@ -261,7 +261,6 @@ def fly(
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
     station: Station | None = None
-    sim: SimProcess | SitlFleet | None = None
     try:
         with contextlib.ExitStack() as stack:
             sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary,
@@ -312,16 +311,14 @@ def fly(
             try:
                 station.run()
             except StationStop as stop:
+                # a simulator that died mid-flight says why (asked before the context stops
+                # it, so a healthy one is never blamed); the station only saw the silence
                 died = sim.failure() if sim else None
-                if died:  # a vehicle process that exited is the cause of what the station saw
-                    stop.reason = f"{died}; {stop.reason}"
+                if died:
+                    stop.reason = f"{stop.reason}; the simulator reported: {died}"
                 raise
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
-        # a simulator that died mid-flight says why; the station only saw the silence
-        failure = sim.failure() if sim is not None and status == "vehicle_lost" else None
-        if failure:
-            reason = f"{reason}; the simulator reported: {failure}"
     except (LinkError, SitlError) as exc:
         status, code, reason = "vehicle_lost", EXIT_USAGE, str(exc)
     except SimStartError as exc:

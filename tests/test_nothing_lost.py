@@ -135,7 +135,8 @@ def test_a_crashed_vehicle_process_ends_the_run_in_one_line(tmp_path: Path) -> N
     assert proc.returncode == EXIT_FAILED, err
     assert summary["status"] in ("vehicle_lost", "degraded") and line.startswith(
         summary["status"] + ": "), line
-    assert "vehicle_sim exited with code -9; " in line and "vehicle 1" in line, line
+    assert "the simulator reported: vehicle_sim exited with code -9" in line, line
+    assert "vehicle 1" in line, line
     print("\n" + line)
     log, _ = readable(out)
     assert len(log["t"]) >= 100
