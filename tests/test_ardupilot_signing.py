@@ -2,7 +2,7 @@
 SETUP_SIGNING while it is disarmed, then both sides sign everything, the key is recorded
 nowhere, and an unsigned mode change sent to another of its ports during the flight is
 refused (the flight finishes in GUIDED_NOGPS). Needs $ARDUPILOT_SITL; short (two vehicles,
-speed-up 4, 8 s of formation)."""
+speed-up 3, 8 s of formation)."""
 
 from __future__ import annotations
 
@@ -32,9 +32,11 @@ def signed_ardupilot_mission(tmp_path: Path) -> Path:
     data = yaml.safe_load((MISSIONS / "ardupilot_sitl.yaml").read_text())
     data["vehicles"] = data["vehicles"][:2]
     data["formation"] = {"offsets": {2: [-2.0, 2.0, 0.0]}}
-    data["clock"] = {"mode": "realtime", "speed": 4.0}
+    data["clock"] = {"mode": "realtime", "speed": 3.0}
     data["duration"] = 8.0
-    data["safety"] = {"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0}
+    # judged on signing, not accuracy: a SITL process starved on the loaded machine (1.2-1.7 s
+    # old telemetry was seen at speed-up 4, load average 13) must not end the run
+    data["safety"] = {"max_telemetry_age_s": 2.0, "telemetry_grace_s": 3.0}
     data.pop("expect", None)
     key = tmp_path / "key.txt"
     key.write_text(PASSPHRASE + "\n")
