@@ -25,7 +25,7 @@ import json
 import os
 import socket
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -81,6 +81,12 @@ def codec(key: bytes | None, timestamp: int, sysid: int = 255, compid: int = 190
 def tlog_frames(path: Path) -> Iterator[bytes]:
     """The raw frames of a tlog (8-byte stamp, then one MAVLink frame each)."""
     data = path.read_bytes() if path.exists() else b""
+    for frame, _ in split_tlog(data):
+        yield frame
+
+
+def split_tlog(data: bytes) -> Iterator[tuple[bytes, int]]:
+    """(frame, offset after it) for each whole record of tlog bytes."""
     i = 0
     while i + 8 + 12 <= len(data):
         start = i + 8
@@ -89,19 +95,40 @@ def tlog_frames(path: Path) -> Iterator[bytes]:
         end = start + 12 + data[start + 1] + (13 if data[start + 2] & 1 else 0)
         if end > len(data):
             return
-        yield data[start:end]
+        yield data[start:end], end
         i = end
 
 
-def captured_from(path: Path, sysid: int) -> list[bytes]:
-    """Vehicle ``sysid``'s own signed frames, from a tlog."""
-    return [f for f in tlog_frames(path) if f[5] == sysid and f[6] == 1 and f[2] & 1]
+class Capture:
+    """What an eavesdropper has heard so far: a growing tlog read from where it left off."""
+
+    def __init__(self, path: Path) -> None:
+        self.path, self.offset = path, 0
+        self.frames: list[bytes] = []
+
+    def update(self) -> list[bytes]:
+        if self.path.exists():
+            with self.path.open("rb") as f:
+                f.seek(self.offset)
+                data = f.read()
+            used = 0
+            for frame, end in split_tlog(data):
+                self.frames.append(frame)
+                used = end
+            self.offset += used
+            del self.frames[:-4000]
+        return self.frames
 
 
-def captured(path: Path, sysid: int) -> list[bytes]:
-    """The station's signed frames to vehicle ``sysid`` of the attacked kinds, from a tlog."""
+def captured_from(frames: Iterable[bytes], sysid: int) -> list[bytes]:
+    """Vehicle ``sysid``'s own signed frames."""
+    return [f for f in frames if f[5] == sysid and f[6] == 1 and f[2] & 1]
+
+
+def captured(frames: Iterable[bytes], sysid: int) -> list[bytes]:
+    """The station's signed frames to vehicle ``sysid`` of the attacked kinds."""
     out = []
-    for frame in tlog_frames(path):
+    for frame in frames:
         msg_id = frame[7] | frame[8] << 8 | frame[9] << 16
         if frame[5] != 255 or not frame[2] & 1 or msg_id not in ATTACKED:
             continue
@@ -125,7 +152,9 @@ def main() -> None:
     parser.add_argument("--interval", type=float, default=0.02)
     args = parser.parse_args()
     targets, stations = addresses(args.vehicle), addresses(args.station)
-    stale = {s: captured(args.stale, s)[-60:] if args.stale else [] for s in targets}
+    old = list(tlog_frames(args.stale)) if args.stale else []
+    stale = {s: captured(old, s)[-60:] for s in targets}
+    capture = Capture(args.capture)
     sent = {s: dict.fromkeys(("unsigned", "wrong_key", "future_forged", "stale", "replayed"),
                              0) for s in targets}
     to_station = {s: dict.fromkeys(("unsigned", "future_forged", "replayed"), 0)
@@ -134,7 +163,8 @@ def main() -> None:
     t0 = time.monotonic()
     for k in range(args.rounds):
         now = timestamp_now(int(time.time() * 1e6))
-        live = {s: captured(args.capture, s)[-6:] for s in targets}
+        heard = capture.update()
+        live = {s: captured(heard, s)[-6:] for s in targets}
         for sysid, address in targets.items():
             boot_ms = int(1000 * (time.monotonic() - t0))
             for attack, key, stamp in (("unsigned", None, 0), ("wrong_key", WRONG_KEY, now),
@@ -156,7 +186,7 @@ def main() -> None:
                 for msg in forged_telemetry(boot_ms):
                     sock.sendto(bytes(msg.pack(mav)), address)
                     to_station[sysid][attack] += 1
-            for frame in captured_from(args.capture, sysid)[-4:]:
+            for frame in captured_from(heard, sysid)[-4:]:
                 sock.sendto(frame, address)
                 to_station[sysid]["replayed"] += 1
         time.sleep(args.interval)

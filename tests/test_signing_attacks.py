@@ -58,11 +58,11 @@ def test_attacks_during_a_signed_flight_achieve_nothing_and_are_counted(tmp_path
     key_file.write_text(PASSPHRASE + "\n")
     mission = with_changes(tmp_path, "paper_lemniscate.yaml", signing={"key_file": str(key_file)})
     clean = tmp_path / "clean"
-    reference = fly(mission, clean, "--duration", "9", "--no-figures")
+    reference = fly(mission, clean, "--duration", "15", "--no-figures")
     run = tmp_path / "attacked"
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli", "run", str(mission), "--out", str(run), "--quiet",
-         "--duration", "9", "--no-figures"],
+         "--duration", "15", "--no-figures"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "MAVLINK20": "1"})
     try:
@@ -79,7 +79,11 @@ def test_attacks_during_a_signed_flight_achieve_nothing_and_are_counted(tmp_path
         told = attack(vehicles, run / "telemetry.tlog", clean / "telemetry.tlog", rounds=12,
                       stations=stations)
         sent = told["vehicles"]
-        assert proc.poll() is None, "the flight ended before the attack did: lengthen it"
+        rows = (run / "log.csv").read_text().splitlines()
+        t_attacked = float(rows[-1].split(",")[0]) if len(rows) > 1 else 0.0
+        # the vehicles' SYS_STATUS after the last attack frame must reach the record
+        assert proc.poll() is None and t_attacked < 12.0, (
+            f"the attack ended at t={t_attacked:.1f} s of a 15 s flight: lengthen it")
         _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
