@@ -108,15 +108,17 @@ class Px4(AutopilotProfile):
     def prepare(self, net: Network, sysids: Sequence[int]) -> None:
         """Ask for the telemetry the station ticks on at ``rate_hz`` (SET_MESSAGE_INTERVAL)."""
         interval_us = round(1e6 / self.rate_hz)
-        streams = list(self.STREAMS)
-        if self.truth_stream:
-            streams.append(mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION)
-        for msg_id in streams:
+        for msg_id in self.STREAMS:
             net.require_accepted(
                 net.command_long(sysids, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
                                  [msg_id, interval_us]),
                 f"SET_MESSAGE_INTERVAL {msg_id} {interval_us} us",
             )
+        if self.truth_stream:
+            # best effort: only a simulator has a ground truth to send (the record's columns
+            # stay empty where it is refused)
+            net.command_long(sysids, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                             [mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, interval_us])
         super().prepare(net, sysids)
 
     def _set_mode(self, net: Network, sysids: Sequence[int], custom: int, what: str) -> None:
