@@ -417,12 +417,13 @@ class Station:
                 for s in self.order))  # fmt: skip
         except StationStop as stop:
             self.guard.flying = False
-            if stop.status == "degraded" and stop.action is None:
+            if stop.status in ("degraded", "record_failed") and stop.action is None:
                 stop.action = self.cfg.safe_action
             if stop.action is not None:
                 self.guard.stopped = stop.reason
                 self._safe_action(stop)
-                self.guard.observe(lockstep)
+                if stop.status != "record_failed":  # nothing more can be recorded
+                    self.guard.observe(lockstep)
             raise
         finally:
             self.guard.flying = False
