@@ -254,16 +254,18 @@ def spawn_vehicles(
         started.append(sim)
         return sim
 
-    try:
-        with concurrent.futures.ThreadPoolExecutor(len(groups)) as pool:
+    # The pool's threads live as long as the simulators: a child dies with the thread that
+    # started it (die_with_parent: PR_SET_PDEATHSIG follows the thread, not the process).
+    with concurrent.futures.ThreadPoolExecutor(len(groups)) as pool:
+        try:
             parts = list(pool.map(start, groups))
-        first = parts[0]
-        yield SimProcess(first.process, {s: u for p in parts for s, u in p.urls.items()},
-                         [p.process for p in parts[1:]],
-                         {s: i for p in parts for s, i in p.pids.items()})
-    finally:
-        for sim in started:
-            sim.stop()
+            first = parts[0]
+            yield SimProcess(first.process, {s: u for p in parts for s, u in p.urls.items()},
+                             [p.process for p in parts[1:]],
+                             {s: i for p in parts for s, i in p.pids.items()})
+        finally:
+            for sim in started:
+                sim.stop()
 
 
 def _start(vehicles: Sequence[SpawnedVehicle], clock: str, speed: float,
