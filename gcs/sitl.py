@@ -254,11 +254,13 @@ def spawn_vehicles(
         started.append(sim)
         return sim
 
-    # The pool's threads live as long as the simulators: a child dies with the thread that
-    # started it (die_with_parent: PR_SET_PDEATHSIG follows the thread, not the process).
+    # Several processes start side by side from a pool whose threads live as long as the
+    # simulators: a child dies with the thread that started it (die_with_parent:
+    # PR_SET_PDEATHSIG follows the thread, not the process). One starts from this thread.
     with concurrent.futures.ThreadPoolExecutor(len(groups)) as pool:
         try:
-            parts = list(pool.map(start, groups))
+            parts = ([start(groups[0])] if len(groups) == 1
+                     else list(pool.map(start, groups)))
             first = parts[0]
             yield SimProcess(first.process, {s: u for p in parts for s, u in p.urls.items()},
                              [p.process for p in parts[1:]],

@@ -16,7 +16,8 @@ is lost (no time passes meanwhile).
 
 A loss is one line on stderr (``vehicle lost: ...``), an event in events.log, and an entry
 of summary.json's ``safety.lost``; the rest fly on with the repaired graph, or the formation
-stops (status ``vehicle_lost``, exit code 1) when the leader's policy says so.
+stops (status ``vehicle_lost``, exit code 1, the run's last line naming the loss) when the
+leader's policy says so.
 
 After a stop with an action (hold or land) the station goes on recording for up to
 ``OBSERVE_S`` vehicle s, until every vehicle has been slower than ``STILL_M_S`` for
@@ -130,10 +131,10 @@ class StationGuard:
             return
         verdict = self.policy.lose(silent, st.last_t)
         line = f"vehicle lost at t={st.last_t:.2f} s: {verdict.line}"
-        self.report(line)
         st.recorder_event(line)
-        if verdict.stop is not None:
+        if verdict.stop is not None:  # the run's own last line says it
             raise StationStop("vehicle_lost", verdict.line, action=verdict.stop)
+        self.report(line)
         assert verdict.graph is not None and verdict.laws is not None
         st.refly(verdict.graph, verdict.laws)
 

@@ -169,7 +169,8 @@ def test_a_lost_leader_stops_the_formation(tmp_path: Path, policy: str) -> None:
     out = tmp_path / "run"
     proc, summary = fly_and_kill(mission, out, 3, 8.0)
     assert proc.returncode == 1 and summary["status"] == "vehicle_lost"
-    assert f"survivors {policy}" in loss_line(proc.stderr)
+    (line,) = proc.stderr.strip().splitlines()  # the run's own line names the loss
+    assert line.startswith("vehicle_lost: lost vehicle 3") and f"survivors {policy}" in line
     mode = "AUTO.LOITER" if policy == "hold" else "AUTO.LAND"
     for agent in (1, 2):
         assert any(e["text"] == f"vehicle {agent}: Mode: {mode}" for e in summary["events"])
