@@ -143,16 +143,22 @@ def cmd_check(args: argparse.Namespace) -> int:
     print("Laplacian (8):")
     for row in graph.laplacian():
         print("  " + " ".join(f"{v:+.0f}" for v in row))
-    print("gains (position kp, kd per axis; attitude kp, kd roll/pitch/yaw):")
+    print("gains (position kp, kd, ki per axis; attitude kp, kd roll/pitch/yaw):")
+    integrals = 0
     for i in graph.vertices:
         pos, akp, akd = mission.gains_for(i)
+        integral = ""
+        if np.any(pos.ki > 0.0):
+            integrals += int(np.count_nonzero(pos.ki))
+            integral = f" (clamp {_vec(pos.limit)} m/s^2, zone {_vec(pos.zone)} m)"
         print(
-            f"  agent {i}: kp {_vec(pos.kp)} kd {_vec(pos.kd)}  attitude kp {_vec(akp)} "
-            f"kd {_vec(akd)}"
+            f"  agent {i}: kp {_vec(pos.kp)} kd {_vec(pos.kd)} ki {_vec(pos.ki)}{integral}  "
+            f"attitude kp {_vec(akp)} kd {_vec(akd)}"
         )
     uniq = np.unique(np.round(eig, 6))
+    states = f", {integrals} of them integral states" if integrals else ""
     print(
-        f"closed-loop eigenvalues of M (43)-(45), {len(eig)} in all, distinct: "
+        f"closed-loop eigenvalues of M (43)-(45), {len(eig)} in all{states}, distinct: "
         + ", ".join(f"{z.real:+.4f}{z.imag:+.4f}j" for z in uniq)
     )
     print(f"stable: max real part {eig.real.max():+.4f} < 0")

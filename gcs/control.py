@@ -22,41 +22,69 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from gcs.formation import offset, offset_jerk
+from gcs.integral import PositionIntegral
 from gcs.trajectory import Trajectory, unwrap
 
 AXES = ("x", "y", "z")
 NEIGHBOUR_SOURCES = ("commanded", "measured")
 
 
-def _per_axis(name: str, value: ArrayLike) -> np.ndarray:
-    """A scalar or a 3-sequence as a (3,) float array of finite numbers > 0 (Theorem 1)."""
+def _per_axis(name: str, value: ArrayLike, zero: bool = False) -> np.ndarray:
+    """A scalar or a 3-sequence as a (3,) float array of finite numbers > 0 (Theorem 1), or
+    >= 0 when ``zero`` is allowed (ki)."""
     a = np.broadcast_to(np.asarray(value, dtype=float), (3,)).copy()
     for axis, k in zip(AXES, a, strict=True):
-        if not (np.isfinite(k) and k > 0.0):
-            raise ValueError(f"gain {name} on axis {axis}: expected a finite number > 0 "
-                             f"(Theorem 1), got {k}")
+        if not (np.isfinite(k) and (k >= 0.0 if zero else k > 0.0)):
+            need = ">= 0" if zero else "> 0 (Theorem 1)"
+            raise ValueError(f"gain {name} on axis {axis}: expected a finite number {need}, "
+                             f"got {k}")
     return a
+
+
+DEFAULT_INTEGRAL_LIMIT = 2.0
+"""m/s^2: the most acceleration the integral term may ask for, per axis (anti-windup clamp)."""
+DEFAULT_INTEGRAL_ZONE = 1.0
+"""m: an axis integrates only while its error is within this (anti-windup, gcs.integral)."""
 
 
 @dataclass(frozen=True)
 class Gains:
-    """Diagonal gains of one agent's law: K_P = diag(kp) (19)/(25), K_D = diag(kd) (18)/(24).
+    """Diagonal gains of one agent's law: K_P = diag(kp) (19)/(25), K_D = diag(kd) (18)/(24),
+    and the optional integral gain K_I = diag(ki) with its clamp (`gcs.integral`, an extension
+    of the paper; ki = 0, the default, is the paper's PD law exactly).
 
-    Accepts scalars or 3-sequences (x, y, z); every gain must be > 0 (Theorem 1)."""
+    Accepts scalars or 3-sequences (x, y, z); every kp, kd must be > 0 (Theorem 1), every ki
+    >= 0 and every limit > 0."""
 
     kp: np.ndarray
     """Proportional gains per axis x, y, z, 1/s^2."""
     kd: np.ndarray
     """Derivative gains per axis x, y, z, 1/s."""
+    ki: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """Integral gains per axis x, y, z, 1/s^3 (0: no integral on that axis)."""
+    limit: np.ndarray = field(default_factory=lambda: np.full(3, DEFAULT_INTEGRAL_LIMIT))
+    """Anti-windup clamp per axis, m/s^2: |k_i z| <= limit."""
+    zone: np.ndarray = field(default_factory=lambda: np.full(3, DEFAULT_INTEGRAL_ZONE))
+    """Anti-windup per axis, m: integrate only while |e| <= zone."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kp", _per_axis("kp", self.kp))
         object.__setattr__(self, "kd", _per_axis("kd", self.kd))
+        object.__setattr__(self, "ki", _per_axis("ki", self.ki, zero=True))
+        object.__setattr__(self, "limit", _per_axis("integral limit", self.limit))
+        object.__setattr__(self, "zone", _per_axis("integral zone", self.zone))
 
     @classmethod
-    def of(cls, kp: float | Sequence[float], kd: float | Sequence[float]) -> Gains:
+    def of(cls, kp: float | Sequence[float], kd: float | Sequence[float],
+           ki: float | Sequence[float] = 0.0,
+           limit: float | Sequence[float] = DEFAULT_INTEGRAL_LIMIT,
+           zone: float | Sequence[float] = DEFAULT_INTEGRAL_ZONE) -> Gains:
         """Gains from scalars (same on every axis) or 3-sequences (x, y, z)."""
-        return cls(np.asarray(kp, dtype=float), np.asarray(kd, dtype=float))
+        return cls(*(np.asarray(g, dtype=float) for g in (kp, kd, ki, limit, zone)))
+
+    def integral(self) -> PositionIntegral:
+        """A fresh integral state for these gains (one agent)."""
+        return PositionIntegral(self.ki, self.limit, self.zone)
 
 
 PAPER_GAINS = Gains.of(1.0, 1.0)
@@ -217,11 +245,16 @@ class LeaderTracking:
     and, with xi_n'' = r_n (7), its derivative
         r_n' = -K_D (r_n - m'') - K_P (xi_n' - m') + m'''.
     The desired yaw psi_nd is the trajectory's (heading atan2(m'_y, m'_x) by default),
-    unwrapped to stay continuous and near the agent's yaw at the first command."""
+    unwrapped to stay continuous and near the agent's yaw at the first command.
+
+    With gains.ki > 0 (an extension of the paper, `gcs.integral`) r_n gains -K_I z_n,
+    z_n' = xi_n - m, and r_n' gains -K_I z_n'."""
 
     def __init__(self, trajectory: Trajectory, gains: Gains) -> None:
         self.trajectory = trajectory
         self.gains = gains
+        self.integral = gains.integral()
+        """The integral term's state (inactive when ki = 0: the paper's law)."""
         self._last_yaw: float | None = None
 
     def command(self, t: float, state: AgentState) -> Command:
@@ -231,7 +264,12 @@ class LeaderTracking:
         e = np.asarray(state.position, dtype=float) - m.position
         e_dot = np.asarray(state.velocity, dtype=float) - m.velocity
         r = -kd * e_dot - kp * e + m.acceleration
+        integral = self.integral
+        if integral.active:
+            r = r + integral.update(t, e)
         r_dot = -kd * (state.own_acceleration(r) - m.acceleration) - kp * e_dot + m.jerk
+        if integral.active:
+            r_dot = r_dot + integral.rate_term()
         yaw = unwrap(state.yaw if self._last_yaw is None else self._last_yaw, m.yaw)
         self._last_yaw = yaw
         return Command(r, r_dot, yaw, m.yaw_rate, m.yaw_acceleration, m.yaw_jerk, e, e_dot)
@@ -245,6 +283,9 @@ class FollowerFormation:
     and r_i the mean of r_ij over j in N_i (for the leader-centred graph, N_i = {R_n} and
     this is exactly (23)). psi_id = psi_j (the mean over N_i). With xi_i'' = r_i (7),
         r_ij' = -K_D (r_i - xi_j'' - C_ji'') - K_P (xi_i' - xi_j' - C_ji') + xi_j''' + C_ji'''.
+
+    With gains.ki > 0 (an extension of the paper, `gcs.integral`) r_i gains -K_I z_i with
+    z_i' = e_i, the mean edge error, and r_i' gains -K_I z_i'.
     """
 
     def __init__(self, labels: Mapping[int, ArrayLike], gains: Gains) -> None:
@@ -253,12 +294,15 @@ class FollowerFormation:
             raise ValueError("a follower needs at least one neighbour (labels is empty)")
         self.labels = {int(j): np.asarray(c, dtype=float) for j, c in labels.items()}
         self.gains = gains
+        self.integral = gains.integral()
+        """The integral term's state (inactive when ki = 0: the paper's law)."""
         self._last_yaw: float | None = None
 
     def command(self, t: float, state: AgentState,
                 neighbours: Mapping[int, NeighbourState]) -> Command:
-        """Command at mission time t, s (unused by (23) itself: the time enters through the
-        neighbours), for agent i's state and its neighbours' (ENU)."""
+        """Command at agent i's sample time t, s, on the mission clock, for agent i's state
+        and its neighbours' (ENU). (23) itself does not use t (the time enters through the
+        neighbours); the integral term's step does."""
         missing = [j for j in self.labels if j not in neighbours]
         if missing:
             raise ValueError(f"neighbour states missing for agents {missing}")
@@ -284,7 +328,12 @@ class FollowerFormation:
             rest += (-kp * e_dot + np.asarray(nb.jerk, dtype=float) + big_c3) / n
             e_mean += e / n
             e_dot_mean += e_dot / n
+        integral = self.integral
+        if integral.active:
+            r = r + integral.update(t, e_mean)
         r_dot = -kd * (state.own_acceleration(r) - feed) + rest
+        if integral.active:
+            r_dot = r_dot + integral.rate_term()
         yaw, yaw1, yaw2, yaw3 = self._desired_yaw(state, neighbours)
         return Command(r, r_dot, yaw, yaw1, yaw2, yaw3, e_mean, e_dot_mean)
 

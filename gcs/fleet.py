@@ -25,6 +25,7 @@ from typing import Generic, TypeVar
 import numpy as np
 
 from gcs.control import Command, FollowerFormation, LeaderTracking
+from gcs.integral import PositionIntegral
 from gcs.trajectory import unwrap
 
 TWO_PI = 2.0 * math.pi
@@ -209,6 +210,7 @@ class FormationFleet:
         self.leader = leader
         self.levels: list[_Level] = []
         self._times: np.ndarray | None = None
+        self._t = 0.0
         follower_laws = []
         for a in self.agents[1:]:
             law = laws[a]
@@ -221,6 +223,12 @@ class FormationFleet:
             follower_laws.append(law)
         self._build_levels(follower_laws)
         n = len(self.agents)
+        gains = [leader.gains] + [law.gains for law in follower_laws]
+        self.integral = PositionIntegral(np.array([g.ki for g in gains]),
+                                         np.array([g.limit for g in gains]),
+                                         np.array([g.zone for g in gains]), rows=n)
+        """Every row's integral term (`gcs.integral`; inactive when every ki = 0, the paper's
+        law); set ``integral.hold`` per row for conditional integration."""
         self._last_yaw = np.full(n, np.nan)
         # what every agent offers its followers: (acc 3, jerk 3, yaw acc, yaw jerk)
         self._offered = np.zeros((n, 8))
@@ -281,6 +289,7 @@ class FormationFleet:
         derivatives (as `NeighbourState.at`). None (lockstep: simultaneous samples): no
         shift."""
         self._times = times
+        self._t = t
         n = len(self.agents)
         out = FleetCommand(r=np.empty((n, 3)), r_dot=np.empty((n, 3)), yaw=np.empty(n),
                            yaw_rate=np.empty(n), yaw_acceleration=np.empty(n),
@@ -301,6 +310,11 @@ class FormationFleet:
                 self._offer(level.rows, out)
         return out
 
+    def _row_times(self, rows: slice) -> np.ndarray | float:
+        """Follower rows' own sample times, s (the integral's step): `times` when given,
+        else the command's t."""
+        return self._t if self._times is None else self._times[rows]
+
     def _offer(self, rows: slice, out: FleetCommand) -> None:
         """The commanded option: rows offer r, r', psi_d'', psi_d''' to their followers."""
         self._offered[rows, 0:3] = out.r[rows]
@@ -315,9 +329,14 @@ class FormationFleet:
         e = state.position[0] - m.position
         e_dot = state.velocity[0] - m.velocity
         r = -kd * e_dot - kp * e + m.acceleration
-        own = state.own_acceleration(slice(0, 1), r[None, :])[0]
+        integral, row = self.integral, slice(0, 1)
+        if integral.active:
+            r = r + integral.update(self._t, e[None, :], row)[0]  # t: the leader's time
+        own = state.own_acceleration(row, r[None, :])[0]
         out.r[0] = r
         out.r_dot[0] = -kd * (own - m.acceleration) - kp * e_dot + m.jerk
+        if integral.active:
+            out.r_dot[0] += integral.rate_term(row)[0]
         last = self._last_yaw[0]
         yaw = unwrap(float(state.yaw[0]) if math.isnan(last) else float(last), m.yaw)
         self._last_yaw[0] = yaw
@@ -362,9 +381,14 @@ class FormationFleet:
         r = lv.mean((-lv.kd_edge * e_dot - lv.kp_edge * e + ff) / n_e)
         feed = lv.mean(ff / n_e)
         rest = lv.mean((-lv.kp_edge * e_dot + nb[:, 3:6] + big_c3) / n_e)
+        e_mean = lv.mean(e / n_e)
+        integral = self.integral
+        if integral.active:
+            r = r + integral.update(self._row_times(rows), e_mean, rows)
+            rest = rest + integral.rate_term(rows)
         out.r[rows] = r
         out.r_dot[rows] = -lv.kd * (state.own_acceleration(rows, r) - feed) + rest
-        out.error[rows] = lv.mean(e / n_e)
+        out.error[rows] = e_mean
         out.error_rate[rows] = lv.mean(e_dot / n_e)
         # psi_id: neighbour yaws unwrapped to each follower's first neighbour, averaged
         ref = psi[lv.first][lv.owner]

@@ -106,6 +106,14 @@ def attitude_targets(r: np.ndarray, r_dot: np.ndarray, yaw: np.ndarray, yaw_rate
                                 yaw=np.asarray(yaw, dtype=float), specific_thrust=specific)
 
 
+def thrust_saturated(thrust: np.ndarray) -> np.ndarray:
+    """(N,) True where the normalised thrust sits at its clamp (within the hover estimate's
+    margin of 0 or 1): the vehicle cannot do more (the integral term's conditional
+    integration, gcs.integral)."""
+    margin = HoverThrustEstimator.SATURATION_MARGIN
+    return (thrust <= margin) | (thrust >= 1.0 - margin)
+
+
 class FleetHoverThrust:
     """`HoverThrustEstimator` for every row at once (same filter, same sample conditions)."""
 

@@ -150,9 +150,14 @@ class Mission(Block):
         pos, att = self.gains.position, self.gains.attitude
         kp = over.position.kp or pos.kp
         kd = over.position.kd or pos.kd
+        ki = pos.ki if over.position.ki is None else over.position.ki
+        limit = over.position.integral_limit or pos.integral_limit
+        zone = over.position.integral_zone or pos.integral_zone
         att_kp = np.array(over.attitude.kp or att.kp)
         att_kd = np.array(over.attitude.kd or att.kd)
-        return Gains(kp=np.array(kp), kd=np.array(kd)), att_kp, att_kd
+        position = Gains(kp=np.array(kp), kd=np.array(kd), ki=np.array(ki),
+                         limit=np.array(limit), zone=np.array(zone))
+        return position, att_kp, att_kd
 
     def resolved(self) -> dict:
         """The mission with every default filled in (plain lists and dicts, YAML-safe);

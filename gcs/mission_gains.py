@@ -5,13 +5,17 @@ from __future__ import annotations
 
 from pydantic import Field
 
-from gcs.mission_types import Block, GainValue
+from gcs.control import DEFAULT_INTEGRAL_LIMIT, DEFAULT_INTEGRAL_ZONE
+from gcs.mission_types import Block, GainValue, IntegralGainValue
 
-__all__ = ["AgentGains", "AttitudeGains", "GainOverride", "GainsConfig", "PositionGains"]
+__all__ = ["AgentGains", "AttitudeGains", "GainOverride", "GainsConfig", "PositionGains",
+           "PositionOverride"]
 
 
 class PositionGains(Block):
-    """Outer loop (17)/(23): K_P xi, K_D xi, diagonal (a number or [x, y, z])."""
+    """Outer loop (17)/(23): K_P xi, K_D xi, diagonal (a number or [x, y, z]); and the
+    optional integral term K_I with its anti-windup clamp (gcs/integral.py), an extension of
+    the paper: ki 0 (default) is the paper's PD law exactly."""
 
     kp: GainValue = Field(
         1.0, validate_default=True,  # validated into the tuple
@@ -20,6 +24,23 @@ class PositionGains(Block):
     kd: GainValue = Field(
         1.0, validate_default=True,  # validated into the tuple
         description="k_d, 1/s, > 0. Default 1 (paper).",
+    )
+    ki: IntegralGainValue = Field(
+        0.0, validate_default=True,  # validated into the tuple
+        description="k_i, 1/s^3, >= 0: integral of the position error (an extension of the "
+        "paper; removes the steady error d / k_p a steady disturbance d leaves). Stable only "
+        "below k_p k_d, which the station checks. Default 0 (the paper's PD law).",
+    )
+    integral_limit: GainValue = Field(
+        DEFAULT_INTEGRAL_LIMIT, validate_default=True,
+        description="m/s^2, > 0: anti-windup clamp, |k_i z| never exceeds it (z is also "
+        f"frozen while the thrust saturates). Default {DEFAULT_INTEGRAL_LIMIT:g}.",
+    )
+    integral_zone: GainValue = Field(
+        DEFAULT_INTEGRAL_ZONE, validate_default=True,
+        description="m, > 0: anti-windup, an axis integrates only while its error is within "
+        "this (larger errors are transients the PD part removes). Default "
+        f"{DEFAULT_INTEGRAL_ZONE:g}.",
     )
 
 
@@ -37,14 +58,24 @@ class AttitudeGains(Block):
 
 
 class GainOverride(Block):
-    """Per-agent override; a missing kp or kd keeps the default."""
+    """Per-agent override; a missing gain keeps the default."""
 
     kp: GainValue | None = Field(None, description="Replaces the default kp.")
     kd: GainValue | None = Field(None, description="Replaces the default kd.")
 
 
+class PositionOverride(GainOverride):
+    """Per-agent override of the position gains; a missing gain keeps the default."""
+
+    ki: IntegralGainValue | None = Field(None, description="Replaces the default ki.")
+    integral_limit: GainValue | None = Field(
+        None, description="Replaces the default integral_limit.")
+    integral_zone: GainValue | None = Field(
+        None, description="Replaces the default integral_zone.")
+
+
 class AgentGains(Block):
-    position: GainOverride = Field(default_factory=GainOverride)
+    position: PositionOverride = Field(default_factory=PositionOverride)
     attitude: GainOverride = Field(default_factory=GainOverride)
 
 

@@ -11,6 +11,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, WithJsonSche
 __all__ = [
     "Block",
     "GainValue",
+    "IntegralGainValue",
     "Number",
     "Positive",
     "PositiveVec3",
@@ -53,6 +54,21 @@ def _gain(value: Any) -> tuple[float, ...]:
     raise ValueError(f"must be a number > 0 or a list [x, y, z] of numbers > 0, got {value!r}")
 
 
+def _integral_gain(value: Any) -> tuple[float, ...]:
+    """An integral gain: one number or [x, y, z], every entry >= 0 (0: no integral term)."""
+    if _is_number(value):
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"must be >= 0, got {value!r}")
+        return (float(value),) * 3
+    if isinstance(value, list | tuple):
+        vec = _as_vector(value, 3)
+        if not all(v >= 0 for v in vec):
+            raise ValueError(f"must be >= 0 (each of [x, y, z]), got {list(value)!r}")
+        return vec
+    raise ValueError(f"must be a number >= 0 or a list [x, y, z] of numbers >= 0, "
+                     f"got {value!r}")
+
+
 Number = Annotated[float, Field(strict=True, allow_inf_nan=False)]
 Positive = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
 Vec2 = Annotated[tuple[float, float], _vector(2)]
@@ -69,6 +85,24 @@ GainValue = Annotated[
                 {
                     "type": "array",
                     "items": {"type": "number", "exclusiveMinimum": 0},
+                    "minItems": 3,
+                    "maxItems": 3,
+                },
+            ]
+        }
+    ),
+]
+
+IntegralGainValue = Annotated[
+    tuple[float, float, float],
+    BeforeValidator(_integral_gain),
+    WithJsonSchema(
+        {
+            "anyOf": [
+                {"type": "number", "minimum": 0},
+                {
+                    "type": "array",
+                    "items": {"type": "number", "minimum": 0},
                     "minItems": 3,
                     "maxItems": 3,
                 },

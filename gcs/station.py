@@ -37,7 +37,12 @@ from gcs.drag import RotorDragEstimator, drag_feed_forward
 from gcs.estimation import GeodeticPoint, Measurement, Placement
 from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
-from gcs.fleet_mapping import FleetAttitudeTargets, FleetHoverThrust, attitude_targets
+from gcs.fleet_mapping import (
+    FleetAttitudeTargets,
+    FleetHoverThrust,
+    attitude_targets,
+    thrust_saturated,
+)
 from gcs.formation import FormationGraph
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
@@ -255,6 +260,7 @@ class Station:
         targets = attitude_targets(r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
         self.fleet_targets = targets
+        self.fleet.integral.hold[:] = thrust_saturated(targets.thrust)  # anti-windup
         self.commands = AgentRows(self.order, cmd.command)
         self.targets = AgentRows(self.order, targets.target)
         s = fm.state

@@ -56,6 +56,26 @@ def test_check_prints_graph_and_eigenvalues() -> None:
     assert "-0.5000+0.8660j" in proc.stdout
 
 
+def test_check_counts_integral_states_and_refuses_ki_above_kp_kd(tmp_path: Path) -> None:
+    """gains.position.ki (an extension of the paper): `formation check` adds one closed-loop
+    state per integrated axis, s^3 + kd s^2 + kp s + ki; ki >= kp kd is refused (exit 2)."""
+    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    data["gains"]["position"]["ki"] = 0.25
+    data["gains"]["per_agent"] = {1: {"position": {"ki": [0.25, 0.25, 0.0]}}}
+    path = tmp_path / "pi.yaml"
+    path.write_text(yaml.safe_dump(data))
+    proc = formation("check", str(path))
+    assert proc.returncode == 0, proc.stderr
+    assert "agent 1: kp [1, 1, 1] kd [1, 1, 1] ki [0.25, 0.25, 0]" in proc.stdout
+    assert "26 in all, 8 of them integral states" in proc.stdout  # 18 (42) + 8
+    # the real root of s^3 + s^2 + s + 0.25 (numpy.roots: -0.31945), and the paper's 2x2 one
+    assert "-0.3194+0.0000j" in proc.stdout and "-0.5000+0.8660j" in proc.stdout
+    data["gains"]["per_agent"] = {2: {"position": {"ki": [0.25, 1.0, 0.25]}}}
+    path.write_text(yaml.safe_dump(data))
+    _one_line_error(formation("check", str(path)), str(path), "gains: agent 2, axis y",
+                    "ki 1 must be below kp kd = 1")
+
+
 def test_check_into_a_closed_pipe_ends_quietly() -> None:
     """`formation check MISSION | head`: the reader leaves before the output is written (its
     end is closed before the command even starts); no BrokenPipeError traceback."""

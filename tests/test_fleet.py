@@ -62,7 +62,22 @@ def random_graph(kind: str, n: int, rng: np.random.Generator) -> FormationGraph:
 
 
 def random_gains(rng: np.random.Generator) -> Gains:
-    return Gains(rng.uniform(0.2, 5.0, 3), rng.uniform(0.2, 5.0, 3))
+    """kp, kd; half the time an integral term (ki below kp kd on every axis, some axes 0)
+    with its clamp."""
+    kp, kd = rng.uniform(0.2, 5.0, 3), rng.uniform(0.2, 5.0, 3)
+    if rng.random() < 0.5:
+        return Gains(kp, kd)
+    ki = rng.uniform(0.0, 0.9, 3) * kp * kd * (rng.random(3) < 0.8)
+    return Gains(kp, kd, ki, rng.uniform(0.3, 3.0, 3), rng.uniform(0.5, 8.0, 3))
+
+
+def random_holds(agents: list[int], laws: dict, fleet: FormationFleet,
+                 rng: np.random.Generator) -> None:
+    """The same conditional-integration holds (a saturated last setpoint) on both paths."""
+    hold = rng.random(len(agents)) < 0.2
+    fleet.integral.hold[:] = hold
+    for k, a in enumerate(agents):
+        laws[a].integral.hold = np.bool_(hold[k])
 
 
 def build_laws(graph: FormationGraph, rng: np.random.Generator
@@ -123,7 +138,8 @@ class ReferencePath:
                                             c.yaw_jerk)
                 if times is not None:
                     nbs[j] = nbs[j].at(times[i] - times[j])
-            self.commands[i] = law.command(t, states[i], nbs)
+            own_t = t if times is None else times[i]  # a follower's own sample time
+            self.commands[i] = law.command(own_t, states[i], nbs)
         return dict(self.commands)
 
 
@@ -155,6 +171,7 @@ def test_fleet_pass_equals_the_per_agent_path(kind: str, n: int, source: str, ma
             measured = {a: (derivatives.acceleration[k], derivatives.jerk[k],
                             float(derivatives.yaw_acceleration[k]))
                         for k, a in enumerate(agents)}
+        random_holds(agents, laws, fleet, rng)
         expected = reference.tick(t, states, measured)
         got = fleet.command(t, fleet_state(agents, states), derivatives)
         targets = attitude_targets(got.r, got.r_dot, got.yaw, got.yaw_rate, hover, mapping)
