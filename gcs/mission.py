@@ -4,9 +4,10 @@ quantities.
 A mission is one YAML mapping; every key is described (with its default) in the Field
 descriptions of :class:`Mission` and of its blocks (``gcs.mission_vehicles``,
 ``gcs.mission_formation``, ``gcs.mission_trajectory``, ``gcs.mission_gains``,
-``gcs.mission_clock``, ``gcs.mission_link``, ``gcs.mission_signing``; value types in
-``gcs.mission_types``), and ``formation schema`` prints the JSON schema for editors. Frames
-are the paper's: ENU world (x east, y north, z up, m) and yaw counter-clockwise from east.
+``gcs.mission_clock``, ``gcs.mission_estimation``, ``gcs.mission_link``,
+``gcs.mission_signing``; value types in ``gcs.mission_types``), and ``formation schema``
+prints the JSON schema for editors. Frames are the paper's: ENU world (x east, y north,
+z up, m) and yaw counter-clockwise from east.
 Unknown keys anywhere are errors. Reading a file, the cross checks and the one-line errors
 (``load_mission``, ``parse_mission``, ``MissionError``) live in :mod:`gcs.mission_loading`.
 """
@@ -22,6 +23,7 @@ from gcs.control import Gains
 from gcs.expectations import Expect
 from gcs.formation import FormationGraph
 from gcs.mission_clock import Clock, Safety
+from gcs.mission_estimation import Estimation
 from gcs.mission_formation import Formation
 from gcs.mission_gains import AgentGains, GainsConfig
 from gcs.mission_link import LinkConfig
@@ -76,6 +78,10 @@ class Mission(Block):
         "commanded",
         description="xi_j'' in (23): 'commanded' (default) the neighbour's r_j; 'measured' "
         "from its telemetry.",
+    )
+    estimation: Estimation = Field(
+        default_factory=Estimation,
+        description="Low-pass filtering of the measured acceleration and specific force.",
     )
     drag_compensation: Annotated[Number, Field(ge=0)] = Field(
         0.0,

@@ -253,6 +253,13 @@ def _check(mission: Mission) -> None:
             "lockstep needs vehicles the station can step; ArduPilot runs on its own clock: "
             "use realtime",
         )
+    cutoff = mission.estimation.filter_hz
+    if cutoff is not None and cutoff >= mission.rate_hz / 2.0:
+        raise _Problem(
+            "estimation.filter_hz",
+            f"must be below half the outer-loop rate ({mission.rate_hz / 2.0:g} Hz), "
+            f"got {cutoff:g}",
+        )
     expect = mission.expect
     if expect is not None and expect.from_s is not None and expect.from_s >= mission.duration:
         raise _Problem(

@@ -76,6 +76,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
         drag_compensation=mission.drag_compensation,
+        filter_hz=mission.estimation.filter_hz,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
         max_telemetry_age=mission.safety.max_telemetry_age_s,
         telemetry_grace=mission.safety.telemetry_grace_s,

@@ -35,7 +35,7 @@ from gcs.autopilots import AutopilotProfile
 from gcs.control import Command
 from gcs.drag import RotorDragEstimator, drag_feed_forward
 from gcs.estimation import GeodeticPoint, Measurement, Placement
-from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
+from gcs.fleet import AgentRows, FleetCommand, FleetDerivatives, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
 from gcs.fleet_mapping import (
     FleetAttitudeTargets,
@@ -48,6 +48,7 @@ from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
 from gcs.station_config import Law, Progress, StationConfig, StationStop
+from gcs.telemetry_filter import TelemetryFilter
 from gcs.timing import (
     DeadlineMonitor,
     TickSchedule,
@@ -102,6 +103,8 @@ class Station:
         self._fleet_placement: FleetPlacement | None = None
         self._fleet_derivatives = FleetDerivatives(self.dt)
         self._fleet_hover: FleetHoverThrust | None = None
+        self._filter = None if config.filter_hz is None else TelemetryFilter(config.filter_hz)
+        self._commanded: FleetCommand | None = None  # the laws' latest output
         self.grant_ms = 0
         self._next_idle = 0.0  # station monotonic s of the next idle setpoint (before flight)
         self.t0: dict[int, float] = {}
@@ -225,7 +228,10 @@ class Station:
         if self._fleet_placement is None:
             self._fleet_placement = FleetPlacement(self.order, self.placement)
         links = self.net.links
-        return self._fleet_placement.measure([links[s].latest for s in self.order])
+        fm = self._fleet_placement.measure([links[s].latest for s in self.order])
+        if self._filter is None:
+            return fm
+        return self._filter.apply(fm, None if self._commanded is None else self._commanded.r)
 
     def mission_time(self, sysid: int, m: Measurement) -> float:
         return m.time - self.t0.get(sysid, m.time)
@@ -253,7 +259,7 @@ class Station:
         measured = None
         if self.cfg.neighbour_acceleration == "measured":
             measured = self._fleet_derivatives.value  # None until the first estimate
-        cmd = self.fleet.command(float(times[0]), fm.state, measured, times)
+        cmd = self._commanded = self.fleet.command(float(times[0]), fm.state, measured, times)
         r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, fm.state.velocity,
                                      self.cfg.drag_compensation,
                                      [self.drag.get(s) for s in self.order])

@@ -34,6 +34,7 @@ class StationConfig:
     neighbour_acceleration: str = "commanded"  # commanded | measured
     end_action: str = "land"  # land | hold
     drag_compensation: float = 0.0  # c, 1/s: linear drag per unit mass fed forward (r + c v)
+    filter_hz: float | None = None  # telemetry low-pass cut-off (gcs/telemetry_filter.py)
     origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(47.397742, 8.545594, 488.0))
     discovery_timeout: float = 10.0
     lockstep_timeout: float = 5.0  # wall s to wait for a grant's acknowledgement
