@@ -77,6 +77,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         end_action=mission.end_action,
         drag_compensation=mission.drag_compensation,
         filter_hz=mission.estimation.filter_hz,
+        attitude_lead=mission.attitude_lead_s,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
         max_telemetry_age=mission.safety.max_telemetry_age_s,
         telemetry_grace=mission.safety.telemetry_grace_s,
@@ -127,7 +128,8 @@ def _vehicles(
     o = mission.origin
     if mission.vehicle.simulator == "px4":
         assert sitl is not None
-        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report) as fleet:
+        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report,
+                       positioning=mission.vehicle.positioning) as fleet:
             yield fleet
         return
     home = (o.lat, o.lon, o.alt)
