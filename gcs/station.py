@@ -393,6 +393,11 @@ class Station:
                 f"vehicle {s} hover thrust {hover[s]:.4f}"
                 + (f" rotor drag {self.drag[s].value:.3f}/s" if s in self.drag else "")
                 for s in sysids))  # fmt: skip
+            if self.fleet.integral.active:  # -K_I z: what the integral holds against
+                terms = -self.fleet.integral.ki * self.fleet.integral.z
+                self._event("station: integral terms -K_I z (ENU, m/s^2): " + ", ".join(
+                    f"vehicle {s} [{', '.join(f'{v:+.4f}' for v in terms[k])}]"
+                    for k, s in enumerate(self.order)))
         except StationStop as stop:
             if stop.status == "degraded":
                 self._safe_action(stop)
