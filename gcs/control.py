@@ -11,6 +11,9 @@ Where a follower's neighbour data comes from is the caller's choice, fixed per r
   and velocity are measured. `NeighbourState.from_command` builds it.
 - "measured": telemetry only; acceleration, jerk and yaw acceleration come from filtered
   differentiation of the measured velocity and yaw rate. `MeasuredDerivatives` builds it.
+
+Beyond the paper, both laws take an optional integral term of the position error (gains.ki,
+`gcs.integral`); with ki = 0, the default, they are exactly (17) and (23).
 """
 
 from __future__ import annotations

@@ -12,7 +12,8 @@ does (zero before the first tick).
 `gcs.control` keeps the per-agent classes (`LeaderTracking`, `FollowerFormation`,
 `MeasuredDerivatives`): they are the readable reference, and `tests/test_fleet.py` checks
 this pass against them to 1e-12. `FormationFleet` is built from them and reads their
-trajectory, labels and gains; it keeps its own yaw-unwrapping memory.
+trajectory, labels and gains; it keeps its own yaw-unwrapping memory and every row's
+integral state (`gcs.integral`, the optional extension of the paper; inactive when ki = 0).
 """
 
 from __future__ import annotations
