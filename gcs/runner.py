@@ -89,7 +89,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
 def _sim_params(mission: Mission) -> dict[str, float]:
     """Boot parameters of spawned vehicles: airframe and default attitude gains."""
     v = mission.vehicle
-    params: dict[str, float] = {"SIM_MASS": v.mass}
+    params: dict[str, float] = {} if v.mass is None else {"SIM_MASS": v.mass}
     if v.inertia is not None:
         params |= dict(zip(("SIM_JXX", "SIM_JYY", "SIM_JZZ"), v.inertia, strict=True))
     if v.max_thrust is not None:
@@ -144,7 +144,7 @@ def _vehicles(
     ]
     distinct = mission.vehicle.origins == "distinct"
     with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct,
-                        signing_key) as sim:
+                        signing_key, mission.vehicle.airframe, mission.world()) as sim:
         yield sim
 
 
@@ -240,8 +240,11 @@ def fly(
             return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
+    # the truth beside the reports, where the spawned vehicles report an estimator's output
+    truth = mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.sensors is not None
     recorder = RunRecorder(
-        out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration)
+        out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration),
+        truth=truth,
     )
     resolved = mission.resolved()
     resolved["duration"] = duration
