@@ -47,7 +47,8 @@ def _per_axis(name: str, value: ArrayLike, zero: bool = False) -> np.ndarray:
 DEFAULT_INTEGRAL_LIMIT = 2.0
 """m/s^2: the most acceleration the integral term may ask for, per axis (anti-windup clamp)."""
 DEFAULT_INTEGRAL_ZONE = 1.0
-"""m: an axis integrates only while its error is within this (anti-windup, gcs.integral)."""
+"""m: an axis starts integrating once its error has come within this (anti-windup: the
+start-up transient is left to the PD part, gcs.integral)."""
 
 
 @dataclass(frozen=True)
@@ -68,7 +69,7 @@ class Gains:
     limit: np.ndarray = field(default_factory=lambda: np.full(3, DEFAULT_INTEGRAL_LIMIT))
     """Anti-windup clamp per axis, m/s^2: |k_i z| <= limit."""
     zone: np.ndarray = field(default_factory=lambda: np.full(3, DEFAULT_INTEGRAL_ZONE))
-    """Anti-windup per axis, m: integrate only while |e| <= zone."""
+    """Anti-windup per axis, m: integrate from the first sample with |e| <= zone on."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kp", _per_axis("kp", self.kp))

@@ -16,10 +16,11 @@ Anti-windup, three mechanisms (all leave the linear loop above untouched while t
 act):
 - clamp: |k_i z_i| never exceeds ``limit`` (m/s^2, per axis): the integral can never ask for
   more acceleration than that, however long an error lasts;
-- conditional integration on the error: an axis integrates only while |e| <= ``zone`` (m):
-  a large error is a transient (the climb from the ground, a formation far from its slots at
-  the start) that the PD part removes by itself; integrating it would only overshoot. A
-  steady error larger than the zone is not integrated: raise the zone (or k_p) then;
+- conditional integration at the start: an axis starts integrating only once its error has
+  first come within ``zone`` (m), and from then on integrates whatever the error: the
+  start-up transient (the climb from the ground, a formation far from its slots) is the PD
+  part's to remove, and integrating it would only overshoot; a disturbance that builds up
+  later (a steady wind pushing the formation 1.6 m downwind at k_p = 1) is integrated;
 - conditional integration on the output: while the agent's last setpoint was saturated
   (normalised thrust clamped at 0 or 1, ``hold``), z is frozen: the vehicle cannot do more, so
   the error then says nothing the integral could fix.
@@ -27,8 +28,8 @@ act):
 Discretisation: at each new sample, dt s after the previous one, z += e dt (the error of this
 sample), then the clamp; the law uses the new z. The first sample, and one not newer than the
 latest (dt <= 0: a repeat or an older one), does not integrate. z' (for r_i', the rate
-feed-forward) is e where the axis integrated and 0 where it is clamped, held or outside the
-zone.
+feed-forward) is e where the axis integrated and 0 where it is clamped, held or not yet
+engaged.
 
 One class for one agent ((3,) arrays, `gcs.control`) and for the fleet ((N, 3) rows,
 `gcs.fleet`, updated level by level).
@@ -68,6 +69,8 @@ class PositionIntegral:
         """z' of the latest update, m."""
         self.hold = np.zeros(shape[:-1], dtype=bool)
         """Conditional integration: True (per agent) freezes z at the next update."""
+        self.engaged = np.zeros(shape, dtype=bool)
+        """Per axis: its error has come within the zone (it integrates from then on)."""
         self._last_t = np.full(shape[:-1], np.nan)
 
     def update(self, t: ArrayLike, e: np.ndarray, rows: slice | None = None) -> np.ndarray:
@@ -82,7 +85,8 @@ class PositionIntegral:
         dt = t - self._last_t[at]  # NaN at the first sample
         self._last_t[at] = np.fmax(self._last_t[at], t)  # an older sample moves nothing
         step = np.where(np.isfinite(dt) & (dt > 0.0) & ~self.hold[at], dt, 0.0)[..., None]
-        step = np.where(np.abs(e) <= self.zone[at], step, 0.0)
+        self.engaged[at] |= np.abs(e) <= self.zone[at]
+        step = np.where(self.engaged[at], step, 0.0)
         raw = z + e * step
         # z' is e only where z actually moved by it (not at the clamp, not held)
         self.rate[at] = np.where((step > 0.0) & (np.abs(raw) < bound), e, 0.0)

@@ -38,9 +38,9 @@ class PositionGains(Block):
     )
     integral_zone: GainValue = Field(
         DEFAULT_INTEGRAL_ZONE, validate_default=True,
-        description="m, > 0: anti-windup, an axis integrates only while its error is within "
-        "this (larger errors are transients the PD part removes). Default "
-        f"{DEFAULT_INTEGRAL_ZONE:g}.",
+        description="m, > 0: anti-windup, an axis starts integrating once its error has come "
+        "within this, and integrates from then on (the start-up transient, a climb from the "
+        f"ground, is left to the PD part). Default {DEFAULT_INTEGRAL_ZONE:g}.",
     )
 
 

@@ -41,18 +41,21 @@ def test_integral_clamps_at_limit_over_ki_and_stops_its_rate_there() -> None:
     np.testing.assert_allclose(z.z, [2.0 - 0.25, 0.0, -0.5 + 0.25])
 
 
-def test_integral_skips_repeats_errors_outside_the_zone_and_held_samples() -> None:
+def test_integral_skips_repeats_the_start_up_transient_and_held_samples() -> None:
     z = PositionIntegral(ki=1.0, limit=100.0, zone=[0.5, 0.5, 0.5])
-    z.update(1.0, np.zeros(3))
-    z.update(1.0, np.ones(3) * 0.1)  # a repeated sample (dt 0)
-    z.update(0.9, np.ones(3) * 0.1)  # an older one
+    z.update(1.0, np.array([0.0, 2.0, 2.0]))  # x starts within the zone, y and z outside
+    z.update(1.0, np.array([0.1, 2.0, 2.0]))  # a repeated sample (dt 0)
+    z.update(0.9, np.array([0.1, 2.0, 2.0]))  # an older one
     assert not z.z.any()
-    z.update(1.1, np.array([0.4, 0.6, -0.5]))  # within the zone, outside, on its edge
+    z.update(1.1, np.array([0.4, 0.6, -0.5]))  # x engaged; y still outside; z on the edge
     np.testing.assert_allclose(z.z, [0.04, 0.0, -0.05])
     np.testing.assert_allclose(z.rate, [0.4, 0.0, -0.5])
+    assert z.engaged.tolist() == [True, False, True]
+    z.update(1.2, np.array([1.0, 0.6, -0.5]))  # an engaged axis integrates any error
+    np.testing.assert_allclose(z.z, [0.14, 0.0, -0.10])
     z.hold = np.bool_(True)  # the last setpoint saturated: frozen
-    z.update(1.2, np.full(3, 0.3))
-    np.testing.assert_allclose(z.z, [0.04, 0.0, -0.05])
+    z.update(1.3, np.full(3, 0.3))
+    np.testing.assert_allclose(z.z, [0.14, 0.0, -0.10])
     assert not z.rate.any()
 
 
