@@ -55,7 +55,7 @@ def filter_rows(cutoff_hz: float = 5.0) -> list[dict[str, float]]:
 
 def formation_run(mission: dict[str, Any], out: Path) -> dict[str, Any]:
     """One lockstep ``formation run`` of ``mission``; its summary.json."""
-    path = out.with_suffix(".yaml")
+    path = out.parent / f"{out.name}.yaml"
     path.write_text(yaml.safe_dump(mission))
     proc = subprocess.run([sys.executable, "-m", "gcs.cli", "run", str(path), "--out", str(out),
                            "--quiet", "--no-figures"], capture_output=True, text=True,
