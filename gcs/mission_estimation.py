@@ -20,6 +20,8 @@ class Estimation(Block):
     filter_hz: Positive | None = Field(
         DEFAULT_FILTER_HZ,
         description="Cut-off, Hz, of the first-order low-pass on every vehicle's measured "
-        "acceleration and specific force; below half the outer-loop rate; null: unfiltered. "
-        f"Default {DEFAULT_FILTER_HZ:g}.",
+        "acceleration (filtered around the law's command) and specific force; below half "
+        "the outer-loop rate; null: unfiltered. Far below the attitude loop's bandwidth "
+        "(about 1 Hz) the acceleration no longer shows the attitude lag the laws need "
+        f"(0.05 Hz: the paper mission diverged). Default {DEFAULT_FILTER_HZ:g}.",
     )
