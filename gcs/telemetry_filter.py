@@ -76,6 +76,7 @@ class TelemetryFilter:
         self._acceleration = LowPass(cutoff_hz)
         self._force = LowPass(cutoff_hz)
         self._time: np.ndarray | None = None
+        self._around: bool | None = None  # filtering around a command (or xi'' itself)
 
     @property
     def cutoff_hz(self) -> float:
@@ -92,10 +93,14 @@ class TelemetryFilter:
         measurement and it, r + LPF(xi'' - r). The difference (attitude lag, the mapping's
         approximations, drag, a thrust error) changes far more slowly than xi'' itself, so
         the filter's lag (tau) costs little where a plain low-pass of xi'' would lag by tau;
-        the noise is attenuated alike."""
+        the noise is attenuated alike. The filter starts again at a sample where a command
+        first comes (or stops coming)."""
         dt = np.zeros_like(fm.time) if self._time is None else fm.time - self._time
         self._time = fm.time.copy() if self._time is None else np.maximum(self._time, fm.time)
         measured = fm.state.acceleration
+        if self._around is not None and self._around != (commanded is not None):
+            self._acceleration.value = None  # the filtered quantity changes: start again
+        self._around = commanded is not None
         if commanded is None:
             acceleration = self._acceleration.update(measured, dt).copy()
         else:

@@ -174,3 +174,18 @@ def test_complementary_filtering_keeps_the_command_and_the_steady_difference() -
     assert np.sqrt(np.mean(np.square(err_plain))) > 0.6 * lag / math.sqrt(2.0)
     assert np.sqrt(np.mean(np.square(err_plain))) > 2.0 * np.sqrt(np.mean(np.square(
         err_around)))
+
+
+def test_the_acceleration_filter_restarts_when_the_command_first_comes() -> None:
+    """The station's first measurement has no command yet (plain low-pass); from the next
+    one the filter runs around the command, starting from that sample, not from the plain
+    filter's state (which would offset it by the command for a few tau)."""
+    origin = GeodeticPoint(47.397742, 8.545594, 488.0)
+    placement = FleetPlacement([1], {1: Placement(origin, origin)})
+    filt = TelemetryFilter(5.0)
+    rng = np.random.default_rng(0)
+    first = filt.apply(placement.from_arrays(*telemetry(rng, 1, 0.0, 0)))
+    np.testing.assert_allclose(first.state.acceleration, 0.0, atol=1e-12)  # hovering
+    command = np.array([[0.0, 0.0, 1.5]])  # the climb the law asks for
+    second = filt.apply(placement.from_arrays(*telemetry(rng, 1, 0.0, 20)), command)
+    np.testing.assert_allclose(second.state.acceleration, 0.0, atol=1e-12)  # still xi''
