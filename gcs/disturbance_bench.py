@@ -157,7 +157,7 @@ def figure_wind(logs: dict[float, Any], path: Path) -> None:
 
 NOISE = (0.0, 0.1, 0.3)
 """Accelerometer noise densities flown, m/s^2/sqrt(Hz): none, 0.5 and 1.5 m/s^2 rms at the
-50 Hz telemetry (vibration-level; a good IMU's is 0.004)."""
+50 Hz telemetry (vibration level; a good IMU's density is 0.004, 0.02 m/s^2 rms)."""
 
 
 def noisy_paper(accel_noise: float, filter_hz: float | None, duration: float) -> dict[str, Any]:
