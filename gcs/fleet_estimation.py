@@ -28,15 +28,16 @@ from gcs.fleet_frames import rotate_zyx
 
 _POSITION = attrgetter("time_boot_ms", "x", "y", "z", "vx", "vy", "vz")
 _ATTITUDE = attrgetter("roll", "pitch", "yaw", "pitchspeed", "yawspeed", "time_boot_ms")
-_IMU = attrgetter("xacc", "yacc", "zacc")
-_NO_IMU = (math.nan, math.nan, math.nan)
+_IMU = attrgetter("xacc", "yacc", "zacc", "time_usec")
+_NO_IMU = (math.nan, math.nan, math.nan, math.nan)
 
 
 class FleetMeasurement(Mapping[int, Measurement]):
     """Every agent's state at its own latest vehicle timestamp; rows in `agents` order."""
 
     def __init__(self, agents: Sequence[int], time: np.ndarray, state: FleetState,
-                 roll: np.ndarray, pitch: np.ndarray, specific_force_up: np.ndarray) -> None:
+                 roll: np.ndarray, pitch: np.ndarray, specific_force_up: np.ndarray,
+                 imu_time: np.ndarray | None = None) -> None:
         self.agents = list(agents)
         self.time = time
         """(N,) vehicle time of LOCAL_POSITION_NED, s."""
@@ -46,6 +47,8 @@ class FleetMeasurement(Mapping[int, Measurement]):
         """(N,) measured ENU/FLU Euler roll and pitch, rad (for the records)."""
         self.specific_force_up = specific_force_up
         """(N,) specific force along body up, m/s^2 (-zacc of HIGHRES_IMU); NaN without it."""
+        self.imu_time = np.full(len(self.agents), np.nan) if imu_time is None else imu_time
+        """(N,) vehicle time of HIGHRES_IMU (time_usec), s; NaN without it."""
         self._row = {a: k for k, a in enumerate(self.agents)}
         self._views: dict[int, Measurement] = {}
 
@@ -103,14 +106,15 @@ class FleetPlacement:
         lp = np.array([_POSITION(m["LOCAL_POSITION_NED"]) for m in latest], dtype=float)
         att = np.array([_ATTITUDE(m["ATTITUDE"]) for m in latest], dtype=float)
         imus = [m.get("HIGHRES_IMU") for m in latest]
-        f_frd = np.array([_NO_IMU if i is None else _IMU(i) for i in imus], dtype=float)
-        return self.from_arrays(lp, att, f_frd)
+        imu = np.array([_NO_IMU if i is None else _IMU(i) for i in imus], dtype=float)
+        return self.from_arrays(lp, att, imu[:, :3], imu[:, 3] * 1e-6)
 
-    def from_arrays(self, lp: np.ndarray, att: np.ndarray, f_frd: np.ndarray
-                    ) -> FleetMeasurement:
+    def from_arrays(self, lp: np.ndarray, att: np.ndarray, f_frd: np.ndarray,
+                    imu_time: np.ndarray | None = None) -> FleetMeasurement:
         """lp (N, 7): time_boot_ms, x, y, z, vx, vy, vz (ms, m, m/s; NED); att (N, 6): roll,
         pitch, yaw, pitchspeed, yawspeed, time_boot_ms (rad, rad/s, ms; NED/FRD); f_frd (N, 3):
-        HIGHRES_IMU xacc, yacc, zacc (m/s^2, FRD), NaN rows without one."""
+        HIGHRES_IMU xacc, yacc, zacc (m/s^2, FRD), NaN rows without one; imu_time (N,): its
+        time_usec in s (None: unknown)."""
         position = lp[:, [2, 1, 3]] * np.array([1.0, 1.0, -1.0])  # NED -> ENU
         for k in self.own_origin:
             position[k] = self.placements[k].position_enu(lp[k, 1:4])
@@ -129,4 +133,4 @@ class FleetPlacement:
                            yaw_rate=-psi_dot_ned,
                            acceleration=a_ned[:, [1, 0, 2]] * np.array([1.0, 1.0, -1.0]))
         return FleetMeasurement(self.agents, lp[:, 0] * 1e-3, state, phi.copy(), -theta,
-                                -f_frd[:, 2])
+                                -f_frd[:, 2], imu_time)

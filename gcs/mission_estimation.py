@@ -7,10 +7,10 @@ from pydantic import Field
 
 from gcs.mission_types import Block, Positive
 
-__all__ = ["DEFAULT_FILTER_HZ", "Estimation"]
+__all__ = ["NOISY_IMU_FILTER_HZ", "Estimation"]
 
-DEFAULT_FILTER_HZ = 5.0
-"""Hz: the default cut-off of the telemetry low-pass."""
+NOISY_IMU_FILTER_HZ = 5.0
+"""Hz: the cut-off measured for a noisy accelerometer (README, Telemetry filter)."""
 
 
 class Estimation(Block):
@@ -18,10 +18,12 @@ class Estimation(Block):
     rates) and of the specific force the hover-thrust estimate divides by."""
 
     filter_hz: Positive | None = Field(
-        DEFAULT_FILTER_HZ,
+        None,
         description="Cut-off, Hz, of the first-order low-pass on every vehicle's measured "
         "acceleration (filtered around the law's command) and specific force; below half "
-        "the outer-loop rate; null: unfiltered. Far below the attitude loop's bandwidth "
-        "(about 1 Hz) the acceleration no longer shows the attitude lag the laws need "
-        f"(0.05 Hz: the paper mission diverged). Default {DEFAULT_FILTER_HZ:g}.",
+        "the outer-loop rate. Default null: unfiltered, which flies clean telemetry best "
+        "(with 30 Hz positions in real time the filter doubled the followers' error); "
+        f"{NOISY_IMU_FILTER_HZ:g} for a noisy accelerometer. Far below the attitude loop's "
+        "bandwidth (about 1 Hz) the acceleration no longer shows the attitude lag the laws "
+        "need (0.05 Hz: the paper mission diverged).",
     )

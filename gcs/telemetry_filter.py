@@ -70,7 +70,8 @@ class LowPass:
 
 class TelemetryFilter:
     """Every vehicle's measured acceleration and specific force, low-pass filtered at its own
-    sample spacing (the position sample's time, the stamp the station flies on)."""
+    sample spacing: HIGHRES_IMU's own time (time_usec) where known, else the position
+    sample's (PX4 streams the two at different rates: each new IMU sample counts)."""
 
     def __init__(self, cutoff_hz: float) -> None:
         self._acceleration = LowPass(cutoff_hz)
@@ -95,8 +96,10 @@ class TelemetryFilter:
         the filter's lag (tau) costs little where a plain low-pass of xi'' would lag by tau;
         the noise is attenuated alike. The filter starts again at a sample where a command
         first comes (or stops coming)."""
-        dt = np.zeros_like(fm.time) if self._time is None else fm.time - self._time
-        self._time = fm.time.copy() if self._time is None else np.maximum(self._time, fm.time)
+        stamp = np.where(np.isnan(fm.imu_time), fm.time, fm.imu_time)
+        dt = np.zeros_like(stamp) if self._time is None else stamp - self._time
+        dt = np.where(np.isnan(dt), 0.0, dt)
+        self._time = stamp.copy() if self._time is None else np.fmax(self._time, stamp)
         measured = fm.state.acceleration
         if self._around is not None and self._around != (commanded is not None):
             self._acceleration.value = None  # the filtered quantity changes: start again
@@ -107,4 +110,5 @@ class TelemetryFilter:
             acceleration = commanded + self._acceleration.update(measured - commanded, dt)
         force = self._force.update(fm.specific_force_up, dt)
         state = replace(fm.state, acceleration=acceleration)
-        return FleetMeasurement(fm.agents, fm.time, state, fm.roll, fm.pitch, force.copy())
+        return FleetMeasurement(fm.agents, fm.time, state, fm.roll, fm.pitch, force.copy(),
+                                fm.imu_time)

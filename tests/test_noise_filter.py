@@ -15,7 +15,7 @@ import numpy as np
 import yaml
 
 from gcs.disturbance_bench import noisy_paper, rate_noise
-from gcs.mission_estimation import DEFAULT_FILTER_HZ
+from gcs.mission_estimation import NOISY_IMU_FILTER_HZ
 from gcs.record_csv import load_log
 from tests.test_flight import fly
 
@@ -36,7 +36,7 @@ def flight(tmp_path: Path, filter_hz: float | None) -> tuple[float, float]:
 
 def test_filter_keeps_accelerometer_noise_out_of_the_rate_setpoint(tmp_path: Path) -> None:
     off_error, off_rates = flight(tmp_path, None)
-    on_error, on_rates = flight(tmp_path, DEFAULT_FILTER_HZ)
+    on_error, on_rates = flight(tmp_path, NOISY_IMU_FILTER_HZ)
     print(f"formation max over 8-20 s: unfiltered {1e3 * off_error:.0f} mm, filtered "
           f"{1e3 * on_error:.0f} mm; rate setpoint step rms {off_rates:.4f} -> {on_rates:.4f} "
           "rad/s")
