@@ -53,7 +53,9 @@ origin: {lat: 47.397742, lon: 8.545594, alt: 0.0}
 # what is left is PX4 SIH's own closed loop: its vehicles realise 0.7-1.1 of the acceleration
 # asked for, with 0.06-0.10 m/s^2 besides that no model here explains (README, "Real
 # autopilots"); PX4's own position controller flying m(t) with velocity and acceleration
-# feed-forward, on the same machine, was 214 mm RMS and 422 mm max off it.
+# feed-forward, on the same machine, was 214 mm RMS and 422 mm max off it. Its EKF's attitude
+# is 0.3-0.7 deg (std) off SIH's truth, a 0.05-0.1 m/s^2 error in every acceleration.
+# Measured over 50-100 s (load 4-5): formation max 244 / 585 mm, leader max 494 mm.
 # PX4's telemetry arrives older than vehicle_sim's: its LOCAL_POSITION_NED stamps lag their
 # arrival by 44 ms (median; p99 57 ms, max 83 ms, one flight on the shared 2-core machine),
 # over the default bound of 3 ticks (60 ms); 150 ms still stops a stalled link in 0.5 s.
