@@ -11,19 +11,25 @@ vehicle's own timestamp (``time_boot_ms``), never the station's receive time.
 Fast path: on an unsigned UDP link each datagram is read whole and the vehicle's telemetry
 streams are decoded by `mavwire.stream` into records (the same attribute names and types as
 pymavlink's messages, a fraction of the cost); every other frame still goes through
-pymavlink's parser. Setpoints and grants are framed by `mavwire.codec` on the link's own
-sequence numbers. Everything received and sent, either way, goes to the telemetry log.
+pymavlink's parser, one datagram at a time (a frame cut short never swallows the next one).
+
+Receiving, with what is dropped and counted, is `gcs.link_receive`'s; a vehicle that talks
+but never answers is named with the signing mismatch its frames show.
+
+Setpoints and grants are framed by `mavwire.codec` on the link's own sequence numbers.
+Everything received and sent, either way, goes to the telemetry log.
 """
 
 from __future__ import annotations
 
 import os
 import select
+import socket
 import struct
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, TypeAlias
+from typing import Any
 
 os.environ.setdefault("MAVLINK20", "1")
 
@@ -32,13 +38,13 @@ import contextlib
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs.link_guard import TelemetryGuard
+from gcs.link_receive import VEHICLE_COMPID, FrameSink, LinkStats, Message, Receiver
 from mavwire.codec import FrameEncoder, encoder
-from mavwire.signing import sign_link
-from mavwire.stream import Record, TelemetryDecoder
+from mavwire.signing import counts, sign_link
 
 STATION_SYSID = 255
 STATION_COMPID = mavlink.MAV_COMP_ID_MISSIONPLANNER  # 190
-VEHICLE_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
 
 INT_PARAM_TYPES = {
     mavlink.MAV_PARAM_TYPE_UINT8,
@@ -50,41 +56,21 @@ INT_PARAM_TYPES = {
 }
 
 
-_TELEMETRY = TelemetryDecoder()
 _SET_ATTITUDE_TARGET = encoder(mavlink.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET)
 _SYSTEM_TIME = encoder(mavlink.MAVLINK_MSG_ID_SYSTEM_TIME)
 _HEARTBEAT = encoder(mavlink.MAVLINK_MSG_ID_HEARTBEAT)
-
-Message: TypeAlias = mavlink.MAVLink_message | Record
-"""What a link hands on: pymavlink's message, or a fast-path record with the same fields."""
-
+RECEIVE_BUFFER = 4 << 20
+"""Socket receive buffer asked for, bytes (the kernel caps it at net.core.rmem_max): room for
+a burst of telemetry, or of garbage, without dropping the vehicle's frames."""
 
 class LinkError(RuntimeError):
     """A link-level failure a user can cause or fix (no answer, refused command); one line."""
 
 
-class FrameSink(Protocol):
-    """Where raw frames go for the telemetry log (``record_tlog.TlogWriter``)."""
-
-    def write(self, frame: bytes, t_unix: float | None = None) -> None: ...
-
-
 @dataclass
-class LinkStats:
-    """Per-link counters, reported in the run summary."""
-
-    rx: int = 0
-    tx: int = 0
-    bad: int = 0
-    command_retries: int = 0
-
-    def as_dict(self) -> dict[str, int]:
-        return {"rx": self.rx, "tx": self.tx, "bad": self.bad, "retries": self.command_retries}
-
-
-@dataclass
-class VehicleLink:
-    """One vehicle's connection (pymavlink connection string) and its latest telemetry.
+class VehicleLink(Receiver):
+    """One vehicle's connection (pymavlink connection string) and its latest telemetry; what
+    it receives is handled by `gcs.link_receive.Receiver`.
 
     ``fast`` False sends and reads everything through pymavlink (for comparison)."""
 
@@ -96,6 +82,7 @@ class VehicleLink:
     stats: LinkStats = field(default_factory=LinkStats)
     statustext: list[str] = field(default_factory=list)
     last_heartbeat_wall: float | None = None
+    guard: TelemetryGuard = field(default_factory=TelemetryGuard)
 
     def __post_init__(self) -> None:
         try:
@@ -113,11 +100,11 @@ class VehicleLink:
         except Exception as exc:  # pymavlink raises bare Exceptions for bad strings
             raise LinkError(f"{self.url}: not a usable connection string: {exc}") from exc
         self.conn.mav.set_send_callback(self._on_send)
-
-    @property
-    def mav(self) -> mavlink.MAVLink:
-        """The pymavlink encoder of this link (``link.mav.<message>_send(...)``)."""
-        return self.conn.mav
+        self._presence = False  # the datagram being read held an unbelieved HEARTBEAT
+        self._believed_peers: set[tuple[str, int]] = set()
+        if isinstance(self.conn, mavutil.mavudp):
+            with contextlib.suppress(OSError):
+                self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
 
     def fileno(self) -> int | None:
         port = getattr(self.conn, "port", None)
@@ -127,71 +114,6 @@ class VehicleLink:
         self.stats.tx += 1
         if self.sink is not None:
             self.sink.write(bytes(msg.get_msgbuf()))
-
-    def poll(self) -> list[Message]:
-        """Read everything pending; keep the latest message of each type from our vehicle."""
-        out: list[Message] = []
-        conn = self.conn
-        if not (self.fast and isinstance(conn, mavutil.mavudp)
-                and conn.mav.signing.secret_key is None):
-            while True:
-                try:
-                    msg = conn.recv_msg()
-                except (OSError, ConnectionError):
-                    break
-                if msg is None:
-                    break
-                self._take(msg, out)
-            return out
-        records: list[Record] = []
-        frames: list[bytes] = []
-        others: list[bytes] = []
-        while True:
-            try:
-                data = conn.recv()  # one datagram; pymavlink keeps its peer bookkeeping
-            except (OSError, ConnectionError):
-                break
-            if not data:
-                break
-            if conn.first_byte:
-                conn.auto_mavlink_version(data)
-            self.stats.bad += _TELEMETRY.datagram(data, records, frames, others)
-        sink, sysid, latest = self.sink, self.sysid, self.latest
-        for rec, frame in zip(records, frames, strict=True):
-            if rec[5] != sysid:  # source system
-                continue
-            self.stats.rx += 1
-            if sink is not None:
-                sink.write(frame)
-            kind = rec._type
-            latest[kind] = rec
-            if kind == "HEARTBEAT" and rec[6] == VEHICLE_COMPID:
-                self.last_heartbeat_wall = time.monotonic()
-            out.append(rec)
-        for frame in others:
-            for msg in conn.mav.parse_buffer(frame) or ():
-                conn.post_message(msg)
-                self._take(msg, out)
-        return out
-
-    def _take(self, msg: mavlink.MAVLink_message, out: list[Message]) -> None:
-        """Count, log and keep one message from pymavlink's parser."""
-        if msg.get_type() == "BAD_DATA":
-            self.stats.bad += 1
-            return
-        if msg.get_srcSystem() != self.sysid:
-            return
-        self.stats.rx += 1
-        if self.sink is not None:
-            self.sink.write(bytes(msg.get_msgbuf()))
-        kind = msg.get_type()
-        self.latest[kind] = msg
-        if kind == "HEARTBEAT" and msg.get_srcComponent() == VEHICLE_COMPID:
-            self.last_heartbeat_wall = time.monotonic()
-        elif kind == "STATUSTEXT":
-            self.statustext.append(msg.text)
-            del self.statustext[:-50]
-        out.append(msg)
 
     # -- sending ----------------------------------------------------------------------------
 
@@ -310,7 +232,7 @@ class Network:
         )
         if not ok:
             missing = [
-                f"vehicle {sysid} at {link.url}"
+                f"vehicle {sysid} at {link.url}{link.signing_mismatch()}"
                 for sysid, link in self.links.items()
                 if link.last_heartbeat_wall is None
             ]
@@ -356,7 +278,8 @@ class Network:
             self.wait_for(acked, timeout)
         missing = [s for s in targets if s not in results]
         if missing:
-            names = ", ".join(f"vehicle {s} at {self.links[s].url}" for s in missing)
+            names = ", ".join(f"vehicle {s} at {self.links[s].url}"
+                              f"{self.links[s].signing_mismatch()}" for s in missing)
             raise LinkError(f"no COMMAND_ACK for command {command} from: {names}")
         return results
 
@@ -422,14 +345,34 @@ class Network:
             send(link)
             if self.wait_for(answered, timeout):
                 return got[0]
-        raise LinkError(f"vehicle {sysid} at {link.url}: no PARAM_VALUE for {name}")
+        raise LinkError(f"vehicle {sysid} at {link.url}: no PARAM_VALUE for {name}"
+                        f"{link.signing_mismatch()}")
 
     def request_message(self, sysids: Iterable[int], message_id: int) -> dict[int, int]:
         """MAV_CMD_REQUEST_MESSAGE (512) for one message id."""
         return self.command_long(sysids, mavlink.MAV_CMD_REQUEST_MESSAGE, [message_id])
 
-    def stats(self) -> dict[int, dict[str, int]]:
-        return {sysid: link.stats.as_dict() for sysid, link in self.links.items()}
+    def stats(self) -> dict[int, dict[str, Any]]:
+        """Per link: the station's counters (`LinkStats`; on a signed link also its signature
+        refusals by cause, `mavwire.signing.SigningCounts`), and what the vehicle itself last
+        reported rejecting (SYS_STATUS errors_comm and errors_count1..4; vehicle_sim's
+        classes: garbage, bad CRC and unsigned or badly signed; wrong target; bad setpoints;
+        unknown commands)."""
+        out: dict[int, dict[str, Any]] = {}
+        for sysid, link in self.links.items():
+            out[sysid] = dict(link.stats.as_dict())
+            if link.mav.signing.secret_key is not None:
+                tally = counts(link.mav)
+                out[sysid]["signing_refused"] = {
+                    "unsigned": tally.unsigned, "bad_signature": tally.bad_signature,
+                    "replayed": tally.replayed, "stale": tally.stale}
+            status = link.latest.get("SYS_STATUS")
+            if status is not None:
+                out[sysid]["vehicle_errors_comm"] = status.errors_comm
+                out[sysid]["vehicle_errors_count"] = [
+                    status.errors_count1, status.errors_count2, status.errors_count3,
+                    status.errors_count4]
+        return out
 
 
 def decode_param(value: float, param_type: int, bytewise: bool) -> float:
