@@ -8,8 +8,9 @@ Two measured quantities enter the station's output without the position loop's o
   thrust by (`HoverThrustEstimator`): the division turns zero-mean noise of variance
   sigma^2 into a bias of about sigma^2 / f^2 (E[1/f] > 1/E[f]), i.e. a steady thrust error.
 
-Both are low-pass filtered, per vehicle, by a first-order filter with cut-off f_c
-(`estimation.filter_hz` of the mission), tau = 1 / (2 pi f_c), discretised exactly for a
+Where the mission asks for it (`estimation.filter_hz`, off by default: clean telemetry flies
+best unfiltered), both are low-pass filtered per vehicle by a first-order filter with cut-off
+f_c, tau = 1 / (2 pi f_c), discretised exactly for a
 held input over each sample's own spacing dt (real-time samples are not evenly spaced):
 
     y_k = y_(k-1) + a (x_k - y_(k-1)),    a = 1 - exp(-dt / tau).
