@@ -80,6 +80,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
         drag_compensation=mission.drag_compensation,
+        filter_hz=mission.estimation.filter_hz,
         attitude_lead=mission.attitude_lead_s,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
         max_telemetry_age=mission.safety.max_telemetry_age_s,
