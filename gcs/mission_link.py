@@ -5,11 +5,18 @@ Directions are named from the station: ``uplink`` carries setpoints and commands
 vehicle, ``downlink`` its telemetry back. The top-level keys apply to both directions of
 every vehicle; ``uplink``/``downlink`` override them, and ``vehicles: {id: {...}}`` overrides
 per vehicle (with its own ``uplink``/``downlink``). See `gcs.relay` for what each does.
+
+``outages`` schedules total outages of one vehicle's link (both directions, or one), in
+seconds from the radio's start; the radio starts just before the station connects, so mission
+time 0 (after discovery and arming) comes a second or two later. The station records when it
+lost and regained each vehicle.
 """
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
+
+from dataclasses import replace
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -58,6 +65,17 @@ class Impair(_Strict):
         return Impairment(**(base.__dict__ | values))
 
 
+class Outage(_Strict):
+    """A total outage of one vehicle's link (nothing passes) for a while."""
+
+    vehicle: int = Field(strict=True, description="The vehicle id whose link is cut.")
+    at_s: NonNegative = Field(description="Start, s from the radio's start.")
+    duration_s: Annotated[float, Field(strict=False, gt=0.0, allow_inf_nan=False)] = Field(
+        description="How long, s.")
+    direction: Literal["both", "uplink", "downlink"] = Field(
+        "both", description="Which direction is cut. Default both.")
+
+
 class VehicleLink(Impair):
     """One vehicle's overrides, both directions, then per direction."""
 
@@ -72,6 +90,9 @@ class LinkConfig(VehicleLink):
     vehicles: dict[int, VehicleLink] = Field(
         default_factory=dict, description="Per-vehicle overrides, by vehicle id."
     )
+    outages: list[Outage] = Field(
+        default_factory=list, description="Scheduled total outages of single vehicles' links."
+    )
 
     def impairments(self, sysid: int) -> tuple[Impairment, Impairment]:
         """(uplink, downlink) of one vehicle, every level applied."""
@@ -80,6 +101,11 @@ class LinkConfig(VehicleLink):
         # the more specific level wins: vehicle direction > vehicle > mission direction
         up = own.uplink.over(own.over(self.uplink.over(both)))
         down = own.downlink.over(own.over(self.downlink.over(both)))
+        cuts = [o for o in self.outages if o.vehicle == sysid]
+        up = replace(up, outages=tuple((o.at_s, o.duration_s) for o in cuts
+                                       if o.direction in ("both", "uplink")))
+        down = replace(down, outages=tuple((o.at_s, o.duration_s) for o in cuts
+                                           if o.direction in ("both", "downlink")))
         return up, down
 
     def active(self, sysids: list[int]) -> bool:

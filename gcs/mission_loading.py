@@ -233,6 +233,10 @@ def _check(mission: Mission) -> None:
     for i in mission.link.vehicles:
         if i not in ids:
             raise _Problem(f"link.vehicles.{i}", f"{i} is not a vehicle id ({ids})")
+    for k, outage in enumerate(mission.link.outages):
+        if outage.vehicle not in ids:
+            raise _Problem(f"link.outages.{k}.vehicle",
+                           f"{outage.vehicle} is not a vehicle id ({ids})")
     if mission.link.active(ids):
         for k, v in enumerate(mission.vehicles):
             if v.connection != "spawn" and not v.connection.startswith("udpin:"):

@@ -24,6 +24,10 @@ meets them:
    radio;
 4. duplication: with probability ``duplicate`` a second copy follows, with its own delay.
 
+Before all of these, scheduled outages: ``outages`` lists (start, duration) windows in seconds
+from the relay's start; a datagram arriving inside one is lost (counted ``lost_in_outage``)
+without a draw from the random stream, so an outage changes no other datagram's fate.
+
 Nothing here parses MAVLink: the relay is transport only.
 """
 
@@ -36,7 +40,7 @@ import select
 import socket
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 Address = tuple[str, int]
 MAX_DATAGRAM = 65535
@@ -64,8 +68,18 @@ class Impairment:
     """Longest wait for the bandwidth before a datagram is dropped, s."""
     reorder: bool = True
     """Whether jitter may deliver a datagram before an earlier one."""
+    outages: tuple[tuple[float, float], ...] = ()
+    """Total outages: (start, duration) windows, s from the relay's start."""
 
     def __post_init__(self) -> None:
+        # JSON gives lists: keep the frozen value hashable and comparable
+        windows = tuple((float(a), float(d)) for a, d in self.outages)
+        for start, duration in windows:
+            if not (math.isfinite(start) and start >= 0.0 and math.isfinite(duration)
+                    and duration > 0.0):
+                raise ValueError(f"outage ({start:g}, {duration:g}): expected a start >= 0 s "
+                                 "and a duration > 0 s")
+        object.__setattr__(self, "outages", windows)
         for name in ("loss", "burst_rate", "duplicate"):
             value = getattr(self, name)
             if not 0.0 <= value <= 1.0:
@@ -81,6 +95,10 @@ class Impairment:
     def ideal(self) -> bool:
         return self == Impairment(reorder=self.reorder)
 
+    def in_outage(self, t: float) -> bool:
+        """Whether ``t`` s after the relay's start falls in an outage."""
+        return any(start <= t < start + duration for start, duration in self.outages)
+
 
 @dataclass
 class DirectionStats:
@@ -90,6 +108,7 @@ class DirectionStats:
     delivered: int = 0
     lost: int = 0
     lost_in_bursts: int = 0
+    lost_in_outage: int = 0
     dropped_queue: int = 0
     duplicated: int = 0
     bytes_delivered: int = 0
@@ -101,9 +120,11 @@ class DirectionStats:
 class Direction:
     """One direction of a pair: decides, per datagram, whether and when it leaves."""
 
-    def __init__(self, impairment: Impairment, rng: random.Random) -> None:
+    def __init__(self, impairment: Impairment, rng: random.Random, start: float = 0.0) -> None:
         self.imp = impairment
         self.rng = rng
+        self.start = start
+        """Monotonic s the outages count from (the relay's start)."""
         self.stats = DirectionStats()
         self._in_burst = False
         self._link_free_at = 0.0  # when the serialised link finishes what it already took
@@ -115,6 +136,10 @@ class Direction:
         (burst, loss, jitter, duplicate), so a seed fixes the outcome of each datagram."""
         imp, rng = self.imp, self.rng
         self.stats.received += 1
+        if imp.outages and imp.in_outage(now - self.start):
+            self.stats.lost += 1
+            self.stats.lost_in_outage += 1
+            return []
         if self._in_burst:
             # a burst ends after each datagram with probability 1 / burst_length (geometric)
             self._in_burst = rng.random() >= 1.0 / imp.burst_length
@@ -175,6 +200,8 @@ class Relay:
         self.directions: list[dict[str, Direction]] = []
         self._queue: list[tuple[float, int, socket.socket, bytes, Address]] = []
         self._seq = 0
+        self.start = time.monotonic()
+        """Monotonic s of the relay's start (outages count from it)."""
         try:
             for k, pair in enumerate(self.pairs):
                 front = self._bind(pair.listen)
@@ -184,7 +211,7 @@ class Relay:
                 self._socks += [front, up]
                 self.directions.append(
                     {
-                        name: Direction(imp, random.Random(f"{seed}:{k}:{name}"))
+                        name: Direction(imp, random.Random(f"{seed}:{k}:{name}"), self.start)
                         for name, imp in (("forward", pair.forward), ("back", pair.back))
                     }
                 )
@@ -277,9 +304,21 @@ IMPAIRMENT_KEYS = {
 }
 
 
+def _outage(raw: str) -> tuple[float, float]:
+    at, sep, duration = raw.partition(":")
+    try:
+        if not sep:
+            raise ValueError
+        return float(at), float(duration)
+    except ValueError:
+        raise ValueError(f"outage: expected AT_S:DURATION_S, got {raw.strip()!r}") from None
+
+
 def parse_impairment(text: str, base: Impairment | None = None) -> Impairment:
-    """``"delay_ms=20,jitter_ms=10,loss=0.1"`` (also ``reorder=0``) onto ``base``."""
-    values: dict[str, float | bool] = {}
+    """``"delay_ms=20,jitter_ms=10,loss=0.1"`` (also ``reorder=0``, and ``outage=30:2`` for a
+    total outage from 30 s for 2 s, repeatable) onto ``base``."""
+    values: dict[str, object] = {}
+    outages: list[tuple[float, float]] = []
     for item in filter(None, (part.strip() for part in text.split(","))):
         key, sep, raw = item.partition("=")
         key = key.strip()
@@ -290,15 +329,20 @@ def parse_impairment(text: str, base: Impairment | None = None) -> Impairment:
                 raise ValueError(f"reorder: expected 0 or 1, got {raw.strip()!r}")
             values["reorder"] = raw.strip() == "1"
             continue
+        if key == "outage":
+            outages.append(_outage(raw))
+            continue
         if key not in IMPAIRMENT_KEYS:
-            known = ", ".join([*IMPAIRMENT_KEYS, "reorder"])
+            known = ", ".join([*IMPAIRMENT_KEYS, "reorder", "outage"])
             raise ValueError(f"{key!r}: unknown impairment, expected one of {known}")
         name, scale = IMPAIRMENT_KEYS[key]
         try:
             values[name] = float(raw) * scale
         except ValueError:
             raise ValueError(f"{key}: expected a number, got {raw.strip()!r}") from None
-    return Impairment(**(asdict(base or Impairment()) | values))
+    if outages:
+        values["outages"] = tuple(outages)
+    return replace(base or Impairment(), **values)
 
 
 def parse_address(text: str) -> Address:

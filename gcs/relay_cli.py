@@ -19,6 +19,7 @@ from pathlib import Path
 from types import FrameType
 
 from gcs.relay import Impairment, Pair, Relay, RelayError, parse_address, parse_impairment
+from mavwire.scheduling import ordinary_priority, raise_priority
 
 EXIT_USAGE = 2
 
@@ -32,7 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="pairs: listen+i -> target+i for i < count (default 1)")
     p.add_argument("--impair", default="",
                    help="both directions, e.g. delay_ms=20,jitter_ms=10,loss=0.1,duplicate=0.01,"
-                        "burst_rate=0.01,burst_length=5,bandwidth=20000,queue_ms=500,reorder=0")
+                        "burst_rate=0.01,burst_length=5,bandwidth=20000,queue_ms=500,reorder=0; "
+                        "outage=30:2 cuts the link from 30 s after the start for 2 s "
+                        "(repeatable)")
     p.add_argument("--forward", default="", help="overrides for listen -> target")
     p.add_argument("--back", default="", help="overrides for target -> listen")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
@@ -102,9 +105,15 @@ def _serve(pairs: list[Pair], seed: int, what: str, duration: float | None) -> i
     signal.signal(signal.SIGINT, on_signal)
     end = time.monotonic() + duration if duration else float("inf")
     print(f"relaying {what}", file=sys.stderr, flush=True)
+    # The radio runs beside a station and simulators that ask for real-time priority: as
+    # an ordinary process it would be starved by them on a loaded machine and hold every
+    # datagram for as long (a whole fleet's telemetry half a second late), which no radio
+    # does. It asks for the same priority and falls back as they do.
+    raise_priority()
     try:
         relay.run(lambda: stopping or time.monotonic() >= end)
     finally:
+        ordinary_priority()
         print(json.dumps({"relay": relay.stats()}), flush=True)
         relay.close()
     return 0

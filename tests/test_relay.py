@@ -211,13 +211,37 @@ def test_same_seed_same_fate_per_datagram() -> None:
     assert fates("3:0:forward") != fates("4:0:forward")
 
 
+def test_an_outage_drops_exactly_its_window_and_nothing_else() -> None:
+    """A 2 s outage from 30 s (relay clock from 100 s): datagrams every 10 ms inside
+    [30, 32) are all lost, all others keep the fate they have without the outage (the outage
+    draws nothing from the random stream)."""
+    import random
+
+    imp = Impairment(loss=0.1, jitter_s=0.005, delay_s=0.01)
+    cut = Impairment(loss=0.1, jitter_s=0.005, delay_s=0.01, outages=((30.0, 2.0),))
+    plain = Direction(imp, random.Random("7:1:back"), start=100.0)
+    cutting = Direction(cut, random.Random("7:1:back"), start=100.0)
+    times = [100.0 + 0.01 * k for k in range(4000)]  # relay time 0 .. 40 s
+    inside = [t for t in times if 30.0 <= t - 100.0 < 32.0]
+    fates = [(t, cutting.schedule(40, t)) for t in times]
+    assert all(f == [] for t, f in fates if t in inside)
+    assert cutting.stats.lost_in_outage == len(inside) == 200
+    outside = [f for t, f in fates if t not in inside]
+    assert outside == [plain.schedule(40, t) for t in times if t not in inside]
+    assert cutting.stats.lost == cutting.stats.lost_in_outage + plain.stats.lost
+
+
 def test_parse_impairment() -> None:
     imp = parse_impairment("delay_ms=20, jitter_ms=10,loss=0.1,reorder=0")
     assert (imp.delay_s, imp.jitter_s, imp.loss, imp.reorder) == (0.02, 0.01, 0.1, False)
     over = parse_impairment("loss=0.5", imp)
     assert (over.delay_s, over.loss) == (0.02, 0.5)
+    cut = parse_impairment("outage=30:2,outage=50.5:0.5", imp)
+    assert cut.outages == ((30.0, 2.0), (50.5, 0.5)) and cut.delay_s == 0.02
+    assert cut.in_outage(31.9) and not cut.in_outage(32.0) and cut.in_outage(50.6)
     for bad, text in [("loss=2", "probability"), ("delay=3", "unknown"), ("loss=x", "number"),
-                      ("loss", "key=value"), ("jitter_ms=-1", ">= 0")]:
+                      ("loss", "key=value"), ("jitter_ms=-1", ">= 0"), ("outage=3", "AT_S"),
+                      ("outage=3:0", "duration > 0")]:
         with pytest.raises(ValueError, match=text):
             parse_impairment(bad)
 
