@@ -25,6 +25,7 @@ from gcs.control import AgentState
 from gcs.estimation import G, Measurement, Placement
 from gcs.fleet import FleetState
 from gcs.fleet_frames import rotate_zyx
+from gcs.latency import YawAcceleration, move_yaw
 
 _POSITION = attrgetter("time_boot_ms", "x", "y", "z", "vx", "vy", "vz")
 _ATTITUDE = attrgetter("roll", "pitch", "yaw", "pitchspeed", "yawspeed", "time_boot_ms")
@@ -96,6 +97,8 @@ class FleetPlacement:
         self.placements = [placements[a] for a in self.agents]
         self.own_origin = [k for k, p in enumerate(self.placements) if not p.shared]
         """Rows placed through their own origin's geodesy."""
+        self.yaw_acceleration = YawAcceleration(len(self.agents))
+        """psi'' of every row from its ATTITUDE samples (NED, rad/s^2)."""
 
     def measure(self, latest: Sequence[Mapping[str, Any]]) -> FleetMeasurement:
         """latest: each agent's latest message per type (rows in `agents` order), with
@@ -119,9 +122,13 @@ class FleetPlacement:
         q, r = att[:, 3], att[:, 4]
         psi_dot_ned = (q * np.sin(phi) + r * np.cos(phi)) / np.cos(theta)
         # ATTITUDE may be sampled at another time than the position (PX4 streams them at
-        # different rates): the yaw, which C(t) = R(psi) c turns into metres, is moved to the
-        # position's time with its own rate (as `Placement.measure`); equal stamps: no change.
-        psi_at_position = psi + psi_dot_ned * ((lp[:, 0] - att[:, 5]) * 1e-3)
+        # different rates, a radio loses and delays them apart): the yaw and its rate, which
+        # C(t) = R(psi) c and C' turn into metres and m/s, are moved to the position's time
+        # with the yaw rate and the yaw acceleration seen in the ATTITUDE samples
+        # (`gcs.latency`); equal stamps: no change.
+        psi_ddot = self.yaw_acceleration.update(att[:, 5] * 1e-3, psi_dot_ned)
+        psi_at_position, psi_dot_ned = move_yaw(psi, psi_dot_ned, psi_ddot,
+                                                (lp[:, 0] - att[:, 5]) * 1e-3)
         # measured, not differentiated: the specific force in NED plus gravity, then ENU
         a_ned = rotate_zyx(phi, theta, psi, f_frd)
         a_ned[:, 2] += G

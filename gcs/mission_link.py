@@ -14,9 +14,8 @@ lost and regained each vehicle.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
-
 from dataclasses import replace
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 

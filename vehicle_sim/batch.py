@@ -231,7 +231,7 @@ class BatchPhysics:
         # The stream's arrays, with the hold controller's reference in the rows that hold: a
         # sample "in the future" (time +inf) so that it is used as is, without extrapolation.
         src = [sp.time, sp.eta, sp.eta_dot, sp.eta_ddot, sp.jerk, sp.snap, sp.delay,
-               sp.interval, sp._accel_count, sp.thrust]
+               sp.interval, sp.lead_count(), sp.thrust]
         flies = self.flies_setpoints
         active = flies  # read only, here and in the kernel
         if holding:
@@ -248,7 +248,7 @@ class BatchPhysics:
             rec = np.where(holds[:, None], held, sp.record)
             # Column views like the stream's own, so that the kernel sees one array layout.
             src = [rec[:, 1], rec[:, 2:5], rec[:, 5:8], rec[:, 8:11], rec[:, 11:14],
-                   rec[:, 14:17], rec[:, 17], rec[:, 18], np.where(holds, 0, sp._accel_count),
+                   rec[:, 14:17], rec[:, 17], rec[:, 18], np.where(holds, 0, sp.lead_count()),
                    rec[:, 0]]
         eta = self.command.eta.copy()
         eta_dot = self.command.eta_dot.copy()

@@ -39,6 +39,25 @@ MAX_STAMP_LEAD = 0.01
 sender's estimate of the vehicle clock, by TIMESYNC, can run a little ahead)."""
 
 
+LEAD_AFTER_REGULAR = 25
+"""Consecutive samples at one interval (stamps spaced alike within ``REGULAR_TOLERANCE``)
+before the lead terms (estimated jerk and snap) are used: half a second of a 50 Hz stream.
+
+The lead terms are second and third differences of the stream divided by the interval, so
+they multiply any roughness of the stream by 1/interval^2 and more. A regular stream is what a
+sender computing from synchronous samples sends (lockstep, a link of constant latency). A
+stream whose intervals vary (lost or late setpoints, a sender flying on samples of varying
+age over a radio with loss and jitter) is also a rough one: measured on the paper's formation
+through 20 +/- 10 ms and 10 % loss, the followers' streams were 7e-5 rad/s rms off a smooth
+curve in their rates, which the lead turned into 0.1-0.25 deg of attitude error and 4-17 cm
+of formation error (5-9 mm without it). After an irregular interval (or a sample replaced at
+the same instant) the stream is flown with the plain Taylor hold (order 0) until it has been
+regular again for this many samples; a stream that never shows one keeps its lead."""
+
+REGULAR_TOLERANCE = 1e-4
+"""Largest change of the interval between samples, s, that still counts as regular."""
+
+
 RECORD_COLUMNS = 19
 """Columns of ``AttitudeSetpoints.record``."""
 
@@ -151,6 +170,9 @@ class AttitudeSetpoints:
         self.interval = rec[:, 18]
         """(n,) time between the last two samples, s."""
         self._accel_count = np.zeros(n, dtype=np.int64)
+        self._regular = np.full(n, LEAD_AFTER_REGULAR, dtype=np.int64)
+        """(n,) consecutive samples at the interval before them since the last irregular one
+        (`LEAD_AFTER_REGULAR`; a stream is trusted until it shows an irregularity)."""
         self._flags = np.zeros(n, dtype=np.int64)
         """(n,) bit 0: the vehicle has a sample; bit 1: the next one may be differenced."""
 
@@ -196,10 +218,28 @@ class AttitudeSetpoints:
             p = q = r = 0.0
         else:
             p, q, r = map(float, body_rates)
-        return bool(setpoint_sample(
+        dt = float(t) - self.time.item(i)
+        last_interval = self.interval.item(i)
+        accepted = bool(setpoint_sample(
             self.record, self._accel_count, self._flags, i, float(t), w, x, y, z,
             body_rates is not None, p, q, r, float(thrust), self.rate_filter_tau,
             MAX_DIFFERENCING_GAP, bool(stamped), MAX_MASKED_ACCEL))
+        if accepted:
+            if dt == 0.0:
+                self._regular[i] = 0  # the same instant again, with other content
+            elif self._accel_count[i] > 1:  # an interval before this one to compare with
+                if abs(dt - last_interval) <= REGULAR_TOLERANCE:
+                    self._regular[i] += 1
+                else:
+                    self._regular[i] = 0
+        return accepted
+
+    def lead_count(self) -> np.ndarray:
+        """(n,) the derivative-sample counts that decide the lead order (order = count - 1,
+        at most ``lead_order``): the counts themselves once a stream has been regular for
+        ``LEAD_AFTER_REGULAR`` samples, else at most 1 (the plain Taylor hold)."""
+        return np.where(self._regular >= LEAD_AFTER_REGULAR, self._accel_count,
+                        np.minimum(self._accel_count, 1))
 
     def hold(self, i: int, q_wxyz: np.ndarray, thrust: float, t: float | None = None) -> None:
         """Hold attitude ``q_wxyz`` with zero rates and accelerations (hold and land modes).
@@ -227,7 +267,7 @@ class AttitudeSetpoints:
         (a, j, c) is the filtered eta_d'' and its lead terms projected over ``delay``.
         """
         s = np.clip(np.asarray(t, dtype=float) - self.time, 0.0, MAX_EXTRAPOLATION)[:, None]
-        order = np.minimum(self.lead_order, self._accel_count - 1)[:, None]
+        order = np.minimum(self.lead_order, self.lead_count() - 1)[:, None]
         d = self.delay[:, None]
         snap = np.where(order >= 2, self.snap, 0.0)
         # The jerk is a difference of filtered values half an interval apart: move it to the
