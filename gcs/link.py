@@ -252,6 +252,9 @@ class Network:
         self.on_idle: Callable[[], None] | None = None
         self.on_message: Callable[[int, Message], None] | None = None
         self._next_heartbeat = 0.0
+        self.retries = 3
+        """Resends of a command or parameter exchange before a vehicle counts as not
+        answering (3, as MAVSDK; more over a lossy radio, `gcs.radio.command_retries`)."""
 
     def __getitem__(self, sysid: int) -> VehicleLink:
         return self.links[sysid]
@@ -324,7 +327,7 @@ class Network:
         command: int,
         params: Iterable[float] = (),
         timeout: float = 0.5,
-        retries: int = 3,
+        retries: int | None = None,
     ) -> dict[int, int]:
         """Send a COMMAND_LONG to each vehicle and collect its COMMAND_ACK result.
 
@@ -333,6 +336,7 @@ class Network:
         the vehicles that never acknowledged.
         """
         p = [float(x) for x in params] + [0.0] * 7
+        retries = self.retries if retries is None else retries
         targets = list(sysids)
         results: dict[int, int] = {}
         for attempt in range(retries + 1):
@@ -369,7 +373,8 @@ class Network:
             raise LinkError(f"{what} refused by {names}")
 
     def param_read(
-        self, sysid: int, name: str, bytewise: bool, timeout: float = 0.5, retries: int = 3
+        self, sysid: int, name: str, bytewise: bool, timeout: float = 0.5,
+        retries: int | None = None,
     ) -> float:
         """PARAM_REQUEST_READ by name, decoding PX4's bytewise integer encoding if asked."""
 
@@ -386,7 +391,7 @@ class Network:
         param_type: int,
         bytewise: bool,
         timeout: float = 0.5,
-        retries: int = 3,
+        retries: int | None = None,
     ) -> float:
         """PARAM_SET and wait for the PARAM_VALUE echo; returns the echoed value."""
         wire = encode_param(value, param_type, bytewise)
@@ -403,10 +408,11 @@ class Network:
         send: Callable[[VehicleLink], None],
         bytewise: bool,
         timeout: float,
-        retries: int,
+        retries: int | None,
     ) -> float:
         """Send, then wait for the PARAM_VALUE naming ``name``; resend on timeout."""
         link = self.links[sysid]
+        retries = self.retries if retries is None else retries
         got: list[float] = []
 
         def answered() -> bool:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import subprocess
 import sys
 import time
@@ -23,6 +24,29 @@ from gcs.mission_link import LinkConfig
 from gcs.sitl import HOST, free_port_range
 
 READY_TIMEOUT_S = 30.0
+
+COMMAND_FAILURE = 1e-4
+"""Probability that a command and its answer never get through, which the station's resends
+must stay under over the mission's radio (`command_retries`)."""
+
+
+def command_retries(link: LinkConfig, sysids: list[int], base: int = 3) -> int:
+    """Resends the station needs per command over the mission's radio: a command and its
+    answer both pass one attempt with probability (1 - p_up)(1 - p_down), p the direction's
+    loss (independent plus bursts, burst_rate x burst_length); enough attempts that all fail
+    with probability under `COMMAND_FAILURE`, and never fewer than ``base`` resends. 30 % each
+    way: 13 resends (0.49 per attempt) instead of 3 (which fail 7 % of the time)."""
+    worst = 1.0
+    for sysid in sysids:
+        up, down = link.impairments(sysid)
+        through = 1.0
+        for imp in (up, down):
+            through *= 1.0 - min(0.99, imp.loss + imp.burst_rate * imp.burst_length)
+        worst = min(worst, through)
+    if worst >= 1.0:
+        return base
+    attempts = math.ceil(math.log(COMMAND_FAILURE) / math.log(1.0 - worst))
+    return max(base, attempts - 1)
 
 
 def _port(url: str) -> int:

@@ -29,7 +29,7 @@ from gcs.expectations import ExpectationMonitor, verdict
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
 from gcs.px4_sitl import resolve_px4_dir, spawn_px4
-from gcs.radio import radio
+from gcs.radio import command_retries, radio
 from gcs.record import RunRecorder
 from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
 from gcs.station import Station
@@ -258,6 +258,7 @@ def fly(
             }
             urls = stack.enter_context(radio(mission.link, urls, out_dir))
             net = Network(urls, sink=recorder.tlog(), signing_key=signing_key)
+            net.retries = command_retries(mission.link, list(urls))
             station = Station(
                 station_config(mission, clock, speed, duration),
                 graph,

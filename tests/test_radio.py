@@ -33,3 +33,18 @@ def test_a_delayed_lossless_link_flies_the_lockstep_mission_through_the_relay(
     for i in (1, 2, 3):
         gap = abs(a[f"a{i}_position"] - b[f"a{i}_position"]).max()
         assert gap < 1e-6, (i, gap)
+
+
+def test_command_retries_follow_the_radios_loss() -> None:
+    """A command and its answer pass one attempt with probability (1 - p)^2 at loss p each way:
+    30 % gives 0.49, and 14 attempts all fail with probability 0.51^14 = 8e-5 < 1e-4 (13 fail
+    with 1.6e-4): 13 resends. A perfect link keeps MAVSDK's 3; the worst vehicle decides."""
+    from gcs.mission_link import LinkConfig
+    from gcs.radio import COMMAND_FAILURE, command_retries
+
+    assert command_retries(LinkConfig(), [1, 2]) == 3
+    lossy = LinkConfig.model_validate({"loss": 0.3})
+    assert command_retries(lossy, [1]) == 13
+    assert 0.51**14 < COMMAND_FAILURE < 0.51**13
+    one = LinkConfig.model_validate({"vehicles": {2: {"downlink": {"loss": 0.3}}}})
+    assert command_retries(one, [1]) == 3 and command_retries(one, [1, 2]) == 7  # 0.7/attempt
