@@ -15,7 +15,7 @@ from typing import ClassVar
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.link import LinkError, Network
+from gcs.link import VEHICLE_COMPID, LinkError, Network
 from gcs.timing import DRIFT_WINDOW_S
 
 MODE_FLAG = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
@@ -81,6 +81,17 @@ class AutopilotProfile(ABC):
     def in_control_mode(self, heartbeat: mavlink.MAVLink_heartbeat_message) -> bool:
         """Whether the vehicle is in the mode where the station flies it."""
 
+    @abstractmethod
+    def mode_params(self, engage: bool) -> list[float]:
+        """MAV_CMD_DO_SET_MODE's parameters for the control mode (engage) or the hold."""
+
+    def request_mode(self, net: Network, sysid: int, engage: bool) -> None:
+        """Ask one vehicle for the control mode or the hold without waiting for the answer
+        (a vehicle coming back over a lossy link is asked again until its heartbeat shows
+        the mode, `gcs.rejoin`)."""
+        p = [*self.mode_params(engage), 0.0, 0.0, 0.0, 0.0, 0.0][:7]
+        net.links[sysid].mav.command_long_send(sysid, VEHICLE_COMPID, SET_MODE, 0, *p)
+
 
 class Px4(AutopilotProfile):
     """PX4 and vehicle_sim: stream setpoints, then OFFBOARD, then arm."""
@@ -129,6 +140,10 @@ class Px4(AutopilotProfile):
 
     def in_control_mode(self, heartbeat: mavlink.MAVLink_heartbeat_message) -> bool:
         return (heartbeat.custom_mode & 0x00FF0000) == self.OFFBOARD
+
+    def mode_params(self, engage: bool) -> list[float]:
+        custom = self.OFFBOARD if engage else self.LOITER
+        return [MODE_FLAG, (custom >> 16) & 0xFF, (custom >> 24) & 0xFF]
 
 
 class ArduPilot(AutopilotProfile):
@@ -302,6 +317,9 @@ class ArduPilot(AutopilotProfile):
 
     def in_control_mode(self, heartbeat: mavlink.MAVLink_heartbeat_message) -> bool:
         return heartbeat.custom_mode == self.GUIDED_NOGPS
+
+    def mode_params(self, engage: bool) -> list[float]:
+        return [MODE_FLAG, self.GUIDED_NOGPS if engage else self.BRAKE]
 
     def mode_name(self, custom_mode: int) -> str:
         return self.MODES.get(custom_mode, f"mode {custom_mode}")

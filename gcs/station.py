@@ -42,6 +42,7 @@ from gcs.formation import FormationGraph
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
+from gcs.rejoin import Rejoins
 from gcs.station_config import Law, Progress, StationConfig, StationStop
 from gcs.timing import (
     DeadlineMonitor,
@@ -112,6 +113,11 @@ class Station:
             sysid: {} for sysid in network.links}
         self.out_of_order = 0  # samples not newer than the freshest one (dropped)
         self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
+        followed = {j for law in laws.values() for j in getattr(law, "labels", {})}
+        limits = config.limits()
+        self.rejoins = Rejoins([s for s in network.links if s not in followed],
+                               limits.max_telemetry_age, limits.grace, config.speed,
+                               self._event, lambda: self.last_t)
         network.on_message = self._on_message
 
     def _event(self, text: str) -> None:
@@ -306,6 +312,8 @@ class Station:
         (that vehicle's own clock), so that its receiver can tell sample spacing from link
         jitter."""
         for sysid, target in self.targets.items():
+            if self.rejoins.holding(sysid):
+                continue  # its link is down: no stale command is flown (gcs.rejoin)
             link = self.net.links[sysid]
             lp = link.latest.get("LOCAL_POSITION_NED")
             q, rates = target.q, target.body_rates
@@ -480,10 +488,19 @@ class Station:
         for sysid in self.net.links:
             ms = self._position_ms(sysid)
             ages[sysid] = self.clocks[sysid].age(ms * 1e-3, now) if ms >= 0 else math.inf
+        ages = self.rejoins.judge(ages, now, self._hold_one)
+        for sysid in self.rejoins.state:
+            self.monitor.forget(sysid)
         self.monitor.telemetry(ages, now)
         reason = self.monitor.verdict(now, ages)
         if reason is not None:
             raise StationStop("degraded", reason)
+
+    def _hold_one(self, sysid: int) -> None:
+        """A vehicle whose link dropped out: asked to hold (it may not hear it), and its mode
+        judged again only from heartbeats that come after."""
+        self.net.links[sysid].latest.pop("HEARTBEAT", None)
+        self.profile.request_mode(self.net, sysid, engage=False)
 
     def _safe_action(self, stop: StationStop) -> None:
         """The mission's safe action for every vehicle after a degraded run (best effort: a
@@ -501,6 +518,7 @@ class Station:
         """The run's deadline measurements for summary.json."""
         out: dict[str, object] = {"clock": self.cfg.clock, **self.monitor.summary()}
         out["out_of_order_samples"] = self.out_of_order
+        out["link_outages"] = self.rejoins.outages
         if self.cfg.clock == "lockstep":
             for key in ("tick_lateness_ms", "telemetry_age_ms", "max_telemetry_age_ms_per_vehicle",
                         "late_ticks", "missed_ticks", "late_threshold_ms"):
@@ -511,6 +529,12 @@ class Station:
     def _check_vehicles(self, lockstep: bool) -> None:
         for sysid, link in self.net.links.items():
             hb = link.latest.get("HEARTBEAT")
+            if self.rejoins.excused(sysid):
+                # out or coming back: its mode and silence are the rejoin policy's
+                self.rejoins.reengage(
+                    sysid, hb is not None and self.profile.in_control_mode(hb),
+                    time.monotonic(), lambda s: self.profile.request_mode(self.net, s, True))
+                continue
             if hb is not None and not self.profile.in_control_mode(hb):
                 text = link.statustext[-1] if link.statustext else "mode changed"
                 mode = self.profile.mode_name(hb.custom_mode)

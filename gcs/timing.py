@@ -227,6 +227,11 @@ class DeadlineMonitor:
         self.last_age = worst
         self.age.add(worst)
 
+    def forget(self, sysid: int) -> None:
+        """Stop judging one vehicle's telemetry (it dropped out, `gcs.rejoin`): its too-old
+        time is dropped, and the next sample it brings is judged afresh."""
+        self._too_old_since.pop(sysid, None)
+
     def verdict(self, now: float, ages: dict[int, float]) -> str | None:
         """None while the deadlines hold, else the one-line reason to stop."""
         grace_s = self.limits.grace / self.speed

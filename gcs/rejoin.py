@@ -1,0 +1,130 @@
+"""A follower whose link drops out: held by its autopilot, not given up, and brought back.
+
+A radio can go silent for seconds (a shadow, interference). Without this policy the station
+treats a vehicle whose telemetry is too old as the station falling behind and stops the
+whole formation. For a vehicle nobody follows (a leaf of the formation graph: nothing the
+others fly on is missing) the station instead:
+
+1. declares it *out* once its telemetry has been too old (the mission's
+   ``safety.max_telemetry_age_s``) for half the grace period: it stops streaming setpoints to
+   it (no stale command is flown) and asks it to hold (the profile's hold mode; over a dead
+   uplink the autopilot's own offboard-loss failsafe holds it after COM_OF_LOSS_T); the other
+   vehicles fly on, and its stale telemetry does not count against the station's deadlines;
+2. once its telemetry is fresh again (*back*), streams its setpoints again and asks it into
+   the control mode every `REENGAGE_PERIOD_S` until a heartbeat shows it there: it then
+   rejoins by its law, from wherever it held;
+3. gives it up (``vehicle_lost``, the flight stops as before) when it stays out longer than
+   `GIVE_UP_S`, and never excuses a vehicle another one follows (the leader, an inner node):
+   the formation cannot fly on without it.
+
+Every transition is an event in the record. Times: station monotonic s; ages vehicle s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+from gcs.station_config import StationStop
+
+REENGAGE_PERIOD_S = 0.2
+"""Station s between two requests of the control mode to a vehicle that is back."""
+
+GIVE_UP_S = 10.0
+"""Vehicle s a vehicle may stay out before it counts as lost."""
+
+
+class Rejoins:
+    """The out/back state of every vehicle that may drop out (see the module docstring)."""
+
+    def __init__(self, leaves: Iterable[int], bound_s: float, grace_s: float, speed: float,
+                 event: Callable[[str], None], mission_time: Callable[[], float],
+                 give_up_s: float = GIVE_UP_S) -> None:
+        self.leaves = set(leaves)
+        """Vehicles nobody follows: the only ones that may drop out."""
+        self.bound_s = bound_s
+        self.declare_s = grace_s / 2.0 / speed
+        """Station s of too-old telemetry before a vehicle is declared out."""
+        self.give_up_s = give_up_s / speed
+        self.period_s = REENGAGE_PERIOD_S / speed
+        self.event = event
+        self.mission_time = mission_time
+        """The flight's mission time now, s (for the record of each outage)."""
+        self.state: dict[int, str] = {}
+        """sysid -> "out" | "back" for the vehicles not flying in formation now."""
+        self._stale_since: dict[int, float] = {}
+        self._out_since: dict[int, float] = {}
+        self._next_request: dict[int, float] = {}
+        self._back_since: dict[int, float] = {}
+        self.outages: list[dict[str, object]] = []
+        """One entry per outage: vehicle, and the mission times (s) it was declared out, came
+        back and was in formation again (None: never)."""
+
+    def holding(self, sysid: int) -> bool:
+        """Out: no setpoints are sent to it."""
+        return self.state.get(sysid) == "out"
+
+    def excused(self, sysid: int) -> bool:
+        """Out or back: its mode and silence are this policy's, not the station's checks."""
+        return sysid in self.state
+
+    def judge(self, ages: dict[int, float], now: float,
+              hold: Callable[[int], None]) -> dict[int, float]:
+        """Update the states from this tick's telemetry ages (vehicle s) at station time now;
+        returns the ages the station's deadlines judge (the vehicles out left out). ``hold``
+        asks one vehicle to hold (non-blocking). Raises StationStop when a vehicle stayed out
+        too long."""
+        judged = {}
+        for sysid, age in ages.items():
+            stale = age > self.bound_s
+            state = self.state.get(sysid)
+            if state == "out":
+                if not stale:
+                    self.state[sysid] = "back"
+                    self._next_request[sysid] = now
+                    self.outages[self._entry(sysid)]["back_t"] = self.mission_time()
+                    self._back_since[sysid] = now
+                    self.event(f"vehicle {sysid}: link back after "
+                               f"{now - self._out_since[sysid]:.1f} s, rejoining")
+                elif now - self._out_since[sysid] > self.give_up_s:
+                    raise StationStop("vehicle_lost", f"vehicle {sysid}: link lost for "
+                                      f"{now - self._out_since[sysid]:.1f} s")
+                continue
+            if not stale:
+                self._stale_since.pop(sysid, None)
+                judged[sysid] = age
+                continue
+            since = self._stale_since.setdefault(sysid, now)
+            others_fresh = any(a <= self.bound_s for s, a in ages.items() if s != sysid)
+            if (sysid in self.leaves and others_fresh and state is None
+                    and now - since > self.declare_s):
+                self.state[sysid] = "out"
+                self._out_since[sysid] = since
+                self.outages.append({"vehicle": sysid, "out_t": self.mission_time(),
+                                     "back_t": None, "rejoined_t": None})
+                self.event(f"vehicle {sysid}: link lost (telemetry {1e3 * age:.0f} ms old), "
+                           "holding it")
+                hold(sysid)
+                continue
+            judged[sysid] = age
+        return judged
+
+    def _entry(self, sysid: int) -> int:
+        return max(k for k, o in enumerate(self.outages) if o["vehicle"] == sysid)
+
+    def reengage(self, sysid: int, in_control_mode: bool, now: float,
+                 request: Callable[[int], None]) -> None:
+        """A vehicle back: asks for the control mode until it is in it, then it rejoins."""
+        if self.state.get(sysid) != "back":
+            return
+        if in_control_mode:
+            del self.state[sysid]
+            self._stale_since.pop(sysid, None)
+            self.outages[self._entry(sysid)]["rejoined_t"] = self.mission_time()
+            self.event(f"vehicle {sysid}: back in the control mode, flying in formation")
+            return
+        if now - self._back_since[sysid] > self.give_up_s:
+            raise StationStop("vehicle_lost", f"vehicle {sysid}: did not return to the control "
+                              f"mode within {self.give_up_s:.0f} s of its link coming back")
+        if now >= self._next_request[sysid]:
+            self._next_request[sysid] = now + self.period_s
+            request(sysid)
