@@ -29,6 +29,7 @@ from gcs.mission_signing import SigningConfig
 from gcs.mission_trajectory import TrajectoryConfig
 from gcs.mission_types import Block, Number, Positive
 from gcs.mission_vehicles import Origin, Takeoff, Vehicle, VehicleParams
+from gcs.mission_world import Environment, world_json
 from gcs.trajectory import Trajectory, make_trajectory
 
 __all__ = ["Mission", "mission_json_schema"]
@@ -82,11 +83,22 @@ class Mission(Block):
         description="c, 1/s: linear drag per unit mass the station feeds forward (asks for "
         "r + c v). Default 0 (the paper's drag-free model); PX4 SIH has SIH_KDV / SIH_MASS = 1.",
     )
+    attitude_lead_s: Annotated[Number, Field(ge=0, le=1)] = Field(
+        0.0,
+        description="tau, s: the attitude is asked for tau ahead (r_h + tau r_h'), for an "
+        "attitude loop that ignores the rate feed-forward and lags by about tau (PX4: "
+        "1 / MC_ROLL_P). Default 0.",
+    )
     end_action: Literal["land", "hold"] = Field(
         "land", description="After `duration`: 'land' (default) or 'hold'."
     )
     vehicle: VehicleParams = Field(
         default_factory=VehicleParams, description="Airframe of spawned vehicles."
+    )
+    environment: Environment = Field(
+        default_factory=Environment,
+        description="Wind and turbulence around spawned vehicle_sim vehicles (they push only "
+        "with vehicle.aerodynamics). Default still air.",
     )
     takeoff: Takeoff | None = Field(None, description="Optional climb first. Default none.")
     safety: Safety = Field(
@@ -153,6 +165,11 @@ class Mission(Block):
         att_kp = np.array(over.attitude.kp or att.kp)
         att_kd = np.array(over.attitude.kd or att.kd)
         return Gains(kp=np.array(kp), kd=np.array(kd)), att_kp, att_kd
+
+    def world(self) -> str | None:
+        """The simulator's ``--world`` JSON for this mission (None: the paper's world)."""
+        v = self.vehicle
+        return world_json(self.environment, v.airframe, v.aerodynamics, v.motors, v.sensors)
 
     def resolved(self) -> dict:
         """The mission with every default filled in (plain lists and dicts, YAML-safe);

@@ -39,6 +39,7 @@ from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
 from gcs.fleet_mapping import FleetAttitudeTargets, FleetHoverThrust, attitude_targets
 from gcs.formation import FormationGraph
+from gcs.lead import AttitudeLead
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
@@ -50,6 +51,7 @@ from gcs.timing import (
     VehicleClock,
     aligned_start,
 )
+from gcs.truth import truth_enu
 from mavwire.scheduling import ordinary_priority, raise_priority
 
 LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
@@ -95,6 +97,7 @@ class Station:
         # the whole fleet's pass per tick (gcs.fleet): rows in graph order
         self.fleet = FormationFleet(self.order, laws)
         self.fleet_targets: FleetAttitudeTargets | None = None
+        self.lead = AttitudeLead(config.attitude_lead)
         self._fleet_placement: FleetPlacement | None = None
         self._fleet_derivatives = FleetDerivatives(self.dt)
         self._fleet_hover: FleetHoverThrust | None = None
@@ -258,6 +261,7 @@ class Station:
         r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, fm.state.velocity,
                                      self.cfg.drag_compensation,
                                      [self.drag.get(s) for s in self.order])
+        r = self.lead(r, r_dot, 1.0 / self.cfg.rate_hz)
         targets = attitude_targets(r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
         self.fleet_targets = targets
@@ -439,7 +443,13 @@ class Station:
             if self.recorder is not None:
                 timing = None if lockstep else (
                     1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
-                self.recorder.log(t, samples, timing)
+                truth = None
+                if self.recorder.truth:
+                    links = self.net.links
+                    truth = np.array([truth_enu(links[s].latest.get("SIM_STATE")
+                                                or links[s].latest.get("HIL_STATE_QUATERNION"),
+                                                self.cfg.origin) for s in self.recorder.agents])
+                self.recorder.log(t, samples, timing, truth)
             if self.progress is not None:
                 worst = max(float(np.linalg.norm(s.error)) for s in samples.values())
                 self.progress(Progress(t, time.monotonic() - wall0, worst, "fly",
