@@ -11,7 +11,7 @@ others fly on is missing) the station instead:
    uplink the autopilot's own offboard-loss failsafe holds it after COM_OF_LOSS_T); the other
    vehicles fly on, and its stale telemetry does not count against the station's deadlines;
 2. once its telemetry is fresh again (*back*), streams its setpoints again and asks it into
-   the control mode every `REENGAGE_PERIOD_S` until a heartbeat shows it there: it then
+   the control mode every `REENGAGE_PERIOD_S` (0.1 s) until a heartbeat shows it there: it then
    rejoins by its law, from wherever it held;
 3. gives it up (``vehicle_lost``, the flight stops as before) when it stays out longer than
    `GIVE_UP_S`, and never excuses a vehicle another one follows (the leader, an inner node):
@@ -26,8 +26,10 @@ from collections.abc import Callable, Iterable
 
 from gcs.station_config import StationStop
 
-REENGAGE_PERIOD_S = 0.2
-"""Station s between two requests of the control mode to a vehicle that is back."""
+REENGAGE_PERIOD_S = 0.1
+"""Station s between two requests of the control mode to a vehicle that is back (a refused
+one costs the follower that long in its hold; the requests stop with the first heartbeat in
+the mode, at most a second later)."""
 
 GIVE_UP_S = 10.0
 """Vehicle s a vehicle may stay out before it counts as lost."""
@@ -80,7 +82,9 @@ class Rejoins:
             if state == "out":
                 if not stale:
                     self.state[sysid] = "back"
-                    self._next_request[sysid] = now
+                    # PX4 refuses OFFBOARD until setpoints stream: the first request goes a
+                    # tick after the stream resumes, not before its first setpoint
+                    self._next_request[sysid] = now + self.period_s
                     self.outages[self._entry(sysid)]["back_t"] = self.mission_time()
                     self._back_since[sysid] = now
                     self.event(f"vehicle {sysid}: link back after "

@@ -45,6 +45,7 @@ from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
 from gcs.rejoin import Rejoins
 from gcs.station_config import Law, Progress, StationConfig, StationStop
+from gcs.timesync import RoundTrip
 from gcs.timing import (
     DeadlineMonitor,
     TickSchedule,
@@ -115,6 +116,7 @@ class Station:
         self._freshest: dict[int, dict[str, mavlink.MAVLink_message]] = {
             sysid: {} for sysid in network.links}
         self.out_of_order = 0  # samples not newer than the freshest one (dropped)
+        self.round_trips = {sysid: RoundTrip() for sysid in network.links}
         self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
         followed = {j for law in laws.values() for j in getattr(law, "labels", {})}
         limits = config.limits()
@@ -148,6 +150,8 @@ class Station:
                 self.clocks[sysid].observe(msg.time_boot_ms * 1e-3, now)
         elif kind == "STATUSTEXT":
             self._event(f"vehicle {sysid}: {msg.text}")
+        elif kind == "TIMESYNC" and msg.tc1 != 0:
+            self.round_trips[sysid].answer(msg.ts1, now)
 
     # -- setup ----------------------------------------------------------------------------
 
@@ -461,10 +465,20 @@ class Station:
             mon.compute.add(t_send - t_begin)
             self.send()
             mon.send.add(time.monotonic() - t_send)
+            if not lockstep:
+                self._timesync(t_send)
             if lockstep:
                 self._grant(self.grant_ms + self.dt_ms)
             schedule.end()
         return samples
+
+    def _timesync(self, now: float) -> None:
+        """Realtime: a TIMESYNC request to each vehicle once a second (gcs.timesync), for the
+        round trip the record reports."""
+        for sysid, rt in self.round_trips.items():
+            ts1 = rt.request(now)
+            if ts1 is not None:
+                self.net.links[sysid].mav.timesync_send(0, ts1)
 
     def _position_ms(self, sysid: int) -> int:
         lp = self.net.links[sysid].latest.get("LOCAL_POSITION_NED")
@@ -529,6 +543,8 @@ class Station:
         out: dict[str, object] = {"clock": self.cfg.clock, **self.monitor.summary()}
         out["out_of_order_samples"] = self.out_of_order
         out["link_outages"] = self.rejoins.outages
+        if self.cfg.clock != "lockstep":
+            out["round_trip_ms"] = {str(s): rt.summary_ms() for s, rt in self.round_trips.items()}
         if self.cfg.clock == "lockstep":
             for key in ("tick_lateness_ms", "telemetry_age_ms", "max_telemetry_age_ms_per_vehicle",
                         "late_ticks", "missed_ticks", "late_threshold_ms"):

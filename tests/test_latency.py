@@ -78,3 +78,23 @@ def test_a_late_attitude_sample_is_moved_to_the_position_time() -> None:
             worst_yaw = max(worst_yaw, abs(np.pi / 2 - fm.state.yaw[0] - yaw(t)))
             worst_rate = max(worst_rate, abs(-fm.state.yaw_rate[0] - rate(t)))
     assert worst_yaw < 1e-6 and worst_rate < 1e-6, (worst_yaw, worst_rate)
+
+
+def test_round_trips_are_matched_to_their_requests() -> None:
+    """Requests once a period; an answer counts only for a ts1 the station sent, once; the
+    round trip is arrival minus ts1 (40 ms here), the minimum is over the recent ones."""
+    from gcs.timesync import RoundTrip
+
+    rt = RoundTrip(period_s=1.0)
+    first = rt.request(10.0)
+    assert first == 10_000_000_000 and rt.request(10.5) is None
+    second = rt.request(11.0)
+    assert second is not None
+    assert rt.answer(first, 10.040) == pytest.approx(0.040, abs=1e-9)
+    assert rt.answer(first, 10.050) is None  # a duplicate
+    assert rt.answer(123, 10.060) is None  # not ours
+    assert rt.answer(second, 11.025) == pytest.approx(0.025, abs=1e-9)
+    assert rt.minimum == pytest.approx(0.025, abs=1e-9)
+    s = rt.summary_ms()
+    assert s["count"] == 2 and s["min"] == pytest.approx(25.0, abs=1e-6)
+    assert s["max"] == pytest.approx(40.0, abs=1e-6)
