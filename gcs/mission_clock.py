@@ -44,4 +44,8 @@ class Safety(Block):
     safe_action: Literal["hold", "land"] = Field(
         "hold", description="What the vehicles do when the station stops: 'hold' (default; "
         "the autopilot's position hold) or 'land'.")
+    link_loss: Literal["stop", "rejoin"] = Field(
+        "stop", description="A follower nobody follows whose telemetry stays too old: 'stop' "
+        "the formation as above (default), or 'rejoin': hold it, fly the others on, and bring "
+        "it back into the formation when its link returns (within 10 s; gcs.rejoin).")
 

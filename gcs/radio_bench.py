@@ -50,6 +50,8 @@ def mission(link: dict[str, Any], duration: float) -> dict[str, Any]:
     data["duration"] = duration
     data["link"] = {**link, "seed": 0}
     data["expect"] = {"leader": {"max_mm": 1e6}, "formation": {"max_mm": 1e6}}
+    if link.get("outages"):
+        data["safety"] = {"link_loss": "rejoin"}
     return data
 
 

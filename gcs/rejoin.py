@@ -2,8 +2,9 @@
 
 A radio can go silent for seconds (a shadow, interference). Without this policy the station
 treats a vehicle whose telemetry is too old as the station falling behind and stops the
-whole formation. For a vehicle nobody follows (a leaf of the formation graph: nothing the
-others fly on is missing) the station instead:
+whole formation (``safety.link_loss: stop``, the default). With ``link_loss: rejoin``, for
+a vehicle nobody follows (a leaf of the formation graph: nothing the others fly on is
+missing) the station instead:
 
 1. declares it *out* once its telemetry has been too old (the mission's
    ``safety.max_telemetry_age_s``) for half the grace period: it stops streaming setpoints to

@@ -82,6 +82,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         telemetry_grace=mission.safety.telemetry_grace_s,
         max_missed_fraction=mission.safety.max_missed_tick_fraction,
         safe_action=mission.safety.safe_action,
+        link_loss=mission.safety.link_loss,
     )
 
 

@@ -120,7 +120,8 @@ class Station:
         self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
         followed = {j for law in laws.values() for j in getattr(law, "labels", {})}
         limits = config.limits()
-        self.rejoins = Rejoins([s for s in network.links if s not in followed],
+        may_drop = config.link_loss == "rejoin"
+        self.rejoins = Rejoins([s for s in network.links if may_drop and s not in followed],
                                limits.max_telemetry_age, limits.grace, config.speed,
                                self._event, lambda: self.last_t)
         network.on_message = self._on_message
@@ -556,7 +557,15 @@ class Station:
         for sysid, link in self.net.links.items():
             hb = link.latest.get("HEARTBEAT")
             if self.rejoins.excused(sysid):
-                # out or coming back: its mode and silence are the rejoin policy's
+                # out or coming back: its mode and silence are the rejoin policy's; its own
+                # hold is a failsafe of the record all the same
+                if (hb is not None and not self.profile.in_control_mode(hb)
+                        and not any(f.get("outage") == len(self.rejoins.outages)
+                                    and f["vehicle"] == sysid for f in self.failsafes)):
+                    self.failsafes.append({
+                        "vehicle": sysid, "text": "held through a link outage",
+                        "mode": self.profile.mode_name(hb.custom_mode),
+                        "outage": len(self.rejoins.outages)})
                 self.rejoins.reengage(
                     sysid, hb is not None and self.profile.in_control_mode(hb),
                     time.monotonic(), lambda s: self.profile.request_mode(self.net, s, True))

@@ -43,6 +43,7 @@ class StationConfig:
     telemetry_grace: float = 0.5  # vehicle s the age may exceed the bound before stopping
     max_missed_fraction: float = 0.2  # of the ticks of the last 2 s (timing.MISSED_WINDOW_S)
     safe_action: str = "hold"  # hold | land: what a degraded run ends with
+    link_loss: str = "stop"  # stop | rejoin: a leaf follower's lost link (gcs.rejoin)
 
     def limits(self) -> SafetyLimits:
         age = self.max_telemetry_age

@@ -41,7 +41,8 @@ def _errors_mm(out: Path) -> tuple[np.ndarray, dict[int, np.ndarray]]:
 
 def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     """20 +/- 10 ms each way, 10 % loss on every link, and vehicle 2's link cut both ways for
-    2 s from 12 s of radio time: the station declares it out, flies the others on, and
+    2 s from 12 s of radio time, with ``safety.link_loss: rejoin``: the station declares it
+    out, flies the others on, records its hold as its failsafe, and
     brings it back; R1 and the leader never notice; R2 is back under 3 cm within 12 s of its
     link's return (the paper's gains k_p = k_d = 1 close a gap of about 0.9 m with a time
     constant of 2 s). Measured on the shared machine: R1 5-7 mm, leader 1.0 mm, R2 under
@@ -49,9 +50,12 @@ def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     link = {"delay_ms": 20, "jitter_ms": 10, "loss": 0.1, "seed": 3,
             "outages": [{"vehicle": 2, "at_s": 12.0, "duration_s": 2.0}]}
     out = tmp_path / "run"
-    summary = fly(_mission(tmp_path, link), out, "--duration", "32", "--no-figures")
+    summary = fly(_mission(tmp_path, link, safety={"link_loss": "rejoin"}), out,
+                  "--duration", "32", "--no-figures")
     assert summary["status"] == "finished", summary.get("reason")
-    assert summary["failsafes"] == []
+    # the follower's own hold, recorded; nothing else
+    assert [(f["vehicle"], f["text"]) for f in summary["failsafes"]] == [
+        (2, "held through a link outage")], summary["failsafes"]
     outages = summary["timing"]["link_outages"]
     assert [o["vehicle"] for o in outages] == [2], outages
     outage = outages[0]
@@ -108,7 +112,9 @@ def test_full_flight_through_the_radio(tmp_path: Path, link: dict, formation_mm:
     block over the second period (50-100 s): leader 1 mm, formation as required."""
     expect = {"leader": {"max_mm": 1.5}, "formation": {"max_mm": formation_mm},
               "min_separation_m": 1.0}
-    summary = fly(_mission(tmp_path, link, expect=expect), tmp_path / "run", "--no-figures")
+    safety = {"link_loss": "rejoin"} if "outages" in link else {}
+    summary = fly(_mission(tmp_path, link, expect=expect, safety=safety), tmp_path / "run",
+                  "--no-figures")
     assert summary["status"] == "finished", summary.get("reason")
-    assert summary["failsafes"] == []
+    assert [f["vehicle"] for f in summary["failsafes"]] == ([2] if "outages" in link else [])
     assert all(e["pass"] for e in summary["expectations"]), summary["expectations"]
