@@ -40,7 +40,8 @@ import select
 import socket
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
 
 Address = tuple[str, int]
 MAX_DATAGRAM = 65535
@@ -317,7 +318,7 @@ def _outage(raw: str) -> tuple[float, float]:
 def parse_impairment(text: str, base: Impairment | None = None) -> Impairment:
     """``"delay_ms=20,jitter_ms=10,loss=0.1"`` (also ``reorder=0``, and ``outage=30:2`` for a
     total outage from 30 s for 2 s, repeatable) onto ``base``."""
-    values: dict[str, object] = {}
+    values: dict[str, Any] = {}
     outages: list[tuple[float, float]] = []
     for item in filter(None, (part.strip() for part in text.split(","))):
         key, sep, raw = item.partition("=")
@@ -342,7 +343,7 @@ def parse_impairment(text: str, base: Impairment | None = None) -> Impairment:
             raise ValueError(f"{key}: expected a number, got {raw.strip()!r}") from None
     if outages:
         values["outages"] = tuple(outages)
-    return replace(base or Impairment(), **values)
+    return Impairment(**(asdict(base or Impairment()) | values))
 
 
 def parse_address(text: str) -> Address:
