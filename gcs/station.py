@@ -526,6 +526,9 @@ class Station:
         judged again only from heartbeats that come after."""
         self.net.links[sysid].latest.pop("HEARTBEAT", None)
         self.profile.request_mode(self.net, sysid, engage=False)
+        # a failsafe of the record: the vehicle holds (asked, or by its own offboard loss)
+        self.failsafes.append({"vehicle": sysid, "text": "link lost: held", "mode": "hold",
+                               "t": self.last_t})
 
     def _safe_action(self, stop: StationStop) -> None:
         """The mission's safe action for every vehicle after a degraded run (best effort: a
@@ -557,15 +560,7 @@ class Station:
         for sysid, link in self.net.links.items():
             hb = link.latest.get("HEARTBEAT")
             if self.rejoins.excused(sysid):
-                # out or coming back: its mode and silence are the rejoin policy's; its own
-                # hold is a failsafe of the record all the same
-                if (hb is not None and not self.profile.in_control_mode(hb)
-                        and not any(f.get("outage") == len(self.rejoins.outages)
-                                    and f["vehicle"] == sysid for f in self.failsafes)):
-                    self.failsafes.append({
-                        "vehicle": sysid, "text": "held through a link outage",
-                        "mode": self.profile.mode_name(hb.custom_mode),
-                        "outage": len(self.rejoins.outages)})
+                # out or coming back: its mode and silence are the rejoin policy's
                 self.rejoins.reengage(
                     sysid, hb is not None and self.profile.in_control_mode(hb),
                     time.monotonic(), lambda s: self.profile.request_mode(self.net, s, True))

@@ -42,7 +42,7 @@ def _errors_mm(out: Path) -> tuple[np.ndarray, dict[int, np.ndarray]]:
 def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     """20 +/- 10 ms each way, 10 % loss on every link, and vehicle 2's link cut both ways for
     2 s from 12 s of radio time, with ``safety.link_loss: rejoin``: the station declares it
-    out, flies the others on, records its hold as its failsafe, and
+    out, flies the others on, records its hold as a failsafe, and
     brings it back; R1 and the leader never notice; R2 is back under 3 cm within 12 s of its
     link's return (the paper's gains k_p = k_d = 1 close a gap of about 0.9 m with a time
     constant of 2 s). Measured on the shared machine: R1 5-7 mm, leader 1.0 mm, R2 under
@@ -55,7 +55,7 @@ def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     assert summary["status"] == "finished", summary.get("reason")
     # the follower's own hold, recorded; nothing else
     assert [(f["vehicle"], f["text"]) for f in summary["failsafes"]] == [
-        (2, "held through a link outage")], summary["failsafes"]
+        (2, "link lost: held")], summary["failsafes"]
     outages = summary["timing"]["link_outages"]
     assert [o["vehicle"] for o in outages] == [2], outages
     outage = outages[0]
