@@ -13,7 +13,7 @@ import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import TYPE_CHECKING, TextIO
 
 from gcs.autopilot_sitl import (
     SitlError,
@@ -31,9 +31,13 @@ from gcs.mission import Mission
 from gcs.px4_sitl import resolve_px4_dir, spawn_px4
 from gcs.radio import command_retries, radio
 from gcs.record import RunRecorder
+from gcs.signing_setup import give_keys
 from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
 from gcs.station import Station
 from gcs.station_config import Law, Progress, StationConfig, StationStop
+
+if TYPE_CHECKING:
+    from gcs.live import LivePublisher
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 ATTITUDE_PARAMS = ("SIM_ATT_KP_R", "SIM_ATT_KP_P", "SIM_ATT_KP_Y",
@@ -136,7 +140,8 @@ def _vehicles(
     if mission.vehicle.simulator == "ardupilot":
         assert sitl is not None
         params = mission.vehicle.params
-        with spawn_ardupilot(sitl, _sitl_homes(mission, spawned), run_dir, speed, params) as fleet:
+        with spawn_ardupilot(sitl, _sitl_homes(mission, spawned), run_dir, speed, params,
+                             signing_key is not None) as fleet:
             yield fleet
         return
     poses = [
@@ -186,13 +191,15 @@ def fly(
     connect_timeout: float = 10.0,
     px4: str | None = None,
     ardupilot: str | None = None,
+    live: LivePublisher | None = None,
 ) -> RunResult:
     """Fly ``mission`` and write its record to ``out_dir``; never raises for flight failures.
 
     A flight that ran to its end is ``finished`` only if every expectation of the mission's
     expect block held; else ``out_of_tolerance`` (exit 1) with the first violation's line.
     ``ardupilot``: the ArduCopter SITL binary for ``vehicle.simulator: ardupilot`` (else
-    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``)."""
+    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``); ``live``: where the station
+    publishes each tick for the live view (gcs.live)."""
     clock = clock or mission.clock.mode
     speed = speed or mission.clock.speed
     duration = duration or mission.duration
@@ -230,10 +237,11 @@ def fly(
             return RunResult("refused", EXIT_USAGE, str(exc), {})
     signing_key = None
     if mission.signing is not None:
-        if simulator in ("px4", "ardupilot"):
+        if simulator == "px4" or (simulator == "ardupilot" and mission.autopilot != "ardupilot"):
             return RunResult("refused", EXIT_USAGE, f"signing: spawned {simulator} SITL "
-                             "vehicles are not given keys; sign with vehicle_sim, or fly "
-                             "autopilots set up for signing as external vehicles", {})
+                             "vehicles are given keys only with autopilot: ardupilot; sign "
+                             "with vehicle_sim, or fly autopilots set up for signing as "
+                             "external vehicles", {})
         try:
             signing_key = mission.signing.key()
         except ValueError as exc:
@@ -244,14 +252,17 @@ def fly(
     truth = mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.sensors is not None
     # PX4's SIH streams its ground truth (HIL_STATE_QUATERNION) when asked
     truth = truth or mission.vehicle.simulator == "px4"
-    recorder = RunRecorder(
-        out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration),
-        truth=truth,
-    )
     resolved = mission.resolved()
     resolved["duration"] = duration
     resolved["clock"] = {"mode": clock, "speed": speed}
-    recorder.write_mission(resolved)
+    try:
+        recorder = RunRecorder(out_dir, sorted(mission.ids), mission.leader,
+                               min(mission.evaluation_window(), duration), truth=truth)
+        recorder.write_mission(resolved)
+    except OSError as exc:
+        where = exc.filename or out_dir
+        return RunResult("refused", EXIT_USAGE, f"--out {out_dir}: cannot write the record "
+                         f"({where}: {exc.strerror})", {})
     _watch_expectations(recorder, mission, duration)
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
@@ -265,8 +276,14 @@ def fly(
                 for v in mission.vehicles
             }
             urls = stack.enter_context(radio(mission.link, urls, out_dir))
-            net = Network(urls, sink=recorder.tlog(), signing_key=signing_key)
+            # ArduPilot is keyed by the station itself (SETUP_SIGNING, once it answers); every
+            # other vehicle has its key already and the link signs from the first frame
+            keyed_here = signing_key is not None and mission.autopilot == "ardupilot"
+            net = Network(urls, sink=recorder.tlog(),
+                          signing_key=None if keyed_here else signing_key)
             net.retries = command_retries(mission.link, list(urls))
+            for sysid, url in urls.items():
+                recorder.event(0.0, f"station: vehicle {sysid} link {url}")
             station = Station(
                 station_config(mission, clock, speed, duration),
                 graph,
@@ -278,6 +295,7 @@ def fly(
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
+            station.live = live
             if mission.vehicle.simulator == "px4" and isinstance(station.profile, Px4):
                 station.profile.truth_stream = True
             recorder.timing = station.timing
@@ -286,11 +304,27 @@ def fly(
             except LinkError as exc:
                 failure = sim.failure() if sim else None
                 raise LinkError(failure or str(exc)) from exc
+            if keyed_here:
+                assert signing_key is not None
+                give_keys(net, list(net.links), signing_key, _reporter(recorder, progress))
+            for sysid, link in net.links.items():
+                peers = sorted(getattr(link.conn, "clients", ()))
+                if peers:
+                    recorder.event(0.0, f"station: vehicle {sysid} answers from "
+                                   + ", ".join(f"{h}:{p}" for h, p in peers))
             if mission.vehicle.simulator == "vehicle_sim":
                 _set_agent_attitude_gains(
                     net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
                 )
-            station.run()
+            try:
+                station.run()
+            except StationStop as stop:
+                # a simulator that died mid-flight says why (asked before the context stops
+                # it, so a healthy one is never blamed); the station only saw the silence
+                died = sim.failure() if sim else None
+                if died:
+                    stop.reason = f"{stop.reason}; the simulator reported: {died}"
+                raise
     except StationStop as stop:
         status, code, reason = stop.status, EXIT_FAILED, stop.reason
     except (LinkError, SitlError) as exc:
@@ -304,6 +338,10 @@ def fly(
         failsafes = station.failsafes if station is not None else []
         if net is not None:
             net.close()
+        recorder.flush()
+        broken = recorder.failure()
+        if broken is not None and status in ("finished", "interrupted"):
+            status, code, reason = broken.status, EXIT_FAILED, broken.reason
         if status == "finished":
             violated = verdict(recorder.expectation_results())
             if violated is not None:

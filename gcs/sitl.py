@@ -19,6 +19,7 @@ import math
 import os
 import random
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -53,11 +54,29 @@ def udp_port_free(port: int) -> bool:
     return True
 
 
+def _ephemeral_low(default: int = 32768) -> int:
+    """The first port the kernel hands out to sockets bound to port 0 (Linux's
+    ip_local_port_range; the default elsewhere)."""
+    try:
+        with open("/proc/sys/net/ipv4/ip_local_port_range", encoding="ascii") as f:
+            return int(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return default
+
+
 def free_port_range(count: int, avoid: Sequence[range] = (), attempts: int = 200) -> int:
-    """A base port such that base .. base+count-1 are free UDP ports on loopback."""
+    """A base port such that base .. base+count-1 are free UDP ports on loopback.
+
+    Below the kernel's ephemeral range when there is room: the station binds its ports only
+    once the simulator is up, and meanwhile the simulator's own sockets bound to port 0 (each
+    vehicle's GCS link, on by default in real time: 100 of them for 100 vehicles) and any
+    other program's are given ports in that range (a swarm of 100 in real time lost a port
+    that way in 2 of 4 starts)."""
     rng = random.Random()
+    top = _ephemeral_low()
+    top = top if top - 20000 >= 4 * count else 60000
     for _ in range(attempts):
-        base = rng.randrange(20000, 60000 - count)
+        base = rng.randrange(20000, top - count)
         span = range(base, base + count)
         if any(set(span) & set(r) for r in avoid):
             continue
@@ -139,6 +158,16 @@ def wait_ready(proc: subprocess.Popen[Any], ready_fd: int, timeout: float) -> No
             return
 
 
+def die_with_parent() -> None:
+    """In a spawned child (``preexec_fn``): die with the parent (Linux prctl
+    PR_SET_PDEATHSIG, SIGTERM), so that a station killed outright (SIGKILL, a crash) leaves no
+    simulator or autopilot behind to fly on alone."""
+    with contextlib.suppress(Exception):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
+
+
 def start_simulator(
     args: Sequence[str],
     timeout: float = READY_TIMEOUT_S,
@@ -161,7 +190,7 @@ def start_simulator(
         try:
             proc = subprocess.Popen(
                 cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=subprocess.PIPE,
-                pass_fds=(write_end,), text=text, env=environment,
+                pass_fds=(write_end,), text=text, env=environment, preexec_fn=die_with_parent,
             )  # fmt: skip
         finally:
             os.close(write_end)  # the child holds its own copy: EOF once it closes or dies

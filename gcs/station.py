@@ -27,6 +27,7 @@ import gc
 import math
 import time
 from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -54,6 +55,9 @@ from gcs.timing import (
 )
 from gcs.truth import truth_enu
 from mavwire.scheduling import ordinary_priority, raise_priority
+
+if TYPE_CHECKING:
+    from gcs.live import LivePublisher
 
 LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
 
@@ -124,6 +128,7 @@ class Station:
         self.rejoins = Rejoins([s for s in network.links if may_drop and s not in followed],
                                limits.max_telemetry_age, limits.grace, config.speed,
                                self._event, lambda: self.last_t)
+        self.live: LivePublisher | None = None  # gcs.live: the page's latest tick
         network.on_message = self._on_message
 
     def _event(self, text: str) -> None:
@@ -397,7 +402,7 @@ class Station:
                 + (f" rotor drag {self.drag[s].value:.3f}/s" if s in self.drag else "")
                 for s in sysids))  # fmt: skip
         except StationStop as stop:
-            if stop.status == "degraded":
+            if stop.status in ("degraded", "record_failed"):
                 self._safe_action(stop)
             raise
         finally:
@@ -445,9 +450,9 @@ class Station:
             samples = self.compute(meas)
             t = self.mission_time(self.order[0], meas[self.order[0]])
             self.last_t = t
+            timing = None if lockstep else (
+                1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
             if self.recorder is not None:
-                timing = None if lockstep else (
-                    1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
                 truth = None
                 if self.recorder.truth:
                     links = self.net.links
@@ -455,6 +460,8 @@ class Station:
                                                 or links[s].latest.get("HIL_STATE_QUATERNION"),
                                                 self.cfg.origin) for s in self.recorder.agents])
                 self.recorder.log(t, samples, timing, truth)
+            if self.live is not None:  # the live view's snapshot: a reference, overwritten
+                self.live.publish(t, samples, timing, mon.late_ticks, mon.missed_ticks)
             if self.progress is not None:
                 worst = max(float(np.linalg.norm(s.error)) for s in samples.values())
                 self.progress(Progress(t, time.monotonic() - wall0, worst, "fly",
