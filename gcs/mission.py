@@ -4,9 +4,10 @@ quantities.
 A mission is one YAML mapping; every key is described (with its default) in the Field
 descriptions of :class:`Mission` and of its blocks (``gcs.mission_vehicles``,
 ``gcs.mission_formation``, ``gcs.mission_trajectory``, ``gcs.mission_gains``,
-``gcs.mission_clock``, ``gcs.mission_link``, ``gcs.mission_signing``; value types in
-``gcs.mission_types``), and ``formation schema`` prints the JSON schema for editors. Frames
-are the paper's: ENU world (x east, y north, z up, m) and yaw counter-clockwise from east.
+``gcs.mission_clock``, ``gcs.mission_estimation``, ``gcs.mission_link``,
+``gcs.mission_signing``; value types in ``gcs.mission_types``), and ``formation schema``
+prints the JSON schema for editors. Frames are the paper's: ENU world (x east, y north,
+z up, m) and yaw counter-clockwise from east.
 Unknown keys anywhere are errors. Reading a file, the cross checks and the one-line errors
 (``load_mission``, ``parse_mission``, ``MissionError``) live in :mod:`gcs.mission_loading`.
 """
@@ -22,6 +23,7 @@ from gcs.control import Gains
 from gcs.expectations import Expect
 from gcs.formation import FormationGraph
 from gcs.mission_clock import Clock, Safety
+from gcs.mission_estimation import Estimation
 from gcs.mission_formation import Formation
 from gcs.mission_gains import AgentGains, GainsConfig
 from gcs.mission_link import LinkConfig
@@ -77,6 +79,10 @@ class Mission(Block):
         "commanded",
         description="xi_j'' in (23): 'commanded' (default) the neighbour's r_j; 'measured' "
         "from its telemetry.",
+    )
+    estimation: Estimation = Field(
+        default_factory=Estimation,
+        description="Low-pass filtering of the measured acceleration and specific force.",
     )
     drag_compensation: Annotated[Number, Field(ge=0)] = Field(
         0.0,
@@ -162,9 +168,14 @@ class Mission(Block):
         pos, att = self.gains.position, self.gains.attitude
         kp = over.position.kp or pos.kp
         kd = over.position.kd or pos.kd
+        ki = pos.ki if over.position.ki is None else over.position.ki
+        limit = over.position.integral_limit or pos.integral_limit
+        zone = over.position.integral_zone or pos.integral_zone
         att_kp = np.array(over.attitude.kp or att.kp)
         att_kd = np.array(over.attitude.kd or att.kd)
-        return Gains(kp=np.array(kp), kd=np.array(kd)), att_kp, att_kd
+        position = Gains(kp=np.array(kp), kd=np.array(kd), ki=np.array(ki),
+                         limit=np.array(limit), zone=np.array(zone))
+        return position, att_kp, att_kd
 
     def world(self) -> str | None:
         """The simulator's ``--world`` JSON for this mission (None: the paper's world)."""

@@ -36,9 +36,14 @@ from gcs.autopilots import AutopilotProfile
 from gcs.control import Command
 from gcs.drag import RotorDragEstimator, drag_feed_forward
 from gcs.estimation import GeodeticPoint, Measurement, Placement
-from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
+from gcs.fleet import AgentRows, FleetCommand, FleetDerivatives, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
-from gcs.fleet_mapping import FleetAttitudeTargets, FleetHoverThrust, attitude_targets
+from gcs.fleet_mapping import (
+    FleetAttitudeTargets,
+    FleetHoverThrust,
+    attitude_targets,
+    thrust_saturated,
+)
 from gcs.formation import FormationGraph
 from gcs.lead import AttitudeLead
 from gcs.link import LinkError, Network
@@ -46,6 +51,7 @@ from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
 from gcs.rejoin import Rejoins
 from gcs.station_config import Law, Progress, StationConfig, StationStop
+from gcs.telemetry_filter import TelemetryFilter
 from gcs.timesync import RoundTrip
 from gcs.timing import (
     DeadlineMonitor,
@@ -106,6 +112,8 @@ class Station:
         self._fleet_placement: FleetPlacement | None = None
         self._fleet_derivatives = FleetDerivatives(self.dt)
         self._fleet_hover: FleetHoverThrust | None = None
+        self._filter = None if config.filter_hz is None else TelemetryFilter(config.filter_hz)
+        self._commanded: FleetCommand | None = None  # the laws' latest output
         self.grant_ms = 0
         self._next_idle = 0.0  # station monotonic s of the next idle setpoint (before flight)
         self.t0: dict[int, float] = {}
@@ -239,7 +247,10 @@ class Station:
         if self._fleet_placement is None:
             self._fleet_placement = FleetPlacement(self.order, self.placement)
         links = self.net.links
-        return self._fleet_placement.measure([links[s].latest for s in self.order])
+        fm = self._fleet_placement.measure([links[s].latest for s in self.order])
+        if self._filter is None:
+            return fm
+        return self._filter.apply(fm, None if self._commanded is None else self._commanded.r)
 
     def mission_time(self, sysid: int, m: Measurement) -> float:
         return m.time - self.t0.get(sysid, m.time)
@@ -267,7 +278,7 @@ class Station:
         measured = None
         if self.cfg.neighbour_acceleration == "measured":
             measured = self._fleet_derivatives.value  # None until the first estimate
-        cmd = self.fleet.command(float(times[0]), fm.state, measured, times)
+        cmd = self._commanded = self.fleet.command(float(times[0]), fm.state, measured, times)
         r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, fm.state.velocity,
                                      self.cfg.drag_compensation,
                                      [self.drag.get(s) for s in self.order])
@@ -275,6 +286,7 @@ class Station:
         targets = attitude_targets(r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
         self.fleet_targets = targets
+        self.fleet.integral.hold[:] = thrust_saturated(targets.thrust)  # anti-windup
         self.commands = AgentRows(self.order, cmd.command)
         self.targets = AgentRows(self.order, targets.target)
         s = fm.state
@@ -401,6 +413,11 @@ class Station:
                 f"vehicle {s} hover thrust {hover[s]:.4f}"
                 + (f" rotor drag {self.drag[s].value:.3f}/s" if s in self.drag else "")
                 for s in sysids))  # fmt: skip
+            if self.fleet.integral.active:  # -K_I z: what the integral holds against
+                terms = -self.fleet.integral.ki * self.fleet.integral.z
+                self._event("station: integral terms -K_I z (ENU, m/s^2): " + ", ".join(
+                    f"vehicle {s} [{', '.join(f'{v:+.4f}' for v in terms[k])}]"
+                    for k, s in enumerate(self.order)))
         except StationStop as stop:
             if stop.status in ("degraded", "record_failed"):
                 self._safe_action(stop)
