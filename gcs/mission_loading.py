@@ -58,15 +58,17 @@ _UniqueKeyLoader.add_constructor(
 )
 
 
-def _read_yaml(path: Path) -> Any:
+def read_yaml(path: Path, what: str = "mission") -> Any:
+    """A YAML file parsed as safe_load does, duplicate keys refused; MissionError (one line)
+    for a missing, unreadable or malformed file (``what``: the kind of file, for the line)."""
     if not path.exists():
-        raise MissionError(f"{path}: no such mission file")
+        raise MissionError(f"{path}: no such {what} file")
     if not path.is_file():
-        raise MissionError(f"{path}: not a file (expected a mission YAML file)")
+        raise MissionError(f"{path}: not a file (expected a {what} YAML file)")
     try:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError:
-        raise MissionError(f"{path}: not UTF-8 text (expected a mission YAML file)") from None
+        raise MissionError(f"{path}: not UTF-8 text (expected a {what} YAML file)") from None
     except OSError as exc:
         raise MissionError(f"{path}: cannot read: {exc.strerror}") from None
     try:
@@ -316,4 +318,4 @@ def parse_mission(data: Any, source: str = "<mission>") -> Mission:
 def load_mission(path: str | Path) -> Mission:
     """Read, validate and cross-check a mission file; raises MissionError (one line)."""
     path = Path(path)
-    return parse_mission(_read_yaml(path), str(path))
+    return parse_mission(read_yaml(path), str(path))

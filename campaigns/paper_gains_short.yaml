@@ -1,0 +1,25 @@
+# A short gain sweep of the paper's mission, small enough for CI: 6 grid points of the
+# position gains (k_p = 0 is outside Theorem 1: refused, not flown), two runs each with the
+# starts drawn around the mission's. 20 s flights, judged from 12 s (after the climb).
+name: paper_gains_short
+description: >-
+  k_p x k_d grid over the paper's mission, starts perturbed by 2 cm (1 sigma); the flights
+  are cut at 20 s and the formation bound judged over 12-20 s.
+mission: ../missions/paper_lemniscate.yaml
+runs: 12
+seed: 3
+duration: 20.0
+set:
+  expect.from_s: 12.0
+  expect.formation.max_mm: 60.0
+  expect.leader.max_mm: 60.0
+grid:
+  gains.position.kp: [0.0, 1.0, 3.0]
+  gains.position.kd: [0.5, 2.0]
+random:
+  vehicles[0].start.x: {normal: [0.0, 0.02], relative: true}
+  vehicles[0].start.y: {normal: [0.0, 0.02], relative: true}
+  vehicles[1].start.x: {normal: [0.0, 0.02], relative: true}
+  vehicles[1].start.y: {normal: [0.0, 0.02], relative: true}
+report:
+  metric: expect_formation_max_mm
