@@ -1,4 +1,4 @@
-"""The `formation` command: run, check, plot, sim, gcs, schema, relay.
+"""The `formation` command: run, check, plot, sim, gcs, schema, relay, campaign.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -12,6 +12,7 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
@@ -230,6 +231,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="the paper's figures from a run folder")
     p.add_argument("run_dir")
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
+    sub.add_parser("campaign", add_help=False,
+                   help="fly a mission many times with fields varied, on Dask "
+                   "(campaign --help)")
     sub.add_parser("sim", add_help=False,
                    help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
     relay_cli.add_arguments(
@@ -245,6 +249,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["sim"]:
         return cmd_sim(argv[1:])
+    if argv[:1] == ["campaign"]:
+        from gcs import campaign_cli
+
+        return _guarded(lambda: campaign_cli.main(argv[1:]))
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command == "relay":
@@ -259,8 +267,13 @@ def main(argv: list[str] | None = None) -> int:
         "schema": cmd_schema,
         "bench": cmd_bench,
     }
+    return _guarded(lambda: handlers[args.command](args))
+
+
+def _guarded(command: Callable[[], int]) -> int:
+    """Run a command: Ctrl-C is exit 130, a reader that went away a quiet stop."""
     try:
-        code = handlers[args.command](args)
+        code = command()
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
         return code
     except KeyboardInterrupt:
