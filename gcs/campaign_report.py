@@ -167,8 +167,8 @@ def _heatmap(cells: pd.DataFrame, campaign: Campaign, base: dict, path: Path) ->
     mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(z), cmap="viridis", norm=norm)
     fig.colorbar(mesh, ax=ax, label=f"median {metric}")
     if "margin" in cells:
-        fx = np.linspace(ex[0], ex[-1], 121)
-        fy = np.linspace(ey[0], ey[-1], 121)
+        fx = np.linspace(ex[0], ex[-1], 81)
+        fy = np.linspace(ey[0], ey[-1], 81)
         graph = parse_mission(base, "base mission").graph()
         m = margin_map(base, graph, x_path, fx, y_path, fy)
         ax.contourf(fx, fy, (m >= 0).astype(float), levels=[0.5, 1.5], colors="none",

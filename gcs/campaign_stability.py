@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.campaign_paths import with_values
+from gcs.campaign_paths import set_path, with_values
 from gcs.formation import FormationGraph
 from gcs.stability import check_stability, eigenvalues
 
@@ -64,9 +64,11 @@ def gain_paths(paths: list[str]) -> bool:
 def margin_map(base: dict, graph: FormationGraph, x_path: str, xs: np.ndarray, y_path: str,
                ys: np.ndarray) -> np.ndarray:
     """margin() over a mesh: (len(ys), len(xs)), row j at ys[j]."""
+    data = with_values(base, {})  # one copy, its two fields set at each point
     out = np.empty((len(ys), len(xs)))
     for j, y in enumerate(ys):
         for i, x in enumerate(xs):
-            out[j, i] = margin(with_values(base, {x_path: float(x), y_path: float(y)}), graph)
+            set_path(data, x_path, float(x))
+            set_path(data, y_path, float(y))
+            out[j, i] = margin(data, graph)
     return out
-
