@@ -1,16 +1,26 @@
-# Monte Carlo under wind and sensor noise: the paper's mission flown 200 times with a wind
-# of random speed and direction and the simulated sensors' noise, each run with its own
-# seeds. Needs the mission's environment: block (wind and sensor noise of vehicle_sim);
-# until the mission schema has it, `formation campaign --check` says so in one line.
+# Monte Carlo under wind and sensor noise: the paper's mission flown 200 times in a steady
+# wind of random speed and direction (east and north components uniform in +-2 m/s) with
+# light Dryden turbulence, rotor and frame drag, and the simulated estimator's errors; each
+# run with its own seed of the turbulence field and the sensor errors. The paper's bounds are
+# not meant for wind: the report gives the percentiles (50, 95, 99) of the formation error.
+# It needs the mission's environment: block and vehicle.sensors (the world model of
+# vehicle_sim); until the mission schema has them, `formation campaign --check` says so.
 name: monte_carlo_wind
 description: >-
-  Paper mission in a 0-3 m/s wind from any direction with noisy sensors, distinct seeds.
+  Paper mission in a +-2 m/s wind (east, north) with light turbulence and noisy sensors,
+  distinct seeds.
 mission: ../missions/paper_lemniscate.yaml
 runs: 200
 seed: 9
+set:
+  expect: null
+  vehicle.aerodynamics: true
+  environment.wind: [0.0, 0.0, 0.0]
+  environment.turbulence: {intensity: light}
+  vehicle.sensors: {position: [0.02, 0.02, 0.03], velocity: [0.02, 0.02, 0.02]}
 random:
-  environment.wind.speed: {uniform: [0.0, 3.0]}
-  environment.wind.direction_deg: {uniform: [0.0, 360.0]}
+  environment.wind[0]: {uniform: [-2.0, 2.0]}
+  environment.wind[1]: {uniform: [-2.0, 2.0]}
   environment.seed: {seed: true}
   vehicles[0].start.x: {normal: [0.0, 0.05], relative: true}
   vehicles[1].start.x: {normal: [0.0, 0.05], relative: true}

@@ -14,6 +14,7 @@ recorded).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import sys
@@ -137,7 +138,7 @@ def cmd_fly(args: argparse.Namespace) -> int:
         return _fail(f"--out {out}: cannot create the folder: {exc.strerror}")
     duration = args.duration if args.duration is not None else campaign.duration
     flight = duration if duration is not None else float(base["duration"])
-    timeout = args.timeout or campaign.timeout_s or 120.0 + 2.0 * flight
+    timeout = args.timeout or campaign.timeout_s or 300.0 + 3.0 * flight
     write_meta(out, campaign, str(args.campaign), base, duration)
     journal = Journal(out)
     recorded = journal.load()
@@ -153,8 +154,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
                 progress(row)
 
             flown = [p for p in todo if p.refused is None]
-            with cluster_client(args.scheduler if flown else None,
-                                args.workers if flown else 1) as client:
+            with (cluster_client(args.scheduler, args.workers) if flown
+                  else contextlib.nullcontext()) as client:
                 fly_plans(client, todo, out, journal,
                           lambda p: job(p, out, duration, timeout, args.keep, campaign.collect),
                           on_row)

@@ -69,9 +69,9 @@ def refused_row(plan: RunPlan) -> dict[str, Any]:
 def fly_plans(client: Any, plans: list[RunPlan], out: Path, journal: Journal,
               job_of: Callable[[RunPlan], dict[str, Any]],
               on_row: Callable[[dict[str, Any]], None]) -> None:
-    """Submit every plan (refused ones are recorded at once), journal each row as it comes
-    back and hand it to ``on_row``. On KeyboardInterrupt the pending tasks are cancelled and
-    the interrupt goes on."""
+    """Submit every plan (refused ones are recorded at once, and ``client`` may be None when
+    every plan is refused), journal each row as it comes back and hand it to ``on_row``. On
+    KeyboardInterrupt the pending tasks are cancelled and the interrupt goes on."""
     from distributed import as_completed
 
     futures = {}
@@ -97,5 +97,6 @@ def fly_plans(client: Any, plans: list[RunPlan], out: Path, journal: Journal,
                 journal.append(row)
             on_row(row)
     except KeyboardInterrupt:
-        client.cancel(list(futures))
+        if futures:
+            client.cancel(list(futures))
         raise

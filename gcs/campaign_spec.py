@@ -113,7 +113,8 @@ class Campaign(_Block):
         "mission's expectations keep their span). Default: the mission's.")
     timeout_s: Annotated[float, Field(gt=0)] | None = Field(
         None, description="Wall time, s, after which a run is stopped and recorded as "
-        "timed out. Default 120 s + 2 x the flight duration.")
+        "timed out. Default 300 s + 3 x the flight duration (a first start compiles the "
+        "simulator; a shared machine slows every run).")
     set: dict[str, Any] = Field(default_factory=dict,
                                 description="Mission path -> value, for every run.")
     grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = Field(
