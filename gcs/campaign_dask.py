@@ -36,8 +36,9 @@ def default_workers() -> int:
 @contextlib.contextmanager
 def cluster_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     """A distributed.Client: on ``scheduler`` if given, else on a LocalCluster of
-    ``workers`` processes (default: default_workers()) with one thread each and no
-    dashboard; the cluster is closed on leaving."""
+    ``workers`` processes (default: default_workers()) with one thread each, its dashboard
+    on any free port (never a fixed one another cluster on the machine may hold); the cluster
+    is closed on leaving."""
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -45,7 +46,7 @@ def cluster_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
             yield client
         return
     cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                           processes=True, dashboard_address=None,
+                           processes=True, dashboard_address=":0",
                            silence_logs=logging.ERROR)
     try:
         with Client(cluster) as client:
