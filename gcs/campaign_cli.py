@@ -118,7 +118,7 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
-    from gcs.campaign_dask import cluster_client, fly_plans, job
+    from gcs.campaign_dask import SchedulerError, cluster_client, fly_plans, job
     from gcs.campaign_progress import CampaignProgress
     from gcs.campaign_table import RUN_STATUSES_OK, Journal, write_meta, write_table
 
@@ -161,9 +161,9 @@ def cmd_fly(args: argparse.Namespace) -> int:
                           on_row)
     except KeyboardInterrupt:
         interrupted = True
-    except OSError as exc:  # a scheduler that cannot be reached
+    except SchedulerError as exc:
         progress.close()
-        return _fail(f"--scheduler {args.scheduler}: {exc}")
+        return _fail(str(exc))
     progress.close()
     recorded = journal.load()
     table = write_table(out, plans, recorded)

@@ -21,7 +21,11 @@ from gcs.campaign_expand import RunPlan
 from gcs.campaign_table import Journal, plan_row
 from gcs.campaign_task import fly_run
 
-__all__ = ["cluster_client", "default_workers", "fly_plans"]
+__all__ = ["SchedulerError", "cluster_client", "default_workers", "fly_plans"]
+
+
+class SchedulerError(Exception):
+    """A scheduler that cannot be reached; str() is one line naming it."""
 
 
 def default_workers() -> int:
@@ -42,7 +46,11 @@ def cluster_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        with Client(scheduler, timeout="20s") as client:
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, ValueError) as exc:  # unreachable, or not an address
+            raise SchedulerError(f"--scheduler {scheduler}: {exc}") from None
+        with client:
             yield client
         return
     cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,

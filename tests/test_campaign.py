@@ -118,6 +118,8 @@ def test_bad_files_and_folders_are_one_line(tmp_path: Path,
     path = _campaign(tmp_path)
     _one_line_error(run(capsys, "campaign", str(path), "--workers", "0"), "--workers")
     _one_line_error(run(capsys, "campaign", str(path), "--duration", "-1"), "--duration")
+    _one_line_error(run(capsys, "campaign", str(path), "--out", str(tmp_path / "o"),
+                        "--scheduler", "no-port"), "--scheduler no-port", "port")
 
 
 def test_schema_is_json_for_editors(capsys: pytest.CaptureFixture[str]) -> None:
