@@ -28,11 +28,11 @@ def eta_text(seconds: float | None) -> str:
 class CampaignProgress:
     """Counts runs as their rows come back and draws the bar."""
 
-    def __init__(self, total: int, stream: TextIO = sys.stderr, quiet: bool = False) -> None:
+    def __init__(self, total: int, stream: TextIO | None = None, quiet: bool = False) -> None:
         self.total = total
-        self.stream = stream
+        self.stream = stream if stream is not None else sys.stderr
         self.quiet = quiet
-        self.tty = stream.isatty()
+        self.tty = self.stream.isatty()
         self.done = self.failed = self.out_of_tolerance = self.refused = 0
         self.flown_now = 0
         self.start = time.monotonic()

@@ -200,4 +200,4 @@ def test_monte_carlo_files_expand(capsys: pytest.CaptureFixture[str]) -> None:
         assert wind.returncode == 0, wind.stderr
         assert "200 missions valid" in wind.stdout
     else:  # the environment block is not in the mission schema yet: one line says so
-        _one_line_error(wind, "monte_carlo_wind.yaml", "environment", "unknown key")
+        _one_line_error(wind, "monte_carlo_wind.yaml", "set", "unknown key")
