@@ -3,8 +3,8 @@
 - ``report/error_distribution.png``: the metric over every flown run, with its 50th, 95th and
   99th percentiles;
 - ``report/error_vs_<path>.png``: the metric against each varied field, by status;
-- for a two-dimensional grid, ``report/heatmap.png``: the median metric per grid point, the
-  points the mission loader refused hatched, and where both dimensions are position gains,
+- for a two-dimensional grid of numbers, ``report/heatmap.png``: the median metric per grid
+  point, the points the mission loader refused marked, and where both dimensions are position gains,
   the closed loop's unstable region (max Re lambda(M) >= 0, the computation of formation
   check) over the plane; ``report/heatmap.csv`` the same numbers per grid point;
 - ``report/report.md``: runs by status, percentiles, the grid points that missed the
@@ -252,7 +252,8 @@ def draw_report(out: Path) -> list[Path]:
             name = dim.replace("[", "_").replace("]", "").replace(".", "_")
             written.append(_against(table, dim, metric, folder / f"error_vs_{name}.png"))
     cells = None
-    if len(campaign.grid) == 2 and len(table):
+    if len(campaign.grid) == 2 and len(table) and all(
+            _numeric(pd.Series(v)) for v in campaign.grid.values()):
         cells = grid_cells(table, campaign, base)
         cells.to_csv(folder / "heatmap.csv", index=False)
         written.append(folder / "heatmap.csv")
