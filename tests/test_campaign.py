@@ -201,3 +201,24 @@ def test_monte_carlo_files_expand(capsys: pytest.CaptureFixture[str]) -> None:
         assert "200 missions valid" in wind.stdout
     else:  # the environment block is not in the mission schema yet: one line says so
         _one_line_error(wind, "monte_carlo_wind.yaml", "set", "unknown key")
+
+
+def test_progress_counts_done_failed_refused_and_left() -> None:
+    import io
+
+    from gcs.campaign_progress import CampaignProgress, eta_text
+
+    stream = io.StringIO()
+    bar = CampaignProgress(10, stream=stream)
+    bar.skip([{"run": 0, "status": "finished"}, {"run": 1, "status": "refused"}])
+    assert "2 runs already recorded" in stream.getvalue()
+    assert bar.eta() is None  # no run flown in this session yet: no rate
+    for run, status in enumerate(["out_of_tolerance", "timeout", "finished", "error"], 2):
+        bar({"run": run, "status": status})
+    assert (bar.done, bar.out_of_tolerance, bar.failed, bar.refused, bar.left) == (3, 1, 2, 1, 4)
+    line = stream.getvalue().splitlines()[-1]
+    assert line.startswith("run 5: error") and "done 3 (1 out of tolerance)" in line
+    assert "failed 2" in line and "refused 1" in line and "left 4" in line
+    eta = bar.eta()
+    assert eta is not None and eta >= 0
+    assert eta_text(3725) == "1h02m05s" and eta_text(65.4) == "1m05s" and eta_text(None) == "--"
