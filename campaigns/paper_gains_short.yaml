@@ -23,5 +23,8 @@ random:
   vehicles[0].start.y: {normal: [0.0, 0.02], relative: true}
   vehicles[1].start.x: {normal: [0.0, 0.02], relative: true}
   vehicles[1].start.y: {normal: [0.0, 0.02], relative: true}
+collect:
+  r1_climb_5cm_s: per_agent.1.convergence_time_5cm_s
+  r1_link_rx: link_stats.1.rx
 report:
   metric: expect_formation_max_mm

@@ -115,6 +115,8 @@ def test_sweep_table_and_resume(local_run: tuple[Path, dict]) -> None:
         assert summary["duration_s"] == float(DURATION)
         followers = [a for a in summary["per_agent"].values() if a["role"] == "follower"]
         assert row["formation_max_mm"] == pytest.approx(max(a["max_error_mm"] for a in followers))
+        assert row["r1_climb_5cm_s"] == summary["per_agent"]["1"]["convergence_time_5cm_s"]
+        assert row["r1_link_rx"] == summary["link_stats"]["1"]["rx"] > 0
     # the two runs of a grid point fly different starts
     assert flown.groupby(["gains.position.kp", "gains.position.kd"])["vehicles[0].start.x"] \
         .nunique().eq(2).all()
