@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from gcs.campaign_expand import describe
 from gcs.campaign_paths import with_values
 from gcs.campaign_spec import Campaign
 from gcs.campaign_stability import gain_paths, margin, margin_map, stable
@@ -140,12 +141,16 @@ def grid_cells(table: pd.DataFrame, campaign: Campaign, base: dict) -> pd.DataFr
     return pd.DataFrame(rows)
 
 
-def _edges(values: np.ndarray) -> np.ndarray:
-    """Cell edges around sorted centres: midpoints, the ends mirrored."""
-    if len(values) == 1:
-        return np.array([values[0] - 0.5, values[0] + 0.5])
-    mid = (values[1:] + values[:-1]) / 2
-    return np.concatenate([[2 * values[0] - mid[0]], mid, [2 * values[-1] - mid[-1]]])
+def _to_value(index: np.ndarray, centres: np.ndarray) -> np.ndarray:
+    """Grid index (cell k spans k - 1/2 .. k + 1/2) -> value, piecewise linear between the
+    grid's values, so equal cells show an uneven grid and the region between its points."""
+    if len(centres) == 1:
+        return centres[0] + index
+    ends = [2 * centres[0] - centres[1], 2 * centres[-1] - centres[-2]]  # half a step out
+    knots = np.concatenate([[-0.5], np.arange(len(centres)), [len(centres) - 0.5]])
+    values = np.concatenate([[(ends[0] + centres[0]) / 2], centres,
+                             [(ends[1] + centres[-1]) / 2]])
+    return np.interp(index, knots, values)
 
 
 def _heatmap(cells: pd.DataFrame, campaign: Campaign, base: dict, path: Path) -> Path:
@@ -159,24 +164,24 @@ def _heatmap(cells: pd.DataFrame, campaign: Campaign, base: dict, path: Path) ->
     z = np.full((len(ys), len(xs)), np.nan)
     for _, c in cells.iterrows():
         z[list(ys).index(float(c["y"])), list(xs).index(float(c["x"]))] = c[f"median_{metric}"]
-    ex, ey = _edges(xs), _edges(ys)
     fig, ax = plt.subplots(figsize=(6.8, 5.2))
+    ax.set_facecolor("0.9")  # grid points with no flown run
     finite = z[np.isfinite(z) & (z > 0)]
     norm = LogNorm(finite.min(), finite.max()) if len(finite) and finite.max() > finite.min() \
         else None
-    mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(z), cmap="viridis", norm=norm)
+    ix, iy = np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5
+    mesh = ax.pcolormesh(ix, iy, np.ma.masked_invalid(z), cmap="viridis", norm=norm)
     fig.colorbar(mesh, ax=ax, label=f"median {metric}")
     if "margin" in cells:
-        fx = np.linspace(ex[0], ex[-1], 81)
-        fy = np.linspace(ey[0], ey[-1], 81)
+        fx, fy = np.linspace(ix[0], ix[-1], 101), np.linspace(iy[0], iy[-1], 101)
         graph = parse_mission(base, "base mission").graph()
-        m = margin_map(base, graph, x_path, fx, y_path, fy)
+        m = margin_map(base, graph, x_path, _to_value(fx, xs), y_path, _to_value(fy, ys))
         ax.contourf(fx, fy, (m >= 0).astype(float), levels=[0.5, 1.5], colors="none",
                     hatches=["///"])
         ax.contour(fx, fy, m, levels=[0.0], colors="red", linewidths=1.2)
         ax.plot([], [], color="red", label="max Re λ(M) = 0 (hatched: unstable)")
     for _, c in cells.iterrows():
-        cx, cy = float(c["x"]), float(c["y"])
+        cx, cy = list(xs).index(float(c["x"])), list(ys).index(float(c["y"]))
         verdict_unstable = "stable" in c and not bool(c["stable"])
         text = "unstable" if verdict_unstable else (
             "refused" if c["refused"] and not c["flown"] else
@@ -186,12 +191,15 @@ def _heatmap(cells: pd.DataFrame, campaign: Campaign, base: dict, path: Path) ->
         if c["failed"]:
             text += f"\n{c['failed']} failed"
         ax.text(cx, cy, text, ha="center", va="center", fontsize=7,
-                color="red" if verdict_unstable or c["missed"] else "white")
+                color="red" if c["missed"] or c["failed"] else "black",
+                bbox={"boxstyle": "round,pad=0.2", "fc": "white", "alpha": 0.75, "lw": 0})
+    ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
+    ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
     ax.set_xlabel(x_path)
     ax.set_ylabel(y_path)
     ax.set_title(f"{campaign.name}: median {metric} per grid point")
     if "margin" in cells:
-        ax.legend(loc="upper right", fontsize=7)
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -222,14 +230,15 @@ def _markdown(table: pd.DataFrame, campaign: Campaign, cells: pd.DataFrame | Non
                   "| ---: | --- |"]
         for _, c in cells.iterrows():
             verdict = ("-" if "stable" not in c else
-                       ("stable" if c["stable"] else "unstable") + f" ({c['margin']:+.3f})")
+                       ("stable" if c["stable"] else "unstable")
+                       + f" ({c['margin'] + 0.0:+.3f})")  # + 0.0: -0.0 prints as +0.000
             lines.append(f"| {c['x']} | {c['y']} | {c['runs']} | {c['flown']} | {c['missed']} "
                          f"| {c['failed']} | {c[f'median_{metric}']:.3f} | {verdict} |")
     missed = table[table["status"] == "out_of_tolerance"]
     if len(missed):
         lines += ["", "Runs that missed the mission's expectations (first 20):", ""]
         for _, r in missed.head(20).iterrows():
-            values = ", ".join(f"{p}={r[p]}" for p in campaign.varied)
+            values = describe({p: r[p] for p in campaign.varied})
             lines.append(f"- run {r['run']} ({values}): {r['reason']}")
     return "\n".join(lines) + "\n"
 
