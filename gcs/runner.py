@@ -22,7 +22,7 @@ from gcs.autopilot_sitl import (
     find_ardupilot,
     spawn_ardupilot,
 )
-from gcs.autopilots import make_profile
+from gcs.autopilots import Px4, make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.expectations import ExpectationMonitor, verdict
@@ -76,6 +76,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,
         drag_compensation=mission.drag_compensation,
+        attitude_lead=mission.attitude_lead_s,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
         max_telemetry_age=mission.safety.max_telemetry_age_s,
         telemetry_grace=mission.safety.telemetry_grace_s,
@@ -87,7 +88,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
 def _sim_params(mission: Mission) -> dict[str, float]:
     """Boot parameters of spawned vehicles: airframe and default attitude gains."""
     v = mission.vehicle
-    params: dict[str, float] = {"SIM_MASS": v.mass}
+    params: dict[str, float] = {} if v.mass is None else {"SIM_MASS": v.mass}
     if v.inertia is not None:
         params |= dict(zip(("SIM_JXX", "SIM_JYY", "SIM_JZZ"), v.inertia, strict=True))
     if v.max_thrust is not None:
@@ -126,7 +127,8 @@ def _vehicles(
     o = mission.origin
     if mission.vehicle.simulator == "px4":
         assert sitl is not None
-        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report) as fleet:
+        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report,
+                       positioning=mission.vehicle.positioning) as fleet:
             yield fleet
         return
     home = (o.lat, o.lon, o.alt)
@@ -141,7 +143,7 @@ def _vehicles(
     ]
     distinct = mission.vehicle.origins == "distinct"
     with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct,
-                        signing_key) as sim:
+                        signing_key, mission.vehicle.airframe, mission.world()) as sim:
         yield sim
 
 
@@ -237,8 +239,13 @@ def fly(
             return RunResult("refused", EXIT_USAGE, str(exc), {})
     laws = build_laws(mission)
     graph = mission.graph()
+    # the truth beside the reports, where the spawned vehicles report an estimator's output
+    truth = mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.sensors is not None
+    # PX4's SIH streams its ground truth (HIL_STATE_QUATERNION) when asked
+    truth = truth or mission.vehicle.simulator == "px4"
     recorder = RunRecorder(
-        out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration)
+        out_dir, sorted(mission.ids), mission.leader, min(mission.evaluation_window(), duration),
+        truth=truth,
     )
     resolved = mission.resolved()
     resolved["duration"] = duration
@@ -269,6 +276,8 @@ def fly(
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
+            if mission.vehicle.simulator == "px4" and isinstance(station.profile, Px4):
+                station.profile.truth_stream = True
             recorder.timing = station.timing
             try:
                 net.discover(station.cfg.discovery_timeout)
