@@ -3,8 +3,7 @@
 # light Dryden turbulence, rotor and frame drag, and the simulated estimator's errors; each
 # run with its own seed of the turbulence field and the sensor errors. The paper's bounds are
 # not meant for wind: the report gives the percentiles (50, 95, 99) of the formation error.
-# It needs the mission's environment: block and vehicle.sensors (the world model of
-# vehicle_sim); until the mission schema has them, `formation campaign --check` says so.
+# The wind components are list items of environment.wind, so `set:` gives the list first.
 name: monte_carlo_wind
 description: >-
   Paper mission in a +-2 m/s wind (east, north) with light turbulence and noisy sensors,
