@@ -195,12 +195,15 @@ def test_monte_carlo_files_expand(capsys: pytest.CaptureFixture[str]) -> None:
     assert proc.returncode == 0, proc.stderr
     assert "100 missions valid, 0 refused" in proc.stdout
     wind = run(capsys, "campaign", "--check", str(CAMPAIGNS / "monte_carlo_wind.yaml"))
-    schema = json.loads(run(capsys, "schema").stdout)
-    if "environment" in schema["properties"]:
-        assert wind.returncode == 0, wind.stderr
-        assert "200 missions valid" in wind.stdout
-    else:  # the environment block is not in the mission schema yet: one line says so
-        _one_line_error(wind, "monte_carlo_wind.yaml", "set", "unknown key")
+    assert wind.returncode == 0, wind.stderr
+    assert "200 missions valid, 0 refused" in wind.stdout
+    campaign, mission = load_campaign(CAMPAIGNS / "monte_carlo_wind.yaml")
+    plans = expand(campaign, mission, "wind")
+    seeds = {p.values["environment.seed"] for p in plans}
+    assert len(seeds) == 200  # a distinct seed of the turbulence and sensor errors per run
+    winds = {tuple(parse_mission(p.mission).environment.wind) for p in plans[:5]}
+    assert len(winds) == 5 and all(abs(w[0]) <= 2 and abs(w[1]) <= 2 and w[2] == 0
+                                   for w in winds)
 
 
 def test_progress_counts_done_failed_refused_and_left() -> None:
