@@ -8,7 +8,9 @@ perturbed starts) into a fresh folder. ``run s`` is the median wall time of one 
 ``formation run`` process as its worker timed it (the flight, with the process's own start
 and its simulator's); ``beyond the flight`` is the rest of the campaign's wall time per run,
 (wall x workers - sum of run times) / runs: cluster start, expansion and validation, Dask's
-scheduling and transport, the journal, the table. It is quoted against a paper-mission run
+scheduling and transport, the journal, the table, and with several workers the tail where
+some wait for the last run; the last column leaves the cluster start aside (it is paid once
+per campaign, so it vanishes per run in a long one). It is quoted against a paper-mission run
 (the ``run s`` of the 1-worker row when the flights are the paper's full 100 s).
 """
 
@@ -59,7 +61,8 @@ def bench_once(campaign_file: Path, workers: int, runs: int | None,
     return {"workers": workers, "runs": len(plans), "failed": failed, "wall": total,
             "plan": t_plan, "cluster": t_cluster, "fly": t_fly, "table": t_table,
             "run_median": statistics.median(run_walls) if run_walls else float("nan"),
-            "beyond": (total * workers - sum(run_walls)) / len(plans)}
+            "beyond": (total * workers - sum(run_walls)) / len(plans),
+            "beyond_running": ((total - t_cluster) * workers - sum(run_walls)) / len(plans)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -84,12 +87,13 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     paper_run = results[0]["run_median"]
     print("| workers | runs | failed | wall s | runs/min | cluster start s | run s (median) | "
-          "beyond the flight, s/run | of a run |")
+          "beyond the flight, s/run (of a run) | the same, cluster start aside |")
     print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     for r in results:
         print(f"| {r['workers']} | {r['runs']} | {r['failed']} | {r['wall']:.1f} | "
               f"{60 * r['runs'] / r['wall']:.2f} | {r['cluster']:.1f} | {r['run_median']:.2f} | "
-              f"{r['beyond']:.2f} | {100 * r['beyond'] / paper_run:.1f} % |")
+              f"{r['beyond']:.2f} ({100 * r['beyond'] / paper_run:.1f} %) | "
+              f"{r['beyond_running']:.2f} ({100 * r['beyond_running'] / paper_run:.1f} %) |")
     return 0
 
 
