@@ -25,8 +25,9 @@ from tests.test_flight import ROOT, formation
 
 SHORT = ROOT / "campaigns" / "paper_gains_short.yaml"
 DURATION = "14"
-TIMING = ["wall_s", "flight_wall_s", "worker_host"]
-"""Columns that differ between identical flights (wall clock, host)."""
+TIMING = ["wall_s", "flight_wall_s", "worker_host", "r1_link_rx"]
+"""Columns that differ between identical flights: wall clock, host, and a frame count (the
+station's heartbeat runs on the wall clock, so a slower run may see one more frame)."""
 
 
 def _campaign_cmd(*args: str) -> list[str]:
