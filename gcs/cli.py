@@ -1,4 +1,5 @@
-"""The `formation` command: run, check, plot, sim, gcs, schema, relay, bench, budget, campaign.
+"""The `formation` command: run, check, plot, view, animate, sim, gcs, schema, relay, bench,
+budget, campaign.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -45,6 +46,7 @@ def _sigterm_as_interrupt() -> None:
 
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
+    from gcs import live_cli
     from gcs.mission_loading import MissionError
     from gcs.runner import ProgressLine, fly
 
@@ -71,10 +73,20 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
         return _fail(f"--speed: expected > 0, got {args.speed:g}")
     progress = None if args.quiet else ProgressLine(duration or mission.duration)
     _sigterm_as_interrupt()
-    result = fly(
-        mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
-        px4=getattr(args, "px4", None), ardupilot=getattr(args, "ardupilot", None),
-    )  # fmt: skip
+    try:
+        live = live_cli.open_live(args, mission, out, duration or mission.duration)
+    except live_cli.LiveError as exc:
+        return _fail(str(exc))
+    result = None
+    try:
+        result = fly(
+            mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
+            px4=getattr(args, "px4", None), ardupilot=getattr(args, "ardupilot", None),
+            live=live.publisher if live is not None else None,
+        )  # fmt: skip
+    finally:
+        if live is not None:
+            live_cli.close_live(live, result)
     if result.status == "refused":
         return _fail(f"{args.mission}: {result.reason}")
     if result.summary and not args.quiet:
@@ -144,16 +156,22 @@ def cmd_check(args: argparse.Namespace) -> int:
     print("Laplacian (8):")
     for row in graph.laplacian():
         print("  " + " ".join(f"{v:+.0f}" for v in row))
-    print("gains (position kp, kd per axis; attitude kp, kd roll/pitch/yaw):")
+    print("gains (position kp, kd, ki per axis; attitude kp, kd roll/pitch/yaw):")
+    integrals = 0
     for i in graph.vertices:
         pos, akp, akd = mission.gains_for(i)
+        integral = ""
+        if np.any(pos.ki > 0.0):
+            integrals += int(np.count_nonzero(pos.ki))
+            integral = f" (clamp {_vec(pos.limit)} m/s^2, zone {_vec(pos.zone)} m)"
         print(
-            f"  agent {i}: kp {_vec(pos.kp)} kd {_vec(pos.kd)}  attitude kp {_vec(akp)} "
-            f"kd {_vec(akd)}"
+            f"  agent {i}: kp {_vec(pos.kp)} kd {_vec(pos.kd)} ki {_vec(pos.ki)}{integral}  "
+            f"attitude kp {_vec(akp)} kd {_vec(akd)}"
         )
     uniq = np.unique(np.round(eig, 6))
+    states = f", {integrals} of them integral states" if integrals else ""
     print(
-        f"closed-loop eigenvalues of M (43)-(45), {len(eig)} in all, distinct: "
+        f"closed-loop eigenvalues of M (43)-(45), {len(eig)} in all{states}, distinct: "
         + ", ".join(f"{z.real:+.4f}{z.imag:+.4f}j" for z in uniq)
     )
     print(f"stable: max real part {eig.real.max():+.4f} < 0")
@@ -187,6 +205,8 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def _run_options(p: argparse.ArgumentParser) -> None:
+    from gcs import live_cli
+
     p.add_argument("mission", help="mission YAML file")
     p.add_argument("--out", help="run folder (default runs/<name>-<time>)")
     p.add_argument("--clock", choices=["realtime", "lockstep"], help="override the mission clock")
@@ -200,6 +220,7 @@ def _run_options(p: argparse.ArgumentParser) -> None:
                    help="skip the figures (draw them later with formation plot RUN_DIR)")
     p.add_argument("--connect-timeout", type=float, default=10.0,
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
+    live_cli.add_live_options(p)
 
 
 def cmd_sim(argv: list[str]) -> int:
@@ -222,7 +243,7 @@ def cmd_budget(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from gcs import relay_cli
+    from gcs import live_cli, relay_cli
 
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -236,6 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("mission")
     p = sub.add_parser("plot", help="the paper's figures from a run folder")
     p.add_argument("run_dir")
+    live_cli.add_commands(sub)
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
     sub.add_parser("campaign", add_help=False,
                    help="fly a mission many times with fields varied, on Dask "
@@ -269,6 +291,14 @@ def main(argv: list[str] | None = None) -> int:
         from gcs import relay_cli
 
         return relay_cli.run(args)
+    if args.command in ("view", "animate"):
+        from gcs import live_cli
+
+        _sigterm_as_interrupt()
+        try:
+            return live_cli.run(args)
+        except KeyboardInterrupt:
+            return 130
     handlers = {
         "run": cmd_run,
         "gcs": lambda a: cmd_run(a, station_only=True),

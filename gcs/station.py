@@ -27,6 +27,7 @@ import gc
 import math
 import time
 from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -35,15 +36,21 @@ from gcs.autopilots import AutopilotProfile
 from gcs.control import Command
 from gcs.drag import RotorDragEstimator, drag_feed_forward
 from gcs.estimation import GeodeticPoint, Measurement, Placement
-from gcs.fleet import AgentRows, FleetDerivatives, FormationFleet
+from gcs.fleet import AgentRows, FleetCommand, FleetDerivatives, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
-from gcs.fleet_mapping import FleetAttitudeTargets, FleetHoverThrust, attitude_targets
+from gcs.fleet_mapping import (
+    FleetAttitudeTargets,
+    FleetHoverThrust,
+    attitude_targets,
+    thrust_saturated,
+)
 from gcs.formation import FormationGraph
 from gcs.lead import AttitudeLead
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
 from gcs.station_config import Law, Progress, StationConfig, StationStop
+from gcs.telemetry_filter import TelemetryFilter
 from gcs.timing import (
     DeadlineMonitor,
     TickSchedule,
@@ -52,6 +59,9 @@ from gcs.timing import (
 )
 from gcs.truth import truth_enu
 from mavwire.scheduling import ordinary_priority, raise_priority
+
+if TYPE_CHECKING:
+    from gcs.live import LivePublisher
 
 LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
 
@@ -100,6 +110,8 @@ class Station:
         self._fleet_placement: FleetPlacement | None = None
         self._fleet_derivatives = FleetDerivatives(self.dt)
         self._fleet_hover: FleetHoverThrust | None = None
+        self._filter = None if config.filter_hz is None else TelemetryFilter(config.filter_hz)
+        self._commanded: FleetCommand | None = None  # the laws' latest output
         self.grant_ms = 0
         self._next_idle = 0.0  # station monotonic s of the next idle setpoint (before flight)
         self.t0: dict[int, float] = {}
@@ -115,6 +127,7 @@ class Station:
             sysid: {} for sysid in network.links}
         self.out_of_order = 0  # samples not newer than the freshest one (dropped)
         self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
+        self.live: LivePublisher | None = None  # gcs.live: the page's latest tick
         network.on_message = self._on_message
 
     def _event(self, text: str) -> None:
@@ -223,7 +236,10 @@ class Station:
         if self._fleet_placement is None:
             self._fleet_placement = FleetPlacement(self.order, self.placement)
         links = self.net.links
-        return self._fleet_placement.measure([links[s].latest for s in self.order])
+        fm = self._fleet_placement.measure([links[s].latest for s in self.order])
+        if self._filter is None:
+            return fm
+        return self._filter.apply(fm, None if self._commanded is None else self._commanded.r)
 
     def mission_time(self, sysid: int, m: Measurement) -> float:
         return m.time - self.t0.get(sysid, m.time)
@@ -251,7 +267,7 @@ class Station:
         measured = None
         if self.cfg.neighbour_acceleration == "measured":
             measured = self._fleet_derivatives.value  # None until the first estimate
-        cmd = self.fleet.command(float(times[0]), fm.state, measured, times)
+        cmd = self._commanded = self.fleet.command(float(times[0]), fm.state, measured, times)
         r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, fm.state.velocity,
                                      self.cfg.drag_compensation,
                                      [self.drag.get(s) for s in self.order])
@@ -259,6 +275,7 @@ class Station:
         targets = attitude_targets(r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
         self.fleet_targets = targets
+        self.fleet.integral.hold[:] = thrust_saturated(targets.thrust)  # anti-windup
         self.commands = AgentRows(self.order, cmd.command)
         self.targets = AgentRows(self.order, targets.target)
         s = fm.state
@@ -383,8 +400,13 @@ class Station:
                 f"vehicle {s} hover thrust {hover[s]:.4f}"
                 + (f" rotor drag {self.drag[s].value:.3f}/s" if s in self.drag else "")
                 for s in sysids))  # fmt: skip
+            if self.fleet.integral.active:  # -K_I z: what the integral holds against
+                terms = -self.fleet.integral.ki * self.fleet.integral.z
+                self._event("station: integral terms -K_I z (ENU, m/s^2): " + ", ".join(
+                    f"vehicle {s} [{', '.join(f'{v:+.4f}' for v in terms[k])}]"
+                    for k, s in enumerate(self.order)))
         except StationStop as stop:
-            if stop.status == "degraded":
+            if stop.status in ("degraded", "record_failed"):
                 self._safe_action(stop)
             raise
         finally:
@@ -432,9 +454,9 @@ class Station:
             samples = self.compute(meas)
             t = self.mission_time(self.order[0], meas[self.order[0]])
             self.last_t = t
+            timing = None if lockstep else (
+                1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
             if self.recorder is not None:
-                timing = None if lockstep else (
-                    1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
                 truth = None
                 if self.recorder.truth:
                     links = self.net.links
@@ -442,6 +464,8 @@ class Station:
                                                 or links[s].latest.get("HIL_STATE_QUATERNION"),
                                                 self.cfg.origin) for s in self.recorder.agents])
                 self.recorder.log(t, samples, timing, truth)
+            if self.live is not None:  # the live view's snapshot: a reference, overwritten
+                self.live.publish(t, samples, timing, mon.late_ticks, mon.missed_ticks)
             if self.progress is not None:
                 worst = max(float(np.linalg.norm(s.error)) for s in samples.values())
                 self.progress(Progress(t, time.monotonic() - wall0, worst, "fly",
