@@ -1,5 +1,5 @@
 """The `formation` command: run, check, plot, view, animate, sim, gcs, schema, relay, bench,
-budget.
+budget, campaign.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -13,6 +13,7 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
@@ -258,6 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir")
     live_cli.add_commands(sub)
     sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
+    sub.add_parser("campaign", add_help=False,
+                   help="fly a mission many times with fields varied, on Dask "
+                   "(campaign --help)")
     sub.add_parser("sim", add_help=False,
                    help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
     relay_cli.add_arguments(
@@ -277,6 +281,10 @@ def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["sim"]:
         return cmd_sim(argv[1:])
+    if argv[:1] == ["campaign"]:
+        from gcs import campaign_cli
+
+        return _guarded(lambda: campaign_cli.main(argv[1:]))
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command == "relay":
@@ -300,8 +308,13 @@ def main(argv: list[str] | None = None) -> int:
         "bench": cmd_bench,
         "budget": cmd_budget,
     }
+    return _guarded(lambda: handlers[args.command](args))
+
+
+def _guarded(command: Callable[[], int]) -> int:
+    """Run a command: Ctrl-C is exit 130, a reader that went away a quiet stop."""
     try:
-        code = handlers[args.command](args)
+        code = command()
         sys.stdout.flush()  # a closed pipe shows here, not in the interpreter's exit
         return code
     except KeyboardInterrupt:
