@@ -29,7 +29,7 @@ from gcs.expectations import ExpectationMonitor, verdict
 from gcs.link import LinkError, Network
 from gcs.mission import Mission
 from gcs.px4_sitl import resolve_px4_dir, spawn_px4
-from gcs.radio import radio
+from gcs.radio import command_retries, radio
 from gcs.record import RunRecorder
 from gcs.signing_setup import give_keys
 from gcs.sitl import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
@@ -95,6 +95,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         geofence=None if mission.safety.geofence is None else (
             mission.safety.geofence.min, mission.safety.geofence.max),
         stop_horizon=mission.safety.stop_horizon_s,
+        link_loss=mission.safety.link_loss,
     )
 
 
@@ -293,6 +294,7 @@ def fly(
             keyed_here = signing_key is not None and mission.autopilot == "ardupilot"
             net = Network(urls, sink=recorder.tlog(),
                           signing_key=None if keyed_here else signing_key)
+            net.retries = command_retries(mission.link, list(urls))
             for sysid, url in urls.items():
                 recorder.event(0.0, f"station: vehicle {sysid} link {url}")
             station = Station(

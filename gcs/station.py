@@ -51,9 +51,11 @@ from gcs.lead import AttitudeLead
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
 from gcs.record import AgentSample, RunRecorder, SampleTable
+from gcs.rejoin import Rejoins
 from gcs.station_config import Law, Progress, StationConfig, StationStop
 from gcs.station_guard import StationGuard
 from gcs.telemetry_filter import TelemetryFilter
+from gcs.timesync import RoundTrip
 from gcs.timing import (
     DeadlineMonitor,
     TickSchedule,
@@ -129,7 +131,14 @@ class Station:
         self._freshest: dict[int, dict[str, mavlink.MAVLink_message]] = {
             sysid: {} for sysid in network.links}
         self.out_of_order = 0  # samples not newer than the freshest one (dropped)
+        self.round_trips = {sysid: RoundTrip() for sysid in network.links}
         self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
+        followed = {j for law in laws.values() for j in getattr(law, "labels", {})}
+        limits = config.limits()
+        may_drop = config.link_loss == "rejoin"
+        self.rejoins = Rejoins([s for s in network.links if may_drop and s not in followed],
+                               limits.max_telemetry_age, limits.grace, config.speed,
+                               self._event, lambda: self.last_t)
         self.live: LivePublisher | None = None  # gcs.live: the page's latest tick
         network.on_message = self._on_message
         self.guard = StationGuard(self)  # losses and keep-out limits (gcs.station_guard)
@@ -174,6 +183,8 @@ class Station:
                 self.clocks[sysid].observe(msg.time_boot_ms * 1e-3, now)
         elif kind == "STATUSTEXT":
             self._event(f"vehicle {sysid}: {msg.text}")
+        elif kind == "TIMESYNC" and msg.tc1 != 0:
+            self.round_trips[sysid].answer(msg.ts1, now)
 
     # -- setup ----------------------------------------------------------------------------
 
@@ -353,6 +364,8 @@ class Station:
         (that vehicle's own clock), so that its receiver can tell sample spacing from link
         jitter."""
         for sysid, target in self.targets.items():
+            if self.rejoins.holding(sysid):
+                continue  # its link is down: no stale command is flown (gcs.rejoin)
             link = self.net.links[sysid]
             lp = link.latest.get("LOCAL_POSITION_NED")
             q, rates = target.q, target.body_rates
@@ -515,10 +528,20 @@ class Station:
             mon.compute.add(t_send - t_begin)
             self.send()
             mon.send.add(time.monotonic() - t_send)
+            if not lockstep:
+                self._timesync(t_send)
             if lockstep:
                 self._grant(self.grant_ms + self.dt_ms)
             schedule.end()
         return samples
+
+    def _timesync(self, now: float) -> None:
+        """Realtime: a TIMESYNC request to each vehicle once a second (gcs.timesync), for the
+        round trip the record reports."""
+        for sysid, rt in self.round_trips.items():
+            ts1 = rt.request(now)
+            if ts1 is not None:
+                self.net.links[sysid].mav.timesync_send(0, ts1)
 
     def _position_ms(self, sysid: int) -> int:
         lp = self.net.links[sysid].latest.get("LOCAL_POSITION_NED")
@@ -556,10 +579,22 @@ class Station:
                 continue
             ms = self._position_ms(sysid)
             ages[sysid] = self.clocks[sysid].age(ms * 1e-3, now) if ms >= 0 else math.inf
+        ages = self.rejoins.judge(ages, now, self._hold_one)
+        for sysid in self.rejoins.state:
+            self.monitor.forget(sysid)
         self.monitor.telemetry(ages, now)
         reason = self.monitor.verdict(now, ages)
         if reason is not None:
             raise StationStop("degraded", reason)
+
+    def _hold_one(self, sysid: int) -> None:
+        """A vehicle whose link dropped out: asked to hold (it may not hear it), and its mode
+        judged again only from heartbeats that come after."""
+        self.net.links[sysid].latest.pop("HEARTBEAT", None)
+        self.profile.request_mode(self.net, sysid, engage=False)
+        # a failsafe of the record: the vehicle holds (asked, or by its own offboard loss)
+        self.failsafes.append({"vehicle": sysid, "text": "link lost: held", "mode": "hold",
+                               "t": self.last_t})
 
     def _safe_action(self, stop: StationStop) -> None:
         """The mission's safe action for every vehicle after a degraded run (best effort: a
@@ -578,6 +613,9 @@ class Station:
         """The run's deadline measurements for summary.json."""
         out: dict[str, object] = {"clock": self.cfg.clock, **self.monitor.summary()}
         out["out_of_order_samples"] = self.out_of_order
+        out["link_outages"] = self.rejoins.outages
+        if self.cfg.clock != "lockstep":
+            out["round_trip_ms"] = {str(s): rt.summary_ms() for s, rt in self.round_trips.items()}
         if self.cfg.clock == "lockstep":
             for key in ("tick_lateness_ms", "telemetry_age_ms", "max_telemetry_age_ms_per_vehicle",
                         "late_ticks", "missed_ticks", "late_threshold_ms"):
@@ -588,6 +626,12 @@ class Station:
     def _check_vehicles(self, lockstep: bool) -> None:
         for sysid, link in self.net.links.items():
             hb = link.latest.get("HEARTBEAT")
+            if self.rejoins.excused(sysid):
+                # out or coming back: its mode and silence are the rejoin policy's
+                self.rejoins.reengage(
+                    sysid, hb is not None and self.profile.in_control_mode(hb),
+                    time.monotonic(), lambda s: self.profile.request_mode(self.net, s, True))
+                continue
             if hb is not None and not self.profile.in_control_mode(hb):
                 text = link.statustext[-1] if link.statustext else "mode changed"
                 mode = self.profile.mode_name(hb.custom_mode)

@@ -52,6 +52,7 @@ class StationConfig:
     min_separation: float | None = None  # m, between any two vehicles (gcs.separation)
     geofence: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # (min, max) ENU, m
     stop_horizon: float = 1.0  # vehicle s the keep-out checks look ahead
+    link_loss: str = "stop"  # stop | rejoin: a leaf follower's lost link (gcs.rejoin)
 
     def limits(self) -> SafetyLimits:
         age = self.max_telemetry_age

@@ -228,7 +228,8 @@ class DeadlineMonitor:
         self.age.add(worst)
 
     def forget(self, sysid: int) -> None:
-        """A vehicle no longer flown (lost): its staleness no longer counts."""
+        """Stop judging one vehicle's telemetry (it dropped out, `gcs.rejoin`): its too-old
+        time is dropped, and the next sample it brings is judged afresh."""
         self._too_old_since.pop(sysid, None)
 
     def verdict(self, now: float, ages: dict[int, float]) -> str | None:
