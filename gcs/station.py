@@ -511,8 +511,10 @@ class Station:
                 truth = None
                 if self.recorder.truth:
                     links = self.net.links
-                    truth = np.array([truth_enu(links[s].latest.get("SIM_STATE")
-                                                or links[s].latest.get("HIL_STATE_QUATERNION"),
+                    latest = {s: links[s].latest if s in links else {}
+                              for s in self.recorder.agents}  # a lost vehicle: none
+                    truth = np.array([truth_enu(latest[s].get("SIM_STATE")
+                                                or latest[s].get("HIL_STATE_QUATERNION"),
                                                 self.cfg.origin) for s in self.recorder.agents])
                 self.recorder.log(t, samples, timing, truth)
             if self.live is not None:  # the live view's snapshot: a reference, overwritten
@@ -539,9 +541,10 @@ class Station:
         """Realtime: a TIMESYNC request to each vehicle once a second (gcs.timesync), for the
         round trip the record reports."""
         for sysid, rt in self.round_trips.items():
-            ts1 = rt.request(now)
-            if ts1 is not None:
-                self.net.links[sysid].mav.timesync_send(0, ts1)
+            link = self.net.links.get(sysid)  # a lost vehicle's link is gone
+            ts1 = rt.request(now) if link is not None else None
+            if link is not None and ts1 is not None:
+                link.mav.timesync_send(0, ts1)
 
     def _position_ms(self, sysid: int) -> int:
         lp = self.net.links[sysid].latest.get("LOCAL_POSITION_NED")

@@ -70,11 +70,16 @@ def test_a_killed_vehicle_is_lost_and_one_without_heartbeats_is_not(tmp_path: Pa
     assert len(lines) == 1 and "vehicle 2" in lines[0] and "vehicle 1" not in lines[0]
     # vehicle 1 really was without heartbeats for longer than the timeout
     tlog = mavutil.mavlink_connection(str(out / "telemetry.tlog"))
-    beats = []
-    while (msg := tlog.recv_match(type="HEARTBEAT")) is not None:
-        if msg.get_srcSystem() == 1 and msg.get_srcComponent() == 1:
+    beats, last_position = [], 0.0
+    while (msg := tlog.recv_match(type=["HEARTBEAT", "LOCAL_POSITION_NED"])) is not None:
+        if msg.get_srcSystem() != 1:
+            continue
+        if msg.get_type() == "LOCAL_POSITION_NED":
+            last_position = msg._timestamp
+        elif msg.get_srcComponent() == 1:
             beats.append(msg._timestamp)
-    assert np.max(np.diff(beats)) > 4.0
+    # its telemetry went on (to the end of the record) while no heartbeat came for > 4 s
+    assert np.max(np.diff([*beats, max(last_position, beats[-1])])) > 4.0
     log = load_log(out)
     late = log["t"] > log["t"][-1] - 2.0
     assert np.isnan(log["a2_position"][late]).all()
