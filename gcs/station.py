@@ -575,14 +575,14 @@ class Station:
     def _judge_telemetry(self, now: float) -> None:
         """Realtime: the age of every vehicle's sample in use; stop when the deadlines fail."""
         ages = {}
-        # a silent vehicle is a loss to wait for (gcs.station_guard), not a late station
-        silent = self.guard.silent_beyond(now, self.monitor.limits.max_telemetry_age)
         for sysid in self.net.links:
-            if sysid in silent:
-                continue
             ms = self._position_ms(sysid)
             ages[sysid] = self.clocks[sysid].age(ms * 1e-3, now) if ms >= 0 else math.inf
+        # the rejoin policy sees every vehicle: it declares a silent one out before the guard
         ages = self.rejoins.judge(ages, now, self._hold_one)
+        # a silent vehicle is a loss to wait for (gcs.station_guard), not a late station
+        silent = self.guard.silent_beyond(now, self.monitor.limits.max_telemetry_age)
+        ages = {s: a for s, a in ages.items() if s not in silent}
         for sysid in self.rejoins.state:
             self.monitor.forget(sysid)
         self.monitor.telemetry(ages, now)

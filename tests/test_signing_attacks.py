@@ -48,9 +48,10 @@ def attack(vehicles: dict[int, str], capture: Path, stale: Path | None, rounds: 
 
 
 def events_of_the_flight(run: Path) -> list[str]:
-    """events.log's texts, without the lines about addresses and ports."""
+    """events.log's texts, without the lines about addresses, ports and process ids."""
     texts = [line.split("\t", 1)[1] for line in (run / "events.log").read_text().splitlines()]
-    return [t for t in texts if " link " not in t and " answers from " not in t]
+    return [t for t in texts if " link " not in t and " answers from " not in t
+            and not t.startswith("station: simulated by ")]
 
 
 def test_attacks_during_a_signed_flight_achieve_nothing_and_are_counted(tmp_path: Path) -> None:
