@@ -1,8 +1,8 @@
 """The campaign's progress bar: runs done, failed and left, and the time left.
 
 On a terminal one line redrawn in place; otherwise a plain line per finished run. The time
-left is the wall time per run so far in this session times the runs left (runs recorded by
-an earlier session, and refused ones, count as done but not in the rate).
+left is the wall time per run so far in this invocation times the runs left (runs recorded
+by an earlier, interrupted one, and refused ones, count as done but not in the rate).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ class CampaignProgress:
         self.start = time.monotonic()
 
     def skip(self, rows: list[dict[str, Any]]) -> None:
-        """Rows recorded by an earlier session."""
+        """Rows recorded by an earlier, interrupted invocation."""
         for row in rows:
             self._count(row)
         if rows and not self.quiet:

@@ -51,7 +51,7 @@ class SigningCounts:
     """Signatures that do not verify: the wrong key, a forgery, a corrupted frame."""
     replayed: int = 0
     """Genuine signatures with a timestamp not newer than the stream's last: a replay of a
-    frame captured earlier (or a stale one from an earlier session)."""
+    frame captured earlier (or a stale one from an earlier connection)."""
     stale: int = 0
     """Genuine signatures starting a new stream more than a minute behind our clock."""
     failed_check: bool = False

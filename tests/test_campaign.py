@@ -215,7 +215,7 @@ def test_progress_counts_done_failed_refused_and_left() -> None:
     bar = CampaignProgress(10, stream=stream)
     bar.skip([{"run": 0, "status": "finished"}, {"run": 1, "status": "refused"}])
     assert "2 runs already recorded" in stream.getvalue()
-    assert bar.eta() is None  # no run flown in this session yet: no rate
+    assert bar.eta() is None  # no run flown in this invocation yet: no rate
     for run, status in enumerate(["out_of_tolerance", "timeout", "finished", "error"], 2):
         bar({"run": run, "status": status})
     assert (bar.done, bar.out_of_tolerance, bar.failed, bar.refused, bar.left) == (3, 1, 2, 1, 4)
