@@ -30,6 +30,8 @@ from gcs.integral import PositionIntegral
 from gcs.trajectory import unwrap
 
 TWO_PI = 2.0 * math.pi
+_INTEGRAL_STATE = ("z", "rate", "engaged", "_last_t")
+"""What `PositionIntegral.update` changes."""
 T = TypeVar("T")
 
 
@@ -310,6 +312,23 @@ class FormationFleet:
             if measured is None:
                 self._offer(level.rows, out)
         return out
+
+    def errors(self, t: float, state: FleetState, measured: NeighbourDerivatives | None = None,
+               times: np.ndarray | None = None) -> np.ndarray:
+        """(N, 3) e_i of (35)/(36) that `command` would give for this state, changing nothing
+        (yaw memory, integral state, offered values are as before): the record's error of the
+        measured state when the laws were flown on a predicted one (`gcs.prediction`)."""
+        integral = self.integral
+        last_yaw, offered, times_kept, t_kept = (self._last_yaw.copy(), self._offered.copy(),
+                                                 self._times, self._t)
+        kept_integral = [getattr(integral, a).copy() for a in _INTEGRAL_STATE]
+        try:
+            return self.command(t, state, measured, times).error
+        finally:
+            self._last_yaw[:], self._offered[:] = last_yaw, offered
+            self._times, self._t = times_kept, t_kept
+            for name, value in zip(_INTEGRAL_STATE, kept_integral, strict=True):
+                getattr(integral, name)[...] = value
 
     def _row_times(self, rows: slice) -> np.ndarray | float:
         """Follower rows' own sample times, s (the integral's step): `times` when given,

@@ -177,6 +177,18 @@ class Mission(Block):
                          limit=np.array(limit), zone=np.array(zone))
         return position, att_kp, att_kd
 
+    def predicts(self) -> bool:
+        """Whether the station predicts the state to the setpoint's instant
+        (``estimation.predict``): 'auto' is on unless every vehicle is a spawned vehicle_sim
+        that honours the setpoint's stamp (the only vehicles known to compensate the latency
+        themselves; an external vehicle may be any autopilot)."""
+        mode = self.estimation.predict
+        if mode != "auto":
+            return mode == "on"
+        compensates = (self.vehicle.simulator == "vehicle_sim"
+                       and self.vehicle.setpoint_stamp == "honour")
+        return not (compensates and all(v.connection == "spawn" for v in self.vehicles))
+
     def world(self) -> str | None:
         """The simulator's ``--world`` JSON for this mission (None: the paper's world)."""
         v = self.vehicle

@@ -140,6 +140,13 @@ class VehicleParams(Block):
         "the attitude gains; 'px4' PX4's attitude P and rate PID as PX4 runs an attitude "
         "setpoint (roll/pitch rates ignored, yaw rate feed-forward, MC_* parameters).",
     )
+    setpoint_stamp: Literal["honour", "ignore"] = Field(
+        "honour",
+        description="vehicle_sim: a setpoint's time_boot_ms is the instant it is for "
+        "('honour', default: the loop's latency is compensated on the vehicle), or every "
+        "setpoint is of the moment it arrives ('ignore', SIM_SP_STAMP 0), as PX4 and "
+        "ArduPilot fly it.",
+    )
     aerodynamics: bool | Aerodynamics = Field(
         False,
         description="vehicle_sim: rotor drag and parasitic frame drag against the air "

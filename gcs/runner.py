@@ -81,6 +81,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         end_action=mission.end_action,
         drag_compensation=mission.drag_compensation,
         filter_hz=mission.estimation.filter_hz,
+        predict=mission.predicts() and clock != "lockstep",
         attitude_lead=mission.attitude_lead_s,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
         max_telemetry_age=mission.safety.max_telemetry_age_s,
@@ -111,6 +112,8 @@ def _sim_params(mission: Mission) -> dict[str, float]:
     params |= dict(zip(ATTITUDE_PARAMS, (*att.kp, *att.kd), strict=True))
     if v.attitude_loop == "px4":
         params["SIM_ATT_MODE"] = 2
+    if v.setpoint_stamp == "ignore":
+        params["SIM_SP_STAMP"] = 0
     if v.drag:
         params["SIM_DRAG"] = v.drag
     return params

@@ -38,7 +38,7 @@ from gcs.autopilots import AutopilotProfile
 from gcs.control import Command
 from gcs.drag import RotorDragEstimator, drag_feed_forward
 from gcs.estimation import GeodeticPoint, Measurement, Placement
-from gcs.fleet import AgentRows, FleetCommand, FleetDerivatives, FormationFleet
+from gcs.fleet import AgentRows, FleetCommand, FleetDerivatives, FleetState, FormationFleet
 from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
 from gcs.fleet_mapping import (
     FleetAttitudeTargets,
@@ -50,6 +50,7 @@ from gcs.formation import FormationGraph
 from gcs.lead import AttitudeLead
 from gcs.link import LinkError, Network
 from gcs.mapping import AttitudeTarget, HoverThrustEstimator
+from gcs.prediction import FleetPrediction
 from gcs.record import AgentSample, RunRecorder, SampleTable
 from gcs.rejoin import Rejoins
 from gcs.station_config import Law, Progress, StationConfig, StationStop
@@ -133,6 +134,10 @@ class Station:
         self.out_of_order = 0  # samples not newer than the freshest one (dropped)
         self.round_trips = {sysid: RoundTrip() for sysid in network.links}
         self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
+        # realtime, for autopilots that ignore the setpoint's stamp: the laws at the instant
+        # each setpoint is flown (gcs.prediction); its stamps, ms, per vehicle
+        self.prediction = FleetPrediction(config.speed) if config.predict else None
+        self._stamp_ms: dict[int, int] = {}
         followed = {j for law in laws.values() for j in getattr(law, "labels", {})}
         limits = config.limits()
         may_drop = config.link_loss == "rejoin"
@@ -304,8 +309,12 @@ class Station:
         measured = None
         if self.cfg.neighbour_acceleration == "measured":
             measured = self._fleet_derivatives.value  # None until the first estimate
-        cmd = self._commanded = self.fleet.command(float(times[0]), fm.state, measured, times)
-        r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, fm.state.velocity,
+        state, flown_at = fm.state, times
+        if self.prediction is not None:
+            state, h = self._predict(fm)
+            flown_at = times + h
+        cmd = self._commanded = self.fleet.command(float(flown_at[0]), state, measured, flown_at)
+        r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, state.velocity,
                                      self.cfg.drag_compensation,
                                      [self.drag.get(s) for s in self.order])
         r = self.lead(r, r_dot, 1.0 / self.cfg.rate_hz)
@@ -316,11 +325,28 @@ class Station:
         self.commands = AgentRows(self.order, cmd.command)
         self.targets = AgentRows(self.order, targets.target)
         s = fm.state
-        # the law's error is the paper's (35)/(36), with the measured neighbour yaw
+        # the law's error is the paper's (35)/(36), with the measured neighbour yaw; the
+        # record's is the measured state's at its own time, also when the laws flew ahead
+        error = cmd.error if self.prediction is None else self.fleet.errors(
+            float(times[0]), s, measured, times)
         return SampleTable.of(self.order, s.position, s.velocity,
                               np.column_stack([fm.roll, fm.pitch, s.yaw]),
                               np.column_stack([targets.roll, targets.pitch, targets.yaw]),
-                              s.position - cmd.error, cmd.error, cmd.r, targets.thrust)
+                              s.position - error, error, cmd.r, targets.thrust)
+
+    def _predict(self, fm: FleetMeasurement) -> tuple[FleetState, np.ndarray]:
+        """Every row's state at the instant its setpoint will be flown, and the horizons, s;
+        the setpoints are stamped with that instant (gcs.prediction)."""
+        assert self.prediction is not None
+        placement = self._fleet_placement
+        yaw_acc = (np.zeros(len(self.order)) if placement is None
+                   else -placement.yaw_acceleration.value)  # NED psi'' -> ENU
+        commanded = None if self._commanded is None else self._commanded.r
+        state, h = self.prediction.predict(self.order, fm.time, fm.state, time.monotonic(),
+                                           self.clocks, self.round_trips, commanded, yaw_acc)
+        ms = np.round(1e3 * fm.time).astype(int) + np.round(1e3 * h).astype(int)
+        self._stamp_ms = dict(zip(self.order, ms.tolist(), strict=True))
+        return state, h
 
     def _hover(self) -> np.ndarray:
         """Every row's normalised hover thrust: the in-flight estimate or the parameter."""
@@ -362,15 +388,16 @@ class Station:
 
         Each setpoint is stamped with the vehicle time of the telemetry it was computed from
         (that vehicle's own clock), so that its receiver can tell sample spacing from link
-        jitter."""
+        jitter; with the prediction, with the instant it was computed for."""
         for sysid, target in self.targets.items():
             if self.rejoins.holding(sysid):
                 continue  # its link is down: no stale command is flown (gcs.rejoin)
             link = self.net.links[sysid]
             lp = link.latest.get("LOCAL_POSITION_NED")
             q, rates = target.q, target.body_rates
+            stamp = self._stamp_ms.get(sysid)
             link.send_attitude_target(
-                lp.time_boot_ms if lp is not None else 0,
+                stamp if stamp is not None else lp.time_boot_ms if lp is not None else 0,
                 sysid,
                 1,
                 0,
@@ -619,6 +646,8 @@ class Station:
         out["link_outages"] = self.rejoins.outages
         if self.cfg.clock != "lockstep":
             out["round_trip_ms"] = {str(s): rt.summary_ms() for s, rt in self.round_trips.items()}
+            out["prediction"] = ({"on": False} if self.prediction is None
+                                 else self.prediction.summary())
         if self.cfg.clock == "lockstep":
             for key in ("tick_lateness_ms", "telemetry_age_ms", "max_telemetry_age_ms_per_vehicle",
                         "late_ticks", "missed_ticks", "late_threshold_ms"):

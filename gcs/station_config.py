@@ -37,6 +37,7 @@ class StationConfig:
     end_action: str = "land"  # land | hold
     drag_compensation: float = 0.0  # c, 1/s: linear drag per unit mass fed forward (r + c v)
     filter_hz: float | None = None  # telemetry low-pass cut-off (gcs/telemetry_filter.py)
+    predict: bool = False  # realtime: the laws at each setpoint's own instant (gcs.prediction)
     attitude_lead: float = 0.0  # tau, s: attitude asked tau ahead (gcs.lead)
     origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(47.397742, 8.545594, 488.0))
     discovery_timeout: float = 10.0

@@ -5,8 +5,9 @@ The station sends TIMESYNC(tc1 = 0, ts1 = its monotonic clock, ns); PX4
 ts1 echoed). The answer's arrival minus ts1 is one round trip: uplink, the vehicle's handling
 (vehicle_sim answers at the physics step of arrival, within 2 ms), downlink. A sample's one-way
 delay is not observable without a common clock (only the sum is), so this is what the record
-reports; the station's compensation does not need the split (each setpoint carries its
-sample's vehicle time, `gcs.latency`).
+reports; vehicle_sim's compensation does not need the split (each setpoint carries its
+sample's vehicle time), the station's own prediction for autopilots that ignore that stamp
+takes the fastest and the median round trip (`gcs.prediction`).
 
 `RoundTrip` keeps the last `WINDOW` round trips of one vehicle and their minimum (the
 fastest exchange bounds the link's fixed delay, as the sample clock's minimum filter does).
@@ -64,6 +65,15 @@ class RoundTrip:
     def minimum(self) -> float | None:
         """The fastest of the last `WINDOW` round trips, s."""
         return min(self._recent) if self._recent else None
+
+    @property
+    def median(self) -> float | None:
+        """The median of the last `WINDOW` round trips, s (the typical exchange)."""
+        if not self._recent:
+            return None
+        ordered = sorted(self._recent)
+        n = len(ordered)
+        return (ordered[(n - 1) // 2] + ordered[n // 2]) / 2.0
 
     def summary_ms(self) -> dict[str, float | int | None]:
         """p50 / p99 / max / count of the round trips, ms, and the windowed minimum."""

@@ -4,6 +4,8 @@
   MPC_THR_HOVER is the autopilot's belief about hover thrust, never recomputed.
 - SIM_ATT_MODE, SIM_ATT_KP_*, SIM_ATT_KD_* choose and tune the inner loop (eq. (26) gains);
   MC_ROLL_P.. and MC_*RATE_P/I/D tune the PX4-like profile.
+- SIM_SP_STAMP: whether a setpoint's time_boot_ms is its time (1, default) or it is the
+  reference of its arrival (0, as PX4 and ArduPilot fly it).
 - SIM_MASS, SIM_JXX/JYY/JZZ, SIM_THRUST_MAX change the simulated airframe. The fleet is one
   batched rigid-body model with one parameter set, so these are shared by every vehicle of the
   process: setting one on any vehicle sets it on all (each vehicle's table shows the value).
@@ -136,6 +138,8 @@ class ParamEffects:
         elif name == "SIM_ATT_MODE":
             physics.use_pid[i] = int(value) == 1
             physics.use_px4[i] = int(value) == 2
+        elif name == "SIM_SP_STAMP":
+            physics.setpoints.use_stamp[i] = int(value) == 1
         elif name.startswith("MC_"):
             physics.kp_att[i] = [table[f"MC_{a}_P"] for a in AXES]
             physics.rate_max[i] = [math.radians(table[f"MC_{a}RATE_MAX"]) for a in AXES]

@@ -110,6 +110,8 @@ def default_specs(params: VehicleParams, sysid: int) -> list[ParamSpec]:
         ParamSpec("SIM_DRAG", f, params.drag, 0.0, 100.0, "Linear drag, N per m/s (SIH_KDV)"),
         ParamSpec("SIM_ATT_MODE", i, 0, 0, 2,
                   "Attitude loop: 0 computed torque (26), 1 rate PID with feed-forward, 2 PX4's"),
+        ParamSpec("SIM_SP_STAMP", i, 1, 0, 1,
+                  "Setpoint time: 1 its time_boot_ms (latency compensated), 0 its arrival"),
         ParamSpec("SIM_ATT_KP_R", f, 2.0, 0.0, 1000.0, "Eq. (26) roll k_p, 1/s^2"),
         ParamSpec("SIM_ATT_KP_P", f, 2.0, 0.0, 1000.0, "Eq. (26) pitch k_p, 1/s^2"),
         ParamSpec("SIM_ATT_KP_Y", f, 2.0, 0.0, 1000.0, "Eq. (26) yaw k_p, 1/s^2"),

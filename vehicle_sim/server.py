@@ -189,8 +189,10 @@ class Simulation:
 
     def accept_setpoint(self, i: int, q: list[float], rates: list[float] | None,
                         thrust: float, time_boot_ms: int) -> bool:
-        t, stamped = setpoint_time(time_boot_ms, self.k, self.steps.rate_hz)
-        return self.physics.setpoints.update(i, t, q, rates, thrust, stamped)
+        setpoints = self.physics.setpoints
+        t, stamped = setpoint_time(time_boot_ms, self.k, self.steps.rate_hz,
+                                   bool(setpoints.use_stamp[i]))
+        return setpoints.update(i, t, q, rates, thrust, stamped)
 
     def grant(self, i: int, t_ms: int, unix_us: int) -> None:
         assert self.grants is not None

@@ -90,9 +90,15 @@ def euler_from_wxyz(w: float, x: float, y: float, z: float) -> tuple[float, floa
             math.atan2(r10, r00) + 0.0)
 
 
-def setpoint_time(time_boot_ms: int, k: int, rate_hz: int) -> tuple[float, bool]:
+def setpoint_time(time_boot_ms: int, k: int, rate_hz: int, use_stamp: bool = True
+                  ) -> tuple[float, bool]:
     """(vehicle time s, stamped) of a setpoint with ``time_boot_ms`` that arrived at physics
     step ``k`` (``rate_hz`` steps a second).
+
+    ``use_stamp`` False (parameter SIM_SP_STAMP 0) ignores the stamp altogether, as PX4 and
+    ArduPilot do: every setpoint is the reference of the step it arrives at, so whatever
+    latency the loop has (the sample's way down, the sender's wait, the setpoint's way up) is
+    flown uncompensated, unless the sender predicts (`gcs.prediction`).
 
     The stamp is the setpoint's time when it is a plausible vehicle-clock stamp: at most
     ``MAX_STAMP_AGE`` s old and ``MAX_STAMP_LEAD`` s ahead of the vehicle's present, and not 0
@@ -101,7 +107,7 @@ def setpoint_time(time_boot_ms: int, k: int, rate_hz: int) -> tuple[float, bool]
     step it was sent at. Otherwise (0, the sender's own clock) the time is the arrival
     step's. Whether the stamps keep increasing is for the stream to tell
     (:meth:`AttitudeSetpoints.update` never differences across the two time bases)."""
-    if time_boot_ms > 0 or k == 0:
+    if use_stamp and (time_boot_ms > 0 or k == 0):
         stamp_k = -((-time_boot_ms * rate_hz) // 1000)  # the first step of that whole ms
         if -MAX_STAMP_LEAD * rate_hz <= k - stamp_k <= MAX_STAMP_AGE * rate_hz:
             return stamp_k / rate_hz, True
@@ -175,6 +181,9 @@ class AttitudeSetpoints:
         (`LEAD_AFTER_REGULAR`; a stream is trusted until it shows an irregularity)."""
         self._flags = np.zeros(n, dtype=np.int64)
         """(n,) bit 0: the vehicle has a sample; bit 1: the next one may be differenced."""
+        self.use_stamp = np.ones(n, dtype=bool)
+        """(n,) whether a setpoint's time_boot_ms may be its time (SIM_SP_STAMP; see
+        :func:`setpoint_time`); False: every setpoint is of its arrival step."""
 
     def _unwrapped(self, i: int, q_wxyz: Sequence[float] | np.ndarray, last_yaw: float
                    ) -> tuple[float, float, float]:
