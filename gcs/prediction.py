@@ -39,14 +39,20 @@ second of flight) the uplink part is 0. h is capped at `MAX_HORIZON_S`: telemetr
 that is past what the station flies on (`safety.max_telemetry_age_s`), and a constant
 acceleration carried further is no prediction.
 
-The carry: the law's own model of each agent, xi'' constant over h,
+The carry: the law's own model of each agent, xi'' = r_i (7), hence a jerk r_i', over h:
 
-    xi(t_s + h) = xi + xi' h + a h^2 / 2,    xi'(t_s + h) = xi' + a h,
+    xi(t_s + h) = xi + xi' h + a h^2 / 2 + r' h^3 / 6,
+    xi'(t_s + h) = xi' + a h + r' h^2 / 2,    xi''(t_s + h) = a + r' h,
 
 with a the measured acceleration (HIGHRES_IMU's specific force plus gravity, filtered when
-``estimation.filter_hz`` asks) where the vehicle reports one, else the law's last command
-r_i ((7): xi'' = r_i); the yaw and its rate by `gcs.latency.move_yaw` with the yaw
-acceleration of the ATTITUDE samples. Exact to second order in h.
+``estimation.filter_hz`` asks) where the vehicle reports one, else the law's last r_i, and r'
+the law's last r_i'; the yaw and its rate by `gcs.latency.move_yaw` with the yaw
+acceleration of the ATTITUDE samples. The acceleration has to be carried too: r_i' (the
+body-rate feed-forward) feeds the measured xi'' back with -k_d, which is what damps the
+attitude lag, and a 44 ms old xi'' beside a state 44 ms ahead left the paper's followers
+9.8 mm off in real time through 20 ms each way, where carrying it gave 4.5 mm, as the stamp
+compensated on the vehicle does (position and velocity alone, from the same records, are
+carried 40 ms to within 1 um and 0.1 mm/s either way).
 
 In lockstep the vehicles wait for the setpoint before they step, so there is no latency and
 nothing to predict. Units: s (vehicle time unless said), m, rad; rows as the fleet's.
@@ -60,7 +66,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from gcs.fleet import FleetState
+from gcs.fleet import FleetCommand, FleetState
 from gcs.latency import move_yaw
 from gcs.timesync import RoundTrip
 from gcs.timing import Histogram, VehicleClock
@@ -80,15 +86,20 @@ def horizon(age: np.ndarray, rtt_min: np.ndarray, rtt_median: np.ndarray,
 
 
 def carry(state: FleetState, h: np.ndarray, acceleration: np.ndarray,
-          yaw_acceleration: np.ndarray) -> FleetState:
-    """``state`` moved h (N,) s ahead with a constant acceleration (N, 3), m/s^2, and yaw
-    acceleration (N,), rad/s^2 (ENU): xi + xi' h + a h^2 / 2, xi' + a h, the yaw by
-    `move_yaw`; the measured acceleration row stays as it was."""
+          yaw_acceleration: np.ndarray, jerk: np.ndarray | None = None) -> FleetState:
+    """``state`` moved h (N,) s ahead on a path of constant jerk (N, 3), m/s^3 (None: 0)
+    from the acceleration (N, 3), m/s^2, with the yaw acceleration (N,), rad/s^2 (ENU):
+    position and velocity as in the module docstring, the measured acceleration plus the
+    jerk times h (a row unknown, NaN, stays so), the yaw and its rate by `move_yaw`."""
     h1 = np.asarray(h, dtype=float)[:, None]
     yaw, yaw_rate = move_yaw(state.yaw, state.yaw_rate, yaw_acceleration, h1[:, 0])
+    j = np.zeros_like(acceleration) if jerk is None else jerk
     return replace(state,
-                   position=state.position + state.velocity * h1 + acceleration * (h1 * h1 / 2.0),
-                   velocity=state.velocity + acceleration * h1, yaw=yaw, yaw_rate=yaw_rate)
+                   position=state.position + state.velocity * h1 + acceleration * (h1 * h1 / 2.0)
+                   + j * (h1**3 / 6.0),
+                   velocity=state.velocity + acceleration * h1 + j * (h1 * h1 / 2.0),
+                   acceleration=state.acceleration + j * h1,
+                   yaw=yaw, yaw_rate=yaw_rate)
 
 
 def round_trips_s(agents: Sequence[int], round_trips: Mapping[int, RoundTrip]
@@ -116,24 +127,26 @@ class FleetPrediction:
 
     def predict(self, agents: Sequence[int], sample_time: np.ndarray, state: FleetState,
                 now: float, clocks: Mapping[int, VehicleClock],
-                round_trips: Mapping[int, RoundTrip], commanded: np.ndarray | None,
+                round_trips: Mapping[int, RoundTrip], commanded: FleetCommand | None,
                 yaw_acceleration: np.ndarray) -> tuple[FleetState, np.ndarray]:
         """(the state at each row's setpoint instant, the horizons h (N,) vehicle s).
 
         sample_time (N,): each row's sample stamp, vehicle s; now: station monotonic s;
-        commanded: the laws' last r (N, 3) or None; yaw_acceleration (N,) ENU rad/s^2."""
+        commanded: the laws' last output (its r where no acceleration is measured, its r'
+        as the jerk), None before the first; yaw_acceleration (N,) ENU rad/s^2."""
         age = np.array([clocks[s].age(float(t), now) for s, t in zip(agents, sample_time,
                                                                       strict=True)])
         low, mid = round_trips_s(agents, round_trips)
         h = horizon(age, low, mid, self.speed)
-        a = state.acceleration
-        known = commanded is not None and commanded.shape == a.shape
-        fallback = commanded if known and commanded is not None else np.zeros_like(a)
-        a = np.where(np.isnan(a), fallback, a)
+        a, jerk = state.acceleration, None
+        if commanded is not None and commanded.r.shape == a.shape:  # the same rows
+            a = np.where(np.isnan(a), commanded.r, a)
+            jerk = commanded.r_dot
+        a = np.where(np.isnan(a), 0.0, a)
         for value in h.tolist():
             self.horizons.add(value)
         self.last = h
-        return carry(state, h, a, yaw_acceleration), h
+        return carry(state, h, a, yaw_acceleration, jerk), h
 
     def summary(self) -> dict[str, object]:
         """The ``timing.prediction`` block of summary.json."""

@@ -341,9 +341,9 @@ class Station:
         placement = self._fleet_placement
         yaw_acc = (np.zeros(len(self.order)) if placement is None
                    else -placement.yaw_acceleration.value)  # NED psi'' -> ENU
-        commanded = None if self._commanded is None else self._commanded.r
         state, h = self.prediction.predict(self.order, fm.time, fm.state, time.monotonic(),
-                                           self.clocks, self.round_trips, commanded, yaw_acc)
+                                           self.clocks, self.round_trips, self._commanded,
+                                           yaw_acc)
         ms = np.round(1e3 * fm.time).astype(int) + np.round(1e3 * h).astype(int)
         self._stamp_ms = dict(zip(self.order, ms.tolist(), strict=True))
         return state, h

@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 from gcs.control import FollowerFormation, Gains, LeaderTracking
-from gcs.fleet import FleetState, FormationFleet
+from gcs.fleet import FleetCommand, FleetState, FormationFleet
 from gcs.mission_loading import parse_mission
 from gcs.prediction import MAX_HORIZON_S, FleetPrediction, carry, horizon
 from gcs.runner import _sim_params
@@ -43,13 +43,19 @@ def _state(t: float) -> tuple[FleetState, np.ndarray, np.ndarray]:
     return state, a[None, :], np.array([yaw_acc])
 
 
+def _snap(t: float) -> float:
+    """|fourth derivative| of `_truth`'s position at t, m/s^4."""
+    w = 1.3
+    return float(np.hypot(2.0 * w**4 * math.sin(w * t), 16.0 * w**4 * math.cos(2.0 * w * t)))
+
+
 @pytest.mark.parametrize("h", [0.02, 0.04, 0.08])
 def test_a_carried_state_matches_its_trajectory_to_second_order(h: float) -> None:
-    """The sample at t = 0.7 s carried h ahead with its own acceleration lands on the path
-    within the third-order remainder |xi'''| h^3 / 6 (velocity |xi'''| h^2 / 2), and halving h
-    divides the position error by 8 (velocity by 4): second order, nothing of first order
-    left. At h = 40 ms the position is 0.18 mm off (2.7 mm without the acceleration), the
-    velocity 14 mm/s, on a path at 3.0 m/s and 3.3 m/s^2."""
+    """The sample at t = 0.7 s carried h ahead with its own acceleration (no jerk) lands on
+    the path within the third-order remainder |jerk| h^3 / 6 (velocity |jerk| h^2 / 2), and
+    halving h divides the position error by 8 (velocity by 4): second order, nothing of first
+    order left. At h = 40 ms the position is 0.18 mm off (2.7 mm without the acceleration),
+    the velocity 14 mm/s, on a path at 3.0 m/s and 3.3 m/s^2."""
     t = 0.7
     state, a, yaw_acc = _state(t)
     errors = []
@@ -61,6 +67,7 @@ def test_a_carried_state_matches_its_trajectory_to_second_order(h: float) -> Non
         jerk = float(np.linalg.norm(j))
         assert dp <= 1.2 * jerk * step**3 / 6.0, (dp, jerk * step**3 / 6.0)
         assert dv <= 1.2 * jerk * step**2 / 2.0, (dv, jerk * step**2 / 2.0)
+        np.testing.assert_array_equal(moved.acceleration, state.acceleration)  # no jerk given
         # the yaw's third derivative is 0.6 rad/s^3
         assert abs(moved.yaw[0] - yaw) <= 1.01 * 0.6 * step**3 / 6.0
         assert abs(moved.yaw_rate[0] - rate) <= 1.01 * 0.6 * step**2 / 2.0
@@ -70,6 +77,29 @@ def test_a_carried_state_matches_its_trajectory_to_second_order(h: float) -> Non
     # without the acceleration the position is a h^2 / 2 off, 3 |a| / (|j| h) times more
     flat = carry(state, np.array([h]), np.zeros_like(a), np.zeros(1))
     assert np.linalg.norm(flat.position[0] - _truth(t + h)[0]) > 5.0 * errors[0][0]
+
+
+def test_with_the_jerk_the_carry_is_third_order_and_moves_the_acceleration() -> None:
+    """Given the path's jerk as well (the station gives the law's r'), 40 ms ahead: position
+    within |snap| h^4 / 24 (1.4e-6 m here, 0.18 mm without the jerk), velocity within
+    |snap| h^3 / 6, acceleration within |snap| h^2 / 2 of the path's at t + h, and halving h
+    divides the position error by about 16."""
+    t, h = 0.7, 0.04
+    state, a, yaw_acc = _state(t)
+    jerk = _truth(t)[3][None, :]
+    errors = []
+    for step in (h, h / 2.0):
+        moved = carry(state, np.array([step]), a, yaw_acc, jerk)
+        p, v, acc, *_ = _truth(t + step)
+        bound = max(_snap(t), _snap(t + step))
+        dp = float(np.linalg.norm(moved.position[0] - p))
+        assert dp <= 1.2 * bound * step**4 / 24.0
+        assert np.linalg.norm(moved.velocity[0] - v) <= bound * step**3 / 6.0
+        assert np.linalg.norm(moved.acceleration[0] - acc) <= bound * step**2 / 2.0
+        errors.append(dp)
+    assert 12.0 < errors[0] / errors[1] < 20.0
+    without = carry(state, np.array([h]), a, yaw_acc).position[0] - _truth(t + h)[0]
+    assert errors[0] < 0.05 * float(np.linalg.norm(without))
 
 
 def _clock_and_round_trips(d_down: float, d_up: float, zero: float, speed: float,
@@ -140,19 +170,27 @@ def test_horizon_edges() -> None:
 
 
 def test_fleet_prediction_uses_the_measured_acceleration_else_the_command() -> None:
-    """Rows with a measured acceleration are carried with it; a row without (NaN) with the
-    law's last r; the horizons go to the summary's histogram."""
+    """Rows with a measured acceleration are carried with it, a row without (NaN) with the
+    law's last r; both with the law's last r' as the jerk; the horizons (43 ms: 3 ms of wait
+    and 20 ms each way) go to the summary's histogram."""
     zero = 10.0
     clock, rt, arrival, stamp = _clock_and_round_trips(0.02, 0.02, zero, 1.0)
+    nan = math.nan
     state = FleetState(np.zeros((2, 3)), np.ones((2, 3)), np.zeros(2), np.zeros(2),
-                       np.array([[1.0, 0.0, 0.0], [nan := math.nan, nan, nan]]))
+                       np.array([[1.0, 0.0, 0.0], [nan, nan, nan]]))
+    r = np.array([[0.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+    r_dot = np.array([[0.0, 0.0, 3.0], [0.0, 0.0, 0.0]])
+    z = np.zeros(2)
+    last = FleetCommand(r, r_dot, z, z, z, z, np.zeros((2, 3)), np.zeros((2, 3)))
     pred = FleetPrediction()
     moved, h = pred.predict([1, 2], np.array([stamp, stamp]), state, arrival + 0.003,
-                            {1: clock, 2: clock}, {1: rt, 2: rt},
-                            np.array([[0.0, 0.0, 0.0], [0.0, 2.0, 0.0]]), np.zeros(2))
+                            {1: clock, 2: clock}, {1: rt, 2: rt}, last, np.zeros(2))
     np.testing.assert_allclose(h, [0.043, 0.043], atol=1e-9)
-    np.testing.assert_allclose(moved.position[0], [0.043 + 0.043**2 / 2, 0.043, 0.043])
-    np.testing.assert_allclose(moved.position[1], [0.043, 0.043 + 0.043**2, 0.043])
+    hh = 0.043
+    np.testing.assert_allclose(moved.position[0], [hh + hh**2 / 2, hh, hh + 3.0 * hh**3 / 6])
+    np.testing.assert_allclose(moved.velocity[0], [1.0 + hh, 1.0, 1.0 + 3.0 * hh**2 / 2])
+    np.testing.assert_allclose(moved.acceleration[0], [1.0, 0.0, 3.0 * hh])
+    np.testing.assert_allclose(moved.position[1], [hh, hh + hh**2, hh])
     assert np.isnan(moved.acceleration[1]).all()
     assert pred.summary()["horizon_ms"]["count"] == 2  # type: ignore[index]
 
