@@ -22,6 +22,7 @@ from gcs.mission import Mission
 from gcs.mission_safety import safety_problem
 from gcs.mission_trajectory import KIND_MODELS, TRAJECTORY_KINDS
 from gcs.stability import check_stability
+from vehicle_sim.parameters import parameter_names
 
 G = 9.81
 """Gravity, m/s^2 (the paper's value), for the thrust-to-weight check."""
@@ -288,6 +289,19 @@ def _check(mission: Mission) -> None:
                 "vehicle.simulator",
                 "ardupilot spawns vehicles with connection 'spawn'; every vehicle is external",
             )
+    if mission.vehicle.positioning == "mocap" and mission.vehicle.simulator != "px4":
+        raise _Problem(
+            "vehicle.positioning",
+            "'mocap' feeds PX4 SIH's ground truth to its EKF: needs vehicle.simulator 'px4', "
+            f"got {mission.vehicle.simulator!r}",
+        )
+    if mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.params:
+        names = parameter_names()
+        for name in mission.vehicle.params:
+            if name not in names:
+                raise _Problem(f"vehicle.params.{name}",
+                               "not a vehicle_sim parameter (expected one of its PARAM_VALUE "
+                               "names, e.g. COM_OF_LOSS_T)")
     problem = safety_problem(mission.safety, mission.vehicles, mission.leader)
     if problem is not None:
         raise _Problem(*problem)

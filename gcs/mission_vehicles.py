@@ -122,8 +122,10 @@ class VehicleParams(Block):
     )
     params: dict[Annotated[str, Field(pattern=r"^[A-Z][A-Z0-9_]{0,15}$")], Number] = Field(
         default_factory=dict,
-        description="Autopilot parameters the spawned ArduCopter SITL vehicles boot with "
-        "(name -> value, e.g. ATC_INPUT_TC: 0.1), after ArduPilot's SITL defaults.",
+        description="Autopilot parameters every spawned vehicle boots with (name -> value): "
+        "vehicle_sim's (e.g. COM_OF_LOSS_T: 0.5, checked when the mission loads), PX4 SITL's "
+        "(PX4_PARAM_ variables) or ArduCopter SITL's (e.g. ATC_INPUT_TC: 0.1, after its SITL "
+        "defaults). External vehicles keep their own.",
     )
     px4: str | None = Field(
         None, description="PX4 SITL folder for simulator px4 (relative to the current directory)."

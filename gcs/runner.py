@@ -100,7 +100,8 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
 
 
 def _sim_params(mission: Mission) -> dict[str, float]:
-    """Boot parameters of spawned vehicles: airframe and default attitude gains."""
+    """Boot parameters of spawned vehicle_sim vehicles: airframe, default attitude gains, and
+    the mission's own ``vehicle.params`` over them."""
     v = mission.vehicle
     params: dict[str, float] = {} if v.mass is None else {"SIM_MASS": v.mass}
     if v.inertia is not None:
@@ -113,7 +114,7 @@ def _sim_params(mission: Mission) -> dict[str, float]:
         params["SIM_ATT_MODE"] = 2
     if v.drag:
         params["SIM_DRAG"] = v.drag
-    return params
+    return params | {name: float(value) for name, value in v.params.items()}
 
 
 def _sitl_homes(mission: Mission, spawned: list) -> list[SitlVehicle]:
@@ -141,7 +142,8 @@ def _vehicles(
     o = mission.origin
     if mission.vehicle.simulator == "px4":
         assert sitl is not None
-        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report,
+        params = {name: float(value) for name, value in mission.vehicle.params.items()}
+        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, params, progress=report,
                        positioning=mission.vehicle.positioning) as fleet:
             yield fleet
         return

@@ -27,7 +27,10 @@ from tests.test_realtime import (
 )
 
 LOITER = (4 << 16) | (3 << 24)  # PX4 AUTO.LOITER custom_mode
-COM_OF_LOSS_T = 1.0  # vehicle_sim's default, s (PX4's too)
+COM_OF_LOSS_T = 0.3
+"""s: the vehicles' offboard-loss timeout in the station-kill test (the default, PX4's too, is
+1 s: at the formation's 0.5 m/s that alone carries a vehicle 0.5 m on its last setpoint; a
+formation flown this close sets it short, as PX4 allows down to 0)."""
 
 
 def test_a_killed_vehicle_is_lost_and_one_without_heartbeats_is_not(tmp_path: Path) -> None:
@@ -88,12 +91,12 @@ def test_a_killed_vehicle_is_lost_and_one_without_heartbeats_is_not(tmp_path: Pa
 
 
 def test_a_killed_station_leaves_every_vehicle_holding(tmp_path: Path) -> None:
-    """SIGKILL to the station mid-flight: within COM_OF_LOSS_T every vehicle is in its
-    offboard-loss failsafe (AUTO.LOITER, system status CRITICAL) and holds: after 5 s of
-    station silence each is within 0.5 m of where its failsafe began, and no farther from
-    where it was when the station died than its speed then carries it in COM_OF_LOSS_T
-    (it flies its last setpoint until the failsafe), plus those 0.5 m."""
-    with simulators([[1, 2, 3]]) as (urls, _sims):
+    """SIGKILL to the station mid-flight: within COM_OF_LOSS_T (0.3 s, set at boot) every
+    vehicle is in its offboard-loss failsafe (AUTO.LOITER, system status CRITICAL) and holds:
+    after 5 s of station silence each is within 0.5 m of where it was when the station died
+    (it flies its last setpoint until the failsafe, then brakes) and within 0.25 m of where its
+    failsafe began (its braking)."""
+    with simulators([[1, 2, 3]], {"COM_OF_LOSS_T": COM_OF_LOSS_T}) as (urls, _sims):
         out = tmp_path / "run"
         mission = external_mission(tmp_path, urls, 60.0)
         proc = subprocess.Popen(gcs_command(mission, out), stdout=subprocess.PIPE,
@@ -127,11 +130,11 @@ def test_a_killed_station_leaves_every_vehicle_holding(tmp_path: Path) -> None:
                             speed0.setdefault(i, speeds[i])
                         elif kind == "STATUSTEXT" and "offboard lost" in msg.text:
                             notice_at.setdefault(i, time.monotonic() - killed)
+                            at_failsafe.setdefault(i, last[i])
                         elif (kind == "HEARTBEAT" and msg.get_srcComponent() == 1
                               and msg.custom_mode == LOITER and i not in loiter_at):
                             loiter_at[i] = time.monotonic() - killed
                             critical[i] = msg.system_status == mavlink.MAV_STATE_CRITICAL
-                            at_failsafe[i] = last[i]
                 time.sleep(0.005)
             for conn in conns.values():
                 conn.close()
@@ -152,6 +155,6 @@ def test_a_killed_station_leaves_every_vehicle_holding(tmp_path: Path) -> None:
     assert all(critical.values())
     for i in (1, 2, 3):
         assert first[i][2] < -1.0  # airborne (NED down)
-        assert np.linalg.norm(last[i] - at_failsafe[i]) < 0.5
-        assert np.linalg.norm(last[i] - first[i]) < speed0[i] * COM_OF_LOSS_T + 0.5
+        assert np.linalg.norm(last[i] - at_failsafe[i]) < 0.25
+        assert np.linalg.norm(last[i] - first[i]) < 0.5
         assert speeds[i] < 0.2

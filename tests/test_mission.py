@@ -211,6 +211,10 @@ MALFORMED: list[tuple[str, Any, str, str]] = [
      "safety.max_missed_tick_fraction", "must be <= 1"),
     ("telemetry age bound zero", setter("safety", {"max_telemetry_age_s": 0}),
      "safety.max_telemetry_age_s", "must be > 0"),
+    ("mocap without px4", setter("vehicle", {"positioning": "mocap"}), "vehicle.positioning",
+     "needs vehicle.simulator 'px4', got 'vehicle_sim'"),
+    ("vehicle_sim parameter unknown", setter("vehicle", {"params": {"ATC_INPUT_TC": 0.1}}),
+     "vehicle.params.ATC_INPUT_TC", "not a vehicle_sim parameter"),
 ]  # fmt: skip
 
 

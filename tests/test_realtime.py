@@ -29,10 +29,14 @@ PAPER = MISSIONS / "paper_lemniscate.yaml"
 
 
 @contextlib.contextmanager
-def simulators(groups: list[list[int]]) -> Iterator[tuple[dict[int, str], list[SimProcess]]]:
-    """One real-time vehicle_sim process per group of the paper mission's vehicles; the
-    station-side connection string of every vehicle."""
+def simulators(groups: list[list[int]], params: dict[str, float] | None = None
+               ) -> Iterator[tuple[dict[int, str], list[SimProcess]]]:
+    """One real-time vehicle_sim process per group of the paper mission's vehicles (booted
+    with ``params`` over the mission's own); the station-side connection string of every
+    vehicle."""
     mission = load_mission(PAPER)
+    if params:
+        mission.vehicle.params = {**mission.vehicle.params, **params}
     o = mission.origin
     starts = {v.id: v.start for v in mission.vehicles}
     with contextlib.ExitStack() as stack:

@@ -213,3 +213,9 @@ class ParamTable:
             return None, False
         ok = kind == spec.kind and self.set(param_id, decode_value(kind, wire_value), kind)
         return self.value_message(param_id), ok
+
+
+def parameter_names() -> list[str]:
+    """Every parameter a vehicle boots with, in PARAM_VALUE index order (for checks of boot
+    values before a process is started)."""
+    return [s.name for s in default_specs(VehicleParams(), 1)]
