@@ -65,8 +65,39 @@ class AutopilotProfile(ABC):
     def engage(self, net: Network, sysids: Sequence[int]) -> None:
         """Switch to the mode in which SET_ATTITUDE_TARGET is obeyed."""
 
+    #: arming requests to a vehicle that answers TEMPORARILY_REJECTED ("try again later":
+    #: PX4's pre-arm checks, e.g. its offboard stream not seen yet over a lossy link)
+    ARM_ATTEMPTS = 4
+    ARM_RETRY_S = 0.5  # vehicle s between two of them
+
     def arm(self, net: Network, sysids: Sequence[int]) -> None:
-        net.require_accepted(net.command_long(sysids, ARM, [1, 0]), "arming")
+        """ARM, asked again of the vehicles that answer TEMPORARILY_REJECTED (up to
+        ARM_ATTEMPTS in all, ARM_RETRY_S apart, the setpoint stream going on meanwhile);
+        any other refusal, or the last one, is a LinkError naming the vehicle and its
+        reason (its latest STATUSTEXT about arming)."""
+        pending = list(sysids)
+        for attempt in range(self.ARM_ATTEMPTS):
+            marks = {s: len(net.links[s].statustext) for s in pending}
+            results = net.command_long(pending, ARM, [1, 0])
+            again = [s for s, r in results.items()
+                     if r == mavlink.MAV_RESULT_TEMPORARILY_REJECTED]
+            if len(again) < len([r for r in results.values()
+                                 if r != mavlink.MAV_RESULT_ACCEPTED]) or not again:
+                net.require_accepted(results, "arming")
+                return
+            net.wait_for(lambda: False, self.ARM_RETRY_S / self.speed)  # the reason follows
+            for s in again:
+                texts = [t for t in net.links[s].statustext[marks[s]:] if "arm" in t.lower()]
+                if texts:
+                    self.refusals[s] = texts[-1]
+            if attempt + 1 < self.ARM_ATTEMPTS:
+                self._report("arming: " + ", ".join(
+                    f"vehicle {s} {self.refusals.get(s, 'temporarily rejected')}"
+                    for s in again) + "; asking again")
+            pending = again
+        names = ", ".join(f"vehicle {s}: {self.refusals.get(s, 'temporarily rejected')}"
+                          for s in pending)
+        raise LinkError(f"arming refused {self.ARM_ATTEMPTS} times by {names}")
 
     def disarm(self, net: Network, sysids: Sequence[int], force: bool = False) -> None:
         net.require_accepted(net.command_long(sysids, ARM, [0, 21196 if force else 0]), "disarming")

@@ -12,11 +12,17 @@ missing) the station instead:
    uplink the autopilot's own offboard-loss failsafe holds it after COM_OF_LOSS_T); the other
    vehicles fly on, and its stale telemetry does not count against the station's deadlines;
 2. once its telemetry is fresh again (*back*), streams its setpoints again and asks it into
-   the control mode every `REENGAGE_PERIOD_S` (0.1 s) until a heartbeat shows it there: it then
-   rejoins by its law, from wherever it held;
-3. gives it up (``vehicle_lost``, the flight stops as before) when it stays out longer than
-   `GIVE_UP_S`, and never excuses a vehicle another one follows (the leader, an inner node):
-   the formation cannot fly on without it.
+   the control mode every `REENGAGE_PERIOD_S` (0.1 s) until it accepts (COMMAND_ACK) or a
+   heartbeat shows it there: it then rejoins by its law, from wherever it held, handed over
+   from the attitude it holds with (`gcs.handover`);
+3. gives it up when it stays out (or does not return to the control mode) for longer than
+   `GIVE_UP_S`: it is then lost (``lose``: the loss guard's path, `gcs.station_guard`: the
+   others fly on), and never excuses a vehicle another one follows (the leader, an inner
+   node): the formation cannot fly on without it.
+
+While a vehicle is out or back its silence is this policy's alone: the loss guard neither
+sets it aside nor declares it lost on its own timeout (`Rejoins.excused`), so one outage is
+one story in the record, whatever the order in which late ticks see it.
 
 Every transition is an event in the record. Times: station monotonic s; ages vehicle s.
 """
@@ -25,7 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
-from gcs.station_config import StationStop
+from gcs.handover import Handover
 
 REENGAGE_PERIOD_S = 0.1
 """Station s between two requests of the control mode to a vehicle that is back (a refused
@@ -41,7 +47,8 @@ class Rejoins:
 
     def __init__(self, leaves: Iterable[int], bound_s: float, grace_s: float, speed: float,
                  event: Callable[[str], None], mission_time: Callable[[], float],
-                 give_up_s: float = GIVE_UP_S) -> None:
+                 lose: Callable[[int, float, str], None], give_up_s: float = GIVE_UP_S
+                 ) -> None:
         self.leaves = set(leaves)
         """Vehicles nobody follows: the only ones that may drop out."""
         self.bound_s = bound_s
@@ -52,12 +59,17 @@ class Rejoins:
         self.event = event
         self.mission_time = mission_time
         """The flight's mission time now, s (for the record of each outage)."""
+        self.lose = lose
+        """lose(sysid, vehicle s out, why): a vehicle given up is lost (it may raise
+        StationStop, when the loss stops the flight)."""
         self.state: dict[int, str] = {}
         """sysid -> "out" | "back" for the vehicles not flying in formation now."""
         self._stale_since: dict[int, float] = {}
         self._out_since: dict[int, float] = {}
         self._next_request: dict[int, float] = {}
         self._back_since: dict[int, float] = {}
+        self.handover = Handover()
+        """Setpoints of the vehicles back: from their own attitude into the law's."""
         self.outages: list[dict[str, object]] = []
         """One entry per outage: vehicle, and the mission times (s) it was declared out, came
         back and was in formation again (None: never)."""
@@ -74,8 +86,8 @@ class Rejoins:
               hold: Callable[[int], None]) -> dict[int, float]:
         """Update the states from this tick's telemetry ages (vehicle s) at station time now;
         returns the ages the station's deadlines judge (the vehicles out left out). ``hold``
-        asks one vehicle to hold (non-blocking). Raises StationStop when a vehicle stayed out
-        too long."""
+        asks one vehicle to hold (non-blocking). A vehicle out for too long is lost
+        (``lose``)."""
         judged = {}
         for sysid, age in ages.items():
             stale = age > self.bound_s
@@ -88,11 +100,12 @@ class Rejoins:
                     self._next_request[sysid] = now + self.period_s
                     self.outages[self._entry(sysid)]["back_t"] = self.mission_time()
                     self._back_since[sysid] = now
+                    self.handover.wait(sysid)
                     self.event(f"vehicle {sysid}: link back after "
                                f"{now - self._out_since[sysid]:.1f} s, rejoining")
                 elif now - self._out_since[sysid] > self.give_up_s:
-                    raise StationStop("vehicle_lost", f"vehicle {sysid}: link lost for "
-                                      f"{now - self._out_since[sysid]:.1f} s")
+                    self._give_up(sysid, now - self._out_since[sysid], "its link lost for "
+                                  f"{now - self._out_since[sysid]:.1f} s")
                 continue
             if not stale:
                 self._stale_since.pop(sysid, None)
@@ -122,14 +135,24 @@ class Rejoins:
         if self.state.get(sysid) != "back":
             return
         if in_control_mode:
+            self.handover.confirm(sysid)
             del self.state[sysid]
             self._stale_since.pop(sysid, None)
             self.outages[self._entry(sysid)]["rejoined_t"] = self.mission_time()
             self.event(f"vehicle {sysid}: back in the control mode, flying in formation")
             return
         if now - self._back_since[sysid] > self.give_up_s:
-            raise StationStop("vehicle_lost", f"vehicle {sysid}: did not return to the control "
-                              f"mode within {self.give_up_s:.0f} s of its link coming back")
+            self._give_up(sysid, now - self._out_since[sysid], "not back in the control mode "
+                          f"{self.give_up_s:.0f} s after its link came back")
+            return
         if now >= self._next_request[sysid]:
             self._next_request[sysid] = now + self.period_s
             request(sysid)
+
+    def _give_up(self, sysid: int, out_s: float, why: str) -> None:
+        """No more waiting: forgotten here, then lost (``lose`` may raise StationStop)."""
+        del self.state[sysid]
+        self._stale_since.pop(sysid, None)
+        self.handover.cancel(sysid)
+        self.event(f"vehicle {sysid}: given up, {why}")
+        self.lose(sysid, out_s, why)

@@ -138,7 +138,9 @@ class Station:
         may_drop = config.link_loss == "rejoin"
         self.rejoins = Rejoins([s for s in network.links if may_drop and s not in followed],
                                limits.max_telemetry_age, limits.grace, config.speed,
-                               self._event, lambda: self.last_t)
+                               self._event, lambda: self.last_t,
+                               lambda s, out_s, _why: self.guard.lose({s: out_s}))
+        self._engaging: set[int] = set()  # vehicles back and asked for the control mode
         self.live: LivePublisher | None = None  # gcs.live: the page's latest tick
         network.on_message = self._on_message
         self.guard = StationGuard(self)  # losses and keep-out limits (gcs.station_guard)
@@ -308,6 +310,9 @@ class Station:
         r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, fm.state.velocity,
                                      self.cfg.drag_compensation,
                                      [self.drag.get(s) for s in self.order])
+        # a vehicle back from an outage: from its own attitude into the law's (gcs.handover)
+        r, r_dot = self.rejoins.handover.apply(float(times[0]), self.order, r, r_dot,
+                                               fm.roll, fm.pitch, cmd.yaw, self.cfg.mapping)
         r = self.lead(r, r_dot, 1.0 / self.cfg.rate_hz)
         targets = attitude_targets(r, r_dot, cmd.yaw, cmd.yaw_rate, self._hover(),
                                    self.cfg.mapping)
@@ -590,11 +595,20 @@ class Station:
         if reason is not None:
             raise StationStop("degraded", reason)
 
+    def _engage_one(self, sysid: int) -> None:
+        """Ask a vehicle back from an outage for the control mode (non-blocking)."""
+        self.net.links[sysid].latest.pop("COMMAND_ACK", None)
+        self._engaging.add(sysid)
+        self.profile.request_mode(self.net, sysid, engage=True)
+
     def _hold_one(self, sysid: int) -> None:
         """A vehicle whose link dropped out: asked to hold (it may not hear it), and its mode
         judged again only from heartbeats that come after."""
-        self.net.links[sysid].latest.pop("HEARTBEAT", None)
+        latest = self.net.links[sysid].latest
+        latest.pop("HEARTBEAT", None)
+        self._engaging.discard(sysid)  # its acknowledgements are the hold's until asked again
         self.profile.request_mode(self.net, sysid, engage=False)
+        latest.pop("COMMAND_ACK", None)
         # a failsafe of the record: the vehicle holds (asked, or by its own offboard loss)
         self.failsafes.append({"vehicle": sysid, "text": "link lost: held", "mode": "hold",
                                "t": self.last_t})
@@ -630,10 +644,16 @@ class Station:
         for sysid, link in self.net.links.items():
             hb = link.latest.get("HEARTBEAT")
             if self.rejoins.excused(sysid):
-                # out or coming back: its mode and silence are the rejoin policy's
+                # out or coming back: its mode and silence are the rejoin policy's; an
+                # accepted request (the acknowledgement left is for the latest engage: each
+                # request clears the one before) is in the mode a heartbeat later
+                ack = link.latest.get("COMMAND_ACK")
+                accepted = (sysid in self._engaging and ack is not None
+                            and ack.command == mavlink.MAV_CMD_DO_SET_MODE
+                            and ack.result == mavlink.MAV_RESULT_ACCEPTED)
                 self.rejoins.reengage(
-                    sysid, hb is not None and self.profile.in_control_mode(hb),
-                    time.monotonic(), lambda s: self.profile.request_mode(self.net, s, True))
+                    sysid, accepted or (hb is not None and self.profile.in_control_mode(hb)),
+                    time.monotonic(), self._engage_one)
                 continue
             if hb is not None and not self.profile.in_control_mode(hb):
                 text = link.statustext[-1] if link.statustext else "mode changed"

@@ -10,7 +10,9 @@ it is silent for longer than the telemetry bound it is left out of the telemetry
 (a silent vehicle is a loss to wait for, not a station falling behind); a follower silent for
 longer than the bound and its grace is no longer read (`LossPolicy.unread`: its followers
 read past it at once, and read it again when it answers), while a silent leader's followers
-fly on its last state, carried forward by law (23)'s own shift to their sample times. In
+fly on its last state, carried forward by law (23)'s own shift to their sample times. A
+follower the rejoin policy holds (``safety.link_loss: rejoin``, `gcs.rejoin`) is that
+policy's alone: neither set aside nor lost here, but lost when the policy gives it up. In
 lockstep a vehicle that has not acknowledged a grant after ``vehicle_timeout_s`` of wall time
 is lost (no time passes meanwhile).
 
@@ -86,7 +88,8 @@ class StationGuard:
         (`LossPolicy.unread`). Whether the graph flown changed."""
         st = self.station
         timeout = st.cfg.vehicle_timeout
-        quiet = self.silence(now)
+        # a vehicle the rejoin policy holds is its alone (gcs.rejoin): lost when it gives up
+        quiet = {s: q for s, q in self.silence(now).items() if not st.rejoins.excused(s)}
         lost = {s: q for s, q in quiet.items() if q > timeout}
         if lost:
             self.lose(lost)

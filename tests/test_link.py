@@ -191,3 +191,44 @@ def test_fast_and_pymavlink_links_frame_the_same_bytes() -> None:
                                               "SET_ATTITUDE_TARGET"]
     assert [m.get_seq() for m in parsed] == [0, 1, 2]
     assert parsed[0].thrust == pytest.approx(0.58) and parsed[1].time_boot_ms == 4040
+
+
+def _idle_setpoints(net: Network, sysids: list[int]) -> None:
+    for s in sysids:
+        net[s].send_attitude_target(0, s, 1, 0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, 0.0)
+
+
+def test_arming_temporarily_rejected_is_asked_again(network) -> None:
+    """OFFBOARD engaged with a stream, then the stream stops (longer than COM_OF_LOSS_T): PX4's
+    pre-arm check refuses with TEMPORARILY_REJECTED. The profile asks again ARM_RETRY_S
+    later: with the stream back by then, both vehicles arm; without it, the refusal names
+    each vehicle's reason after ARM_ATTEMPTS."""
+    net, sysids = network
+    profile = Px4()
+    net.on_idle = lambda: _idle_setpoints(net, sysids)
+    net.wait_for(lambda: False, 0.3)
+    profile.engage(net, sysids)
+    net.on_idle = None
+    net.wait_for(lambda: False, 1.2)  # COM_OF_LOSS_T = 1 s without a setpoint
+    start = time.monotonic()
+    with pytest.raises(LinkError, match=r"arming refused 4 times by vehicle 4: Arming denied: "
+                       r"no offboard setpoints, vehicle 7: Arming denied: no offboard"):
+        profile.arm(net, sysids)
+    assert (profile.ARM_ATTEMPTS - 0.5) * profile.ARM_RETRY_S < time.monotonic() - start < 5.0
+    # the first answer is a refusal; the stream is back before the next request
+    seen: list[int] = []
+
+    def resume() -> None:
+        if any(net[s].latest.get("COMMAND_ACK") is not None for s in sysids):
+            seen.append(1)
+            _idle_setpoints(net, sysids)
+
+    for s in sysids:
+        net[s].latest.pop("COMMAND_ACK", None)
+    net.on_idle = resume
+    lines: list[str] = []
+    profile.report = lines.append
+    profile.arm(net, sysids)
+    assert seen and len(lines) == 1 and lines[0].endswith("; asking again"), lines
+    net.on_idle = lambda: _idle_setpoints(net, sysids)
+    profile.disarm(net, sysids, force=True)

@@ -3,7 +3,7 @@ follower's outage (real vehicle_sim, real relay and station processes over loopb
 
 The short flights (CI) are judged over their settled part with the bounds the radio must
 keep: formation under 3 cm with 20 +/- 10 ms and 10 % loss, a 30 % lossy link flown without
-a failsafe, a follower that loses its link for 2 s back under the bound within 12 s of its
+a failsafe, a follower that loses its link for 2 s back under the bound within 10 s of its
 return. The full 100 s flights of `formation bench`'s radio table (gcs.radio_bench) are behind
 --runslow and judged by the mission's own `expect` block over its second period.
 """
@@ -39,18 +39,14 @@ def _errors_mm(out: Path) -> tuple[np.ndarray, dict[int, np.ndarray]]:
     return log["t"], {i: 1e3 * np.linalg.norm(log[f"a{i}_error"], axis=1) for i in (1, 2, 3)}
 
 
-# Behind --runslow: since the loss guard and the rejoin policy meet in the station, this
-# flight ended "failsafe: vehicle 2 disarmed in flight" in one of two clean runs; the rejoin
-# after an outage is not reliable yet.
-@pytest.mark.slow
 def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     """20 +/- 10 ms each way, 10 % loss on every link, and vehicle 2's link cut both ways for
     2 s from 12 s of radio time, with ``safety.link_loss: rejoin``: the station declares it
-    out, flies the others on, records its hold as a failsafe, and
-    brings it back; R1 and the leader never notice; R2 is back under 3 cm within 12 s of its
-    link's return (the paper's gains k_p = k_d = 1 close a gap of about 0.9 m with a time
-    constant of 2 s). Measured on the shared machine: R1 5-7 mm, leader 1.0 mm, R2 under
-    1 cm 10.9 s after the link's return."""
+    out, flies the others on, records its hold as a failsafe, and brings it back (handed over
+    from the attitude it holds with, gcs.handover); R1 and the leader never notice; R2 is
+    back under the link's 3 cm within 10 s of its link's return (the paper's gains
+    k_p = k_d = 1 close the gap its hold opened, about 0.6 m, with an envelope e^(-t/2)).
+    Measured: R1 5-7 mm, leader 1.0 mm, R2 under 3 cm 6.7 s after the link's return."""
     link = {"delay_ms": 20, "jitter_ms": 10, "loss": 0.1, "seed": 3,
             "outages": [{"vehicle": 2, "at_s": 12.0, "duration_s": 2.0}]}
     out = tmp_path / "run"
@@ -64,7 +60,8 @@ def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     assert [o["vehicle"] for o in outages] == [2], outages
     outage = outages[0]
     assert 1.0 < outage["back_t"] - outage["out_t"] < 2.5, outage  # 2 s, less the declaration
-    assert outage["rejoined_t"] is not None and outage["rejoined_t"] - outage["back_t"] < 1.5
+    # in the control mode again by its acknowledgement, a few setpoints after the return
+    assert outage["rejoined_t"] is not None and outage["rejoined_t"] - outage["back_t"] < 0.5
     stats = json.loads((out / "radio_stats.json").read_text())["relay"]
     cut = [pair["forward"]["lost_in_outage"] + pair["back"]["lost_in_outage"] for pair in stats]
     assert cut[0] == cut[2] == 0 and cut[1] > 100, cut  # ~2 s of 50 Hz each way
@@ -73,10 +70,10 @@ def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     print({i: round(float(e[settled].max()), 2) for i, e in err.items()})
     assert err[3][settled].max() < 2.0
     assert err[1][settled].max() < 30.0
-    # the outage was real: R2 was far from its slot after it, then back within 12 s
+    # the outage was real: R2 was far from its slot after it, then back within 10 s
     assert err[2][(t > outage["back_t"]) & (t < outage["back_t"] + 5)].max() > 200.0
-    rejoined = t > outage["back_t"] + 12.0
-    assert rejoined.sum() > 250 and err[2][rejoined].max() < 30.0
+    rejoined = t > outage["back_t"] + 10.0
+    assert rejoined.sum() > 350 and err[2][rejoined].max() < 30.0
 
 
 def test_thirty_percent_loss_flies_without_a_failsafe(tmp_path: Path) -> None:

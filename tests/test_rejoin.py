@@ -3,18 +3,22 @@ follower is declared out, back and in formation; what is never excused; when it 
 
 from __future__ import annotations
 
-import pytest
-
 from gcs.rejoin import GIVE_UP_S, REENGAGE_PERIOD_S, Rejoins
-from gcs.station_config import StationStop
+
+LOST: list[tuple[int, float, str]] = []
+
+
+def _lose(sysid: int, out_s: float, why: str) -> None:
+    LOST.append((sysid, out_s, why))
 
 
 def _policy() -> tuple[Rejoins, list[str], list[int], list[int]]:
     events: list[str] = []
     held: list[int] = []
     asked: list[int] = []
+    LOST.clear()
     return (Rejoins([1, 2], bound_s=0.06, grace_s=0.5, speed=1.0, event=events.append,
-                    mission_time=lambda: 0.0), events, held, asked)
+                    mission_time=lambda: 0.0, lose=_lose), events, held, asked)
 
 
 def test_a_silent_follower_is_out_after_half_the_grace_then_back_and_in_formation() -> None:
@@ -58,10 +62,29 @@ def test_the_leader_and_a_whole_silent_fleet_are_never_excused() -> None:
 
 
 def test_a_follower_out_for_longer_than_the_give_up_is_lost() -> None:
-    rj, _, held, _ = _policy()
+    """Out from 0.26 s (stale from 0.02 s, half the grace later); given up GIVE_UP_S after it
+    went stale, once: then lost, and no longer this policy's."""
+    rj, events, held, _ = _policy()
     t = 0.0
-    with pytest.raises(StationStop, match="vehicle 2: link lost") as stop:
-        while t < GIVE_UP_S + 2.0:
-            rj.judge({1: 0.01, 2: 0.1 + t, 3: 0.01}, t, held.append)
-            t += 0.02
-    assert stop.value.status == "vehicle_lost" and GIVE_UP_S < t < GIVE_UP_S + 0.5
+    while t < GIVE_UP_S + 2.0 and not LOST:
+        rj.judge({1: 0.01, 2: 0.1 + t, 3: 0.01}, t, held.append)
+        t += 0.02
+    assert [(s, round(out_s, 1)) for s, out_s, _ in LOST] == [(2, GIVE_UP_S)]
+    assert GIVE_UP_S < t < GIVE_UP_S + 0.1 and not rj.excused(2)
+    assert "given up, its link lost for 10.0 s" in events[-1]
+
+
+def test_a_follower_back_but_refusing_the_control_mode_is_lost() -> None:
+    rj, _, held, asked = _policy()
+    t = 0.0
+    for _ in range(50):  # 1 s stale: out
+        rj.judge({1: 0.01, 2: 0.1 + t, 3: 0.01}, t, held.append)
+        t += 0.02
+    assert rj.holding(2)
+    while t < 2 * GIVE_UP_S and not LOST:  # fresh again, but never in the control mode
+        rj.judge({1: 0.01, 2: 0.01, 3: 0.01}, t, held.append)
+        rj.reengage(2, False, t, asked.append)
+        t += 0.02
+    assert [s for s, _, why in LOST if "not back in the control mode" in why] == [2]
+    assert 1.0 + GIVE_UP_S < t < 1.1 + GIVE_UP_S
+    assert len(asked) >= 0.8 * GIVE_UP_S / REENGAGE_PERIOD_S  # asked all along
