@@ -180,13 +180,15 @@ class Mission(Block):
     def predicts(self) -> bool:
         """Whether the station predicts the state to the setpoint's instant
         (``estimation.predict``): 'auto' is on unless every vehicle is a spawned vehicle_sim
-        that honours the setpoint's stamp (the only vehicles known to compensate the latency
-        themselves; an external vehicle may be any autopilot)."""
+        that honours the setpoint's stamp (``vehicle.setpoint_stamp``, or SIM_SP_STAMP in
+        ``vehicle.params``): the only vehicles known to compensate the latency themselves;
+        an external vehicle may be any autopilot."""
         mode = self.estimation.predict
         if mode != "auto":
             return mode == "on"
-        compensates = (self.vehicle.simulator == "vehicle_sim"
-                       and self.vehicle.setpoint_stamp == "honour")
+        v = self.vehicle
+        stamp = v.params.get("SIM_SP_STAMP", 1 if v.setpoint_stamp == "honour" else 0)
+        compensates = v.simulator == "vehicle_sim" and stamp == 1
         return not (compensates and all(v.connection == "spawn" for v in self.vehicles))
 
     def world(self) -> str | None:

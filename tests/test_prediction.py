@@ -240,6 +240,8 @@ def test_auto_predicts_unless_every_vehicle_honours_the_stamp() -> None:
     assert parse_mission(ignore, "ignore").predicts()
     assert _sim_params(parse_mission(ignore, "ignore"))["SIM_SP_STAMP"] == 0
     assert "SIM_SP_STAMP" not in _sim_params(parse_mission(_paper(), "paper"))
+    by_param = _paper(vehicle={"params": {"SIM_SP_STAMP": 0}})
+    assert parse_mission(by_param, "param").predicts()
     assert parse_mission(_paper(vehicle={"simulator": "px4"}, clock={"mode": "realtime"}),
                          "px4").predicts()
     external = _paper(clock={"mode": "realtime"})
