@@ -181,14 +181,17 @@ class Mission(Block):
         """Whether the station predicts the state to the setpoint's instant
         (``estimation.predict``): 'auto' is on unless every vehicle is a spawned vehicle_sim
         that honours the setpoint's stamp (``vehicle.setpoint_stamp``, or SIM_SP_STAMP in
-        ``vehicle.params``): the only vehicles known to compensate the latency themselves;
-        an external vehicle may be any autopilot."""
+        ``vehicle.params``) with the paper's attitude loop: the only vehicles known to
+        compensate the latency themselves (the PX4 stand-in, ``attitude_loop: px4``, holds
+        each setpoint as sent); an external vehicle may be any autopilot."""
         mode = self.estimation.predict
         if mode != "auto":
             return mode == "on"
         v = self.vehicle
         stamp = v.params.get("SIM_SP_STAMP", 1 if v.setpoint_stamp == "honour" else 0)
-        compensates = v.simulator == "vehicle_sim" and stamp == 1
+        # PX4's attitude loop (the stand-in) holds each setpoint as sent: no compensation
+        loop = v.params.get("SIM_ATT_MODE", 2 if v.attitude_loop == "px4" else 0)
+        compensates = v.simulator == "vehicle_sim" and stamp == 1 and loop != 2
         return not (compensates and all(v.connection == "spawn" for v in self.vehicles))
 
     def world(self) -> str | None:

@@ -242,6 +242,8 @@ def test_auto_predicts_unless_every_vehicle_honours_the_stamp() -> None:
     assert "SIM_SP_STAMP" not in _sim_params(parse_mission(_paper(), "paper"))
     by_param = _paper(vehicle={"params": {"SIM_SP_STAMP": 0}})
     assert parse_mission(by_param, "param").predicts()
+    standin = _paper(vehicle={"attitude_loop": "px4"})
+    assert parse_mission(standin, "standin").predicts()  # it holds each setpoint as sent
     assert parse_mission(_paper(vehicle={"simulator": "px4"}, clock={"mode": "realtime"}),
                          "px4").predicts()
     external = _paper(clock={"mode": "realtime"})
