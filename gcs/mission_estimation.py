@@ -48,6 +48,7 @@ class Estimation(Block):
         "be flown (the sample's age plus the uplink, from TIMESYNC) and evaluate the laws "
         "there, for autopilots that fly a setpoint on arrival and ignore its time stamp "
         "(PX4, ArduPilot): 'on', 'off', or 'auto' (default): on unless every vehicle is a "
-        "spawned vehicle_sim that honours the stamp (vehicle.setpoint_stamp), which "
-        "compensates the latency itself. Real time only (lockstep has no latency).",
+        "spawned vehicle_sim with the paper's attitude loop that honours the stamp "
+        "(vehicle.setpoint_stamp), which compensates the latency itself. Real time only "
+        "(lockstep has no latency).",
     )
