@@ -7,9 +7,9 @@ every vehicle; ``uplink``/``downlink`` override them, and ``vehicles: {id: {...}
 per vehicle (with its own ``uplink``/``downlink``). See `gcs.relay` for what each does.
 
 ``outages`` schedules total outages of one vehicle's link (both directions, or one), in
-seconds from the radio's start; the radio starts just before the station connects, so mission
-time 0 (after discovery and arming) comes a second or two later. The station records when it
-lost and regained each vehicle.
+seconds of mission time: the station marks the radio at mission time 0 (after discovery and
+arming, which take from a second to ten on a loaded machine), and no outage falls before. The
+station records when it lost and regained each vehicle.
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ class Outage(_Strict):
     """A total outage of one vehicle's link (nothing passes) for a while."""
 
     vehicle: int = Field(strict=True, description="The vehicle id whose link is cut.")
-    at_s: NonNegative = Field(description="Start, s from the radio's start.")
+    at_s: NonNegative = Field(description="Start, s of mission time (from the flight's start).")
     duration_s: Annotated[float, Field(strict=False, gt=0.0, allow_inf_nan=False)] = Field(
         description="How long, s.")
     direction: Literal["both", "uplink", "downlink"] = Field(

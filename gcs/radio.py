@@ -15,7 +15,7 @@ import math
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import asdict
 from pathlib import Path
 
@@ -54,12 +54,14 @@ def _port(url: str) -> int:
 
 
 @contextlib.contextmanager
-def radio(link: LinkConfig, urls: dict[int, str], out_dir: Path) -> Iterator[dict[int, str]]:
+def radio(link: LinkConfig, urls: dict[int, str], out_dir: Path
+          ) -> Iterator[tuple[dict[int, str], Callable[[], None]]]:
     """Start the relay when ``link`` impairs anything; yield the station's connection strings
-    (unchanged when the link is perfect) and always stop the relay afterwards."""
+    (unchanged when the link is perfect) and the flight's mark (call it at mission time 0:
+    the mission's outages count from it), and always stop the relay afterwards."""
     sysids = list(urls)
     if not link.active(sysids):
-        yield urls
+        yield urls, lambda: None
         return
     taken = [range(_port(u), _port(u) + 1) for u in urls.values()]
     base = free_port_range(len(urls), avoid=taken)
@@ -79,15 +81,21 @@ def radio(link: LinkConfig, urls: dict[int, str], out_dir: Path) -> Iterator[dic
     config = out_dir / "radio.json"
     config.write_text(json.dumps({"seed": link.seed, "pairs": pairs}, indent=1))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", "relay", "--config", str(config)],
-        stdin=subprocess.DEVNULL,
+        [sys.executable, "-m", "gcs.cli", "relay", "--config", str(config), "--mark-on-stdin"],
+        stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
     )
+    def mark() -> None:
+        assert proc.stdin is not None
+        with contextlib.suppress(OSError):  # a relay that died is reported by its stats
+            proc.stdin.write("flight\n")
+            proc.stdin.flush()
+
     try:
         _wait_ready(proc)
-        yield station
+        yield station, mark
     finally:
         if proc.poll() is None:
             proc.terminate()

@@ -25,8 +25,11 @@ meets them:
 4. duplication: with probability ``duplicate`` a second copy follows, with its own delay.
 
 Before all of these, scheduled outages: ``outages`` lists (start, duration) windows in seconds
-from the relay's start; a datagram arriving inside one is lost (counted ``lost_in_outage``)
-without a draw from the random stream, so an outage changes no other datagram's fate.
+from the relay's start, or from its *mark* (`Relay.mark`: a ``flight`` line on the relay's
+stdin, which `formation run` and `formation gcs` send at the flight's mission time 0, so that
+a mission's outage falls at its own time however long the start-up took; before the mark no
+outage applies); a datagram arriving inside one is lost (counted ``lost_in_outage``) without a
+draw from the random stream, so an outage changes no other datagram's fate.
 
 Nothing here parses MAVLink: the relay is transport only.
 """
@@ -201,6 +204,7 @@ class Relay:
         self.directions: list[dict[str, Direction]] = []
         self._queue: list[tuple[float, int, socket.socket, bytes, Address]] = []
         self._seq = 0
+        self._watched: dict[int, Callable[[], None]] = {}  # fd -> what to do when readable
         self.start = time.monotonic()
         """Monotonic s of the relay's start (outages count from it)."""
         try:
@@ -281,11 +285,32 @@ class Relay:
         now = time.monotonic()
         if self._queue:
             timeout = min(timeout, max(0.0, self._queue[0][0] - now))
-        readable, _, _ = select.select(self._socks, [], [], timeout)
+        readable, _, _ = select.select([*self._socks, *self._watched], [], [], timeout)
         now = time.monotonic()
         for sock in readable:
-            self._receive(sock, now)
+            if isinstance(sock, int):
+                self._watched[sock]()
+            else:
+                self._receive(sock, now)
         self._release(time.monotonic())
+
+    def mark(self, now: float | None = None) -> None:
+        """The outages count from ``now`` (monotonic s; default: now) instead of the start."""
+        now = time.monotonic() if now is None else now
+        for both in self.directions:
+            for direction in both.values():
+                direction.start = now
+
+    def watch(self, fd: int, readable: Callable[[], None] | None) -> None:
+        """Call ``readable()`` from `pump` whenever ``fd`` can be read (None: no longer)."""
+        if readable is None:
+            self._watched.pop(fd, None)
+        else:
+            self._watched[fd] = readable
+
+    def await_mark(self) -> None:
+        """No outage until `mark` (the flight has not started)."""
+        self.mark(math.inf)
 
     def run(self, stop: Callable[[], bool] = lambda: False) -> None:
         """Relay until ``stop()`` is true (checked at least every 0.1 s)."""

@@ -5,13 +5,16 @@
 
 relays 14540..14542 to 24540..24542 with the same impairment both ways; ``--forward`` and
 ``--back`` override it per direction (forward: listen -> target). On exit (SIGINT, SIGTERM
-or ``--duration``) it prints one JSON line of per-pair, per-direction counters.
+or ``--duration``) it prints one JSON line of per-pair, per-direction counters. With
+``--mark-on-stdin`` outages count from a ``flight`` line on stdin instead of the start (what
+`formation run` sends at the flight's mission time 0).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import signal
 import sys
 import time
@@ -40,6 +43,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--back", default="", help="overrides for target -> listen")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--duration", type=float, help="stop after this many wall s")
+    p.add_argument("--mark-on-stdin", action="store_true",
+                   help="outages count from a 'flight' line on stdin (none before it), not "
+                        "from the relay's start")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,7 +58,8 @@ def run(args: argparse.Namespace) -> int:
             pairs, seed = _from_config(Path(args.config))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             return fail(f"{args.config}: {exc}")
-        return _serve(pairs, seed, f"{len(pairs)} pair(s) from {args.config}", args.duration)
+        return _serve(pairs, seed, f"{len(pairs)} pair(s) from {args.config}", args.duration,
+                      args.mark_on_stdin)
     if not (args.listen and args.target):
         return fail("--listen and --target (or --config) are required")
     try:
@@ -72,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
         for i in range(args.count)
     ]
     what = f"{args.count} pair(s) from {args.listen} to {args.target}"
-    return _serve(pairs, args.seed, what, args.duration)
+    return _serve(pairs, args.seed, what, args.duration, args.mark_on_stdin)
 
 
 def _from_config(path: Path) -> tuple[list[Pair], int]:
@@ -89,12 +96,25 @@ def _from_config(path: Path) -> tuple[list[Pair], int]:
     return pairs, int(data.get("seed", 0))
 
 
-def _serve(pairs: list[Pair], seed: int, what: str, duration: float | None) -> int:
+def _serve(pairs: list[Pair], seed: int, what: str, duration: float | None,
+           mark_on_stdin: bool = False) -> int:
     try:
         relay = Relay(pairs, seed=seed)
     except RelayError as exc:
         print(f"formation relay: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    if mark_on_stdin:
+        fd = sys.stdin.fileno()
+        relay.await_mark()
+
+        def on_stdin() -> None:
+            data = os.read(fd, 4096)
+            if b"flight" in data:
+                relay.mark()
+            if not data:  # the writer went away: nothing more will come
+                relay.watch(fd, None)
+
+        relay.watch(fd, on_stdin)
     stopping = False
 
     def on_signal(signum: int, frame: FrameType | None) -> None:

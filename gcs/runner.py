@@ -290,7 +290,7 @@ def fly(
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
             }
-            urls = stack.enter_context(radio(mission.link, urls, out_dir))
+            urls, radio_mark = stack.enter_context(radio(mission.link, urls, out_dir))
             # ArduPilot is keyed by the station itself (SETUP_SIGNING, once it answers); every
             # other vehicle has its key already and the link signs from the first frame
             keyed_here = signing_key is not None and mission.autopilot == "ardupilot"
@@ -311,6 +311,7 @@ def fly(
             )
             station.cfg.discovery_timeout = connect_timeout
             station.live = live
+            station.on_flight = radio_mark  # the mission's outages count from mission time 0
             if mission.vehicle.simulator == "px4" and isinstance(station.profile, Px4):
                 station.profile.truth_stream = True
             recorder.timing = station.timing

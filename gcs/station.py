@@ -142,6 +142,7 @@ class Station:
                                lambda s, out_s, _why: self.guard.lose({s: out_s}))
         self._engaging: set[int] = set()  # vehicles back and asked for the control mode
         self.live: LivePublisher | None = None  # gcs.live: the page's latest tick
+        self.on_flight: Callable[[], None] | None = None  # called at mission time 0
         network.on_message = self._on_message
         self.guard = StationGuard(self)  # losses and keep-out limits (gcs.station_guard)
 
@@ -437,6 +438,8 @@ class Station:
             meas = self.measure()
             for sysid in sysids:
                 self.t0[sysid] = self.clocks[sysid].vehicle_time(start)
+        if self.on_flight is not None:
+            self.on_flight()
         try:
             self.guard.flying = True
             samples = self.fly(meas, lockstep)

@@ -41,14 +41,14 @@ def _errors_mm(out: Path) -> tuple[np.ndarray, dict[int, np.ndarray]]:
 
 def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     """20 +/- 10 ms each way, 10 % loss on every link, and vehicle 2's link cut both ways for
-    2 s from 12 s of radio time, with ``safety.link_loss: rejoin``: the station declares it
+    2 s from 10 s of mission time, with ``safety.link_loss: rejoin``: the station declares it
     out, flies the others on, records its hold as a failsafe, and brings it back (handed over
     from the attitude it holds with, gcs.handover); R1 and the leader never notice; R2 is
     back under the link's 3 cm within 10 s of its link's return (the paper's gains
     k_p = k_d = 1 close the gap its hold opened, about 0.6 m, with an envelope e^(-t/2)).
     Measured: R1 5-7 mm, leader 1.0 mm, R2 under 3 cm 6.7 s after the link's return."""
     link = {"delay_ms": 20, "jitter_ms": 10, "loss": 0.1, "seed": 3,
-            "outages": [{"vehicle": 2, "at_s": 12.0, "duration_s": 2.0}]}
+            "outages": [{"vehicle": 2, "at_s": 10.0, "duration_s": 2.0}]}
     out = tmp_path / "run"
     summary = fly(_mission(tmp_path, link, safety={"link_loss": "rejoin"}), out,
                   "--duration", "32", "--no-figures")

@@ -319,3 +319,50 @@ def test_cli_relays_a_simulated_vehicle_with_its_impairment(tmp_path) -> None:
     fwd = stats["forward"]
     assert fwd["received"] > 100 and 0.12 < fwd["lost"] / fwd["received"] < 0.28
     assert back["received"] >= 1
+
+
+def test_cli_outages_count_from_the_flight_mark() -> None:
+    """`formation relay --mark-on-stdin --impair outage=0.5:1`: 1.5 s of datagrams before the
+    mark all pass (no outage yet, though the relay's own clock passed the window); after the
+    'flight' line, those sent from 0.5 to 1.5 s after it are lost, and only those."""
+    base = free_port_range(2)
+    target = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    target.bind((HOST, base + 1))
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    relay = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "relay", "--listen", f"{HOST}:{base}",
+         "--target", f"{HOST}:{base + 1}", "--impair", "outage=0.5:1", "--mark-on-stdin"],
+        stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    assert relay.stderr is not None and relay.stdin is not None
+    assert relay.stderr.readline().startswith("relaying")
+    got: list[tuple[int, float]] = []
+    receiver = threading.Thread(target=Running._receive, args=(target, got, 2.0))
+    receiver.start()
+    sent: dict[int, float] = {}
+    try:
+        mark = math.nan
+        for k in range(300):  # 3 s, every 10 ms; the mark after 1.5 s
+            if k == 150:
+                relay.stdin.write("flight\n")
+                relay.stdin.flush()
+                mark = time.monotonic()
+            sent[k] = time.monotonic()
+            sender.sendto(HEADER.pack(k, sent[k]), (HOST, base))
+            time.sleep(0.01)
+        receiver.join()
+    finally:
+        relay.terminate()
+        out, _ = relay.communicate(timeout=10)
+        sender.close()
+        target.close()
+    arrived = {seq for seq, _ in got}
+    lost = sorted(set(sent) - arrived)
+    assert all(k in arrived for k in range(150))
+    # the window by the sender's clock: the relay reads the mark a little after it is written
+    off = [round(sent[k] - mark, 3) for k in lost]
+    assert all(0.49 < x < 1.6 for x in off), (off[:3], off[-3:])
+    assert all(k in lost for k in sent if 0.6 < sent[k] - mark < 1.45)
+    assert len(lost) > 30  # the sender's 10 ms sleeps run long on a loaded machine
+    stats = json.loads(out.strip().splitlines()[-1])["relay"][0]["forward"]
+    assert stats["lost_in_outage"] == len(lost)
