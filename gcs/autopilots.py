@@ -368,11 +368,12 @@ PROFILES: dict[str, type[AutopilotProfile]] = {"px4": Px4, "ardupilot": ArduPilo
 
 def make_profile(
     name: str, speed: float = 1.0, report: Callable[[str], None] | None = None,
-    rate_hz: float = 50.0,
+    rate_hz: float = 50.0, truth_stream: bool = False,
 ) -> AutopilotProfile:
     """The profile called ``name``; ``speed`` is the vehicles' clock speed-up (bounds of waits
     counted in vehicle time), ``report`` receives progress lines while it waits, ``rate_hz``
-    the station's loop rate (the telemetry rate a PX4 is asked for)."""
+    the station's loop rate (the telemetry rate a PX4 is asked for), ``truth_stream``: also
+    ask a PX4 for its simulator's ground truth (PX4 SIH)."""
     try:
         profile = PROFILES[name]()
     except KeyError:
@@ -383,4 +384,5 @@ def make_profile(
     profile.report = report
     if isinstance(profile, Px4):
         profile.rate_hz = rate_hz
+        profile.truth_stream = truth_stream
     return profile

@@ -70,25 +70,18 @@ WIND = 3.0
 
 
 def hover_wind(ki: float, duration: float = 40.0) -> dict[str, Any]:
-    """The hover-in-wind mission (tests/test_wind_integral.py's): 3 vehicles holding the paper's
-    triangle at 1.5 m, rotor and frame drag, steady wind; measured neighbour accelerations, so
-    that every agent, not only the leader, stands d / (m k_p) downwind under PD."""
-    return {
-        "name": f"hover_wind_ki{ki:g}",
-        "vehicles": [{"id": 1, "start": {"x": 2.0, "y": -1.0, "yaw_deg": 90.0}},
-                     {"id": 2, "start": {"x": 4.0, "y": -1.0, "yaw_deg": 90.0}},
-                     {"id": 3, "start": {"x": 3.0, "y": 0.0, "yaw_deg": 90.0}}],
-        "leader": 3,
-        "formation": {"offsets": {1: [-0.98994949366117, 0.98994949366117, 0.0],
-                                  2: [-0.98994949366117, -0.98994949366117, 0.0]}},
-        "trajectory": {"kind": "hover", "position": [3.0, 0.0, 1.5], "yaw": math.pi / 2},
-        "neighbour_acceleration": "measured",
-        "gains": {"position": {"kp": 1.0, "kd": 1.0, "ki": ki}},
-        "duration": duration,
-        "clock": {"mode": "lockstep"},
-        "vehicle": {"mass": 0.42, "aerodynamics": True},
-        "environment": {"wind": [WIND, 0.0, 0.0]},
-    }
+    """missions/hover_wind.yaml (tests/test_wind_integral.py's and test_world.py's) with the
+    integral gain ``ki`` (0: the paper's PD law) and ``duration``, without its expect block
+    (its bounds are the integral's): 3 vehicles holding the paper's triangle at 1.5 m, rotor
+    and frame drag, a steady WIND m/s; measured neighbour accelerations, so that every agent,
+    not only the leader, stands d / (m k_p) downwind under PD."""
+    data = yaml.safe_load((ROOT / "missions" / "hover_wind.yaml").read_text())
+    data["name"] = f"hover_wind_ki{ki:g}"
+    data["gains"]["position"]["ki"] = ki
+    data["duration"] = duration
+    data.pop("expect", None)
+    assert data["environment"]["wind"] == [WIND, 0.0, 0.0], data["environment"]
+    return data
 
 
 def drag_per_unit_mass() -> float:

@@ -22,7 +22,7 @@ from gcs.autopilot_sitl import (
     find_ardupilot,
     spawn_ardupilot,
 )
-from gcs.autopilots import Px4, make_profile
+from gcs.autopilots import make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.expectations import ExpectationMonitor, verdict
@@ -305,15 +305,13 @@ def fly(
                 laws,
                 net,
                 make_profile(mission.autopilot, speed, _reporter(recorder, progress),
-                             mission.rate_hz),
+                             mission.rate_hz, truth_stream=mission.vehicle.simulator == "px4"),
                 recorder,
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
             station.live = live
             station.on_flight = radio_mark  # the mission's outages count from mission time 0
-            if mission.vehicle.simulator == "px4" and isinstance(station.profile, Px4):
-                station.profile.truth_stream = True
             recorder.timing = station.timing
             recorder.safety = station.guard.summary
             try:

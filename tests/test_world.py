@@ -13,6 +13,7 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
+from gcs.disturbance_bench import hover_wind
 from gcs.record_csv import load_log
 from tests.test_flight import ROOT, fly, formation
 from vehicle_sim.airframes import AIRFRAMES
@@ -118,28 +119,12 @@ def test_paper_world_passes_nothing_to_the_simulator() -> None:
     assert parse_world(None) == WorldConfig()
 
 
-HOVER_WIND = {
-    "name": "hover_wind",
-    "vehicles": [{"id": 1, "start": {"x": 2.0, "y": -1.0, "yaw_deg": 90.0}},
-                 {"id": 2, "start": {"x": 4.0, "y": -1.0, "yaw_deg": 90.0}},
-                 {"id": 3, "start": {"x": 3.0, "y": 0.0, "yaw_deg": 90.0}}],
-    "leader": 3,
-    "formation": {"offsets": {1: [-0.98994949366117, 0.98994949366117, 0.0],
-                              2: [-0.98994949366117, -0.98994949366117, 0.0]}},
-    "trajectory": {"kind": "hover", "position": [3.0, 0.0, 1.5], "yaw": math.pi / 2},
-    "duration": 30.0,
-    "clock": {"mode": "lockstep"},
-    "vehicle": {"mass": 0.42, "aerodynamics": True},
-    "environment": {"wind": [3.0, 0.0, 0.0]},
-}
-
-
 def test_steady_wind_leaves_the_pd_laws_steady_error(tmp_path: Path) -> None:
     """A 3 m/s east wind on the drag of a hovering quad: the leader's law (17) settles where
     k_p e balances the drag per unit mass, e = d / (m k_p) downwind (and so does a follower
     that takes its neighbour's measured acceleration). d from the airframe: rotor drag at
     hover speed, sum omega k_d w, plus frame drag c_D w^2."""
-    data = dict(HOVER_WIND, neighbour_acceleration="measured")
+    data = hover_wind(0.0, duration=30.0)  # missions/hover_wind.yaml under the PD law
     path = tmp_path / "hover_wind.yaml"
     path.write_text(yaml.safe_dump(data))
     summary = fly(path, tmp_path / "run")
