@@ -205,6 +205,7 @@ class Relay:
         self._queue: list[tuple[float, int, socket.socket, bytes, Address]] = []
         self._seq = 0
         self._watched: dict[int, Callable[[], None]] = {}  # fd -> what to do when readable
+        self._by_fd: dict[int, socket.socket] = {}
         self.start = time.monotonic()
         """Monotonic s of the relay's start (outages count from it)."""
         try:
@@ -214,6 +215,7 @@ class Relay:
                 self._route[front.fileno()] = (k, "forward")
                 self._route[up.fileno()] = (k, "back")
                 self._socks += [front, up]
+                self._by_fd[front.fileno()], self._by_fd[up.fileno()] = front, up
                 self.directions.append(
                     {
                         name: Direction(imp, random.Random(f"{seed}:{k}:{name}"), self.start)
@@ -285,13 +287,14 @@ class Relay:
         now = time.monotonic()
         if self._queue:
             timeout = min(timeout, max(0.0, self._queue[0][0] - now))
-        readable, _, _ = select.select([*self._socks, *self._watched], [], [], timeout)
+        fds: list[int] = [s.fileno() for s in self._socks]
+        readable, _, _ = select.select([*fds, *self._watched], [], [], timeout)
         now = time.monotonic()
-        for sock in readable:
-            if isinstance(sock, int):
-                self._watched[sock]()
+        for fd in readable:
+            if fd in self._watched:
+                self._watched[fd]()
             else:
-                self._receive(sock, now)
+                self._receive(self._by_fd[fd], now)
         self._release(time.monotonic())
 
     def mark(self, now: float | None = None) -> None:
