@@ -14,11 +14,13 @@ missing) the station instead:
 2. once its telemetry is fresh again (*back*), streams its setpoints again and asks it into
    the control mode every `REENGAGE_PERIOD_S` (0.1 s) until it accepts (COMMAND_ACK) or a
    heartbeat shows it there: it then rejoins by its law, from wherever it held, handed over
-   from the attitude it holds with (`gcs.handover`);
+   from the attitude it holds with (`gcs.handover`), and is in formation again (judged as
+   every other vehicle) once a heartbeat shows it armed in the control mode;
 3. gives it up when it stays out (or does not return to the control mode) for longer than
-   `GIVE_UP_S`: it is then lost (``lose``: the loss guard's path, `gcs.station_guard`: the
-   others fly on), and never excuses a vehicle another one follows (the leader, an inner
-   node): the formation cannot fly on without it.
+   `GIVE_UP_S`, or comes back disarmed (its failsafe landed it, or held it on the ground
+   until it disarmed itself): it is then lost (``lose``: the loss guard's path,
+   `gcs.station_guard`: the others fly on), and never excuses a vehicle another one
+   follows (the leader, an inner node): the formation cannot fly on without it.
 
 While a vehicle is out or back its silence is this policy's alone: the loss guard neither
 sets it aside nor declares it lost on its own timeout (`Rejoins.excused`), so one outage is
@@ -29,6 +31,7 @@ Every transition is an event in the record. Times: station monotonic s; ages veh
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable
 
 from gcs.handover import Handover
@@ -130,12 +133,17 @@ class Rejoins:
         return max(k for k, o in enumerate(self.outages) if o["vehicle"] == sysid)
 
     def reengage(self, sysid: int, in_control_mode: bool, now: float,
-                 request: Callable[[int], None]) -> None:
-        """A vehicle back: asks for the control mode until it is in it, then it rejoins."""
+                 request: Callable[[int], None], accepted: bool = False) -> None:
+        """A vehicle back: asks for the control mode until it accepts (``accepted``: its
+        COMMAND_ACK; the handover starts), and flies in formation once a heartbeat shows it
+        armed in that mode (``in_control_mode``; a disarmed one is `disarmed`: a disarmed
+        PX4 accepts OFFBOARD too)."""
         if self.state.get(sysid) != "back":
             return
-        if in_control_mode:
+        if accepted or in_control_mode:
             self.handover.confirm(sysid)
+            self._next_request[sysid] = math.inf  # no more requests
+        if in_control_mode:
             del self.state[sysid]
             self._stale_since.pop(sysid, None)
             self.outages[self._entry(sysid)]["rejoined_t"] = self.mission_time()
@@ -148,6 +156,12 @@ class Rejoins:
         if now >= self._next_request[sysid]:
             self._next_request[sysid] = now + self.period_s
             request(sysid)
+
+    def disarmed(self, sysid: int, now: float) -> None:
+        """A vehicle back whose heartbeat shows it disarmed (it landed, or sat on the ground,
+        in its failsafe): it cannot rejoin, so it is lost at once."""
+        if self.state.get(sysid) == "back":
+            self._give_up(sysid, now - self._out_since[sysid], "disarmed during its outage")
 
     def _give_up(self, sysid: int, out_s: float, why: str) -> None:
         """No more waiting: forgotten here, then lost (``lose`` may raise StationStop)."""

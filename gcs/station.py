@@ -644,19 +644,23 @@ class Station:
         return out
 
     def _check_vehicles(self, lockstep: bool) -> None:
-        for sysid, link in self.net.links.items():
+        for sysid, link in list(self.net.links.items()):  # a vehicle may be lost here
             hb = link.latest.get("HEARTBEAT")
             if self.rejoins.excused(sysid):
                 # out or coming back: its mode and silence are the rejoin policy's; an
                 # accepted request (the acknowledgement left is for the latest engage: each
-                # request clears the one before) is in the mode a heartbeat later
+                # request clears the one before) starts the handover, a heartbeat armed in
+                # the mode ends the outage (gcs.rejoin)
+                if hb is not None and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+                    self.rejoins.disarmed(sysid, time.monotonic())
+                    continue
                 ack = link.latest.get("COMMAND_ACK")
                 accepted = (sysid in self._engaging and ack is not None
                             and ack.command == mavlink.MAV_CMD_DO_SET_MODE
                             and ack.result == mavlink.MAV_RESULT_ACCEPTED)
                 self.rejoins.reengage(
-                    sysid, accepted or (hb is not None and self.profile.in_control_mode(hb)),
-                    time.monotonic(), self._engage_one)
+                    sysid, hb is not None and self.profile.in_control_mode(hb),
+                    time.monotonic(), self._engage_one, accepted)
                 continue
             if hb is not None and not self.profile.in_control_mode(hb):
                 text = link.statustext[-1] if link.statustext else "mode changed"

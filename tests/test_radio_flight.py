@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from gcs.record_csv import load_log
-from tests.test_flight import MISSIONS, fly
+from tests.test_flight import MISSIONS, fly, formation
 
 SETTLED_S = 15.0
 """Mission s after which the short flights are judged (converged from the ground by ~10 s)."""
@@ -60,8 +60,8 @@ def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     assert [o["vehicle"] for o in outages] == [2], outages
     outage = outages[0]
     assert 1.0 < outage["back_t"] - outage["out_t"] < 2.5, outage  # 2 s, less the declaration
-    # in the control mode again by its acknowledgement, a few setpoints after the return
-    assert outage["rejoined_t"] is not None and outage["rejoined_t"] - outage["back_t"] < 0.5
+    # in formation again at the first heartbeat (1 Hz) that shows it armed in the mode
+    assert outage["rejoined_t"] is not None and outage["rejoined_t"] - outage["back_t"] < 1.5
     stats = json.loads((out / "radio_stats.json").read_text())["relay"]
     cut = [pair["forward"]["lost_in_outage"] + pair["back"]["lost_in_outage"] for pair in stats]
     assert cut[0] == cut[2] == 0 and cut[1] > 100, cut  # ~2 s of 50 Hz each way
@@ -74,6 +74,30 @@ def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     assert err[2][(t > outage["back_t"]) & (t < outage["back_t"] + 5)].max() > 200.0
     rejoined = t > outage["back_t"] + 10.0
     assert rejoined.sum() > 350 and err[2][rejoined].max() < 30.0
+
+
+def test_a_follower_landed_by_its_failsafe_in_an_outage_is_lost(tmp_path: Path) -> None:
+    """Vehicles whose offboard-loss failsafe lands (``vehicle.params: {COM_OBL_RC_ACT: 4}``);
+    vehicle 2's link cut from 4 s for 7 s: it lands and disarms itself on the ground, as PX4
+    does. When its link returns it cannot rejoin and is lost at once; the others fly on to
+    the end, and the run says so: status vehicle_lost, exit 1."""
+    link = {"outages": [{"vehicle": 2, "at_s": 4.0, "duration_s": 7.0}]}
+    mission = _mission(tmp_path, link, safety={"link_loss": "rejoin"},
+                       vehicle={"params": {"COM_OBL_RC_ACT": 4}})
+    out = tmp_path / "run"
+    proc = formation("run", str(mission), "--out", str(out), "--quiet", "--duration", "15",
+                     "--no-figures")
+    assert proc.returncode == 1, proc.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "vehicle_lost"
+    assert proc.stderr.strip().splitlines()[-1].endswith("the others flew the mission to its end"
+                                                         f"; record in {out}"), proc.stderr
+    assert [x["vehicle"] for x in summary["safety"]["lost"]] == [2]
+    events = (out / "events.log").read_text()
+    assert "vehicle 2: given up, disarmed during its outage" in events, events
+    t, err = _errors_mm(out)
+    late = t > 12.0
+    assert err[3][late].max() < 5.0 and err[1][late].max() < 30.0
 
 
 def test_thirty_percent_loss_flies_without_a_failsafe(tmp_path: Path) -> None:

@@ -88,3 +88,17 @@ def test_a_follower_back_but_refusing_the_control_mode_is_lost() -> None:
     assert [s for s, _, why in LOST if "not back in the control mode" in why] == [2]
     assert 1.0 + GIVE_UP_S < t < 1.1 + GIVE_UP_S
     assert len(asked) >= 0.8 * GIVE_UP_S / REENGAGE_PERIOD_S  # asked all along
+
+
+def test_a_follower_back_disarmed_is_lost_at_once() -> None:
+    rj, events, held, _ = _policy()
+    t = 0.0
+    for _ in range(50):  # 1 s stale: out
+        rj.judge({1: 0.01, 2: 0.1 + t, 3: 0.01}, t, held.append)
+        t += 0.02
+    rj.disarmed(2, t)  # out: nothing is judged from its heartbeats yet
+    assert rj.holding(2) and not LOST
+    rj.judge({1: 0.01, 2: 0.01, 3: 0.01}, t, held.append)
+    rj.disarmed(2, t)
+    assert [(s, why) for s, _, why in LOST] == [(2, "disarmed during its outage")]
+    assert not rj.excused(2) and "given up, disarmed during its outage" in events[-1]
