@@ -92,7 +92,14 @@ def test_the_replay_plays_and_scrubs(live_run: dict[str, Any], tmp_path: Path) -
         shown = browser.wait_for(page, f"Math.abs({STATE}.t - {target}) < 0.06 && {STATE}", 5)
         assert shown, browser.evaluate(page, f"{STATE}.t")
         _assert_matches_record(shown, log)
-        # playing at 8x moves mission time on at about 8 s per second
+        # playing at 8x moves mission time on at about 8 s per second (from 10 % of the
+        # record: 3.4 s of play ahead, so a slow page on a loaded machine does not reach the
+        # end and stop before it is read)
+        browser.evaluate(page, "(() => { const s = document.getElementById('scrub'); "
+                               "s.value = 100; s.dispatchEvent(new Event('input')); })()")
+        start = log["t"][0] + 0.1 * (log["t"][-1] - log["t"][0])
+        shown = browser.wait_for(page, f"Math.abs({STATE}.t - {start}) < 0.06 && {STATE}", 5)
+        assert shown, browser.evaluate(page, f"{STATE}.t")
         browser.evaluate(page, "(() => { const s = document.getElementById('speed'); "
                                "s.value = '8'; s.dispatchEvent(new Event('change')); "
                                "document.getElementById('play').click(); })()")
