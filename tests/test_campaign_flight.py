@@ -178,6 +178,9 @@ def scheduler(tmp_path: Path) -> Iterator[str]:
                 proc.wait()
 
 
+# Behind --runslow for CI's time: a separate `dask scheduler` and `dask worker` cost 15-60 s
+# to start on the 2-core machine; the local cluster's own rows are checked in CI.
+@pytest.mark.slow
 def test_scheduler_gives_identical_rows(local_run: tuple[Path, dict], scheduler: str,
                                         tmp_path: Path) -> None:
     local, _ = local_run

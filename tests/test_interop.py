@@ -400,7 +400,11 @@ def _slope(msgs: list[Any], field: str) -> float:
     return float(np.polyfit(t, v, 1)[0])
 
 
-@pytest.mark.parametrize("stamps", ["zero", "own", "jittered"])
+@pytest.mark.parametrize("stamps", [
+    "zero",  # what most clients send; the other two behind --runslow for CI's time
+    pytest.param("own", marks=pytest.mark.slow),
+    pytest.param("jittered", marks=pytest.mark.slow),
+])
 def test_a_rateless_client_holds_level_and_a_nose_down_setpoint_accelerates_forward(
         stamps: str) -> None:
     """Real time, the fleet of `formation sim --count 3`, vehicle 1 flown by the client: level

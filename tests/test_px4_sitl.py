@@ -94,6 +94,9 @@ def test_three_px4_sih_instances_fly_the_paper_mission(tmp_path: Path) -> None:
     check_free([0, 1, 2])  # nothing of theirs is left running
 
 
+# Behind --runslow for CI's time (60 s): CI flies PX4 SIH on its GPS above; the bridge
+# itself is checked in CI by tests/test_px4_mocap.py.
+@pytest.mark.slow
 @pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder "
                     "(bin/px4, etc/); .ci/run sets it to ../shared/peers/px4 when present")
 def test_px4_sih_on_motion_capture_flies_on_an_estimate_close_to_the_truth(
