@@ -22,7 +22,7 @@ from gcs.autopilot_sitl import (
     find_ardupilot,
     spawn_ardupilot,
 )
-from gcs.autopilots import Px4, make_profile
+from gcs.autopilots import make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.expectations import ExpectationMonitor, verdict
@@ -293,7 +293,7 @@ def fly(
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
             }
-            urls = stack.enter_context(radio(mission.link, urls, out_dir))
+            urls, radio_mark = stack.enter_context(radio(mission.link, urls, out_dir))
             # ArduPilot is keyed by the station itself (SETUP_SIGNING, once it answers); every
             # other vehicle has its key already and the link signs from the first frame
             keyed_here = signing_key is not None and mission.autopilot == "ardupilot"
@@ -308,14 +308,13 @@ def fly(
                 laws,
                 net,
                 make_profile(mission.autopilot, speed, _reporter(recorder, progress),
-                             mission.rate_hz),
+                             mission.rate_hz, truth_stream=mission.vehicle.simulator == "px4"),
                 recorder,
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
             station.live = live
-            if mission.vehicle.simulator == "px4" and isinstance(station.profile, Px4):
-                station.profile.truth_stream = True
+            station.on_flight = radio_mark  # the mission's outages count from mission time 0
             recorder.timing = station.timing
             recorder.safety = station.guard.summary
             try:
