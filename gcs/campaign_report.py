@@ -8,7 +8,7 @@
   the closed loop's unstable region (max Re lambda(M) >= 0, the computation of formation
   check) over the plane; ``report/heatmap.csv`` the same numbers per grid point;
 - ``report/report.md``: runs by status, percentiles, the grid points that missed the
-  mission's expectations.
+  mission's expectations, the runs that failed and why.
 """
 
 from __future__ import annotations
@@ -63,10 +63,10 @@ def _distribution(table: pd.DataFrame, metric: str, path: Path) -> Path:
         ax.hist(values, bins=bins, color="tab:blue", alpha=0.8)
         if log:
             ax.set_xscale("log")
-        for p, v in percentiles(values).items():
-            ax.axvline(v, color="k", ls="--", lw=0.8)
-            ax.text(v, ax.get_ylim()[1] * 0.95, f" p{p} {v:.3g}", rotation=90, va="top",
-                    fontsize=8)
+        # in the legend, not beside the lines: p95 and p99 often lie a few pixels apart
+        for (p, v), style in zip(percentiles(values).items(), ("--", "-.", ":"), strict=True):
+            ax.axvline(v, color="k", ls=style, lw=1.0, label=f"p{p} = {v:.4g}")
+        ax.legend(fontsize=8, title="percentiles", title_fontsize=8)
     ax.set_xlabel(metric)
     ax.set_ylabel("runs")
     ax.set_title(f"{metric} over {len(values)} flown runs")
@@ -216,8 +216,8 @@ def _markdown(table: pd.DataFrame, campaign: Campaign, cells: pd.DataFrame | Non
               "| figure | " + " | ".join(f"p{p}" for p in PERCENTILES) + " |",
               "| --- |" + " ---: |" * len(PERCENTILES)]
     flown = _flown(table)
-    columns = [metric] + [c for c in ("formation_max_mm", "formation_rms_mm", "leader_max_mm")
-                          if c != metric and c in table]
+    columns = [metric] + [c for c in ("formation_max_mm", "formation_rms_mm", "leader_max_mm",
+                                      "leader_rms_mm") if c != metric and c in table]
     for column in columns:
         if column in table:
             pct = percentiles(flown[column])
@@ -234,6 +234,12 @@ def _markdown(table: pd.DataFrame, campaign: Campaign, cells: pd.DataFrame | Non
                        + f" ({c['margin'] + 0.0:+.3f})")  # + 0.0: -0.0 prints as +0.000
             lines.append(f"| {c['x']} | {c['y']} | {c['runs']} | {c['flown']} | {c['missed']} "
                          f"| {c['failed']} | {c[f'median_{metric}']:.3f} | {verdict} |")
+    failed = table[~table["status"].isin([*RUN_STATUSES_OK, "refused"])]
+    if len(failed):
+        lines += ["", "Runs that failed (first 20; not in the percentiles):", ""]
+        for _, r in failed.head(20).iterrows():
+            values = describe({p: r[p] for p in campaign.varied})
+            lines.append(f"- run {r['run']} ({values}): {r['status']}: {r['reason']}")
     missed = table[table["status"] == "out_of_tolerance"]
     if len(missed):
         lines += ["", "Runs that missed the mission's expectations (first 20):", ""]

@@ -196,14 +196,19 @@ def test_monte_carlo_files_expand(capsys: pytest.CaptureFixture[str]) -> None:
     assert "100 missions valid, 0 refused" in proc.stdout
     wind = run(capsys, "campaign", "--check", str(CAMPAIGNS / "monte_carlo_wind.yaml"))
     assert wind.returncode == 0, wind.stderr
-    assert "200 missions valid, 0 refused" in wind.stdout
+    assert "100 missions valid, 0 refused" in wind.stdout
     campaign, mission = load_campaign(CAMPAIGNS / "monte_carlo_wind.yaml")
     plans = expand(campaign, mission, "wind")
     seeds = {p.values["environment.seed"] for p in plans}
-    assert len(seeds) == 200  # a distinct seed of the turbulence and sensor errors per run
+    assert len(seeds) == 100  # a distinct seed of the turbulence and sensor errors per run
     winds = {tuple(parse_mission(p.mission).environment.wind) for p in plans[:5]}
     assert len(winds) == 5 and all(abs(w[0]) <= 2 and abs(w[1]) <= 2 and w[2] == 0
                                    for w in winds)
+    assert all(parse_mission(p.mission).gains.position.ki == (0.3, 0.3, 0.3) for p in plans[:3])
+    # the PD variant draws the same world run by run: only k_i differs
+    pd_plans = expand(*load_campaign(CAMPAIGNS / "monte_carlo_wind_pd.yaml"), "wind_pd")
+    assert [p.values for p in pd_plans] == [p.values for p in plans]
+    assert all(parse_mission(p.mission).gains.position.ki == (0.0, 0.0, 0.0) for p in pd_plans[:3])
 
 
 def test_progress_counts_done_failed_refused_and_left() -> None:

@@ -1,7 +1,8 @@
 """Campaigns flown: a gain sweep of the paper's mission on a LocalCluster of 2 workers,
 interrupted and started again; the same campaign on a scheduler and a worker started
 separately on loopback (identical rows: lockstep is deterministic); a run that outlives its
-timeout. The 200-run sweep of campaigns/paper_gains.yaml is behind --runslow."""
+timeout; the wind Monte Carlo cut to a few short runs, its report's percentiles against the
+table's. The 200-run sweep of campaigns/paper_gains.yaml is behind --runslow."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -24,6 +26,7 @@ from gcs.campaign_spec import load_campaign
 from tests.test_flight import ROOT, formation
 
 SHORT = ROOT / "campaigns" / "paper_gains_short.yaml"
+WIND = ROOT / "campaigns" / "monte_carlo_wind.yaml"
 DURATION = "14"
 TIMING = ["wall_s", "flight_wall_s", "worker_host", "r1_link_rx"]
 """Columns that differ between identical flights: wall clock, host, and a frame count (the
@@ -212,6 +215,68 @@ def test_a_run_past_its_timeout_is_recorded_and_the_campaign_goes_on(tmp_path: P
     # the run's own process tree is gone: no simulator of it left on the machine
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
     assert str(out / "runs" / "run00001") not in ps
+
+
+def _cut(campaign: Path, runs: int, tmp: Path) -> Path:
+    """The campaign file with only its first ``runs`` runs (the same seed: the same draws)."""
+    data = yaml.safe_load(campaign.read_text())
+    data["runs"] = runs
+    data["mission"] = str((campaign.parent / data["mission"]).resolve())
+    path = tmp / f"{campaign.stem}_{runs}.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def _report_percentiles(report: str) -> dict[str, list[float]]:
+    """report.md's percentile table: column -> [p50, p95, p99]."""
+    lines = report.splitlines()
+    head = lines.index("| figure | p50 | p95 | p99 |")
+    rows = {}
+    for line in lines[head + 2:]:
+        if not line.startswith("| "):
+            break
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        rows[cells[0]] = [float(c) for c in cells[1:]]
+    return rows
+
+
+def test_wind_monte_carlo_percentiles_seeds_and_reproducibility(tmp_path: Path) -> None:
+    """campaigns/monte_carlo_wind.yaml cut to 3 runs of 15 s: every run flown with its own
+    turbulence and sensor seed (distinct errors), the report's p50/p95/p99 those of the
+    table's rows, and run 0 flown again alone (same seed, same draws) gives the same row."""
+    out = tmp_path / "mc"
+    proc = subprocess.run(_campaign_cmd(str(_cut(WIND, 3, tmp_path)), "--out", str(out),
+                                        "--workers", "2", "--duration", "15", "--keep", "summary"),
+                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    table = pd.read_parquet(out / "results.parquet")
+    assert table["status"].tolist() == ["finished"] * 3, table["reason"].tolist()
+    assert table["environment.seed"].nunique() == 3
+    assert table[["environment.wind[0]", "environment.wind[1]"]].abs().le(2.0).all().all()
+    columns = ["formation_max_mm", "formation_rms_mm", "leader_max_mm", "leader_rms_mm"]
+    for column in columns:  # distinct draws, distinct flights
+        assert table[column].nunique() == 3, table[column].tolist()
+        assert (table[column] > 0).all()
+    for _, row in table.iterrows():  # each run flew the integral term in its own world
+        mission = yaml.safe_load((out / "runs" / f"run{row['run']:05d}" / "mission.yaml")
+                                 .read_text())
+        assert mission["environment"]["seed"] == row["environment.seed"]
+        assert mission["gains"]["position"]["ki"] == [0.3, 0.3, 0.3]
+    reported = _report_percentiles((out / "report" / "report.md").read_text())
+    for column in columns:
+        expected = np.percentile(table[column].to_numpy(dtype=float), [50, 95, 99])
+        assert reported[column] == pytest.approx(expected, abs=5.1e-4), column
+    assert (out / "report" / "error_distribution.png").stat().st_size > 0
+    # the same seed again: run 0 alone, on one worker, into a fresh folder
+    again = tmp_path / "again"
+    proc = subprocess.run(_campaign_cmd(str(_cut(WIND, 1, tmp_path)), "--out", str(again),
+                                        "--workers", "1", "--duration", "15", "--no-report"),
+                          cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    timing = ["wall_s", "flight_wall_s", "worker_host"]
+    first = table.drop(columns=timing).iloc[:1]
+    second = pd.read_parquet(again / "results.parquet").drop(columns=timing)
+    pd.testing.assert_frame_equal(first, second)
 
 
 @pytest.mark.slow
