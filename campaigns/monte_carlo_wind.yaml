@@ -9,7 +9,8 @@
 # airframe), so a PD Monte Carlo mostly measures the wind speed drawn; with the integral the
 # steady part is gone and the distribution shows what the turbulence, the drag of the path's
 # own motion and the sensors leave. monte_carlo_wind_pd.yaml is the same 100 draws with the
-# paper's law (ki: 0).
+# paper's law (ki: 0); monte_carlo_wind_matched.yaml the same with turbulence as strong as the
+# winds drawn ("light" is MIL-F-8785C's turbulence of a 15 kt wind: sigma_u = 1.51 m/s here).
 #
 # The wind components are list items of environment.wind, so `set:` gives the list first.
 name: monte_carlo_wind

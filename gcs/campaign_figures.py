@@ -3,7 +3,8 @@
 Standard columns (mm, m, s; None when the run has no such figure): ``formation_max_mm`` and
 ``formation_rms_mm`` (the worst follower's max and RMS formation error (36) over the
 evaluation span), ``leader_max_mm``, ``leader_rms_mm`` (tracking error (35)),
-``convergence_5cm_s`` (the last agent's time to stay within 5 cm), ``expect_pass`` (every
+``convergence_5cm_s`` (the last agent's time to stay within 5 cm), ``min_separation_m`` (the
+closest two vehicles came over the whole record), ``expect_pass`` (every
 expectation held: True, one violated: False, none judged: None), ``expect_<name>`` (each
 expectation's measured value, e.g. ``expect_formation_max_mm``, ``expect_min_separation_m``)
 and ``flight_wall_s`` (the run's own wall time). A campaign's ``collect:`` adds columns by
@@ -18,7 +19,7 @@ from typing import Any
 __all__ = ["STANDARD", "collect", "figures"]
 
 STANDARD = ("formation_max_mm", "formation_rms_mm", "leader_max_mm", "leader_rms_mm",
-            "convergence_5cm_s", "expect_pass", "flight_wall_s")
+            "convergence_5cm_s", "min_separation_m", "expect_pass", "flight_wall_s")
 
 
 def _worst(agents: list[dict], key: str) -> float | None:
@@ -39,6 +40,7 @@ def figures(summary: dict) -> dict[str, Any]:
         "leader_max_mm": _worst(leader, "max_error_mm"),
         "leader_rms_mm": _worst(leader, "rms_error_mm"),
         "convergence_5cm_s": _worst(agents, "convergence_time_5cm_s"),
+        "min_separation_m": (summary.get("min_separation") or {}).get("m"),
         "flight_wall_s": summary.get("wall_time_s"),
     }
     judged = [e["pass"] for e in summary.get("expectations", []) if e.get("pass") is not None]

@@ -52,7 +52,7 @@ def _flown(table: pd.DataFrame) -> pd.DataFrame:
     return table[table["status"].isin(RUN_STATUSES_OK)]
 
 
-def _distribution(table: pd.DataFrame, metric: str, path: Path) -> Path:
+def _distribution(table: pd.DataFrame, metric: str, name: str, path: Path) -> Path:
     plt = _plt()
     values = pd.to_numeric(_flown(table)[metric], errors="coerce").dropna()
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
@@ -69,7 +69,7 @@ def _distribution(table: pd.DataFrame, metric: str, path: Path) -> Path:
         ax.legend(fontsize=8, title="percentiles", title_fontsize=8)
     ax.set_xlabel(metric)
     ax.set_ylabel("runs")
-    ax.set_title(f"{metric} over {len(values)} flown runs")
+    ax.set_title(f"{name}: {metric} over {len(values)} flown runs")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -222,6 +222,13 @@ def _markdown(table: pd.DataFrame, campaign: Campaign, cells: pd.DataFrame | Non
         if column in table:
             pct = percentiles(flown[column])
             lines.append(f"| {column} | " + " | ".join(f"{v:.3f}" for v in pct.values()) + " |")
+    if "min_separation_m" in flown and flown["min_separation_m"].notna().any():
+        closest = pd.to_numeric(flown["min_separation_m"], errors="coerce").dropna()
+        low = np.percentile(closest.to_numpy(dtype=float), [1, 5, 50])
+        worst = flown.loc[closest.idxmin()]
+        lines += ["", f"Closest two vehicles per run (min_separation_m, the whole record): "
+                  f"p1 {low[0]:.3f} m, p5 {low[1]:.3f} m, p50 {low[2]:.3f} m; the closest "
+                  f"{closest.min():.3f} m (run {worst['run']})."]
     if cells is not None:
         x_path, y_path = list(campaign.grid)[:2]
         lines += ["", f"Per grid point ({x_path}, {y_path}):", "",
@@ -261,7 +268,8 @@ def draw_report(out: Path) -> list[Path]:
     written = []
     if metric not in table:
         table[metric] = math.nan
-    written.append(_distribution(table, metric, folder / "error_distribution.png"))
+    written.append(_distribution(table, metric, campaign.name,
+                                 folder / "error_distribution.png"))
     for dim in campaign.varied:
         if dim in table:
             name = dim.replace("[", "_").replace("]", "").replace(".", "_")

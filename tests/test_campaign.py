@@ -4,6 +4,7 @@ seeded draws), and the closed-loop verdict of every grid point against formation
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,7 @@ from gcs.campaign_spec import load_campaign
 from gcs.campaign_stability import margin, stable
 from gcs.mission_loading import load_mission, parse_mission
 from tests.test_flight import MISSIONS, ROOT, formation
+from vehicle_sim.turbulence import KNOT, Dryden
 
 CAMPAIGNS = ROOT / "campaigns"
 
@@ -205,10 +207,21 @@ def test_monte_carlo_files_expand(capsys: pytest.CaptureFixture[str]) -> None:
     assert len(winds) == 5 and all(abs(w[0]) <= 2 and abs(w[1]) <= 2 and w[2] == 0
                                    for w in winds)
     assert all(parse_mission(p.mission).gains.position.ki == (0.3, 0.3, 0.3) for p in plans[:3])
-    # the PD variant draws the same world run by run: only k_i differs
+    # the variants draw the same world run by run: only k_i, or the turbulence's sigma, differs
     pd_plans = expand(*load_campaign(CAMPAIGNS / "monte_carlo_wind_pd.yaml"), "wind_pd")
     assert [p.values for p in pd_plans] == [p.values for p in plans]
     assert all(parse_mission(p.mission).gains.position.ki == (0.0, 0.0, 0.0) for p in pd_plans[:3])
+    matched = expand(*load_campaign(CAMPAIGNS / "monte_carlo_wind_matched.yaml"), "matched")
+    assert [p.values for p in matched] == [p.values for p in plans]
+    light = Dryden.low_altitude("light", 1.5)
+    field = parse_mission(matched[0].mission).environment.turbulence
+    assert field is not None and field.sigma is not None and field.length is not None
+    # MIL-F-8785C at 10 ft with W20 = 2 sqrt(2) m/s, the strongest wind the draws can give
+    w20 = 2.0 * math.sqrt(2.0)
+    assert field.sigma == pytest.approx(
+        (w20 / 10 / 0.18523**0.4, w20 / 10 / 0.18523**0.4, w20 / 10), abs=1e-3)
+    assert field.sigma[0] == pytest.approx(light.sigma[0] * w20 / (15 * KNOT), abs=1e-3)
+    assert field.length == pytest.approx(light.length, abs=1e-3)
 
 
 def test_progress_counts_done_failed_refused_and_left() -> None:

@@ -258,14 +258,21 @@ def test_wind_monte_carlo_percentiles_seeds_and_reproducibility(tmp_path: Path) 
         assert table[column].nunique() == 3, table[column].tolist()
         assert (table[column] > 0).all()
     for _, row in table.iterrows():  # each run flew the integral term in its own world
-        mission = yaml.safe_load((out / "runs" / f"run{row['run']:05d}" / "mission.yaml")
-                                 .read_text())
+        run_dir = out / "runs" / f"run{row['run']:05d}"
+        mission = yaml.safe_load((run_dir / "mission.yaml").read_text())
         assert mission["environment"]["seed"] == row["environment.seed"]
         assert mission["gains"]["position"]["ki"] == [0.3, 0.3, 0.3]
-    reported = _report_percentiles((out / "report" / "report.md").read_text())
+        summary = json.loads((run_dir / "summary.json").read_text())
+        assert row["min_separation_m"] == summary["min_separation"]["m"] > 0
+    report = (out / "report" / "report.md").read_text()
+    reported = _report_percentiles(report)
     for column in columns:
         expected = np.percentile(table[column].to_numpy(dtype=float), [50, 95, 99])
         assert reported[column] == pytest.approx(expected, abs=5.1e-4), column
+    closest = table["min_separation_m"].to_numpy(dtype=float)
+    p1, p5, p50 = np.percentile(closest, [1, 5, 50])
+    assert (f"p1 {p1:.3f} m, p5 {p5:.3f} m, p50 {p50:.3f} m; the closest {closest.min():.3f} m "
+            f"(run {int(table['run'][closest.argmin()])})") in report
     assert (out / "report" / "error_distribution.png").stat().st_size > 0
     # the same seed again: run 0 alone, on one worker, into a fresh folder
     again = tmp_path / "again"
