@@ -65,8 +65,39 @@ class AutopilotProfile(ABC):
     def engage(self, net: Network, sysids: Sequence[int]) -> None:
         """Switch to the mode in which SET_ATTITUDE_TARGET is obeyed."""
 
+    #: arming requests to a vehicle that answers TEMPORARILY_REJECTED ("try again later":
+    #: PX4's pre-arm checks, e.g. its offboard stream not seen yet over a lossy link)
+    ARM_ATTEMPTS = 4
+    ARM_RETRY_S = 0.5  # vehicle s between two of them
+
     def arm(self, net: Network, sysids: Sequence[int]) -> None:
-        net.require_accepted(net.command_long(sysids, ARM, [1, 0]), "arming")
+        """ARM, asked again of the vehicles that answer TEMPORARILY_REJECTED (up to
+        ARM_ATTEMPTS in all, ARM_RETRY_S apart, the setpoint stream going on meanwhile);
+        any other refusal, or the last one, is a LinkError naming the vehicle and its
+        reason (its latest STATUSTEXT about arming)."""
+        pending = list(sysids)
+        for attempt in range(self.ARM_ATTEMPTS):
+            marks = {s: len(net.links[s].statustext) for s in pending}
+            results = net.command_long(pending, ARM, [1, 0])
+            again = [s for s, r in results.items()
+                     if r == mavlink.MAV_RESULT_TEMPORARILY_REJECTED]
+            if len(again) < len([r for r in results.values()
+                                 if r != mavlink.MAV_RESULT_ACCEPTED]) or not again:
+                net.require_accepted(results, "arming")
+                return
+            net.wait_for(lambda: False, self.ARM_RETRY_S / self.speed)  # the reason follows
+            for s in again:
+                texts = [t for t in net.links[s].statustext[marks[s]:] if "arm" in t.lower()]
+                if texts:
+                    self.refusals[s] = texts[-1]
+            if attempt + 1 < self.ARM_ATTEMPTS:
+                self._report("arming: " + ", ".join(
+                    f"vehicle {s} {self.refusals.get(s, 'temporarily rejected')}"
+                    for s in again) + "; asking again")
+            pending = again
+        names = ", ".join(f"vehicle {s}: {self.refusals.get(s, 'temporarily rejected')}"
+                          for s in pending)
+        raise LinkError(f"arming refused {self.ARM_ATTEMPTS} times by {names}")
 
     def disarm(self, net: Network, sysids: Sequence[int], force: bool = False) -> None:
         net.require_accepted(net.command_long(sysids, ARM, [0, 21196 if force else 0]), "disarming")
@@ -337,11 +368,12 @@ PROFILES: dict[str, type[AutopilotProfile]] = {"px4": Px4, "ardupilot": ArduPilo
 
 def make_profile(
     name: str, speed: float = 1.0, report: Callable[[str], None] | None = None,
-    rate_hz: float = 50.0,
+    rate_hz: float = 50.0, truth_stream: bool = False,
 ) -> AutopilotProfile:
     """The profile called ``name``; ``speed`` is the vehicles' clock speed-up (bounds of waits
     counted in vehicle time), ``report`` receives progress lines while it waits, ``rate_hz``
-    the station's loop rate (the telemetry rate a PX4 is asked for)."""
+    the station's loop rate (the telemetry rate a PX4 is asked for), ``truth_stream``: also
+    ask a PX4 for its simulator's ground truth (PX4 SIH)."""
     try:
         profile = PROFILES[name]()
     except KeyError:
@@ -352,4 +384,5 @@ def make_profile(
     profile.report = report
     if isinstance(profile, Px4):
         profile.rate_hz = rate_hz
+        profile.truth_stream = truth_stream
     return profile

@@ -22,7 +22,7 @@ from gcs.autopilot_sitl import (
     find_ardupilot,
     spawn_ardupilot,
 )
-from gcs.autopilots import Px4, make_profile
+from gcs.autopilots import make_profile
 from gcs.control import FollowerFormation, LeaderTracking
 from gcs.estimation import GeodeticPoint
 from gcs.expectations import ExpectationMonitor, verdict
@@ -100,7 +100,8 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
 
 
 def _sim_params(mission: Mission) -> dict[str, float]:
-    """Boot parameters of spawned vehicles: airframe and default attitude gains."""
+    """Boot parameters of spawned vehicle_sim vehicles: airframe, default attitude gains, and
+    the mission's own ``vehicle.params`` over them."""
     v = mission.vehicle
     params: dict[str, float] = {} if v.mass is None else {"SIM_MASS": v.mass}
     if v.inertia is not None:
@@ -113,7 +114,7 @@ def _sim_params(mission: Mission) -> dict[str, float]:
         params["SIM_ATT_MODE"] = 2
     if v.drag:
         params["SIM_DRAG"] = v.drag
-    return params
+    return params | {name: float(value) for name, value in v.params.items()}
 
 
 def _sitl_homes(mission: Mission, spawned: list) -> list[SitlVehicle]:
@@ -141,7 +142,8 @@ def _vehicles(
     o = mission.origin
     if mission.vehicle.simulator == "px4":
         assert sitl is not None
-        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, progress=report,
+        params = {name: float(value) for name, value in mission.vehicle.params.items()}
+        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, params, progress=report,
                        positioning=mission.vehicle.positioning) as fleet:
             yield fleet
         return
@@ -288,7 +290,7 @@ def fly(
                 v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
                 for v in mission.vehicles
             }
-            urls = stack.enter_context(radio(mission.link, urls, out_dir))
+            urls, radio_mark = stack.enter_context(radio(mission.link, urls, out_dir))
             # ArduPilot is keyed by the station itself (SETUP_SIGNING, once it answers); every
             # other vehicle has its key already and the link signs from the first frame
             keyed_here = signing_key is not None and mission.autopilot == "ardupilot"
@@ -303,14 +305,13 @@ def fly(
                 laws,
                 net,
                 make_profile(mission.autopilot, speed, _reporter(recorder, progress),
-                             mission.rate_hz),
+                             mission.rate_hz, truth_stream=mission.vehicle.simulator == "px4"),
                 recorder,
                 progress,
             )
             station.cfg.discovery_timeout = connect_timeout
             station.live = live
-            if mission.vehicle.simulator == "px4" and isinstance(station.profile, Px4):
-                station.profile.truth_stream = True
+            station.on_flight = radio_mark  # the mission's outages count from mission time 0
             recorder.timing = station.timing
             recorder.safety = station.guard.summary
             try:
