@@ -79,8 +79,8 @@ class AutopilotProfile(ABC):
         for attempt in range(self.ARM_ATTEMPTS):
             marks = {s: len(net.links[s].statustext) for s in pending}
             results = net.command_long(pending, ARM, [1, 0])
-            again = [s for s, r in results.items()
-                     if r == mavlink.MAV_RESULT_TEMPORARILY_REJECTED]
+            again = sorted(s for s, r in results.items()
+                           if r == mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
             if len(again) < len([r for r in results.values()
                                  if r != mavlink.MAV_RESULT_ACCEPTED]) or not again:
                 net.require_accepted(results, "arming")
