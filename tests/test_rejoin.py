@@ -74,12 +74,18 @@ def test_a_follower_out_for_longer_than_the_give_up_is_lost() -> None:
     assert "given up, its link lost for 10.0 s" in events[-1]
 
 
-def test_a_follower_back_but_refusing_the_control_mode_is_lost() -> None:
-    rj, _, held, asked = _policy()
+def _out_for_a_second(rj: Rejoins, held: list[int]) -> float:
+    """Vehicle 2's telemetry stale for 1 s at 50 Hz (out); the time reached, s."""
     t = 0.0
-    for _ in range(50):  # 1 s stale: out
+    for _ in range(50):
         rj.judge({1: 0.01, 2: 0.1 + t, 3: 0.01}, t, held.append)
         t += 0.02
+    return t
+
+
+def test_a_follower_back_but_refusing_the_control_mode_is_lost() -> None:
+    rj, _, held, asked = _policy()
+    t = _out_for_a_second(rj, held)
     assert rj.holding(2)
     while t < 2 * GIVE_UP_S and not LOST:  # fresh again, but never in the control mode
         rj.judge({1: 0.01, 2: 0.01, 3: 0.01}, t, held.append)
@@ -92,10 +98,7 @@ def test_a_follower_back_but_refusing_the_control_mode_is_lost() -> None:
 
 def test_a_follower_back_disarmed_is_lost_at_once() -> None:
     rj, events, held, _ = _policy()
-    t = 0.0
-    for _ in range(50):  # 1 s stale: out
-        rj.judge({1: 0.01, 2: 0.1 + t, 3: 0.01}, t, held.append)
-        t += 0.02
+    t = _out_for_a_second(rj, held)
     rj.disarmed(2, t)  # out: nothing is judged from its heartbeats yet
     assert rj.holding(2) and not LOST
     rj.judge({1: 0.01, 2: 0.01, 3: 0.01}, t, held.append)
