@@ -16,6 +16,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 
 from gcs.record_csv import load_log
@@ -45,22 +46,40 @@ def _flight(tmp_path: Path, predict: str) -> tuple[dict, dict[int, float]]:
     return summary, errors
 
 
+def test_prediction_flies_a_vehicle_that_ignores_the_stamp_to_a_millimetre(tmp_path: Path
+                                                                          ) -> None:
+    """With the prediction the formation is under 3 mm (measured 0.7 and 1.5 mm; without it
+    6.8 and 6.9 mm, the comparison below); the horizon the station predicted over is the loop's
+    latency (40-50 ms: 41 ms of round trip and the sample's few ms of wait)."""
+    on_summary, on = _flight(tmp_path, "on")
+    print({"on": on})
+    _check_prediction(tmp_path, on_summary)
+    assert max(on[1], on[2]) < 3.0
+
+
+# Behind --runslow for CI's time (a second real-time flight): the test above holds the
+# prediction's bound in CI.
+@pytest.mark.slow
 def test_prediction_compensates_a_vehicle_that_ignores_the_stamp(tmp_path: Path) -> None:
     """With the prediction the formation's error is at least 2.5 times smaller than without
-    (measured 4.7 and 9.5 times), under 3 mm; the horizon the station predicted over is the loop's
-    latency (40-50 ms: 41 ms of round trip and the sample's few ms of wait)."""
+    (measured 4.7 and 9.5 times), under 3 mm."""
     off_summary, off = _flight(tmp_path, "off")
     on_summary, on = _flight(tmp_path, "on")
     print({"off": off, "on": on})
     assert off_summary["timing"]["prediction"] == {"on": False}
-    horizon = on_summary["timing"]["prediction"]["horizon_ms"]
-    assert 40.0 < horizon["p50"] < 50.0, horizon
-    rtt = on_summary["timing"]["round_trip_ms"]["1"]
-    assert 40.0 < rtt["p50"] < 46.0, rtt
+    _check_prediction(tmp_path, on_summary)
     formation_off, formation_on = max(off[1], off[2]), max(on[1], on[2])
     assert formation_on < 3.0
     assert formation_off > 2.5 * formation_on, (off, on)
     assert on[3] < off[3]
+
+
+def _check_prediction(tmp_path: Path, on_summary: dict) -> None:
+    """The horizon and round trip of the predicted flight, and how it was flown."""
+    horizon = on_summary["timing"]["prediction"]["horizon_ms"]
+    assert 40.0 < horizon["p50"] < 50.0, horizon
+    rtt = on_summary["timing"]["round_trip_ms"]["1"]
+    assert 40.0 < rtt["p50"] < 46.0, rtt
     # the stamps ignored: vehicle_sim was told so, by its parameter
     mission = yaml.safe_load((tmp_path / "on" / "mission.yaml").read_text())
     assert mission["vehicle"]["setpoint_stamp"] == "ignore"

@@ -1,11 +1,12 @@
 """The paper's formation in real time through the simulated radio: delay, jitter, loss and a
 follower's outage (real vehicle_sim, real relay and station processes over loopback UDP).
 
-The short flights (CI) are judged over their settled part with the bounds the radio must
-keep: formation under 3 cm with 20 +/- 10 ms and 10 % loss, a 30 % lossy link flown without
-a failsafe, a follower that loses its link for 2 s back under the bound within 10 s of its
-return. The full 100 s flights of `formation bench`'s radio table (gcs.radio_bench) are behind
---runslow and judged by the mission's own `expect` block over its second period.
+The short flights are judged over their settled part with the bounds the radio must keep:
+formation under 3 cm with 20 +/- 10 ms and 10 % loss, a follower that loses its link for 2 s
+back under the bound within 10 s of its return, one landed by its failsafe lost (these in
+CI), and a 30 % lossy link flown without a failsafe (behind --runslow, as are the full 100 s
+flights of `formation bench`'s radio table, gcs.radio_bench, judged by the mission's own
+`expect` block over its second period).
 """
 
 from __future__ import annotations
@@ -100,6 +101,9 @@ def test_a_follower_landed_by_its_failsafe_in_an_outage_is_lost(tmp_path: Path) 
     assert err[3][late].max() < 5.0 and err[1][late].max() < 30.0
 
 
+# Behind --runslow for CI's time: CI flies the radio with 10 % loss in the outage flight above;
+# the full 100 s flight at 30 % loss is in test_full_flight_through_the_radio.
+@pytest.mark.slow
 def test_thirty_percent_loss_flies_without_a_failsafe(tmp_path: Path) -> None:
     """30 % loss each way: the start-up commands get through by their resends and the flight
     ends as planned; the station's own expectations (leader 2 mm, formation 3 cm from 16 s)
