@@ -78,6 +78,11 @@ STAMP_FIELDS = {"LOCAL_POSITION_NED": "time_boot_ms", "ATTITUDE": "time_boot_ms"
 
 
 
+REORDER_S = 0.5
+"""Vehicle s after the arming during which a disarmed heartbeat may be an older one that a
+jittery link delivered after the arming's acknowledgement (`Station._sent_before_arming`)."""
+
+
 class Station:
     """Flies one formation mission with one MAVLink link per agent."""
 
@@ -146,6 +151,8 @@ class Station:
                                self._event, lambda: self.last_t,
                                lambda s, out_s, _why: self.guard.lose({s: out_s}))
         self._engaging: set[int] = set()  # vehicles back and asked for the control mode
+        self._arm_ack_seq: dict[int, int] = {}  # sequence number of each arming's ACK
+        self._armed_wall = math.inf  # station monotonic s of the arming
         self.live: LivePublisher | None = None  # gcs.live: the page's latest tick
         self.on_flight: Callable[[], None] | None = None  # called at mission time 0
         network.on_message = self._on_message
@@ -450,9 +457,15 @@ class Station:
         self._event("station: armed")
         self.armed_once = True
         self.net.on_idle = None
-        for link in self.net.links.values():
-            # judge the mode only from heartbeats sent after engaging
+        self._armed_wall = time.monotonic()
+        for sysid, link in self.net.links.items():
+            # judge the mode only from heartbeats sent after engaging; one sent before the
+            # arming's acknowledgement can still arrive after it over a jittery link
+            # (`_sent_before_arming`)
             link.latest.pop("HEARTBEAT", None)
+            ack = link.latest.get("COMMAND_ACK")
+            if ack is not None and ack.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                self._arm_ack_seq[sysid] = ack.get_seq()
         if lockstep:
             meas = self.measure()
             for sysid, m in meas.items():
@@ -625,6 +638,17 @@ class Station:
         if reason is not None:
             raise StationStop("degraded", reason)
 
+    def _sent_before_arming(self, sysid: int, heartbeat: mavlink.MAVLink_message) -> bool:
+        """A heartbeat arriving within ``REORDER_S`` of the arming that the vehicle sent
+        before its arming's acknowledgement (one sequence per link: PX4, ArduPilot and
+        vehicle_sim number every frame of a link in turn). The comparison is modulo 256:
+        unambiguous while fewer than 128 frames pass in the window (about 80 from
+        vehicle_sim at 50 Hz); past that a real disarm is seen at the next heartbeat."""
+        ack_seq = self._arm_ack_seq.get(sysid)
+        if ack_seq is None or time.monotonic() - self._armed_wall > REORDER_S / self.cfg.speed:
+            return False
+        return 0 < (ack_seq - heartbeat.get_seq()) % 256 < 128
+
     def _engage_one(self, sysid: int) -> None:
         """Ask a vehicle back from an outage for the control mode (non-blocking)."""
         self.net.links[sysid].latest.pop("COMMAND_ACK", None)
@@ -699,6 +723,9 @@ class Station:
                     "failsafe", f"vehicle {sysid} left the control mode for {mode}: {text}"
                 )
             if hb is not None and not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+                if self._sent_before_arming(sysid, hb):
+                    link.latest.pop("HEARTBEAT", None)  # overtaken by the ACK: not news
+                    continue
                 raise StationStop("failsafe", f"vehicle {sysid} disarmed in flight")
             # silence (no valid frame at all) is judged by the guard: gcs.station_guard
 
