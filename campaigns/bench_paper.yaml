@@ -1,4 +1,4 @@
-# What `python -m gcs.campaign_bench` flies: the paper's mission (the full 100 s) with every
+# What `python -m gcs.bench.campaign` flies: the paper's mission (the full 100 s) with every
 # vehicle's start drawn around the mission's, 5 cm (1 sigma); no grid.
 name: bench_paper
 mission: ../missions/paper_lemniscate.yaml

@@ -4,7 +4,7 @@
 # run with its own seed of the turbulence field and the sensor errors. The paper's bounds are
 # not meant for wind: the report gives the percentiles (50, 95, 99) of the formation error.
 #
-# Flown with the integral term k_i = 0.3 (gcs/integral.py, an extension of the paper): the
+# Flown with the integral term k_i = 0.3 (gcs/control/integral.py, an extension of the paper): the
 # paper's PD laws leave a steady push d the error d / (m k_p) (about 1 m at 2 m/s on this
 # airframe), so a PD Monte Carlo mostly measures the wind speed drawn; with the integral the
 # steady part is gone and the distribution shows what the turbulence, the drag of the path's

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 if TYPE_CHECKING:  # the mission modules load on demand: `formation --help` stays quick
-    from gcs.mission import Mission
+    from gcs.mission.schema import Mission
 
 EXIT_USAGE = 2
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a command its reader left
@@ -33,7 +33,7 @@ def _fail(message: str) -> int:
 
 
 def _load(path: str) -> Mission:
-    from gcs.mission_loading import load_mission
+    from gcs.mission.loading import load_mission
 
     return load_mission(Path(path))
 
@@ -46,9 +46,9 @@ def _sigterm_as_interrupt() -> None:
 
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
-    from gcs import live_cli
-    from gcs.mission_loading import MissionError
-    from gcs.runner import ProgressLine, fly
+    from gcs.mission.loading import MissionError
+    from gcs.run.fly import ProgressLine, fly
+    from gcs.view import cli as live_cli
 
     try:
         mission = _load(args.mission)
@@ -124,7 +124,7 @@ def _maybe_plot(out: Path, quiet: bool) -> None:
         import matplotlib  # noqa: F401
     except ImportError:
         return
-    from gcs.plots import plot_run
+    from gcs.view.plots import plot_run
 
     paths = plot_run(out)
     if not quiet:
@@ -132,8 +132,8 @@ def _maybe_plot(out: Path, quiet: bool) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from gcs.mission_loading import MissionError
-    from gcs.stability import check_stability
+    from gcs.control.stability import check_stability
+    from gcs.mission.loading import MissionError
 
     try:
         mission = _load(args.mission)
@@ -201,7 +201,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         import matplotlib  # noqa: F401
     except ImportError:
         return _fail("plotting needs matplotlib: pip install 'formation-sitl[plot]'")
-    from gcs.plots import plot_run
+    from gcs.view.plots import plot_run
 
     for p in plot_run(run_dir):
         print(p)
@@ -209,14 +209,14 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
-    from gcs.mission import mission_json_schema
+    from gcs.mission.schema import mission_json_schema
 
     print(json.dumps(mission_json_schema(), indent=2))
     return 0
 
 
 def _run_options(p: argparse.ArgumentParser) -> None:
-    from gcs import live_cli
+    from gcs.view import cli as live_cli
 
     p.add_argument("mission", help="mission YAML file")
     p.add_argument("--out", help="run folder (default runs/<name>-<time>)")
@@ -242,19 +242,20 @@ def cmd_sim(argv: list[str]) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from gcs import bench
+    from gcs.bench import chain as bench
 
     return bench.run(args)
 
 
 def cmd_budget(args: argparse.Namespace) -> int:
-    from gcs import error_budget
+    from gcs.campaign import budget as error_budget
 
     return error_budget.run(args)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from gcs import live_cli, relay_cli
+    from gcs.radio import cli as relay_cli
+    from gcs.view import cli as live_cli
 
     parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -278,10 +279,10 @@ def build_parser() -> argparse.ArgumentParser:
     relay_cli.add_arguments(
         sub.add_parser("relay", help="a lossy, late UDP link in front of a MAVLink endpoint")
     )
-    from gcs import bench
+    from gcs.bench import chain as bench
 
     bench.add_arguments(sub.add_parser("bench", help="speed of the whole chain: table + JSON"))
-    from gcs import error_budget
+    from gcs.campaign import budget as error_budget
 
     error_budget.add_arguments(sub.add_parser(
         "budget", help="error budget: the mission in each effect of the simulated world"))
@@ -293,17 +294,17 @@ def main(argv: list[str] | None = None) -> int:
     if argv[:1] == ["sim"]:
         return cmd_sim(argv[1:])
     if argv[:1] == ["campaign"]:
-        from gcs import campaign_cli
+        from gcs.campaign import cli as campaign_cli
 
         return _guarded(lambda: campaign_cli.main(argv[1:]))
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command == "relay":
-        from gcs import relay_cli
+        from gcs.radio import cli as relay_cli
 
         return relay_cli.run(args)
     if args.command in ("view", "animate"):
-        from gcs import live_cli
+        from gcs.view import cli as live_cli
 
         _sigterm_as_interrupt()
         try:

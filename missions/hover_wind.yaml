@@ -1,7 +1,7 @@
 # The paper's triangle hovering at 1.5 m in a steady 3 m/s wind from the west, on the paper
 # airframe with its rotor and frame drag: d / m = 1.569 m/s^2 at hover. The paper's PD law
 # (ki: 0) stands d / (m k_p) = 1.58 m downwind; the integral term (an extension of the paper,
-# gcs/integral.py) removes it. Measured in lockstep (formation run of this file): every error
+# gcs/control/integral.py) removes it. Measured in lockstep (formation run of this file): every error
 # under 7 mm over 30-40 s (leader 0.9 mm); with ki: 0, 1583 mm. The integral ends holding
 # -K_I z = -1.583 m/s^2 along the wind (the drag) and +0.374 m/s^2 up (events.log).
 #

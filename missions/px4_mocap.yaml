@@ -1,7 +1,7 @@
 # The paper's simulation (section 5) flown by three real PX4 SITL instances (PX4's own SIH
 # quad-rotor model) in a motion-capture lab: each vehicle's EKF fuses SIH's ground truth as
 # external vision (MAVLink ODOMETRY), with GPS and baro off, as indoor formation flight is
-# flown (gcs/px4_mocap.py). Everything else is missions/px4_sitl.yaml.
+# flown (gcs/sitl/px4_mocap.py). Everything else is missions/px4_sitl.yaml.
 #
 #   formation run missions/px4_mocap.yaml --px4 ../shared/peers/px4
 #
@@ -45,7 +45,7 @@ end_action: land
 # the law's PD alone leaves about c |v| / k_p of error (0.5 m at the paper's 0.5 m/s).
 drag_compensation: 1.0
 # PX4 flies the attitude through a P of MC_ROLL_P = MC_PITCH_P = 6.5 and ignores the roll and
-# pitch rates: the attitude is asked for 1/6.5 s ahead (gcs/lead.py)
+# pitch rates: the attitude is asked for 1/6.5 s ahead (gcs/control/lead.py)
 attitude_lead_s: 0.154
 vehicle: {simulator: px4, positioning: mocap}
 origin: {lat: 47.397742, lon: 8.545594, alt: 0.0}

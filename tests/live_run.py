@@ -18,7 +18,7 @@ from tests.test_flight import MISSIONS, ROOT
 
 DURATION = "30"  # mission s: 3-8 s of lockstep flight on the shared machine
 ARTIFACTS = ROOT / "artifacts"  # screenshots kept after the tests (ignored by git)
-STATE = "window.formationState"  # what the page drew last (gcs/live_page/app.js)
+STATE = "window.formationState"  # what the page drew last (gcs/view/live_page/app.js)
 
 
 def start_formation(*args: str) -> tuple[subprocess.Popen[str], str, queue.Queue[str]]:

@@ -7,7 +7,7 @@
         sim.target_ports               # ports the vehicles send to (the station side)
 
 The context manager finds two free consecutive port ranges (tests run in parallel), starts
-the simulator through `gcs.sitl.start_simulator` (the same ``--ready-fd`` contract as
+the simulator through `gcs.sitl.vehicle_sim.start_simulator` (the same ``--ready-fd`` contract as
 ``formation run``: it returns once the simulator wrote ``ready``) and always stops it
 (SIGTERM, then SIGKILL).
 ``LockstepDriver`` plays the clock master for lockstep tests.
@@ -28,7 +28,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.sitl import HOST, free_port_range, start_simulator
+from gcs.sitl.vehicle_sim import HOST, free_port_range, start_simulator
 
 STATION_SYSID = 255
 STATION_COMPID = 190

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.autopilot_sitl import ENV_ARDUPILOT, SitlVehicle
-from gcs.estimation import GeodeticPoint, Placement
+from gcs.estimation.placement import GeodeticPoint, Placement
+from gcs.sitl.autopilot import ENV_ARDUPILOT, SitlVehicle
 from mavwire.geodesy import flat_earth_to_geodetic, geodetic_to_flat_earth, geodetic_to_ned
 from tests.test_flight import formation, with_changes
 
@@ -193,7 +193,7 @@ def test_a_windowed_vehicle_clock_follows_a_clock_that_falls_behind() -> None:
     all-time minimum a sample used on arrival looks ever older (3.1 s of vehicle time after
     100 s); with a 2 s window it stays within the drift over the window (3 % of 2 station s,
     times 1.5: about 0.09 s)."""
-    from gcs.timing import VehicleClock
+    from gcs.timing.deadlines import VehicleClock
 
     fixed, windowed = VehicleClock(1.5, window=None), VehicleClock(1.5, window=2.0)
     for k in range(5001):

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from gcs.bench import grid_mission
-from gcs.mission_loading import parse_mission
+from gcs.bench.chain import grid_mission
+from gcs.mission.loading import parse_mission
 from tests.test_cli import _one_line_error
 from tests.test_flight import MISSIONS, formation
 
@@ -57,8 +57,8 @@ def test_tlog_reader_agrees_with_pymavlink(tmp_path: Path) -> None:
     from pymavlink import mavutil
     from pymavlink.dialects.v20 import common as mavlink
 
-    from gcs.bench import tlog_figures, tlog_frames
-    from gcs.record_tlog import TlogWriter
+    from gcs.bench.chain import tlog_figures, tlog_frames
+    from gcs.record.tlog import TlogWriter
 
     station = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
     vehicle = mavlink.MAVLink(None, srcSystem=7, srcComponent=1)

@@ -14,11 +14,11 @@ import pytest
 import yaml
 
 from gcs import cli
-from gcs.campaign_expand import expand
-from gcs.campaign_paths import PathError, get_path, parse_path, set_path, with_values
-from gcs.campaign_spec import load_campaign
-from gcs.campaign_stability import margin, stable
-from gcs.mission_loading import load_mission, parse_mission
+from gcs.campaign.expand import expand
+from gcs.campaign.paths import PathError, get_path, parse_path, set_path, with_values
+from gcs.campaign.spec import load_campaign
+from gcs.campaign.stability import margin, stable
+from gcs.mission.loading import load_mission, parse_mission
 from tests.test_flight import MISSIONS, ROOT, formation
 from vehicle_sim.turbulence import KNOT, Dryden
 
@@ -227,7 +227,7 @@ def test_monte_carlo_files_expand(capsys: pytest.CaptureFixture[str]) -> None:
 def test_progress_counts_done_failed_refused_and_left() -> None:
     import io
 
-    from gcs.campaign_progress import CampaignProgress, eta_text
+    from gcs.campaign.progress import CampaignProgress, eta_text
 
     stream = io.StringIO()
     bar = CampaignProgress(10, stream=stream)

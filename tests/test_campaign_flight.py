@@ -21,8 +21,8 @@ import pytest
 import yaml
 
 from gcs import cli
-from gcs.campaign_expand import expand
-from gcs.campaign_spec import load_campaign
+from gcs.campaign.expand import expand
+from gcs.campaign.spec import load_campaign
 from tests.test_flight import ROOT, formation
 
 SHORT = ROOT / "campaigns" / "paper_gains_short.yaml"

@@ -5,7 +5,14 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from gcs.control import (
+from gcs.control.formation import (
+    PAPER_C31,
+    PAPER_C32,
+    FormationGraph,
+    paper_formation,
+    yaw_rotation,
+)
+from gcs.control.laws import (
     PAPER_GAINS,
     AgentState,
     Command,
@@ -16,8 +23,7 @@ from gcs.control import (
     MeasuredDerivatives,
     NeighbourState,
 )
-from gcs.formation import PAPER_C31, PAPER_C32, FormationGraph, paper_formation, yaw_rotation
-from gcs.trajectory import Lemniscate
+from gcs.control.trajectory import Lemniscate
 
 State = dict[int, tuple[np.ndarray, np.ndarray]]  # id -> (position, velocity), ENU
 

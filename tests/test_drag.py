@@ -1,4 +1,4 @@
-"""Rotor drag estimate and compensation (gcs/drag.py), with numbers against scipy."""
+"""Rotor drag estimate and compensation (gcs/estimation/drag.py), with numbers against scipy."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gcs.drag import RotorDragEstimator, body_axes_enu
+from gcs.estimation.drag import RotorDragEstimator, body_axes_enu
 
 
 def test_body_axes_are_scipy_columns() -> None:
@@ -52,7 +52,7 @@ def test_compensation_adds_c_times_the_horizontal_velocity() -> None:
 
 
 def test_drag_feed_forward_adds_the_linear_drag_and_each_rows_estimate() -> None:
-    from gcs.drag import drag_feed_forward
+    from gcs.estimation.drag import drag_feed_forward
 
     rng = np.random.default_rng(3)
     r, r_dot, v = rng.normal(size=(3, 3)), rng.normal(size=(3, 3)), rng.normal(size=(3, 3))

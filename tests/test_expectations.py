@@ -14,8 +14,8 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.expectations import Expect, ExpectationMonitor, verdict, violation_line
-from gcs.record_csv import load_log
+from gcs.record.expectations import Expect, ExpectationMonitor, verdict, violation_line
+from gcs.record.log_csv import load_log
 from tests.test_cli import _one_line_error
 from tests.test_flight import MISSIONS, formation, with_changes
 

@@ -1,4 +1,5 @@
-"""The fleet pass (gcs.fleet, gcs.fleet_mapping) equals the per-agent laws and mapping.
+"""The fleet pass (gcs.control.fleet, gcs.control.fleet_mapping) equals the per-agent laws and
+mapping.
 
 The reference is the per-agent path the station used to run: in graph order, each agent's
 `LeaderTracking` / `FollowerFormation` command with its neighbours' commands of this tick
@@ -16,7 +17,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.control import (
+from gcs.control.fleet import FleetDerivatives, FleetState, FormationFleet, NeighbourDerivatives
+from gcs.control.fleet_mapping import attitude_targets
+from gcs.control.formation import FormationGraph
+from gcs.control.laws import (
     AgentState,
     Command,
     FollowerFormation,
@@ -25,11 +29,8 @@ from gcs.control import (
     MeasuredDerivatives,
     NeighbourState,
 )
-from gcs.fleet import FleetDerivatives, FleetState, FormationFleet, NeighbourDerivatives
-from gcs.fleet_mapping import attitude_targets
-from gcs.formation import FormationGraph
-from gcs.mapping import attitude_from_acceleration
-from gcs.trajectory import Circle, Lemniscate
+from gcs.control.mapping import attitude_from_acceleration
+from gcs.control.trajectory import Circle, Lemniscate
 
 TOL = {"rtol": 1e-12, "atol": 1e-12}
 GRAPH_KINDS = ("centred", "tree", "multi", "cycle")

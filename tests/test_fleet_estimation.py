@@ -5,10 +5,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.estimation import GeodeticPoint, Placement
-from gcs.fleet_estimation import FleetMeasurement, FleetPlacement
-from gcs.fleet_mapping import FleetHoverThrust
-from gcs.mapping import HoverThrustEstimator
+from gcs.control.fleet_mapping import FleetHoverThrust
+from gcs.control.mapping import HoverThrustEstimator
+from gcs.estimation.fleet_placement import FleetMeasurement, FleetPlacement
+from gcs.estimation.placement import GeodeticPoint, Placement
 
 MISSION_ORIGIN = GeodeticPoint(47.397742, 8.545594, 488.0)
 TOL = {"rtol": 1e-12, "atol": 1e-12}

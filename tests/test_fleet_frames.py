@@ -1,11 +1,11 @@
-"""Closed-form conversions of gcs.fleet_frames against scipy's Rotation, to 1e-12."""
+"""Closed-form conversions of gcs.control.rotations against scipy's Rotation, to 1e-12."""
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from gcs.fleet_frames import body_rates_flu, quaternion_ned_frd, quaternion_zyx, rotate_zyx
+from gcs.control.rotations import body_rates_flu, quaternion_ned_frd, quaternion_zyx, rotate_zyx
 
 T = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # ENU <-> NED
 F = np.diag([1.0, -1.0, -1.0])  # FLU <-> FRD

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 import yaml
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
@@ -120,7 +120,7 @@ def test_other_formations_converge(tmp_path: Path, name: str) -> None:
 
 def test_a_vehicle_that_never_answers_is_named(tmp_path: Path) -> None:
     """Vehicles 1 and 3 answer (a real vehicle_sim); vehicle 2 never does."""
-    from gcs.sitl import free_port_range
+    from gcs.sitl.vehicle_sim import free_port_range
     from tests.simproc import spawn_vehicles
 
     silent_port = free_port_range(1)

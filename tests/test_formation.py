@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.formation import (
+from gcs.control.formation import (
     PAPER_C31,
     PAPER_C32,
     FormationError,

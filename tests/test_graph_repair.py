@@ -1,5 +1,6 @@
 """The graph flown after a loss: composed labels put every follower where the whole graph put
-it (positions built with scipy's Rotation, not gcs.formation), and a promoted leader's shifted
+it (positions built with scipy's Rotation, not gcs.control.formation), and a promoted leader's
+shifted
 reference has the derivatives its law needs (against central differences)."""
 
 from __future__ import annotations
@@ -10,10 +11,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from gcs.control import FollowerFormation, Gains, LeaderTracking
-from gcs.formation import PAPER_C31, PAPER_C32, FormationGraph, paper_formation
-from gcs.graph_repair import ShiftedTrajectory, repaired_graph, repaired_laws
-from gcs.trajectory import Lemniscate
+from gcs.control.formation import PAPER_C31, PAPER_C32, FormationGraph, paper_formation
+from gcs.control.laws import FollowerFormation, Gains, LeaderTracking
+from gcs.control.trajectory import Lemniscate
+from gcs.safety.graph_repair import ShiftedTrajectory, repaired_graph, repaired_laws
 
 
 def places(graph: FormationGraph, leader_at: np.ndarray, psi: float) -> dict[int, np.ndarray]:

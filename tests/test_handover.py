@@ -1,4 +1,5 @@
-"""The bumpless handover (gcs.handover) with numbers: its inverse mapping against the mapping,
+"""The bumpless handover (gcs.control.handover) with numbers: its inverse mapping against the
+mapping,
 its blend's derivative against a difference quotient, and the setpoint continuous from the
 vehicle's own attitude to the law's."""
 
@@ -9,8 +10,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.fleet_mapping import attitude_targets
-from gcs.handover import HANDOVER_S, Handover, _phi, tilt_acceleration
+from gcs.control.fleet_mapping import attitude_targets
+from gcs.control.handover import HANDOVER_S, Handover, _phi, tilt_acceleration
 
 ANGLE = st.floats(-0.5, 0.5)
 

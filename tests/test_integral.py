@@ -1,5 +1,6 @@
-"""The integral term (gcs.integral), an extension of the paper's PD laws: its anti-windup, and
-the closed loop it makes, checked against the eigenvalues `gcs.stability` gives for it.
+"""The integral term (gcs.control.integral), an extension of the paper's PD laws: its anti-windup,
+and
+the closed loop it makes, checked against the eigenvalues `gcs.control.stability` gives for it.
 
 The laws are flown on the paper's model (7), xi'' = r + d, with a constant disturbance d
 (m/s^2), at a 1 ms step: the PD law leaves e = d / k_p; with ki the error goes to 0 and the
@@ -13,13 +14,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.control import AgentState, FollowerFormation, Gains, LeaderTracking
-from gcs.fleet import FleetState, FormationFleet
-from gcs.fleet_mapping import thrust_saturated
-from gcs.formation import paper_formation
-from gcs.integral import PositionIntegral
-from gcs.stability import axis_block, check_stability, closed_loop_matrix, xi_system
-from gcs.trajectory import Hover
+from gcs.control.fleet import FleetState, FormationFleet
+from gcs.control.fleet_mapping import thrust_saturated
+from gcs.control.formation import paper_formation
+from gcs.control.integral import PositionIntegral
+from gcs.control.laws import AgentState, FollowerFormation, Gains, LeaderTracking
+from gcs.control.stability import axis_block, check_stability, closed_loop_matrix, xi_system
+from gcs.control.trajectory import Hover
 from tests.test_stability import _same_multiset
 
 D = np.array([0.6, -0.4, 0.3])  # a steady disturbance, m/s^2 (wind on drag, a thrust error)

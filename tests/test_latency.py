@@ -1,4 +1,4 @@
-"""Moving a vehicle's attitude sample to its position sample's time (gcs.latency), with
+"""Moving a vehicle's attitude sample to its position sample's time (gcs.estimation.latency), with
 numbers: a yaw of constant acceleration sampled at irregular instants, and the fleet's
 placement of a leader whose ATTITUDE comes 14-54 ms behind its position."""
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.estimation import GeodeticPoint, Placement
-from gcs.fleet_estimation import FleetPlacement
-from gcs.latency import MAX_GAP_S, YawAcceleration, move_yaw
+from gcs.estimation.fleet_placement import FleetPlacement
+from gcs.estimation.latency import MAX_GAP_S, YawAcceleration, move_yaw
+from gcs.estimation.placement import GeodeticPoint, Placement
 
 ORIGIN = GeodeticPoint(47.397742, 8.545594, 488.0)
 
@@ -83,7 +83,7 @@ def test_a_late_attitude_sample_is_moved_to_the_position_time() -> None:
 def test_round_trips_are_matched_to_their_requests() -> None:
     """Requests once a period; an answer counts only for a ts1 the station sent, once; the
     round trip is arrival minus ts1 (40 ms here), the minimum is over the recent ones."""
-    from gcs.timesync import RoundTrip
+    from gcs.timing.timesync import RoundTrip
 
     rt = RoundTrip(period_s=1.0)
     first = rt.request(10.0)

@@ -1,11 +1,11 @@
-"""The attitude lead (gcs.lead) cancels a first-order attitude lag, with numbers."""
+"""The attitude lead (gcs.control.lead) cancels a first-order attitude lag, with numbers."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from gcs.lead import AttitudeLead, attitude_lead
-from gcs.mapping import G
+from gcs.control.lead import AttitudeLead, attitude_lead
+from gcs.control.mapping import G
 
 
 def _lagged_tilt(tau_loop: float, lead: float) -> float:

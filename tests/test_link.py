@@ -8,9 +8,9 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.autopilots import Px4
-from gcs.link import LinkError, Network, VehicleLink, decode_param, encode_param
-from gcs.sitl import free_port_range
+from gcs.autopilots.profiles import Px4
+from gcs.link.network import LinkError, Network, VehicleLink, decode_param, encode_param
+from gcs.sitl.vehicle_sim import free_port_range
 from tests.simproc import spawn_vehicles
 
 

@@ -1,4 +1,4 @@
-"""The station's plausibility checks (gcs.link_guard) on hand-made messages."""
+"""The station's plausibility checks (gcs.link.guard) on hand-made messages."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import common as M
 
-from gcs.link_guard import MAX_POSITION_M, StampWindow, TelemetryGuard
+from gcs.link.guard import MAX_POSITION_M, StampWindow, TelemetryGuard
 
 
 def position(ms: int, x: float = 1.0, vz: float = 0.0) -> M.MAVLink_local_position_ned_message:

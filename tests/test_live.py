@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from gcs.live import LiveServer
-from gcs.record_samples import AGENT_COLUMNS, SampleTable
+from gcs.record.samples import AGENT_COLUMNS, SampleTable
+from gcs.view.live import LiveServer
 from tests.test_flight import MISSIONS, formation
 
 AGENTS = [1, 2, 3, 4]
@@ -125,9 +125,9 @@ def test_every_file_of_the_page_ships_as_package_data() -> None:
     from tests.test_flight import ROOT
 
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())
-    patterns = config["tool"]["setuptools"]["package-data"]["gcs"]
-    files = sorted(p.relative_to(ROOT / "gcs").as_posix()
-                   for p in (ROOT / "gcs" / "live_page").iterdir())
+    patterns = config["tool"]["setuptools"]["package-data"]["gcs.view"]
+    files = sorted(p.relative_to(ROOT / "gcs" / "view").as_posix()
+                   for p in (ROOT / "gcs" / "view" / "live_page").iterdir())
     assert {"live_page/index.html", "live_page/app.js", "live_page/style.css"} <= set(files)
     for name in files:
         assert any(fnmatch.fnmatch(name, pattern) for pattern in patterns), name

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from tests.browser import CHROMIUM, Browser
 from tests.live_run import ARTIFACTS, DURATION, STATE, start_formation
 from tests.test_flight import MISSIONS, formation

@@ -20,8 +20,8 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from gcs.mission_loading import MissionError, load_mission
-from gcs.record_csv import load_log
+from gcs.mission.loading import MissionError, load_mission
+from gcs.record.log_csv import load_log
 from tests.test_flight import MISSIONS, ROOT, formation
 
 ENV = {**os.environ, "MAVLINK20": "1"}

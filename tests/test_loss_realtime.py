@@ -15,7 +15,7 @@ import numpy as np
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from tests.test_flight import ROOT
 from tests.test_realtime import (
     ENV,

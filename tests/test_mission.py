@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import yaml
 
-from gcs.formation import offset
-from gcs.mission import Mission, mission_json_schema
-from gcs.mission_loading import MissionError, load_mission, parse_mission
+from gcs.control.formation import offset
+from gcs.mission.loading import MissionError, load_mission, parse_mission
+from gcs.mission.schema import Mission, mission_json_schema
 
 MISSIONS = sorted((Path(__file__).resolve().parents[1] / "missions").glob("*.yaml"))
 

@@ -17,8 +17,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gcs.mission import Mission
-from gcs.mission_loading import MissionError, load_mission
+from gcs.mission.loading import MissionError, load_mission
+from gcs.mission.schema import Mission
 from tests.test_flight import MISSIONS, formation
 
 SOURCES = sorted(MISSIONS.glob("*.yaml"))

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from tests.test_flight import MISSIONS, fly, formation, with_changes
 
 SHIPPED = sorted(p.name for p in MISSIONS.glob("*.yaml"))

@@ -4,7 +4,7 @@ it out of the feed-forward body rates, and the formation flies where, unfiltered
 
 The paper's mission in lockstep, accelerometer white noise of 0.3 m/s^2/sqrt(Hz) (1.5 m/s^2
 rms at the 50 Hz HIGHRES_IMU: vibration, not a good IMU's 0.004), 20 s, errors after the
-climb (8-20 s). Measured over 60 s flights (`python -m gcs.disturbance_bench --only noise`):
+climb (8-20 s). Measured over 60 s flights (`python -m gcs.bench.disturbance --only noise`):
 unfiltered 4.70 m formation max, filtered at 5 Hz 0.74 m."""
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from gcs.disturbance_bench import noisy_paper, rate_noise
-from gcs.mission_estimation import NOISY_IMU_FILTER_HZ
-from gcs.record_csv import load_log
+from gcs.bench.disturbance import noisy_paper, rate_noise
+from gcs.mission.estimation import NOISY_IMU_FILTER_HZ
+from gcs.record.log_csv import load_log
 from tests.test_flight import fly
 
 

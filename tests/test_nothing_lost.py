@@ -18,10 +18,10 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
-from gcs import record_files
-from gcs.mission_loading import load_mission
-from gcs.record_csv import load_log
-from gcs.runner import EXIT_FAILED, fly
+from gcs.mission.loading import load_mission
+from gcs.record.log_csv import load_log
+from gcs.record import files as record_files
+from gcs.run.fly import EXIT_FAILED, fly
 from tests.test_flight import MISSIONS, ROOT
 
 PAPER = MISSIONS / "paper_lemniscate.yaml"

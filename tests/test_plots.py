@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.plots import PlotError, _outline, plot_run
-from gcs.record import RunRecorder
-from gcs.record_samples import AgentSample
+from gcs.record.recorder import RunRecorder
+from gcs.record.samples import AgentSample
+from gcs.view.plots import PlotError, _outline, plot_run
 
 C31 = np.array([-1.4 * math.sin(math.pi / 4), 1.4 * math.cos(math.pi / 4), 0.0])
 C32 = np.array([-1.4 * math.sin(math.pi / 4), -1.4 * math.cos(math.pi / 4), 0.0])

@@ -1,4 +1,4 @@
-"""Station-side latency prediction (gcs.prediction), with numbers: a state on a known
+"""Station-side latency prediction (gcs.estimation.prediction), with numbers: a state on a known
 trajectory carried by h matches the trajectory to second order; the horizon from known
 stamps, link delays and round trips is the instant the setpoint arrives; the record's error
 pass changes nothing the laws keep; the mission switch and vehicle_sim's SIM_SP_STAMP."""
@@ -12,14 +12,14 @@ import numpy as np
 import pytest
 import yaml
 
-from gcs.control import FollowerFormation, Gains, LeaderTracking
-from gcs.fleet import FleetCommand, FleetState, FormationFleet
-from gcs.mission_loading import parse_mission
-from gcs.prediction import MAX_HORIZON_S, FleetPrediction, carry, horizon
-from gcs.runner import _sim_params
-from gcs.timesync import RoundTrip
-from gcs.timing import VehicleClock
-from gcs.trajectory import Lemniscate
+from gcs.control.fleet import FleetCommand, FleetState, FormationFleet
+from gcs.control.laws import FollowerFormation, Gains, LeaderTracking
+from gcs.control.trajectory import Lemniscate
+from gcs.estimation.prediction import MAX_HORIZON_S, FleetPrediction, carry, horizon
+from gcs.mission.loading import parse_mission
+from gcs.run.fly import _sim_params
+from gcs.timing.deadlines import VehicleClock
+from gcs.timing.timesync import RoundTrip
 from tests.test_flight import MISSIONS
 from vehicle_sim.setpoints import setpoint_time
 

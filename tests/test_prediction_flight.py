@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import yaml
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from tests.test_flight import MISSIONS, fly
 
 JUDGED_FROM_S = 15.0

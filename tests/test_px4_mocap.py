@@ -1,4 +1,4 @@
-"""The motion-capture bridge for PX4 SIH (gcs.px4_mocap), against a UDP peer playing PX4's SIH
+"""The motion-capture bridge for PX4 SIH (gcs.sitl.px4_mocap), against a UDP peer playing PX4's SIH
 display link: the EKF origin first, then every ground-truth sample answered with a pose."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import time
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.px4_mocap import MocapBridge, display_ports
+from gcs.sitl.px4_mocap import MocapBridge, display_ports
 from mavwire.geodesy import ned_to_geodetic
 
 HOME = (47.397742, 8.545594, 0.0)

@@ -15,9 +15,9 @@ from pathlib import Path
 import pytest
 import yaml
 
-from gcs.mission_loading import parse_mission
-from gcs.px4_sitl import check_free
-from gcs.runner import _sim_params
+from gcs.mission.loading import parse_mission
+from gcs.run.fly import _sim_params
+from gcs.sitl.px4 import check_free
 from tests.test_flight import MISSIONS, ROOT, formation
 
 PX4 = os.environ.get("PX4_SITL", "")
@@ -102,12 +102,12 @@ def test_three_px4_sih_instances_fly_the_paper_mission(tmp_path: Path) -> None:
 def test_px4_sih_on_motion_capture_flies_on_an_estimate_close_to_the_truth(
     tmp_path: Path,
 ) -> None:
-    """missions/px4_mocap.yaml for 40 s: each EKF fed SIH's ground truth (gcs.px4_mocap)
+    """missions/px4_mocap.yaml for 40 s: each EKF fed SIH's ground truth (gcs.sitl.px4_mocap)
     reports positions within 8 cm (std) of SIH's truth, which the record keeps beside them
     (measured 2-5 cm; on SIH's GPS 12-17 cm), and the flight finishes."""
     import numpy as np
 
-    from gcs.record_csv import load_log
+    from gcs.record.log_csv import load_log
 
     out = tmp_path / "run"
     data = yaml.safe_load((MISSIONS / "px4_mocap.yaml").read_text())

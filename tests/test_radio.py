@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from tests.test_flight import fly, with_changes
 
 
@@ -39,8 +39,8 @@ def test_command_retries_follow_the_radios_loss() -> None:
     """A command and its answer pass one attempt with probability (1 - p)^2 at loss p each way:
     30 % gives 0.49, and 14 attempts all fail with probability 0.51^14 = 8e-5 < 1e-4 (13 fail
     with 1.6e-4): 13 resends. A perfect link keeps MAVSDK's 3; the worst vehicle decides."""
-    from gcs.mission_link import LinkConfig
-    from gcs.radio import COMMAND_FAILURE, command_retries
+    from gcs.mission.link import LinkConfig
+    from gcs.run.radio import COMMAND_FAILURE, command_retries
 
     assert command_retries(LinkConfig(), [1, 2]) == 3
     lossy = LinkConfig.model_validate({"loss": 0.3})

@@ -5,7 +5,7 @@ The short flights are judged over their settled part with the bounds the radio m
 formation under 3 cm with 20 +/- 10 ms and 10 % loss, a follower that loses its link for 2 s
 back under the bound within 10 s of its return, one landed by its failsafe lost (these in
 CI), and a 30 % lossy link flown without a failsafe (behind --runslow, as are the full 100 s
-flights of `formation bench`'s radio table, gcs.radio_bench, judged by the mission's own
+flights of `formation bench`'s radio table, gcs.bench.radio, judged by the mission's own
 `expect` block over its second period).
 """
 
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import yaml
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from tests.test_flight import MISSIONS, fly, formation
 
 SETTLED_S = 15.0
@@ -44,7 +44,7 @@ def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     """20 +/- 10 ms each way, 10 % loss on every link, and vehicle 2's link cut both ways for
     2 s from 10 s of mission time, with ``safety.link_loss: rejoin``: the station declares it
     out, flies the others on, records its hold as a failsafe, and brings it back (handed over
-    from the attitude it holds with, gcs.handover); R1 and the leader never notice; R2 is
+    from the attitude it holds with, gcs.control.handover); R1 and the leader never notice; R2 is
     back under the link's 3 cm within 10 s of its link's return (the paper's gains
     k_p = k_d = 1 close the gap its hold opened, about 0.6 m, with an envelope e^(-t/2)).
     Measured: R1 5-7 mm, leader 1.0 mm, R2 under 3 cm 6.7 s after the link's return."""

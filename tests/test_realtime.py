@@ -19,10 +19,10 @@ import numpy as np
 import yaml
 from pymavlink.dialects.v20 import common as mavlink
 
-from gcs.mission_loading import load_mission
-from gcs.record_csv import load_log
-from gcs.runner import _sim_params
-from gcs.sitl import SimProcess, SpawnedVehicle, spawn_vehicles
+from gcs.mission.loading import load_mission
+from gcs.record.log_csv import load_log
+from gcs.run.fly import _sim_params
+from gcs.sitl.vehicle_sim import SimProcess, SpawnedVehicle, spawn_vehicles
 from tests.test_flight import MISSIONS, ROOT
 
 PAPER = MISSIONS / "paper_lemniscate.yaml"
@@ -189,7 +189,7 @@ def test_a_vehicle_whose_telemetry_stops_degrades_the_flight(tmp_path: Path) -> 
     assert len(lines) == 1, stdout + stderr
     assert "vehicle 2" in lines[0] and "vehicle 1" not in lines[0] and " ms" in lines[0]
     # 60 ms bound + 0.5 s grace, then the hold command and at most 3 s of recording the
-    # vehicles coming to rest (gcs.station_guard.OBSERVE_S)
+    # vehicles coming to rest (gcs.station.guard.OBSERVE_S)
     assert ended < 6.0
     assert summary["timing"]["max_telemetry_age_ms_per_vehicle"]["2"] > 500.0
     assert any("safe action hold" in e["text"] for e in summary["events"])

@@ -12,10 +12,10 @@ import yaml
 from pymavlink import mavutil  # MAVLINK20 is set by conftest before this import
 from pymavlink.dialects.v20 import common as mavlink2
 
-from gcs.record import RunRecorder
-from gcs.record_csv import SEPARATION_COLUMNS, TIMING_COLUMNS, load_log
-from gcs.record_samples import AGENT_COLUMNS, AgentSample
-from gcs.record_stats import attitude_error
+from gcs.record.log_csv import SEPARATION_COLUMNS, TIMING_COLUMNS, load_log
+from gcs.record.recorder import RunRecorder
+from gcs.record.samples import AGENT_COLUMNS, AgentSample
+from gcs.record.stats import attitude_error
 
 AGENTS = [1, 2, 3]
 LEADER = 3

@@ -1,4 +1,4 @@
-"""gcs.record_files on a device that is always full (/dev/full: every write that reaches it
+"""gcs.record.files on a device that is always full (/dev/full: every write that reaches it
 fails with ENOSPC): the error is kept, never raised, and turns into the record_failed stop."""
 
 from __future__ import annotations
@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from gcs.record_events import EventLog
-from gcs.record_files import RecordFile, record_failure
-from gcs.record_tlog import TlogWriter
+from gcs.record.events import EventLog
+from gcs.record.files import RecordFile, record_failure
+from gcs.record.tlog import TlogWriter
 
 FULL = Path("/dev/full")
 needs_dev_full = pytest.mark.skipif(not FULL.exists(), reason="no /dev/full on this system")

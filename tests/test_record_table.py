@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs.record import RunRecorder
-from gcs.record_samples import AGENT_COLUMNS, AgentSample, SampleTable
+from gcs.record.recorder import RunRecorder
+from gcs.record.samples import AGENT_COLUMNS, AgentSample, SampleTable
 
 
 def _tables(rng: np.random.Generator, agents: list[int], ticks: int) -> list[SampleTable]:

@@ -1,9 +1,9 @@
-"""The rejoin policy's states (gcs.rejoin), tick by tick at 50 Hz, without a flight: when a
+"""The rejoin policy's states (gcs.safety.rejoin), tick by tick at 50 Hz, without a flight: when a
 follower is declared out, back and in formation; what is never excused; when it is lost."""
 
 from __future__ import annotations
 
-from gcs.rejoin import GIVE_UP_S, REENGAGE_PERIOD_S, Rejoins
+from gcs.safety.rejoin import GIVE_UP_S, REENGAGE_PERIOD_S, Rejoins
 
 LOST: list[tuple[int, float, str]] = []
 

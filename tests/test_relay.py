@@ -17,8 +17,8 @@ from collections.abc import Iterator
 
 import pytest
 
-from gcs.relay import Direction, Impairment, Pair, Relay, parse_impairment
-from gcs.sitl import free_port_range, start_simulator
+from gcs.radio.relay import Direction, Impairment, Pair, Relay, parse_impairment
+from gcs.sitl.vehicle_sim import free_port_range, start_simulator
 
 HOST = "127.0.0.1"
 HEADER = struct.Struct("<Id")  # sequence number, send time (monotonic s)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from tests.test_flight import MISSIONS, fly
 from vehicle_sim.sensors import SensorConfig, SensorModel
 
@@ -117,8 +117,8 @@ def test_sim_state_is_placed_in_the_mission_frame() -> None:
     quantisation of a point 30 m east, 40 m north, 5 m up; no message: NaN."""
     from pymavlink.dialects.v20 import common as mavlink
 
-    from gcs.estimation import GeodeticPoint
-    from gcs.truth import truth_enu
+    from gcs.estimation.placement import GeodeticPoint
+    from gcs.estimation.truth import truth_enu
     from mavwire.geodesy import ned_to_geodetic
 
     origin = GeodeticPoint(47.397742, 8.545594, 488.0)

@@ -12,12 +12,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.control import FollowerFormation, Gains, LeaderTracking
-from gcs.formation import FormationGraph, paper_formation
-from gcs.graph_repair import ShiftedTrajectory
-from gcs.loss_policy import LossPolicy
-from gcs.separation import KeepOut, closest_pair
-from gcs.trajectory import Lemniscate
+from gcs.control.formation import FormationGraph, paper_formation
+from gcs.control.laws import FollowerFormation, Gains, LeaderTracking
+from gcs.control.trajectory import Lemniscate
+from gcs.safety.graph_repair import ShiftedTrajectory
+from gcs.safety.loss_policy import LossPolicy
+from gcs.safety.separation import KeepOut, closest_pair
 
 coords = st.floats(-20.0, 20.0, allow_nan=False)
 

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink import mavutil
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from tests.simproc import spawn_vehicles
 from tests.test_flight import fly, formation, with_changes
 

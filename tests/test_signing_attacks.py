@@ -20,7 +20,7 @@ os.environ.setdefault("MAVLINK20", "1")
 import numpy as np
 from pymavlink.dialects.v20 import common as M
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from mavwire.signing import guard, key_from_text, timestamp_now
 from tests.simproc import HOST, spawn_vehicles, wait_message
 from tests.test_flight import ROOT, fly, formation, with_changes

@@ -1,9 +1,9 @@
-"""gcs.signing_setup's address check (the flight with ArduCopter SITL is
+"""gcs.link.signing_setup's address check (the flight with ArduCopter SITL is
 tests/test_ardupilot_signing.py)."""
 
 from __future__ import annotations
 
-from gcs.signing_setup import on_serial0
+from gcs.link.signing_setup import on_serial0
 
 
 def test_ardupilot_serial0_is_recognised_from_its_address() -> None:

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from gcs.control import PAPER_GAINS, Gains
-from gcs.formation import PAPER_C31, PAPER_C32, FormationGraph, paper_formation
-from gcs.stability import (
+from gcs.control.formation import PAPER_C31, PAPER_C32, FormationGraph, paper_formation
+from gcs.control.laws import PAPER_GAINS, Gains
+from gcs.control.stability import (
     check_stability,
     closed_loop_matrix,
     eigenvalues,

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from gcs.sitl import HOST, SimStartError, free_port_range, start_simulator, wait_ready
+from gcs.sitl.vehicle_sim import HOST, SimStartError, free_port_range, start_simulator, wait_ready
 from tests.simproc import STATION_COMPID, STATION_SYSID, wait_message
 
 ROOT = Path(__file__).resolve().parents[1]

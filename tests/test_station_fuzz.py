@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from gcs.record_csv import load_log
+from gcs.record.log_csv import load_log
 from tests.test_flight import ROOT, fly, with_changes
 from tests.test_fuzz import ABSURD, garbage
 

@@ -1,4 +1,5 @@
-"""The telemetry low-pass (gcs/telemetry_filter.py), measured against its transfer function.
+"""The telemetry low-pass (gcs/estimation/telemetry_filter.py), measured against its transfer
+function.
 
 Sines at a fixed period give the attenuation and phase of H(z) = a / (1 - (1 - a) z^-1) and,
 well below the sample rate, of the continuous 1 / (1 + j f / f_c); white noise leaves with
@@ -15,10 +16,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.estimation import GeodeticPoint, Placement
-from gcs.fleet_estimation import FleetPlacement
-from gcs.fleet_mapping import FleetHoverThrust
-from gcs.telemetry_filter import LowPass, TelemetryFilter
+from gcs.control.fleet_mapping import FleetHoverThrust
+from gcs.estimation.fleet_placement import FleetPlacement
+from gcs.estimation.placement import GeodeticPoint, Placement
+from gcs.estimation.telemetry_filter import LowPass, TelemetryFilter
 
 T = 0.02  # the station's period at 50 Hz, s
 

@@ -1,4 +1,5 @@
-"""The station's clock and deadline measurements (gcs.timing), the neighbour extrapolation of
+"""The station's clock and deadline measurements (gcs.timing.deadlines), the neighbour
+extrapolation of
 law (23) and the derivative estimators on real sample spacing, with numbers."""
 
 from __future__ import annotations
@@ -10,8 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.control import AgentState, Differentiator, MeasuredDerivatives, NeighbourState
-from gcs.timing import (
+from gcs.control.laws import AgentState, Differentiator, MeasuredDerivatives, NeighbourState
+from gcs.timing.deadlines import (
     DRIFT_WINDOW_S,
     DeadlineMonitor,
     Histogram,
@@ -164,7 +165,7 @@ def test_neighbour_at_zero_is_itself() -> None:
 def test_neighbour_at_on_the_lemniscate_leaves_micrometres() -> None:
     """The paper's m(t) over 33 ms (a 30 Hz sample period): third-order extrapolation errs by
     well under a micrometre, where using the old sample as is errs by up to 2.5 cm."""
-    from gcs.trajectory import make_trajectory
+    from gcs.control.trajectory import make_trajectory
 
     m = make_trajectory("lemniscate", amplitude_x=3.0, amplitude_y=1.5, altitude=1.5,
                         period=50.0)
@@ -218,8 +219,8 @@ def test_measured_derivatives_take_the_spacing() -> None:
 def test_progress_line_says_when_the_station_falls_behind() -> None:
     import io
 
-    from gcs.runner import ProgressLine
-    from gcs.station_config import Progress
+    from gcs.run.fly import ProgressLine
+    from gcs.station.config import Progress
 
     out = io.StringIO()
     line = ProgressLine(100.0, out)

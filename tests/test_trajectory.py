@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.trajectory import (
+from gcs.control.trajectory import (
     TRAJECTORY_KINDS,
     FlatOutput,
     Lemniscate,

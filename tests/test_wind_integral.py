@@ -3,7 +3,7 @@ law settles d / (m k_p) downwind, as Theorem 1's error system predicts for a con
 disturbance; the integral term (gains.position.ki, an extension of the paper) removes it.
 
 d is the drag at hover in a 3 m/s wind from the airframe's own coefficients
-(`gcs.disturbance_bench.drag_per_unit_mass`); the mission is `hover_wind` there."""
+(`gcs.bench.disturbance.drag_per_unit_mass`); the mission is `hover_wind` there."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 import yaml
 
-from gcs.disturbance_bench import drag_per_unit_mass, hover_wind
-from gcs.record_csv import load_log
+from gcs.bench.disturbance import drag_per_unit_mass, hover_wind
+from gcs.record.log_csv import load_log
 from tests.test_flight import fly
 
 KI = 0.3  # 1/s^3, with k_p = k_d = 1: s^3 + s^2 + s + 0.3, slowest root -0.39 /s
@@ -22,7 +22,7 @@ KI = 0.3  # 1/s^3, with k_p = k_d = 1: s^3 + s^2 + s + 0.3, slowest root -0.39 /
 
 def steady(tmp_path: Path, name: str, ki: float) -> dict[int, np.ndarray]:
     """Every agent's error (ENU, m) over 20-25 s of a 25 s flight with this ki (PD settles
-    by 10 s, the integral with ki = 0.3 by 15 s: `python -m gcs.disturbance_bench`)."""
+    by 10 s, the integral with ki = 0.3 by 15 s: `python -m gcs.bench.disturbance`)."""
     path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump(hover_wind(ki, duration=25.0)))
     summary = fly(path, tmp_path / name)

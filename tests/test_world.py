@@ -13,8 +13,8 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from gcs.disturbance_bench import hover_wind
-from gcs.record_csv import load_log
+from gcs.bench.disturbance import hover_wind
+from gcs.record.log_csv import load_log
 from tests.test_flight import ROOT, fly, formation
 from vehicle_sim.airframes import AIRFRAMES
 from vehicle_sim.world_kernel import aero_force, motor_step
@@ -92,7 +92,7 @@ def test_bad_world_is_one_line_with_exit_2(text: str, message: str) -> None:
 ])
 def test_bad_world_in_a_mission_names_the_field(tmp_path: Path, block: dict, field: str
                                                  ) -> None:
-    from gcs.mission_loading import MissionError, parse_mission
+    from gcs.mission.loading import MissionError, parse_mission
 
     data = yaml.safe_load((ROOT / "missions" / "paper_lemniscate.yaml").read_text())
     data.update(block)
@@ -113,7 +113,7 @@ def test_bad_world_in_a_mission_file_is_one_line_and_exit_2(tmp_path: Path) -> N
 
 
 def test_paper_world_passes_nothing_to_the_simulator() -> None:
-    from gcs.mission_loading import load_mission
+    from gcs.mission.loading import load_mission
 
     assert load_mission(ROOT / "missions" / "paper_lemniscate.yaml").world() is None
     assert parse_world(None) == WorldConfig()

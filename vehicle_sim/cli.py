@@ -12,7 +12,7 @@ signal handlers are in place, the simulator writes the line ``ready`` to file de
 and closes it; from then on it answers. If it cannot start it exits with its one error line
 on stderr and FD is closed having received nothing (the reader sees end of file). A parent
 passes the write end of a pipe (``subprocess.Popen(..., pass_fds=[w])``) and waits for the
-line: `gcs.sitl.start_simulator` does, for ``formation run`` and the tests alike.
+line: `gcs.sitl.vehicle_sim.start_simulator` does, for ``formation run`` and the tests alike.
 
 Values that start with a minus sign (``--spawn -1,2,0,0``, ``--home -33.9,151.2,20``) are
 read as values, not as options.

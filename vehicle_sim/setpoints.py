@@ -98,7 +98,7 @@ def setpoint_time(time_boot_ms: int, k: int, rate_hz: int, use_stamp: bool = Tru
     ``use_stamp`` False (parameter SIM_SP_STAMP 0) ignores the stamp altogether, as PX4 and
     ArduPilot do: every setpoint is the reference of the step it arrives at, so whatever
     latency the loop has (the sample's way down, the sender's wait, the setpoint's way up) is
-    flown uncompensated, unless the sender predicts (`gcs.prediction`).
+    flown uncompensated, unless the sender predicts (`gcs.estimation.prediction`).
 
     The stamp is the setpoint's time when it is a plausible vehicle-clock stamp: at most
     ``MAX_STAMP_AGE`` s old and ``MAX_STAMP_LEAD`` s ahead of the vehicle's present, and not 0

@@ -1,0 +1,318 @@
+"""``formation bench``: how fast the whole chain flies, as a table (and a JSON file).
+
+Rows (each figure the median of ``--repeat`` runs; every run is a real ``formation run``
+subprocess with its own simulator process, so start-up is included where it says so):
+
+- ``lockstep paper``: the paper's mission (100 s, 3 vehicles), the whole
+  ``formation run --no-figures`` command including start-up; real-time factor = flown mission
+  seconds / wall seconds of the command.
+- ``lockstep swarm N`` (N = 25, 100): the grid missions, the same measure.
+- ``realtime N`` (N = 25, 50, 100, 200; simulator and station on this machine): the station's
+  tick p99 and telemetry age p99 (from summary.json's ``timing`` when the station records it,
+  else from the tlog: the p99 of the intervals between the setpoint bursts, and the age of each
+  LOCAL_POSITION_NED at arrival relative to the freshest one of the run); setpoints per second
+  reaching each vehicle (from the tlog: SET_ATTITUDE_TARGET frames per second of each
+  vehicle's stream, the slowest vehicle and the median); worst formation error over the last
+  quarter of the flight (settled; 15-20 s of the default 20 s) beside the same flight in
+  lockstep.
+- ``station codec``: decode/encode messages per second of the station's codec vs pymavlink,
+  from ``gcs.bench.codec`` where it exists.
+
+Not a test: the numbers depend on the machine and on what else runs on it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+MISSIONS = ROOT / "missions"
+LOCKSTEP_SWARMS = (25, 100)
+REALTIME_SWARMS = (25, 50, 100, 200)
+SETTLED_FRACTION = 0.75
+"""The formation error is compared over the last quarter of each flight (settled)."""
+
+
+def grid_mission(n: int, duration: float, clock: str) -> dict[str, Any]:
+    """The swarm missions' design for any n: leader R1 ahead, n - 1 followers in a grid of
+    ceil(sqrt(n - 1)) + 1 columns 1.5 m apart behind it (rows 1.5 m apart, the first 2 m
+    behind); a circle of radius 20 m at 3 m, period 240 s. missions/swarm100.yaml is this for
+    n = 100 (9 rows of 11)."""
+    cols = math.ceil(math.sqrt(n - 1)) + 1
+    vehicles = [{"id": 1, "start": {"x": 20.0, "y": 0.0, "yaw_deg": 90.0}}]
+    offsets: dict[int, list[float]] = {}
+    for k in range(n - 1):
+        r, c = divmod(k, cols)
+        dx, dy = -2.0 - 1.5 * r, 1.5 * (c - (cols - 1) / 2)
+        vehicles.append({"id": k + 2, "start": {"x": 20.0 - dy, "y": dx, "yaw_deg": 90.0}})
+        offsets[k + 2] = [dx, dy, 0.0]
+    return {
+        "name": f"grid{n}",
+        "vehicles": vehicles,
+        "leader": 1,
+        "formation": {"offsets": offsets},
+        "trajectory": {"kind": "circle", "radius": 20.0, "altitude": 3.0, "period": 240.0},
+        "rate_hz": 50,
+        "duration": duration,
+        "clock": {"mode": clock},
+        # Bounds so wide they never fail: the block is here for its measurement of the
+        # settled formation error (the last quarter of the flight), the same in both clocks.
+        "expect": {"from_s": SETTLED_FRACTION * duration, "leader": {"max_mm": 1e6},
+                   "formation": {"max_mm": 1e6}},
+    }
+
+
+def formation_run(mission: Path, out: Path, *extra: str) -> tuple[float, dict[str, Any]]:
+    """Wall seconds of one whole ``formation run --no-figures --quiet`` and its summary."""
+    cmd = [sys.executable, "-m", "gcs.cli", "run", str(mission), "--out", str(out),
+           "--quiet", "--no-figures", *extra]  # fmt: skip
+    t0 = time.monotonic()
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=3600,
+                          env={**os.environ, "MAVLINK20": "1"})  # fmt: skip
+    wall = time.monotonic() - t0
+    summary_path = out / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    if done.returncode not in (0, 1):
+        tail = done.stderr.strip().splitlines()[-1:] or ["no output"]
+        raise RuntimeError(f"formation run {mission.name}: exit {done.returncode}: {tail[0]}")
+    return wall, summary
+
+
+def worst_formation_mm(summary: dict[str, Any]) -> float:
+    """Largest follower |e| over the settled span (the grid missions' expect block), mm."""
+    for e in summary.get("expectations", []):
+        if e["expectation"] == "formation.max_mm" and e["measured"] is not None:
+            return float(e["measured"])
+    return math.nan
+
+
+SET_ATTITUDE_TARGET_ID, LOCAL_POSITION_NED_ID = 82, 32
+_TARGET_SYSTEM_AT = 36  # SET_ATTITUDE_TARGET payload: u32, float[4], 3 floats, float, then u8
+
+
+def tlog_frames(path: Path) -> Iterator[tuple[float, int, int, bytes]]:
+    """(unix time s, sysid, message id, payload) of each MAVLink 2 frame of a tlog (8-byte
+    big-endian microseconds, then the frame); a few struct reads a frame, so the tlog of a
+    200-vehicle run is read in seconds (pymavlink's parser takes minutes)."""
+    data = path.read_bytes()
+    k, end = 0, len(data)
+    while k + 8 + 12 <= end:
+        stamp = struct.unpack_from(">Q", data, k)[0] / 1e6
+        f = k + 8
+        if data[f] != 0xFD:  # not MAVLink 2 (none are written): stop rather than misread
+            return
+        length, incompat = data[f + 1], data[f + 2]
+        sysid = data[f + 5]
+        msgid = data[f + 7] | data[f + 8] << 8 | data[f + 9] << 16
+        yield stamp, sysid, msgid, data[f + 10 : f + 10 + length]
+        k = f + 10 + length + 2 + (13 if incompat & 1 else 0)
+
+
+def tlog_figures(run_dir: Path) -> dict[str, float]:
+    """From the tlog: setpoint bursts' interval p99 (ms), telemetry age p99 relative to the
+    freshest sample of each vehicle (ms), SET_ATTITUDE_TARGET per second per vehicle (min,
+    median)."""
+    setpoints: dict[int, list[float]] = defaultdict(list)
+    lag: dict[int, list[float]] = defaultdict(list)
+    for stamp, sysid, msgid, payload in tlog_frames(run_dir / "telemetry.tlog"):
+        if msgid == SET_ATTITUDE_TARGET_ID and len(payload) > _TARGET_SYSTEM_AT:
+            setpoints[payload[_TARGET_SYSTEM_AT]].append(stamp)
+        elif msgid == LOCAL_POSITION_NED_ID and len(payload) >= 4:
+            lag[sysid].append(stamp - struct.unpack_from("<I", payload)[0] / 1000.0)
+    first = min(setpoints, default=None)
+    intervals = np.diff(setpoints[first]) if first is not None else np.array([])
+    ages = [np.array(v) - min(v) for v in lag.values()]
+    age = np.concatenate(ages) if ages else np.array([])
+    # Each vehicle's rate over its own stream, first to last setpoint (arming included).
+    rates = [(len(v) - 1) / (v[-1] - v[0])
+             for v in setpoints.values() if len(v) > 1 and v[-1] > v[0]]  # fmt: skip
+    return {
+        "tick_p99_ms": 1e3 * float(np.percentile(intervals, 99)) if intervals.size else math.nan,
+        "age_p99_ms": 1e3 * float(np.percentile(age, 99)) if age.size else math.nan,
+        "setpoints_per_s_min": min(rates, default=math.nan),
+        "setpoints_per_s_median": statistics.median(rates) if rates else math.nan,
+    }
+
+
+def _p99(timing: dict[str, Any], key: str) -> float | None:
+    value = timing.get(key)
+    return value.get("p99") if isinstance(value, dict) else None
+
+
+def realtime_figures(run_dir: Path, summary: dict[str, Any]) -> dict[str, float | str]:
+    """Tick and age p99 from summary.json's timing if recorded, else the tlog's estimates
+    (ms), and where each came from (``tick_source``, ``age_source``)."""
+    figures: dict[str, float | str] = dict(tlog_figures(run_dir))
+    timing = summary.get("timing") or {}
+    tick, age = _p99(timing, "tick_lateness_ms"), _p99(timing, "telemetry_age_ms")
+    if tick is not None:
+        figures["tick_p99_ms"], figures["tick_source"] = tick, "summary: tick lateness"
+    else:
+        figures["tick_source"] = "tlog: setpoint interval"
+    compute = _p99(timing, "compute_ms")
+    figures["compute_p99_ms"] = compute if compute is not None else math.nan
+    if age is not None:
+        figures["age_p99_ms"], figures["age_source"] = age, "summary"
+    else:
+        figures["age_source"] = "tlog: relative to freshest"
+    return figures
+
+
+def median_dict(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key in runs[0]:
+        values = [r[key] for r in runs]
+        numeric = all(isinstance(v, int | float) for v in values)
+        out[key] = statistics.median(values) if numeric else values[0]
+    return out
+
+
+def bench_lockstep(work: Path, repeat: int, swarm_duration: float) -> list[dict[str, Any]]:
+    rows = []
+    cases: list[tuple[str, Path, list[str], float]] = [
+        ("lockstep paper (3)", MISSIONS / "paper_lemniscate.yaml", [], 100.0)]
+    for n in LOCKSTEP_SWARMS:
+        path = work / f"lockstep{n}.yaml"
+        path.write_text(yaml.safe_dump(grid_mission(n, swarm_duration, "lockstep")))
+        cases.append((f"lockstep swarm {n}", path, [], swarm_duration))
+    for what, mission, extra, flown in cases:
+        runs = []
+        for k in range(repeat):
+            wall, summary = formation_run(mission, work / f"{mission.stem}-{k}", *extra)
+            runs.append({"wall_s": wall, "flown_s": flown, "rtf": flown / wall,
+                         "status": summary.get("status")})  # fmt: skip
+        rows.append({"what": what, **median_dict(runs)})
+    return rows
+
+
+def bench_realtime(work: Path, repeat: int, duration: float,
+                   sizes: tuple[int, ...] = REALTIME_SWARMS) -> list[dict[str, Any]]:  # fmt: skip
+    rows = []
+    for n in sizes:
+        path = work / f"realtime{n}.yaml"
+        path.write_text(yaml.safe_dump(grid_mission(n, duration, "realtime")))
+        _, lock = formation_run(path, work / f"rt{n}-lockstep", "--clock", "lockstep")
+        runs = []
+        for k in range(repeat):
+            out = work / f"rt{n}-{k}"
+            wall, summary = formation_run(path, out)
+            runs.append({**realtime_figures(out, summary), "wall_s": wall,
+                         "formation_mm": worst_formation_mm(summary),
+                         "status": summary.get("status")})  # fmt: skip
+        rows.append({"what": f"realtime {n}", "lockstep_formation_mm": worst_formation_mm(lock),
+                     **median_dict(runs)})  # fmt: skip
+    return rows
+
+
+def bench_codec(repeat: int) -> list[dict[str, Any]]:
+    try:
+        from gcs.bench import codec as bench_codec
+    except ImportError:
+        return [{"what": "station codec", "note": "gcs.bench.codec not available yet"}]
+    rows = bench_codec.run(max(repeat, 3))
+    return [{"what": f"codec {what}", "pymavlink_per_s": a, "station_per_s": b}
+            for what, a, b in rows]  # fmt: skip
+
+
+def _fmt(value: Any, spec: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "-"
+    return format(value, spec)
+
+
+def print_table(report: dict[str, Any]) -> None:
+    print(f"formation bench, medians of {report['repeat']} runs ({report['cpus']} CPUs, "
+          f"load average {report['load_average']:.1f} at start)")  # fmt: skip
+    lock = report.get("lockstep", [])
+    if lock:
+        print("\n| lockstep, whole command | flown s | wall s | real-time factor | status |")
+        print("| --- | ---: | ---: | ---: | --- |")
+        for r in lock:
+            print(f"| {r['what']} | {r['flown_s']:g} | {r['wall_s']:.1f} | {r['rtf']:.2f} | "
+                  f"{r['status']} |")  # fmt: skip
+    rt = report.get("realtime", [])
+    if rt:
+        print("\n| real time | tick p99 ms | compute p99 ms | telemetry age p99 ms | "
+              "setpoints/s per vehicle (min / median) | formation max mm (settled) | lockstep mm | "
+              "status |")
+        print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |")
+        for r in rt:
+            print(f"| {r['what']} | {_fmt(r['tick_p99_ms'], '.1f')} | "
+                  f"{_fmt(r['compute_p99_ms'], '.1f')} | "
+                  f"{_fmt(r['age_p99_ms'], '.1f')} | {_fmt(r['setpoints_per_s_min'], '.1f')} / "
+                  f"{_fmt(r['setpoints_per_s_median'], '.1f')} | "
+                  f"{_fmt(r['formation_mm'], '.1f')} | {_fmt(r['lockstep_formation_mm'], '.1f')}"
+                  f" | {r['status']} |")
+        print(f"(tick: {rt[0]['tick_source']}; age: {rt[0]['age_source']})")
+    codec = report.get("codec", [])
+    if codec and "note" in codec[0]:
+        print(f"\n{codec[0]['what']}: {codec[0]['note']}")
+    elif codec:
+        print("\n| station codec, messages/s | pymavlink | station | ratio |")
+        print("| --- | ---: | ---: | ---: |")
+        for r in codec:
+            a, b = r["pymavlink_per_s"], r["station_per_s"]
+            print(f"| {r['what'].removeprefix('codec ')} | {a:,.0f} | {b:,.0f} | {b / a:.1f}x |")
+
+
+PARTS = ("lockstep", "realtime", "codec")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--repeat", type=int, default=3, help="runs per row (median; default 3)")
+    p.add_argument("--only", choices=PARTS, action="append", help="run only these parts")
+    p.add_argument("--swarm-duration", type=float, default=20.0,
+                   help="flown s of the lockstep swarm rows (default 20)")
+    p.add_argument("--realtime-duration", type=float, default=20.0,
+                   help="flown s of each real-time row (default 20)")
+    p.add_argument("--sizes", default=",".join(map(str, REALTIME_SWARMS)),
+                   help="vehicle counts of the real-time rows (default 25,50,100,200)")
+    p.add_argument("--json", default="bench.json", help="where to write the JSON (bench.json)")
+    p.add_argument("--keep", metavar="DIR", default=None,
+                   help="keep every run folder under DIR (default: a temporary folder, removed)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """The ``formation bench`` subcommand: table on stdout, JSON to --json; 2 on bad input."""
+    if args.repeat < 1:
+        print(f"formation: --repeat: expected at least 1, got {args.repeat}", file=sys.stderr)
+        return 2
+    try:
+        sizes = tuple(int(s) for s in args.sizes.split(","))
+        if any(not 2 <= n <= 254 for n in sizes):
+            raise ValueError
+    except ValueError:
+        print(f"formation: --sizes: expected counts 2..254, got {args.sizes!r}", file=sys.stderr)
+        return 2
+    parts = args.only or list(PARTS)
+    report: dict[str, Any] = {"repeat": args.repeat, "cpus": os.cpu_count(),
+                              "load_average": os.getloadavg()[0], "started_unix": time.time()}
+    with tempfile.TemporaryDirectory(prefix="formation-bench-") as tmp:
+        work = Path(args.keep) if args.keep else Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
+        if "lockstep" in parts:
+            report["lockstep"] = bench_lockstep(work, args.repeat, args.swarm_duration)
+        if "realtime" in parts:
+            report["realtime"] = bench_realtime(work, args.repeat, args.realtime_duration, sizes)
+        if "codec" in parts:
+            report["codec"] = bench_codec(args.repeat)
+    Path(args.json).write_text(json.dumps(report, indent=2, default=str) + "\n")
+    print_table(report)
+    print(f"\nJSON: {args.json}")
+    return 0

@@ -1,0 +1,248 @@
+"""The error budget of a mission: what each effect of the simulated world costs the formation.
+
+``formation budget MISSION`` (or ``python -m gcs.campaign.budget MISSION``) flies the mission in
+lockstep once per row below, with that effect alone (then all together), and prints the
+formation error (followers, (36)) and the leader's tracking error (35), RMS and max over the
+evaluation window (the last trajectory period), as the station saw them and, where the
+vehicles report an estimator's output, as they truly were (the truth columns). It writes
+``budget.json`` and ``budget.png`` into ``--out``.
+
+Rows (the mission's own world settings are replaced by each row's):
+
+- ideal: the mission as written (the paper's rigid bodies in still air);
+- drag: rotor and frame drag (the airframe's coefficients) in still air;
+- wind: a steady 3 m/s wind from the west (toward +x, east) with drag;
+- turbulence: Dryden light and moderate (MIL-F-8785C at 1.5 m) carried by that wind, with
+  drag;
+- motor lag: rotor-speed lag (the airframe's time constant) and saturation; and 50 ms;
+- sensors: EKF-like reports (``EKF_SENSORS``), then its navigation and its IMU parts alone;
+- all: drag, wind, turbulence (light, then moderate), the airframe's motors and the sensors
+  together.
+
+A row whose flight does not end as planned (a vehicle blown into the ground, a failsafe)
+shows how it ended instead of figures: the budget says so rather than averaging a crash.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gcs.mission.loading import MissionError, load_mission, parse_mission
+from gcs.mission.schema import Mission
+from gcs.record.log_csv import load_log
+
+EXIT_USAGE = 2
+WIND_ENU = [3.0, 0.0, 0.0]
+TURBULENCE = {"intensity": "moderate", "height": 1.5}
+LIGHT = {"intensity": "light", "height": 1.5}
+EKF_SENSORS: dict[str, Any] = {
+    "position": [0.05, 0.05, 0.08], "position_tau": 2.0,
+    "velocity": [0.05, 0.05, 0.05], "velocity_tau": 0.5, "delay": 0.04,
+    "attitude_deg": [0.3, 0.3, 1.0], "attitude_tau": 1.0,
+    "gyro_noise": 0.0003394, "gyro_bias": 0.0087, "accel_noise": 0.004, "accel_bias": 0.196,
+}
+"""An EKF's output with a good GNSS: position errors of 5 cm (8 cm vertical) wandering over
+2 s, velocity 5 cm/s over 0.5 s, 40 ms late, attitude 0.3 deg (1 deg yaw); the IMU of
+PX4's Gazebo models (the ADIS16448 figures of its IMU plugin: gyro 0.0003394 rad/s/sqrt(Hz),
+turn-on bias 0.0087 rad/s; accelerometer 0.004 m/s^2/sqrt(Hz), 0.196 m/s^2)."""
+
+ROWS: dict[str, dict[str, Any]] = {
+    "ideal": {},
+    "drag": {"aerodynamics": True},
+    "wind 3 m/s + drag": {"aerodynamics": True, "wind": WIND_ENU},
+    "Dryden light + wind + drag": {"aerodynamics": True, "wind": WIND_ENU,
+                                   "turbulence": LIGHT},
+    "Dryden moderate + wind + drag": {"aerodynamics": True, "wind": WIND_ENU,
+                                      "turbulence": TURBULENCE},
+    "motor lag (airframe)": {"motors": True},
+    "motor lag 50 ms": {"motors": {"time_constant": 0.05}},
+    "sensors (EKF-like)": {"sensors": EKF_SENSORS},
+    "sensors: position/velocity/attitude only": {"sensors": {
+        k: v for k, v in EKF_SENSORS.items() if not k.startswith(("gyro", "accel"))}},
+    "sensors: IMU only": {"sensors": {
+        k: v for k, v in EKF_SENSORS.items() if k.startswith(("gyro", "accel"))}},
+    "all (light turbulence)": {"aerodynamics": True, "wind": WIND_ENU, "turbulence": LIGHT,
+                               "motors": True, "sensors": EKF_SENSORS},
+    "all (moderate turbulence)": {"aerodynamics": True, "wind": WIND_ENU,
+                                  "turbulence": TURBULENCE, "motors": True,
+                                  "sensors": EKF_SENSORS},
+}
+"""Row name -> the world it flies in (module docstring)."""
+
+
+def variant(mission: Mission, world: dict[str, Any], airframe: str | None = None) -> Mission:
+    """``mission`` in lockstep, without its expect block, in ``world`` (a row of ROWS); with
+    ``airframe``, on that preset (with its own mass)."""
+    data = mission.resolved()
+    data.pop("expect", None)
+    data["clock"] = {"mode": "lockstep", "speed": 1.0}
+    vehicle = data["vehicle"]
+    if airframe is not None:
+        vehicle["airframe"] = airframe
+        vehicle["mass"] = vehicle["inertia"] = vehicle["max_thrust"] = None
+    for key in ("aerodynamics", "motors", "sensors"):
+        vehicle[key] = world.get(key, False if key != "sensors" else None)
+    env = data["environment"]
+    env["wind"] = world.get("wind", [0.0, 0.0, 0.0])
+    env["turbulence"] = world.get("turbulence")
+    return parse_mission(data, f"{mission.name} ({', '.join(world) or 'ideal'})")
+
+
+def _window_errors(log: dict[str, np.ndarray], mission: Mission, truth: bool
+                   ) -> dict[int, np.ndarray]:
+    """Per agent |e| over the evaluation window, m; with ``truth`` from the truth columns:
+    e_true = e + (xi_true - xi)_i - (xi_true - xi)_j (j the neighbours, averaged)."""
+    t = log["t"]
+    window = t >= t[-1] - mission.evaluation_window() + 1e-9
+    graph = mission.graph()
+    out: dict[int, np.ndarray] = {}
+    for agent in mission.ids:
+        e = log[f"a{agent}_error"]
+        if truth:
+            def offset(a: int) -> np.ndarray:
+                return log[f"a{a}_true_position"] - log[f"a{a}_position"]
+            e = e + offset(agent)
+            if agent != graph.leader:
+                e = e - np.mean([offset(j) for j in graph.neighbours(agent)], axis=0)
+        out[agent] = np.linalg.norm(e[window], axis=1)
+    return out
+
+
+def _figures(errors: dict[int, np.ndarray], leader: int) -> dict[str, float]:
+    """Formation (worst follower) and leader RMS and max, mm."""
+    rms = {a: float(np.sqrt(np.mean(e**2))) * 1e3 for a, e in errors.items()}
+    peak = {a: float(np.max(e)) * 1e3 for a, e in errors.items()}
+    followers = [a for a in errors if a != leader]
+    return {"formation_rms_mm": max(rms[a] for a in followers) if followers else float("nan"),
+            "formation_max_mm": max(peak[a] for a in followers) if followers else float("nan"),
+            "leader_rms_mm": rms[leader], "leader_max_mm": peak[leader]}
+
+
+def fly_row(mission: Mission, name: str, out: Path, airframe: str | None = None
+            ) -> dict[str, Any]:
+    """Fly one row; its figures (reported and, with sensors, true)."""
+    from gcs.run.fly import fly
+
+    flown = variant(mission, ROWS[name], airframe)
+    run_dir = out / name.replace(" ", "_").replace("/", "_").replace("+", "and")
+    result = fly(flown, run_dir)
+    row: dict[str, Any] = {"row": name, "run": str(run_dir), "status": result.status}
+    if result.exit_code != 0:
+        row["reason"] = result.reason
+        row["t_end_s"] = result.summary.get("t_end_s")
+        return row
+    log = load_log(run_dir)
+    row["reported"] = _figures(_window_errors(log, flown, False), flown.leader)
+    if flown.vehicle.sensors is not None:
+        row["true"] = _figures(_window_errors(log, flown, True), flown.leader)
+    return row
+
+
+def table(rows: Sequence[dict[str, Any]]) -> str:
+    """The budget as a Markdown table, mm."""
+    head = ("| world | formation RMS | formation max | leader RMS | leader max | true formation "
+            "RMS / max | true leader RMS / max |\n"
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+    lines = [head]
+    for r in rows:
+        if "reported" not in r:
+            lines.append(f"| {r['row']} | {r['status']} at t = {r.get('t_end_s') or 0:.1f} s: "
+                         f"{r.get('reason', '')} | | | | | |")
+            continue
+        f = r["reported"]
+        true = r.get("true")
+        tf = (f"{true['formation_rms_mm']:.1f} / {true['formation_max_mm']:.1f}" if true
+              else "=")
+        tl = f"{true['leader_rms_mm']:.1f} / {true['leader_max_mm']:.1f}" if true else "="
+        lines.append(f"| {r['row']} | {f['formation_rms_mm']:.2f} | {f['formation_max_mm']:.2f} "
+                     f"| {f['leader_rms_mm']:.2f} | {f['leader_max_mm']:.2f} | {tf} | {tl} |")
+    return "\n".join(lines)
+
+
+def figure(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    """Bars of the formation's and the leader's RMS and max error per row (log scale)."""
+    from gcs.view.plots import _figure
+
+    failed = [r["row"] for r in rows if "reported" not in r]
+    rows = [r for r in rows if "reported" in r]
+    fig = _figure(8.0, 0.55 * len(rows) + 1.6)
+    ax = fig.add_subplot(1, 1, 1)
+    if failed:
+        ax.set_title(f"not flown to the end: {'; '.join(failed)}", fontsize=8)
+    y = np.arange(len(rows))
+    series = [("formation_max_mm", "formation max", "tab:blue", 0.3),
+              ("formation_rms_mm", "formation RMS", "lightsteelblue", 0.1),
+              ("leader_max_mm", "leader max", "tab:orange", -0.1),
+              ("leader_rms_mm", "leader RMS", "navajowhite", -0.3)]
+    for key, label, colour, dy in series:
+        values = [max(r.get("true", r["reported"])[key], 1e-3) for r in rows]
+        ax.barh(y + dy, values, height=0.2, color=colour, label=label)
+    ax.set_yticks(y, [r["row"] for r in rows])
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlabel("error over the second period, mm (true where the reports are estimates)")
+    ax.grid(axis="x", which="both", alpha=0.3)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mission", help="the mission (the paper's: missions/paper_lemniscate.yaml)")
+    parser.add_argument("--out", default="runs/budget", help="folder for the runs, budget.json "
+                        "and budget.png (default runs/budget)")
+    parser.add_argument("--only", default=None, metavar="ROWS",
+                        help=f"comma-separated rows (default all: {', '.join(ROWS)})")
+    parser.add_argument("--no-figure", action="store_true", help="table and JSON only")
+    parser.add_argument("--airframe", choices=("paper", "crazyflie", "x500"), default=None,
+                        help="fly every row on this airframe preset (default the mission's)")
+
+
+def run(args: argparse.Namespace) -> int:
+    try:
+        mission = load_mission(args.mission)
+    except MissionError as exc:
+        print(f"formation: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    names = list(ROWS) if args.only is None else [n.strip() for n in args.only.split(",")]
+    unknown = [n for n in names if n not in ROWS]
+    if unknown:
+        print(f"formation: --only: unknown row {unknown[0]!r} (rows: {', '.join(ROWS)})",
+              file=sys.stderr)
+        return EXIT_USAGE
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for name in names:
+        try:
+            rows.append(fly_row(mission, name, out, args.airframe))
+        except MissionError as exc:
+            print(f"formation: budget: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        print(f"  {name}: {rows[-1]['status']}", file=sys.stderr, flush=True)
+    text = table(rows)
+    print(text)
+    (out / "budget.json").write_text(json.dumps({"mission": args.mission, "rows": rows},
+                                                indent=2))
+    if not args.no_figure:
+        figure(rows, out / "budget.png")
+        print(f"figure: {out / 'budget.png'}")
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m gcs.campaign.budget",
+                                     description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

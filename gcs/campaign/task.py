@@ -1,0 +1,126 @@
+"""One campaign run, as a Dask worker executes it: the ``formation run`` command in its own
+process on a mission file of its own, bounded in wall time, its summary read back as a row.
+
+The run is the same command a user types (``python -m gcs.cli run MISSION --out DIR --quiet
+--no-figures``): it picks its own free loopback ports and spawns its own simulator, so runs
+on one machine never share a socket or a process. A run that outlives its timeout gets
+SIGTERM (``formation run`` then stops its vehicles and closes its record), SIGKILL 10 s later,
+and is recorded ``timeout``; a run that ends without a summary is recorded ``error`` with its
+last line of stderr. Paths are the client's: with a remote scheduler, the output folder must
+be on a file system the workers share.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from gcs.campaign.figures import collect, figures
+
+__all__ = ["MISSION_FILE", "fly_run"]
+
+MISSION_FILE = "campaign_mission.yaml"
+"""The run's mission as the campaign wrote it (the record's mission.yaml is the resolved one)."""
+KEEP_WITH_SUMMARY = ("summary.json", "mission.yaml", MISSION_FILE, "events.log")
+_PR_SET_PDEATHSIG = 1
+try:  # looked up here, not in the forked child (a lookup there could wait on a lock forever)
+    _PRCTL: Any = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux: the worker's own clean-up must do
+    _PRCTL = None
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the worker that started it dies, so a worker
+    stopped mid-run (an interrupted campaign, a cluster closed) leaves no flight behind."""
+    if _PRCTL is not None:
+        _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
+
+
+def _stop(proc: subprocess.Popen[str]) -> None:
+    proc.terminate()
+    try:
+        proc.communicate(timeout=10.0)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+
+
+def _last_line(text: str) -> str:
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return lines[-1] if lines else ""
+
+
+def _reason(stderr: str, status: str) -> str:
+    """The run's one-line reason from its last stderr line (``status: reason; record in``)."""
+    line = _last_line(stderr)
+    line = line.split("; record in ")[0]
+    return line.removeprefix(f"{status}: ").removeprefix("formation: ")
+
+
+def fly_run(job: dict[str, Any]) -> dict[str, Any]:
+    """Fly one run; returns its row (status, reason, exit code, wall time, figures). Keys of
+    ``job``: run_dir, mission (plain data), duration (s or None), timeout_s, keep ('all' or
+    'summary'), collect (column -> summary path)."""
+    run_dir = Path(job["run_dir"])
+    if run_dir.exists():  # what an interrupted attempt left
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True)
+    mission_file = run_dir / MISSION_FILE
+    mission_file.write_text(yaml.safe_dump(job["mission"], sort_keys=False), encoding="utf-8")
+    cmd = [sys.executable, "-m", "gcs.cli", "run", str(mission_file), "--out", str(run_dir),
+           "--quiet", "--no-figures"]
+    if job.get("duration") is not None:
+        cmd += ["--duration", repr(float(job["duration"]))]
+    env = dict(os.environ, MPLBACKEND="Agg")
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=_die_with_parent)
+    timed_out = False
+    try:
+        _, stderr = proc.communicate(timeout=float(job["timeout_s"]))
+    except subprocess.TimeoutExpired:
+        timed_out = True
+        _stop(proc)
+        stderr = ""
+    except BaseException:
+        _stop(proc)
+        raise
+    wall = time.perf_counter() - start
+    summary_file = run_dir / "summary.json"
+    summary: dict[str, Any] = {}
+    if summary_file.is_file():
+        try:
+            summary = json.loads(summary_file.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError):
+            summary = {}
+    if timed_out:
+        status = "timeout"
+        reason = f"stopped after {float(job['timeout_s']):g} s of wall time"
+    elif "status" in summary:
+        status = str(summary["status"])
+        reason = _reason(stderr, status) or status
+        if status == "finished" and proc.returncode != 0:
+            status, reason = "error", f"exit code {proc.returncode} after a finished flight"
+    else:
+        status = "error"
+        reason = _reason(stderr, "") or f"exit code {proc.returncode}, no summary.json"
+    if job.get("keep") == "summary":
+        for item in run_dir.iterdir():
+            if item.name not in KEEP_WITH_SUMMARY:
+                shutil.rmtree(item) if item.is_dir() else item.unlink()
+    row: dict[str, Any] = {"status": status, "reason": reason, "exit_code": proc.returncode,
+                           "wall_s": wall, "worker_host": os.uname().nodename}
+    row |= figures(summary)
+    row |= collect(summary, job.get("collect", {}))
+    return row

@@ -1,0 +1,54 @@
+"""The mission's ``estimation:`` block: how the station filters the telemetry it
+differentiates or divides by (gcs/estimation/telemetry_filter.py), and whether it predicts each
+vehicle's state to the instant its setpoint will be flown (gcs/estimation/prediction.py)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from pydantic import BeforeValidator, Field
+
+from gcs.mission.types import Block, Positive
+
+__all__ = ["NOISY_IMU_FILTER_HZ", "Estimation", "Predict"]
+
+NOISY_IMU_FILTER_HZ = 5.0
+"""Hz: the cut-off measured for a noisy accelerometer (README, Telemetry filter)."""
+
+
+def _switch(value: Any) -> Any:
+    """YAML 1.1 reads a bare on/off as true/false: take those for the words they were."""
+    if value is True:
+        return "on"
+    if value is False:
+        return "off"
+    return value
+
+
+Predict = Annotated[Literal["auto", "on", "off"], BeforeValidator(_switch)]
+
+
+class Estimation(Block):
+    """Filtering of the measured acceleration (the laws' r', hence the feed-forward body
+    rates) and of the specific force the hover-thrust estimate divides by."""
+
+    filter_hz: Positive | None = Field(
+        None,
+        description="Cut-off, Hz, of the first-order low-pass on every vehicle's measured "
+        "acceleration (filtered around the law's command) and specific force; below half "
+        "the outer-loop rate. Default null: unfiltered, which flies clean telemetry best "
+        "(with 30 Hz positions in real time the filter doubled the followers' error); "
+        f"{NOISY_IMU_FILTER_HZ:g} for a noisy accelerometer. Far below the attitude loop's "
+        "bandwidth (about 1 Hz) the acceleration no longer shows the attitude lag the laws "
+        "need (0.05 Hz: the paper mission diverged).",
+    )
+    predict: Predict = Field(
+        "auto",
+        description="Carry every vehicle's state forward to the instant its setpoint will "
+        "be flown (the sample's age plus the uplink, from TIMESYNC) and evaluate the laws "
+        "there, for autopilots that fly a setpoint on arrival and ignore its time stamp "
+        "(PX4, ArduPilot): 'on', 'off', or 'auto' (default): on unless every vehicle is a "
+        "spawned vehicle_sim with the paper's attitude loop that honours the stamp "
+        "(vehicle.setpoint_stamp), which compensates the latency itself. Real time only "
+        "(lockstep has no latency).",
+    )

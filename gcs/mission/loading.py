@@ -1,0 +1,356 @@
+"""Loading mission files: YAML reading, cross checks, and one-line errors.
+
+``load_mission`` checks, in order: YAML syntax (duplicate keys refused), the schema of
+:mod:`gcs.mission.schema` and its blocks, the cross references (unique sysids, the leader is a
+vehicle, every vehicle is in the formation graph), the formation graph (Definition 1), the
+trajectory, and the closed-loop stability of the gains (45). Any failure is a
+:class:`MissionError` whose str() is one line, ``<file>: <field.path>: <what was expected>``.
+"""
+
+from __future__ import annotations
+
+import difflib
+from pathlib import Path
+from typing import Any, get_args, get_origin
+
+import yaml
+from pydantic import BaseModel, ValidationError
+from pydantic_core import ErrorDetails
+
+from gcs.control.formation import FormationError
+from gcs.control.stability import check_stability
+from gcs.mission.safety import safety_problem
+from gcs.mission.schema import Mission
+from gcs.mission.trajectory import KIND_MODELS, TRAJECTORY_KINDS
+from vehicle_sim.parameters import parameter_names
+
+G = 9.81
+"""Gravity, m/s^2 (the paper's value), for the thrust-to-weight check."""
+PAPER_MASS = 0.42
+"""The paper's airframe's mass, kg (Section 5), when the mission gives none."""
+
+
+class MissionError(Exception):
+    """A mission that cannot be flown; str() is one line: ``<file>: <where>: <what>``."""
+
+
+class _Problem(Exception):
+    """A check failed at a field path (turned into a MissionError naming the file)."""
+
+    def __init__(self, path: str, message: str) -> None:
+        super().__init__(f"{path}: {message}")
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """safe_load that refuses duplicate keys (PyYAML would silently keep the last one)."""
+
+
+def _mapping_without_duplicates(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict:
+    seen: set[Any] = set()
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node)
+        if key in seen:
+            raise yaml.constructor.ConstructorError(
+                None, None, f"duplicate key {key!r}", key_node.start_mark
+            )
+        seen.add(key)
+    return loader.construct_mapping(node)
+
+
+_UniqueKeyLoader.add_constructor(
+    yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping_without_duplicates
+)
+
+
+def read_yaml(path: Path, what: str = "mission") -> Any:
+    """A YAML file parsed as safe_load does, duplicate keys refused; MissionError (one line)
+    for a missing, unreadable or malformed file (``what``: the kind of file, for the line)."""
+    if not path.exists():
+        raise MissionError(f"{path}: no such {what} file")
+    if not path.is_file():
+        raise MissionError(f"{path}: not a file (expected a {what} YAML file)")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise MissionError(f"{path}: not UTF-8 text (expected a {what} YAML file)") from None
+    except OSError as exc:
+        raise MissionError(f"{path}: cannot read: {exc.strerror}") from None
+    try:
+        # yaml.safe_load with duplicate keys refused: the loader is a SafeLoader subclass.
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark else "YAML"
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise MissionError(f"{path}: {where}: invalid YAML: {' '.join(problem.split())}") from None
+
+
+def _location(loc: tuple[int | str, ...]) -> str:
+    parts = [str(p) for p in loc]
+    # A discriminated union puts the chosen kind in the path: trajectory.circle.radius.
+    if len(parts) >= 2 and parts[0] == "trajectory" and parts[1] in TRAJECTORY_KINDS:
+        del parts[1]
+    parts = [p for p in parts if p != "[key]"]
+    return ".".join(parts) or "mission"
+
+
+def _allowed_keys(loc: tuple[int | str, ...]) -> list[str] | None:
+    """Keys the block at loc accepts (for an unknown key inside it), if it can be found."""
+    node: Any = Mission
+    skip_index = False
+    for part in loc:
+        if skip_index:  # a list index or dict key: stay on the element's model
+            skip_index = False
+            continue
+        if isinstance(node, tuple):  # the trajectory union: the next part is the kind
+            node = KIND_MODELS.get(str(part))
+            continue
+        if not (isinstance(node, type) and issubclass(node, BaseModel)):
+            return None
+        fields = {f.alias or name: f for name, f in node.model_fields.items()}
+        if str(part) not in fields:
+            return None
+        node, skip_index = _element(fields[str(part)].annotation)
+    if isinstance(node, type) and issubclass(node, BaseModel):
+        return [f.alias or name for name, f in node.model_fields.items()]
+    return None
+
+
+def _element(annotation: Any) -> tuple[Any, bool]:
+    """(model behind an annotation, whether a list index / dict key comes next); the
+    trajectory union is returned as a tuple of its models."""
+    origin = get_origin(annotation)
+    args = [a for a in get_args(annotation) if a is not type(None)]
+    if origin in (list, dict):
+        return _element(args[-1])[0], True
+    if args and origin is not None and origin not in (list, dict, tuple):
+        models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
+        if len(models) > 1:
+            return tuple(models), False
+        if len(args) == 1:
+            return _element(args[0])
+    return annotation, False
+
+
+def _describe(error: ErrorDetails) -> str:
+    kind, msg, ctx = error["type"], error["msg"], error.get("ctx", {})
+    got = error.get("input")
+    tail = f", got {got!r}" if isinstance(got, int | float | str | bool) else ""
+    if kind == "missing":
+        return "required"
+    if kind == "extra_forbidden":
+        allowed = _allowed_keys(tuple(error["loc"][:-1]))
+        if allowed == []:
+            return "unknown key (this block takes no keys yet)"
+        if not allowed:
+            return "unknown key"
+        close = difflib.get_close_matches(str(error["loc"][-1]), allowed, n=1)
+        if close:
+            return f"unknown key (did you mean {close[0]!r}?)"
+        return f"unknown key (expected one of: {', '.join(allowed)})"
+    if kind == "union_tag_invalid":
+        tag = ctx.get("tag")
+        return f"unknown trajectory kind {tag!r} (expected one of: {', '.join(TRAJECTORY_KINDS)})"
+    if kind == "union_tag_not_found":
+        return f"required (one of: {', '.join(TRAJECTORY_KINDS)})"
+    if kind == "greater_than":
+        return f"must be > {ctx['gt']:g}{tail}"
+    if kind == "greater_than_equal":
+        return f"must be >= {ctx['ge']:g}{tail}"
+    if kind == "less_than_equal":
+        return f"must be <= {ctx['le']:g}{tail}"
+    if kind in ("float_type", "float_parsing"):
+        return f"must be a number{tail}"
+    if kind in ("int_type", "int_parsing", "int_from_float"):
+        return f"must be an integer{tail}"
+    if kind == "finite_number":
+        return "must be a finite number"
+    if kind in ("model_type", "dict_type", "model_attributes_type"):
+        return f"must be a mapping of keys{tail}"
+    if kind == "list_type":
+        return f"must be a list{tail}"
+    if kind == "too_short":
+        return f"must have at least {ctx.get('min_length')} items"
+    if kind == "string_too_short":
+        return "must not be empty"
+    if kind == "value_error":
+        return msg.removeprefix("Value error, ")
+    if kind == "none_required":
+        return "must be null"
+    return msg.replace("Input should be", "must be", 1) + tail
+
+
+def _format_validation(error: ValidationError) -> str:
+    errors = error.errors()
+    first = errors[0]
+    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
+    loc = tuple(first["loc"])
+    if first["type"] in ("union_tag_invalid", "union_tag_not_found"):
+        loc = (*loc, "kind")  # the tag is the field at fault
+    return f"{_location(loc)}: {_describe(first)}{more}"
+
+
+def _check(mission: Mission) -> None:
+    """Cross references the schema cannot see; raises _Problem at the offending field."""
+    first: dict[int, int] = {}
+    for k, v in enumerate(mission.vehicles):
+        if v.id in first:
+            raise _Problem(
+                f"vehicles.{k}.id", f"duplicate sysid {v.id} (also vehicles.{first[v.id]})"
+            )
+        first[v.id] = k
+    ids = mission.ids
+    if mission.leader not in ids:
+        raise _Problem("leader", f"{mission.leader} is not a vehicle id (vehicles: {ids})")
+    used: dict[str, int] = {}
+    for k, v in enumerate(mission.vehicles):
+        if v.connection != "spawn":
+            if v.connection in used:
+                raise _Problem(
+                    f"vehicles.{k}.connection",
+                    f"{v.connection} is already used by vehicle {used[v.connection]}",
+                )
+            used[v.connection] = v.id
+    formation = mission.formation
+    in_graph = {mission.leader}
+    if formation.offsets is not None:
+        for i in formation.offsets:
+            if i == mission.leader:
+                raise _Problem(f"formation.offsets.{i}", "the leader has no offset")
+            if i not in ids:
+                raise _Problem(f"formation.offsets.{i}", f"{i} is not a vehicle id ({ids})")
+            in_graph.add(i)
+    for k, edge in enumerate(formation.edges or []):
+        for name, agent in (("from", edge.from_), ("to", edge.to)):
+            if agent not in ids:
+                raise _Problem(
+                    f"formation.edges.{k}.{name}", f"{agent} is not a vehicle id ({ids})"
+                )
+            in_graph.add(agent)
+    missing = [i for i in ids if i not in in_graph]
+    if missing:
+        raise _Problem(
+            "formation",
+            f"vehicle {missing[0]} is not in the formation graph (give it an offset or an edge)",
+        )
+    for i in mission.gains.per_agent:
+        if i not in ids:
+            raise _Problem(f"gains.per_agent.{i}", f"{i} is not a vehicle id ({ids})")
+    for i in mission.link.vehicles:
+        if i not in ids:
+            raise _Problem(f"link.vehicles.{i}", f"{i} is not a vehicle id ({ids})")
+    for k, outage in enumerate(mission.link.outages):
+        if outage.vehicle not in ids:
+            raise _Problem(f"link.outages.{k}.vehicle",
+                           f"{outage.vehicle} is not a vehicle id ({ids})")
+    if mission.link.active(ids):
+        for k, v in enumerate(mission.vehicles):
+            if v.connection != "spawn" and not v.connection.startswith("udpin:"):
+                raise _Problem(
+                    f"vehicles.{k}.connection",
+                    f"a simulated radio (link:) needs udpin: connections, got {v.connection}",
+                )
+    external = [v.id for v in mission.vehicles if v.connection != "spawn"]
+    if mission.clock.mode == "lockstep" and external:
+        raise _Problem(
+            "clock.mode",
+            f"lockstep needs vehicles the station can step; vehicles {external} are external "
+            "autopilots on their own clocks: use realtime",
+        )
+    if mission.clock.mode == "lockstep" and mission.autopilot == "ardupilot":
+        raise _Problem(
+            "clock.mode",
+            "lockstep needs vehicles the station can step; ArduPilot runs on its own clock: "
+            "use realtime",
+        )
+    cutoff = mission.estimation.filter_hz
+    if cutoff is not None and cutoff >= mission.rate_hz / 2.0:
+        raise _Problem(
+            "estimation.filter_hz",
+            f"must be below half the outer-loop rate ({mission.rate_hz / 2.0:g} Hz), "
+            f"got {cutoff:g}",
+        )
+    expect = mission.expect
+    if expect is not None and expect.from_s is not None and expect.from_s >= mission.duration:
+        raise _Problem(
+            "expect.from_s",
+            f"must be before the end of the flight (duration {mission.duration:g} s), "
+            f"got {expect.from_s:g}",
+        )
+    if mission.vehicle.simulator == "ardupilot":
+        if mission.autopilot != "ardupilot":
+            raise _Problem(
+                "autopilot",
+                f"must be 'ardupilot' when vehicle.simulator is 'ardupilot', got "
+                f"{mission.autopilot!r}",
+            )
+        if len(external) == len(mission.vehicles):
+            raise _Problem(
+                "vehicle.simulator",
+                "ardupilot spawns vehicles with connection 'spawn'; every vehicle is external",
+            )
+    if mission.vehicle.positioning == "mocap" and mission.vehicle.simulator != "px4":
+        raise _Problem(
+            "vehicle.positioning",
+            "'mocap' feeds PX4 SIH's ground truth to its EKF: needs vehicle.simulator 'px4', "
+            f"got {mission.vehicle.simulator!r}",
+        )
+    if mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.params:
+        names = parameter_names()
+        for name in mission.vehicle.params:
+            if name not in names:
+                raise _Problem(f"vehicle.params.{name}",
+                               "not a vehicle_sim parameter (expected one of its PARAM_VALUE "
+                               "names, e.g. COM_OF_LOSS_T)")
+    problem = safety_problem(mission.safety, mission.vehicles, mission.leader)
+    if problem is not None:
+        raise _Problem(*problem)
+    mass = mission.vehicle.mass
+    if mass is None and mission.vehicle.airframe == "paper":
+        mass = PAPER_MASS
+    weight = (mass or 0.0) * G
+    if (mission.vehicle.max_thrust is not None and mass is not None
+            and mission.vehicle.max_thrust <= weight):
+        raise _Problem(
+            "vehicle.max_thrust",
+            f"must exceed the weight m g = {weight:.3f} N, got {mission.vehicle.max_thrust}",
+        )
+    try:
+        graph = mission.graph()
+    except FormationError as exc:
+        raise _Problem("formation", " ".join(str(exc).split())) from None
+    try:
+        mission.build_trajectory()
+    except ValueError as exc:
+        raise _Problem("trajectory", " ".join(str(exc).split())) from None
+    gains = {i: mission.gains_for(i)[0] for i in ids}
+    try:
+        check_stability(graph, gains)
+    except ValueError as exc:
+        raise _Problem("gains", " ".join(str(exc).split())) from None
+
+
+def parse_mission(data: Any, source: str = "<mission>") -> Mission:
+    """Validate an already parsed mission mapping (as from YAML); errors name `source`."""
+    if data is None:
+        raise MissionError(f"{source}: mission: the file is empty")
+    if not isinstance(data, dict):
+        raise MissionError(
+            f"{source}: mission: must be a mapping of keys (name: ..., "
+            f"vehicles: ...), got a {type(data).__name__}"
+        )
+    try:
+        mission = Mission.model_validate(data)
+    except ValidationError as exc:
+        raise MissionError(f"{source}: {_format_validation(exc)}") from None
+    try:
+        _check(mission)
+    except _Problem as exc:
+        raise MissionError(f"{source}: {exc}") from None
+    return mission
+
+
+def load_mission(path: str | Path) -> Mission:
+    """Read, validate and cross-check a mission file; raises MissionError (one line)."""
+    path = Path(path)
+    return parse_mission(read_yaml(path), str(path))

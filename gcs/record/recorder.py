@@ -1,0 +1,309 @@
+"""The run folder: everything a flight leaves on disk, written as the run goes.
+
+Layout of a run folder::
+
+    mission.yaml     the mission as flown, every default filled in (reloadable)
+    telemetry.tlog   every MAVLink frame sent and received, pymavlink/MAVProxy tlog format:
+                     per frame an 8-byte big-endian unix time in microseconds, then the raw
+                     frame (readable by ``mavutil.mavlink_connection(path)`` and mavlogdump.py)
+    log.csv          the numeric log, one row per control instant (layout below)
+    events.log       one line per event: ``<t in s, sim time>\\t<text>`` (failsafes, modes, ...)
+    summary.json     written at open with status "running", rewritten now and then during the
+                     run and at close with the final status (finished, interrupted,
+                     vehicle_lost, failsafe, ...)
+
+``log.csv`` columns. The first column is ``t``, the sim time in s. Then, for every agent in
+the order given to :class:`RunRecorder` (ids ascending in practice), 22 columns prefixed with
+``a<id>_`` (all ENU world / FLU body, SI units):
+
+    ===========================  ==============================================================
+    ``x y z``                    position xi_i, m
+    ``vx vy vz``                 velocity, m/s
+    ``roll pitch yaw``           measured Euler angles (ZYX), rad
+    ``roll_d pitch_d yaw_d``     desired Euler angles, rad
+    ``ref_x ref_y ref_z``        where the law wants the agent: m(t) for the leader,
+                                 xi_j + C_ji(t) for a follower of j, m
+    ``ex ey ez``                 error e_n = xi_n - m(t) (35) or e_i = xi_i - xi_j - C_ji(t)
+                                 (36), m
+    ``rx ry rz``                 commanded acceleration r_i, m/s^2
+    ``thrust``                   normalised collective thrust sent, 0..1
+    ===========================  ==============================================================
+
+After the agents, the station's deadlines at that tick (real time; empty in lockstep, which
+has none): ``tick_late_ms`` how long after its deadline the tick started, ``telemetry_age_ms``
+the age of the oldest sample it flew on (definition in :mod:`gcs.timing.deadlines`), ``compute_ms``
+the
+time from the tick's start to this row. Last, ``min_separation_m``: the smallest
+distance between any two vehicles at that instant, m (lost vehicles left out).
+
+An agent without a sample at an instant (a lost vehicle) gets empty cells, read back as NaN.
+The file is flushed after every row, so a run that is killed leaves a readable log.
+
+A disk that refuses a write (full, gone) stops the flight with status ``record_failed``
+(`gcs.record.files`): the files keep what was flushed before, summary.json its last
+complete version.
+
+``summary.json`` per agent: ``convergence_time_5cm_s`` and ``convergence_time_1cm_s`` (the
+first sample time after which |e| stays below the threshold until the end; null if it never
+settles), ``rms_error_mm`` and ``max_error_mm`` over the evaluation window (the last
+``evaluation_window`` seconds of the run, normally the last trajectory period),
+``max_error_mm_run`` over the whole run, ``final_error_mm``, and ``max_attitude_error_deg``
+(roll, pitch, yaw; |eta - eta_d| over the window, yaw wrapped to +-180). Memory stays
+bounded: running values for the whole run, and a buffer of the window only.
+
+``summary.json`` ``min_separation``: the smallest distance between any two vehicles over the
+whole run (``m``), which two (``agents``) and when (``t_s``); ``safety``: the station's loss
+and keep-out record (`gcs.station.guard`): vehicles lost (when, how long silent, what the
+formation did), the graph flown at the end, and why the formation was stopped, if it was.
+
+``summary.json`` ``expectations``: one entry per bound of the mission's ``expect:`` block
+(:mod:`gcs.record.expectations`): ``expectation`` (``leader.max_mm``, ``formation.rms_mm``,
+``min_separation_m``, ...), ``bound``, ``measured`` (the worst agent's value), ``agent`` (or
+``agents`` for a pair), ``t_s`` when it was worst, the judged ``span_s`` and ``pass``.
+
+This module's :class:`RunRecorder` writes the folder; the pieces are their own modules:
+``gcs.record.samples`` (an instant's samples, the agent columns), ``gcs.record.log_csv`` (the
+log's header and ``load_log``), ``gcs.record.tlog``, ``gcs.record.events``,
+``gcs.record.stats`` (the summary's error statistics) and ``gcs.record.summary`` (JSON).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from gcs.estimation.truth import TRUTH_COLUMNS
+from gcs.record.events import EventLog
+from gcs.record.expectations import ExpectationMonitor
+from gcs.record.files import RecordFile, record_failure
+from gcs.record.log_csv import TIMING_COLUMNS, header
+from gcs.record.samples import AGENT_COLUMNS, AgentSample, SampleTable
+from gcs.record.stats import ErrorStatistics, attitude_error
+from gcs.record.summary import finite_or_none, write_json_atomically
+from gcs.record.tlog import TlogWriter
+from gcs.safety.separation import closest_pair
+from gcs.station.config import StationStop
+
+# The recorder takes AgentSample/SampleTable instants: they are part of its interface.
+__all__ = ["AgentSample", "RunRecorder", "SampleTable"]
+
+#: Sim time between rewrites of summary.json during the run, s.
+_SUMMARY_PERIOD = 10.0
+
+
+class RunRecorder:
+    """Writes one run folder incrementally (layout in the module docstring)."""
+
+    def __init__(
+        self, out_dir: Path, agents: list[int], leader: int, evaluation_window: float,
+        truth: bool = False,
+    ) -> None:
+        """Create the folder and open its files.
+
+        agents: MAVLink sysids in log column order; leader: the leader's sysid;
+        evaluation_window: length of the final stretch the RMS/max errors are taken over, s
+        (the trajectory period; <= 0 means the whole run); truth: log.csv gets the truth
+        columns (``gcs.estimation.truth``) after the timing columns.
+        """
+        if leader not in agents:
+            raise ValueError(f"leader {leader} is not one of the agents {agents}")
+        if len(set(agents)) != len(agents):
+            raise ValueError(f"agent ids must be unique, got {agents}")
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.agents = list(agents)
+        self.leader = leader
+        self.evaluation_window = float(evaluation_window)
+        self._started_unix = time.time()
+        self._started_wall = time.monotonic()
+        self._closed = False
+        self._summary: dict[str, Any] = {}
+
+        self._csv = RecordFile(self.out_dir / "log.csv")
+        self.truth = truth
+        columns = header(self.agents)
+        if truth:
+            columns += [f"a{i}_{c}" for i in self.agents for c in TRUTH_COLUMNS]
+        self._csv.write(",".join(columns) + "\n", flush=True)
+        self._events = EventLog(self.out_dir / "events.log")
+        self._tlog: TlogWriter | None = None
+
+        self._stats = ErrorStatistics(self.agents, leader, self.evaluation_window)
+        self._next_summary_t = _SUMMARY_PERIOD
+        self.timing: Callable[[], dict[str, Any]] | None = None
+        """Gives the run's deadline measurements for summary.json's ``timing`` (the station's)."""
+        self._monitor: ExpectationMonitor | None = None
+        self.safety: Callable[[], dict[str, Any]] | None = None
+        """Gives summary.json's ``safety`` block (the station's guard)."""
+        self._closest: dict[str, Any] = {"m": math.inf, "agents": None, "t_s": None}
+        self.flush_rows = True
+        """Flush log.csv after every row (a killed run loses nothing; `gcs.bench.record`)."""
+        self._row_format = ",".join(["%.9g"] * (len(AGENT_COLUMNS) * len(self.agents)))
+        self._table_agents: list[int] = []
+        self._table_index = np.arange(len(self.agents))
+        self._write_summary("running", {}, [])
+
+    # -- files -------------------------------------------------------------------------
+
+    def write_mission(self, resolved: dict[str, Any]) -> None:
+        """Write the mission as flown (defaults filled in) to mission.yaml."""
+        with open(self.out_dir / "mission.yaml", "w", encoding="utf-8") as f:
+            yaml.safe_dump(resolved, f, sort_keys=False, default_flow_style=None)
+
+    def tlog(self) -> TlogWriter:
+        """The run's telemetry.tlog writer, one for all links (created on first call)."""
+        if self._tlog is None:
+            self._tlog = TlogWriter(self.out_dir / "telemetry.tlog")
+        return self._tlog
+
+    # -- data --------------------------------------------------------------------------
+
+    def log(self, t: float, samples: Mapping[int, AgentSample],
+            timing: tuple[float, float, float] | None = None,
+            truth: np.ndarray | None = None) -> None:
+        """Append one control instant at sim time t (s); agents missing from samples get
+        empty cells; ``timing`` is the tick's (lateness, telemetry age, compute time), ms
+        (None in lockstep: empty cells); ``truth`` (agents, 6) the truth columns (with
+        ``truth`` on; NaN cells empty)."""
+        if self._closed:
+            return
+        cells = [f"{t:.6f}"]
+        table = self._table_rows(samples)
+        if table is not None:
+            # the whole instant at once: one formatting call, the norms and errors by rows
+            cells.append(self._row_format % tuple(table.ravel().tolist()))
+            positions = table[:, 0:3]
+            e_norms = np.linalg.norm(table[:, 15:18], axis=1)
+            att_errors = np.abs(attitude_error(table[:, 6:9], table[:, 9:12]))
+        else:
+            e_norms = np.full(len(self.agents), np.nan)
+            att_errors = np.full((len(self.agents), 3), np.nan)
+            positions = np.full((len(self.agents), 3), np.nan)
+            for k, agent in enumerate(self.agents):
+                sample = samples.get(agent)
+                if sample is None:
+                    cells.extend([""] * len(AGENT_COLUMNS))
+                    continue
+                cells.extend(f"{v:.9g}" for v in sample.row())
+                positions[k] = sample.position
+                e_norms[k] = float(np.linalg.norm(sample.error))
+                att_errors[k] = np.abs(attitude_error(sample.euler, sample.euler_d))
+        if timing is None:
+            cells.extend([""] * len(TIMING_COLUMNS))
+        else:
+            cells.extend("" if not math.isfinite(v) else f"{v:.3f}" for v in timing)
+        d, a, b = closest_pair(positions)
+        cells.append(f"{d:.6f}" if math.isfinite(d) else "")
+        if d < self._closest["m"]:
+            self._closest = {"m": d, "agents": [self.agents[a], self.agents[b]], "t_s": t}
+        if self.truth:
+            values = (np.full(len(self.agents) * len(TRUTH_COLUMNS), np.nan) if truth is None
+                      else np.asarray(truth, dtype=float).ravel())
+            cells.extend("" if not math.isfinite(v) else f"{v:.9g}" for v in values.tolist())
+        self._csv.write(",".join(cells) + "\n", flush=self.flush_rows)
+        stop = self.failure()
+        if stop is not None:
+            raise stop
+        if self._monitor is not None:
+            self._monitor.update(t, e_norms, positions)
+        self._stats.add(t, e_norms, att_errors)
+        if t >= self._next_summary_t:
+            self._next_summary_t = t + _SUMMARY_PERIOD
+            self._write_summary("running", {}, [])
+
+    def _table_rows(self, samples: Mapping[int, AgentSample]) -> np.ndarray | None:
+        """A SampleTable's rows in this recorder's agent order, when it has every agent."""
+        if not isinstance(samples, SampleTable):
+            return None
+        if samples.agents != self._table_agents:
+            if set(samples.agents) != set(self.agents):
+                return None
+            self._table_agents = samples.agents
+            self._table_index = np.array([samples.agents.index(a) for a in self.agents])
+        return samples.table[self._table_index]
+
+    def failure(self) -> StationStop | None:
+        """The ``record_failed`` stop, once a file of the record could not be written."""
+        return record_failure(self._csv, self._events.file,
+                              self._tlog.file if self._tlog is not None else None)
+
+    def flush(self) -> None:
+        """Push every file's buffer to the disk (a failure shows in `failure`)."""
+        self._csv.flush()
+        self._events.file.flush()
+        if self._tlog is not None:
+            self._tlog.flush()
+
+    def event(self, t: float, text: str) -> None:
+        """Record an event (failsafe, mode change, vehicle lost, ...) at sim time t, s."""
+        self._events.write(t, text)
+
+    def close(self, status: str, link_stats: dict[str, Any],
+              failsafes: list[dict[str, Any]]) -> dict[str, Any]:
+        """Finish the run: flush and close every file, write the final summary.json.
+
+        status: finished, interrupted, vehicle_lost, failsafe, ...; link_stats: per link
+        counters (sent, received, dropped, ...); failsafes: what tripped, when.
+        Returns the summary. Closing twice returns the first summary.
+        """
+        if self._closed:
+            return self._summary
+        self._closed = True
+        self._csv.close()
+        self._events.close()
+        if self._tlog is not None:
+            self._tlog.close()
+        return self._write_summary(status, link_stats, failsafes)
+
+    # -- expectations ------------------------------------------------------------------
+
+    def watch(self, monitor: ExpectationMonitor) -> None:
+        """Check the mission's expectations from every logged instant (gcs.record.expectations);
+        the summary's ``expectations`` lists each with its measured value and pass/fail."""
+        self._monitor = monitor
+
+    def expectation_results(self) -> list[dict[str, Any]]:
+        """Each expectation so far (empty without a monitor)."""
+        return self._monitor.results() if self._monitor is not None else []
+
+    # -- summary -----------------------------------------------------------------------
+
+    def _write_summary(self, status: str, link_stats: dict[str, Any],
+                       failsafes: list[dict[str, Any]]) -> dict[str, Any]:
+        per_agent, span = self._stats.per_agent()
+        self._summary = {
+            "status": status,
+            "started_unix": self._started_unix,
+            "wall_time_s": time.monotonic() - self._started_wall,
+            "duration_s": self._stats.duration(),
+            "t_start_s": self._stats.t_first,
+            "t_end_s": self._stats.t_last,
+            "samples": self._stats.rows,
+            "leader": self.leader,
+            "agents": self.agents,
+            "evaluation_window_s": self.evaluation_window,
+            "evaluation_span_s": list(span),
+            "per_agent": per_agent,
+            "link_stats": link_stats,
+            "failsafes": failsafes,
+            "events_total": self._events.total,
+            "events": self._events.recent(),
+            "tlog_frames": self._tlog.frames if self._tlog is not None else 0,
+            "expectations": self.expectation_results(),
+            "min_separation": dict(self._closest),
+        }
+        if self.safety is not None:
+            self._summary["safety"] = self.safety()
+        if self.timing is not None:
+            self._summary["timing"] = self.timing()
+        with contextlib.suppress(OSError):
+            # a full disk: the last complete summary.json stays; failure() says why
+            write_json_atomically(self.out_dir / "summary.json", self._summary)
+        return finite_or_none(self._summary)
