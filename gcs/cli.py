@@ -20,16 +20,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from gcs.errors import EXIT_BROKEN_PIPE, EXIT_USAGE
+from gcs.errors import fail as _fail
+
 if TYPE_CHECKING:  # the mission modules load on demand: `formation --help` stays quick
     from gcs.mission.schema import Mission
 
-EXIT_USAGE = 2
-EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, what a shell reports for a command its reader left
-
-
-def _fail(message: str) -> int:
-    print(f"formation: {message}", file=sys.stderr)
-    return EXIT_USAGE
 
 
 def _load(path: str) -> Mission:

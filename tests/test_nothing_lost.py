@@ -19,8 +19,8 @@ import pytest
 from pymavlink import mavutil
 
 from gcs.mission.loading import load_mission
-from gcs.record.log_csv import load_log
 from gcs.record import files as record_files
+from gcs.record.log_csv import load_log
 from gcs.run.fly import EXIT_FAILED, fly
 from tests.test_flight import MISSIONS, ROOT
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from vehicle_sim.cli import _Parser, add_arguments, config_from_args, main
-from vehicle_sim.sim_config import UsageError
+from vehicle_sim.errors import UsageError
 
 
 def _args(*argv: str) -> argparse.Namespace:

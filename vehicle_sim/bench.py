@@ -31,9 +31,6 @@ from collections.abc import Callable, Sequence
 from functools import partial
 
 import numpy as np
-
-os.environ["MAVLINK20"] = "1"
-
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.codec import FrameDecoder, encoder

@@ -32,9 +32,10 @@ from typing import NoReturn
 import yaml
 
 from mavwire.signing import key_from_text
+from vehicle_sim.errors import UsageError
 from vehicle_sim.origins import DEFAULT_HOME
 from vehicle_sim.server import Simulation
-from vehicle_sim.sim_config import SimConfig, UsageError
+from vehicle_sim.sim_config import SimConfig
 from vehicle_sim.world_model import parse_world
 
 EXIT_USAGE = 2

@@ -12,10 +12,7 @@ UNSUPPORTED and counted as unknown input.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable
-
-os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 

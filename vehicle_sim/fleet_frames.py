@@ -16,14 +16,10 @@ classes (:class:`FrameTables`), not written here.
 from __future__ import annotations
 
 import math
-import os
 import re
 
 import numba
 import numpy as np
-
-os.environ["MAVLINK20"] = "1"
-
 from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.jit_cache import disk_cache_available

@@ -14,7 +14,7 @@ import selectors
 import socket
 from typing import Protocol, cast
 
-from vehicle_sim.sim_config import UsageError
+from vehicle_sim.errors import UsageError
 
 RECV_BYTES = 4096
 MAX_POLL_ROUNDS = 32

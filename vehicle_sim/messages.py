@@ -12,11 +12,8 @@ GPS has a 3D fix (GPS_RAW_INT) at the simulated position; the battery is a full 
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable
 from typing import Any, Protocol
-
-os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 

@@ -12,12 +12,9 @@ and are counted by the caller; an unknown read gets no answer, as on PX4.
 from __future__ import annotations
 
 import math
-import os
 import struct
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-
-os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 

@@ -45,6 +45,7 @@ from vehicle_sim.clock import (
     prepare_realtime,
 )
 from vehicle_sim.emitter import TelemetryEmitter
+from vehicle_sim.errors import UsageError
 from vehicle_sim.fleet_sockets import FleetSockets
 from vehicle_sim.grants import LockstepGrants
 from vehicle_sim.link import GcsOutput, VehicleLink
@@ -54,7 +55,7 @@ from vehicle_sim.parameters import ParamTable, default_specs
 from vehicle_sim.params import VehicleParams
 from vehicle_sim.sensors import SensorModel
 from vehicle_sim.setpoints import setpoint_time
-from vehicle_sim.sim_config import DEFAULT_GCS_PORT, SimConfig, UsageError
+from vehicle_sim.sim_config import DEFAULT_GCS_PORT, SimConfig
 from vehicle_sim.telemetry import StreamSchedule
 from vehicle_sim.world_model import WorldConfig
 

@@ -15,10 +15,6 @@ DEFAULT_GCS_PORT = 14550
 """Where PX4 SITL's GCS link sends (QGroundControl listens there)."""
 
 
-class UsageError(Exception):
-    """A configuration a user can get wrong (one line, exit code 2)."""
-
-
 @dataclass
 class SimConfig:
     """Everything the process needs; CLI options map one to one."""

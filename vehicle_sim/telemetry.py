@@ -8,12 +8,7 @@ every run. What the messages say is :mod:`vehicle_sim.messages`' (from a
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
-
-os.environ["MAVLINK20"] = "1"
-
 from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.clock import StepTime

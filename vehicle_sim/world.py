@@ -6,11 +6,8 @@ Its own module so that the link (:mod:`vehicle_sim.link`) and its command handli
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Protocol
-
-os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 

@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from vehicle_sim.errors import UsageError
 from vehicle_sim.params import VehicleParams
 from vehicle_sim.sensors import SensorConfig
-from vehicle_sim.sim_config import UsageError
 from vehicle_sim.turbulence import Dryden, modes
 from vehicle_sim.world_kernel import (
     W_AERO,

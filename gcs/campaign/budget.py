@@ -34,11 +34,11 @@ from typing import Any
 
 import numpy as np
 
+from gcs.errors import EXIT_USAGE
 from gcs.mission.loading import MissionError, load_mission, parse_mission
 from gcs.mission.schema import Mission
 from gcs.record.log_csv import load_log
 
-EXIT_USAGE = 2
 WIND_ENU = [3.0, 0.0, 0.0]
 TURBULENCE = {"intensity": "moderate", "height": 1.5}
 LIGHT = {"intensity": "light", "height": 1.5}

@@ -22,13 +22,8 @@ import time
 from pathlib import Path
 
 from gcs.campaign.spec import CampaignError
-
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-
-
-def _fail(message: str) -> int:
-    print(f"formation: {message}", file=sys.stderr)
-    return EXIT_USAGE
+from gcs.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
+from gcs.errors import fail as _fail
 
 
 def _positive(name: str, value: float | None) -> str | None:

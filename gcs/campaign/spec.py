@@ -28,10 +28,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 
 from gcs.campaign.paths import PathError, parse_path
 from gcs.mission.loading import MissionError, read_yaml
+from gcs.strict import Strict
 
 __all__ = ["Campaign", "CampaignError", "Distribution", "campaign_json_schema", "load_campaign"]
 
@@ -40,14 +41,12 @@ class CampaignError(Exception):
     """A campaign that cannot be run; str() is one line: ``<file>: <where>: <what>``."""
 
 
-class _Block(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
 
 
 Pair = Annotated[tuple[float, float], Field(strict=False)]
 
 
-class Distribution(_Block):
+class Distribution(Strict):
     """How one field is drawn for each run; exactly one kind."""
 
     uniform: Pair | None = Field(None, description="[low, high]: uniform on [low, high).")
@@ -87,7 +86,7 @@ class Distribution(_Block):
                     if getattr(self, k) is not None)
 
 
-class Report(_Block):
+class Report(Strict):
     """What the report draws."""
 
     metric: str = Field(
@@ -96,7 +95,7 @@ class Report(_Block):
         "formation_max_mm (the followers' largest error over the evaluation span).")
 
 
-class Campaign(_Block):
+class Campaign(Strict):
     """One base mission flown many times with fields varied on a grid or drawn at random."""
 
     name: str = Field(min_length=1, description="Short name.")

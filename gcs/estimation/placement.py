@@ -15,6 +15,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 from scipy.spatial.transform import Rotation
 
+from gcs.constants import G
 from gcs.control.laws import AgentState
 from mavwire.frames import ned_to_enu, yaw_enu_from_ned
 from mavwire.geodesy import (
@@ -23,8 +24,6 @@ from mavwire.geodesy import (
     geodetic_to_ned,
     ned_between_planes,
 )
-
-G = 9.81  # gravity, m/s^2 (the simulator's; a real IMU's error is far larger)
 
 
 @dataclass(frozen=True)

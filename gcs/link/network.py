@@ -22,7 +22,7 @@ Everything received and sent, either way, goes to the telemetry log.
 
 from __future__ import annotations
 
-import os
+import contextlib
 import select
 import socket
 import struct
@@ -30,10 +30,6 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
-
-os.environ.setdefault("MAVLINK20", "1")
-
-import contextlib
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink

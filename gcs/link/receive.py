@@ -17,12 +17,9 @@ vehicle talks but does not answer.
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeAlias
-
-os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink

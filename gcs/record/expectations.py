@@ -30,17 +30,17 @@ from dataclasses import dataclass
 from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
+
+from gcs.strict import Strict
 
 _Positive = Annotated[float, Field(strict=True, allow_inf_nan=False, gt=0)]
 _NonNegative = Annotated[float, Field(strict=True, allow_inf_nan=False, ge=0)]
 
 
-class _Block(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_default=True)
 
 
-class ErrorBound(_Block):
+class ErrorBound(Strict):
     """Bounds on one role's error norm |e| over the judged span; unset bounds are not judged."""
 
     max_mm: _Positive | None = Field(
@@ -51,7 +51,7 @@ class ErrorBound(_Block):
     )
 
 
-class Expect(_Block):
+class Expect(Strict):
     """What the flight must show (module gcs.record.expectations); a violated expectation ends the
     run
     with status out_of_tolerance and exit code 1."""

@@ -18,7 +18,7 @@ import os
 from pathlib import Path
 from typing import IO, Any
 
-from gcs.station.config import StationStop
+from gcs.errors import StationStop
 
 __all__ = ["RecordFile", "record_failure"]
 

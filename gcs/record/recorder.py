@@ -79,6 +79,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from gcs.errors import StationStop
 from gcs.estimation.truth import TRUTH_COLUMNS
 from gcs.record.events import EventLog
 from gcs.record.expectations import ExpectationMonitor
@@ -89,7 +90,6 @@ from gcs.record.stats import ErrorStatistics, attitude_error
 from gcs.record.summary import finite_or_none, write_json_atomically
 from gcs.record.tlog import TlogWriter
 from gcs.safety.separation import closest_pair
-from gcs.station.config import StationStop
 
 # The recorder takes AgentSample/SampleTable instants: they are part of its interface.
 __all__ = ["AgentSample", "RunRecorder", "SampleTable"]

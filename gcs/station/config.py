@@ -7,19 +7,11 @@ import math
 from dataclasses import dataclass, field
 
 from gcs.control.laws import FollowerFormation, LeaderTracking
+from gcs.errors import StationStop
 from gcs.estimation.placement import GeodeticPoint
 from gcs.timing.deadlines import SafetyLimits
 
-
-class StationStop(Exception):
-    """The mission ended early for a reason a user should read (status, one-line reason)."""
-
-    def __init__(self, status: str, reason: str, action: str | None = None) -> None:
-        super().__init__(reason)
-        self.status = status
-        self.reason = reason
-        self.action = action
-        """hold | land: what the vehicles still flying are told to do; None: nothing."""
+__all__ = ["Law", "Progress", "StationConfig", "StationStop"]
 
 
 @dataclass

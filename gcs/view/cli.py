@@ -11,6 +11,8 @@ import webbrowser
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from gcs.errors import fail
+
 if TYPE_CHECKING:
     from gcs.mission.schema import Mission
     from gcs.run.fly import RunResult
@@ -152,5 +154,4 @@ def run(args: argparse.Namespace) -> int:
     try:
         return cmd_view(args) if args.command == "view" else cmd_animate(args)
     except LiveError as exc:
-        print(f"formation: {exc}", file=sys.stderr)
-        return 2
+        return fail(str(exc))
