@@ -5,6 +5,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from vehicle_sim.attitude import ComputedTorque, RatePid, wrap_angle
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import (
     PHYSICS_RATE_HZ,
     Fleet,
@@ -12,7 +13,6 @@ from vehicle_sim.dynamics import (
     euler_rates_from_body_rates,
     quaternion_from_euler,
 )
-from vehicle_sim.params import VehicleParams
 from vehicle_sim.setpoints import AttitudeSetpoints, euler_from_wxyz, setpoint_time
 
 DT = 1.0 / PHYSICS_RATE_HZ

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from vehicle_sim.body import VehicleParams, rotor_limited_torque
 from vehicle_sim.dynamics import (
     PHYSICS_RATE_HZ,
     Fleet,
@@ -16,7 +17,6 @@ from vehicle_sim.dynamics import (
     quaternion_from_euler,
     thrust_axis_ned,
 )
-from vehicle_sim.params import VehicleParams, rotor_limited_torque
 
 DT = 1.0 / PHYSICS_RATE_HZ
 G = 9.81

@@ -36,9 +36,9 @@ from scipy.spatial.transform import Rotation
 
 from tests.simproc import HOST, LockstepDriver, Sim, spawn_vehicles, wait_message
 from vehicle_sim.autopilot import Autopilot, Mode, custom_mode
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.origins import DEFAULT_HOME
-from vehicle_sim.parameters import INT32, ParamTable, default_specs
-from vehicle_sim.params import VehicleParams
+from vehicle_sim.param_table import INT32, ParamTable, default_specs
 
 M = mavlink
 NAN = math.nan

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from vehicle_sim.batch import BatchPhysics
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import quaternion_from_euler
-from vehicle_sim.params import VehicleParams
 
 
 def _stream(t: float, i: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -134,7 +134,7 @@ def test_kernel_matches_the_numpy_step_in_wind_with_drag_and_motors() -> None:
     """The world model (turbulent wind, rotor and frame drag, rotor lag and saturation) flies
     the same in both paths."""
     from vehicle_sim.turbulence import Dryden
-    from vehicle_sim.world_model import WorldConfig
+    from vehicle_sim.world import WorldConfig
 
     world = WorldConfig(wind=(2.0, -1.0, 0.0), turbulence=Dryden((1.0, 1.0, 0.5), (20, 20, 3)),
                         aerodynamics=True, motors=True, motor_time_constant=0.03, seed=3)

@@ -260,9 +260,9 @@ def test_sim_sp_stamp_zero_makes_every_setpoint_of_its_arrival() -> None:
     """SIM_SP_STAMP 0: a stamp of the vehicle's own clock 40 ms back is ignored (the arrival
     step is the setpoint's time, unstamped), as PX4 does; the parameter reaches the intake."""
     from vehicle_sim.batch import BatchPhysics
+    from vehicle_sim.body import VehicleParams
     from vehicle_sim.param_effects import ParamEffects
-    from vehicle_sim.parameters import ParamTable, default_specs
-    from vehicle_sim.params import VehicleParams
+    from vehicle_sim.param_table import ParamTable, default_specs
 
     assert setpoint_time(9_960, 4000, 400) == (9.96, True)
     assert setpoint_time(9_960, 4000, 400, use_stamp=False) == (10.0, False)

@@ -6,8 +6,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from vehicle_sim.batch import BatchPhysics
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import PHYSICS_RATE_HZ, Fleet, quaternion_from_euler
-from vehicle_sim.params import VehicleParams
 from vehicle_sim.px4_attitude import Px4Attitude, rate_setpoint
 
 DT = 1.0 / PHYSICS_RATE_HZ

@@ -14,12 +14,12 @@ from scipy.spatial.transform import Rotation
 from mavwire.geodesy import geodetic_to_ned, ned_to_geodetic
 from vehicle_sim.autopilot import Autopilot, Mode, custom_mode
 from vehicle_sim.batch import BatchPhysics
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.clock import LockstepClock, StepTime
 from vehicle_sim.dynamics import thrust_axis_ned
 from vehicle_sim.hold import attitude_from_body_z
 from vehicle_sim.origins import DEFAULT_HOME, VehicleOrigins
-from vehicle_sim.parameters import INT32, REAL32, ParamTable, decode_value, default_specs
-from vehicle_sim.params import VehicleParams
+from vehicle_sim.param_table import INT32, REAL32, ParamTable, decode_value, default_specs
 from vehicle_sim.telemetry import DEFAULT_RATES_HZ, StreamSchedule
 
 M = mavlink

@@ -17,8 +17,8 @@ from gcs.bench.disturbance import hover_wind
 from gcs.record.log_csv import load_log
 from tests.test_flight import ROOT, fly, formation
 from vehicle_sim.airframes import AIRFRAMES
+from vehicle_sim.world import WorldConfig, parse_world, world_array
 from vehicle_sim.world_kernel import aero_force, motor_step
-from vehicle_sim.world_model import WorldConfig, parse_world, world_array
 
 PAPER = AIRFRAMES["paper"]
 

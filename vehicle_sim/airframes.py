@@ -1,7 +1,7 @@
 """Named airframes with published parameters, as data (each value's source beside it).
 
 - ``paper`` (default): the paper's 0.42 kg quad-rotor (Section 5) on the AscTec Hummingbird's
-  geometry, rotors and drag (:mod:`vehicle_sim.params`, from RotorPy's
+  geometry, rotors and drag (:mod:`vehicle_sim.body`, from RotorPy's
   ``rotorpy/vehicles/hummingbird_params.py``).
 - ``crazyflie``: a Crazyflie 2.x, RotorPy's ``rotorpy/vehicles/crazyflie_params.py`` (mass
   0.03 kg, J = (1.43e-5, 1.43e-5, 2.89e-5) kg m^2, arm 0.043 m, k_eta = 2.3e-8 N/(rad/s)^2,
@@ -19,12 +19,12 @@
 Full collective thrust is four rotors at their top speed (k_eta omega_max^2 each) where the
 source gives a top speed; the paper's airframe keeps 2 m g (hover at half throttle, as
 PX4's MPC_THR_HOVER = 0.5). Torque limits follow from the thrust, arm and kappa
-(:func:`vehicle_sim.params.rotor_limited_torque`).
+(:func:`vehicle_sim.body.rotor_limited_torque`).
 """
 
 from __future__ import annotations
 
-from vehicle_sim.params import VehicleParams, rotor_limited_torque
+from vehicle_sim.body import VehicleParams, rotor_limited_torque
 
 
 def _airframe(mass: float, inertia: tuple[float, float, float], arm: float, k_eta: float,

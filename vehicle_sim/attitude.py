@@ -21,6 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import (
     Fleet,
     body_accel_from_euler,
@@ -28,7 +29,6 @@ from vehicle_sim.dynamics import (
     euler_rates_from_body_rates,
     quaternion_from_euler,
 )
-from vehicle_sim.params import VehicleParams
 
 PX4_RATE_MAX = (float(np.radians(220.0)), float(np.radians(220.0)), float(np.radians(200.0)))
 """PX4's default MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX, rad/s."""

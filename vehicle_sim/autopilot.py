@@ -28,7 +28,7 @@ os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from vehicle_sim.parameters import ParamTable
+from vehicle_sim.param_table import ParamTable
 
 M = mavlink
 FORCE_MAGIC = 21196

@@ -28,13 +28,13 @@ from collections.abc import Callable
 import numpy as np
 
 from vehicle_sim.attitude import ComputedTorque, RatePid
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import Fleet, body_rates_from_euler_rates, quaternion_from_euler
 from vehicle_sim.hold import HoldController
-from vehicle_sim.params import VehicleParams
 from vehicle_sim.px4_attitude import PX4_YAW_WEIGHT, Px4Attitude
 from vehicle_sim.setpoints import MAX_EXTRAPOLATION, AttitudeSetpoints
 from vehicle_sim.snapshot import CommandState
-from vehicle_sim.world_model import WorldConfig, world_array, world_modes
+from vehicle_sim.world import WorldConfig, world_array, world_modes
 
 HOLD_RATE_HZ = 50.0
 """Rate of the vehicle's own position controller, Hz (as PX4's mc_pos_control long ran)."""

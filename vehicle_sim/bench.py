@@ -35,7 +35,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.codec import FrameDecoder, encoder
 from vehicle_sim.batch import BatchPhysics
-from vehicle_sim.params import VehicleParams
+from vehicle_sim.body import VehicleParams
 
 M = mavlink
 HOST = "127.0.0.1"

@@ -36,7 +36,7 @@ from vehicle_sim.errors import UsageError
 from vehicle_sim.origins import DEFAULT_HOME
 from vehicle_sim.server import Simulation
 from vehicle_sim.sim_config import SimConfig
-from vehicle_sim.world_model import parse_world
+from vehicle_sim.world import parse_world
 
 EXIT_USAGE = 2
 
@@ -75,7 +75,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="simulated airframe: paper (default, 0.42 kg), crazyflie, x500")
     parser.add_argument("--world", default=None, metavar="JSON",
                         help="wind, drag, motors, sensors and seed as one JSON object "
-                             "(vehicle_sim.world_model); default: none of them")
+                             "(vehicle_sim.world); default: none of them")
     parser.add_argument("--physics-rate", type=int, default=500, help="physics rate, Hz")
     parser.add_argument("--clock", choices=("realtime", "lockstep"), default="realtime",
                         help="realtime (with --speed) or lockstep (SYSTEM_TIME grants)")

@@ -17,9 +17,9 @@ from collections.abc import Callable
 from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.autopilot import Autopilot, custom_mode
-from vehicle_sim.parameters import ParamTable
+from vehicle_sim.link_context import RxCounts, World
+from vehicle_sim.param_table import ParamTable
 from vehicle_sim.telemetry import DATA_STREAM_GROUPS
-from vehicle_sim.world import RxCounts, World
 
 M = mavlink
 PX4_VERSION = (1 << 24) | (14 << 16) | (0 << 8) | M.FIRMWARE_VERSION_TYPE_OFFICIAL
@@ -32,7 +32,7 @@ CAPABILITIES = (
 
 
 class Commands:
-    """The answering half of a :class:`~vehicle_sim.link.VehicleLink` (a base class of it):
+    """The answering half of a :class:`~vehicle_sim.link.OnboardLink` (a base class of it):
     the handlers below read the link's ids, autopilot, parameters and world, and queue their
     answers with its ``send``."""
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from vehicle_sim.params import VehicleParams
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.world_kernel import W_AERO, W_MOTORS, W_SIZE, fleet_world_effects
 
 PHYSICS_RATE_HZ = 500.0

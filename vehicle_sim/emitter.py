@@ -20,7 +20,7 @@ from vehicle_sim.batch import BatchPhysics
 from vehicle_sim.clock import StepTime
 from vehicle_sim.fleet_frames import ACK_BIT, HOT_IDS
 from vehicle_sim.grants import LockstepGrants
-from vehicle_sim.link import COMPONENT_ID, VehicleLink
+from vehicle_sim.link import COMPONENT_ID, OnboardLink
 from vehicle_sim.messages import BUILDERS
 from vehicle_sim.origins import VehicleOrigins
 from vehicle_sim.sensors import SensorModel
@@ -44,7 +44,7 @@ class TelemetryEmitter:
     (SYSTEM_TIME's time_unix_usec in real time)."""
 
     def __init__(self, physics: BatchPhysics, origins: VehicleOrigins, steps: StepTime,
-                 schedule: StreamSchedule, links: list[VehicleLink], sysids: Sequence[int],
+                 schedule: StreamSchedule, links: list[OnboardLink], sysids: Sequence[int],
                  grants: LockstepGrants | None, signed: bool, unix_t0_us: int) -> None:
         self.physics = physics
         self.origins = origins

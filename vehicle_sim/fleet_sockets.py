@@ -2,7 +2,7 @@
 
 Every vehicle has a socket it listens on (and sends from), and optionally a ground-control
 one; a datagram that arrives on either is handed to what the socket was registered with
-(:meth:`~vehicle_sim.link.VehicleLink.receive` or :meth:`~vehicle_sim.link.GcsOutput.receive`).
+(:meth:`~vehicle_sim.link.OnboardLink.receive` or :meth:`~vehicle_sim.link.GcsOutput.receive`).
 A socket pair wakes the selector when a signal arrives, so that a signal ends a wait at once.
 """
 

@@ -14,7 +14,7 @@ from collections.abc import Sequence
 from pymavlink.dialects.v20 import common as mavlink
 
 from vehicle_sim.clock import LockstepClock
-from vehicle_sim.link import VehicleLink
+from vehicle_sim.link import OnboardLink
 
 SYSTEM_TIME = mavlink.MAVLINK_MSG_ID_SYSTEM_TIME
 
@@ -50,7 +50,7 @@ class LockstepGrants:
         reached, self.next_ack = self.clock.reached_all(k)
         return reached
 
-    def send_acks(self, k: int, links: Sequence[VehicleLink]) -> None:
+    def send_acks(self, k: int, links: Sequence[OnboardLink]) -> None:
         """Queue SYSTEM_TIME(T) on its link for every grant reached at step ``k``."""
         if not self.due(k):
             return

@@ -5,7 +5,7 @@ socket, to its target port, so a station with ``udpin:<host>:<target>`` answers 
 is pymavlink's generated MAVLink 2 ``common`` parser/packer; each datagram is parsed on its own
 (a frame cut off at the end of a datagram is garbage, not the start of the next one).
 
-Output is queued and sent by :meth:`VehicleLink.flush` as few datagrams as fit (whole frames,
+Output is queued and sent by :meth:`OnboardLink.flush` as few datagrams as fit (whole frames,
 in order, at most ``MAX_DATAGRAM`` bytes each), as ArduPilot's UDP link does: the frames a
 vehicle emits at one step, or in answer to one datagram, travel together. Every MAVLink parser
 reads all the frames of a datagram, and one send per vehicle and event instead of one per
@@ -42,8 +42,8 @@ from mavwire.codec import FrameDecoder, encoder, wire_index
 from mavwire.signing import sign_link, timestamp_now
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.commands import Commands
-from vehicle_sim.parameters import ParamTable
-from vehicle_sim.world import RxCounts, World
+from vehicle_sim.link_context import RxCounts, World
+from vehicle_sim.param_table import ParamTable
 
 M = mavlink
 COMPONENT_ID = M.MAV_COMP_ID_AUTOPILOT1
@@ -74,7 +74,7 @@ class GcsOutput:
     """A vehicle's ground-control output: its own socket, sending to ``target``; a selector
     hands what arrives on it to :meth:`receive`."""
 
-    link: VehicleLink
+    link: OnboardLink
     sock: socket.socket
     target: tuple[str, int]
 
@@ -82,7 +82,7 @@ class GcsOutput:
         self.link.receive(data, from_gcs=True)
 
 
-class VehicleLink(Commands):
+class OnboardLink(Commands):
     """Socket, codec, parameters, autopilot and input handling of vehicle ``index``."""
 
     def __init__(
@@ -92,7 +92,7 @@ class VehicleLink(Commands):
         sock: socket.socket,
         target: tuple[str, int],
         params: ParamTable,
-        make_autopilot: Callable[[VehicleLink], Autopilot],
+        make_autopilot: Callable[[OnboardLink], Autopilot],
         world: World,
     ) -> None:
         self.index = index
@@ -324,16 +324,16 @@ class VehicleLink(Commands):
             self.world.grant(self.index, time_boot_ms, time_unix_usec)
 
 
-_HANDLERS: dict[str, Callable[[VehicleLink, mavlink.MAVLink_message], None]] = {
-    "SET_ATTITUDE_TARGET": VehicleLink._on_set_attitude_target,
-    "SYSTEM_TIME": VehicleLink._on_system_time,
-    "TIMESYNC": VehicleLink._on_timesync,
-    "PING": VehicleLink._on_ping,
-    "SET_MODE": VehicleLink._on_set_mode,
-    "COMMAND_LONG": VehicleLink._on_command_long,
-    "COMMAND_INT": VehicleLink._on_command_int,
-    "REQUEST_DATA_STREAM": VehicleLink._on_request_data_stream,
-    "PARAM_REQUEST_LIST": VehicleLink._on_param_request_list,
-    "PARAM_REQUEST_READ": VehicleLink._on_param_request_read,
-    "PARAM_SET": VehicleLink._on_param_set,
+_HANDLERS: dict[str, Callable[[OnboardLink, mavlink.MAVLink_message], None]] = {
+    "SET_ATTITUDE_TARGET": OnboardLink._on_set_attitude_target,
+    "SYSTEM_TIME": OnboardLink._on_system_time,
+    "TIMESYNC": OnboardLink._on_timesync,
+    "PING": OnboardLink._on_ping,
+    "SET_MODE": OnboardLink._on_set_mode,
+    "COMMAND_LONG": OnboardLink._on_command_long,
+    "COMMAND_INT": OnboardLink._on_command_int,
+    "REQUEST_DATA_STREAM": OnboardLink._on_request_data_stream,
+    "PARAM_REQUEST_LIST": OnboardLink._on_param_request_list,
+    "PARAM_REQUEST_READ": OnboardLink._on_param_request_read,
+    "PARAM_SET": OnboardLink._on_param_set,
 }

@@ -71,7 +71,7 @@ class _RxCounts(Protocol):
 
 
 class VehicleStatus(Protocol):
-    """What telemetry reads from a vehicle besides the fleet state (a VehicleLink)."""
+    """What telemetry reads from a vehicle besides the fleet state (a OnboardLink)."""
 
     @property
     def autopilot(self) -> _AutopilotState: ...

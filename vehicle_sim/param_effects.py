@@ -20,8 +20,8 @@ import math
 from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
-from vehicle_sim.parameters import INT32, ParamSpec, ParamTable
-from vehicle_sim.params import VehicleParams, rotor_limited_torque
+from vehicle_sim.body import VehicleParams, rotor_limited_torque
+from vehicle_sim.param_table import INT32, ParamSpec, ParamTable
 
 if TYPE_CHECKING:
     from vehicle_sim.batch import BatchPhysics

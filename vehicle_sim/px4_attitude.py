@@ -30,8 +30,8 @@ from __future__ import annotations
 import numpy as np
 
 from vehicle_sim.attitude import PX4_RATE_MAX, Gain, _gain, _per_vehicle
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import Fleet
-from vehicle_sim.params import VehicleParams
 
 PX4_ATT_P = (6.5, 6.5, 2.8)
 """PX4's default MC_ROLL_P, MC_PITCH_P, MC_YAW_P, 1/s."""

@@ -8,7 +8,7 @@ allows, emitting each step's due telemetry stamped with that step's time
 timers (every ``TICK_S`` of vehicle time), never inside the physics step; the steps between two
 such events run as one batch (:meth:`BatchPhysics.step_many`). What a vehicle sends at one step
 (telemetry, notices, the lockstep acknowledgement), or in answer to one datagram, leaves as one
-datagram (:meth:`VehicleLink.flush`).
+datagram (:meth:`OnboardLink.flush`).
 
 Lockstep (:mod:`vehicle_sim.grants`): physics runs to the smallest grant over the vehicles (no
 socket is read while it runs, so the run depends only on what arrived before the grants); when
@@ -38,6 +38,7 @@ from mavwire.signing import counts
 from vehicle_sim.airframes import airframe
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
+from vehicle_sim.body import VehicleParams
 from vehicle_sim.clock import (
     LockstepClock,
     RealtimeClock,
@@ -48,16 +49,15 @@ from vehicle_sim.emitter import TelemetryEmitter
 from vehicle_sim.errors import UsageError
 from vehicle_sim.fleet_sockets import FleetSockets
 from vehicle_sim.grants import LockstepGrants
-from vehicle_sim.link import GcsOutput, VehicleLink
+from vehicle_sim.link import GcsOutput, OnboardLink
 from vehicle_sim.origins import VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
-from vehicle_sim.parameters import ParamTable, default_specs
-from vehicle_sim.params import VehicleParams
+from vehicle_sim.param_table import ParamTable, default_specs
 from vehicle_sim.sensors import SensorModel
 from vehicle_sim.setpoints import setpoint_time
 from vehicle_sim.sim_config import DEFAULT_GCS_PORT, SimConfig
 from vehicle_sim.telemetry import StreamSchedule
-from vehicle_sim.world_model import WorldConfig
+from vehicle_sim.world import WorldConfig
 
 TICK_S = 0.02
 """Autopilot timer period, s of vehicle time (offboard loss, auto-disarm are this exact)."""
@@ -103,7 +103,7 @@ class Simulation:
         """The lockstep grants, None in real time."""
         if isinstance(self.clock, LockstepClock):
             self.grants = LockstepGrants(self.clock, n)
-        self.links: list[VehicleLink] = []
+        self.links: list[OnboardLink] = []
         gcs_port = config.gcs_port
         self.gcs_port = (0 if self.lockstep else DEFAULT_GCS_PORT) if gcs_port is None else gcs_port
         """The ground-control output's port, 0 when off."""
@@ -131,7 +131,7 @@ class Simulation:
             sock = sockets.bind(host, self.config.listen_base + i)
             target = (host, self.config.target_base + i)
             params = ParamTable(default_specs(self.effects.base, self._sysids[i]))
-            link = VehicleLink(i, self._sysids[i], sock, target, params, self._autopilot_for,
+            link = OnboardLink(i, self._sysids[i], sock, target, params, self._autopilot_for,
                                self)
             params.live["SIM_RX_BAD"] = partial(_rejected, link)
             for name in SIGNING_COUNTERS:
@@ -156,7 +156,7 @@ class Simulation:
         self.physics.warm_up()
         self.telemetry.warm_up()
 
-    def _autopilot_for(self, link: VehicleLink) -> Autopilot:
+    def _autopilot_for(self, link: OnboardLink) -> Autopilot:
         i = link.index
         return Autopilot(link.params, link.statustext,
                          lambda landing: self.physics.capture_hold(i, landing),
@@ -347,13 +347,13 @@ SIGNING_COUNTERS = ("SIM_RX_UNSIGNED", "SIM_RX_BADSIG", "SIM_RX_REPLAY")
 """Read-only parameters with a signed link's refusals by cause (zero without a key)."""
 
 
-def _signing_refused(link: VehicleLink, name: str) -> int:
+def _signing_refused(link: OnboardLink, name: str) -> int:
     """One of `SIGNING_COUNTERS` of ``link`` (mavwire.signing.SigningCounts)."""
     c = counts(link.codec)
     return {"SIM_RX_UNSIGNED": c.unsigned, "SIM_RX_BADSIG": c.bad_signature,
             "SIM_RX_REPLAY": c.replayed + c.stale}[name]
 
 
-def _rejected(link: VehicleLink) -> int:
+def _rejected(link: OnboardLink) -> int:
     """SIM_RX_BAD of ``link``: its rejected input so far, all classes."""
     return link.rx.total

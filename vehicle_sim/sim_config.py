@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 from vehicle_sim.origins import DEFAULT_HOME
 
 if TYPE_CHECKING:
-    from vehicle_sim.world_model import WorldConfig
+    from vehicle_sim.world import WorldConfig
 
 DEFAULT_GCS_PORT = 14550
 """Where PX4 SITL's GCS link sends (QGroundControl listens there)."""
@@ -44,7 +44,7 @@ class SimConfig:
     airframe: str = "paper"
     """The simulated airframe, a preset of :mod:`vehicle_sim.airframes`."""
     world: WorldConfig | None = None
-    """Wind, drag, motors and sensors (:mod:`vehicle_sim.world_model`); None: none."""
+    """Wind, drag, motors and sensors (:mod:`vehicle_sim.world`); None: none."""
     gcs_listen_base: int = 0
     """Port vehicle i's ground-control socket binds, base + i (PX4 uses 18570 + i); 0 (the
     default) lets the system pick free ones, so that simulators side by side never collide

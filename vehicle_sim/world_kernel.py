@@ -3,7 +3,7 @@ the rotors' lag and saturation. Shared by the numpy step (:class:`dynamics.Fleet
 compiled one (:mod:`vehicle_sim.kernel`), so both fly the same world.
 
 Frames: world NED (m, m/s), body FRD. Everything is read from one float64 array ``W`` (layout
-``W_*`` below, built by :func:`vehicle_sim.world.world_array`) and a (M, 8) array of
+``W_*`` below, built by :func:`vehicle_sim.link_context.world_array`) and a (M, 8) array of
 turbulence modes (:mod:`vehicle_sim.turbulence`); a zero ``W`` is the paper's still air and
 ideal actuators.
 

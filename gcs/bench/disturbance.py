@@ -86,8 +86,8 @@ def hover_wind(ki: float, duration: float = 40.0) -> dict[str, Any]:
 
 def drag_per_unit_mass() -> float:
     """d / m at hover in the wind, m/s^2: rotor drag sum(omega_i) k_d w plus frame drag
-    c_D w^2 of the paper's airframe (vehicle_sim.params)."""
-    from vehicle_sim.params import VehicleParams
+    c_D w^2 of the paper's airframe (vehicle_sim.body)."""
+    from vehicle_sim.body import VehicleParams
 
     p = VehicleParams()
     omega = math.sqrt(p.mass * 9.81 / 4 / p.thrust_coefficient)

@@ -22,7 +22,7 @@ from gcs.control.stability import check_stability
 from gcs.mission.safety import safety_problem
 from gcs.mission.schema import Mission
 from gcs.mission.trajectory import KIND_MODELS, TRAJECTORY_KINDS
-from vehicle_sim.parameters import parameter_names
+from vehicle_sim.param_table import parameter_names
 
 G = 9.81
 """Gravity, m/s^2 (the paper's value), for the thrust-to-weight check."""

@@ -1,6 +1,6 @@
 """The simulated world of a mission: the ``environment:`` block (wind, turbulence, seed) and
 the world parts of the ``vehicle:`` block (airframe preset, drag, motors, sensors), and the
-``--world`` object the runner hands the simulator (vehicle_sim.world_model; the simulator
+``--world`` object the runner hands the simulator (vehicle_sim.world; the simulator
 owns the physics and its data, the mission only names and tunes them).
 
 Every effect is off by default, so a mission without these keys flies the paper's ideal

@@ -240,7 +240,7 @@ def spawn_vehicles(
     """Start vehicle_sim for ``vehicles``, wait until it is ready, always stop it afterwards.
     ``signing_key``: MAVLink 2 signing, handed over in the environment (never argv, which
     other users of the machine can read). ``airframe``, ``world``: the simulator's
-    ``--airframe`` and ``--world`` (vehicle_sim.world_model; None: the paper's world).
+    ``--airframe`` and ``--world`` (vehicle_sim.world; None: the paper's world).
     ``per_vehicle``: one process per vehicle (each can be stopped alone) instead of one for
     the fleet, started side by side.
 
