@@ -97,8 +97,8 @@ def test_only_the_latest_snapshot_is_held_whatever_the_pages_do() -> None:
             k += 1
         assert server.publisher.latest is not None
         assert server.publisher.latest[1] is tables[(k - 1) % 50]
-        # frames kept for late pages: bounded by the history, not by the ticks published
-        assert len(server.hub.frames) == server.hub.frames.maxlen < k
+        # snapshots kept for late pages: bounded by the history, not by the ticks published
+        assert len(server.hub.snapshots) == server.hub.snapshots.maxlen < k
         assert server.hub.frame_seq < 0.2 * k  # the sampler took the latest, at its own rate
     finally:
         stalled.close()

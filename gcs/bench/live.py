@@ -4,7 +4,7 @@
 
 Prints, per size, medians over runs:
 - publish: the station's hook (`LivePublisher.publish`) per tick, ns of thread CPU time;
-- encode: the sampler thread's work per displayed frame (`FrameEncoder.rows` + `encode`), us
+- encode: the sampler thread's work per displayed frame (`SnapshotEncoder.rows` + `encode`), us
   of CPU, and the frame's size in bytes (at 15 Hz: that times 15 per second on the wire);
 - tick without / with: the station's fleet tick (placement, control, mapping, record, as
   `gcs.bench.fleet` runs it) back to back, as lockstep runs it, wall time median and p99, us,
@@ -25,7 +25,7 @@ import numpy as np
 
 from gcs.bench.fleet import Case
 from gcs.view.live import LivePublisher, LiveServer
-from gcs.view.live_scene import FrameEncoder
+from gcs.view.live_scene import SnapshotEncoder
 
 
 def _scene(agents: list[int]) -> dict[str, object]:
@@ -47,7 +47,7 @@ def publish_ns(case: Case, ticks: int) -> float:
 
 def encode_us(case: Case, ticks: int) -> tuple[float, int]:
     samples = case.total_after()
-    enc = FrameEncoder(sorted(case.order))
+    enc = SnapshotEncoder(sorted(case.order))
     times, size = [], 0
     for k in range(max(20, ticks // 10)):
         c0 = time.thread_time()

@@ -5,14 +5,14 @@ samples, and it keeps that one snapshot (a reference, overwritten each tick: no 
 queue, nothing that can grow or block). Everything else runs in the server's threads:
 
 - a sampler thread reads the latest snapshot at the display rate (15 Hz by default, whatever
-  the control rate), encodes it as a compact frame (:mod:`gcs.view.live_scene`), keeps the last
-  ``history_s`` of frames for pages that connect late, and follows the run's events.log;
+  the control rate), encodes it as a compact snapshot (:mod:`gcs.view.live_scene`), keeps the last
+  ``history_s`` of snapshots for pages that connect late, and follows the run's events.log;
 - the standard library's ``ThreadingHTTPServer`` serves the page (static files shipped in
   ``gcs/view/live_page/``), the scene (``/scene.json``) and, live, a Server-Sent Events stream
   (``/stream``: ``history``, ``frame``, ``log``, ``status`` and ``end`` events); in a replay
   (``formation view``) the record as one document (``/record.json``) instead.
 
-A page that reads slowly only ever gets the newest frame when it catches up (frames are
+A page that reads slowly only ever gets the newest snapshot when it catches up (snapshots are
 dropped, never queued), and a page that stops reading blocks only its own handler thread,
 up to a socket timeout. In lockstep the flight never waits for the page.
 """
@@ -30,12 +30,12 @@ from pathlib import Path
 from typing import Any
 
 from gcs.record.samples import AgentSample
-from gcs.view.live_scene import FrameEncoder
+from gcs.view.live_scene import SnapshotEncoder
 
 __all__ = ["LivePublisher", "LiveServer"]
 
 DISPLAY_HZ = 15.0
-HISTORY_S = 30.0  # wall s of frames kept for a page that connects during the flight
+HISTORY_S = 30.0  # wall s of snapshots kept for a page that connects during the flight
 PAGE_FILES = {"/": ("index.html", "text/html; charset=utf-8"),
               "/app.js": ("app.js", "text/javascript; charset=utf-8"),
               "/style.css": ("style.css", "text/css; charset=utf-8")}
@@ -68,17 +68,17 @@ class _Hub:
 
     def __init__(self, history: int) -> None:
         self.cond = threading.Condition()
-        self.frames: deque[tuple[int, str]] = deque(maxlen=history)
+        self.snapshots: deque[tuple[int, str]] = deque(maxlen=history)
         self.logs: deque[tuple[int, str]] = deque(maxlen=1000)
-        self.frame_seq = self.log_seq = self.status_seq = 0
+        self.snapshot_seq = self.log_seq = self.status_seq = 0
         self.status = json.dumps({"phase": "starting"})
         self.closed = False
         self.clients = 0
 
-    def push_frame(self, text: str) -> None:
+    def push_snapshot(self, text: str) -> None:
         with self.cond:
-            self.frame_seq += 1
-            self.frames.append((self.frame_seq, text))
+            self.snapshot_seq += 1
+            self.snapshots.append((self.snapshot_seq, text))
             self.cond.notify_all()
 
     def push_log(self, t: float, text: str) -> None:
@@ -98,20 +98,21 @@ class _Hub:
             self.closed = True
             self.cond.notify_all()
 
-    def news(self, frame_seq: int, log_seq: int, status_seq: int
+    def news(self, snapshot_seq: int, log_seq: int, status_seq: int
              ) -> tuple[tuple[int, str] | None, list[tuple[int, str]], str | None, int, bool]:
         """What a page that has had everything up to these sequence numbers lacks, waiting
-        up to the keep-alive period for something: the newest frame only (a page that is
+        up to the keep-alive period for something: the newest snapshot only (a page that is
         behind skips the others), the new event lines, the status if it changed, the
         status's sequence number and whether the stream is closing."""
         with self.cond:
-            self.cond.wait_for(lambda: self.closed or self.frame_seq > frame_seq
+            self.cond.wait_for(lambda: self.closed or self.snapshot_seq > snapshot_seq
                                or self.log_seq > log_seq or self.status_seq > status_seq,
                                _KEEPALIVE_S)
-            frame = self.frames[-1] if self.frames and self.frame_seq > frame_seq else None
+            fresh = self.snapshots and self.snapshot_seq > snapshot_seq
+            snapshot = self.snapshots[-1] if fresh else None
             logs = [x for x in self.logs if x[0] > log_seq]
             status = self.status if self.status_seq > status_seq else None
-            return frame, logs, status, self.status_seq, self.closed
+            return snapshot, logs, status, self.status_seq, self.closed
 
 
 def _sse(event: str, data: str) -> bytes:
@@ -159,22 +160,22 @@ class _Handler(BaseHTTPRequestHandler):
         self.end_headers()
         with hub.cond:
             hub.clients += 1
-            frames, logs = list(hub.frames), list(hub.logs)
+            snapshots, logs = list(hub.snapshots), list(hub.logs)
             status, sent_s = hub.status, hub.status_seq
         try:
-            sent_f = frames[-1][0] if frames else 0
+            sent_f = snapshots[-1][0] if snapshots else 0
             sent_l = logs[-1][0] if logs else 0
-            self.wfile.write(_sse("history", "[" + ",".join(f for _, f in frames) + "]"))
+            self.wfile.write(_sse("history", "[" + ",".join(f for _, f in snapshots) + "]"))
             for _, line in logs:
                 self.wfile.write(_sse("log", line))
             self.wfile.write(_sse("status", status))
             self.wfile.flush()
             while True:
-                frame, new_logs, changed, sent_s, closed = hub.news(sent_f, sent_l, sent_s)
+                snapshot, new_logs, changed, sent_s, closed = hub.news(sent_f, sent_l, sent_s)
                 out = [_sse("log", line) for _, line in new_logs]
-                if frame is not None:
-                    sent_f = frame[0]
-                    out.append(_sse("frame", frame[1]))
+                if snapshot is not None:
+                    sent_f = snapshot[0]
+                    out.append(_sse("frame", snapshot[1]))
                 if new_logs:
                     sent_l = new_logs[-1][0]
                 if changed is not None:
@@ -199,7 +200,7 @@ class _HTTPServer(ThreadingHTTPServer):
 class LiveServer:
     """The page's server on 127.0.0.1 (port 0: any free one). Live when ``record`` is None
     (publish through :attr:`publisher`), else a replay serving ``record()`` (JSON bytes);
-    ``history_s``: wall s of frames kept for pages that connect late. Raises OSError when
+    ``history_s``: wall s of snapshots kept for pages that connect late. Raises OSError when
     the port cannot be bound."""
 
     def __init__(self, scene: dict[str, Any], port: int = 0, display_hz: float = DISPLAY_HZ,
@@ -212,7 +213,7 @@ class LiveServer:
         self.period = 1.0 / display_hz
         self.hub = _Hub(max(1, round(history_s * display_hz)))
         self.events_path = events_path
-        self.encoder = FrameEncoder(scene["agents"])
+        self.encoder = SnapshotEncoder(scene["agents"])
         self._stop = threading.Event()
         self._httpd = _HTTPServer(("127.0.0.1", port), _Handler)
         self._httpd.live = self
@@ -237,7 +238,7 @@ class LiveServer:
         self.hub.set_status({"phase": phase, "reason": reason, **extra})
 
     def _sample(self) -> None:
-        """The sampler thread: the latest snapshot as a frame, at the display rate."""
+        """The sampler thread: the latest snapshot as a snapshot, at the display rate."""
         last: Snapshot | None = None
         events = _EventTail(self.events_path)
         while True:
@@ -251,7 +252,7 @@ class LiveServer:
                 last = snap
                 t, samples, timing, late, missed, wall = snap
                 rows = self.encoder.rows(samples)
-                self.hub.push_frame(self.encoder.encode(t, rows, wall, timing, late, missed))
+                self.hub.push_snapshot(self.encoder.encode(t, rows, wall, timing, late, missed))
             if stopping:  # the last tick and events are sent before the stream ends
                 return
 

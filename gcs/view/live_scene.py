@@ -1,8 +1,8 @@
 """What the live page draws, as compact JSON: the static scene of a mission (agents, graph
-edges, the leader's m(t), the expect block's bounds) and one frame per displayed instant
+edges, the leader's m(t), the expect block's bounds) and one snapshot per displayed instant
 (positions, reference points, error norms, the station's tick timing).
 
-A frame is one JSON object (ENU world, as log.csv; numbers rounded to 0.1 mm)::
+A snapshot is one JSON object (ENU world, as log.csv; numbers rounded to 0.1 mm)::
 
     {"t": 12.34,            mission time, s
      "w": 3.21,             station wall clock, s (monotonic; null in a replay)
@@ -30,15 +30,15 @@ import numpy as np
 from gcs.record.log_csv import TIMING_COLUMNS, load_log
 from gcs.record.samples import AGENT_COLUMNS, AgentSample, SampleTable
 
-__all__ = ["FrameEncoder", "record_payload", "scene_of", "scene_of_run"]
+__all__ = ["SnapshotEncoder", "record_payload", "scene_of", "scene_of_run"]
 
 #: Spacing of the leader's m(t) samples sent with the scene, s.
 M_SPACING_S = 0.1
 #: At most this many m(t) samples (a longer flight gets them further apart).
 M_MAX_SAMPLES = 6000
-#: Display rate of a replay's frames, Hz of mission time.
+#: Display rate of a replay's snapshots, Hz of mission time.
 REPLAY_HZ = 20.0
-#: At most this many agent samples in a replay (100 agents: 1000 frames, about 7 MB of JSON).
+#: At most this many agent samples in a replay (100 agents: 1000 snapshots, about 7 MB of JSON).
 REPLAY_MAX_POINTS = 100_000
 #: Column slices of a SampleTable / log.csv agent group.
 _P, _YAW, _REF, _E = slice(0, 3), 8, slice(12, 15), slice(15, 18)
@@ -95,8 +95,8 @@ def scene_of_run(run_dir: Path) -> dict[str, Any]:
     return scene_of(mission, mission.duration, "replay")
 
 
-class FrameEncoder:
-    """Station samples to frame JSON, in the scene's agent order."""
+class SnapshotEncoder:
+    """Station samples to snapshot JSON, in the scene's agent order."""
 
     def __init__(self, agents: Sequence[int]) -> None:
         self.agents = list(agents)
@@ -119,9 +119,9 @@ class FrameEncoder:
 
     def encode(self, t: float, rows: np.ndarray, wall: float | None = None,
                timing: Sequence[float] | None = None, late: int = 0, missed: int = 0) -> str:
-        """One frame (module docstring) from (N, 22) rows in scene order."""
+        """One snapshot (module docstring) from (N, 22) rows in scene order."""
         e_mm = 1000.0 * np.linalg.norm(rows[:, _E], axis=1)
-        frame = {
+        snapshot = {
             "t": round(float(t), 4),
             "w": None if wall is None else round(wall, 4),
             "p": _numbers(rows[:, _P], 4),
@@ -132,7 +132,7 @@ class FrameEncoder:
             "late": int(late),
             "missed": int(missed),
         }
-        return json.dumps(frame, separators=(",", ":"))
+        return json.dumps(snapshot, separators=(",", ":"))
 
 
 def _events(run_dir: Path) -> list[dict[str, Any]]:
@@ -160,11 +160,11 @@ def record_payload(run_dir: Path, display_hz: float = REPLAY_HZ) -> str:
     t = log["t"]
     if len(t) > 1:
         display_hz = min(display_hz, REPLAY_MAX_POINTS / (len(agents) * (t[-1] - t[0])))
-    enc = FrameEncoder(agents)
+    enc = SnapshotEncoder(agents)
     cols = [log[f"a{a}_{c}"] for a in agents for c in AGENT_COLUMNS]
     table = np.column_stack(cols).reshape(len(t), len(agents), _WIDTH) if len(t) else None
     timing = np.column_stack([log[c] for c in TIMING_COLUMNS]) if len(t) else None
-    frames: list[str] = []
+    snapshots: list[str] = []
     next_t = -math.inf
     for k in range(len(t)):
         if t[k] + 1e-9 < next_t and k != len(t) - 1:
@@ -172,7 +172,7 @@ def record_payload(run_dir: Path, display_hz: float = REPLAY_HZ) -> str:
         next_t = (math.floor(t[k] * display_hz + 1e-6) + 1) / display_hz  # a grid of 1/hz
         assert table is not None and timing is not None
         tm = timing[k] if np.any(np.isfinite(timing[k])) else None
-        frames.append(enc.encode(float(t[k]), table[k], None, tm))
+        snapshots.append(enc.encode(float(t[k]), table[k], None, tm))
     status: dict[str, Any] = {"phase": "unknown"}
     try:
         summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
@@ -181,5 +181,5 @@ def record_payload(run_dir: Path, display_hz: float = REPLAY_HZ) -> str:
                   "expectations": summary.get("expectations", [])}
     except (OSError, ValueError):
         pass
-    return ('{"frames":[' + ",".join(frames) + '],"events":' + json.dumps(_events(run_dir))
+    return ('{"frames":[' + ",".join(snapshots) + '],"events":' + json.dumps(_events(run_dir))
             + ',"status":' + json.dumps(status) + "}")
