@@ -99,7 +99,7 @@ def test_only_the_latest_snapshot_is_held_whatever_the_pages_do() -> None:
         assert server.publisher.latest[1] is tables[(k - 1) % 50]
         # snapshots kept for late pages: bounded by the history, not by the ticks published
         assert len(server.hub.snapshots) == server.hub.snapshots.maxlen < k
-        assert server.hub.frame_seq < 0.2 * k  # the sampler took the latest, at its own rate
+        assert server.hub.snapshot_seq < 0.2 * k  # the sampler took the latest, at its own rate
     finally:
         stalled.close()
         server.close(linger=0.0)
