@@ -1,5 +1,6 @@
 """The paper's laws, leader tracking (17) and time-varying formation (23), for the whole
-fleet in one pass per tick.
+fleet in one pass per tick: `FormationFleet`, the shipped `FormationLaw`
+(`gcs.control.protocols`), the kind a mission's ``law: paper`` names (`gcs.control.kinds`).
 
 Rows are agents in the graph's evaluation order (`FormationGraph.order()`, the leader first).
 A follower's law needs its neighbours' acceleration and jerk of this tick, so the graph is
@@ -26,7 +27,8 @@ from typing import Generic, TypeVar
 import numpy as np
 
 from gcs.control.integral import PositionIntegral
-from gcs.control.laws import Command, FollowerFormation, LeaderTracking
+from gcs.control.laws import FollowerFormation, LeaderTracking
+from gcs.control.protocols import FleetCommand, FleetState, NeighbourDerivatives
 from gcs.control.trajectory import unwrap
 
 TWO_PI = 2.0 * math.pi
@@ -55,67 +57,6 @@ class AgentRows(Mapping[int, T], Generic[T]):
 
     def __len__(self) -> int:
         return len(self._row)
-
-
-@dataclass(frozen=True)
-class FleetState:
-    """What the station knows of every agent, one row each, ENU world (AgentState by rows)."""
-
-    position: np.ndarray
-    """(N, 3) xi_i, m."""
-    velocity: np.ndarray
-    """(N, 3) xi_i', m/s."""
-    yaw: np.ndarray
-    """(N,) psi_i, rad, counter-clockwise from east."""
-    yaw_rate: np.ndarray
-    """(N,) psi_i', rad/s."""
-    acceleration: np.ndarray
-    """(N, 3) xi_i'' as measured, m/s^2; a row of NaN where unknown (then r_i' assumes
-    xi_i'' = r_i (7), see `AgentState.acceleration`)."""
-
-    def own_acceleration(self, rows: slice, r: np.ndarray) -> np.ndarray:
-        """xi_i'' for r_i' on `rows`: the measured one where known, else r_i."""
-        a = self.acceleration[rows]
-        return np.where(np.isnan(a), r, a)
-
-
-@dataclass(frozen=True)
-class FleetCommand:
-    """The laws' output for every agent (Command by rows)."""
-
-    r: np.ndarray
-    """(N, 3) auxiliary acceleration r_i, ENU, m/s^2."""
-    r_dot: np.ndarray
-    """(N, 3) r_i', m/s^3."""
-    yaw: np.ndarray
-    """(N,) psi_id, rad, unwrapped."""
-    yaw_rate: np.ndarray
-    """(N,) psi_id', rad/s."""
-    yaw_acceleration: np.ndarray
-    """(N,) psi_id'', rad/s^2."""
-    yaw_jerk: np.ndarray
-    """(N,) psi_id''', rad/s^3."""
-    error: np.ndarray
-    """(N, 3) e_i of (35)/(36), m (mean over the edges)."""
-    error_rate: np.ndarray
-    """(N, 3) e_i', m/s."""
-
-    def command(self, k: int) -> Command:
-        """Row k as the per-agent Command."""
-        return Command(self.r[k], self.r_dot[k], float(self.yaw[k]), float(self.yaw_rate[k]),
-                       float(self.yaw_acceleration[k]), float(self.yaw_jerk[k]),
-                       self.error[k], self.error_rate[k])
-
-
-@dataclass(frozen=True)
-class NeighbourDerivatives:
-    """What each agent offers its followers beyond its measured state: xi_j'' (N, 3), xi_j'''
-    (N, 3), psi_j'' (N,) and psi_j''' (N,) - the "measured" option's filtered derivatives."""
-
-    acceleration: np.ndarray
-    jerk: np.ndarray
-    yaw_acceleration: np.ndarray
-    yaw_jerk: np.ndarray
 
 
 class FleetDerivatives:

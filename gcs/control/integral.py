@@ -73,6 +73,12 @@ class PositionIntegral:
         """Per axis: its error has come within the zone (it integrates from then on)."""
         self._last_t = np.full(shape[:-1], np.nan)
 
+    @classmethod
+    def inactive(cls, rows: int) -> PositionIntegral:
+        """No integral term on any of ``rows`` agents (ki = 0 everywhere): the state a
+        `FormationLaw` without one keeps, for the station's anti-windup hold."""
+        return cls(np.zeros(3), np.ones(3), np.ones(3), rows=rows)
+
     def update(self, t: ArrayLike, e: np.ndarray, rows: slice | None = None) -> np.ndarray:
         """A sample at time t (s; scalar, or one per row) with error e (m); returns the term
         -K_I z to add to r (m/s^2). Call once per command; ``rows``: only those rows of the

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 
 from gcs.control.formation import offset, offset_jerk
 from gcs.control.integral import PositionIntegral
+from gcs.control.protocols import Command
 from gcs.control.trajectory import Trajectory, unwrap
 
 AXES = ("x", "y", "z")
@@ -118,28 +119,6 @@ class AgentState:
     def own_acceleration(self, r: np.ndarray) -> np.ndarray:
         """xi_i'' for r_i': the measured one when known, else r_i (7)."""
         return r if self.acceleration is None else np.asarray(self.acceleration, dtype=float)
-
-
-@dataclass(frozen=True)
-class Command:
-    """Output of a law for one agent."""
-
-    r: np.ndarray
-    """Auxiliary acceleration r_i, ENU, m/s^2 (eq. 7: xi_i'' = r_i)."""
-    r_dot: np.ndarray
-    """r_i', ENU, m/s^3 (for the attitude-rate feed-forward)."""
-    yaw: float
-    """psi_id, rad, ENU, unwrapped (continuous from one command to the next)."""
-    yaw_rate: float
-    """psi_id', rad/s."""
-    yaw_acceleration: float
-    """psi_id'', rad/s^2."""
-    yaw_jerk: float = 0.0
-    """psi_id''', rad/s^3 (lets a follower of this agent form C''' exactly)."""
-    error: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    """Position error e_i of (35)/(36), ENU, m (mean over the edges for several neighbours)."""
-    error_rate: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    """e_i', ENU, m/s."""
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,11 @@
 """Reference trajectories m(t) as flat outputs with analytic derivatives (ENU world, SI units).
 
-Every kind implements one small protocol, `Trajectory.sample(t) -> FlatOutput`: position
-m(t), its first four time derivatives, and the yaw psi_nd(t) with three derivatives. The
-leader law (17) uses m, m', m''; the attitude-rate feed-forward uses m'''; the yaw
-acceleration of a heading-following yaw uses m''' and its derivative uses m''''.
+Every kind implements one small protocol, `Trajectory.sample(t) -> FlatOutput`
+(`gcs.control.protocols`): position m(t), its first four time derivatives, and the yaw
+psi_nd(t) with three derivatives. The leader law (17) uses m, m', m''; the attitude-rate
+feed-forward uses m'''; the yaw acceleration of a heading-following yaw uses m''' and its
+derivative uses m''''. The kinds here are the ones a mission names by word
+(`make_trajectory`); a user's own is named by dotted path (`gcs.control.kinds`).
 
 Yaw policies (keyword `yaw_mode`):
 - "heading": psi = atan2(m'_y, m'_x), the paper's psi_nd = arctan(m'_y / m'_x) written with
@@ -19,46 +21,16 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 from scipy.interpolate import BSpline, make_interp_spline
 
+from gcs.control.protocols import FlatOutput, Trajectory
+
 YAW_MODES = ("heading", "fixed")
 DEFAULT_MIN_HEADING_SPEED = 1e-3
 """Horizontal speed, m/s, below which the heading is taken as undefined."""
-
-
-@dataclass(frozen=True)
-class FlatOutput:
-    """One sample of a reference trajectory, ENU world, SI units."""
-
-    position: np.ndarray
-    """m(t), ENU, m."""
-    velocity: np.ndarray
-    """m'(t), ENU, m/s."""
-    acceleration: np.ndarray
-    """m''(t), ENU, m/s^2."""
-    jerk: np.ndarray
-    """m'''(t), ENU, m/s^3."""
-    snap: np.ndarray
-    """m''''(t), ENU, m/s^4."""
-    yaw: float
-    """psi_nd, rad, ENU (counter-clockwise from east), in (-pi, pi]."""
-    yaw_rate: float
-    """psi_nd', rad/s."""
-    yaw_acceleration: float
-    """psi_nd'', rad/s^2."""
-    yaw_jerk: float = 0.0
-    """psi_nd''', rad/s^3 (for the time derivative of C'' in the follower feed-forward)."""
-
-
-class Trajectory(Protocol):
-    """A reference trajectory: any object with `sample(t)`."""
-
-    def sample(self, t: float) -> FlatOutput:
-        """The flat output at time t, s (mission time, t = 0 at the start of the mission)."""
-        ...
 
 
 def unwrap(previous_yaw: float, yaw: float) -> float:
