@@ -3,7 +3,8 @@
 ``load_mission`` checks, in order: YAML syntax (duplicate keys refused), the schema of
 :mod:`gcs.mission.schema` and its blocks, the cross references (unique sysids, the leader is a
 vehicle, every vehicle is in the formation graph), the formation graph (Definition 1), the
-trajectory, and the closed-loop stability of the gains (45). Any failure is a
+trajectory (a user's kind imported, built and sampled once), the closed-loop stability of the
+gains (45), and the law (built and commanded once, `gcs.control.kinds`). Any failure is a
 :class:`MissionError` whose str() is one line, ``<file>: <field.path>: <what was expected>``.
 """
 
@@ -11,17 +12,18 @@ from __future__ import annotations
 
 import difflib
 from pathlib import Path
-from typing import Any, get_args, get_origin
+from typing import Annotated, Any, get_args, get_origin
 
 import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
 from gcs.control.formation import FormationError
+from gcs.control.kinds import FormationSetup, KindError, checked_law, law_kind
 from gcs.control.stability import check_stability
 from gcs.mission.safety import safety_problem
 from gcs.mission.schema import Mission
-from gcs.mission.trajectory import KIND_MODELS, TRAJECTORY_KINDS
+from gcs.mission.trajectory import DOTTED_TAG, KIND_MODELS, TRAJECTORY_KINDS
 from vehicle_sim.parameters import parameter_names
 
 G = 9.81
@@ -88,7 +90,8 @@ def read_yaml(path: Path, what: str = "mission") -> Any:
 def _location(loc: tuple[int | str, ...]) -> str:
     parts = [str(p) for p in loc]
     # A discriminated union puts the chosen kind in the path: trajectory.circle.radius.
-    if len(parts) >= 2 and parts[0] == "trajectory" and parts[1] in TRAJECTORY_KINDS:
+    if len(parts) >= 2 and parts[0] == "trajectory" and parts[1] in (*TRAJECTORY_KINDS,
+                                                                     DOTTED_TAG):
         del parts[1]
     parts = [p for p in parts if p != "[key]"]
     return ".".join(parts) or "mission"
@@ -120,10 +123,13 @@ def _element(annotation: Any) -> tuple[Any, bool]:
     """(model behind an annotation, whether a list index / dict key comes next); the
     trajectory union is returned as a tuple of its models."""
     origin = get_origin(annotation)
+    if origin is Annotated:  # a tagged member of a union: the model itself
+        return _element(get_args(annotation)[0])
     args = [a for a in get_args(annotation) if a is not type(None)]
     if origin in (list, dict):
         return _element(args[-1])[0], True
     if args and origin is not None and origin not in (list, dict, tuple):
+        args = [get_args(a)[0] if get_origin(a) is Annotated else a for a in args]
         models = [a for a in args if isinstance(a, type) and issubclass(a, BaseModel)]
         if len(models) > 1:
             return tuple(models), False
@@ -150,9 +156,10 @@ def _describe(error: ErrorDetails) -> str:
         return f"unknown key (expected one of: {', '.join(allowed)})"
     if kind == "union_tag_invalid":
         tag = ctx.get("tag")
-        return f"unknown trajectory kind {tag!r} (expected one of: {', '.join(TRAJECTORY_KINDS)})"
+        return (f"unknown trajectory kind {tag!r} (expected one of: "
+                f"{', '.join(TRAJECTORY_KINDS)}, or a dotted path 'module:Class')")
     if kind == "union_tag_not_found":
-        return f"required (one of: {', '.join(TRAJECTORY_KINDS)})"
+        return f"required (one of: {', '.join(TRAJECTORY_KINDS)}, or 'module:Class')"
     if kind == "greater_than":
         return f"must be > {ctx['gt']:g}{tail}"
     if kind == "greater_than_equal":
@@ -320,7 +327,9 @@ def _check(mission: Mission) -> None:
     except FormationError as exc:
         raise _Problem("formation", " ".join(str(exc).split())) from None
     try:
-        mission.build_trajectory()
+        trajectory = mission.build_trajectory()
+    except KindError as exc:
+        raise _Problem("trajectory.kind" if exc.naming else "trajectory", str(exc)) from None
     except ValueError as exc:
         raise _Problem("trajectory", " ".join(str(exc).split())) from None
     gains = {i: mission.gains_for(i)[0] for i in ids}
@@ -328,6 +337,10 @@ def _check(mission: Mission) -> None:
         check_stability(graph, gains)
     except ValueError as exc:
         raise _Problem("gains", " ".join(str(exc).split())) from None
+    try:
+        checked_law(law_kind(mission.law), FormationSetup(graph, trajectory, gains), mission.law)
+    except KindError as exc:
+        raise _Problem("law", str(exc)) from None
 
 
 def parse_mission(data: Any, source: str = "<mission>") -> Mission:

@@ -17,18 +17,19 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from gcs.control.formation import FormationGraph
+from gcs.control.kinds import LAW_KINDS, PAPER, build_trajectory, name_problem
 from gcs.control.laws import Gains
-from gcs.control.trajectory import Trajectory, make_trajectory
+from gcs.control.protocols import Trajectory
 from gcs.mission.clock import Clock, Safety
 from gcs.mission.estimation import Estimation
 from gcs.mission.formation import Formation
 from gcs.mission.gains import AgentGains, GainsConfig
 from gcs.mission.link import LinkConfig
 from gcs.mission.signing import SigningConfig
-from gcs.mission.trajectory import TrajectoryConfig
+from gcs.mission.trajectory import CustomTrajectoryConfig, TrajectoryConfig
 from gcs.mission.types import Block, Number, Positive
 from gcs.mission.vehicles import Origin, Takeoff, Vehicle, VehicleParams
 from gcs.mission.world import Environment, world_json
@@ -46,7 +47,16 @@ class Mission(Block):
     vehicles: list[Vehicle] = Field(min_length=1, description="The agents.")
     leader: int = Field(strict=True, description="Id of the leader R_n (tracks m(t)).")
     formation: Formation = Field(description="The formation graph: offsets or edges.")
-    trajectory: TrajectoryConfig = Field(description="The leader's reference m(t); by kind.")
+    trajectory: TrajectoryConfig = Field(
+        description="The leader's reference m(t): a shipped kind, or a user's by dotted path "
+        "'module:Class' (gcs.control.protocols.Trajectory) with its parameters.",
+    )
+    law: str = Field(
+        PAPER,
+        description="The outer-loop formation law: 'paper' (default) the paper's (17) for the "
+        "leader and (23) for the followers; or a user's by dotted path 'module:Class' "
+        "(gcs.control.protocols.FormationLaw).",
+    )
     gains: GainsConfig = Field(
         default_factory=GainsConfig,
         description="Position and attitude gains; defaults are the paper's (1, 1; 2, 3).",
@@ -125,6 +135,14 @@ class Mission(Block):
         "signs everything and accepts only signed frames. Default none.",
     )
 
+    @field_validator("law")
+    @classmethod
+    def _law_name(cls, law: str) -> str:
+        problem = name_problem(law, tuple(LAW_KINDS))
+        if problem is not None:
+            raise ValueError(problem)
+        return law
+
     # -- derived ---------------------------------------------------------------------------
     @property
     def ids(self) -> list[int]:
@@ -141,14 +159,20 @@ class Mission(Block):
         return graph
 
     def build_trajectory(self) -> Trajectory:
-        """The leader's reference m(t) (raises ValueError on parameters it rejects)."""
+        """The leader's reference m(t) (raises ValueError on parameters it rejects, a
+        `gcs.control.kinds.KindError` for a user's kind that cannot be used)."""
+        if isinstance(self.trajectory, CustomTrajectoryConfig):
+            return build_trajectory(self.trajectory.kind, self.trajectory.params())
         params = self.trajectory.model_dump()
-        return make_trajectory(params.pop("kind"), **params)
+        return build_trajectory(params.pop("kind"), params)
 
     def evaluation_window(self) -> float:
         """Final stretch the RMS/max errors are taken over, s: one period for periodic
-        trajectories, else 10 s; never longer than the flight."""
+        trajectories (a ``period`` parameter, s, also of a user's kind), else 10 s; never
+        longer than the flight."""
         period = getattr(self.trajectory, "period", 10.0)
+        if isinstance(period, bool) or not isinstance(period, int | float) or not period > 0:
+            period = 10.0  # a user's kind may mean something else by it
         return min(float(period), self.duration)
 
     def expectation_start(self) -> float:

@@ -1,24 +1,40 @@
-"""The mission's ``trajectory:`` block: the leader's reference m(t), one model per kind
-(discriminated by ``kind``)."""
+"""The mission's ``trajectory:`` block: the leader's reference m(t), one model per shipped
+kind (discriminated by ``kind``), and `CustomTrajectoryConfig` for a user's own kind named by
+dotted path (``kind: mypackage.traj:MyTrajectory``; `gcs.control.kinds`). Positions m, ENU;
+times s; angles rad.
+
+The models are named ``...Config``: `gcs.control.trajectory.Circle` is the trajectory itself,
+`CircleConfig` the block of a file that asks for one."""
 
 from __future__ import annotations
 
 import itertools
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, Field, ValidationInfo, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationInfo,
+    field_validator,
+)
 
+from gcs.control.kinds import DOTTED
 from gcs.mission.types import Block, Number, Positive, Vec2, Vec3
 
 __all__ = [
+    "DOTTED_TAG",
     "KIND_MODELS",
     "TRAJECTORY_KINDS",
-    "Circle",
-    "Hover",
-    "Lemniscate",
-    "Line",
+    "CircleConfig",
+    "CustomTrajectoryConfig",
+    "HoverConfig",
+    "LemniscateConfig",
+    "LineConfig",
     "TrajectoryConfig",
-    "Waypoints",
+    "WaypointsConfig",
 ]
 
 
@@ -35,7 +51,7 @@ class _TrajectoryBase(Block):
     )
 
 
-class Lemniscate(_TrajectoryBase):
+class LemniscateConfig(_TrajectoryBase):
     """Gerono lemniscate m(t) = [c_x + A_x cos(wt), c_y + A_y sin(2wt), h], w = 2 pi / T."""
 
     kind: Literal["lemniscate"]
@@ -46,7 +62,7 @@ class Lemniscate(_TrajectoryBase):
     center: Vec2 = Field((0.0, 0.0), description="[c_x, c_y], m ENU. Default [0, 0].")
 
 
-class Circle(_TrajectoryBase):
+class CircleConfig(_TrajectoryBase):
     """Circle of radius r about `center` at altitude h, period T."""
 
     kind: Literal["circle"]
@@ -58,14 +74,14 @@ class Circle(_TrajectoryBase):
     phase: Number = Field(0.0, description="Start angle about the centre, rad. Default 0.")
 
 
-class Hover(_TrajectoryBase):
+class HoverConfig(_TrajectoryBase):
     """Hold `position` with the constant yaw `yaw`."""
 
     kind: Literal["hover"]
     position: Vec3 = Field((0.0, 0.0, 1.5), description="m, ENU. Default [0, 0, 1.5].")
 
 
-class Line(_TrajectoryBase):
+class LineConfig(_TrajectoryBase):
     """Constant velocity m(t) = start + velocity t."""
 
     kind: Literal["line"]
@@ -73,7 +89,7 @@ class Line(_TrajectoryBase):
     velocity: Vec3 = Field((0.5, 0.0, 0.0), description="m/s, ENU. Default [0.5, 0, 0].")
 
 
-class Waypoints(_TrajectoryBase):
+class WaypointsConfig(_TrajectoryBase):
     """Quintic spline through waypoints at times, at rest at both ends."""
 
     kind: Literal["waypoints"]
@@ -95,15 +111,63 @@ class Waypoints(_TrajectoryBase):
         return times
 
 
-TrajectoryConfig = Annotated[
-    Lemniscate | Circle | Hover | Line | Waypoints, Field(discriminator="kind")
-]
+class CustomTrajectoryConfig(Block):
+    """A user's trajectory kind: ``kind: module:Class``; every other key goes to it as a
+    keyword parameter, as YAML gives it. The class checks its own parameters when the mission
+    loads (`gcs.control.kinds.build_trajectory`)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    kind: str = Field(
+        description="Dotted path 'module:Class' of a gcs.control.protocols.Trajectory kind.",
+        json_schema_extra={"pattern": DOTTED.pattern},
+    )
+
+    @field_validator("kind")
+    @classmethod
+    def _dotted(cls, kind: str) -> str:
+        if not DOTTED.fullmatch(kind):
+            raise ValueError(f"expected a dotted path 'module:Class', got {kind!r}")
+        return kind
+
+    def params(self) -> dict[str, Any]:
+        """The keyword parameters: every key of the block but ``kind``."""
+        return dict(self.model_extra or {})
+
+
 KIND_MODELS: dict[str, type[BaseModel]] = {
-    "lemniscate": Lemniscate,
-    "circle": Circle,
-    "hover": Hover,
-    "line": Line,
-    "waypoints": Waypoints,
+    "lemniscate": LemniscateConfig,
+    "circle": CircleConfig,
+    "hover": HoverConfig,
+    "line": LineConfig,
+    "waypoints": WaypointsConfig,
 }
 TRAJECTORY_KINDS: tuple[str, ...] = tuple(KIND_MODELS)
+DOTTED_TAG = "module:Class"
+"""The union's tag of a dotted kind (the model's place in a validation error's path)."""
 
+
+def _tag(block: Any) -> str | None:
+    """The union member a block is: its shipped kind, `DOTTED_TAG` for a kind with a colon,
+    the first kind for what is not a mapping (so the error says it must be one)."""
+    if isinstance(block, BaseModel):
+        block = block.model_dump()
+    if not isinstance(block, dict):
+        return TRAJECTORY_KINDS[0]
+    if "kind" not in block:
+        return None
+    kind = block["kind"]
+    if isinstance(kind, str) and ":" in kind:
+        return DOTTED_TAG
+    return kind if isinstance(kind, str) else repr(kind)
+
+
+TrajectoryConfig = Annotated[
+    Annotated[LemniscateConfig, Tag("lemniscate")]
+    | Annotated[CircleConfig, Tag("circle")]
+    | Annotated[HoverConfig, Tag("hover")]
+    | Annotated[LineConfig, Tag("line")]
+    | Annotated[WaypointsConfig, Tag("waypoints")]
+    | Annotated[CustomTrajectoryConfig, Tag(DOTTED_TAG)],
+    Discriminator(_tag),
+]
