@@ -55,7 +55,11 @@ class RunResult:
 
 
 def build_laws(mission: Mission) -> dict[int, Law]:
-    """Leader: tracking law (17) on m(t); followers: formation law (23) per graph edge."""
+    """Leader: tracking law (17) on m(t); followers: formation law (23) per graph edge. These
+    describe the formation (m(t), labels, gains); the mission's ``law:`` kind flies them
+    (`gcs.control.kinds.MissionLaws`: the paper's own by default)."""
+    from gcs.control.kinds import MissionLaws, law_kind
+
     graph = mission.graph()
     laws: dict[int, Law] = {
         graph.leader: LeaderTracking(mission.build_trajectory(), mission.gains_for(graph.leader)[0])
@@ -64,7 +68,7 @@ def build_laws(mission: Mission) -> dict[int, Law]:
         if i != graph.leader:
             labels = {j: graph.labels[(j, i)] for j in graph.neighbours(i)}
             laws[i] = FollowerFormation(labels, mission.gains_for(i)[0])
-    return laws
+    return MissionLaws(laws, law_kind(mission.law))
 
 
 def station_config(mission: Mission, clock: str, speed: float, duration: float) -> StationConfig:

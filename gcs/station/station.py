@@ -36,7 +36,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.autopilots.profiles import AutopilotProfile
-from gcs.control.fleet import AgentRows, FleetCommand, FleetDerivatives, FleetState, FormationFleet
+from gcs.control.fleet import AgentRows, FleetCommand, FleetDerivatives, FleetState
 from gcs.control.fleet_mapping import (
     FleetAttitudeTargets,
     FleetHoverThrust,
@@ -44,6 +44,7 @@ from gcs.control.fleet_mapping import (
     thrust_saturated,
 )
 from gcs.control.formation import FormationGraph
+from gcs.control.kinds import build_law, law_kind_of
 from gcs.control.laws import Command
 from gcs.control.lead import AttitudeLead
 from gcs.control.mapping import AttitudeTarget, HoverThrustEstimator
@@ -115,8 +116,10 @@ class Station:
         self.drag: dict[int, RotorDragEstimator] = {}
         self.commands: Mapping[int, Command] = {}
         self.targets: Mapping[int, AttitudeTarget] = {}
-        # the whole fleet's pass per tick (gcs.control.fleet): rows in graph order
-        self.fleet = FormationFleet(self.order, laws)
+        # the whole fleet's pass per tick, of the mission's law kind (gcs.control.kinds; the
+        # paper's by default, gcs.control.fleet): rows in graph order
+        self.law_kind = law_kind_of(laws)
+        self.fleet = build_law(self.law_kind, graph, laws)
         self.fleet_targets: FleetAttitudeTargets | None = None
         self.lead = AttitudeLead(config.attitude_lead)
         self._fleet_placement: FleetPlacement | None = None
@@ -170,7 +173,7 @@ class Station:
         and every per-row cache rebuilt in its order, the hover estimates carried over."""
         hover = dict(zip(self.order, self._hover().tolist(), strict=True))
         self.graph, self.laws, self.order = graph, laws, graph.order()
-        self.fleet = FormationFleet(self.order, laws)
+        self.fleet = build_law(self.law_kind, graph, laws)
         self._fleet_placement = None
         self._fleet_derivatives = FleetDerivatives(self.dt)
         self.fleet_targets = None
