@@ -86,8 +86,11 @@ class _YawPolicy:
 
     def _flat(self, p: np.ndarray, v: np.ndarray, a: np.ndarray, j: np.ndarray,
               s: np.ndarray, fallback_yaw: float | None = None) -> FlatOutput:
-        """Attach the yaw of this policy to the position derivatives."""
-        yaw = (self.yaw if fallback_yaw is None else fallback_yaw, 0.0, 0.0, 0.0)
+        """Attach the yaw of this policy to the position derivatives; ``fallback_yaw`` stands
+        in for an undefined heading (a "fixed" yaw is always the configured one)."""
+        if self.yaw_mode == "fixed" or fallback_yaw is None:
+            fallback_yaw = self.yaw
+        yaw = (fallback_yaw, 0.0, 0.0, 0.0)
         if self.yaw_mode == "heading" and math.hypot(v[0], v[1]) >= self.min_heading_speed:
             yaw = heading_yaw(v, a, j, s)
         return FlatOutput(p, v, a, j, s, *yaw)
