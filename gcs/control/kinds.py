@@ -113,7 +113,7 @@ LAW_KINDS: dict[str, FormationLawKind] = {PAPER: paper_law}
 def _reason(exc: BaseException) -> str:
     """An exception as a few words on one line."""
     text = " ".join(str(exc).split())
-    if isinstance(exc, ImportError | AttributeError | SyntaxError | ValueError):
+    if isinstance(exc, ImportError | AttributeError | SyntaxError | TypeError | ValueError):
         return text or type(exc).__name__
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
