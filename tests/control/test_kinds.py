@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from gcs.control.fleet import FormationFleet
-from gcs.control.formation import paper_formation
+from gcs.control.formation import paper_formation, yaw_rotation
 from gcs.control.kinds import (
     FormationSetup,
     MissionLaws,
@@ -30,6 +30,7 @@ from gcs.control.laws import PAPER_GAINS
 from gcs.control.templates.law_template import SlotTracking
 from gcs.control.trajectory import Lemniscate
 from gcs.mission.loading import MissionError, parse_mission
+from gcs.safety.graph_repair import repaired_graph, repaired_laws
 
 ROOT = Path(__file__).resolve().parents[2]
 C = 0.98994949366117
@@ -216,3 +217,22 @@ def test_the_commands_refuse_a_law_that_cannot_be_imported_with_exit_2(
     assert lines == [f"formation: {path}: law: cannot import 'nosuchpkg.laws:Foo' "
                      "(No module named 'nosuchpkg')"]
     assert not out.exists()
+
+
+def test_a_users_law_flies_the_repaired_graph_where_the_papers_would() -> None:
+    """After the leader is lost and 1 promoted (gcs.safety.graph_repair), the station builds
+    the mission's kind again from the repaired graph and laws: the template's slots are the
+    places the original formation gave every survivor, to 1e-12 m."""
+    graph = paper_formation()
+    setup = FormationSetup(graph, Lemniscate(), {a: PAPER_GAINS for a in graph.vertices})
+    repaired = repaired_graph(graph, {3}, leader=1)
+    laws = repaired_laws(repaired, graph, setup.per_agent())
+    law = build_law(SlotTracking, repaired, MissionLaws(laws, SlotTracking))
+    assert isinstance(law, SlotTracking)
+    t = 12.0
+    m = Lemniscate().sample(t)
+    place = graph.offsets_from_leader()
+    for row, agent in enumerate(repaired.order()):
+        slot = law._slots(t, None)[0][row]
+        np.testing.assert_allclose(slot, m.position + yaw_rotation(m.yaw) @ place[agent],
+                                   atol=1e-12)
