@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from gcs.constants import G
 from gcs.control.lead import AttitudeLead, attitude_lead
-from gcs.control.mapping import G
 
 
 def _lagged_tilt(tau_loop: float, lead: float) -> float:

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.control.mapping import G, HoverThrustEstimator, attitude_from_acceleration
+from gcs.constants import G
+from gcs.control.mapping import HoverThrustEstimator, attitude_from_acceleration
 from mavwire.frames import enu_flu_from_ned_frd, euler_enu_flu, rotation_from_wxyz
 
 acc = st.floats(-4.0, 4.0)

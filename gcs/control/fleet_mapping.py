@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from gcs.control.mapping import MAPPINGS, AttitudeTarget, G, HoverThrustEstimator
+from gcs.constants import G
+from gcs.control.mapping import MAPPINGS, AttitudeTarget, HoverThrustEstimator
 from gcs.control.rotations import body_rates_flu, quaternion_ned_frd
 
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from gcs.control.mapping import G
+from gcs.constants import G
 
 HANDOVER_S = 0.6
 """Time over which the handover's offset decays, s: a few times the attitude loop's own time

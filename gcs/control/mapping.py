@@ -28,11 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from gcs.constants import G
 from mavwire.frames import body_rates_frd_from_flu, quaternion_ned_frd
 
 MAPPINGS = ("paper", "exact")
-G = 9.81
-"""Gravitational acceleration used by the paper, m/s^2."""
 
 
 @dataclass(frozen=True)

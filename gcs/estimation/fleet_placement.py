@@ -22,11 +22,12 @@ from typing import Any
 
 import numpy as np
 
+from gcs.constants import G
 from gcs.control.fleet import FleetState
 from gcs.control.laws import AgentState
 from gcs.control.rotations import rotate_zyx
 from gcs.estimation.latency import YawAcceleration, move_yaw
-from gcs.estimation.placement import G, Measurement, Placement
+from gcs.estimation.placement import Measurement, Placement
 
 _POSITION = attrgetter("time_boot_ms", "x", "y", "z", "vx", "vy", "vz")
 _ATTITUDE = attrgetter("roll", "pitch", "yaw", "pitchspeed", "yawspeed", "time_boot_ms")

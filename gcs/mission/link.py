@@ -17,19 +17,16 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
 from gcs.radio.relay import Impairment
+from gcs.strict import Strict
 
 Probability = Annotated[float, Field(strict=False, ge=0.0, le=1.0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(strict=False, ge=0.0, allow_inf_nan=False)]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-
-class Impair(_Strict):
+class Impair(Strict):
     """One direction's impairments; unset keys keep the level above (or none)."""
 
     loss: Probability | None = Field(None, description="Independent loss probability, 0..1.")
@@ -64,7 +61,7 @@ class Impair(_Strict):
         return Impairment(**(base.__dict__ | values))
 
 
-class Outage(_Strict):
+class Outage(Strict):
     """A total outage of one vehicle's link (nothing passes) for a while."""
 
     vehicle: int = Field(strict=True, description="The vehicle id whose link is cut.")

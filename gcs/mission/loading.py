@@ -18,6 +18,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
+from gcs.constants import PAPER_MASS, G
 from gcs.control.formation import FormationError
 from gcs.control.kinds import FormationSetup, KindError, checked_law, law_kind
 from gcs.control.stability import check_stability
@@ -25,11 +26,6 @@ from gcs.mission.safety import safety_problem
 from gcs.mission.schema import Mission
 from gcs.mission.trajectory import DOTTED_TAG, KIND_MODELS, TRAJECTORY_KINDS
 from vehicle_sim.param_table import parameter_names
-
-G = 9.81
-"""Gravity, m/s^2 (the paper's value), for the thrust-to-weight check."""
-PAPER_MASS = 0.42
-"""The paper's airframe's mass, kg (Section 5), when the mission gives none."""
 
 
 class MissionError(Exception):

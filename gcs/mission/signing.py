@@ -13,16 +13,15 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from gcs.strict import Strict
 from mavwire.signing import key_from_text
 
 
-class SigningConfig(BaseModel):
+class SigningConfig(Strict):
     """Where the 32-byte key comes from: exactly one of ``key_file`` and ``key_env``; its text
     is 64 hex digits or a passphrase (hashed with SHA-256, as MAVProxy does)."""
-
-    model_config = ConfigDict(extra="forbid")
 
     key_file: str | None = Field(
         None, description="File holding the key (relative to the working directory)."

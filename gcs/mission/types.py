@@ -6,7 +6,9 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, WithJsonSchema
+from pydantic import BeforeValidator, Field, WithJsonSchema
+
+from gcs.strict import Strict
 
 __all__ = [
     "Block",
@@ -112,7 +114,5 @@ IntegralGainValue = Annotated[
 ]
 
 
-class Block(BaseModel):
-    """A mission block: unknown keys are errors and defaults are validated too."""
-
-    model_config = ConfigDict(extra="forbid", validate_default=True)
+Block = Strict
+"""A mission block: unknown keys are errors and defaults are validated too."""

@@ -9,13 +9,12 @@ from typing import Annotated, Literal
 
 from pydantic import Field, field_validator
 
+from gcs.constants import DEFAULT_HOME
 from gcs.mission.types import Block, Number, Positive, PositiveVec3, SysId
 from gcs.mission.world import Aerodynamics, AirframeName, Motors, Sensors
 
-__all__ = ["PX4_SITL_HOME", "Origin", "Start", "Takeoff", "Vehicle", "VehicleParams"]
+__all__ = ["Origin", "Start", "Takeoff", "Vehicle", "VehicleParams"]
 
-PX4_SITL_HOME = (47.397742, 8.545594, 488.0)
-"""PX4 SITL's default home: lat, lon (deg), alt (m, AMSL)."""
 
 
 _CONNECTION = re.compile(
@@ -29,12 +28,12 @@ class Origin(Block):
     """Geodetic origin of the mission's ENU frame (the local tangent plane's origin)."""
 
     lat: Annotated[Number, Field(ge=-90, le=90)] = Field(
-        PX4_SITL_HOME[0], description="Latitude, deg (WGS-84). Default PX4 SITL home."
+        DEFAULT_HOME[0], description="Latitude, deg (WGS-84). Default PX4 SITL home."
     )
     lon: Annotated[Number, Field(ge=-180, le=180)] = Field(
-        PX4_SITL_HOME[1], description="Longitude, deg (WGS-84). Default PX4 SITL home."
+        DEFAULT_HOME[1], description="Longitude, deg (WGS-84). Default PX4 SITL home."
     )
-    alt: Number = Field(PX4_SITL_HOME[2], description="Altitude, m AMSL. Default 488.0.")
+    alt: Number = Field(DEFAULT_HOME[2], description="Altitude, m AMSL. Default 488.0.")
 
 
 class Start(Block):
