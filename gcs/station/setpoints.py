@@ -1,0 +1,43 @@
+"""Sending: every vehicle's SET_ATTITUDE_TARGET of the tick.
+
+The attitude is the quaternion FRD body -> NED, the body rates the feed-forward (FRD, rad/s),
+the thrust normalised (0..1; 0 for the idle setpoints streamed before the flight). Each
+setpoint is stamped (time_boot_ms) with the vehicle time of the telemetry it was computed
+from (that vehicle's own clock), so that its receiver can tell sample spacing from link
+jitter; with the prediction (`gcs.estimation.prediction`), with the instant it was computed
+for. A vehicle whose link the rejoin policy holds gets nothing: no stale command is flown.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+
+from gcs.control.mapping import AttitudeTarget
+from gcs.link.network import Network
+
+__all__ = ["send_setpoints"]
+
+
+def send_setpoints(net: Network, targets: Mapping[int, AttitudeTarget],
+                   stamps: Mapping[int, int], holding: Callable[[int], bool],
+                   idle: bool = False) -> None:
+    """SET_ATTITUDE_TARGET of ``targets`` to every vehicle not ``holding``; ``stamps``: the
+    prediction's stamps, vehicle ms, where it made them; ``idle``: thrust 0."""
+    for sysid, target in targets.items():
+        if holding(sysid):
+            continue  # its link is down (gcs.safety.rejoin)
+        link = net.links[sysid]
+        lp = link.latest.get("LOCAL_POSITION_NED")
+        q, rates = target.q, target.body_rates
+        stamp = stamps.get(sysid)
+        link.send_attitude_target(
+            stamp if stamp is not None else lp.time_boot_ms if lp is not None else 0,
+            sysid,
+            1,
+            0,
+            [float(q[0]), float(q[1]), float(q[2]), float(q[3])],
+            float(rates[0]),
+            float(rates[1]),
+            float(rates[2]),
+            0.0 if idle else float(target.thrust),
+        )
