@@ -17,13 +17,9 @@ the telemetry-age verdict, round trips), `bringup` (connect, engage, arm), `cont
 the progress display see every tick), `settling` (the record after a stop), `ending` (end
 and safe actions), `mission_time`.
 
-Clock: in ``lockstep`` the station grants the vehicles T + dt after computing the setpoints
-for time T and waits for every acknowledgement; in ``realtime`` it ticks at absolute
-deadlines on its own clock and never waits for a sample: each tick uses each vehicle's
-freshest sample, with that sample's own time_boot_ms. Telemetry older than the mission's
-bound for longer than its grace period, or a sustained fraction of missed ticks, stops the
-formation with the mission's safe action (status ``degraded``). After a loss the station
-flies the repaired graph (`Station.refly`).
+Clock: in ``lockstep`` the station grants T + dt after computing for T and waits for every
+acknowledgement; in ``realtime`` it ticks at absolute deadlines and never waits for a sample.
+After a loss the station flies the repaired graph (`Station.refly`).
 """
 
 from __future__ import annotations
