@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from gcs.estimation.placement import GeodeticPoint, Placement
-from gcs.sitl.autopilot import ENV_ARDUPILOT, SitlVehicle
+from gcs.sitl.ardupilot import ENV_ARDUPILOT, SitlVehicle
 from mavwire.geodesy import flat_earth_to_geodetic, geodetic_to_flat_earth, geodetic_to_ned
 from tests.test_flight import formation, with_changes
 

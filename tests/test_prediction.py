@@ -17,7 +17,7 @@ from gcs.control.laws import FollowerFormation, Gains, LeaderTracking
 from gcs.control.trajectory import Lemniscate
 from gcs.estimation.prediction import MAX_HORIZON_S, FleetPrediction, carry, horizon
 from gcs.mission.loading import parse_mission
-from gcs.run.fly import _sim_params
+from gcs.sitl.vehicle_sim_params import sim_params as _sim_params
 from gcs.timing.deadlines import VehicleClock
 from gcs.timing.timesync import RoundTrip
 from tests.test_flight import MISSIONS

@@ -16,8 +16,8 @@ import pytest
 import yaml
 
 from gcs.mission.loading import parse_mission
-from gcs.run.fly import _sim_params
 from gcs.sitl.px4 import check_free
+from gcs.sitl.vehicle_sim_params import sim_params as _sim_params
 from tests.test_flight import MISSIONS, ROOT, formation
 
 PX4 = os.environ.get("PX4_SITL", "")

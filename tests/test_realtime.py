@@ -21,8 +21,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.mission.loading import load_mission
 from gcs.record.log_csv import load_log
-from gcs.run.fly import _sim_params
 from gcs.sitl.vehicle_sim import SimProcess, SpawnedVehicle, spawn_vehicles
+from gcs.sitl.vehicle_sim_params import sim_params as _sim_params
 from tests.test_flight import MISSIONS, ROOT
 
 PAPER = MISSIONS / "paper_lemniscate.yaml"

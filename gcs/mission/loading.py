@@ -2,9 +2,10 @@
 
 ``load_mission`` checks, in order: YAML syntax (duplicate keys refused), the schema of
 :mod:`gcs.mission.schema` and its blocks, the cross references (unique sysids, the leader is a
-vehicle, every vehicle is in the formation graph), the formation graph (Definition 1), the
-trajectory, and the closed-loop stability of the gains (45). Any failure is a
-:class:`MissionError` whose str() is one line, ``<file>: <field.path>: <what was expected>``.
+vehicle, every vehicle is in the formation graph), what the simulator backends refuse
+(`gcs.sitl.backend`: a clock they cannot keep, unknown boot parameters), the formation graph
+(Definition 1), the trajectory, and the closed-loop stability of the gains (45). Any failure
+is a :class:`MissionError` whose str() is one line, ``<file>: <field.path>: <what was expected>``.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from gcs.control.stability import check_stability
 from gcs.mission.safety import safety_problem
 from gcs.mission.schema import Mission
 from gcs.mission.trajectory import KIND_MODELS, TRAJECTORY_KINDS
-from vehicle_sim.parameters import parameter_names
+from gcs.sitl.backend import validate as backend_problem
 
 G = 9.81
 """Gravity, m/s^2 (the paper's value), for the thrust-to-weight check."""
@@ -251,18 +252,9 @@ def _check(mission: Mission) -> None:
                     f"a simulated radio (link:) needs udpin: connections, got {v.connection}",
                 )
     external = [v.id for v in mission.vehicles if v.connection != "spawn"]
-    if mission.clock.mode == "lockstep" and external:
-        raise _Problem(
-            "clock.mode",
-            f"lockstep needs vehicles the station can step; vehicles {external} are external "
-            "autopilots on their own clocks: use realtime",
-        )
-    if mission.clock.mode == "lockstep" and mission.autopilot == "ardupilot":
-        raise _Problem(
-            "clock.mode",
-            "lockstep needs vehicles the station can step; ArduPilot runs on its own clock: "
-            "use realtime",
-        )
+    problem = backend_problem(mission, mission.clock.mode)  # lockstep, vehicle.params names
+    if problem is not None:
+        raise _Problem(*problem)
     cutoff = mission.estimation.filter_hz
     if cutoff is not None and cutoff >= mission.rate_hz / 2.0:
         raise _Problem(
@@ -295,13 +287,6 @@ def _check(mission: Mission) -> None:
             "'mocap' feeds PX4 SIH's ground truth to its EKF: needs vehicle.simulator 'px4', "
             f"got {mission.vehicle.simulator!r}",
         )
-    if mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.params:
-        names = parameter_names()
-        for name in mission.vehicle.params:
-            if name not in names:
-                raise _Problem(f"vehicle.params.{name}",
-                               "not a vehicle_sim parameter (expected one of its PARAM_VALUE "
-                               "names, e.g. COM_OF_LOSS_T)")
     problem = safety_problem(mission.safety, mission.vehicles, mission.leader)
     if problem is not None:
         raise _Problem(*problem)

@@ -1,16 +1,18 @@
 """`formation run` / `formation gcs`: fly a mission end to end and leave its run record.
 
-The runner spawns the simulated vehicles the mission asks for (one vehicle_sim process),
-builds the paper's laws from the mission, opens one link per vehicle, flies with the station,
-and always closes the record: a finished, failed or interrupted run leaves mission.yaml,
-telemetry.tlog, log.csv and summary.json on disk.
+The runner has the mission's simulator backends (`gcs.sitl.backend`, chosen by name from the
+mission: ``vehicle.simulator`` for spawned vehicles, ``external`` for connected ones) check
+the run and start the vehicles, builds the paper's laws from the mission, opens one link per
+vehicle, flies with the station, and always closes the record: a finished, failed or
+interrupted run leaves mission.yaml, telemetry.tlog, log.csv and summary.json on disk.
+Times are mission s (the vehicles' clock), speed a factor of wall time.
 """
 
 from __future__ import annotations
 
 import contextlib
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
@@ -21,27 +23,24 @@ from gcs.estimation.placement import GeodeticPoint
 from gcs.link.network import LinkError, Network
 from gcs.link.signing_setup import give_keys
 from gcs.mission.schema import Mission
-from gcs.record.expectations import ExpectationMonitor, verdict
 from gcs.record.recorder import RunRecorder
 from gcs.run.radio import command_retries, radio
-from gcs.sitl.autopilot import (
-    SitlError,
-    SitlFleet,
-    SitlVehicle,
-    find_ardupilot,
-    spawn_ardupilot,
+from gcs.run.verdict import (
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    judged,
+    watch_expectations,
 )
-from gcs.sitl.px4 import resolve_px4_dir, spawn_px4
-from gcs.sitl.vehicle_sim import SimProcess, SimStartError, SpawnedVehicle, spawn_vehicles
+from gcs.sitl.autopilot import SitlError
+from gcs.sitl.backend import Fleet, Launch, assignment, backend, validate
+from gcs.sitl.vehicle_sim import SimStartError
 from gcs.station.config import Law, Progress, StationConfig, StationStop
 from gcs.station.station import Station
 
 if TYPE_CHECKING:
     from gcs.view.live import LivePublisher
-
-EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
-ATTITUDE_PARAMS = ("SIM_ATT_KP_R", "SIM_ATT_KP_P", "SIM_ATT_KP_Y",
-                   "SIM_ATT_KD_R", "SIM_ATT_KD_P", "SIM_ATT_KD_Y")  # fmt: skip
 
 
 @dataclass
@@ -100,103 +99,27 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
     )
 
 
-def _sim_params(mission: Mission) -> dict[str, float]:
-    """Boot parameters of spawned vehicle_sim vehicles: airframe, default attitude gains, and
-    the mission's own ``vehicle.params`` over them."""
-    v = mission.vehicle
-    params: dict[str, float] = {} if v.mass is None else {"SIM_MASS": v.mass}
-    if v.inertia is not None:
-        params |= dict(zip(("SIM_JXX", "SIM_JYY", "SIM_JZZ"), v.inertia, strict=True))
-    if v.max_thrust is not None:
-        params["SIM_THRUST_MAX"] = v.max_thrust
-    att = mission.gains.attitude
-    params |= dict(zip(ATTITUDE_PARAMS, (*att.kp, *att.kd), strict=True))
-    if v.attitude_loop == "px4":
-        params["SIM_ATT_MODE"] = 2
-    if v.setpoint_stamp == "ignore":
-        params["SIM_SP_STAMP"] = 0
-    if v.drag:
-        params["SIM_DRAG"] = v.drag
-    return params | {name: float(value) for name, value in v.params.items()}
+def _refused(reason: str) -> RunResult:
+    return RunResult("refused", EXIT_USAGE, reason, {})
 
 
-def _sitl_homes(mission: Mission, spawned: list) -> list[SitlVehicle]:
-    """Where each spawned autopilot is put: its start in the mission's tangent plane."""
-    o = mission.origin
-    return [
-        SitlVehicle.at_start(v.id, (o.lat, o.lon, o.alt), (v.start.x, v.start.y, v.start.z),
-                             v.start.yaw_deg)
-        for v in spawned
-    ]
+def _reporter(
+    recorder: RunRecorder, progress: Callable[[Progress], None] | None
+) -> Callable[[str], None]:
+    """Where an autopilot profile's waiting lines go: the record's events, and stderr unless
+    the run is quiet (no progress display)."""
+
+    def report(text: str) -> None:
+        recorder.event(0.0, text)
+        if progress is not None:
+            print(text, file=sys.stderr, flush=True)
+
+    return report
 
 
-@contextlib.contextmanager
-def _vehicles(
-    mission: Mission, clock: str, speed: float, run_dir: Path, sitl: Path | None,
-    report: Callable[[str], None] | None = None, signing_key: bytes | None = None,
-) -> Iterator[SimProcess | SitlFleet | None]:
-    """The mission's spawned vehicles: one vehicle_sim process for all, or one ArduCopter or
-    PX4 SITL process each (``vehicle.simulator``; ``sitl`` its binary or folder); all stopped
-    when the context ends. ``report`` gets start-up progress lines."""
-    spawned = [v for v in mission.vehicles if v.connection == "spawn"]
-    if not spawned:
-        yield None
-        return
-    o = mission.origin
-    if mission.vehicle.simulator == "px4":
-        assert sitl is not None
-        params = {name: float(value) for name, value in mission.vehicle.params.items()}
-        with spawn_px4(sitl, _sitl_homes(mission, spawned), run_dir, params, progress=report,
-                       positioning=mission.vehicle.positioning) as fleet:
-            yield fleet
-        return
-    home = (o.lat, o.lon, o.alt)
-    if mission.vehicle.simulator == "ardupilot":
-        assert sitl is not None
-        params = mission.vehicle.params
-        with spawn_ardupilot(sitl, _sitl_homes(mission, spawned), run_dir, speed, params,
-                             signing_key is not None) as fleet:
-            yield fleet
-        return
-    poses = [
-        SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg) for v in spawned
-    ]
-    distinct = mission.vehicle.origins == "distinct"
-    with spawn_vehicles(poses, clock, speed, home, _sim_params(mission), distinct,
-                        signing_key, mission.vehicle.airframe, mission.world(),
-                        per_vehicle=mission.vehicle.processes == "per_vehicle") as sim:
-        if report is not None:
-            report("station: simulated by vehicle_sim: " + ", ".join(
-                f"vehicle {s} process {pid} at {sim.urls[s]}" for s, pid in sim.pids.items()))
-        yield sim
-
-
-def _set_agent_attitude_gains(net: Network, mission: Mission, spawned: list[int]) -> None:
-    """Per-agent attitude gain overrides go to the simulated vehicles as parameters."""
-    for sysid in spawned:
-        if sysid not in mission.gains.per_agent:
-            continue
-        _, kp, kd = mission.gains_for(sysid)
-        for name, value in zip(ATTITUDE_PARAMS, (*kp, *kd), strict=True):
-            net.param_set(sysid, name, float(value), 9, bytewise=True)  # REAL32
-
-
-def _watch_expectations(recorder: RunRecorder, mission: Mission, duration: float) -> None:
-    """The mission's expect block, checked from every logged instant (gcs.record.expectations)."""
-    if mission.expect is None:
-        return
-    start_z = {v.id: v.start.z for v in mission.vehicles}
-    agents = sorted(mission.ids)
-    recorder.watch(
-        ExpectationMonitor(
-            mission.expect,
-            agents,
-            mission.leader,
-            [start_z[a] for a in agents],
-            mission.expectation_start(),
-            duration,
-        )
-    )
+def _failure(fleets: Sequence[tuple[object, Fleet]]) -> str | None:
+    """What the first simulator that died said, else None."""
+    return next((why for _, f in fleets if (why := f.failure())), None)
 
 
 def fly(
@@ -215,84 +138,57 @@ def fly(
 
     A flight that ran to its end is ``finished`` only if every expectation of the mission's
     expect block held; else ``out_of_tolerance`` (exit 1) with the first violation's line.
-    ``ardupilot``: the ArduCopter SITL binary for ``vehicle.simulator: ardupilot`` (else
-    $ARDUPILOT_SITL, else the mission's ``vehicle.binary``); ``live``: where the station
-    publishes each tick for the live view (gcs.view.live)."""
+    ``px4``, ``ardupilot``: the PX4 SITL folder for ``vehicle.simulator: px4`` (else
+    $PX4_SITL, else the mission's ``vehicle.px4``), the ArduCopter SITL binary for
+    ``vehicle.simulator: ardupilot`` (else $ARDUPILOT_SITL, else the mission's
+    ``vehicle.binary``); ``progress``: called after each tick and given the start-up lines
+    (None: a quiet run); ``live``: where the station publishes each tick for the live view
+    (gcs.view.live)."""
     clock = clock or mission.clock.mode
     speed = speed or mission.clock.speed
     duration = duration or mission.duration
-    external = [v.id for v in mission.vehicles if v.connection != "spawn"]
-    if clock == "lockstep" and external:
-        return RunResult(
-            "refused",
-            EXIT_USAGE,
-            f"clock lockstep needs simulated vehicles; {external} are external",
-            {},
-        )
-    sitl_binary: Path | None = None
-    # the simulator is only needed for the vehicles the run spawns itself
-    simulator = mission.vehicle.simulator if any(
-        v.connection == "spawn" for v in mission.vehicles) else None
-    if simulator == "px4":
-        if clock == "lockstep" or speed != 1.0:
-            return RunResult(
-                "refused", EXIT_USAGE, "vehicle.simulator px4 runs in real time only "
-                "(clock realtime, speed 1)", {},
-            )  # fmt: skip
-        try:
-            sitl_binary = resolve_px4_dir(px4, mission.vehicle.px4)
-        except SitlError as exc:
-            return RunResult("refused", EXIT_USAGE, str(exc), {})
-    if simulator == "ardupilot":
-        if clock == "lockstep":
-            return RunResult(
-                "refused", EXIT_USAGE,
-                "clock lockstep: ArduCopter SITL runs on its own clock: use realtime", {},
-            )  # fmt: skip
-        try:
-            sitl_binary = find_ardupilot(ardupilot, mission.vehicle.binary)
-        except SitlError as exc:
-            return RunResult("refused", EXIT_USAGE, str(exc), {})
-    signing_key = None
-    if mission.signing is not None:
-        if simulator == "px4" or (simulator == "ardupilot" and mission.autopilot != "ardupilot"):
-            return RunResult("refused", EXIT_USAGE, f"signing: spawned {simulator} SITL "
-                             "vehicles are given keys only with autopilot: ardupilot; sign "
-                             "with vehicle_sim, or fly autopilots set up for signing as "
-                             "external vehicles", {})
-        try:
-            signing_key = mission.signing.key()
-        except ValueError as exc:
-            return RunResult("refused", EXIT_USAGE, str(exc), {})
+    # the mission checked again on the clock flown (the command line may change it)
+    problem = validate(mission, clock)
+    if problem is not None:
+        return _refused(": ".join(problem))
+    assigned = assignment(mission)
+    programs = {"px4": px4, "ardupilot": ardupilot}  # a backend's --<name> option
+    try:
+        found = {b.name: b.prepare(mission, clock, speed, programs.get(b.name))
+                 for b, _ in assigned}
+    except SitlError as exc:
+        return _refused(str(exc))
+    try:
+        signing_key = None if mission.signing is None else mission.signing.key()
+    except ValueError as exc:
+        return _refused(str(exc))
     laws = build_laws(mission)
     graph = mission.graph()
-    # the truth beside the reports, where the spawned vehicles report an estimator's output
-    truth = mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.sensors is not None
-    # PX4's SIH streams its ground truth (HIL_STATE_QUATERNION) when asked
-    truth = truth or mission.vehicle.simulator == "px4"
+    truth = backend(mission.vehicle.simulator).truth(mission)
     resolved = mission.resolved()
     resolved["duration"] = duration
     resolved["clock"] = {"mode": clock, "speed": speed}
     try:
         recorder = RunRecorder(out_dir, sorted(mission.ids), mission.leader,
-                               min(mission.evaluation_window(), duration), truth=truth)
+                               min(mission.evaluation_window(), duration), truth=truth.recorded)
         recorder.write_mission(resolved)
     except OSError as exc:
         where = exc.filename or out_dir
-        return RunResult("refused", EXIT_USAGE, f"--out {out_dir}: cannot write the record "
-                         f"({where}: {exc.strerror})", {})
-    _watch_expectations(recorder, mission, duration)
+        return _refused(f"--out {out_dir}: cannot write the record ({where}: {exc.strerror})")
+    watch_expectations(recorder, mission, duration)
+    report = _reporter(recorder, progress)
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
     station: Station | None = None
     try:
         with contextlib.ExitStack() as stack:
-            sim = stack.enter_context(_vehicles(mission, clock, speed, out_dir, sitl_binary,
-                                                _reporter(recorder, progress), signing_key))
-            urls = {
-                v.id: (sim.urls[v.id] if v.connection == "spawn" and sim else v.connection)
-                for v in mission.vehicles
-            }
+            fleets = [
+                (b, stack.enter_context(b.spawn(mission, vehicles, Launch(
+                    clock, speed, out_dir, found[b.name], signing_key, report))))
+                for b, vehicles in assigned
+            ]
+            started = {sysid: url for _, f in fleets for sysid, url in f.urls.items()}
+            urls = {v.id: started[v.id] for v in mission.vehicles}
             urls, radio_mark = stack.enter_context(radio(mission.link, urls, out_dir))
             # ArduPilot is keyed by the station itself (SETUP_SIGNING, once it answers); every
             # other vehicle has its key already and the link signs from the first frame
@@ -302,16 +198,10 @@ def fly(
             net.retries = command_retries(mission.link, list(urls))
             for sysid, url in urls.items():
                 recorder.event(0.0, f"station: vehicle {sysid} link {url}")
-            station = Station(
-                station_config(mission, clock, speed, duration),
-                graph,
-                laws,
-                net,
-                make_profile(mission.autopilot, speed, _reporter(recorder, progress),
-                             mission.rate_hz, truth_stream=mission.vehicle.simulator == "px4"),
-                recorder,
-                progress,
-            )
+            profile = make_profile(mission.autopilot, speed, report, mission.rate_hz,
+                                   truth_stream=truth.asked)
+            station = Station(station_config(mission, clock, speed, duration), graph, laws, net,
+                              profile, recorder, progress)
             station.cfg.discovery_timeout = connect_timeout
             station.live = live
             station.on_flight = radio_mark  # the mission's outages count from mission time 0
@@ -320,26 +210,23 @@ def fly(
             try:
                 net.discover(station.cfg.discovery_timeout)
             except LinkError as exc:
-                failure = sim.failure() if sim else None
-                raise LinkError(failure or str(exc)) from exc
+                raise LinkError(_failure(fleets) or str(exc)) from exc
             if keyed_here:
                 assert signing_key is not None
-                give_keys(net, list(net.links), signing_key, _reporter(recorder, progress))
+                give_keys(net, list(net.links), signing_key, report)
             for sysid, link in net.links.items():
                 peers = sorted(getattr(link.conn, "clients", ()))
                 if peers:
                     recorder.event(0.0, f"station: vehicle {sysid} answers from "
                                    + ", ".join(f"{h}:{p}" for h, p in peers))
-            if mission.vehicle.simulator == "vehicle_sim":
-                _set_agent_attitude_gains(
-                    net, mission, [v.id for v in mission.vehicles if v.connection == "spawn"]
-                )
+            for b, f in fleets:
+                b.after_connect(net, mission, f)
             try:
                 station.run()
             except StationStop as stop:
                 # a simulator that died mid-flight says why (asked before the context stops
                 # it, so a healthy one is never blamed); the station only saw the silence
-                died = sim.failure() if sim else None
+                died = _failure(fleets)
                 if died:
                     stop.reason = f"{stop.reason}; the simulator reported: {died}"
                 raise
@@ -357,42 +244,12 @@ def fly(
         if net is not None:
             net.close()
         recorder.flush()
-        broken = recorder.failure()
-        if broken is not None and status in ("finished", "interrupted"):
-            status, code, reason = broken.status, EXIT_FAILED, broken.reason
-        lost = station.guard.policy.losses if station is not None else []
-        if status == "finished" and lost:
-            status, code = "vehicle_lost", EXIT_FAILED
-            reason = ("lost " + ", ".join(f"vehicle {x.vehicle} at t={x.t:.2f} s" for x in lost)
-                      + "; the others flew the mission to its end")
-        if status == "finished":
-            violated = verdict(recorder.expectation_results())
-            if violated is not None:
-                status, code, reason = "out_of_tolerance", EXIT_FAILED, violated
-            elif any(r["pass"] is None for r in recorder.expectation_results()):
-                reason = (
-                    f"flown for {duration:g} s of the planned {mission.duration:g} s; error "
-                    f"expectations not judged (they start at t="
-                    f"{mission.expectation_start():g} s)"
-                )
+        status, code, reason = judged(status, code, reason, recorder, station, mission,
+                                      duration)
         if status != "finished":
             recorder.event(station.last_t if station is not None else 0.0, f"{status}: {reason}")
         summary = recorder.close(status, {str(k): v for k, v in stats.items()}, failsafes)
     return RunResult(status, code, reason, summary)
-
-
-def _reporter(
-    recorder: RunRecorder, progress: Callable[[Progress], None] | None
-) -> Callable[[str], None]:
-    """Where an autopilot profile's waiting lines go: the record's events, and stderr unless
-    the run is quiet (no progress display)."""
-
-    def report(text: str) -> None:
-        recorder.event(0.0, text)
-        if progress is not None:
-            print(text, file=sys.stderr, flush=True)
-
-    return report
 
 
 class ProgressLine:

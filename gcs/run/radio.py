@@ -21,7 +21,7 @@ from pathlib import Path
 
 from gcs.link.network import LinkError
 from gcs.mission.link import LinkConfig
-from gcs.sitl.vehicle_sim import HOST, free_port_range
+from gcs.sitl.processes import HOST, free_port_range
 
 READY_TIMEOUT_S = 30.0
 

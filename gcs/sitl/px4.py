@@ -1,4 +1,5 @@
-"""Spawning real PX4 SITL instances (SIH, PX4's built-in quad-rotor model) for a mission.
+"""The PX4 backend: real PX4 SITL instances (SIH, PX4's built-in quad-rotor model) spawned
+for a mission (``vehicle: {simulator: px4}``), in real time only (clock realtime, speed 1).
 
 One ``bin/px4`` process per vehicle, each in its own working directory inside the run folder
 (PX4 writes its parameters, ``eeprom/`` and ``dataman`` there, so a run never inherits another
@@ -30,12 +31,19 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from gcs.sitl.autopilot import SitlError, SitlFleet, SitlVehicle
+from gcs.sitl.autopilot import SitlError, SitlFleet, SitlVehicle, homes, signing_refused
+from gcs.sitl.backend import Fleet, Launch, Problem, Truth
+from gcs.sitl.processes import HOST, udp_port_free
 from gcs.sitl.px4_mocap import PARAMS as MOCAP_PARAMS
 from gcs.sitl.px4_mocap import MocapBridge
-from gcs.sitl.vehicle_sim import HOST, udp_port_free
 from mavwire.scheduling import REALTIME_PRIORITY
+
+if TYPE_CHECKING:
+    from gcs.link.network import Network
+    from gcs.mission.schema import Mission
+    from gcs.mission.vehicles import Vehicle
 
 ENV_VAR = "PX4_SITL"
 """Environment variable naming the PX4 folder (``bin/px4`` and ``etc/``)."""
@@ -271,3 +279,39 @@ def _wait_origins(bridge: MocapBridge, progress: Callable[[str], None] | None,
             raise Px4SpawnError(f"PX4 vehicles {late}: no EKF origin or ground truth after "
                                 f"{timeout:.0f} s on the SIH display link (UDP 19450+N)")
         time.sleep(0.2)
+
+
+class Px4Backend:
+    """PX4 SIH for the vehicles with ``connection: spawn``; see the module doc. Its SIH
+    streams the ground truth (HIL_STATE_QUATERNION) when the station asks for it."""
+
+    name = "px4"
+
+    def validate(self, mission: Mission, clock: str) -> Problem | None:
+        return None
+
+    def prepare(self, mission: Mission, clock: str, speed: float,
+                program: str | None) -> Path | None:
+        if clock == "lockstep" or speed != 1.0:
+            raise Px4SpawnError("vehicle.simulator px4 runs in real time only "
+                                "(clock realtime, speed 1)")
+        folder = resolve_px4_dir(program, mission.vehicle.px4)
+        if mission.signing is not None:
+            raise signing_refused(self.name)
+        return folder
+
+    def spawn(self, mission: Mission, vehicles: Sequence[Vehicle],
+              launch: Launch) -> contextlib.AbstractContextManager[Fleet]:
+        assert launch.program is not None  # prepare() found it
+        params = {name: float(value) for name, value in mission.vehicle.params.items()}
+        return spawn_px4(launch.program, homes(mission, vehicles), launch.run_dir, params,
+                         progress=launch.report, positioning=mission.vehicle.positioning)
+
+    def truth(self, mission: Mission) -> Truth:
+        return Truth(recorded=True, asked=True)
+
+    def after_connect(self, net: Network, mission: Mission, fleet: Fleet) -> None:
+        pass  # booted with the mission's parameters; the mocap bridge started before boot
+
+
+BACKEND = Px4Backend()

@@ -1,9 +1,15 @@
-"""Spawning simulated vehicles for a mission: free loopback ports, one vehicle_sim process.
+"""The vehicle_sim backend: this project's simulated PX4-like vehicles, spawned for a mission.
 
-The runner starts one ``python -m vehicle_sim`` process for all the mission's spawned
-vehicles (it steps them as one batch) on free loopback ports, and hands the station the
-matching ``udpin:`` connection strings (MAVLINK.md ports: vehicle i listens on
-listen_base + i and sends to target_base + i).
+The runner starts one ``python -m vehicle_sim`` process for all the mission's spawned vehicles
+(it steps them as one batch; or one each, ``vehicle.processes: per_vehicle``) on free
+loopback ports, and hands the station the matching ``udpin:`` connection strings (MAVLINK.md
+ports: vehicle i listens on listen_base + i and sends to target_base + i). Starts are ENU m
+and yaw deg in the mission frame, handed over in NED (`spawn_arguments`); boot parameters
+come from the mission's ``vehicle`` block (`gcs.sitl.vehicle_sim_params`).
+
+This is the only module of the ground station that imports the simulator's package (for the
+names of the parameters a vehicle boots with, checked when a mission loads); everything else
+meets it on the wire.
 
 Start-up does not race: `start_simulator` hands the simulator the write end of a pipe
 (``--ready-fd``, contract in :mod:`vehicle_sim.cli`) and returns only once ``ready`` came back,
@@ -18,18 +24,25 @@ import concurrent.futures
 import contextlib
 import math
 import os
-import random
 import select
-import signal
-import socket
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-HOST = "127.0.0.1"
+from gcs.sitl.backend import Fleet, Launch, Problem, Truth
+from gcs.sitl.processes import HOST, die_with_parent, free_port_range
+from gcs.sitl.vehicle_sim_params import set_agent_attitude_gains, sim_params
+from vehicle_sim.parameters import parameter_names
+
+if TYPE_CHECKING:
+    from gcs.link.network import Network
+    from gcs.mission.schema import Mission
+    from gcs.mission.vehicles import Vehicle
+
 SIGNING_ENV = "FORMATION_SIGNING_KEY"
 """The environment variable a spawned simulator reads its signing key from."""
 
@@ -43,47 +56,6 @@ START_ATTEMPTS = 3
 
 class SimStartError(Exception):
     """The simulator did not become ready; the message is one line (its own error if any)."""
-
-
-def udp_port_free(port: int) -> bool:
-    """Whether UDP ``port`` can be bound on loopback now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind((HOST, port))
-        except OSError:
-            return False
-    return True
-
-
-def _ephemeral_low(default: int = 32768) -> int:
-    """The first port the kernel hands out to sockets bound to port 0 (Linux's
-    ip_local_port_range; the default elsewhere)."""
-    try:
-        with open("/proc/sys/net/ipv4/ip_local_port_range", encoding="ascii") as f:
-            return int(f.read().split()[0])
-    except (OSError, ValueError, IndexError):
-        return default
-
-
-def free_port_range(count: int, avoid: Sequence[range] = (), attempts: int = 200) -> int:
-    """A base port such that base .. base+count-1 are free UDP ports on loopback.
-
-    Below the kernel's ephemeral range when there is room: the station binds its ports only
-    once the simulator is up, and meanwhile the simulator's own sockets bound to port 0 (each
-    vehicle's GCS link, on by default in real time: 100 of them for 100 vehicles) and any
-    other program's are given ports in that range (a swarm of 100 in real time lost a port
-    that way in 2 of 4 starts)."""
-    rng = random.Random()
-    top = _ephemeral_low()
-    top = top if top - 20000 >= 4 * count else 60000
-    for _ in range(attempts):
-        base = rng.randrange(20000, top - count)
-        span = range(base, base + count)
-        if any(set(span) & set(r) for r in avoid):
-            continue
-        if all(udp_port_free(p) for p in span):
-            return base
-    raise OSError(f"no {count} consecutive free UDP ports on {HOST}")
 
 
 @dataclass(frozen=True)
@@ -163,16 +135,6 @@ def wait_ready(proc: subprocess.Popen[Any], ready_fd: int, timeout: float) -> No
         got += chunk
         if got.startswith(b"ready"):
             return
-
-
-def die_with_parent() -> None:
-    """In a spawned child (``preexec_fn``): die with the parent (Linux prctl
-    PR_SET_PDEATHSIG, SIGTERM), so that a station killed outright (SIGKILL, a crash) leaves no
-    simulator or autopilot behind to fly on alone."""
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
 
 
 def start_simulator(
@@ -314,3 +276,50 @@ def _start(vehicles: Sequence[SpawnedVehicle], clock: str, speed: float,
     return SimProcess(proc, {v.sysid: f"udpin:{HOST}:{target + k}"
                              for k, v in enumerate(vehicles)},
                       pids={v.sysid: proc.pid for v in vehicles})
+
+
+class VehicleSimBackend:
+    """vehicle_sim for the vehicles with ``connection: spawn``; see the module doc. It is the
+    one simulator the station can step (lockstep), and its vehicles get the signing key at
+    start, in their environment."""
+
+    name = "vehicle_sim"
+
+    def validate(self, mission: Mission, clock: str) -> Problem | None:
+        if mission.vehicle.simulator != "vehicle_sim" or not mission.vehicle.params:
+            return None
+        names = parameter_names()
+        for name in mission.vehicle.params:
+            if name not in names:
+                return (f"vehicle.params.{name}",
+                        "not a vehicle_sim parameter (expected one of its PARAM_VALUE "
+                        "names, e.g. COM_OF_LOSS_T)")
+        return None
+
+    def prepare(self, mission: Mission, clock: str, speed: float,
+                program: str | None) -> Path | None:
+        return None  # this interpreter's python -m vehicle_sim
+
+    @contextlib.contextmanager
+    def spawn(self, mission: Mission, vehicles: Sequence[Vehicle],
+              launch: Launch) -> Iterator[Fleet]:
+        o = mission.origin
+        poses = [SpawnedVehicle(v.id, v.start.x, v.start.y, v.start.z, v.start.yaw_deg)
+                 for v in vehicles]
+        with spawn_vehicles(poses, launch.clock, launch.speed, (o.lat, o.lon, o.alt),
+                            sim_params(mission), mission.vehicle.origins == "distinct",
+                            launch.signing_key, mission.vehicle.airframe, mission.world(),
+                            per_vehicle=mission.vehicle.processes == "per_vehicle") as sim:
+            launch.report("station: simulated by vehicle_sim: " + ", ".join(
+                f"vehicle {s} process {pid} at {sim.urls[s]}" for s, pid in sim.pids.items()))
+            yield sim
+
+    def truth(self, mission: Mission) -> Truth:
+        # the truth beside the reports, where the vehicles report an estimator's output
+        return Truth(recorded=mission.vehicle.sensors is not None)
+
+    def after_connect(self, net: Network, mission: Mission, fleet: Fleet) -> None:
+        set_agent_attitude_gains(net, mission, list(fleet.urls))
+
+
+BACKEND = VehicleSimBackend()
