@@ -47,8 +47,9 @@ def _sigterm_as_interrupt() -> None:
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
     from gcs.mission.loading import MissionError
-    from gcs.run.fly import ProgressLine, fly
+    from gcs.run.fly import fly
     from gcs.view import cli as live_cli
+    from gcs.view.progress import ProgressLine
 
     try:
         mission = _load(args.mission)

@@ -219,8 +219,8 @@ def test_measured_derivatives_take_the_spacing() -> None:
 def test_progress_line_says_when_the_station_falls_behind() -> None:
     import io
 
-    from gcs.run.fly import ProgressLine
     from gcs.station.config import Progress
+    from gcs.view.progress import ProgressLine
 
     out = io.StringIO()
     line = ProgressLine(100.0, out)

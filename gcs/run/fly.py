@@ -11,11 +11,10 @@ Times are mission s (the vehicles' clock), speed a factor of wall time.
 from __future__ import annotations
 
 import contextlib
-import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING, Protocol
 
 from gcs.autopilots.profiles import make_profile
 from gcs.control.laws import FollowerFormation, LeaderTracking
@@ -99,20 +98,30 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
     )
 
 
+class RunProgress(Protocol):
+    """What follows a run as it flies (`gcs.view.progress.ProgressLine` on a terminal)."""
+
+    def __call__(self, p: Progress) -> None:
+        """After each tick."""
+        ...
+
+    def say(self, text: str) -> None:
+        """A start-up line: the spawned simulators, an autopilot's waits."""
+        ...
+
+
 def _refused(reason: str) -> RunResult:
     return RunResult("refused", EXIT_USAGE, reason, {})
 
 
-def _reporter(
-    recorder: RunRecorder, progress: Callable[[Progress], None] | None
-) -> Callable[[str], None]:
-    """Where an autopilot profile's waiting lines go: the record's events, and stderr unless
-    the run is quiet (no progress display)."""
+def _reporter(recorder: RunRecorder, progress: RunProgress | None) -> Callable[[str], None]:
+    """Where start-up lines go (the spawned simulators, an autopilot profile's waits): the
+    record's events, and the progress display unless the run is quiet (none)."""
 
     def report(text: str) -> None:
         recorder.event(0.0, text)
         if progress is not None:
-            print(text, file=sys.stderr, flush=True)
+            progress.say(text)
 
     return report
 
@@ -128,7 +137,7 @@ def fly(
     clock: str | None = None,
     speed: float | None = None,
     duration: float | None = None,
-    progress: Callable[[Progress], None] | None = None,
+    progress: RunProgress | None = None,
     connect_timeout: float = 10.0,
     px4: str | None = None,
     ardupilot: str | None = None,
@@ -251,55 +260,3 @@ def fly(
         summary = recorder.close(status, {str(k): v for k, v in stats.items()}, failsafes)
     return RunResult(status, code, reason, summary)
 
-
-class ProgressLine:
-    """Sim time, wall time and worst formation error: a live line on a TTY, plain lines
-    (every 10 s of sim time) otherwise. When the station has fallen behind since the last
-    line (late or missed ticks, or telemetry older than the mission's bound), the line says
-    so at once: "behind: 12 late ticks, 3 missed, telemetry 84 ms old"."""
-
-    def __init__(self, duration: float, stream: TextIO = sys.stderr) -> None:
-        self.duration = duration
-        self.stream = stream
-        self.tty = stream.isatty()
-        self._next = 0.0
-        self._ticks_seen = (0, 0)
-        self._next_behind = 0.0
-
-    def _behind(self, p: Progress) -> str:
-        late = p.late_ticks - self._ticks_seen[0]
-        missed = p.missed_ticks - self._ticks_seen[1]
-        self._ticks_seen = (p.late_ticks, p.missed_ticks)
-        if not late and not missed and p.telemetry_age <= p.max_telemetry_age:
-            return ""
-        parts = [f"{late} late ticks"] + ([f"{missed} missed"] if missed else [])
-        return f"  behind: {', '.join(parts)}, telemetry {1000 * p.telemetry_age:.0f} ms old"
-
-    def __call__(self, p: Progress) -> None:
-        trouble = (p.late_ticks, p.missed_ticks) != self._ticks_seen or (
-            p.telemetry_age > p.max_telemetry_age)
-        due = p.t >= self._next or p.t >= self.duration - 1e-9
-        if not due and not (trouble and p.t >= self._next_behind):
-            return
-        if trouble:
-            # a line about falling behind at once, then at most one per sim second
-            self._next_behind = p.t + 1.0
-        behind = self._behind(p)
-        if self.tty:
-            self._next = p.t + 0.25
-            frac = min(1.0, max(0.0, p.t / self.duration))
-            bar = "#" * int(30 * frac)
-            self.stream.write(
-                f"\r[{bar:<30}] sim {p.t:7.2f} s  wall {p.wall:6.1f} s  "
-                f"worst error {1000 * p.worst_error:8.2f} mm{behind:<48}"
-            )
-            if p.t >= self.duration - 1e-9:
-                self.stream.write("\n")
-        else:
-            if due:
-                self._next = p.t + 10.0
-            self.stream.write(
-                f"sim {p.t:7.2f} s  wall {p.wall:6.1f} s  worst error "
-                f"{1000 * p.worst_error:8.2f} mm{behind}\n"
-            )
-        self.stream.flush()
