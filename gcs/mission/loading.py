@@ -2,10 +2,9 @@
 
 ``load_mission`` checks, in order: YAML syntax (duplicate keys refused), the schema of
 :mod:`gcs.mission.schema` and its blocks, the cross references (unique sysids, the leader is a
-vehicle, every vehicle is in the formation graph), what the simulator backends refuse
-(`gcs.sitl.backend`: a clock they cannot keep, unknown boot parameters), the formation graph
-(Definition 1), the trajectory, and the closed-loop stability of the gains (45). Any failure
-is a :class:`MissionError` whose str() is one line, ``<file>: <field.path>: <what was expected>``.
+vehicle, every vehicle is in the formation graph), the formation graph (Definition 1), the
+trajectory, and the closed-loop stability of the gains (45). Any failure is a
+:class:`MissionError` whose str() is one line, ``<file>: <field.path>: <what was expected>``.
 """
 
 from __future__ import annotations
