@@ -29,7 +29,7 @@ if TYPE_CHECKING:  # the mission modules load on demand: `formation --help` stay
 
 
 def _load(path: str) -> Mission:
-    from gcs.mission.loading import load_mission
+    from gcs.run.missions import load_mission
 
     return load_mission(Path(path))
 
@@ -43,8 +43,9 @@ def _sigterm_as_interrupt() -> None:
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
     from gcs.mission.loading import MissionError
-    from gcs.run.fly import ProgressLine, fly
+    from gcs.run.fly import fly
     from gcs.view import cli as live_cli
+    from gcs.view.progress import ProgressLine
 
     try:
         mission = _load(args.mission)

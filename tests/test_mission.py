@@ -14,8 +14,9 @@ import pytest
 import yaml
 
 from gcs.control.formation import offset
-from gcs.mission.loading import MissionError, load_mission, parse_mission
+from gcs.mission.loading import MissionError
 from gcs.mission.schema import Mission, mission_json_schema
+from gcs.run.missions import load_mission, parse_mission
 
 MISSIONS = sorted((Path(__file__).resolve().parents[1] / "missions").glob("*.yaml"))
 

@@ -18,10 +18,11 @@ from typing import Any
 import pytest
 from pymavlink import mavutil
 
+from gcs.errors import EXIT_FAILED
 from gcs.mission.loading import load_mission
 from gcs.record import files as record_files
 from gcs.record.log_csv import load_log
-from gcs.run.fly import EXIT_FAILED, fly
+from gcs.run.fly import fly
 from tests.test_flight import MISSIONS, ROOT
 
 PAPER = MISSIONS / "paper_lemniscate.yaml"

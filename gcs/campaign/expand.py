@@ -23,8 +23,9 @@ import numpy as np
 
 from gcs.campaign.paths import PathError, get_path, same_or_nested, with_values
 from gcs.campaign.spec import Campaign, CampaignError, Distribution
-from gcs.mission.loading import MissionError, parse_mission, read_yaml
+from gcs.mission.loading import MissionError, read_yaml
 from gcs.mission.schema import Mission
+from gcs.run.missions import parse_mission
 
 __all__ = ["RunPlan", "base_mission", "describe", "expand"]
 

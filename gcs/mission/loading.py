@@ -25,7 +25,6 @@ from gcs.control.stability import check_stability
 from gcs.mission.safety import safety_problem
 from gcs.mission.schema import Mission
 from gcs.mission.trajectory import DOTTED_TAG, KIND_MODELS, TRAJECTORY_KINDS
-from vehicle_sim.param_table import parameter_names
 
 
 class MissionError(Exception):
@@ -254,18 +253,6 @@ def _check(mission: Mission) -> None:
                     f"a simulated radio (link:) needs udpin: connections, got {v.connection}",
                 )
     external = [v.id for v in mission.vehicles if v.connection != "spawn"]
-    if mission.clock.mode == "lockstep" and external:
-        raise _Problem(
-            "clock.mode",
-            f"lockstep needs vehicles the station can step; vehicles {external} are external "
-            "autopilots on their own clocks: use realtime",
-        )
-    if mission.clock.mode == "lockstep" and mission.autopilot == "ardupilot":
-        raise _Problem(
-            "clock.mode",
-            "lockstep needs vehicles the station can step; ArduPilot runs on its own clock: "
-            "use realtime",
-        )
     cutoff = mission.estimation.filter_hz
     if cutoff is not None and cutoff >= mission.rate_hz / 2.0:
         raise _Problem(
@@ -298,13 +285,6 @@ def _check(mission: Mission) -> None:
             "'mocap' feeds PX4 SIH's ground truth to its EKF: needs vehicle.simulator 'px4', "
             f"got {mission.vehicle.simulator!r}",
         )
-    if mission.vehicle.simulator == "vehicle_sim" and mission.vehicle.params:
-        names = parameter_names()
-        for name in mission.vehicle.params:
-            if name not in names:
-                raise _Problem(f"vehicle.params.{name}",
-                               "not a vehicle_sim parameter (expected one of its PARAM_VALUE "
-                               "names, e.g. COM_OF_LOSS_T)")
     problem = safety_problem(mission.safety, mission.vehicles, mission.leader)
     if problem is not None:
         raise _Problem(*problem)

@@ -21,10 +21,9 @@ import time
 from pathlib import Path
 from types import FrameType
 
+from gcs.errors import EXIT_USAGE
 from gcs.radio.relay import Impairment, Pair, Relay, RelayError, parse_address, parse_impairment
 from mavwire.scheduling import ordinary_priority, raise_priority
-
-EXIT_USAGE = 2
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
