@@ -1,17 +1,24 @@
-"""`formation bench`'s own parts that are not measurements: its grid missions, its inputs."""
+"""The benchmarks' own parts that are not measurements: `formation bench`'s grid missions and
+inputs, its tlog reader, and where the benchmarks find the mission files (gcs.bench.paths),
+from the checkout and from a copy of the package outside it, as an installed one runs."""
 
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 import yaml
 
+from gcs.bench import paths
 from gcs.bench.chain import grid_mission
 from gcs.mission.loading import parse_mission
 from tests.test_cli import _one_line_error
-from tests.test_flight import MISSIONS, formation
+from tests.test_flight import MISSIONS, ROOT, formation
 
 
 @pytest.mark.parametrize("n", [25, 50, 100, 200])
@@ -57,7 +64,7 @@ def test_tlog_reader_agrees_with_pymavlink(tmp_path: Path) -> None:
     from pymavlink import mavutil
     from pymavlink.dialects.v20 import common as mavlink
 
-    from gcs.bench.chain import tlog_figures, tlog_frames
+    from gcs.bench.tlog import tlog_figures, tlog_frames
     from gcs.record.tlog import TlogWriter
 
     station = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -81,3 +88,65 @@ def test_tlog_reader_agrees_with_pymavlink(tmp_path: Path) -> None:
     assert figures["setpoints_per_s_median"] == pytest.approx(50.0)
     assert figures["tick_p99_ms"] == pytest.approx(20.0, abs=1e-3)
     assert figures["age_p99_ms"] == pytest.approx(2.0, abs=1e-3)
+
+
+def test_missions_come_from_the_option_the_variable_or_the_checkout(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv(paths.ENV, raising=False)
+    paper = "paper_lemniscate.yaml"
+    assert paths.mission_file(paper) == (MISSIONS / paper).resolve()
+    assert paths.campaign_file("bench_paper.yaml") == \
+        (ROOT / "campaigns" / "bench_paper.yaml").resolve()
+    mine, other = tmp_path / "mine", tmp_path / "other"
+    for folder in (mine, other):
+        folder.mkdir()
+        shutil.copy(MISSIONS / paper, folder / paper)
+    monkeypatch.setenv(paths.ENV, str(mine))
+    assert paths.mission_file(paper) == mine / paper
+    assert paths.mission_file(paper, other) == other / paper  # --missions first
+    with pytest.raises(paths.MissionsNotFound, match="no such mission file"):
+        paths.mission_file("hover_wind.yaml")
+    with pytest.raises(paths.MissionsNotFound, match="beside it"):
+        paths.campaign_file("bench_paper.yaml")
+    monkeypatch.setenv(paths.ENV, str(tmp_path / "nowhere"))
+    with pytest.raises(paths.MissionsNotFound, match=f"{paths.ENV} .*nowhere: not a folder"):
+        paths.missions_dir()
+
+
+def _outside(tmp_path: Path) -> tuple[Path, dict[str, str]]:
+    """A copy of the packages in tmp_path/site (as installed: no checkout above them), and
+    an environment that imports them and names no missions folder."""
+    site = tmp_path / "site"
+    for package in ("gcs", "mavwire", "vehicle_sim"):
+        shutil.copytree(ROOT / package, site / package,
+                        ignore=shutil.ignore_patterns("__pycache__"))
+    env = {k: v for k, v in os.environ.items() if k != paths.ENV}
+    return site, {**env, "PYTHONPATH": str(site)}
+
+
+@pytest.mark.parametrize("command", [
+    ["gcs.bench.radio", "--repeat", "1"],
+    ["gcs.bench.campaign", "--runs", "1"],
+    ["gcs.cli", "bench", "--only", "lockstep"],
+])
+def test_benchmarks_outside_a_checkout_say_where_to_find_the_missions(
+        tmp_path: Path, command: list[str]) -> None:
+    _, env = _outside(tmp_path)
+    proc = subprocess.run([sys.executable, "-m", *command], capture_output=True, text=True,
+                          cwd=tmp_path, env=env, timeout=120)
+    _one_line_error(proc, "--missions DIR", paths.ENV)
+
+
+def test_benchmarks_outside_a_checkout_take_the_missions_variable(tmp_path: Path) -> None:
+    site, env = _outside(tmp_path)
+    missions = tmp_path / "project" / "missions"
+    missions.mkdir(parents=True)
+    shutil.copy(MISSIONS / "hover_wind.yaml", missions / "hover_wind.yaml")
+    probe = ("import gcs; from gcs.bench.paths import mission_file; "
+             "print(gcs.__file__); print(mission_file('hover_wind.yaml'))")
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          cwd=tmp_path, env={**env, paths.ENV: str(missions)}, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    where, found = proc.stdout.split()
+    assert Path(where) == site / "gcs" / "__init__.py"  # the copy, not the checkout
+    assert Path(found) == missions / "hover_wind.yaml"

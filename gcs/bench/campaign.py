@@ -2,17 +2,19 @@
 campaign costs per run beyond the flight itself.
 
     python -m gcs.bench.campaign [--campaign FILE] [--runs N] [--workers 1,2] [--duration S]
-                                 [--repeat K]
+                                 [--repeat K] [--missions DIR]
 
 Each row flies the same runs (default: campaigns/bench_paper.yaml, the paper's mission with
-perturbed starts) into a fresh folder. ``run s`` is the median wall time of one run's
-``formation run`` process as its worker timed it (the flight, with the process's own start
-and its simulator's); ``beyond the flight`` is the rest of the campaign's wall time per run,
-(wall x workers - sum of run times) / runs: cluster start, expansion and validation, Dask's
-scheduling and transport, the journal, the table, and with several workers the tail where
-some wait for the last run; the last column leaves the cluster start aside (it is paid once
-per campaign, so it vanishes per run in a long one). It is quoted against a paper-mission run
-(the ``run s`` of the 1-worker row when the flights are the paper's full 100 s).
+perturbed starts, in the campaigns/ folder beside the missions folder that gcs.bench.paths
+finds: ``--missions DIR``, $FORMATION_MISSIONS, the checkout's) into a fresh folder. ``run s``
+is the median wall time of one run's ``formation run`` process as its worker timed it (the
+flight, with the process's own start and its simulator's); ``beyond the flight`` is the rest
+of the campaign's wall time per run, (wall x workers - sum of run times) / runs: cluster
+start, expansion and validation, Dask's scheduling and transport, the journal, the table, and
+with several workers the tail where some wait for the last run; the last column leaves the
+cluster start aside (it is paid once per campaign, so it vanishes per run in a long one). It
+is quoted against a paper-mission run (the ``run s`` of the 1-worker row when the flights are
+the paper's full 100 s).
 
 With ``--repeat K`` the whole table is flown K times (the worker counts interleaved, so a
 change in the machine's load falls on every row alike) and each cell is the median of its K
@@ -28,12 +30,14 @@ import tempfile
 import time
 from pathlib import Path
 
+from gcs.bench.paths import MissionsNotFound, add_missions_option, campaign_file
 from gcs.campaign.expand import expand
 from gcs.campaign.spec import CampaignError, load_campaign
 from gcs.campaign.table import Journal, write_meta, write_table
 from gcs.campaign.workers import cluster_client, fly_plans, job
 
-DEFAULT = Path(__file__).resolve().parents[2] / "campaigns" / "bench_paper.yaml"
+DEFAULT = "bench_paper.yaml"
+"""The campaign flown without --campaign, in the campaigns/ folder beside the missions."""
 
 
 def bench_once(campaign_file: Path, workers: int, runs: int | None,
@@ -113,12 +117,14 @@ def table(rows: list[dict[str, float]]) -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m gcs.bench.campaign", description=__doc__)
-    p.add_argument("--campaign", type=Path, default=DEFAULT)
+    p.add_argument("--campaign", type=Path,
+                   help=f"campaign file (default campaigns/{DEFAULT} beside the missions)")
     p.add_argument("--runs", type=int, help="fly only the first N runs")
     p.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     p.add_argument("--duration", type=float, help="flight duration override, s")
     p.add_argument("--repeat", type=int, default=1,
                    help="fly the whole table K times; medians and [min-max] per cell")
+    add_missions_option(p)
     args = p.parse_args(argv)
     try:
         counts = [int(w) for w in args.workers.split(",")]
@@ -131,11 +137,16 @@ def main(argv: list[str] | None = None) -> int:
         if value is not None and value < 1:
             print(f"formation: {name}: expected >= 1, got {value}", file=sys.stderr)
             return 2
+    try:
+        campaign = args.campaign or campaign_file(DEFAULT, args.missions)
+    except MissionsNotFound as exc:
+        print(f"formation: {exc}", file=sys.stderr)
+        return 2
     passes: dict[int, list[dict[str, float]]] = {w: [] for w in counts}
     for k in range(args.repeat):
         for workers in counts:
             try:
-                result = bench_once(args.campaign, workers, args.runs, args.duration)
+                result = bench_once(campaign, workers, args.runs, args.duration)
             except CampaignError as exc:
                 print(f"formation: {exc}", file=sys.stderr)
                 return 2

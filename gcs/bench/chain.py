@@ -16,9 +16,15 @@ subprocess with its own simulator process, so start-up is included where it says
   quarter of the flight (settled; 15-20 s of the default 20 s) beside the same flight in
   lockstep.
 - ``station codec``: decode/encode messages per second of the station's codec vs pymavlink,
-  from ``gcs.bench.codec`` where it exists.
+  from ``gcs.bench.codec``.
 
+The paper's mission is the project's missions/paper_lemniscate.yaml, found as gcs.bench.paths
+says (``--missions DIR``, $FORMATION_MISSIONS, the checkout's); the grids are written here.
 Not a test: the numbers depend on the machine and on what else runs on it.
+
+    formation bench [--repeat 3] [--only lockstep|realtime|codec] [--sizes 25,50]
+                    [--swarm-duration 20] [--realtime-duration 20] [--missions DIR]
+    python -m gcs.bench.chain ...  (the same)
 """
 
 from __future__ import annotations
@@ -28,21 +34,16 @@ import json
 import math
 import os
 import statistics
-import struct
-import subprocess
 import sys
 import tempfile
 import time
-from collections import defaultdict
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import yaml
+from gcs.bench.flights import formation_run, write_mission
+from gcs.bench.paths import MissionsNotFound, add_missions_option, mission_file
+from gcs.bench.tlog import realtime_figures
 
-ROOT = Path(__file__).resolve().parents[2]
-MISSIONS = ROOT / "missions"
 LOCKSTEP_SWARMS = (25, 100)
 REALTIME_SWARMS = (25, 50, 100, 200)
 SETTLED_FRACTION = 0.75
@@ -78,100 +79,12 @@ def grid_mission(n: int, duration: float, clock: str) -> dict[str, Any]:
     }
 
 
-def formation_run(mission: Path, out: Path, *extra: str) -> tuple[float, dict[str, Any]]:
-    """Wall seconds of one whole ``formation run --no-figures --quiet`` and its summary."""
-    cmd = [sys.executable, "-m", "gcs.cli", "run", str(mission), "--out", str(out),
-           "--quiet", "--no-figures", *extra]  # fmt: skip
-    t0 = time.monotonic()
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, timeout=3600,
-                          env={**os.environ, "MAVLINK20": "1"})  # fmt: skip
-    wall = time.monotonic() - t0
-    summary_path = out / "summary.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
-    if done.returncode not in (0, 1):
-        tail = done.stderr.strip().splitlines()[-1:] or ["no output"]
-        raise RuntimeError(f"formation run {mission.name}: exit {done.returncode}: {tail[0]}")
-    return wall, summary
-
-
 def worst_formation_mm(summary: dict[str, Any]) -> float:
     """Largest follower |e| over the settled span (the grid missions' expect block), mm."""
     for e in summary.get("expectations", []):
         if e["expectation"] == "formation.max_mm" and e["measured"] is not None:
             return float(e["measured"])
     return math.nan
-
-
-SET_ATTITUDE_TARGET_ID, LOCAL_POSITION_NED_ID = 82, 32
-_TARGET_SYSTEM_AT = 36  # SET_ATTITUDE_TARGET payload: u32, float[4], 3 floats, float, then u8
-
-
-def tlog_frames(path: Path) -> Iterator[tuple[float, int, int, bytes]]:
-    """(unix time s, sysid, message id, payload) of each MAVLink 2 frame of a tlog (8-byte
-    big-endian microseconds, then the frame); a few struct reads a frame, so the tlog of a
-    200-vehicle run is read in seconds (pymavlink's parser takes minutes)."""
-    data = path.read_bytes()
-    k, end = 0, len(data)
-    while k + 8 + 12 <= end:
-        stamp = struct.unpack_from(">Q", data, k)[0] / 1e6
-        f = k + 8
-        if data[f] != 0xFD:  # not MAVLink 2 (none are written): stop rather than misread
-            return
-        length, incompat = data[f + 1], data[f + 2]
-        sysid = data[f + 5]
-        msgid = data[f + 7] | data[f + 8] << 8 | data[f + 9] << 16
-        yield stamp, sysid, msgid, data[f + 10 : f + 10 + length]
-        k = f + 10 + length + 2 + (13 if incompat & 1 else 0)
-
-
-def tlog_figures(run_dir: Path) -> dict[str, float]:
-    """From the tlog: setpoint bursts' interval p99 (ms), telemetry age p99 relative to the
-    freshest sample of each vehicle (ms), SET_ATTITUDE_TARGET per second per vehicle (min,
-    median)."""
-    setpoints: dict[int, list[float]] = defaultdict(list)
-    lag: dict[int, list[float]] = defaultdict(list)
-    for stamp, sysid, msgid, payload in tlog_frames(run_dir / "telemetry.tlog"):
-        if msgid == SET_ATTITUDE_TARGET_ID and len(payload) > _TARGET_SYSTEM_AT:
-            setpoints[payload[_TARGET_SYSTEM_AT]].append(stamp)
-        elif msgid == LOCAL_POSITION_NED_ID and len(payload) >= 4:
-            lag[sysid].append(stamp - struct.unpack_from("<I", payload)[0] / 1000.0)
-    first = min(setpoints, default=None)
-    intervals = np.diff(setpoints[first]) if first is not None else np.array([])
-    ages = [np.array(v) - min(v) for v in lag.values()]
-    age = np.concatenate(ages) if ages else np.array([])
-    # Each vehicle's rate over its own stream, first to last setpoint (arming included).
-    rates = [(len(v) - 1) / (v[-1] - v[0])
-             for v in setpoints.values() if len(v) > 1 and v[-1] > v[0]]  # fmt: skip
-    return {
-        "tick_p99_ms": 1e3 * float(np.percentile(intervals, 99)) if intervals.size else math.nan,
-        "age_p99_ms": 1e3 * float(np.percentile(age, 99)) if age.size else math.nan,
-        "setpoints_per_s_min": min(rates, default=math.nan),
-        "setpoints_per_s_median": statistics.median(rates) if rates else math.nan,
-    }
-
-
-def _p99(timing: dict[str, Any], key: str) -> float | None:
-    value = timing.get(key)
-    return value.get("p99") if isinstance(value, dict) else None
-
-
-def realtime_figures(run_dir: Path, summary: dict[str, Any]) -> dict[str, float | str]:
-    """Tick and age p99 from summary.json's timing if recorded, else the tlog's estimates
-    (ms), and where each came from (``tick_source``, ``age_source``)."""
-    figures: dict[str, float | str] = dict(tlog_figures(run_dir))
-    timing = summary.get("timing") or {}
-    tick, age = _p99(timing, "tick_lateness_ms"), _p99(timing, "telemetry_age_ms")
-    if tick is not None:
-        figures["tick_p99_ms"], figures["tick_source"] = tick, "summary: tick lateness"
-    else:
-        figures["tick_source"] = "tlog: setpoint interval"
-    compute = _p99(timing, "compute_ms")
-    figures["compute_p99_ms"] = compute if compute is not None else math.nan
-    if age is not None:
-        figures["age_p99_ms"], figures["age_source"] = age, "summary"
-    else:
-        figures["age_source"] = "tlog: relative to freshest"
-    return figures
 
 
 def median_dict(runs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -183,13 +96,14 @@ def median_dict(runs: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
-def bench_lockstep(work: Path, repeat: int, swarm_duration: float) -> list[dict[str, Any]]:
+def bench_lockstep(work: Path, repeat: int, swarm_duration: float, paper: Path
+                   ) -> list[dict[str, Any]]:  # fmt: skip
+    """The lockstep rows: ``paper`` (missions/paper_lemniscate.yaml), then the grids."""
     rows = []
-    cases: list[tuple[str, Path, list[str], float]] = [
-        ("lockstep paper (3)", MISSIONS / "paper_lemniscate.yaml", [], 100.0)]
+    cases: list[tuple[str, Path, list[str], float]] = [("lockstep paper (3)", paper, [], 100.0)]
     for n in LOCKSTEP_SWARMS:
-        path = work / f"lockstep{n}.yaml"
-        path.write_text(yaml.safe_dump(grid_mission(n, swarm_duration, "lockstep")))
+        path = write_mission(grid_mission(n, swarm_duration, "lockstep"),
+                             work / f"lockstep{n}.yaml")
         cases.append((f"lockstep swarm {n}", path, [], swarm_duration))
     for what, mission, extra, flown in cases:
         runs = []
@@ -205,8 +119,7 @@ def bench_realtime(work: Path, repeat: int, duration: float,
                    sizes: tuple[int, ...] = REALTIME_SWARMS) -> list[dict[str, Any]]:  # fmt: skip
     rows = []
     for n in sizes:
-        path = work / f"realtime{n}.yaml"
-        path.write_text(yaml.safe_dump(grid_mission(n, duration, "realtime")))
+        path = write_mission(grid_mission(n, duration, "realtime"), work / f"realtime{n}.yaml")
         _, lock = formation_run(path, work / f"rt{n}-lockstep", "--clock", "lockstep")
         runs = []
         for k in range(repeat):
@@ -221,10 +134,8 @@ def bench_realtime(work: Path, repeat: int, duration: float,
 
 
 def bench_codec(repeat: int) -> list[dict[str, Any]]:
-    try:
-        from gcs.bench import codec as bench_codec
-    except ImportError:
-        return [{"what": "station codec", "note": "gcs.bench.codec not available yet"}]
+    from gcs.bench import codec as bench_codec
+
     rows = bench_codec.run(max(repeat, 3))
     return [{"what": f"codec {what}", "pymavlink_per_s": a, "station_per_s": b}
             for what, a, b in rows]  # fmt: skip
@@ -261,9 +172,7 @@ def print_table(report: dict[str, Any]) -> None:
                   f" | {r['status']} |")
         print(f"(tick: {rt[0]['tick_source']}; age: {rt[0]['age_source']})")
     codec = report.get("codec", [])
-    if codec and "note" in codec[0]:
-        print(f"\n{codec[0]['what']}: {codec[0]['note']}")
-    elif codec:
+    if codec:
         print("\n| station codec, messages/s | pymavlink | station | ratio |")
         print("| --- | ---: | ---: | ---: |")
         for r in codec:
@@ -286,6 +195,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", default="bench.json", help="where to write the JSON (bench.json)")
     p.add_argument("--keep", metavar="DIR", default=None,
                    help="keep every run folder under DIR (default: a temporary folder, removed)")
+    add_missions_option(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -301,13 +211,19 @@ def run(args: argparse.Namespace) -> int:
         print(f"formation: --sizes: expected counts 2..254, got {args.sizes!r}", file=sys.stderr)
         return 2
     parts = args.only or list(PARTS)
+    try:
+        paper = mission_file("paper_lemniscate.yaml", args.missions) if "lockstep" in parts \
+            else None
+    except MissionsNotFound as exc:
+        print(f"formation: {exc}", file=sys.stderr)
+        return 2
     report: dict[str, Any] = {"repeat": args.repeat, "cpus": os.cpu_count(),
                               "load_average": os.getloadavg()[0], "started_unix": time.time()}
     with tempfile.TemporaryDirectory(prefix="formation-bench-") as tmp:
         work = Path(args.keep) if args.keep else Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
-        if "lockstep" in parts:
-            report["lockstep"] = bench_lockstep(work, args.repeat, args.swarm_duration)
+        if paper is not None:
+            report["lockstep"] = bench_lockstep(work, args.repeat, args.swarm_duration, paper)
         if "realtime" in parts:
             report["realtime"] = bench_realtime(work, args.repeat, args.realtime_duration, sizes)
         if "codec" in parts:
@@ -316,3 +232,14 @@ def run(args: argparse.Namespace) -> int:
     print_table(report)
     print(f"\nJSON: {args.json}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m gcs.bench.chain", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(p)
+    return run(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

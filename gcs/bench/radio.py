@@ -1,9 +1,11 @@
 """The paper's formation in real time through the simulated radio: a table of four links.
 
     python -m gcs.bench.radio [--repeat 3] [--duration 100] [--only delay20,...]
-                              [--modes stamp,ignore,predict] [--json F]
+                              [--modes stamp,ignore,predict] [--json F] [--missions DIR]
 
-Each run is a whole ``formation run missions/paper_lemniscate.yaml --clock realtime`` with a
+Each run is a whole ``formation run missions/paper_lemniscate.yaml --clock realtime`` (the
+mission found as gcs.bench.paths says: ``--missions DIR``, $FORMATION_MISSIONS, the
+checkout's) with a
 ``link:`` block (its own simulator, relay and station processes); the figures are the
 medians over ``--repeat`` runs of the per-agent maximum errors over the second period
 (50-100 s, the mission's evaluation window), and for the outage the time from the link's
@@ -29,6 +31,7 @@ import json
 import math
 import os
 import statistics
+import sys
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -36,7 +39,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from gcs.bench.chain import MISSIONS, formation_run
+from gcs.bench.flights import formation_run, write_mission
+from gcs.bench.paths import MissionsNotFound, add_missions_option, mission_file
 from gcs.record.log_csv import load_log
 
 CONDITIONS: dict[str, tuple[str, dict[str, Any]]] = {
@@ -58,10 +62,11 @@ REJOIN_MM = 10.0
 """The bound the outage's follower must be back under (the mission's formation bound)."""
 
 
-def mission(link: dict[str, Any], duration: float, mode: str = "stamp") -> dict[str, Any]:
-    """The paper's mission in real time with ``link`` and `MODES` ``mode``; expectations that
-    never stop it early (the figures are read from the summary)."""
-    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+def mission(paper: Path, link: dict[str, Any], duration: float, mode: str = "stamp"
+            ) -> dict[str, Any]:
+    """The paper's mission (the file ``paper``) in real time with ``link`` and `MODES`
+    ``mode``; expectations that never stop it early (the figures are read from the summary)."""
+    data = yaml.safe_load(paper.read_text())
     choice = MODES[mode][1]
     if "setpoint_stamp" in choice:
         data["vehicle"] = {**data.get("vehicle", {}), "setpoint_stamp": choice["setpoint_stamp"]}
@@ -89,10 +94,10 @@ def rejoin_s(run_dir: Path, summary: dict[str, Any]) -> float | None:
     return float(above.max() - o["back_t"]) if len(above) else 0.0
 
 
-def one_run(work: Path, name: str, k: int, duration: float, mode: str = "stamp"
+def one_run(paper: Path, work: Path, name: str, k: int, duration: float, mode: str = "stamp"
             ) -> dict[str, Any]:
-    path = work / f"{name}_{mode}_{k}.yaml"
-    path.write_text(yaml.safe_dump(mission(CONDITIONS[name][1], duration, mode)))
+    path = write_mission(mission(paper, CONDITIONS[name][1], duration, mode),
+                         work / f"{name}_{mode}_{k}.yaml")
     out = work / f"{name}_{mode}_{k}"
     load = os.getloadavg()[0]
     _, summary = formation_run(path, out, "--clock", "realtime")
@@ -141,26 +146,29 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--modes", default="stamp",
                    help=f"comma-separated setpoint modes of {list(MODES)} (default stamp)")
     p.add_argument("--json", help="also write the runs as JSON here")
+    add_missions_option(p)
     args = p.parse_args(argv)
     names = [n.strip() for n in args.only.split(",") if n.strip()] or list(CONDITIONS)
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     unknown = [n for n in names if n not in CONDITIONS]
     bad = [m for m in modes if m not in MODES]
-    if unknown:
-        print(f"radio_bench: --only: unknown {unknown}, expected {list(CONDITIONS)}")
-        return 2
-    if bad or not modes:
-        print(f"radio_bench: --modes: unknown {bad}, expected {list(MODES)}")
-        return 2
-    if args.repeat < 1:
-        print("radio_bench: --repeat: expected >= 1")
+    problem = (f"--only: unknown {unknown}, expected {list(CONDITIONS)}" if unknown
+               else f"--modes: unknown {bad}, expected {list(MODES)}" if bad or not modes
+               else f"--repeat: expected >= 1, got {args.repeat}" if args.repeat < 1 else None)
+    if problem is None:
+        try:
+            paper = mission_file("paper_lemniscate.yaml", args.missions)
+        except MissionsNotFound as exc:
+            problem = str(exc)
+    if problem is not None:
+        print(f"formation: {problem}", file=sys.stderr)
         return 2
     report: dict[str, list[dict[str, Any]]] = {}
     with tempfile.TemporaryDirectory(prefix="radio_bench_") as tmp:
         for k in range(args.repeat):
             for name in names:
                 for mode in modes:
-                    row = one_run(Path(tmp), name, k, args.duration, mode)
+                    row = one_run(paper, Path(tmp), name, k, args.duration, mode)
                     report.setdefault(f"{name}/{mode}", []).append(row)
                     print(f"{name}/{mode} run {k + 1}: {json.dumps(row)}", flush=True)
     print_table(report)
