@@ -125,6 +125,8 @@ def _outside(tmp_path: Path) -> tuple[Path, dict[str, str]]:
 
 
 @pytest.mark.parametrize("command", [
+    ["gcs.bench.disturbance", "--only", "wind"],
+    ["gcs.bench.disturbance", "--only", "noise"],
     ["gcs.bench.radio", "--repeat", "1"],
     ["gcs.bench.campaign", "--runs", "1"],
     ["gcs.cli", "bench", "--only", "lockstep"],
@@ -150,3 +152,25 @@ def test_benchmarks_outside_a_checkout_take_the_missions_variable(tmp_path: Path
     where, found = proc.stdout.split()
     assert Path(where) == site / "gcs" / "__init__.py"  # the copy, not the checkout
     assert Path(found) == missions / "hover_wind.yaml"
+    # a file the folder lacks is named, in one line, before any flight
+    proc = subprocess.run([sys.executable, "-m", "gcs.bench.disturbance", "--only", "wind"],
+                          capture_output=True, text=True, cwd=tmp_path,
+                          env={**env, paths.ENV: str(missions)}, timeout=120)
+    _one_line_error(proc, str(missions / "hover_wind_pd.yaml"), "no such mission file")
+
+
+def test_wind_bench_airframe_is_the_simulators_paper_airframe() -> None:
+    """gcs.bench.wind repeats the paper airframe's coefficients (the station does not import
+    the simulator): they are the simulator's, and give hover_wind_pd.yaml's d / m at hover,
+    1.569 m/s^2 in its 3 m/s wind."""
+    from gcs.bench import wind
+    from vehicle_sim.airframes import AIRFRAMES
+
+    paper = AIRFRAMES["paper"]
+    assert (paper.thrust_coefficient, paper.rotor_drag, paper.mass, paper.gravity) == \
+        (wind.THRUST_COEFFICIENT, wind.ROTOR_DRAG, wind.PAPER_MASS, wind.GRAVITY)
+    assert paper.parasitic_drag[:2] == (wind.FRAME_DRAG, wind.FRAME_DRAG)
+    mission = yaml.safe_load((MISSIONS / "hover_wind_pd.yaml").read_text())
+    assert wind.drag_per_unit_mass(mission) == pytest.approx(1.5693, abs=1e-4)
+    mission["vehicle"]["aerodynamics"] = {"rotor_drag": 0.0, "parasitic_drag": [0.01, 0, 0]}
+    assert wind.drag_per_unit_mass(mission) == pytest.approx(0.01 * 9 / 0.42)

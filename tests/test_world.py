@@ -13,9 +13,8 @@ import pytest
 import yaml
 from scipy.spatial.transform import Rotation
 
-from gcs.bench.disturbance import hover_wind
 from gcs.record.log_csv import load_log
-from tests.test_flight import ROOT, fly, formation
+from tests.test_flight import MISSIONS, ROOT, fly, formation
 from vehicle_sim.airframes import AIRFRAMES
 from vehicle_sim.world_kernel import aero_force, motor_step
 from vehicle_sim.world_model import WorldConfig, parse_world, world_array
@@ -124,10 +123,8 @@ def test_steady_wind_leaves_the_pd_laws_steady_error(tmp_path: Path) -> None:
     k_p e balances the drag per unit mass, e = d / (m k_p) downwind (and so does a follower
     that takes its neighbour's measured acceleration). d from the airframe: rotor drag at
     hover speed, sum omega k_d w, plus frame drag c_D w^2."""
-    data = hover_wind(0.0, duration=30.0)  # missions/hover_wind.yaml under the PD law
-    path = tmp_path / "hover_wind.yaml"
-    path.write_text(yaml.safe_dump(data))
-    summary = fly(path, tmp_path / "run")
+    summary = fly(MISSIONS / "hover_wind_pd.yaml", tmp_path / "run", "--duration", "30",
+                  "--no-figures")
     assert summary["status"] == "finished"
     log = load_log(tmp_path / "run")
     wind = 3.0
