@@ -21,12 +21,9 @@ extra byte, little-endian.
 from __future__ import annotations
 
 import inspect
-import os
 import struct
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
-
-os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 

@@ -18,6 +18,13 @@ from numpy.typing import ArrayLike
 Origin = tuple[float, float, float]
 """A tangent point: latitude deg, longitude deg, altitude m."""
 
+DEFAULT_HOME: Origin = (47.397742, 8.545594, 488.0)
+"""Where both sides put the world when nothing says otherwise: PX4 SITL's default home,
+latitude deg, longitude deg, altitude m (WGS-84)."""
+
+G = 9.81
+"""Gravitational acceleration both sides fly in, m/s^2 (the paper's value)."""
+
 WGS84_A: float = 6378137.0
 """Semi-major axis, m."""
 WGS84_F: float = 1.0 / 298.257223563

@@ -23,13 +23,10 @@ frame are counted as bad and skipped, never raised.
 
 from __future__ import annotations
 
-import os
 import struct
 from collections import namedtuple
 from collections.abc import Callable, Iterable
 from typing import Any
-
-os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 

@@ -168,7 +168,7 @@ def test_wind_bench_airframe_is_the_simulators_paper_airframe() -> None:
 
     paper = AIRFRAMES["paper"]
     assert (paper.thrust_coefficient, paper.rotor_drag, paper.mass, paper.gravity) == \
-        (wind.THRUST_COEFFICIENT, wind.ROTOR_DRAG, wind.PAPER_MASS, wind.GRAVITY)
+        (wind.THRUST_COEFFICIENT, wind.ROTOR_DRAG, wind.PAPER_MASS, wind.G)
     assert paper.parasitic_drag[:2] == (wind.FRAME_DRAG, wind.FRAME_DRAG)
     mission = yaml.safe_load((MISSIONS / "hover_wind_pd.yaml").read_text())
     assert wind.drag_per_unit_mass(mission) == pytest.approx(1.5693, abs=1e-4)

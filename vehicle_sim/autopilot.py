@@ -20,11 +20,8 @@ is MIS_TAKEOFF_ALT, as PX4 does for the NaN that MAVSDK sends).
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable
 from enum import IntEnum
-
-os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 

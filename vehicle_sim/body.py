@@ -27,8 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-GRAVITY = 9.81
-"""Gravitational acceleration, m/s^2 (the paper's value)."""
+from mavwire.geodesy import G as GRAVITY
 
 _HUMMINGBIRD_MASS = 0.500
 _HUMMINGBIRD_INERTIA = (3.65e-3, 3.68e-3, 7.03e-3)

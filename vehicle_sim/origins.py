@@ -18,10 +18,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from mavwire.geodesy import GeodeticOrigin, PlaneMap, ned_to_geodetic
+from mavwire.geodesy import DEFAULT_HOME, GeodeticOrigin, PlaneMap, ned_to_geodetic
 
-DEFAULT_HOME = (47.397742, 8.545594, 488.0)
-"""PX4 SITL's default home: latitude deg, longitude deg, altitude m (WGS-84)."""
+__all__ = ["DEFAULT_HOME"]  # (with what follows) PX4 SITL's home, from mavwire.geodesy
 
 
 class VehicleOrigins:

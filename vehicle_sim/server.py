@@ -20,7 +20,6 @@ so the bytes from then on depend only on the grants and commands.
 
 from __future__ import annotations
 
-import os
 import signal
 import sys
 import time
@@ -28,9 +27,6 @@ from functools import partial
 from types import FrameType
 
 import numpy as np
-
-os.environ["MAVLINK20"] = "1"
-
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.scheduling import ordinary_priority

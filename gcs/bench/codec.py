@@ -23,13 +23,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import socket
 import statistics
 import time
 from collections.abc import Callable
-
-os.environ["MAVLINK20"] = "1"
 
 from pymavlink.dialects.v20 import common as mavlink
 

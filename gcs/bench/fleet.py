@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from gcs.constants import DEFAULT_HOME
 from gcs.control.fleet import FleetCommand, FormationFleet
 from gcs.control.fleet_mapping import FleetAttitudeTargets, attitude_targets
 from gcs.control.formation import FormationGraph
@@ -45,7 +46,7 @@ from gcs.estimation.placement import GeodeticPoint, Measurement, Placement
 from gcs.record.recorder import RunRecorder
 from gcs.record.samples import AgentSample, SampleTable
 
-ORIGIN = GeodeticPoint(47.397742, 8.545594, 488.0)
+ORIGIN = GeodeticPoint(*DEFAULT_HOME)
 
 
 def graph_of(kind: str, n: int) -> FormationGraph:

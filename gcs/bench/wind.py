@@ -16,6 +16,7 @@ import numpy as np
 
 from gcs.bench.flights import DROP, formation_run, varied, write_mission
 from gcs.bench.paths import mission_file
+from gcs.constants import PAPER_MASS, G
 
 __all__ = ["KIS", "MISSIONS", "drag_per_unit_mass", "figure_wind", "print_wind",
            "wind_mission", "wind_rows"]
@@ -37,9 +38,6 @@ ROTOR_DRAG = 1.19e-4
 """k_d, N per (rad/s) per (m/s): in-plane rotor drag, -omega k_d v_air per rotor."""
 FRAME_DRAG = 0.5e-2
 """c_D along body x and y, N per (m/s)^2: frame drag -|v_air| c_D v_air."""
-PAPER_MASS = 0.42
-"""kg, the paper airframe's (a mission's vehicle.mass overrides it)."""
-GRAVITY = 9.81  # m/s^2, the simulator's
 
 
 def wind_mission(ki: float, missions: str | Path | None) -> dict[str, Any]:
@@ -71,7 +69,7 @@ def drag_per_unit_mass(mission: dict[str, Any]) -> float:
     k_d = ROTOR_DRAG if given.get("rotor_drag") is None else float(given["rotor_drag"])
     c_d = FRAME_DRAG if given.get("parasitic_drag") is None else float(given["parasitic_drag"][0])
     mass = float(vehicle.get("mass") or PAPER_MASS)
-    omega = math.sqrt(mass * GRAVITY / 4 / THRUST_COEFFICIENT)  # each rotor's, at hover
+    omega = math.sqrt(mass * G / 4 / THRUST_COEFFICIENT)  # each rotor's, at hover
     w = wind_speed(mission)
     return (4 * omega * k_d * w + c_d * w**2) / mass
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from gcs.constants import DEFAULT_HOME
 from gcs.control.laws import FollowerFormation, LeaderTracking
 from gcs.errors import StationStop
 from gcs.estimation.placement import GeodeticPoint
@@ -33,7 +34,7 @@ class StationConfig:
     predict: bool = False  # realtime: the laws at each setpoint's own instant
                            # (gcs.estimation.prediction)
     attitude_lead: float = 0.0  # tau, s: attitude asked tau ahead (gcs.control.lead)
-    origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(47.397742, 8.545594, 488.0))
+    origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(*DEFAULT_HOME))
     discovery_timeout: float = 10.0
     lockstep_timeout: float = 5.0  # wall s to wait for a grant's acknowledgement
     land_timeout: float = 30.0  # vehicle s for the end action to finish
