@@ -10,10 +10,7 @@ same ``gcs`` as the benchmark.
 
 from __future__ import annotations
 
-import json
-import os
 import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -21,6 +18,8 @@ from typing import Any
 import yaml
 
 from gcs.campaign.paths import get_path, parse_path, with_values
+from gcs.record.summary import read_summary
+from gcs.run.command import formation_command
 
 __all__ = ["DROP", "formation_run", "varied", "write_mission"]
 
@@ -50,14 +49,12 @@ def formation_run(mission: Path, out: Path, *extra: str,
     """Wall seconds of one whole ``formation run MISSION --out OUT --quiet --no-figures`` (and
     ``extra``) and its summary ({} if it wrote none). Exit 0 and 1 (out of tolerance) are
     flights; any other exit raises RuntimeError with the last line it printed."""
-    cmd = [sys.executable, "-m", "gcs.cli", "run", str(mission), "--out", str(out),
-           "--quiet", "--no-figures", *extra]  # fmt: skip
+    cmd = formation_command("run", str(mission), "--out", str(out), "--quiet", "--no-figures",
+                            *extra)
     t0 = time.monotonic()
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
-                          env={**os.environ, "MAVLINK20": "1"})  # fmt: skip
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     wall = time.monotonic() - t0
-    summary_path = out / "summary.json"
-    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    summary = read_summary(out)
     if done.returncode not in (0, 1):
         tail = done.stderr.strip().splitlines()[-1:] or ["no output"]
         raise RuntimeError(f"formation run {mission.name}: exit {done.returncode}: {tail[0]}")

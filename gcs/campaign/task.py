@@ -13,12 +13,10 @@ be on a file system the workers share.
 from __future__ import annotations
 
 import ctypes
-import json
 import os
 import shutil
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -26,6 +24,8 @@ from typing import Any
 import yaml
 
 from gcs.campaign.figures import collect, figures
+from gcs.record.summary import read_summary
+from gcs.run.command import formation_command
 
 __all__ = ["MISSION_FILE", "fly_run"]
 
@@ -77,8 +77,8 @@ def fly_run(job: dict[str, Any]) -> dict[str, Any]:
     run_dir.mkdir(parents=True)
     mission_file = run_dir / MISSION_FILE
     mission_file.write_text(yaml.safe_dump(job["mission"], sort_keys=False), encoding="utf-8")
-    cmd = [sys.executable, "-m", "gcs.cli", "run", str(mission_file), "--out", str(run_dir),
-           "--quiet", "--no-figures"]
+    cmd = formation_command("run", str(mission_file), "--out", str(run_dir), "--quiet",
+                            "--no-figures")
     if job.get("duration") is not None:
         cmd += ["--duration", repr(float(job["duration"]))]
     env = dict(os.environ, MPLBACKEND="Agg")
@@ -97,13 +97,7 @@ def fly_run(job: dict[str, Any]) -> dict[str, Any]:
         _stop(proc)
         raise
     wall = time.perf_counter() - start
-    summary_file = run_dir / "summary.json"
-    summary: dict[str, Any] = {}
-    if summary_file.is_file():
-        try:
-            summary = json.loads(summary_file.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
-            summary = {}
+    summary = read_summary(run_dir)
     if timed_out:
         status = "timeout"
         reason = f"stopped after {float(job['timeout_s']):g} s of wall time"

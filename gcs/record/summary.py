@@ -1,4 +1,5 @@
-"""summary.json on disk: JSON-safe values (NaN as null) and whole-file writes."""
+"""summary.json on disk: JSON-safe values (NaN as null), whole-file writes, and the one way
+the other tools read a run's summary back."""
 
 from __future__ import annotations
 
@@ -11,7 +12,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["finite_or_none", "write_json_atomically"]
+__all__ = ["SUMMARY", "finite_or_none", "read_summary", "write_json_atomically"]
+
+SUMMARY = "summary.json"
+"""The summary's file name in a run folder."""
 
 
 def finite_or_none(value: Any) -> Any:
@@ -41,3 +45,13 @@ def write_json_atomically(path: Path, data: dict) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)  # a full disk: the previous file stays whole
         raise
+
+
+def read_summary(run_dir: Path) -> dict[str, Any]:
+    """A run folder's summary.json as written; {} when there is none or it cannot be read
+    (a run that never started, or was killed before its first write)."""
+    try:
+        data = json.loads((Path(run_dir) / SUMMARY).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}

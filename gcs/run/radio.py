@@ -13,7 +13,6 @@ import contextlib
 import json
 import math
 import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict
@@ -21,6 +20,7 @@ from pathlib import Path
 
 from gcs.link.network import LinkError
 from gcs.mission.link import LinkConfig
+from gcs.run.command import formation_command
 from gcs.sitl.processes import HOST, free_port_range
 
 READY_TIMEOUT_S = 30.0
@@ -81,7 +81,7 @@ def radio(link: LinkConfig, urls: dict[int, str], out_dir: Path
     config = out_dir / "radio.json"
     config.write_text(json.dumps({"seed": link.seed, "pairs": pairs}, indent=1))
     proc = subprocess.Popen(
-        [sys.executable, "-m", "gcs.cli", "relay", "--config", str(config), "--mark-on-stdin"],
+        formation_command("relay", "--config", str(config), "--mark-on-stdin"),
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,

@@ -29,6 +29,7 @@ import numpy as np
 
 from gcs.record.log_csv import TIMING_COLUMNS, load_log
 from gcs.record.samples import AGENT_COLUMNS, AgentSample, SampleTable
+from gcs.record.summary import read_summary
 
 __all__ = ["SnapshotEncoder", "record_payload", "scene_of", "scene_of_run"]
 
@@ -174,12 +175,10 @@ def record_payload(run_dir: Path, display_hz: float = REPLAY_HZ) -> str:
         tm = timing[k] if np.any(np.isfinite(timing[k])) else None
         snapshots.append(enc.encode(float(t[k]), table[k], None, tm))
     status: dict[str, Any] = {"phase": "unknown"}
-    try:
-        summary = json.loads((run_dir / "summary.json").read_text(encoding="utf-8"))
+    summary = read_summary(run_dir)
+    if summary:
         status = {"phase": summary.get("status", "unknown"),
                   "reason": None, "wall_time_s": summary.get("wall_time_s"),
                   "expectations": summary.get("expectations", [])}
-    except (OSError, ValueError):
-        pass
     return ('{"frames":[' + ",".join(snapshots) + '],"events":' + json.dumps(_events(run_dir))
             + ',"status":' + json.dumps(status) + "}")
