@@ -10,7 +10,7 @@ The reference is evaluated at the telemetry's own timestamp, so link latency doe
 
 `Station` keeps only the sequence; each concern is its own module of `gcs.station`:
 `intake` (frames in, the freshest sample of each vehicle), `lockstep` (the clock master's
-grants and their acknowledgements), `deadlines` (real time: ticks on the station's clock,
+grants and their acknowledgements), `realtime` (real time: ticks on the station's clock,
 the telemetry-age verdict, round trips), `bringup` (connect, engage, arm), `control_pass`
 (measurement -> laws -> mapping -> setpoints, no sockets), `setpoints` (sending), `watch`
 (mode and arming), `guard` (losses, keep-out), `observers` (the record, the live page and
@@ -43,7 +43,6 @@ from gcs.safety.rejoin import Rejoins
 from gcs.station.bringup import connect, engage_and_arm
 from gcs.station.config import Law, Progress, StationConfig, StationStop
 from gcs.station.control_pass import ControlPass
-from gcs.station.deadlines import judge_telemetry, pump_until, request_round_trips, timing_summary
 from gcs.station.ending import end_action, safe_action
 from gcs.station.guard import StationGuard
 from gcs.station.intake import Intake
@@ -57,6 +56,7 @@ from gcs.station.observers import (
     TickObserver,
     TickObservers,
 )
+from gcs.station.realtime import judge_telemetry, pump_until, request_round_trips, timing_summary
 from gcs.station.setpoints import send_setpoints
 from gcs.station.settling import record_until_still
 from gcs.station.vehicles import VehicleSetup
