@@ -72,18 +72,18 @@ class Outage(Strict):
         "both", description="Which direction is cut. Default both.")
 
 
-class VehicleLink(Impair):
+class VehicleRadio(Impair):
     """One vehicle's overrides, both directions, then per direction."""
 
     uplink: Impair = Field(default_factory=Impair, description="Station -> vehicle.")
     downlink: Impair = Field(default_factory=Impair, description="Vehicle -> station.")
 
 
-class LinkConfig(VehicleLink):
+class LinkConfig(VehicleRadio):
     """The radio between the station and every vehicle (empty: a perfect link)."""
 
     seed: int = Field(0, description="Seed of the radio's random streams. Default 0.")
-    vehicles: dict[int, VehicleLink] = Field(
+    vehicles: dict[int, VehicleRadio] = Field(
         default_factory=dict, description="Per-vehicle overrides, by vehicle id."
     )
     outages: list[Outage] = Field(
@@ -92,7 +92,7 @@ class LinkConfig(VehicleLink):
 
     def impairments(self, sysid: int) -> tuple[Impairment, Impairment]:
         """(uplink, downlink) of one vehicle, every level applied."""
-        own = self.vehicles.get(sysid, VehicleLink())
+        own = self.vehicles.get(sysid, VehicleRadio())
         both = self.over(Impairment())
         # the more specific level wins: vehicle direction > vehicle > mission direction
         up = own.uplink.over(own.over(self.uplink.over(both)))

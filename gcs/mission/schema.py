@@ -31,7 +31,7 @@ from gcs.mission.link import LinkConfig
 from gcs.mission.signing import SigningConfig
 from gcs.mission.trajectory import CustomTrajectoryConfig, TrajectoryConfig
 from gcs.mission.types import Block, Number, Positive
-from gcs.mission.vehicles import Origin, Takeoff, Vehicle, VehicleParams
+from gcs.mission.vehicles import Origin, Takeoff, Vehicle, VehicleConfig
 from gcs.mission.world import Environment, world_json
 from gcs.record.expectations import Expect
 
@@ -108,8 +108,8 @@ class Mission(Block):
     end_action: Literal["land", "hold"] = Field(
         "land", description="After `duration`: 'land' (default) or 'hold'."
     )
-    vehicle: VehicleParams = Field(
-        default_factory=VehicleParams, description="Airframe of spawned vehicles."
+    vehicle: VehicleConfig = Field(
+        default_factory=VehicleConfig, description="Airframe of spawned vehicles."
     )
     environment: Environment = Field(
         default_factory=Environment,

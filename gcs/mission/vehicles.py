@@ -13,7 +13,7 @@ from gcs.constants import DEFAULT_HOME
 from gcs.mission.types import Block, Number, Positive, PositiveVec3, SysId
 from gcs.mission.world import Aerodynamics, AirframeName, Motors, Sensors
 
-__all__ = ["Origin", "Start", "Takeoff", "Vehicle", "VehicleParams"]
+__all__ = ["Origin", "Start", "Takeoff", "Vehicle", "VehicleConfig"]
 
 
 
@@ -76,7 +76,7 @@ class Vehicle(Block):
 
 
 
-class VehicleParams(Block):
+class VehicleConfig(Block):
     """Airframe of spawned (simulated) vehicles; unset values keep the simulator's defaults."""
 
     airframe: AirframeName = Field(
