@@ -24,7 +24,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 @pytest.fixture(scope="session")
 def live_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """The paper's mission in lockstep with --live, watched (tests/live_run.py)."""
-    from tests.live_run import fly_watched
+    """The paper's mission in lockstep with --live, watched (tests/helpers/live_run.py)."""
+    from tests.helpers.live_run import fly_watched
 
     return fly_watched(tmp_path_factory.mktemp("live"))

@@ -1,0 +1,15 @@
+"""A usage error as the house rules want it: exit code 2 and one line on stderr, no
+traceback."""
+
+from __future__ import annotations
+
+import subprocess
+
+
+def _one_line_error(proc: subprocess.CompletedProcess[str], *fragments: str) -> None:
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, proc.stderr
+    for fragment in fragments:
+        assert fragment in lines[0], lines[0]

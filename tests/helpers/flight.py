@@ -1,0 +1,44 @@
+"""The `formation` command as a subprocess from the checkout's root, a flight's summary.json,
+and a shipped mission with some of its top-level keys changed (written to a test's folder)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+"""The checkout: tests/helpers/flight.py is two folders below it."""
+MISSIONS = ROOT / "missions"
+
+
+def formation(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
+    """`formation ARGS...` run to its end (timeout in wall seconds), output captured."""
+    return subprocess.run(
+        [sys.executable, "-m", "gcs.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+        env={**os.environ, "MAVLINK20": "1"},
+    )
+
+
+def fly(mission: Path, out: Path, *extra: str) -> dict:
+    """`formation run MISSION --out OUT --quiet EXTRA...`, which must succeed; its summary."""
+    proc = formation("run", str(mission), "--out", str(out), "--quiet", *extra)
+    assert proc.returncode == 0, proc.stderr
+    return json.loads((out / "summary.json").read_text())
+
+
+def with_changes(tmp_path: Path, name: str, **changes: object) -> Path:
+    """The shipped mission ``name`` with top-level keys replaced, as tmp_path/name."""
+    data = yaml.safe_load((MISSIONS / name).read_text())
+    data.update(changes)
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path

@@ -1,0 +1,102 @@
+"""The `formation` command's own behaviour: one-line errors with exit code 2, schema, check."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.helpers.cli import _one_line_error
+from tests.helpers.flight import MISSIONS, formation
+
+
+@pytest.mark.parametrize("command", ["run", "check", "gcs"])
+def test_a_malformed_mission_is_one_line_and_exit_2(tmp_path: Path, command: str) -> None:
+    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    data["gains"]["position"]["kp"] = -1.0
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    out = tmp_path / "run"
+    proc = formation(command, str(bad), *(["--out", str(out)] if command != "check" else []))
+    _one_line_error(proc, str(bad), "gains.position.kp")
+    assert not out.exists()  # nothing started, nothing half-written
+
+
+def test_bad_options_and_folders_are_one_line(tmp_path: Path) -> None:
+    mission = str(MISSIONS / "paper_lemniscate.yaml")
+    _one_line_error(formation("run", mission, "--duration", "0"), "--duration")
+    _one_line_error(formation("run", mission, "--speed", "-2"), "--speed")
+    _one_line_error(formation("plot", str(tmp_path)), str(tmp_path), "log.csv")
+    _one_line_error(formation("check", str(tmp_path / "missing.yaml")), "missing.yaml")
+
+
+def test_schema_is_json_for_editors() -> None:
+    proc = formation("schema")
+    assert proc.returncode == 0
+    schema = json.loads(proc.stdout)
+    assert {"vehicles", "leader", "formation", "trajectory"} <= set(schema["properties"])
+    assert schema.get("additionalProperties") is False
+
+
+def test_check_prints_graph_and_eigenvalues() -> None:
+    proc = formation("check", str(MISSIONS / "chain.yaml"))
+    assert proc.returncode == 0, proc.stderr
+    assert "Laplacian (8):" in proc.stdout
+    assert "-0.5000+0.8660j" in proc.stdout
+    assert "on loss: a vehicle silent 3 s is lost; leader loss hold;" in proc.stdout
+
+
+def test_check_counts_integral_states_and_refuses_ki_above_kp_kd(tmp_path: Path) -> None:
+    """gains.position.ki (an extension of the paper): `formation check` adds one closed-loop
+    state per integrated axis, s^3 + kd s^2 + kp s + ki; ki >= kp kd is refused (exit 2)."""
+    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    data["gains"]["position"]["ki"] = 0.25
+    data["gains"]["per_agent"] = {1: {"position": {"ki": [0.25, 0.25, 0.0]}}}
+    path = tmp_path / "pi.yaml"
+    path.write_text(yaml.safe_dump(data))
+    proc = formation("check", str(path))
+    assert proc.returncode == 0, proc.stderr
+    assert "agent 1: kp [1, 1, 1] kd [1, 1, 1] ki [0.25, 0.25, 0]" in proc.stdout
+    assert "26 in all, 8 of them integral states" in proc.stdout  # 18 (42) + 8
+    # the real root of s^3 + s^2 + s + 0.25 (numpy.roots: -0.31945), and the paper's 2x2 one
+    assert "-0.3194+0.0000j" in proc.stdout and "-0.5000+0.8660j" in proc.stdout
+    data["gains"]["per_agent"] = {2: {"position": {"ki": [0.25, 1.0, 0.25]}}}
+    path.write_text(yaml.safe_dump(data))
+    _one_line_error(formation("check", str(path)), str(path), "gains: agent 2, axis y",
+                    "ki 1 must be below kp kd = 1")
+
+
+def test_check_into_a_closed_pipe_ends_quietly() -> None:
+    """`formation check MISSION | head`: the reader leaves before the output is written (its
+    end is closed before the command even starts); no BrokenPipeError traceback."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.helpers.flight import ROOT
+
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "gcs.cli", "check", str(MISSIONS / "swarm25.yaml")],
+            stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=120, cwd=ROOT)
+    finally:
+        os.close(write_end)
+    assert proc.stderr == ""
+    assert proc.returncode == 141  # as a command ended by SIGPIPE
+
+
+def test_the_readme_test_command_is_one_line_and_what_ci_runs() -> None:
+    from tests.helpers.flight import ROOT
+
+    readme = (ROOT / "README.md").read_text()
+    section = readme.split("## Test (one command)", 1)[1].split("```sh\n", 1)[1]
+    block = section.split("```", 1)[0].strip().splitlines()
+    assert len(block) == 1, block
+    command = block[0]
+    assert 'pip install -e ".[test]"' in command and command.endswith("python -m pytest -q")
+    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert command in ci

@@ -1,0 +1,80 @@
+"""Every shipped mission checks, and every simulated one flies and converges (short flights);
+lockstep repeats itself; distinct vehicle origins and a wrong hover thrust change nothing."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gcs.record.log_csv import load_log
+from tests.helpers.flight import MISSIONS, fly, formation, with_changes
+
+SHIPPED = sorted(p.name for p in MISSIONS.glob("*.yaml"))
+EXTERNAL = {"px4_sitl.yaml", "ardupilot_sitl.yaml"}
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_mission_passes_check(name: str) -> None:
+    proc = formation("check", str(MISSIONS / name))
+    assert proc.returncode == 0, proc.stderr
+    assert "stable: max real part -" in proc.stdout
+
+
+@pytest.mark.parametrize(
+    ("name", "duration", "final_mm"),
+    [("waypoints.yaml", 30, 10.0), ("swarm25.yaml", 12, 50.0), ("v_circle.yaml", 30, 10.0)],
+)
+def test_simulated_missions_fly_and_converge(
+    tmp_path: Path, name: str, duration: float, final_mm: float
+) -> None:
+    summary = fly(MISSIONS / name, tmp_path / "run", "--duration", str(duration))
+    assert summary["status"] == "finished"
+    worst = max(a["final_error_mm"] for a in summary["per_agent"].values())
+    first = max(a["max_error_mm_run"] for a in summary["per_agent"].values())
+    print(name, "worst final error mm", worst, "worst error mm", first)
+    assert worst < final_mm
+    assert worst < 0.2 * first  # the errors really came down from where they started
+
+
+def test_lockstep_flies_the_same_flight_twice(tmp_path: Path) -> None:
+    mission = MISSIONS / "paper_lemniscate.yaml"
+    fly(mission, tmp_path / "a", "--duration", "6")
+    fly(mission, tmp_path / "b", "--duration", "6")
+    a, b = (tmp_path / d / "log.csv" for d in ("a", "b"))
+    assert a.read_bytes() == b.read_bytes()
+    assert len(a.read_text().splitlines()) == 6 * 50 + 2  # header, t = 0 .. 6 s
+
+
+def test_distinct_origins_fly_the_same_formation(tmp_path: Path) -> None:
+    """Each vehicle reports its own origin (as separate autopilots do); the station places
+    them from it, so the flight agrees with the shared-origin one to well under 0.1 mm."""
+    shared = fly(MISSIONS / "paper_lemniscate.yaml", tmp_path / "shared", "--duration", "15")
+    mission = with_changes(tmp_path, "paper_lemniscate.yaml",
+                           vehicle={"mass": 0.42, "origins": "distinct"})
+    distinct = fly(mission, tmp_path / "distinct", "--duration", "15")
+    a, b = load_log(tmp_path / "shared"), load_log(tmp_path / "distinct")
+    for i in (1, 2, 3):
+        gap = np.max(np.abs(a[f"a{i}_position"] - b[f"a{i}_position"]))
+        print(i, "position gap mm", 1000 * gap)
+        assert gap < 1e-4
+    assert shared["status"] == distinct["status"] == "finished"
+
+
+def test_estimated_hover_thrust_removes_a_mass_mismatch(tmp_path: Path) -> None:
+    """The vehicles weigh 10 % more than MPC_THR_HOVER says: trusting the parameter leaves a
+    standing altitude error of decimetres; the in-flight estimate removes it."""
+    heavy = {"mass": 0.462}
+    trusting = fly(with_changes(tmp_path, "paper_lemniscate.yaml", vehicle=heavy),
+                   tmp_path / "param", "--duration", "40")
+    (tmp_path / "est").mkdir()
+    estimating = fly(with_changes(tmp_path / "est", "paper_lemniscate.yaml", vehicle=heavy,
+                                  hover_thrust="estimate"),
+                     tmp_path / "estimate", "--duration", "40")
+    z_param = load_log(tmp_path / "param")["a3_error"][-1, 2]
+    z_est = load_log(tmp_path / "estimate")["a3_error"][-1, 2]
+    print("leader altitude error at 40 s: param", z_param, "estimate", z_est)
+    assert z_param < -0.1
+    assert abs(z_est) < 0.005
+    assert trusting["status"] == estimating["status"] == "finished"

@@ -1,0 +1,129 @@
+"""`formation run` with real PX4 SITL (SIH) instances: spawning, bad input, and a flight.
+
+The flight needs PX4's SITL build: PX4_SITL names the folder with bin/px4 and etc/ (`.ci/run`
+sets it to ../shared/peers/px4 when that exists); without it the flight is skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from gcs.mission.loading import parse_mission
+from gcs.run.fly import _sim_params
+from gcs.sitl.px4 import check_free
+from tests.helpers.flight import MISSIONS, ROOT, formation
+
+PX4 = os.environ.get("PX4_SITL", "")
+HAVE_PX4 = bool(PX4) and (Path(PX4) / "bin" / "px4").is_file()
+
+
+def _mission(tmp_path: Path, **vehicle: object) -> Path:
+    data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
+    data["vehicle"] = {**data["vehicle"], **vehicle}
+    path = tmp_path / "px4.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_missing_px4_folder_is_one_line(tmp_path: Path) -> None:
+    mission = _mission(tmp_path, px4=str(tmp_path / "nowhere"))
+    env_free = {k: v for k, v in os.environ.items() if k != "PX4_SITL"}
+    proc = subprocess.run([sys.executable, "-m", "gcs.cli", "run", str(mission), "--out",
+                           str(tmp_path / "run"), "--quiet"], capture_output=True, text=True,
+                          timeout=120, env=env_free, cwd=ROOT)
+    assert proc.returncode == 2
+    lines = [x for x in proc.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "vehicle.px4" in lines[0] and "bin/px4 and etc/" in lines[0]
+
+
+def test_px4_refuses_lockstep(tmp_path: Path) -> None:
+    proc = formation("run", str(MISSIONS / "px4_sitl.yaml"), "--clock", "lockstep",
+                     "--out", str(tmp_path / "run"), "--quiet")
+    assert proc.returncode == 2
+    assert "real time only" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_instances_beyond_ten_are_refused_by_name() -> None:
+    with pytest.raises(RuntimeError, match="id 11"):
+        check_free([10])
+
+
+def test_attitude_loop_and_drag_map_onto_vehicle_sim_parameters() -> None:
+    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    paper = parse_mission(data, "paper")
+    assert "SIM_ATT_MODE" not in _sim_params(paper) and "SIM_DRAG" not in _sim_params(paper)
+    data["vehicle"] = {"mass": 1.0, "attitude_loop": "px4", "drag": 1.0}
+    px4 = parse_mission(data, "px4")
+    params = _sim_params(px4)
+    assert params["SIM_ATT_MODE"] == 2 and params["SIM_DRAG"] == 1.0
+
+
+@pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder "
+                    "(bin/px4, etc/); .ci/run sets it to ../shared/peers/px4 when present")
+def test_three_px4_sih_instances_fly_the_paper_mission(tmp_path: Path) -> None:
+    """Three PX4 instances spawned, flown 70 s (judged over the last 50 s) and stopped: the
+    flight finishes within the mission's expectations (max errors under 1.5 m, separation
+    over 0.5 m), RMS errors under 0.8 m (about twice the 0.26-0.38 m measured: PX4's EKF
+    noise, see the mission), and every instance's ports are free again afterwards."""
+    out = tmp_path / "run"
+    # a shared CI machine starves the three PX4 processes for a few hundred ms at times: the
+    # test judges the flight, so the deadline bound is the ArduCopter test's (0.5 s, 2 s grace)
+    data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
+    data["safety"] = {"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0}
+    mission = tmp_path / "px4_sitl.yaml"
+    mission.write_text(yaml.safe_dump(data))
+    proc = formation("run", str(mission), "--px4", PX4, "--out", str(out),
+                     "--quiet", "--duration", "70", timeout=240)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "finished"
+    for aid, agent in summary["per_agent"].items():
+        print(aid, agent["role"], f"rms {agent['rms_error_mm']:.0f} mm",
+              f"max {agent['max_error_mm']:.0f} mm")
+        assert agent["rms_error_mm"] < 800.0, (aid, agent)
+    for i in (1, 2, 3):
+        assert (out / "px4" / f"vehicle{i}" / "px4.log").read_text().count("Ready for takeoff")
+    check_free([0, 1, 2])  # nothing of theirs is left running
+
+
+# Behind --runslow for CI's time (60 s): CI flies PX4 SIH on its GPS above; the bridge
+# itself is checked in CI by tests/sitl/test_px4_mocap.py.
+@pytest.mark.slow
+@pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder "
+                    "(bin/px4, etc/); .ci/run sets it to ../shared/peers/px4 when present")
+def test_px4_sih_on_motion_capture_flies_on_an_estimate_close_to_the_truth(
+    tmp_path: Path,
+) -> None:
+    """missions/px4_mocap.yaml for 40 s: each EKF fed SIH's ground truth (gcs.sitl.px4_mocap)
+    reports positions within 8 cm (std) of SIH's truth, which the record keeps beside them
+    (measured 2-5 cm; on SIH's GPS 12-17 cm), and the flight finishes."""
+    import numpy as np
+
+    from gcs.record.log_csv import load_log
+
+    out = tmp_path / "run"
+    data = yaml.safe_load((MISSIONS / "px4_mocap.yaml").read_text())
+    data["safety"] = {"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0}
+    mission = tmp_path / "px4_mocap.yaml"
+    mission.write_text(yaml.safe_dump(data))
+    proc = formation("run", str(mission), "--px4", PX4, "--out", str(out),
+                     "--quiet", "--duration", "40", timeout=200)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert json.loads((out / "summary.json").read_text())["status"] == "finished"
+    log = load_log(out)
+    airborne = log["t"] > 10.0
+    for i in (1, 2, 3):
+        off = log[f"a{i}_position"][airborne] - log[f"a{i}_true_position"][airborne]
+        assert not np.isnan(off).any(), i  # the truth arrived with every tick
+        spread = np.std(off, axis=0)
+        print(i, "EKF - truth std mm", np.round(1000 * spread))
+        assert (spread < 0.08).all(), (i, spread)
+    check_free([0, 1, 2])
