@@ -22,6 +22,8 @@ import yaml
 from gcs.record.log_csv import load_log
 from tests.helpers.flight import MISSIONS, fly
 
+pytestmark = pytest.mark.serial  # real-time flights: alone on quiet cores
+
 JUDGED_FROM_S = 15.0
 
 

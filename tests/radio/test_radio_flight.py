@@ -21,6 +21,8 @@ import yaml
 from gcs.record.log_csv import load_log
 from tests.helpers.flight import MISSIONS, fly, formation
 
+pytestmark = pytest.mark.serial  # real-time flights: alone on quiet cores
+
 SETTLED_S = 15.0
 """Mission s after which the short flights are judged (converged from the ground by ~10 s)."""
 

@@ -132,6 +132,7 @@ def test_bursts_have_their_mean_length() -> None:
     assert abs(sum(lost) / len(lost) - expected) < 0.01
 
 
+@pytest.mark.serial  # latencies and rates in wall time: alone on quiet cores
 def test_delay_and_jitter_bound_the_latency_and_reorder(running: list[Running]) -> None:
     r = Running(Impairment(delay_s=0.020, jitter_s=0.010))
     running.append(r)
@@ -164,6 +165,7 @@ def test_duplicates(running: list[Running]) -> None:
     assert abs(extra - 400) < 4 * math.sqrt(2000 * 0.2 * 0.8)
 
 
+@pytest.mark.serial  # latencies and rates in wall time: alone on quiet cores
 def test_bandwidth_caps_the_rate_and_drops_the_overflow(running: list[Running]) -> None:
     # 100-byte datagrams offered at about 400/s into 10 kB/s: 100/s get through
     r = Running(Impairment(bandwidth=10_000, queue_s=0.2))
@@ -273,6 +275,7 @@ def test_cli_bad_input_is_one_line_exit_2() -> None:
         busy.close()
 
 
+@pytest.mark.serial  # latencies and rates in wall time: alone on quiet cores
 def test_cli_relays_a_simulated_vehicle_with_its_impairment(tmp_path) -> None:
     """vehicle_sim -> relay (40 ms each way, 20 % loss) -> a pymavlink station; the station
     sees the vehicle's heartbeats and telemetry, late and thinned, and its commands get
@@ -321,6 +324,7 @@ def test_cli_relays_a_simulated_vehicle_with_its_impairment(tmp_path) -> None:
     assert back["received"] >= 1
 
 
+@pytest.mark.serial  # latencies and rates in wall time: alone on quiet cores
 def test_cli_outages_count_from_the_flight_mark() -> None:
     """`formation relay --mark-on-stdin --impair outage=0.5:1`: 1.5 s of datagrams before the
     mark all pass (no outage yet, though the relay's own clock passed the window); after the

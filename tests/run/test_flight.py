@@ -116,6 +116,7 @@ def test_a_vehicle_that_never_answers_is_named(tmp_path: Path) -> None:
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["status"] == "vehicle_lost"
 
 
+@pytest.mark.serial  # a real-time flight: alone on quiet cores
 def test_sigint_mid_flight_leaves_a_readable_record(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = subprocess.Popen(

@@ -84,6 +84,7 @@ def readable(out: Path) -> tuple[dict[str, Any], list[Any]]:
     return log, msgs
 
 
+@pytest.mark.serial  # a real-time flight: alone on quiet cores
 def test_sigterm_ends_the_run_interrupted_with_its_record(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = start(out, "--clock", "realtime", "--speed", "2")
@@ -97,6 +98,7 @@ def test_sigterm_ends_the_run_interrupted_with_its_record(tmp_path: Path) -> Non
     assert len(log["t"]) >= 50
 
 
+@pytest.mark.serial  # a real-time flight: alone on quiet cores
 def test_sigkill_of_the_station_leaves_the_record_to_the_last_second(tmp_path: Path) -> None:
     """No status can be written by a killed process: summary.json stays "running" (the honest
     word for a run that never ended), the files hold everything up to within a second of the
@@ -123,6 +125,7 @@ def test_sigkill_of_the_station_leaves_the_record_to_the_last_second(tmp_path: P
     assert not any(alive(p) for p in sims), "the simulator outlived its station"
 
 
+@pytest.mark.serial  # a real-time flight: alone on quiet cores
 def test_a_crashed_vehicle_process_ends_the_run_in_one_line(tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = start(out, "--clock", "realtime", "--speed", "2")

@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.record.log_csv import load_log
@@ -24,6 +25,8 @@ from tests.helpers.realtime import (
     simulators,
     wait_rows,
 )
+
+pytestmark = pytest.mark.serial  # real-time flights: alone on quiet cores
 
 
 def test_station_keeps_its_rate_on_30_hz_telemetry_and_converges(tmp_path: Path) -> None:

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -25,6 +26,8 @@ from tests.helpers.realtime import (
     simulators,
     wait_rows,
 )
+
+pytestmark = pytest.mark.serial  # real-time flights: alone on quiet cores
 
 LOITER = (4 << 16) | (3 << 24)  # PX4 AUTO.LOITER custom_mode
 COM_OF_LOSS_T = 0.3

@@ -144,6 +144,7 @@ def sitl_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     return out, summary
 
 
+@pytest.mark.serial  # ArduCopter SITL in real time: alone on quiet cores
 @needs_sitl
 def test_three_arducopters_fly_the_paper_formation(sitl_run: tuple[Path, dict]) -> None:
     _out, summary = sitl_run
@@ -165,6 +166,7 @@ def test_three_arducopters_fly_the_paper_formation(sitl_run: tuple[Path, dict]) 
     assert sum("Disarming motors" in t for t in texts) == 3  # LAND, then disarmed
 
 
+@pytest.mark.serial  # ArduCopter SITL in real time: alone on quiet cores
 @needs_sitl
 def test_every_arducopter_has_its_own_folder_and_is_stopped(sitl_run: tuple[Path, dict]) -> None:
     out, _ = sitl_run

@@ -17,12 +17,15 @@ from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
 
+import pytest
 import yaml
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
 from tests.helpers.ardupilot import needs_sitl
 from tests.helpers.flight import MISSIONS, ROOT
+
+pytestmark = pytest.mark.serial  # ArduCopter SITL in real time: alone on quiet cores
 
 PASSPHRASE = "ardupilot signing passphrase"
 LINK = re.compile(r"station: vehicle (\d+) link tcp:127\.0\.0\.1:(\d+)")

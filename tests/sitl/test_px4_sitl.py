@@ -66,6 +66,7 @@ def test_attitude_loop_and_drag_map_onto_vehicle_sim_parameters() -> None:
     assert params["SIM_ATT_MODE"] == 2 and params["SIM_DRAG"] == 1.0
 
 
+@pytest.mark.serial  # PX4 SITL in real time: alone on quiet cores
 @pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder "
                     "(bin/px4, etc/); .ci/run sets it to ../shared/peers/px4 when present")
 def test_three_px4_sih_instances_fly_the_paper_mission(tmp_path: Path) -> None:
@@ -96,6 +97,7 @@ def test_three_px4_sih_instances_fly_the_paper_mission(tmp_path: Path) -> None:
 
 # Behind --runslow for CI's time (60 s): CI flies PX4 SIH on its GPS above; the bridge
 # itself is checked in CI by tests/sitl/test_px4_mocap.py.
+@pytest.mark.serial  # PX4 SITL in real time: alone on quiet cores
 @pytest.mark.slow
 @pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder "
                     "(bin/px4, etc/); .ci/run sets it to ../shared/peers/px4 when present")

@@ -122,6 +122,7 @@ def test_the_replay_plays_and_scrubs(live_run: dict[str, Any], tmp_path: Path) -
     assert proc.returncode == 130  # SIGTERM stops the server like Ctrl-C
 
 
+@pytest.mark.serial  # a real-time flight, its tick timing: alone on quiet cores
 @needs_browser
 def test_in_real_time_the_page_shows_the_clock_and_the_station_timing(tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
