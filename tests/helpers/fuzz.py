@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import random
 import struct
+from typing import Any
 
 from pymavlink.dialects.v20 import common as M
 
@@ -17,6 +18,8 @@ legal value of some)."""
 
 
 def garbage(rng: random.Random, valid: bytes) -> tuple[bytes, str]:
+    """``valid`` made invalid at random: random bytes, truncated, a bad CRC or a length that
+    lies; the bytes and the kind."""
     kind = rng.randrange(4)
     if kind == 0:
         return rng.randbytes(rng.randrange(1, 300)), "random"
@@ -32,7 +35,8 @@ def garbage(rng: random.Random, valid: bytes) -> tuple[bytes, str]:
     return bytes(broken), "bad_length"
 
 
-def _param(conn, name: bytes) -> float:
+def _param(conn: Any, name: bytes) -> float:
+    """Vehicle 1's parameter ``name`` read over ``conn`` (PX4's integers decoded bytewise)."""
     conn.mav.param_request_read_send(1, 1, name, -1)
     msg = wait_message(conn, "PARAM_VALUE", 2.0, lambda m: m.param_id == name.decode())
     if msg.param_type == M.MAV_PARAM_TYPE_INT32:  # PX4 carries integers bytewise
