@@ -10,7 +10,7 @@ message objects pymavlink would return. Both read everything about a message (fi
 array lengths, struct format, CRC extra, id) from the generated ``MAVLink_<name>_message``
 class and use pymavlink's CRC (MCRF4XX, through fastcrc when installed), so the dialect stays
 pymavlink's; signed frames, and anything unusual, go through pymavlink itself.
-``tests/test_codec.py`` checks both against pymavlink byte for byte and field for field.
+``tests/mavwire/test_codec.py`` checks both against pymavlink byte for byte and field for field.
 
 Wire format (MAVLink 2): 0xFD, payload length, incompat flags, compat flags, sequence, system
 id, component id, 24-bit message id (little-endian), the payload with its trailing zero bytes

@@ -14,7 +14,8 @@ station code calls on messages (``get_type``, ``get_srcSystem``, ``get_srcCompon
 back as raw frames for pymavlink's parser, so that pymavlink keeps handling (and signing
 checks) what the fast path does not. Layouts (field order, struct format, CRC extra, id) are
 read from pymavlink's generated ``MAVLink_<name>_message`` classes, the CRC is pymavlink's
-(`mavwire.codec.crc16`); ``tests/test_stream.py`` checks records against pymavlink's messages
+(`mavwire.codec.crc16`); ``tests/mavwire/test_stream.py`` checks records against pymavlink's
+messages
 field by field. Encoding the station's setpoints is `mavwire.codec.FrameEncoder`'s.
 
 A datagram is a whole number of frames: a frame cut short, a bad CRC or bytes that start no

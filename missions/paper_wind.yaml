@@ -45,7 +45,7 @@ vehicle: {mass: 0.42, aerodynamics: true}
 
 # A steady 3 m/s wind toward east on the airframe's rotor and frame drag (RotorPy's
 # Hummingbird coefficients): the PD laws keep a steady error d / (m k_p), about 1.57 m
-# downwind for the leader at hover (tests/test_world.py); an integral term removes it.
+# downwind for the leader at hover (tests/vehicle_sim/test_world.py); an integral term removes it.
 environment: {wind: [3.0, 0.0, 0.0]}
 
 # What the flight must show; measured in lockstep (`formation budget

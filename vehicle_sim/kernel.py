@@ -6,7 +6,8 @@ fleets its cost is numpy's per-call overhead (about 0.4 ms a step whatever n), w
 lockstep at a few times real time. This module runs the same equations, written out per
 vehicle, compiled with numba, for as many steps as there are until the next event (a
 telemetry message or a lockstep grant), so that the Python loop runs at message rate, not
-at the 500 Hz physics rate. `tests/test_kernel.py` checks that both give the same flight.
+at the 500 Hz physics rate. `tests/vehicle_sim/test_kernel.py` checks that both give the same
+flight.
 
 Covered: vehicles flying the setpoint stream with the paper's computed torque (26), holding
 ones (their reference as a sample that is not extrapolated), and unpowered ones, in the world

@@ -21,7 +21,7 @@ vehicles with the station predicting. The runs are interleaved (each repeat flie
 and mode once), so that a change in the machine's load falls on all of them alike.
 
 Not a test: the numbers depend on the machine and on what else runs on it
-(`tests/test_radio_flight.py` holds the bounds).
+(`tests/radio/test_radio_flight.py` holds the bounds).
 """
 
 from __future__ import annotations

@@ -31,7 +31,7 @@ integral term at ki = 0.3 by 15 s)."""
 
 # The paper airframe's rotor and frame coefficients as the simulator's airframe table has them
 # (vehicle_sim.airframes "paper"): the station does not import the simulator, so they are
-# repeated here, and tests/test_bench.py holds them to the table.
+# repeated here, and tests/bench/test_bench.py holds them to the table.
 THRUST_COEFFICIENT = 5.57e-6
 """k_eta, N per (rad/s)^2: one rotor's thrust k_eta omega^2."""
 ROTOR_DRAG = 1.19e-4

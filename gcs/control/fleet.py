@@ -11,7 +11,7 @@ and every agent is computed at once, as arrays. An agent that reads one later in
 does (zero before the first tick).
 
 `gcs.control.laws` keeps the per-agent classes (`LeaderTracking`, `FollowerFormation`,
-`MeasuredDerivatives`): they are the readable reference, and `tests/test_fleet.py` checks
+`MeasuredDerivatives`): they are the readable reference, and `tests/control/test_fleet.py` checks
 this pass against them to 1e-12. `FormationFleet` is built from them and reads their
 trajectory, labels and gains; it keeps its own yaw-unwrapping memory and every row's
 integral state (`gcs.control.integral`, the optional extension of the paper; inactive when ki = 0).

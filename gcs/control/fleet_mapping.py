@@ -4,7 +4,7 @@ Rows are agents. `attitude_targets` computes, elementwise over the rows, what
 `gcs.control.mapping.attitude_from_acceleration` computes for one agent: eq. (6) ("paper") or the
 thrust vector ("exact"), the feed-forward body rates, the quaternion NED/FRD, the clamped
 normalised thrust and the specific thrust. `FleetHoverThrust` is `HoverThrustEstimator` over
-rows. The per-agent functions stay the reference: `tests/test_fleet_mapping.py` checks these
+rows. The per-agent functions stay the reference: `tests/control/test_fleet.py` checks these
 against them to 1e-12.
 """
 

@@ -2,7 +2,7 @@
 
 The station converts one attitude per agent per tick. A scipy `Rotation` built per agent
 costs tens of microseconds in object set-up for a handful of multiplications, so the fleet
-pass uses the formulas themselves, elementwise over agents; `tests/test_fleet_frames.py`
+pass uses the formulas themselves, elementwise over agents; `tests/control/test_fleet_frames.py`
 checks every one against scipy's `Rotation` to 1e-12.
 
 Conventions are those of `mavwire.frames`: the paper's ZYX Euler angles (roll phi, pitch theta,

@@ -6,7 +6,7 @@ for one: LOCAL_POSITION_NED + ATTITUDE (+ HIGHRES_IMU), NED/FRD, to positions, v
 yaws, yaw rates and measured accelerations in the mission's ENU frame, as arrays with one row
 per agent in the evaluation order. Vehicles whose origin is not the mission's are placed by
 their own `Placement` (exact geodesy, one row each); the rest, the common case, by the
-permutation ENU <-> NED on all rows at once. `tests/test_fleet_estimation.py` checks the
+permutation ENU <-> NED on all rows at once. `tests/estimation/test_fleet_estimation.py` checks the
 result against `Placement.measure` to 1e-12.
 
 The result, `FleetMeasurement`, is also a read-only mapping sysid -> `Measurement` (built on

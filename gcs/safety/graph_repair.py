@@ -7,7 +7,7 @@ leader, c_ji = P_i - P_j (`FormationGraph.offsets_from_leader`, the leader-yaw f
 (label c_jk), and so on up the graph while those are lost too; its new label is the
 composition along the path, c_ji = c_jk + c_ki = P_i - P_j. Both labels are rotated by the
 same yaw, R(psi_n) c_jk + R(psi_n) c_ki = R(psi_n) (c_jk + c_ki), so the composed offset puts
-i where the whole graph put it (`tests/test_graph_repair.py` checks it numerically).
+i where the whole graph put it (`tests/safety/test_graph_repair.py` checks it numerically).
 
 When the leader n is lost and L is promoted, L tracks the shifted reference
 m_L(t) = m(t) + R(psi_m(t)) P_L (`ShiftedTrajectory`, with P_L = c_nL and the reference's
