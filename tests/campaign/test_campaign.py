@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from gcs.campaign.paths import PathError, get_path, parse_path, set_path, with_v
 from gcs.campaign.spec import load_campaign
 from gcs.campaign.stability import margin, stable
 from gcs.mission.loading import load_mission, parse_mission
+from tests.helpers.cli import _one_line_error
 from tests.helpers.flight import MISSIONS, ROOT, formation
 from vehicle_sim.turbulence import KNOT, Dryden
 
@@ -40,15 +40,6 @@ def run(capsys: pytest.CaptureFixture[str], *args: str) -> Ran:
     code = cli.main(list(args))
     out, err = capsys.readouterr()
     return Ran(code, out, err)
-
-
-def _one_line_error(proc: subprocess.CompletedProcess[str] | Ran, *fragments: str) -> None:
-    assert proc.returncode == 2, proc.stderr
-    assert "Traceback" not in proc.stderr
-    lines = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, proc.stderr
-    for fragment in fragments:
-        assert fragment in lines[0], lines[0]
 
 
 def _campaign(tmp_path: Path, **fields: object) -> Path:

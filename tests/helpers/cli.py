@@ -3,10 +3,17 @@ traceback."""
 
 from __future__ import annotations
 
-import subprocess
+from typing import Protocol
 
 
-def _one_line_error(proc: subprocess.CompletedProcess[str], *fragments: str) -> None:
+class Finished(Protocol):
+    """What a finished command left: a `subprocess.CompletedProcess`, or an in-process run."""
+
+    returncode: int
+    stderr: str
+
+
+def _one_line_error(proc: Finished, *fragments: str) -> None:
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
