@@ -97,7 +97,7 @@ def test_the_readme_test_command_is_one_line_and_what_ci_runs() -> None:
     block = section.split("```", 1)[0].strip().splitlines()
     assert len(block) == 1, block
     command = block[0]
-    assert 'pip install -e ".[test]"' in command
+    assert 'pip install -e ".[test,docs]"' in command
     # every test in one of the two halves: the parallel one, then the serial one alone
     assert command.endswith('&& python -m pytest -q -n 2 -m "not serial" '
                             '&& python -m pytest -q -m serial')
