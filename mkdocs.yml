@@ -20,6 +20,9 @@ theme:
     scheme: default
     primary: indigo
 
+extra_css:
+  - extra.css
+
 markdown_extensions:
   - tables
   - toc:
