@@ -1,5 +1,5 @@
-"""log.csv's layout (columns in :mod:`gcs.record.recorder`): the header a recorder writes, and
-reading a run folder's log back."""
+"""log.csv's layout (every column's unit, frame and meaning: :mod:`gcs.record.columns`): the
+header a recorder writes, and reading a run folder's log back."""
 
 from __future__ import annotations
 
@@ -10,14 +10,14 @@ from pathlib import Path
 
 import numpy as np
 
-from gcs.record.samples import AGENT_COLUMNS
+from gcs.record.columns import SEPARATION_FIELDS, TIMING_FIELDS, log_columns
 
 __all__ = ["SEPARATION_COLUMNS", "TIMING_COLUMNS", "header", "load_log"]
 
-#: The per-tick timing columns after the agents' (module docstring).
-TIMING_COLUMNS: tuple[str, ...] = ("tick_late_ms", "telemetry_age_ms", "compute_ms")
+#: The per-tick timing columns after the agents' (`gcs.record.columns.TIMING_FIELDS`).
+TIMING_COLUMNS: tuple[str, ...] = tuple(c.name for c in TIMING_FIELDS)
 #: After them, the smallest distance between any two vehicles at that instant, m.
-SEPARATION_COLUMNS: tuple[str, ...] = ("min_separation_m",)
+SEPARATION_COLUMNS: tuple[str, ...] = tuple(c.name for c in SEPARATION_FIELDS)
 
 #: How load_log groups an agent's columns: key suffix -> slice of AGENT_COLUMNS.
 _GROUPS: dict[str, slice] = {
@@ -32,10 +32,10 @@ _GROUPS: dict[str, slice] = {
 }
 
 
-def header(agents: Sequence[int]) -> list[str]:
-    """The column names of log.csv for these agents (in column order)."""
-    return ["t", *(f"a{i}_{c}" for i in agents for c in AGENT_COLUMNS), *TIMING_COLUMNS,
-            *SEPARATION_COLUMNS]
+def header(agents: Sequence[int], truth: bool = False) -> list[str]:
+    """The column names of log.csv for these agents, in column order (``truth``: with the
+    truth columns, `gcs.estimation.truth`, last)."""
+    return [c.name for c in log_columns(agents, truth)]
 
 
 def load_log(run_dir: Path) -> dict[str, np.ndarray]:

@@ -80,11 +80,12 @@ import numpy as np
 import yaml
 
 from gcs.errors import StationStop
-from gcs.estimation.truth import TRUTH_COLUMNS
+from gcs.record.columns import TRUTH_FIELDS, log_columns
+from gcs.record.datapackage import DATAPACKAGE, datapackage
 from gcs.record.events import EventLog
 from gcs.record.expectations import ExpectationMonitor
 from gcs.record.files import RecordFile, record_failure
-from gcs.record.log_csv import TIMING_COLUMNS, header
+from gcs.record.log_csv import TIMING_COLUMNS
 from gcs.record.samples import AGENT_COLUMNS, AgentSample, SampleTable
 from gcs.record.stats import ErrorStatistics, attitude_error
 from gcs.record.summary import finite_or_none, write_json_atomically
@@ -128,10 +129,9 @@ class RunRecorder:
 
         self._csv = RecordFile(self.out_dir / "log.csv")
         self.truth = truth
-        columns = header(self.agents)
-        if truth:
-            columns += [f"a{i}_{c}" for i in self.agents for c in TRUTH_COLUMNS]
-        self._csv.write(",".join(columns) + "\n", flush=True)
+        columns = log_columns(self.agents, truth)
+        self._csv.write(",".join(c.name for c in columns) + "\n", flush=True)
+        write_json_atomically(self.out_dir / DATAPACKAGE, datapackage(columns))
         self._events = EventLog(self.out_dir / "events.log")
         self._tlog: TlogWriter | None = None
 
@@ -204,7 +204,7 @@ class RunRecorder:
         if d < self._closest["m"]:
             self._closest = {"m": d, "agents": [self.agents[a], self.agents[b]], "t_s": t}
         if self.truth:
-            values = (np.full(len(self.agents) * len(TRUTH_COLUMNS), np.nan) if truth is None
+            values = (np.full(len(self.agents) * len(TRUTH_FIELDS), np.nan) if truth is None
                       else np.asarray(truth, dtype=float).ravel())
             cells.extend("" if not math.isfinite(v) else f"{v:.9g}" for v in values.tolist())
         self._csv.write(",".join(cells) + "\n", flush=self.flush_rows)

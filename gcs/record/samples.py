@@ -9,19 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gcs.record.columns import AGENT_FIELDS
+
 __all__ = ["AGENT_COLUMNS", "AgentSample", "SampleTable"]
 
-#: Column suffixes of one agent's group in log.csv, in order.
-AGENT_COLUMNS: tuple[str, ...] = (
-    "x", "y", "z",
-    "vx", "vy", "vz",
-    "roll", "pitch", "yaw",
-    "roll_d", "pitch_d", "yaw_d",
-    "ref_x", "ref_y", "ref_z",
-    "ex", "ey", "ez",
-    "rx", "ry", "rz",
-    "thrust",
-)  # fmt: skip
+#: Column suffixes of one agent's group in log.csv, in order (units, frames and meanings:
+#: `gcs.record.columns.AGENT_FIELDS`, which they are taken from).
+AGENT_COLUMNS: tuple[str, ...] = tuple(c.name for c in AGENT_FIELDS)
 
 
 @dataclass
