@@ -104,14 +104,16 @@ class RunRecorder:
 
     def __init__(
         self, out_dir: Path, agents: list[int], leader: int, evaluation_window: float,
-        truth: bool = False,
+        truth: bool = False, clock: str = "realtime",
     ) -> None:
         """Create the folder and open its files.
 
         agents: MAVLink sysids in log column order; leader: the leader's sysid;
         evaluation_window: length of the final stretch the RMS/max errors are taken over, s
         (the trajectory period; <= 0 means the whole run); truth: log.csv gets the truth
-        columns (``gcs.estimation.truth``) after the timing columns.
+        columns (``gcs.estimation.truth``) after the timing columns; clock: "lockstep" or
+        "realtime", the clock the tlog is stamped on (`gcs.record.tlog`; a mission written
+        with `write_mission` says which itself).
         """
         if leader not in agents:
             raise ValueError(f"leader {leader} is not one of the agents {agents}")
@@ -126,6 +128,7 @@ class RunRecorder:
         self._started_wall = time.monotonic()
         self._closed = False
         self._summary: dict[str, Any] = {}
+        self.clock = clock
 
         self._csv = RecordFile(self.out_dir / "log.csv")
         self.truth = truth
@@ -153,14 +156,22 @@ class RunRecorder:
     # -- files -------------------------------------------------------------------------
 
     def write_mission(self, resolved: dict[str, Any]) -> None:
-        """Write the mission as flown (defaults filled in) to mission.yaml."""
+        """Write the mission as flown (defaults filled in) to mission.yaml; the tlog is
+        stamped on the clock it names (``clock.mode``)."""
         with open(self.out_dir / "mission.yaml", "w", encoding="utf-8") as f:
             yaml.safe_dump(resolved, f, sort_keys=False, default_flow_style=None)
+        clock = resolved.get("clock")
+        if isinstance(clock, dict) and clock.get("mode") in ("lockstep", "realtime"):
+            self.clock = clock["mode"]
+        if self._tlog is not None and self.clock == "lockstep":
+            self._tlog.stamp_lockstep(self._started_unix)
 
     def tlog(self) -> TlogWriter:
         """The run's telemetry.tlog writer, one for all links (created on first call)."""
         if self._tlog is None:
             self._tlog = TlogWriter(self.out_dir / "telemetry.tlog")
+            if self.clock == "lockstep":
+                self._tlog.stamp_lockstep(self._started_unix)
         return self._tlog
 
     # -- data --------------------------------------------------------------------------
@@ -280,6 +291,7 @@ class RunRecorder:
         per_agent, span = self._stats.per_agent()
         self._summary = {
             "status": status,
+            "clock": self.clock,
             "started_unix": self._started_unix,
             "wall_time_s": time.monotonic() - self._started_wall,
             "duration_s": self._stats.duration(),

@@ -1,5 +1,18 @@
 """The run folder's telemetry.tlog: every MAVLink frame sent and received, in the
-pymavlink/MAVProxy tlog format."""
+pymavlink/MAVProxy tlog format, each stamped on the clock the flight ran on.
+
+Real time: a frame's stamp is the wall clock (unix time) of its receipt or sending.
+
+Lockstep: the wall clock says nothing about the flight (a 100 s mission may take 13 wall s),
+so a frame is stamped ``epoch`` + the lockstep clock's time when it was seen, s. The lockstep
+clock is the vehicles' time, which the station grants with SYSTEM_TIME (``time_boot_ms``,
+`gcs.station.lockstep`) and each vehicle acknowledges with its own: the writer reads it from
+those frames as they pass, and keeps the latest (it never goes back). The station grants
+time 0 before the bring-up and mission time 0 is the first granted instant after the
+arming, so a tlog replayed at 1x takes as long as the mission did in mission time: a
+vehicle's telemetry for instant T is stamped T, the setpoints computed from it too, frames
+before the first grant the epoch, the landing after the flight the times granted for it.
+"""
 
 from __future__ import annotations
 
@@ -10,11 +23,33 @@ from pathlib import Path
 
 from gcs.record.files import RecordFile
 
-__all__ = ["TlogWriter"]
+__all__ = ["TlogWriter", "lockstep_time_ms"]
 
 #: Wall time between flushes of the tlog, s (frames arrive at hundreds per second).
 _TLOG_FLUSH_PERIOD = 0.5
 
+_SYSTEM_TIME_ID = 2
+_SYSTEM_TIME_LENGTH = 12  # payload: time_unix_usec u64, time_boot_ms u32
+_STAMP = struct.Struct(">Q")
+
+
+def lockstep_time_ms(frame: bytes) -> int | None:
+    """``time_boot_ms`` of a SYSTEM_TIME frame (MAVLink 1 or 2), None for any other frame."""
+    if len(frame) < 8:
+        return None
+    if frame[0] == 0xFD:  # MAVLink 2: 10-byte header, the message id in bytes 7-9
+        if frame[7] | frame[8] << 8 | frame[9] << 16 != _SYSTEM_TIME_ID:
+            return None
+        payload = bytes(frame[10 : 10 + frame[1]])
+    elif frame[0] == 0xFE:  # MAVLink 1: 6-byte header, the message id in byte 5
+        if frame[5] != _SYSTEM_TIME_ID:
+            return None
+        payload = bytes(frame[6 : 6 + frame[1]])
+    else:
+        return None
+    # MAVLink 2 drops a payload's trailing zero bytes: time 0 is a short payload
+    payload = payload[:_SYSTEM_TIME_LENGTH].ljust(_SYSTEM_TIME_LENGTH, b"\0")
+    return int(struct.unpack_from("<I", payload, 8)[0])
 
 
 class TlogWriter:
@@ -23,8 +58,9 @@ class TlogWriter:
     A write error (a full disk) never raises here: it is kept in ``file.error``
     (`gcs.record.files`) for the recorder to stop the flight.
 
-    Format (pymavlink/MAVProxy): for every frame, its receive/send time as an unsigned 64-bit
-    big-endian count of microseconds since the unix epoch, then the raw frame bytes.
+    Format (pymavlink/MAVProxy): for every frame, its stamp as an unsigned 64-bit big-endian
+    count of microseconds since the unix epoch, then the raw frame bytes. The stamp is the
+    wall clock's, or with `stamp_lockstep` the lockstep clock's (module docstring).
     """
 
     def __init__(self, path: Path) -> None:
@@ -34,14 +70,30 @@ class TlogWriter:
         self._lock = threading.Lock()
         self._last_flush = time.monotonic()
         self.frames = 0
+        self.epoch_us: int | None = None
+        """Lockstep: unix microseconds of lockstep time 0; None: stamped on the wall clock."""
+        self._lockstep_ms = 0
+
+    def stamp_lockstep(self, epoch: float) -> None:
+        """Stamp the frames from now on at ``epoch`` (unix s) + the lockstep clock's time."""
+        self.epoch_us = round(epoch * 1e6)
 
     def write(self, frame: bytes, t_unix: float | None = None) -> None:
-        """Record one raw MAVLink frame seen at unix time t_unix (s; now if None)."""
-        stamp = time.time() if t_unix is None else t_unix
-        data = struct.pack(">Q", round(stamp * 1e6)) + bytes(frame)
+        """Record one raw MAVLink frame seen at unix time t_unix (s; None: now, on the clock
+        of the module docstring)."""
         with self._lock:
             if self._closed:
                 return  # frames racing the close of the run are dropped, not an error
+            if t_unix is not None:
+                stamp_us = round(t_unix * 1e6)
+            elif self.epoch_us is not None:
+                granted = lockstep_time_ms(frame)
+                if granted is not None and granted > self._lockstep_ms:
+                    self._lockstep_ms = granted
+                stamp_us = self.epoch_us + 1000 * self._lockstep_ms
+            else:
+                stamp_us = round(time.time() * 1e6)
+            data = _STAMP.pack(stamp_us) + bytes(frame)
             now = time.monotonic()
             flush = now - self._last_flush >= _TLOG_FLUSH_PERIOD
             if flush:
