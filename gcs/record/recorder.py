@@ -86,6 +86,7 @@ from gcs.record.events import EventLog
 from gcs.record.expectations import ExpectationMonitor
 from gcs.record.files import RecordFile, record_failure
 from gcs.record.log_csv import TIMING_COLUMNS
+from gcs.record.provenance import sha256_hex, software
 from gcs.record.samples import AGENT_COLUMNS, AgentSample, SampleTable
 from gcs.record.stats import ErrorStatistics, attitude_error
 from gcs.record.summary import finite_or_none, write_json_atomically
@@ -129,6 +130,7 @@ class RunRecorder:
         self._closed = False
         self._summary: dict[str, Any] = {}
         self.clock = clock
+        self._mission_sha256: str | None = None
 
         self._csv = RecordFile(self.out_dir / "log.csv")
         self.truth = truth
@@ -156,10 +158,12 @@ class RunRecorder:
     # -- files -------------------------------------------------------------------------
 
     def write_mission(self, resolved: dict[str, Any]) -> None:
-        """Write the mission as flown (defaults filled in) to mission.yaml; the tlog is
-        stamped on the clock it names (``clock.mode``)."""
-        with open(self.out_dir / "mission.yaml", "w", encoding="utf-8") as f:
-            yaml.safe_dump(resolved, f, sort_keys=False, default_flow_style=None)
+        """Write the mission as flown (defaults filled in) to mission.yaml; the summary names
+        the file's sha256, and the tlog is stamped on the clock it names (``clock.mode``)."""
+        text = yaml.safe_dump(resolved, sort_keys=False, default_flow_style=None)
+        data = text.encode("utf-8")
+        (self.out_dir / "mission.yaml").write_bytes(data)
+        self._mission_sha256 = sha256_hex(data)
         clock = resolved.get("clock")
         if isinstance(clock, dict) and clock.get("mode") in ("lockstep", "realtime"):
             self.clock = clock["mode"]
@@ -291,6 +295,8 @@ class RunRecorder:
         per_agent, span = self._stats.per_agent()
         self._summary = {
             "status": status,
+            "software": software(),
+            "mission_sha256": self._mission_sha256,
             "clock": self.clock,
             "started_unix": self._started_unix,
             "wall_time_s": time.monotonic() - self._started_wall,
