@@ -1,5 +1,6 @@
-"""The run folder's events.log: one line per event, ``<t in s, sim time>\\t<text>``
-(failsafes, modes, vehicles lost, ...), and the latest ones for summary.json."""
+"""The run folder's events.log: one line per event, ``<t in s, mission time>\\t<text>``
+(failsafes, modes, vehicles lost, ...), each ending in a newline, and the latest ones for
+summary.json."""
 
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ class EventLog:
         """Events written so far."""
 
     def write(self, t: float, text: str) -> None:
-        """Record an event at sim time t, s; its text is put on one line."""
+        """Record an event at mission time t, s; its text is put on one line."""
         line = " ".join(str(text).split())  # one event, one line
         self.file.write(f"{t:.6f}\t{line}\n", flush=True)
         self._recent.append({"t": float(t), "text": line})

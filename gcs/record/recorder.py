@@ -1,70 +1,29 @@
 """The run folder: everything a flight leaves on disk, written as the run goes.
 
-Layout of a run folder::
+Layout of a run folder (every file, column and summary field: docs/record.md)::
 
-    mission.yaml     the mission as flown, every default filled in (reloadable)
-    telemetry.tlog   every MAVLink frame sent and received, pymavlink/MAVProxy tlog format:
-                     per frame an 8-byte big-endian unix time in microseconds, then the raw
-                     frame (readable by ``mavutil.mavlink_connection(path)`` and mavlogdump.py)
-    log.csv          the numeric log, one row per control instant (layout below)
-    events.log       one line per event: ``<t in s, sim time>\\t<text>`` (failsafes, modes, ...)
-    summary.json     written at open with status "running", rewritten now and then during the
-                     run and at close with the final status (finished, interrupted,
-                     vehicle_lost, failsafe, ...)
-
-``log.csv`` columns. The first column is ``t``, the sim time in s. Then, for every agent in
-the order given to :class:`RunRecorder` (ids ascending in practice), 22 columns prefixed with
-``a<id>_`` (all ENU world / FLU body, SI units):
-
-    ===========================  ==============================================================
-    ``x y z``                    position xi_i, m
-    ``vx vy vz``                 velocity, m/s
-    ``roll pitch yaw``           measured Euler angles (ZYX), rad
-    ``roll_d pitch_d yaw_d``     desired Euler angles, rad
-    ``ref_x ref_y ref_z``        where the law wants the agent: m(t) for the leader,
-                                 xi_j + C_ji(t) for a follower of j, m
-    ``ex ey ez``                 error e_n = xi_n - m(t) (35) or e_i = xi_i - xi_j - C_ji(t)
-                                 (36), m
-    ``rx ry rz``                 commanded acceleration r_i, m/s^2
-    ``thrust``                   normalised collective thrust sent, 0..1
-    ===========================  ==============================================================
-
-After the agents, the station's deadlines at that tick (real time; empty in lockstep, which
-has none): ``tick_late_ms`` how long after its deadline the tick started, ``telemetry_age_ms``
-the age of the oldest sample it flew on (definition in :mod:`gcs.timing.deadlines`), ``compute_ms``
-the
-time from the tick's start to this row. Last, ``min_separation_m``: the smallest
-distance between any two vehicles at that instant, m (lost vehicles left out).
+    mission.yaml      the mission as flown, every default filled in (reloadable)
+    telemetry.tlog    every MAVLink frame sent and received, pymavlink/MAVProxy tlog format,
+                      stamped on the flight's clock (`gcs.record.tlog`)
+    log.csv           the numeric log, one row per control instant; its columns, units and
+                      frames: `gcs.record.columns` (ENU world / FLU body, SI units, radians)
+    datapackage.json  log.csv as a Frictionless Tabular Data Package (`gcs.record.datapackage`)
+    events.log        one line per event: ``<t in s, mission time>\\t<text>``
+    summary.json      written at open with status "running", rewritten every 10 s of mission
+                      time and at close with the final status (finished, interrupted,
+                      vehicle_lost, failsafe, ...)
 
 An agent without a sample at an instant (a lost vehicle) gets empty cells, read back as NaN.
-The file is flushed after every row, so a run that is killed leaves a readable log.
-
-A disk that refuses a write (full, gone) stops the flight with status ``record_failed``
+log.csv is flushed after every row, so a run that is killed leaves a readable log. A disk
+that refuses a write (full, gone) stops the flight with status ``record_failed``
 (`gcs.record.files`): the files keep what was flushed before, summary.json its last
 complete version.
 
-``summary.json`` per agent: ``convergence_time_5cm_s`` and ``convergence_time_1cm_s`` (the
-first sample time after which |e| stays below the threshold until the end; null if it never
-settles), ``rms_error_mm`` and ``max_error_mm`` over the evaluation window (the last
-``evaluation_window`` seconds of the run, normally the last trajectory period),
-``max_error_mm_run`` over the whole run, ``final_error_mm``, and ``max_attitude_error_deg``
-(roll, pitch, yaw; |eta - eta_d| over the window, yaw wrapped to +-180). Memory stays
-bounded: running values for the whole run, and a buffer of the window only.
-
-``summary.json`` ``min_separation``: the smallest distance between any two vehicles over the
-whole run (``m``), which two (``agents``) and when (``t_s``); ``safety``: the station's loss
-and keep-out record (`gcs.station.guard`): vehicles lost (when, how long silent, what the
-formation did), the graph flown at the end, and why the formation was stopped, if it was.
-
-``summary.json`` ``expectations``: one entry per bound of the mission's ``expect:`` block
-(:mod:`gcs.record.expectations`): ``expectation`` (``leader.max_mm``, ``formation.rms_mm``,
-``min_separation_m``, ...), ``bound``, ``measured`` (the worst agent's value), ``agent`` (or
-``agents`` for a pair), ``t_s`` when it was worst, the judged ``span_s`` and ``pass``.
-
 This module's :class:`RunRecorder` writes the folder; the pieces are their own modules:
-``gcs.record.samples`` (an instant's samples, the agent columns), ``gcs.record.log_csv`` (the
-log's header and ``load_log``), ``gcs.record.tlog``, ``gcs.record.events``,
-``gcs.record.stats`` (the summary's error statistics) and ``gcs.record.summary`` (JSON).
+``samples`` (an instant's samples), ``columns`` (log.csv's columns described), ``log_csv``
+(the header and ``load_log``), ``datapackage``, ``tlog``, ``events``, ``stats`` (the
+summary's error statistics), ``provenance`` (software version, mission hash) and ``summary``
+(JSON), all in ``gcs.record``.
 """
 
 from __future__ import annotations
@@ -96,7 +55,7 @@ from gcs.safety.separation import closest_pair
 # The recorder takes AgentSample/SampleTable instants: they are part of its interface.
 __all__ = ["AgentSample", "RunRecorder", "SampleTable"]
 
-#: Sim time between rewrites of summary.json during the run, s.
+#: Mission time between rewrites of summary.json during the run, s.
 _SUMMARY_PERIOD = 10.0
 
 
@@ -183,7 +142,7 @@ class RunRecorder:
     def log(self, t: float, samples: Mapping[int, AgentSample],
             timing: tuple[float, float, float] | None = None,
             truth: np.ndarray | None = None) -> None:
-        """Append one control instant at sim time t (s); agents missing from samples get
+        """Append one control instant at mission time t (s); agents missing from samples get
         empty cells; ``timing`` is the tick's (lateness, telemetry age, compute time), ms
         (None in lockstep: empty cells); ``truth`` (agents, 6) the truth columns (with
         ``truth`` on; NaN cells empty)."""
@@ -257,7 +216,7 @@ class RunRecorder:
             self._tlog.flush()
 
     def event(self, t: float, text: str) -> None:
-        """Record an event (failsafe, mode change, vehicle lost, ...) at sim time t, s."""
+        """Record an event (failsafe, mode change, vehicle lost, ...) at mission time t, s."""
         self._events.write(t, text)
 
     def close(self, status: str, link_stats: dict[str, Any],

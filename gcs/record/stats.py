@@ -1,7 +1,7 @@
 """The summary's error statistics: per agent, convergence times, final and whole-run
-maximum |e|, and RMS/max |e| and attitude errors over the evaluation window (definitions in
-:mod:`gcs.record.recorder`). Memory stays bounded: running values for the whole run, and a buffer of
-the window only."""
+maximum |e|, and RMS/max |e| and attitude errors over the evaluation window (each field's
+meaning: docs/record.md). Memory stays bounded: running values for the whole run, and a
+buffer of the window only."""
 
 from __future__ import annotations
 
@@ -73,7 +73,7 @@ class ErrorStatistics:
         self._max_att = np.full((len(self.agents), 3), np.nan)
 
     def add(self, t: float, e_norms: np.ndarray, att_errors: np.ndarray) -> None:
-        """One instant at sim time t, s: |e| per agent (m, NaN for an agent without a sample)
+        """One instant at mission time t, s: |e| per agent (m, NaN for an agent without a sample)
         and |eta - eta_d| per agent and axis (rad), rows in agents order."""
         for agent, e_norm in zip(self.agents, e_norms.tolist(), strict=True):
             self._stats[agent].update(t, e_norm)
@@ -91,7 +91,7 @@ class ErrorStatistics:
             self._fold_whole_run()
 
     def duration(self) -> float:
-        """Sim time from the first instant to the last, s (0 before any)."""
+        """Mission time from the first instant to the last, s (0 before any)."""
         if self.t_first is None or self.t_last is None:
             return 0.0
         return self.t_last - self.t_first

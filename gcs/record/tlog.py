@@ -8,10 +8,11 @@ so a frame is stamped ``epoch`` + the lockstep clock's time when it was seen, s.
 clock is the vehicles' time, which the station grants with SYSTEM_TIME (``time_boot_ms``,
 `gcs.station.lockstep`) and each vehicle acknowledges with its own: the writer reads it from
 those frames as they pass, and keeps the latest (it never goes back). The station grants
-time 0 before the bring-up and mission time 0 is the first granted instant after the
-arming, so a tlog replayed at 1x takes as long as the mission did in mission time: a
-vehicle's telemetry for instant T is stamped T, the setpoints computed from it too, frames
-before the first grant the epoch, the landing after the flight the times granted for it.
+time 0 before the bring-up and no vehicle time passes until the formation starts to fly, so
+the lockstep clock reads mission time and a tlog replayed at 1x takes as long as the mission
+did: a vehicle's telemetry for instant T is stamped T, the setpoints computed from it too,
+frames before the first grant the epoch, the landing after the flight the times granted
+for it.
 """
 
 from __future__ import annotations
