@@ -1,13 +1,17 @@
 """A real lockstep run's folder as other tools read it: the tlog's stamps on mission time
 (pymavlink's reader), log.csv against its datapackage.json, the summary's provenance and its
-fields in docs/record.md, events.log's lines."""
+fields in docs/record.md, events.log's lines; and an interrupted one's tlog."""
 
 from __future__ import annotations
 
 import hashlib
 import json
+import os
 import re
+import signal
 import subprocess
+import sys
+import time
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -17,6 +21,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil  # MAVLINK20 is set by conftest before this import
 
+from gcs.record.log_csv import load_log
 from tests.helpers.flight import MISSIONS, ROOT, fly
 
 DURATION = 6.0
@@ -157,3 +162,31 @@ def test_events_log_is_lines_that_end_in_a_newline(run: tuple[Path, dict]) -> No
     times = [float(line.split("\t", 1)[0]) for line in lines]
     assert all(re.fullmatch(r"\d+\.\d{6}\t\S.*", line) for line in lines), lines
     assert times == sorted(times)
+
+
+def test_an_interrupted_lockstep_run_keeps_its_tlog_to_the_last_row(tmp_path: Path) -> None:
+    """SIGTERM mid-flight: the tlog is closed with the rest, its stamps run on mission time to
+    the instant of log.csv's last row (at most one grant past it), none lost to its buffer."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "gcs.cli", "run", str(MISSIONS / "paper_lemniscate.yaml"),
+         "--out", str(out), "--quiet", "--no-figures"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "MAVLINK20": "1"})
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and proc.poll() is None:
+        log = out / "log.csv"
+        if log.exists() and log.read_text().count("\n") > 150:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    last_row = load_log(out)["t"][-1]
+    every, _, _ = _stamps(out / "telemetry.tlog")
+    assert len(every) == summary["tlog_frames"] and np.all(np.diff(every) >= 0)
+    span = every[-1] - every[0]
+    print(f"\nlast row t={last_row:.2f} s, tlog to {span:.3f} s, {len(every)} frames")
+    assert last_row >= 3.0 and last_row - 1e-6 <= span <= last_row + TICK + 1e-6
