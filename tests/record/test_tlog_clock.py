@@ -48,6 +48,11 @@ def test_system_time_is_read_from_both_mavlink_versions() -> None:
     v1 = bytes(mavlink1.MAVLink_system_time_message(5, 4321).pack(mavlink1.MAVLink(None)))
     assert v1[0] == 0xFE and lockstep_time_ms(v1) == 4321
     assert lockstep_time_ms(heartbeat(mav)) is None
+    signer = _mav()  # a signed frame: the same header and payload, 13 bytes more at its end
+    signer.signing.secret_key, signer.signing.sign_outgoing = bytes(range(32)), True
+    signer.signing.timestamp, signer.signing.link_id = 1, 0
+    signed = system_time(signer, 4242)
+    assert signed[2] & 1 and lockstep_time_ms(signed) == 4242
     assert lockstep_time_ms(b"\xfd" + bytes(40)) is None and lockstep_time_ms(b"\xfd") is None
 
 
