@@ -1,70 +1,29 @@
 """The run folder: everything a flight leaves on disk, written as the run goes.
 
-Layout of a run folder::
+Layout of a run folder (every file, column and summary field: docs/record.md)::
 
-    mission.yaml     the mission as flown, every default filled in (reloadable)
-    telemetry.tlog   every MAVLink frame sent and received, pymavlink/MAVProxy tlog format:
-                     per frame an 8-byte big-endian unix time in microseconds, then the raw
-                     frame (readable by ``mavutil.mavlink_connection(path)`` and mavlogdump.py)
-    log.csv          the numeric log, one row per control instant (layout below)
-    events.log       one line per event: ``<t in s, sim time>\\t<text>`` (failsafes, modes, ...)
-    summary.json     written at open with status "running", rewritten now and then during the
-                     run and at close with the final status (finished, interrupted,
-                     vehicle_lost, failsafe, ...)
-
-``log.csv`` columns. The first column is ``t``, the sim time in s. Then, for every agent in
-the order given to :class:`RunRecorder` (ids ascending in practice), 22 columns prefixed with
-``a<id>_`` (all ENU world / FLU body, SI units):
-
-    ===========================  ==============================================================
-    ``x y z``                    position xi_i, m
-    ``vx vy vz``                 velocity, m/s
-    ``roll pitch yaw``           measured Euler angles (ZYX), rad
-    ``roll_d pitch_d yaw_d``     desired Euler angles, rad
-    ``ref_x ref_y ref_z``        where the law wants the agent: m(t) for the leader,
-                                 xi_j + C_ji(t) for a follower of j, m
-    ``ex ey ez``                 error e_n = xi_n - m(t) (35) or e_i = xi_i - xi_j - C_ji(t)
-                                 (36), m
-    ``rx ry rz``                 commanded acceleration r_i, m/s^2
-    ``thrust``                   normalised collective thrust sent, 0..1
-    ===========================  ==============================================================
-
-After the agents, the station's deadlines at that tick (real time; empty in lockstep, which
-has none): ``tick_late_ms`` how long after its deadline the tick started, ``telemetry_age_ms``
-the age of the oldest sample it flew on (definition in :mod:`gcs.timing.deadlines`), ``compute_ms``
-the
-time from the tick's start to this row. Last, ``min_separation_m``: the smallest
-distance between any two vehicles at that instant, m (lost vehicles left out).
+    mission.yaml      the mission as flown, every default filled in (reloadable)
+    telemetry.tlog    every MAVLink frame sent and received, pymavlink/MAVProxy tlog format,
+                      stamped on the flight's clock (`gcs.record.tlog`)
+    log.csv           the numeric log, one row per control instant; its columns, units and
+                      frames: `gcs.record.columns` (ENU world / FLU body, SI units, radians)
+    datapackage.json  log.csv as a Frictionless Tabular Data Package (`gcs.record.datapackage`)
+    events.log        one line per event: ``<t in s, mission time>\\t<text>``
+    summary.json      written at open with status "running", rewritten every 10 s of mission
+                      time and at close with the final status (finished, interrupted,
+                      vehicle_lost, failsafe, ...)
 
 An agent without a sample at an instant (a lost vehicle) gets empty cells, read back as NaN.
-The file is flushed after every row, so a run that is killed leaves a readable log.
-
-A disk that refuses a write (full, gone) stops the flight with status ``record_failed``
+log.csv is flushed after every row, so a run that is killed leaves a readable log. A disk
+that refuses a write (full, gone) stops the flight with status ``record_failed``
 (`gcs.record.files`): the files keep what was flushed before, summary.json its last
 complete version.
 
-``summary.json`` per agent: ``convergence_time_5cm_s`` and ``convergence_time_1cm_s`` (the
-first sample time after which |e| stays below the threshold until the end; null if it never
-settles), ``rms_error_mm`` and ``max_error_mm`` over the evaluation window (the last
-``evaluation_window`` seconds of the run, normally the last trajectory period),
-``max_error_mm_run`` over the whole run, ``final_error_mm``, and ``max_attitude_error_deg``
-(roll, pitch, yaw; |eta - eta_d| over the window, yaw wrapped to +-180). Memory stays
-bounded: running values for the whole run, and a buffer of the window only.
-
-``summary.json`` ``min_separation``: the smallest distance between any two vehicles over the
-whole run (``m``), which two (``agents``) and when (``t_s``); ``safety``: the station's loss
-and keep-out record (`gcs.station.guard`): vehicles lost (when, how long silent, what the
-formation did), the graph flown at the end, and why the formation was stopped, if it was.
-
-``summary.json`` ``expectations``: one entry per bound of the mission's ``expect:`` block
-(:mod:`gcs.record.expectations`): ``expectation`` (``leader.max_mm``, ``formation.rms_mm``,
-``min_separation_m``, ...), ``bound``, ``measured`` (the worst agent's value), ``agent`` (or
-``agents`` for a pair), ``t_s`` when it was worst, the judged ``span_s`` and ``pass``.
-
 This module's :class:`RunRecorder` writes the folder; the pieces are their own modules:
-``gcs.record.samples`` (an instant's samples, the agent columns), ``gcs.record.log_csv`` (the
-log's header and ``load_log``), ``gcs.record.tlog``, ``gcs.record.events``,
-``gcs.record.stats`` (the summary's error statistics) and ``gcs.record.summary`` (JSON).
+``samples`` (an instant's samples), ``columns`` (log.csv's columns described), ``log_csv``
+(the header and ``load_log``), ``datapackage``, ``tlog``, ``events``, ``stats`` (the
+summary's error statistics), ``provenance`` (software version, mission hash) and ``summary``
+(JSON), all in ``gcs.record``.
 """
 
 from __future__ import annotations
@@ -80,11 +39,13 @@ import numpy as np
 import yaml
 
 from gcs.errors import StationStop
-from gcs.estimation.truth import TRUTH_COLUMNS
+from gcs.record.columns import TRUTH_FIELDS, log_columns
+from gcs.record.datapackage import DATAPACKAGE, datapackage
 from gcs.record.events import EventLog
 from gcs.record.expectations import ExpectationMonitor
 from gcs.record.files import RecordFile, record_failure
-from gcs.record.log_csv import TIMING_COLUMNS, header
+from gcs.record.log_csv import TIMING_COLUMNS
+from gcs.record.provenance import sha256_hex, software
 from gcs.record.samples import AGENT_COLUMNS, AgentSample, SampleTable
 from gcs.record.stats import ErrorStatistics, attitude_error
 from gcs.record.summary import finite_or_none, write_json_atomically
@@ -94,7 +55,7 @@ from gcs.safety.separation import closest_pair
 # The recorder takes AgentSample/SampleTable instants: they are part of its interface.
 __all__ = ["AgentSample", "RunRecorder", "SampleTable"]
 
-#: Sim time between rewrites of summary.json during the run, s.
+#: Mission time between rewrites of summary.json during the run, s.
 _SUMMARY_PERIOD = 10.0
 
 
@@ -103,14 +64,16 @@ class RunRecorder:
 
     def __init__(
         self, out_dir: Path, agents: list[int], leader: int, evaluation_window: float,
-        truth: bool = False,
+        truth: bool = False, clock: str = "realtime",
     ) -> None:
         """Create the folder and open its files.
 
         agents: MAVLink sysids in log column order; leader: the leader's sysid;
         evaluation_window: length of the final stretch the RMS/max errors are taken over, s
         (the trajectory period; <= 0 means the whole run); truth: log.csv gets the truth
-        columns (``gcs.estimation.truth``) after the timing columns.
+        columns (``gcs.estimation.truth``) after the timing columns; clock: "lockstep" or
+        "realtime", the clock the tlog is stamped on (`gcs.record.tlog`; a mission written
+        with `write_mission` says which itself).
         """
         if leader not in agents:
             raise ValueError(f"leader {leader} is not one of the agents {agents}")
@@ -125,13 +88,14 @@ class RunRecorder:
         self._started_wall = time.monotonic()
         self._closed = False
         self._summary: dict[str, Any] = {}
+        self.clock = clock
+        self._mission_sha256: str | None = None
 
         self._csv = RecordFile(self.out_dir / "log.csv")
         self.truth = truth
-        columns = header(self.agents)
-        if truth:
-            columns += [f"a{i}_{c}" for i in self.agents for c in TRUTH_COLUMNS]
-        self._csv.write(",".join(columns) + "\n", flush=True)
+        columns = log_columns(self.agents, truth)
+        self._csv.write(",".join(c.name for c in columns) + "\n", flush=True)
+        write_json_atomically(self.out_dir / DATAPACKAGE, datapackage(columns))
         self._events = EventLog(self.out_dir / "events.log")
         self._tlog: TlogWriter | None = None
 
@@ -153,14 +117,24 @@ class RunRecorder:
     # -- files -------------------------------------------------------------------------
 
     def write_mission(self, resolved: dict[str, Any]) -> None:
-        """Write the mission as flown (defaults filled in) to mission.yaml."""
-        with open(self.out_dir / "mission.yaml", "w", encoding="utf-8") as f:
-            yaml.safe_dump(resolved, f, sort_keys=False, default_flow_style=None)
+        """Write the mission as flown (defaults filled in) to mission.yaml; the summary names
+        the file's sha256, and the tlog is stamped on the clock it names (``clock.mode``)."""
+        text = yaml.safe_dump(resolved, sort_keys=False, default_flow_style=None)
+        data = text.encode("utf-8")
+        (self.out_dir / "mission.yaml").write_bytes(data)
+        self._mission_sha256 = sha256_hex(data)
+        clock = resolved.get("clock")
+        if isinstance(clock, dict) and clock.get("mode") in ("lockstep", "realtime"):
+            self.clock = clock["mode"]
+        if self._tlog is not None and self.clock == "lockstep":
+            self._tlog.stamp_lockstep(self._started_unix)
 
     def tlog(self) -> TlogWriter:
         """The run's telemetry.tlog writer, one for all links (created on first call)."""
         if self._tlog is None:
             self._tlog = TlogWriter(self.out_dir / "telemetry.tlog")
+            if self.clock == "lockstep":
+                self._tlog.stamp_lockstep(self._started_unix)
         return self._tlog
 
     # -- data --------------------------------------------------------------------------
@@ -168,7 +142,7 @@ class RunRecorder:
     def log(self, t: float, samples: Mapping[int, AgentSample],
             timing: tuple[float, float, float] | None = None,
             truth: np.ndarray | None = None) -> None:
-        """Append one control instant at sim time t (s); agents missing from samples get
+        """Append one control instant at mission time t (s); agents missing from samples get
         empty cells; ``timing`` is the tick's (lateness, telemetry age, compute time), ms
         (None in lockstep: empty cells); ``truth`` (agents, 6) the truth columns (with
         ``truth`` on; NaN cells empty)."""
@@ -204,7 +178,7 @@ class RunRecorder:
         if d < self._closest["m"]:
             self._closest = {"m": d, "agents": [self.agents[a], self.agents[b]], "t_s": t}
         if self.truth:
-            values = (np.full(len(self.agents) * len(TRUTH_COLUMNS), np.nan) if truth is None
+            values = (np.full(len(self.agents) * len(TRUTH_FIELDS), np.nan) if truth is None
                       else np.asarray(truth, dtype=float).ravel())
             cells.extend("" if not math.isfinite(v) else f"{v:.9g}" for v in values.tolist())
         self._csv.write(",".join(cells) + "\n", flush=self.flush_rows)
@@ -242,7 +216,7 @@ class RunRecorder:
             self._tlog.flush()
 
     def event(self, t: float, text: str) -> None:
-        """Record an event (failsafe, mode change, vehicle lost, ...) at sim time t, s."""
+        """Record an event (failsafe, mode change, vehicle lost, ...) at mission time t, s."""
         self._events.write(t, text)
 
     def close(self, status: str, link_stats: dict[str, Any],
@@ -280,6 +254,9 @@ class RunRecorder:
         per_agent, span = self._stats.per_agent()
         self._summary = {
             "status": status,
+            "software": software(),
+            "mission_sha256": self._mission_sha256,
+            "clock": self.clock,
             "started_unix": self._started_unix,
             "wall_time_s": time.monotonic() - self._started_wall,
             "duration_s": self._stats.duration(),
