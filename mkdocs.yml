@@ -56,7 +56,7 @@ nav:
       - Real autopilots: autopilots.md
       - Campaigns: campaigns.md
       - Live view and animation: live-view.md
-      - The record: records.md
+      - The record: record.md
       - Commands: commands.md
   - Performance: performance.md
   - Inside:
