@@ -1,5 +1,5 @@
 """The `formation` command: run, check, plot, view, animate, sim, gcs, schema, relay, bench,
-budget, campaign.
+budget, campaign, examples.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -238,6 +238,12 @@ def cmd_sim(argv: list[str]) -> int:
     return EXIT_USAGE  # not reached
 
 
+def cmd_examples(args: argparse.Namespace) -> int:
+    from gcs.examples import cli as examples_cli
+
+    return examples_cli.run(args)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from gcs.bench import chain as bench
 
@@ -283,6 +289,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     error_budget.add_arguments(sub.add_parser(
         "budget", help="error budget: the mission in each effect of the simulated world"))
+    from gcs.examples import cli as examples_cli
+
+    examples_cli.add_arguments(sub.add_parser(
+        "examples", help="the shipped missions and campaigns: list them, or --copy DIR"))
     return parser
 
 
@@ -316,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
         "schema": cmd_schema,
         "bench": cmd_bench,
         "budget": cmd_budget,
+        "examples": cmd_examples,
     }
     return _guarded(lambda: handlers[args.command](args))
 
