@@ -1,12 +1,13 @@
 """Where the benchmarks find the mission and campaign files they fly.
 
-The files are not part of the installed package (they are the project's ``missions/`` and
-``campaigns/`` folders), so the folder is looked up, first found wins:
+The files are the project's ``missions/`` and ``campaigns/`` folders, which the installed
+package also ships (`gcs.examples`); the folder is looked up, first found wins:
 
 1. ``--missions DIR`` on the command line;
 2. the environment variable ``FORMATION_MISSIONS``;
 3. the checkout's ``missions/`` when the package runs from a checkout (a ``pyproject.toml``
-   beside it, two levels above this file).
+   beside it, two levels above this file);
+4. the missions shipped with the installed package (``gcs/examples/missions``).
 
 Campaign files are looked up in the ``campaigns/`` folder beside the missions folder, as the
 project lays them out (a campaign names its mission as ``../missions/NAME``). Nothing found is
@@ -19,6 +20,8 @@ import argparse
 import os
 from collections.abc import Iterable
 from pathlib import Path
+
+from gcs.examples import missions_folder
 
 __all__ = ["ENV", "MissionsNotFound", "add_missions_option", "campaign_file", "checkout_missions",
            "mission_file", "missions_dir", "require"]
@@ -35,7 +38,7 @@ def add_missions_option(parser: argparse.ArgumentParser) -> None:
     """The ``--missions DIR`` option every benchmark that flies mission files takes."""
     parser.add_argument("--missions", metavar="DIR", default=None,
                         help=f"folder of the project's mission files (default ${ENV}, then the "
-                        "checkout's missions/)")
+                        "checkout's missions/, then the shipped ones)")
 
 
 def checkout_missions() -> Path | None:
@@ -47,16 +50,18 @@ def checkout_missions() -> Path | None:
 
 def missions_dir(given: str | Path | None = None) -> Path:
     """The missions folder: ``given`` (``--missions``), else $FORMATION_MISSIONS, else the
-    checkout's; MissionsNotFound when none is, or the one named is not a folder."""
+    checkout's, else the shipped ones; MissionsNotFound when none is, or the one named is
+    not a folder."""
     env = os.environ.get(ENV)
     if given is not None:
         where, folder = "--missions", Path(given)
     elif env:
         where, folder = ENV, Path(env)
     else:
-        found = checkout_missions()
+        found = checkout_missions() or missions_folder()
         if found is None:
-            raise MissionsNotFound(f"no missions folder (not running from a checkout): {HINT}")
+            raise MissionsNotFound("no missions folder (not running from a checkout, none "
+                                   f"shipped with the package): {HINT}")
         return found
     if not folder.is_dir():
         raise MissionsNotFound(f"{where} {folder}: not a folder; {HINT}")
