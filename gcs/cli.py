@@ -42,8 +42,8 @@ def _sigterm_as_interrupt() -> None:
 
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
+    from gcs.api import fly
     from gcs.mission.loading import MissionError
-    from gcs.run.fly import fly
     from gcs.view import cli as live_cli
     from gcs.view.progress import ProgressLine
 
@@ -77,7 +77,8 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
     result = None
     try:
         result = fly(
-            mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
+            mission, out, clock=args.clock, speed=args.speed, duration=duration,
+            progress=progress, connect_timeout=args.connect_timeout,
             px4=getattr(args, "px4", None), ardupilot=getattr(args, "ardupilot", None),
             live=live.publisher if live is not None else None,
         )  # fmt: skip
