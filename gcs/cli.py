@@ -1,5 +1,5 @@
 """The `formation` command: run, check, plot, view, animate, sim, gcs, schema, relay, bench,
-budget, campaign.
+budget, campaign, examples.
 
 Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
 one line on stderr and exit code 2, never a traceback.
@@ -42,8 +42,8 @@ def _sigterm_as_interrupt() -> None:
 
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
+    from gcs.api import fly
     from gcs.mission.loading import MissionError
-    from gcs.run.fly import fly
     from gcs.view import cli as live_cli
     from gcs.view.progress import ProgressLine
 
@@ -77,7 +77,8 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
     result = None
     try:
         result = fly(
-            mission, out, args.clock, args.speed, duration, progress, args.connect_timeout,
+            mission, out, clock=args.clock, speed=args.speed, duration=duration,
+            progress=progress, connect_timeout=args.connect_timeout,
             px4=getattr(args, "px4", None), ardupilot=getattr(args, "ardupilot", None),
             live=live.publisher if live is not None else None,
         )  # fmt: skip
@@ -238,6 +239,12 @@ def cmd_sim(argv: list[str]) -> int:
     return EXIT_USAGE  # not reached
 
 
+def cmd_examples(args: argparse.Namespace) -> int:
+    from gcs.examples import cli as examples_cli
+
+    return examples_cli.run(args)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from gcs.bench import chain as bench
 
@@ -283,6 +290,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     error_budget.add_arguments(sub.add_parser(
         "budget", help="error budget: the mission in each effect of the simulated world"))
+    from gcs.examples import cli as examples_cli
+
+    examples_cli.add_arguments(sub.add_parser(
+        "examples", help="the shipped missions and campaigns: list them, or --copy DIR"))
     return parser
 
 
@@ -316,6 +327,7 @@ def main(argv: list[str] | None = None) -> int:
         "schema": cmd_schema,
         "bench": cmd_bench,
         "budget": cmd_budget,
+        "examples": cmd_examples,
     }
     return _guarded(lambda: handlers[args.command](args))
 
