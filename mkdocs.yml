@@ -58,6 +58,7 @@ nav:
       - Live view and animation: live-view.md
       - The record: record.md
       - Commands: commands.md
+      - Python API and pytest plugin: python-api.md
   - Performance: performance.md
   - Inside:
       - Architecture: architecture.md
