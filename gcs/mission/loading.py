@@ -4,8 +4,10 @@
 :mod:`gcs.mission.schema` and its blocks, the cross references (unique sysids, the leader is a
 vehicle, every vehicle is in the formation graph), the formation graph (Definition 1), the
 trajectory (a user's kind imported, built and sampled once), the closed-loop stability of the
-gains (45), and the law (built and commanded once, `gcs.control.kinds`). Any failure is a
-:class:`MissionError` whose str() is one line, ``<file>: <field.path>: <what was expected>``.
+gains (45), and the law (built and commanded once, `gcs.control.kinds`). A failure is a
+:class:`MissionError` with every problem of the failing stage (all schema errors at once, or
+all cross-check failures at once), each one line ``<file>: <field.path>: <what was
+expected>``; its str() is the first line and how many more.
 """
 
 from __future__ import annotations
@@ -28,14 +30,19 @@ from gcs.mission.trajectory import DOTTED_TAG, KIND_MODELS, TRAJECTORY_KINDS
 
 
 class MissionError(Exception):
-    """A mission that cannot be flown; str() is one line: ``<file>: <where>: <what>``."""
+    """A mission that cannot be flown. ``lines``: every problem found, each one line
+    ``<file>: <where>: <what>``; str() is the first of them, and how many more."""
 
+    def __init__(self, message: str, *more: str) -> None:
+        self.lines = [message, *more]
+        tail = f" (and {len(more)} more)" if more else ""
+        super().__init__(message + tail)
 
-class _Problem(Exception):
-    """A check failed at a field path (turned into a MissionError naming the file)."""
-
-    def __init__(self, path: str, message: str) -> None:
-        super().__init__(f"{path}: {message}")
+    @classmethod
+    def at(cls, source: str, problems: list[tuple[str, str]]) -> MissionError:
+        """The error of ``problems`` (field path, what; at least one) in file ``source``."""
+        lines = [f"{source}: {where}: {what}" for where, what in problems]
+        return cls(*lines)
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
@@ -182,141 +189,154 @@ def _describe(error: ErrorDetails) -> str:
     return msg.replace("Input should be", "must be", 1) + tail
 
 
-def _format_validation(error: ValidationError) -> str:
-    errors = error.errors()
-    first = errors[0]
-    more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
-    loc = tuple(first["loc"])
-    if first["type"] in ("union_tag_invalid", "union_tag_not_found"):
-        loc = (*loc, "kind")  # the tag is the field at fault
-    return f"{_location(loc)}: {_describe(first)}{more}"
+def _format_validation(error: ValidationError) -> list[tuple[str, str]]:
+    """Every schema error pydantic found, as (field path, what)."""
+    found: list[tuple[str, str]] = []
+    for e in error.errors():
+        loc = tuple(e["loc"])
+        if e["type"] in ("union_tag_invalid", "union_tag_not_found"):
+            loc = (*loc, "kind")  # the tag is the field at fault
+        problem = (_location(loc), _describe(e))
+        if problem not in found:  # a union's members may each report the same field
+            found.append(problem)
+    return found
 
 
-def _check(mission: Mission) -> None:
-    """Cross references the schema cannot see; raises _Problem at the offending field."""
+def _check(mission: Mission) -> list[tuple[str, str]]:
+    """Every cross check the schema cannot see that fails, as (field path, what), all at
+    once. The graph, trajectory, gains and law are built only once the references hold: a
+    graph on a vehicle that does not exist would only repeat the reference's problem."""
+    found = _references(mission)
+    if found:
+        return found
+    try:
+        graph = mission.graph()
+    except FormationError as exc:
+        return [("formation", " ".join(str(exc).split()))]
+    try:
+        trajectory = mission.build_trajectory()
+    except KindError as exc:
+        return [("trajectory.kind" if exc.naming else "trajectory", str(exc))]
+    except ValueError as exc:
+        return [("trajectory", " ".join(str(exc).split()))]
+    gains = {i: mission.gains_for(i)[0] for i in mission.ids}
+    try:
+        check_stability(graph, gains)
+    except ValueError as exc:
+        found.append(("gains", " ".join(str(exc).split())))
+    try:
+        checked_law(law_kind(mission.law), FormationSetup(graph, trajectory, gains), mission.law)
+    except KindError as exc:
+        found.append(("law", str(exc)))
+    return found
+
+
+def _references(mission: Mission) -> list[tuple[str, str]]:
+    """The cross references and cross-field rules, each failure one (field path, what)."""
+    found: list[tuple[str, str]] = []
     first: dict[int, int] = {}
     for k, v in enumerate(mission.vehicles):
         if v.id in first:
-            raise _Problem(
-                f"vehicles.{k}.id", f"duplicate sysid {v.id} (also vehicles.{first[v.id]})"
-            )
-        first[v.id] = k
+            found.append((f"vehicles.{k}.id",
+                          f"duplicate sysid {v.id} (also vehicles.{first[v.id]})"))
+        else:
+            first[v.id] = k
     ids = mission.ids
     if mission.leader not in ids:
-        raise _Problem("leader", f"{mission.leader} is not a vehicle id (vehicles: {ids})")
+        found.append(("leader", f"{mission.leader} is not a vehicle id (vehicles: {ids})"))
     used: dict[str, int] = {}
     for k, v in enumerate(mission.vehicles):
         if v.connection != "spawn":
             if v.connection in used:
-                raise _Problem(
-                    f"vehicles.{k}.connection",
-                    f"{v.connection} is already used by vehicle {used[v.connection]}",
-                )
+                found.append((f"vehicles.{k}.connection",
+                              f"{v.connection} is already used by vehicle {used[v.connection]}"))
             used[v.connection] = v.id
+    if mission.leader in ids:  # else every vehicle's place in the graph is unknown too
+        found += _graph_references(mission)
+    for i in mission.gains.per_agent:
+        if i not in ids:
+            found.append((f"gains.per_agent.{i}", f"{i} is not a vehicle id ({ids})"))
+    for i in mission.link.vehicles:
+        if i not in ids:
+            found.append((f"link.vehicles.{i}", f"{i} is not a vehicle id ({ids})"))
+    for k, outage in enumerate(mission.link.outages):
+        if outage.vehicle not in ids:
+            found.append((f"link.outages.{k}.vehicle",
+                          f"{outage.vehicle} is not a vehicle id ({ids})"))
+    if mission.link.active(ids):
+        for k, v in enumerate(mission.vehicles):
+            if v.connection != "spawn" and not v.connection.startswith("udpin:"):
+                found.append((f"vehicles.{k}.connection",
+                              f"a simulated radio (link:) needs udpin: connections, got "
+                              f"{v.connection}"))
+    cutoff = mission.estimation.filter_hz
+    if cutoff is not None and cutoff >= mission.rate_hz / 2.0:
+        found.append(("estimation.filter_hz",
+                      f"must be below half the outer-loop rate ({mission.rate_hz / 2.0:g} Hz), "
+                      f"got {cutoff:g}"))
+    expect = mission.expect
+    if expect is not None and expect.from_s is not None and expect.from_s >= mission.duration:
+        found.append(("expect.from_s",
+                      f"must be before the end of the flight (duration {mission.duration:g} s), "
+                      f"got {expect.from_s:g}"))
+    found += _vehicle_rules(mission)
+    problem = safety_problem(mission.safety, mission.vehicles, mission.leader)
+    if problem is not None:
+        found.append(problem)
+    return found
+
+
+def _graph_references(mission: Mission) -> list[tuple[str, str]]:
+    """Offsets and edges name vehicles, the leader has no offset, every vehicle is in."""
+    found: list[tuple[str, str]] = []
+    ids = mission.ids
     formation = mission.formation
     in_graph = {mission.leader}
     if formation.offsets is not None:
         for i in formation.offsets:
             if i == mission.leader:
-                raise _Problem(f"formation.offsets.{i}", "the leader has no offset")
-            if i not in ids:
-                raise _Problem(f"formation.offsets.{i}", f"{i} is not a vehicle id ({ids})")
+                found.append((f"formation.offsets.{i}", "the leader has no offset"))
+            elif i not in ids:
+                found.append((f"formation.offsets.{i}", f"{i} is not a vehicle id ({ids})"))
             in_graph.add(i)
     for k, edge in enumerate(formation.edges or []):
         for name, agent in (("from", edge.from_), ("to", edge.to)):
             if agent not in ids:
-                raise _Problem(
-                    f"formation.edges.{k}.{name}", f"{agent} is not a vehicle id ({ids})"
-                )
+                found.append((f"formation.edges.{k}.{name}",
+                              f"{agent} is not a vehicle id ({ids})"))
             in_graph.add(agent)
-    missing = [i for i in ids if i not in in_graph]
-    if missing:
-        raise _Problem(
-            "formation",
-            f"vehicle {missing[0]} is not in the formation graph (give it an offset or an edge)",
-        )
-    for i in mission.gains.per_agent:
-        if i not in ids:
-            raise _Problem(f"gains.per_agent.{i}", f"{i} is not a vehicle id ({ids})")
-    for i in mission.link.vehicles:
-        if i not in ids:
-            raise _Problem(f"link.vehicles.{i}", f"{i} is not a vehicle id ({ids})")
-    for k, outage in enumerate(mission.link.outages):
-        if outage.vehicle not in ids:
-            raise _Problem(f"link.outages.{k}.vehicle",
-                           f"{outage.vehicle} is not a vehicle id ({ids})")
-    if mission.link.active(ids):
-        for k, v in enumerate(mission.vehicles):
-            if v.connection != "spawn" and not v.connection.startswith("udpin:"):
-                raise _Problem(
-                    f"vehicles.{k}.connection",
-                    f"a simulated radio (link:) needs udpin: connections, got {v.connection}",
-                )
+    for i in (i for i in ids if i not in in_graph):
+        found.append(("formation", f"vehicle {i} is not in the formation graph (give it an "
+                      "offset or an edge)"))
+    return found
+
+
+def _vehicle_rules(mission: Mission) -> list[tuple[str, str]]:
+    """The vehicle block's cross-field rules: simulator, autopilot, positioning, thrust."""
+    found: list[tuple[str, str]] = []
     external = [v.id for v in mission.vehicles if v.connection != "spawn"]
-    cutoff = mission.estimation.filter_hz
-    if cutoff is not None and cutoff >= mission.rate_hz / 2.0:
-        raise _Problem(
-            "estimation.filter_hz",
-            f"must be below half the outer-loop rate ({mission.rate_hz / 2.0:g} Hz), "
-            f"got {cutoff:g}",
-        )
-    expect = mission.expect
-    if expect is not None and expect.from_s is not None and expect.from_s >= mission.duration:
-        raise _Problem(
-            "expect.from_s",
-            f"must be before the end of the flight (duration {mission.duration:g} s), "
-            f"got {expect.from_s:g}",
-        )
     if mission.vehicle.simulator == "ardupilot":
         if mission.autopilot != "ardupilot":
-            raise _Problem(
-                "autopilot",
-                f"must be 'ardupilot' when vehicle.simulator is 'ardupilot', got "
-                f"{mission.autopilot!r}",
-            )
+            found.append(("autopilot",
+                          f"must be 'ardupilot' when vehicle.simulator is 'ardupilot', got "
+                          f"{mission.autopilot!r}"))
         if len(external) == len(mission.vehicles):
-            raise _Problem(
-                "vehicle.simulator",
-                "ardupilot spawns vehicles with connection 'spawn'; every vehicle is external",
-            )
+            found.append(("vehicle.simulator", "ardupilot spawns vehicles with connection "
+                          "'spawn'; every vehicle is external"))
     if mission.vehicle.positioning == "mocap" and mission.vehicle.simulator != "px4":
-        raise _Problem(
-            "vehicle.positioning",
-            "'mocap' feeds PX4 SIH's ground truth to its EKF: needs vehicle.simulator 'px4', "
-            f"got {mission.vehicle.simulator!r}",
-        )
-    problem = safety_problem(mission.safety, mission.vehicles, mission.leader)
-    if problem is not None:
-        raise _Problem(*problem)
+        found.append(("vehicle.positioning",
+                      "'mocap' feeds PX4 SIH's ground truth to its EKF: needs vehicle.simulator "
+                      f"'px4', got {mission.vehicle.simulator!r}"))
     mass = mission.vehicle.mass
     if mass is None and mission.vehicle.airframe == "paper":
         mass = PAPER_MASS
     weight = (mass or 0.0) * G
     if (mission.vehicle.max_thrust is not None and mass is not None
             and mission.vehicle.max_thrust <= weight):
-        raise _Problem(
-            "vehicle.max_thrust",
-            f"must exceed the weight m g = {weight:.3f} N, got {mission.vehicle.max_thrust}",
-        )
-    try:
-        graph = mission.graph()
-    except FormationError as exc:
-        raise _Problem("formation", " ".join(str(exc).split())) from None
-    try:
-        trajectory = mission.build_trajectory()
-    except KindError as exc:
-        raise _Problem("trajectory.kind" if exc.naming else "trajectory", str(exc)) from None
-    except ValueError as exc:
-        raise _Problem("trajectory", " ".join(str(exc).split())) from None
-    gains = {i: mission.gains_for(i)[0] for i in ids}
-    try:
-        check_stability(graph, gains)
-    except ValueError as exc:
-        raise _Problem("gains", " ".join(str(exc).split())) from None
-    try:
-        checked_law(law_kind(mission.law), FormationSetup(graph, trajectory, gains), mission.law)
-    except KindError as exc:
-        raise _Problem("law", str(exc)) from None
+        found.append(("vehicle.max_thrust",
+                      f"must exceed the weight m g = {weight:.3f} N, got "
+                      f"{mission.vehicle.max_thrust}"))
+    return found
 
 
 def parse_mission(data: Any, source: str = "<mission>") -> Mission:
@@ -331,15 +351,14 @@ def parse_mission(data: Any, source: str = "<mission>") -> Mission:
     try:
         mission = Mission.model_validate(data)
     except ValidationError as exc:
-        raise MissionError(f"{source}: {_format_validation(exc)}") from None
-    try:
-        _check(mission)
-    except _Problem as exc:
-        raise MissionError(f"{source}: {exc}") from None
+        raise MissionError.at(source, _format_validation(exc)) from None
+    found = _check(mission)
+    if found:
+        raise MissionError.at(source, found)
     return mission
 
 
 def load_mission(path: str | Path) -> Mission:
-    """Read, validate and cross-check a mission file; raises MissionError (one line)."""
+    """Read, validate and cross-check a mission file; raises MissionError (every problem)."""
     path = Path(path)
     return parse_mission(read_yaml(path), str(path))

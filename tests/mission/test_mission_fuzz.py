@@ -1,9 +1,10 @@
 """Bad mission files: every shipped mission, mutated at random (wrong types, missing keys,
 out-of-range numbers, unknown keys, broken YAML), is either a valid mission or refused with
-one line ``<file>: <field.path>: <what was expected>``, never anything else.
+one line per problem ``<file>: <field.path>: <what was expected>``, never anything else.
 
 The loader runs in-process for the bulk (hypothesis); a sample goes through the real
-``formation check`` and ``formation run`` commands: exit code 2, one line, no traceback."""
+``formation check`` and ``formation run`` commands: exit code 2, the loader's lines (one per
+problem), no traceback."""
 
 from __future__ import annotations
 
@@ -89,22 +90,25 @@ def break_yaml(text: str, rng: random.Random) -> str:
     return text[:at] + "[" + text[at:]
 
 
-def judge(path: Path) -> str | None:
-    """Load ``path``: None if it is a mission, else the refusal, checked to be one line
-    naming the file and a field of the mission (or the YAML position) first."""
+def judge(path: Path) -> list[str] | None:
+    """Load ``path``: None if it is a mission, else the refusal's lines (one per problem),
+    each checked to be one line naming the file and a field of the mission (or the YAML
+    position) first; str() of the refusal is one line too."""
     try:
         load_mission(path)
     except MissionError as exc:
-        text = str(exc)
-        assert "\n" not in text and text.strip() == text, text
-        assert text.startswith(f"{path}: "), text
-        where = text[len(f"{path}: "):].split(": ", 1)
-        assert len(where) == 2 and where[1], text  # a place, then what was expected
-        place = where[0]
-        first = place.split(".", 1)[0].split("[", 1)[0]
-        known = first in TOP_LEVEL | {"mission"} or where[1].startswith("unknown key")
-        assert known or place.startswith("line "), text
-        return text
+        assert "\n" not in str(exc), str(exc)
+        assert exc.lines and str(exc).startswith(exc.lines[0]), str(exc)
+        for text in exc.lines:
+            assert "\n" not in text and text.strip() == text, text
+            assert text.startswith(f"{path}: "), text
+            where = text[len(f"{path}: "):].split(": ", 1)
+            assert len(where) == 2 and where[1], text  # a place, then what was expected
+            place = where[0]
+            first = place.split(".", 1)[0].split("[", 1)[0]
+            known = first in TOP_LEVEL | {"mission"} or where[1].startswith("unknown key")
+            assert known or place.startswith("line "), text
+        return exc.lines
     return None
 
 
@@ -143,9 +147,9 @@ def test_shipped_missions_load() -> None:
 
 def test_the_real_commands_refuse_a_sample_with_exit_2(tmp_path: Path) -> None:
     """Two refused mutations through ``formation check`` and ``formation run``:
-    exit code 2, one line on stderr (the loader's), no traceback, no run folder written."""
+    exit code 2, the loader's lines on stderr, no traceback, no run folder written."""
     rng = random.Random(7)
-    sample: list[tuple[Path, str]] = []
+    sample: list[tuple[Path, list[str]]] = []
     while len(sample) < 2:
         name = rng.choice(sorted(DOCS))
         path = tmp_path / f"m{len(sample)}_{name}"
@@ -163,7 +167,7 @@ def test_the_real_commands_refuse_a_sample_with_exit_2(tmp_path: Path) -> None:
                                                 if command == "run" else []), timeout=60)
         lines = [line for line in proc.stderr.splitlines() if line.strip()]
         assert proc.returncode == 2, (command, path, proc.stderr)
-        assert lines == [f"formation: {refusal}"], (command, proc.stderr)
+        assert lines == [f"formation: {line}" for line in refusal], (command, proc.stderr)
         assert not out.exists()
 
 
