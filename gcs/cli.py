@@ -1,16 +1,21 @@
-"""The `formation` command: run, check, plot, view, animate, sim, gcs, schema, relay, bench,
-budget, campaign.
+"""The `formation` command: fly a mission (run, gcs), check one before flying it (check,
+schema), look at a record (plot, view, animate), and the tools around them (sim, relay, bench,
+budget, campaign).
 
-Errors a user can cause (a bad mission, a port in use, a vehicle that never answers) end in
-one line on stderr and exit code 2, never a traceback.
+Conventions shared by every subcommand: ``-q`` says less (errors and the outcome), ``-v``
+more; ``--out`` is always a folder; ``--no-figures`` skips drawing; ``--port`` is the port a
+command serves on; ``--speed`` is a real-time speed-up. Command-line overrides of a mission
+(``--clock``, ``--speed``) are applied to the file's data before it is validated. Errors a
+user can cause (a bad mission, a port in use, a vehicle that never answers, a missing
+optional extra) end in one line on stderr and exit code 2, never a traceback.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import signal
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -18,20 +23,36 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-import numpy as np
-
-from gcs.errors import EXIT_BROKEN_PIPE, EXIT_USAGE
+from gcs.errors import (
+    EXIT_BROKEN_PIPE,
+    EXIT_CODES_HELP,
+    EXIT_USAGE,
+    OneLineParser,
+    missing_extra,
+)
 from gcs.errors import fail as _fail
 
 if TYPE_CHECKING:  # the mission modules load on demand: `formation --help` stays quick
+    from gcs.mission.loading import MissionError
     from gcs.mission.schema import Mission
 
+DESCRIPTION = ("Formation flight of quad-rotors over MAVLink: fly a mission against simulated "
+               "or external vehicles, check one, and look at its record.")
 
 
-def _load(path: str) -> Mission:
+def _load(path: str, args: argparse.Namespace) -> Mission:
+    """The mission as it will be flown: the command line's --clock / --speed applied to the
+    file's data, then validated (gcs.run.missions)."""
     from gcs.run.missions import load_mission
 
-    return load_mission(Path(path))
+    return load_mission(Path(path), getattr(args, "clock", None), getattr(args, "speed", None))
+
+
+def _fail_all(exc: MissionError) -> int:
+    """Every problem of a mission, each its own line; `EXIT_USAGE`."""
+    for line in exc.lines:
+        _fail(line)
+    return EXIT_USAGE
 
 
 def _sigterm_as_interrupt() -> None:
@@ -47,10 +68,15 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
     from gcs.view import cli as live_cli
     from gcs.view.progress import ProgressLine
 
+    duration = args.duration
+    if duration is not None and not duration > 0:
+        return _fail(f"--duration: expected > 0 s, got {duration:g}")
+    if args.speed is not None and not args.speed > 0:
+        return _fail(f"--speed: expected > 0, got {args.speed:g}")
     try:
-        mission = _load(args.mission)
+        mission = _load(args.mission, args)
     except MissionError as exc:
-        return _fail(str(exc))
+        return _fail_all(exc)
     if station_only:
         spawned = [v.id for v in mission.vehicles if v.connection == "spawn"]
         if spawned:
@@ -63,11 +89,6 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
         if args.out
         else Path("runs") / f"{mission.name}-{time.strftime('%Y%m%d-%H%M%S')}"
     )
-    duration = args.duration
-    if duration is not None and not duration > 0:
-        return _fail(f"--duration: expected > 0 s, got {duration:g}")
-    if args.speed is not None and not args.speed > 0:
-        return _fail(f"--speed: expected > 0, got {args.speed:g}")
     progress = None if args.quiet else ProgressLine(duration or mission.duration)
     _sigterm_as_interrupt()
     try:
@@ -87,39 +108,28 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
     if result.status == "refused":
         return _fail(f"{args.mission}: {result.reason}")
     if result.summary and not args.quiet:
-        _print_summary(result.summary)
+        from gcs.view.results import expectation_lines, results_lines
+
+        for line in (*results_lines(result.summary, args.verbose > 0),
+                     *expectation_lines(result.summary.get("expectations", []))):
+            print(line)
     if result.status in ("finished", "out_of_tolerance") and not args.no_figures:
         _maybe_plot(out, args.quiet)
-    print(f"{result.status}: {result.reason}; record in {out}", file=sys.stderr)
+    if result.status == "finished" and mission.expect is None:
+        print(f"finished (no expectations set); record in {out}", file=sys.stderr)
+    else:
+        print(f"{result.status}: {result.reason}; record in {out}", file=sys.stderr)
     return result.exit_code
 
 
-def _print_summary(summary: dict) -> None:
-    agents = summary.get("per_agent", {})
-    print(f"{'agent':>6} {'role':>8} {'t<5cm s':>8} {'t<1cm s':>8} {'rms mm':>9} {'max mm':>9}")
-    for aid, a in agents.items():
-
-        def fmt(v: float | None, spec: str) -> str:
-            return "-" if v is None else format(v, spec)
-
-        print(
-            f"{aid:>6} {a.get('role', ''):>8} {fmt(a.get('convergence_time_5cm_s'), '8.2f')} "
-            f"{fmt(a.get('convergence_time_1cm_s'), '8.2f')} "
-            f"{fmt(a.get('rms_error_mm'), '9.3f')} {fmt(a.get('max_error_mm'), '9.3f')}"
-        )
-    for e in summary.get("expectations", []):
-        measured = "-" if e["measured"] is None else f"{e['measured']:.3f}"
-        sign = ">=" if e["expectation"] == "min_separation_m" else "<="
-        print(
-            f"expect {e['expectation']} {sign} {e['bound']:g} {e['unit']}: measured {measured} "
-            f"{e['unit']} ({'ok' if e['pass'] else 'VIOLATED'})"
-        )
-
-
 def _maybe_plot(out: Path, quiet: bool) -> None:
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
+    """The figures when matplotlib is there: a run without the plot extra still flies."""
+    import importlib.util
+
+    if importlib.util.find_spec("matplotlib") is None:
+        if not quiet:
+            print("no figures: they need the plot extra: pip install 'formation-sitl[plot]'",
+                  file=sys.stderr)
         return
     from gcs.view.plots import plot_run
 
@@ -129,112 +139,99 @@ def _maybe_plot(out: Path, quiet: bool) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from gcs.control.stability import check_stability
     from gcs.mission.loading import MissionError
+    from gcs.view.check_report import check_lines
 
     try:
-        mission = _load(args.mission)
-        graph = mission.graph()
-        gains = [mission.gains_for(i)[0] for i in graph.vertices]
-        eig = check_stability(graph, gains)
-    except (MissionError, ValueError) as exc:
+        mission = _load(args.mission, args)
+        lines = check_lines(mission)
+    except MissionError as exc:
+        return _fail_all(exc)
+    except ValueError as exc:
         return _fail(str(exc))
-    print(f"mission {mission.name}: {len(mission.vehicles)} vehicles, leader {graph.leader}")
-    print(
-        f"trajectory: {mission.trajectory.kind}, duration {mission.duration:g} s, "
-        f"{mission.rate_hz:g} Hz, mapping {mission.mapping}, clock {mission.clock.mode}"
-    )
-    print(
-        "formation graph (edge j -> i: agent i follows j, label c_ji in the leader's yaw "
-        "frame, ENU m):"
-    )
-    for (j, i), c in sorted(graph.labels.items()):
-        print(f"  {j} -> {i}: [{c[0]:+.4f}, {c[1]:+.4f}, {c[2]:+.4f}]")
-    print("Laplacian (8):")
-    for row in graph.laplacian():
-        print("  " + " ".join(f"{v:+.0f}" for v in row))
-    print("gains (position kp, kd, ki per axis; attitude kp, kd roll/pitch/yaw):")
-    integrals = 0
-    for i in graph.vertices:
-        pos, akp, akd = mission.gains_for(i)
-        integral = ""
-        if np.any(pos.ki > 0.0):
-            integrals += int(np.count_nonzero(pos.ki))
-            integral = f" (clamp {_vec(pos.limit)} m/s^2, zone {_vec(pos.zone)} m)"
-        print(
-            f"  agent {i}: kp {_vec(pos.kp)} kd {_vec(pos.kd)} ki {_vec(pos.ki)}{integral}  "
-            f"attitude kp {_vec(akp)} kd {_vec(akd)}"
-        )
-    uniq = np.unique(np.round(eig, 6))
-    states = f", {integrals} of them integral states" if integrals else ""
-    print(
-        f"closed-loop eigenvalues of M (43)-(45), {len(eig)} in all{states}, distinct: "
-        + ", ".join(f"{z.real:+.4f}{z.imag:+.4f}j" for z in uniq)
-    )
-    print(f"stable: max real part {eig.real.max():+.4f} < 0")
-    sf = mission.safety
-    order = sf.promotion_order or [i for i in mission.ids if i != mission.leader]
-    fence = sf.geofence
-    print(f"on loss: a vehicle silent {sf.vehicle_timeout_s:g} s is lost; leader loss "
-          f"{sf.leader_loss}" + (f" (order {', '.join(map(str, order))})"
-                                 if sf.leader_loss == "promote" else "")
-          + "; min separation " + (f"{sf.min_separation_m:g} m" if sf.min_separation_m
-                                   else "not enforced")
-          + "; geofence " + (f"{list(fence.min)} to {list(fence.max)} m" if fence else "none")
-          + (f" (looking {sf.stop_horizon_s:g} s ahead)"
-             if sf.min_separation_m or fence else ""))
+    if args.quiet:  # the verdict, and what would go wrong
+        lines = [lines[0]] + [line for line in lines if line.startswith("warning:")]
+    for line in lines:
+        print(line)
     return 0
-
-
-def _vec(v: np.ndarray) -> str:
-    return "[" + ", ".join(f"{x:g}" for x in np.asarray(v, dtype=float)) + "]"
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
     run_dir = Path(args.run_dir)
     if not (run_dir / "log.csv").is_file():
         return _fail(f"{run_dir}: not a run folder (no log.csv)")
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        return _fail("plotting needs matplotlib: pip install 'formation-sitl[plot]'")
+    missing = missing_extra("plot", "plot", "matplotlib")
+    if missing is not None:
+        return missing
     from gcs.view.plots import plot_run
 
     for p in plot_run(run_dir):
-        print(p)
+        if not args.quiet:
+            print(p)
     return 0
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
+    import json
+
     from gcs.mission.schema import mission_json_schema
 
     print(json.dumps(mission_json_schema(), indent=2))
     return 0
 
 
-def _run_options(p: argparse.ArgumentParser) -> None:
+def verbosity(p: argparse.ArgumentParser, quiet: str = "say less: errors and the outcome",
+              verbose: str = "say more") -> None:
+    """``-q`` / ``--quiet`` and ``-v`` / ``--verbose`` (repeatable), on every command."""
+    p.add_argument("-q", "--quiet", action="store_true", help=quiet)
+    p.add_argument("-v", "--verbose", action="count", default=0, help=verbose)
+
+
+def no_figures(p: argparse.ArgumentParser, what: str, *old: str) -> None:
+    """``--no-figures``, with the command's old spellings kept working (hidden)."""
+    p.add_argument("--no-figures", action="store_true", help=what)
+    for name in old:
+        p.add_argument(name, dest="no_figures", action="store_true", help=argparse.SUPPRESS)
+
+
+def _parser(sub: argparse._SubParsersAction, name: str, summary: str,
+            description: str) -> argparse.ArgumentParser:
+    return sub.add_parser(name, help=summary, description=description, epilog=EXIT_CODES_HELP)
+
+
+def _run_options(p: argparse.ArgumentParser, spawns: bool) -> None:
     from gcs.view import cli as live_cli
 
-    p.add_argument("mission", help="mission YAML file")
+    p.add_argument("mission", help="mission YAML file (formation schema: its keys)")
     p.add_argument("--out", help="run folder (default runs/<name>-<time>)")
-    p.add_argument("--clock", choices=["realtime", "lockstep"], help="override the mission clock")
-    p.add_argument("--speed", type=float, help="realtime speed-up factor of the vehicles")
-    p.add_argument("--duration", type=float, help="override the flight duration, s")
-    p.add_argument("--quiet", action="store_true", help="no progress, no summary table")
-    p.add_argument("--px4", metavar="PATH",
-                   help="PX4 SITL folder (bin/px4, etc/) for vehicle.simulator px4 "
-                   "(default: $PX4_SITL, then the mission's vehicle.px4)")
-    p.add_argument("--no-figures", action="store_true",
-                   help="skip the figures (draw them later with formation plot RUN_DIR)")
+    p.add_argument("--clock", choices=["realtime", "lockstep"],
+                   help="override the mission's clock (before the mission is validated)")
+    p.add_argument("--speed", type=float,
+                   help="real-time speed-up of the vehicles, sim s per wall s (overrides "
+                   "clock.speed)")
+    p.add_argument("--duration", type=float,
+                   help="fly this long, s (the expectations keep the planned flight's span)")
+    verbosity(p, "no progress, no results table", "also the whole flight's max and the final "
+              "error per agent")
+    if spawns:
+        p.add_argument("--px4", metavar="PATH",
+                       help="PX4 SITL folder (bin/px4, etc/) for vehicle.simulator px4 "
+                       "(default: $PX4_SITL, then the mission's vehicle.px4)")
+        p.add_argument("--ardupilot", metavar="PATH",
+                       help="ArduCopter SITL binary for vehicle.simulator ardupilot "
+                       "(default $ARDUPILOT_SITL, then the mission's vehicle.binary)")
+    no_figures(p, "skip the figures (draw them later with formation plot RUN_DIR)")
     p.add_argument("--connect-timeout", type=float, default=10.0,
                    help="wall s to wait for every vehicle's heartbeat (default 10)")
     live_cli.add_live_options(p)
 
 
 def cmd_sim(argv: list[str]) -> int:
-    """``formation sim ARGS`` is ``python -m vehicle_sim ARGS``, run in this process's place
-    (same pid, signals and exit code): the station never imports the simulator."""
-    os.execv(sys.executable, [sys.executable, "-m", "vehicle_sim", *argv])
+    """``formation sim ARGS`` is the simulator's command line run in this process's place
+    (same pid, signals and exit code), named ``formation sim`` in its help: the station never
+    imports the simulator."""
+    code = "import sys; from vehicle_sim.cli import main; sys.exit(main(prog='formation sim'))"
+    os.execv(sys.executable, [sys.executable, "-c", code, *argv])
     return EXIT_USAGE  # not reached
 
 
@@ -250,39 +247,86 @@ def cmd_budget(args: argparse.Namespace) -> int:
     return error_budget.run(args)
 
 
+def version() -> str:
+    """``formation <version>``, with the commit when run from a git checkout."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as installed
+
+    try:
+        number = installed("formation-sitl")
+    except PackageNotFoundError:
+        number = "unknown"
+    root = Path(__file__).resolve().parents[1]
+    if not (root / ".git").exists():
+        return f"formation {number}"
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", "HEAD"],
+                                capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        commit = ""
+    return f"formation {number}" + (f" ({commit})" if commit else "")
+
+
+class _Version(argparse.Action):
+    """``--version``: computed only when asked (a git call)."""
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: object, option_string: str | None = None) -> None:
+        print(version())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from gcs.bench import chain as bench
+    from gcs.campaign import budget as error_budget
     from gcs.radio import cli as relay_cli
     from gcs.view import cli as live_cli
 
-    parser = argparse.ArgumentParser(prog="formation", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("run", help="spawn vehicles, fly a mission, write its record")
-    _run_options(p)
-    p.add_argument("--ardupilot", metavar="PATH",
-                   help="ArduCopter SITL binary for vehicle.simulator ardupilot "
-                   "(default $ARDUPILOT_SITL, then the mission's vehicle.binary)")
-    _run_options(sub.add_parser("gcs", help="station only, against vehicles already running"))
-    p = sub.add_parser("check", help="validate a mission; print graph, gains, eigenvalues")
-    p.add_argument("mission")
-    p = sub.add_parser("plot", help="the paper's figures from a run folder")
-    p.add_argument("run_dir")
-    live_cli.add_commands(sub)
-    sub.add_parser("schema", help="print the mission JSON Schema (for editors)")
+    parser = OneLineParser(prog="formation", description=DESCRIPTION, epilog=EXIT_CODES_HELP)
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="the version (and git commit in a checkout)")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    _run_options(_parser(sub, "run", "spawn vehicles, fly a mission, write its record",
+                         "Start the mission's simulated vehicles, fly the formation, write "
+                         "the run folder and print the results table."), spawns=True)
+    _run_options(_parser(sub, "gcs", "station only, against vehicles already running",
+                         "Fly a mission whose vehicles are all external (a connection string "
+                         "each): the station alone, nothing spawned."), spawns=False)
+    p = _parser(sub, "check", "validate a mission; what it will do and how it is judged",
+                "Validate a mission (every problem at once) and print its graph, Laplacian, "
+                "gains and eigenvalues, each agent's slot at t = 0 and its start's distance "
+                "to it, and the window and bounds the run will be judged by.")
+    p.add_argument("mission", help="mission YAML file")
+    p.add_argument("--clock", choices=["realtime", "lockstep"],
+                   help="check it as flown on this clock")
+    verbosity(p, "only the first line and the warnings")
+    p = _parser(sub, "plot", "the paper's figures from a run folder",
+                "Draw the paper's figures (PNG) into a run folder; needs the plot extra.")
+    p.add_argument("run_dir", help="a run folder (formation run --out)")
+    verbosity(p, "do not list the figures")
+    live_cli.add_commands(sub, EXIT_CODES_HELP)
+    verbosity(_parser(sub, "schema", "print the mission JSON Schema (for editors)",
+                      "Print the JSON Schema of mission files, for an editor's completion."))
     sub.add_parser("campaign", add_help=False,
                    help="fly a mission many times with fields varied, on Dask "
                    "(campaign --help)")
     sub.add_parser("sim", add_help=False,
                    help="simulated PX4-like vehicles (python -m vehicle_sim; sim --help)")
-    relay_cli.add_arguments(
-        sub.add_parser("relay", help="a lossy, late UDP link in front of a MAVLink endpoint")
-    )
-    from gcs.bench import chain as bench
-
-    bench.add_arguments(sub.add_parser("bench", help="speed of the whole chain: table + JSON"))
-    from gcs.campaign import budget as error_budget
-
-    error_budget.add_arguments(sub.add_parser(
-        "budget", help="error budget: the mission in each effect of the simulated world"))
+    p = _parser(sub, "relay", "a lossy, late UDP link in front of a MAVLink endpoint",
+                "The simulated radio between any UDP MAVLink peers: loss, delay, jitter, "
+                "duplication, reordering, bandwidth, outages; counters as JSON on exit.")
+    relay_cli.add_arguments(p)
+    verbosity(p, "no start-up line")
+    p = _parser(sub, "bench", "speed of the whole chain: table + JSON",
+                "How fast the whole chain flies (lockstep, real time, the codec): a table, "
+                "and bench.json in --out.")
+    bench.add_arguments(p)
+    verbosity(p)
+    p = _parser(sub, "budget", "error budget: the mission in each effect of the simulated world",
+                "Fly the mission once per effect of the simulated world (drag, wind, "
+                "turbulence, motors, sensors) and print what each costs the formation.")
+    error_budget.add_arguments(p)
+    verbosity(p, "no line per row flown")
     return parser
 
 
@@ -308,7 +352,7 @@ def main(argv: list[str] | None = None) -> int:
             return live_cli.run(args)
         except KeyboardInterrupt:
             return 130
-    handlers = {
+    handlers: dict[str, Callable[[argparse.Namespace], int]] = {
         "run": cmd_run,
         "gcs": lambda a: cmd_run(a, station_only=True),
         "check": cmd_check,

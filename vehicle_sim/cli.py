@@ -81,7 +81,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="realtime (with --speed) or lockstep (SYSTEM_TIME grants)")
     parser.add_argument("--speed", type=float, default=1.0,
                         help="realtime speed-up factor (vehicle time / wall time)")
-    parser.add_argument("--quiet", action="store_true", help="no start-up line")
+    parser.add_argument("-q", "--quiet", action="store_true", help="no start-up line")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="also one start-up line per vehicle (sysid, ports)")
     parser.add_argument("--ready-fd", type=int, default=None, metavar="FD",
                         help="write 'ready' to this file descriptor once answering, then "
                              "close it (nothing is written if the start fails)")
@@ -267,6 +269,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"vehicle_sim: {config.count} vehicles ready, {config.clock} clock, listening "
               f"{config.host}:{config.listen_base}..{config.listen_base + last}, sending to "
               f"{config.target_base}..{config.target_base + last}", flush=True)
+        for k, sysid in enumerate(config.sysids if getattr(args, "verbose", 0) else []):
+            print(f"vehicle_sim: vehicle {sysid}: listening {config.host}:"
+                  f"{config.listen_base + k}, sending to {config.target_base + k}", flush=True)
     try:
         sim.run()
     finally:
@@ -281,8 +286,14 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"vehicle_sim: {message}\n")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = _Parser(prog="python -m vehicle_sim",
+EPILOG = ("exit codes: 0 stopped cleanly (SIGINT, SIGTERM); 2 input refused (one line on "
+          "stderr)")
+
+
+def main(argv: Sequence[str] | None = None, prog: str = "python -m vehicle_sim") -> int:
+    """The simulator's command line; ``prog``: its name in the help and errors (``formation
+    sim`` when run by the formation command)."""
+    parser = _Parser(prog=prog, epilog=EPILOG,
                      description="Simulated PX4-like quad-rotors speaking MAVLink over UDP.")
     add_arguments(parser)
     return run(parser.parse_args(join_signed_values(sys.argv[1:] if argv is None else argv)))

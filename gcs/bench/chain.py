@@ -24,6 +24,11 @@ Not a test: the numbers depend on the machine and on what else runs on it.
 
     formation bench [--repeat 3] [--only lockstep|realtime|codec] [--sizes 25,50]
                     [--swarm-duration 20] [--realtime-duration 20] [--missions DIR]
+                    [--out DIR] [--keep none|all]
+
+bench.json goes into ``--out`` (default the current folder); ``--keep all`` keeps the run
+folders in ``--out``/runs. The old spellings still work: ``--json FILE`` (the JSON file
+itself) and ``--keep DIR`` (any value but none/all: the folder the runs are kept in).
     python -m gcs.bench.chain ...  (the same)
 """
 
@@ -43,6 +48,7 @@ from typing import Any
 from gcs.bench.flights import formation_run, write_mission
 from gcs.bench.paths import MissionsNotFound, add_missions_option, mission_file
 from gcs.bench.tlog import realtime_figures
+from gcs.errors import EXIT_CODES_HELP
 
 LOCKSTEP_SWARMS = (25, 100)
 REALTIME_SWARMS = (25, 50, 100, 200)
@@ -192,10 +198,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="flown s of each real-time row (default 20)")
     p.add_argument("--sizes", default=",".join(map(str, REALTIME_SWARMS)),
                    help="vehicle counts of the real-time rows (default 25,50,100,200)")
-    p.add_argument("--json", default="bench.json", help="where to write the JSON (bench.json)")
-    p.add_argument("--keep", metavar="DIR", default=None,
-                   help="keep every run folder under DIR (default: a temporary folder, removed)")
+    p.add_argument("--out", default=".", metavar="DIR",
+                   help="folder for bench.json and, with --keep all, the run folders (default: "
+                   "the current folder)")
+    p.add_argument("--keep", default="none", metavar="{none,all}",
+                   help="the run folders: none (default: flown in a temporary folder, removed) "
+                   "or all (kept in --out/runs)")
+    p.add_argument("--json", default=None, help=argparse.SUPPRESS)  # the old file option
     add_missions_option(p)
+
+
+def _places(args: argparse.Namespace) -> tuple[Path, Path | None]:
+    """(the JSON file, the folder the runs are kept in, None: a temporary one). A --keep
+    that is neither none nor all is a folder: the option's old meaning, kept working."""
+    out = Path(args.out)
+    json_path = Path(args.json) if args.json else out / "bench.json"
+    if args.keep == "none":
+        return json_path, None
+    return json_path, out / "runs" if args.keep == "all" else Path(args.keep)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -217,10 +237,17 @@ def run(args: argparse.Namespace) -> int:
     except MissionsNotFound as exc:
         print(f"formation: {exc}", file=sys.stderr)
         return 2
+    json_path, kept = _places(args)
+    try:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"formation: --out {args.out}: cannot create the folder: {exc.strerror}",
+              file=sys.stderr)
+        return 2
     report: dict[str, Any] = {"repeat": args.repeat, "cpus": os.cpu_count(),
                               "load_average": os.getloadavg()[0], "started_unix": time.time()}
     with tempfile.TemporaryDirectory(prefix="formation-bench-") as tmp:
-        work = Path(args.keep) if args.keep else Path(tmp)
+        work = kept or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
         if paper is not None:
             report["lockstep"] = bench_lockstep(work, args.repeat, args.swarm_duration, paper)
@@ -228,15 +255,17 @@ def run(args: argparse.Namespace) -> int:
             report["realtime"] = bench_realtime(work, args.repeat, args.realtime_duration, sizes)
         if "codec" in parts:
             report["codec"] = bench_codec(args.repeat)
-    Path(args.json).write_text(json.dumps(report, indent=2, default=str) + "\n")
+    json_path.write_text(json.dumps(report, indent=2, default=str) + "\n")
     print_table(report)
-    print(f"\nJSON: {args.json}")
+    if not getattr(args, "quiet", False):
+        print(f"\nJSON: {json_path}")
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m gcs.bench.chain", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+                                formatter_class=argparse.RawDescriptionHelpFormatter,
+                                epilog=EXIT_CODES_HELP)
     add_arguments(p)
     return run(p.parse_args(argv))
 

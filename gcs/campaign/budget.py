@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from gcs.errors import EXIT_USAGE
+from gcs.errors import EXIT_CODES_HELP, EXIT_USAGE, missing_extra
 from gcs.mission.loading import MissionError
 from gcs.mission.schema import Mission
 from gcs.record.log_csv import load_log
@@ -201,7 +201,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "and budget.png (default runs/budget)")
     parser.add_argument("--only", default=None, metavar="ROWS",
                         help=f"comma-separated rows (default all: {', '.join(ROWS)})")
-    parser.add_argument("--no-figure", action="store_true", help="table and JSON only")
+    parser.add_argument("--no-figures", action="store_true",
+                        help="table and JSON only (no budget.png)")
+    parser.add_argument("--no-figure", dest="no_figures", action="store_true",
+                        help=argparse.SUPPRESS)  # the old name of --no-figures
     parser.add_argument("--airframe", choices=("paper", "crazyflie", "x500"), default=None,
                         help="fly every row on this airframe preset (default the mission's)")
 
@@ -210,7 +213,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         mission = load_mission(args.mission)
     except MissionError as exc:
-        print(f"formation: {exc}", file=sys.stderr)
+        for line in exc.lines:  # every problem of the file, one line each
+            print(f"formation: {line}", file=sys.stderr)
         return EXIT_USAGE
     names = list(ROWS) if args.only is None else [n.strip() for n in args.only.split(",")]
     unknown = [n for n in names if n not in ROWS]
@@ -218,8 +222,18 @@ def run(args: argparse.Namespace) -> int:
         print(f"formation: --only: unknown row {unknown[0]!r} (rows: {', '.join(ROWS)})",
               file=sys.stderr)
         return EXIT_USAGE
+    if not args.no_figures:
+        missing = missing_extra("budget", "plot", "matplotlib")
+        if missing is not None:
+            return missing
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f"formation: --out {out}: cannot create the folder: {exc.strerror}",
+              file=sys.stderr)
+        return EXIT_USAGE
+    quiet = getattr(args, "quiet", False)
     rows = []
     for name in names:
         try:
@@ -227,12 +241,13 @@ def run(args: argparse.Namespace) -> int:
         except MissionError as exc:
             print(f"formation: budget: {exc}", file=sys.stderr)
             return EXIT_USAGE
-        print(f"  {name}: {rows[-1]['status']}", file=sys.stderr, flush=True)
+        if not quiet:
+            print(f"  {name}: {rows[-1]['status']}", file=sys.stderr, flush=True)
     text = table(rows)
     print(text)
     (out / "budget.json").write_text(json.dumps({"mission": args.mission, "rows": rows},
                                                 indent=2))
-    if not args.no_figure:
+    if not args.no_figures:
         figure(rows, out / "budget.png")
         print(f"figure: {out / 'budget.png'}")
     return 0
@@ -240,7 +255,8 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m gcs.campaign.budget",
-                                     description=__doc__.splitlines()[0])
+                                     description=__doc__.splitlines()[0],
+                                     epilog=EXIT_CODES_HELP)
     add_arguments(parser)
     return run(parser.parse_args(argv))
 

@@ -22,8 +22,19 @@ import time
 from pathlib import Path
 
 from gcs.campaign.spec import CampaignError
-from gcs.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
+from gcs.errors import (
+    EXIT_CODES_HELP,
+    EXIT_FAILED,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    OneLineParser,
+    missing_extra,
+)
 from gcs.errors import fail as _fail
+
+FLY_NEEDS = ("pandas", "pyarrow", "dask", "distributed")
+"""What flying a campaign imports: the campaign extra (the table, the workers)."""
+REPORT_NEEDS = ("pandas", "pyarrow", "matplotlib")
 
 
 def _positive(name: str, value: float | None) -> str | None:
@@ -33,9 +44,10 @@ def _positive(name: str, value: float | None) -> str | None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="formation campaign",
-                                description="Fly a mission many times with fields varied, "
-                                "on Dask; one table of the runs and a report.")
+    p = OneLineParser(prog="formation campaign",
+                      description="Fly a mission many times with fields varied, on Dask; one "
+                      "table of the runs and a report. (formation campaign report DIR: redraw "
+                      "a report.)", epilog=EXIT_CODES_HELP)
     p.add_argument("campaign", nargs="?", help="campaign YAML file")
     p.add_argument("--out", help="output folder (default runs/campaign-<name>); started again "
                    "on the same folder, the runs recorded there are skipped")
@@ -52,32 +64,39 @@ def build_parser() -> argparse.ArgumentParser:
                    help="wall s after which a run is stopped and recorded as timed out")
     p.add_argument("--keep", choices=["all", "summary"], default="all",
                    help="each run's whole record folder (default) or only its summary")
-    p.add_argument("--no-report", action="store_true", help="skip the report's plots")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--no-figures", action="store_true", help="skip the report's plots")
+    p.add_argument("--no-report", dest="no_figures", action="store_true",
+                   help=argparse.SUPPRESS)  # the old name of --no-figures
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument("-v", "--verbose", action="count", default=0,
+                   help="--check: every refused run, not the first 10")
     return p
 
 
 def _report_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="formation campaign report",
-                                description="Redraw a campaign's report from its table.")
+    p = OneLineParser(prog="formation campaign report",
+                      description="Redraw a campaign's report from its table.",
+                      epilog=EXIT_CODES_HELP)
     p.add_argument("out", help="the campaign's output folder")
+    p.add_argument("-q", "--quiet", action="store_true", help="do not list the files drawn")
+    p.add_argument("-v", "--verbose", action="count", default=0, help="say more")
     return p
 
 
-def cmd_report(out: Path) -> int:
+def cmd_report(out: Path, quiet: bool = False) -> int:
+    missing = missing_extra("campaign report", "campaign", *REPORT_NEEDS)
+    if missing is not None:
+        return missing
     from gcs.campaign.table import META, TABLE_PARQUET
 
     for name in (TABLE_PARQUET, META):
         if not (out / name).is_file():
             return _fail(f"{out}: not a campaign folder (no {name})")
-    try:
-        import matplotlib  # noqa: F401
-    except ImportError:
-        return _fail("the report needs matplotlib: pip install 'formation-sitl[campaign]'")
     from gcs.campaign.report import draw_report
 
     for path in draw_report(out):
-        print(path)
+        if not quiet:
+            print(path)
     return EXIT_OK
 
 
@@ -105,14 +124,18 @@ def cmd_check(args: argparse.Namespace) -> int:
           f"({shape}; random: {', '.join(campaign.random) or 'none'})")
     print(f"{len(plans) - len(refused)} missions valid, {len(refused)} refused by the mission "
           "loader (not flown, recorded as refused)")
-    for p in refused[:10]:
+    shown = refused if args.verbose else refused[:10]
+    for p in shown:
         print(f"  run {p.index} ({describe(p.values)}): {p.refused}")
-    if len(refused) > 10:
-        print(f"  ... and {len(refused) - 10} more")
+    if len(refused) > len(shown):
+        print(f"  ... and {len(refused) - len(shown)} more (-v: all of them)")
     return EXIT_OK
 
 
 def cmd_fly(args: argparse.Namespace) -> int:
+    missing = missing_extra("campaign", "campaign", *FLY_NEEDS)
+    if missing is not None:
+        return missing
     from gcs.campaign.progress import CampaignProgress
     from gcs.campaign.table import RUN_STATUSES_OK, Journal, write_meta, write_table
     from gcs.campaign.workers import SchedulerError, cluster_client, fly_plans, job
@@ -162,13 +185,14 @@ def cmd_fly(args: argparse.Namespace) -> int:
     progress.close()
     recorded = journal.load()
     table = write_table(out, plans, recorded)
-    if not args.no_report and len(table):
+    if not args.no_figures and len(table):
         try:
             from gcs.campaign.report import draw_report
 
             draw_report(out)
         except ImportError:
-            print("formation: no report: it needs matplotlib", file=sys.stderr)
+            print("formation: no report: it needs matplotlib (the campaign extra: pip install "
+                  "'formation-sitl[campaign]')", file=sys.stderr)
     wall = time.monotonic() - start
     failed = [r for r in recorded.values()
               if r["status"] not in (*RUN_STATUSES_OK, "refused")]
@@ -185,7 +209,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
 
 def main(argv: list[str]) -> int:
     if argv[:1] == ["report"]:
-        return cmd_report(Path(_report_parser().parse_args(argv[1:]).out))
+        report = _report_parser().parse_args(argv[1:])
+        return cmd_report(Path(report.out), report.quiet)
     args = build_parser().parse_args(argv)
     if args.schema:
         from gcs.campaign.spec import campaign_json_schema

@@ -41,7 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--forward", default="", help="overrides for listen -> target")
     p.add_argument("--back", default="", help="overrides for target -> listen")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--duration", type=float, help="stop after this many wall s")
+    p.add_argument("--duration", type=float, help="stop after this many wall s (default: at "
+                   "SIGINT or SIGTERM)")
     p.add_argument("--mark-on-stdin", action="store_true",
                    help="outages count from a 'flight' line on stdin (none before it), not "
                         "from the relay's start")
@@ -52,13 +53,14 @@ def run(args: argparse.Namespace) -> int:
         print(f"formation relay: {message}", file=sys.stderr)
         return EXIT_USAGE
 
+    quiet = getattr(args, "quiet", False)  # -q: no start-up line (the counters still come)
     if args.config:
         try:
             pairs, seed = _from_config(Path(args.config))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             return fail(f"{args.config}: {exc}")
         return _serve(pairs, seed, f"{len(pairs)} pair(s) from {args.config}", args.duration,
-                      args.mark_on_stdin)
+                      args.mark_on_stdin, quiet)
     if not (args.listen and args.target):
         return fail("--listen and --target (or --config) are required")
     try:
@@ -78,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
         for i in range(args.count)
     ]
     what = f"{args.count} pair(s) from {args.listen} to {args.target}"
-    return _serve(pairs, args.seed, what, args.duration, args.mark_on_stdin)
+    return _serve(pairs, args.seed, what, args.duration, args.mark_on_stdin, quiet)
 
 
 def _from_config(path: Path) -> tuple[list[Pair], int]:
@@ -96,7 +98,7 @@ def _from_config(path: Path) -> tuple[list[Pair], int]:
 
 
 def _serve(pairs: list[Pair], seed: int, what: str, duration: float | None,
-           mark_on_stdin: bool = False) -> int:
+           mark_on_stdin: bool = False, quiet: bool = False) -> int:
     try:
         relay = Relay(pairs, seed=seed)
     except RelayError as exc:
@@ -123,7 +125,8 @@ def _serve(pairs: list[Pair], seed: int, what: str, duration: float | None,
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     end = time.monotonic() + duration if duration else float("inf")
-    print(f"relaying {what}", file=sys.stderr, flush=True)
+    if not quiet:
+        print(f"relaying {what}", file=sys.stderr, flush=True)
     # The radio runs beside a station and simulators that ask for real-time priority: as
     # an ordinary process it would be starved by them on a loaded machine and hold every
     # datagram for as long (a whole fleet's telemetry half a second late), which no radio

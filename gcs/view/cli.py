@@ -1,6 +1,10 @@
-"""The command line of the live view and the animation: ``--live`` / ``--live-port`` of
+"""The command line of the live view and the animation: ``--live`` / ``--port`` of
 ``formation run`` and ``formation gcs``, ``formation view RUN_DIR`` (replay a record in the
-page) and ``formation animate RUN_DIR`` (MP4 or GIF)."""
+page) and ``formation animate RUN_DIR`` (MP4 or GIF).
+
+Old spellings keep working, hidden from the help: ``--live-port`` (now ``--port``), and
+animate's ``--speed`` (now ``--playback``; it warns) and ``--out FILE`` (``--out`` is a folder
+now; a name ending in .mp4 or .gif is still taken as the file to write)."""
 
 from __future__ import annotations
 
@@ -11,7 +15,7 @@ import webbrowser
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from gcs.errors import fail
+from gcs.errors import fail, missing_extra
 
 if TYPE_CHECKING:
     from gcs.mission.schema import Mission
@@ -33,8 +37,10 @@ def _port(text: str) -> int:
 def add_live_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--live", action="store_true",
                    help="serve a live view of the flight on 127.0.0.1 (URL printed)")
-    p.add_argument("--live-port", type=_port, default=0,
+    p.add_argument("--port", type=_port, default=0,
                    help="port of the live view (default: any free one)")
+    p.add_argument("--live-port", dest="port", type=_port, default=argparse.SUPPRESS,
+                   help=argparse.SUPPRESS)  # the old name of --port
 
 
 def open_live(args: argparse.Namespace, mission: Mission, out: Path,
@@ -46,10 +52,10 @@ def open_live(args: argparse.Namespace, mission: Mission, out: Path,
     from gcs.view.live_scene import scene_of
 
     try:
-        server = LiveServer(scene_of(mission, duration, "live"), args.live_port,
+        server = LiveServer(scene_of(mission, duration, "live"), args.port,
                             events_path=out / "events.log")
     except OSError as exc:
-        raise LiveError(f"--live-port {args.live_port}: cannot listen on 127.0.0.1 "
+        raise LiveError(f"--port {args.port}: cannot listen on 127.0.0.1 "
                         f"({exc.strerror or exc})") from None
     server.start()
     server.status("connecting")
@@ -103,18 +109,46 @@ def cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+VIDEO_SUFFIXES = (".mp4", ".gif")
+"""An animate --out ending so is the file to write (its old meaning), else a folder."""
+
+
+def animation_path(run_dir: Path, out: str | None, gif: bool) -> Path:
+    """Where `formation animate` writes: flight.mp4 (or .gif) in --out (default the run
+    folder); an --out ending in .mp4 or .gif is that file."""
+    name = "flight.gif" if gif else "flight.mp4"
+    if out is None:
+        return run_dir / name
+    if Path(out).suffix.lower() in VIDEO_SUFFIXES:
+        return Path(out)
+    return Path(out) / name
+
+
 def cmd_animate(args: argparse.Namespace) -> int:
+    missing = missing_extra("animate", "plot", "matplotlib", "imageio_ffmpeg")
+    if missing is not None:
+        return missing
     from gcs.view.animate import AnimationError, animate_run
 
     run_dir = _run_dir(args.run_dir)
-    suffix = ".gif" if args.gif else ".mp4"
-    out = Path(args.out) if args.out else run_dir / f"flight{suffix}"
+    playback = args.playback
+    if args.old_speed is not None:
+        print("formation animate: --speed is now --playback (mission s per video s)",
+              file=sys.stderr)
+        playback = playback or args.old_speed
+    playback = playback or 4.0
+    out = animation_path(run_dir, args.out, args.gif)
     try:
-        path, frames = animate_run(run_dir, out, fps=args.fps, speed=args.speed,
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise LiveError(f"--out {args.out}: cannot create the folder: {exc.strerror}") from None
+    try:
+        path, frames = animate_run(run_dir, out, fps=args.fps, speed=playback,
                                    trail_s=args.trail, dpi=args.dpi, width=args.width)
     except AnimationError as exc:
         raise LiveError(str(exc)) from None
-    print(f"{path} ({frames} frames at {args.fps} fps, {args.speed:g}x)")
+    if not args.quiet:
+        print(f"{path} ({frames} frames at {args.fps} fps, {playback:g}x)")
     return 0
 
 
@@ -132,18 +166,33 @@ def _whole(text: str) -> int:
     return value
 
 
-def add_commands(sub: Any) -> None:
-    p = sub.add_parser("view", help="replay a run folder in the live view's page")
-    p.add_argument("run_dir")
+def _verbosity(p: argparse.ArgumentParser, quiet: str) -> None:
+    p.add_argument("-q", "--quiet", action="store_true", help=quiet)
+    p.add_argument("-v", "--verbose", action="count", default=0, help="say more")
+
+
+def add_commands(sub: Any, epilog: str | None = None) -> None:
+    """``formation view`` and ``formation animate`` (``epilog``: the exit codes)."""
+    p = sub.add_parser("view", help="replay a run folder in the live view's page",
+                       description="Serve the live view's page replaying a run folder, on "
+                       "127.0.0.1, until interrupted.", epilog=epilog)
+    p.add_argument("run_dir", help="a run folder (formation run --out)")
     p.add_argument("--port", type=_port, default=0, help="port (default: any free one)")
     p.add_argument("--open", action="store_true", help="open it in the default browser")
-    p = sub.add_parser("animate", help="an MP4 (or GIF) of a run folder's flight")
-    p.add_argument("run_dir")
-    p.add_argument("--out", help="file to write (default RUN_DIR/flight.mp4 or .gif)")
+    _verbosity(p, "only errors")
+    p = sub.add_parser("animate", help="an MP4 (or GIF) of a run folder's flight",
+                       description="Draw a run folder's flight as an MP4 (or GIF); needs the "
+                       "plot extra.", epilog=epilog)
+    p.add_argument("run_dir", help="a run folder (formation run --out)")
+    p.add_argument("--out", help="folder to write flight.mp4 (or .gif) into (default RUN_DIR;"
+                   " a name ending in .mp4 or .gif is the file itself)")
     p.add_argument("--gif", action="store_true", help="a GIF instead of an MP4")
     p.add_argument("--fps", type=_whole, default=20, help="frames per second (20)")
-    p.add_argument("--speed", type=_positive, default=4.0,
+    p.add_argument("--playback", type=_positive, default=None,
                    help="mission s per video s (default 4)")
+    p.add_argument("--speed", dest="old_speed", type=_positive, default=None,
+                   help=argparse.SUPPRESS)  # the old name of --playback: it warns
+    _verbosity(p, "do not print the file written")
     p.add_argument("--trail", type=_positive, default=8.0, help="trail length, mission s (8)")
     p.add_argument("--dpi", type=_positive, default=100.0, help="dots per inch (100)")
     p.add_argument("--width", type=_positive, default=8.0, help="width, inches (8)")

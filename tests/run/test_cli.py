@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -103,3 +104,65 @@ def test_the_readme_test_command_is_one_line_and_what_ci_runs() -> None:
                             '&& python -m pytest -q -m serial')
     ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     assert command in ci
+
+
+def test_every_problem_of_a_mission_is_its_own_line(tmp_path: Path) -> None:
+    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    data["gains"]["position"]["kp"] = -1.0
+    data["duration"] = "long"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(data))
+    for command in ("check", "run"):
+        proc = formation(command, str(bad), *(["--out", str(tmp_path / "r")]
+                                              if command == "run" else []))
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr
+        assert sorted(proc.stderr.splitlines()) == [
+            f"formation: {bad}: duration: must be a number, got 'long'",
+            f"formation: {bad}: gains.position.kp: must be > 0, got -1.0",
+        ], proc.stderr
+    assert not (tmp_path / "r").exists()
+
+
+def test_check_says_where_each_agent_starts_and_how_the_run_is_judged() -> None:
+    proc = formation("check", str(MISSIONS / "paper_lemniscate.yaml"))
+    assert proc.returncode == 0, proc.stderr
+    assert "  agent 2: slot (+3.99, -0.99, +1.50) (m(0) + R(psi_n(0)) c_ni)" in proc.stdout
+    assert "judged: errors over 50-100 s (mission time)" in proc.stdout
+    quiet = formation("check", "-q", str(MISSIONS / "paper_lemniscate.yaml"))
+    assert quiet.stdout.splitlines() == ["mission paper_lemniscate: 3 vehicles, leader 3"]
+
+
+def test_a_clock_override_applies_before_the_file_is_validated(tmp_path: Path) -> None:
+    """A lockstep file with external vehicles is refused as it is; with --clock realtime it
+    is checked, and `formation gcs` goes on to wait for the vehicles (none answer here)."""
+    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    for k, v in enumerate(data["vehicles"]):
+        v["connection"] = f"udpin:127.0.0.1:{25640 + k}"
+    path = tmp_path / "external.yaml"
+    path.write_text(yaml.safe_dump(data))
+    _one_line_error(formation("check", str(path)), "clock.mode: lockstep needs vehicles")
+    assert formation("check", str(path), "--clock", "realtime").returncode == 0
+    proc = formation("gcs", str(path), "--clock", "realtime", "--connect-timeout", "0.5",
+                     "--quiet", "--out", str(tmp_path / "run"))
+    assert proc.returncode == 2 and "clock.mode" not in proc.stderr, proc.stderr
+
+
+def test_a_run_without_expectations_says_so_and_names_its_window(tmp_path: Path) -> None:
+    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    del data["expect"]
+    data["duration"] = 4.0
+    path = tmp_path / "free.yaml"
+    path.write_text(yaml.safe_dump(data))
+    out = tmp_path / "run"
+    proc = formation("run", str(path), "--out", str(out), "--no-figures")
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr.splitlines()[-1] == f"finished (no expectations set); record in {out}"
+    lines = proc.stdout.splitlines()
+    # the evaluation window is the whole 4 s flight (shorter than the 50 s period)
+    assert lines[0] == "errors over 0.0-4.0 s; convergence over the whole flight"
+    assert lines[1].split("  ")[0] == "agent" and len(lines) == 5
+    # none is within 5 cm yet: '-' in each time column, the columns still aligned
+    assert [line.split()[:4] for line in lines[2:]] == [
+        ["R1", "follower", "-", "-"], ["R2", "follower", "-", "-"], ["R3", "leader", "-", "-"]]
+    assert len({line.index(" mm") for line in lines[2:]}) == 1
+    assert re.fullmatch(r"R3 +leader +- +- +\d+ mm +1500 mm", lines[4]), lines[4]

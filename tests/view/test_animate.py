@@ -25,7 +25,7 @@ def run_dir(live_run: dict[str, Any]) -> Path:
 
 def test_an_mp4_has_the_frames_the_speed_and_rate_ask_for(run_dir: Path) -> None:
     out = run_dir / "flight.mp4"
-    proc = formation("animate", str(run_dir), "--fps", "5", "--speed", "10", "--width", "5",
+    proc = formation("animate", str(run_dir), "--fps", "5", "--playback", "10", "--width", "5",
                      "--dpi", "64")
     assert proc.returncode == 0, proc.stderr
     frames, seconds = imageio_ffmpeg.count_frames_and_secs(str(out))
@@ -35,8 +35,8 @@ def test_an_mp4_has_the_frames_the_speed_and_rate_ask_for(run_dir: Path) -> None
 
 def test_a_gif_moves_with_the_formation(run_dir: Path, tmp_path: Path) -> None:
     out = tmp_path / "flight.gif"
-    assert main(["animate", str(run_dir), "--gif", "--out", str(out), "--fps", "5", "--speed",
-                 "20", "--width", "4", "--dpi", "50"]) == 0
+    assert main(["animate", str(run_dir), "--gif", "--out", str(tmp_path), "--fps", "5",
+                 "--playback", "20", "--width", "4", "--dpi", "50"]) == 0
     with Image.open(out) as gif:
         assert gif.n_frames == math.ceil(float(DURATION) / 20 * 5) + 1
         assert gif.info["duration"] == 200  # ms per frame at 5 fps

@@ -111,10 +111,10 @@ def test_a_live_port_in_use_is_one_line_and_exit_2(tmp_path: Any) -> None:
         taken.listen()
         port = taken.getsockname()[1]
         proc = formation("run", str(MISSIONS / "paper_lemniscate.yaml"), "--live",
-                         "--live-port", str(port), "--out", str(tmp_path / "run"))
+                         "--port", str(port), "--out", str(tmp_path / "run"))
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and f"--live-port {port}" in lines[0], proc.stderr
+    assert len(lines) == 1 and f"--port {port}" in lines[0], proc.stderr
     assert not (tmp_path / "run").exists()
 
 
