@@ -115,8 +115,8 @@ def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
             print(line)
     if result.status in ("finished", "out_of_tolerance") and not args.no_figures:
         _maybe_plot(out, args.quiet)
-    if result.status == "finished" and mission.expect is None:
-        print(f"finished (no expectations set); record in {out}", file=sys.stderr)
+    if result.status == "finished" and mission.expect is None:  # flown, judged by nothing
+        print(f"finished ({result.reason}); record in {out}", file=sys.stderr)
     else:
         print(f"{result.status}: {result.reason}; record in {out}", file=sys.stderr)
     return result.exit_code

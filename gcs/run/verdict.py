@@ -2,7 +2,8 @@
 the run's final status once its record is flushed.
 
 The exit codes of `formation run` are here: ``finished`` (0) only when the flight ran
-to its end, lost no vehicle and met every expectation; ``vehicle_lost`` or
+to its end, lost no vehicle and met every expectation (reason ``mission flown as planned``;
+``no expectations set`` when the mission has no expect block); ``vehicle_lost`` or
 ``out_of_tolerance`` (1) otherwise, with a one-line reason (times in mission s); a run
 refused or unable to start its vehicles 2, an interrupted one 130.
 """
@@ -14,7 +15,10 @@ from typing import TYPE_CHECKING
 from gcs.errors import EXIT_FAILED
 from gcs.record.expectations import ExpectationMonitor, verdict
 
-__all__ = ["judged", "watch_expectations"]
+__all__ = ["NO_EXPECTATIONS", "judged", "watch_expectations"]
+
+NO_EXPECTATIONS = "no expectations set"
+"""The reason of a finished run whose mission has no expect block: flown, not judged."""
 
 if TYPE_CHECKING:
     from gcs.mission.schema import Mission
@@ -54,7 +58,9 @@ def judged(status: str, code: int, reason: str, recorder: RunRecorder,
         status, code = "vehicle_lost", EXIT_FAILED
         reason = ("lost " + ", ".join(f"vehicle {x.vehicle} at t={x.t:.2f} s" for x in lost)
                   + "; the others flew the mission to its end")
-    if status == "finished":
+    if status == "finished" and mission.expect is None:
+        reason = NO_EXPECTATIONS
+    elif status == "finished":
         violated = verdict(recorder.expectation_results())
         if violated is not None:
             status, code, reason = "out_of_tolerance", EXIT_FAILED, violated
