@@ -26,7 +26,8 @@ COMMANDS = ["run", "gcs", "check", "plot", "view", "animate", "schema", "relay",
 def test_version_names_the_package_and_the_commit() -> None:
     proc = formation("--version")
     assert proc.returncode == 0, proc.stderr
-    assert re.fullmatch(r"formation \d+\.\d+\.\d+\S* \([0-9a-f]{7,}\)\n", proc.stdout), proc.stdout
+    commit = r" \([0-9a-f]{7,}\)" if (ROOT / ".git").exists() else ""  # a checkout names it
+    assert re.fullmatch(rf"formation \d+\.\d+\.\d+\S*{commit}\n", proc.stdout), proc.stdout
 
 
 def test_the_top_level_help_is_whole_sentences_and_lists_the_exit_codes() -> None:
