@@ -1,12 +1,14 @@
-"""The flight as a video: the paper's Fig. 5 (the formation in the XY plane, snapshots every
-4 s) drawn as it happens, from a run folder.
+"""The flight as a video: the paper's Fig. 5 (the formation in the XY plane, with its
+snapshots) drawn as it happens, from a run folder.
 
 Each video frame shows, in the mission's ENU world: the leader's m(t) (faint, the next
 seconds dashed), each agent's trail over the last ``trail_s`` mission seconds, the formation
 polygon and the graph's edges as they are now (turning with the leader's yaw), the Fig. 5
-snapshots taken so far (grey), and the mission time and each agent's |e| in mm; below, the
-strip chart of |e| per agent with the mission's expect bounds. ``speed`` mission seconds go
-by per video second, at ``fps`` frames per second.
+snapshots taken so far (grey, each labelled with its mission time; the instants of
+``fig5_formation.png``, :mod:`gcs.view.run_marks`), and the mission time and each agent's |e|
+in mm; below, the strip chart of |e| per agent (mm, log) with the evaluation window shaded
+and the expect bounds over their judged span. ``speed`` mission seconds go by per video
+second, at ``fps`` frames per second.
 
 MP4 (H.264) through matplotlib's ffmpeg writer with the ffmpeg binary that ``imageio-ffmpeg``
 ships; GIF through Pillow (matplotlib's own dependency). Both are in the ``plot`` extra.
@@ -21,7 +23,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from gcs.record.log_csv import load_log
-from gcs.view.plots import SNAPSHOT_PERIOD, PlotError, _figure, _outline
+from gcs.view.figure import PlotError, draw_bounds, new_figure, shade_window
+from gcs.view.plots import _outline
+from gcs.view.run_marks import RunMarks, run_marks, snapshot_times
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -52,10 +56,9 @@ def _writer(path: Path, fps: int) -> Any:
                                   extra_args=["-pix_fmt", "yuv420p", "-preset", "veryfast"])
 
 
-def _mission_scene(run_dir: Path
-                   ) -> tuple[np.ndarray | None, list[tuple[int, int]], Any, str]:
-    """m(t) sampled every 0.1 s, the graph's edges, the expect block and the mission's name,
-    from mission.yaml (None, [], None and the folder's name when it no longer loads)."""
+def _mission_scene(run_dir: Path) -> tuple[np.ndarray | None, list[tuple[int, int]], str]:
+    """m(t) sampled every 0.1 s, the graph's edges and the mission's name, from mission.yaml
+    (None, [] and the folder's name when it no longer loads)."""
     from gcs.mission.loading import MissionError, load_mission
 
     try:
@@ -63,17 +66,16 @@ def _mission_scene(run_dir: Path
         trajectory = mission.build_trajectory()
         times = np.arange(0.0, mission.duration + AHEAD_S + 0.05, 0.1)
         m = np.array([trajectory.sample(float(t)).position for t in times])
-        return (m, sorted(mission.graph().labels), (mission.expect, mission.expectation_start()),
-                mission.name)
+        return m, sorted(mission.graph().labels), mission.name
     except (MissionError, ValueError, OSError):
-        return None, [], None, run_dir.name
+        return None, [], run_dir.name
 
 
 class _Scene:
     """The figure's artists, updated in place frame by frame."""
 
     def __init__(self, log: dict[str, np.ndarray], m: np.ndarray | None,
-                 edges: list[tuple[int, int]], expect: Any, width: float) -> None:
+                 edges: list[tuple[int, int]], marks: RunMarks, width: float) -> None:
         self.log, self.m = log, m
         self.agents: list[int] = log["agents"].tolist()
         self.leader = int(log["leader"])
@@ -83,17 +85,18 @@ class _Scene:
         self.p = np.stack([log[f"a{a}_position"] for a in self.agents], axis=1)  # (T, N, 3)
         self.e_mm = 1000 * np.stack([np.linalg.norm(log[f"a{a}_error"], axis=1)
                                      for a in self.agents], axis=1)  # (T, N)
-        self.fig = _figure(width, 0.75 * width)
+        self.fig = new_figure(width, 0.75 * width)
         grid = self.fig.add_gridspec(2, 1, height_ratios=[3.0, 1.0], hspace=0.3,
                                      left=0.8 / width, right=0.98, top=0.93, bottom=0.1)
         self.ax: Axes = self.fig.add_subplot(grid[0])
         self.ex: Axes = self.fig.add_subplot(grid[1])
-        self._setup(expect)
+        self.snapshots = snapshot_times(log, marks.window).tolist()
+        self._setup(marks)
 
     def _colour(self, k: int) -> str:
         return f"C{k % 10}"
 
-    def _setup(self, expect: Any) -> None:
+    def _setup(self, marks: RunMarks) -> None:
         ax, ex, t = self.ax, self.ex, self.log["t"]
         xy = self.p[:, :, :2].reshape(-1, 2)
         xy = xy[np.all(np.isfinite(xy), axis=1)]
@@ -130,7 +133,6 @@ class _Scene:
         self.text = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", ha="left",
                             family="monospace", fontsize=8,
                             bbox={"fc": "white", "ec": "0.8", "alpha": 0.85})
-        self.next_snapshot = float(t[0]) if len(t) else 0.0
         ex.set_yscale("log")
         ex.set_ylim(0.1, 1e4)
         ex.set_xlim(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)
@@ -139,27 +141,29 @@ class _Scene:
         ex.grid(True, lw=0.3)
         self.e_lines = [ex.plot([], [], color=self._colour(k), lw=0.8)[0]
                         for k in range(len(self.agents))]
-        if expect is not None and expect[0] is not None:
-            bounds, start = expect
-            for mm, colour in ((bounds.leader.max_mm, "C3"), (bounds.formation.max_mm, "0.3")):
-                if mm is not None:
-                    ex.hlines(mm, start, ex.get_xlim()[1], colors=colour, linestyles="--", lw=0.8)
+        shade_window(ex, marks, label=False)
+        draw_bounds(ex, marks.bounds, ex.get_xlim()[1], label=False)
 
     def _snapshot(self, row: int) -> None:
-        """A Fig. 5 snapshot, kept for the rest of the video."""
+        """A Fig. 5 snapshot, kept for the rest of the video, labelled with its time."""
         xy = self.p[row, :, :2]
         ok = np.all(np.isfinite(xy), axis=1)
+        if not ok.any():
+            return
         poly = _outline(xy[ok])
         if len(poly) >= 2:
             self.ax.plot(poly[:, 0], poly[:, 1], color="0.6", lw=0.6, zorder=2)
         self.ax.scatter(xy[ok, 0], xy[ok, 1], s=6, color="0.5", zorder=2)
+        top = xy[ok][np.argmax(xy[ok, 1])]  # above the formation's highest agent
+        self.ax.annotate(f"{self.log['t'][row]:g} s", top, xytext=(0, 7),
+                         textcoords="offset points", ha="center", fontsize=7, color="0.4",
+                         zorder=2)
 
     def draw(self, t_now: float, trail_s: float) -> None:
         t = self.log["t"]
         row = int(np.clip(np.searchsorted(t, t_now + 1e-9) - 1, 0, len(t) - 1))
-        while self.next_snapshot <= t[row] + 1e-9:
-            self._snapshot(int(np.searchsorted(t, self.next_snapshot - 1e-9)))
-            self.next_snapshot += SNAPSHOT_PERIOD
+        while self.snapshots and self.snapshots[0] <= t[row] + 1e-9:
+            self._snapshot(int(np.searchsorted(t, self.snapshots.pop(0) - 1e-9)))
         first = int(np.searchsorted(t, t[row] - trail_s))
         for k, line in enumerate(self.trails):
             line.set_data(self.p[first:row + 1, k, 0], self.p[first:row + 1, k, 1])
@@ -208,7 +212,7 @@ def animate_run(run_dir: Path, out: Path, fps: int = 20, speed: float = 4.0,
     number of frames. Raises AnimationError (one line) on a missing library or an empty log."""
     run_dir, out = Path(run_dir), Path(out)
     try:
-        _figure(1.0, 1.0)
+        new_figure(1.0, 1.0)
     except PlotError as exc:
         raise AnimationError(str(exc)) from None
     log = load_log(run_dir)
@@ -216,10 +220,10 @@ def animate_run(run_dir: Path, out: Path, fps: int = 20, speed: float = 4.0,
     if len(t) < 2:
         raise AnimationError(f"{run_dir / 'log.csv'}: fewer than two samples to animate")
     writer = _writer(out, fps)
-    m, edges, expect, name = _mission_scene(run_dir)
-    scene = _Scene(log, m, edges, expect, width)
-    scene.fig.suptitle(f"{name}: formation in the XY plane, "
-                       f"snapshots every {SNAPSHOT_PERIOD:g} s ({speed:g}x)", fontsize=10)
+    m, edges, name = _mission_scene(run_dir)
+    scene = _Scene(log, m, edges, run_marks(run_dir, float(t[-1])), width)
+    scene.fig.suptitle(f"{name}: formation in the XY plane, with snapshots ({speed:g}x)",
+                       fontsize=10)
     frames = max(1, math.ceil((t[-1] - t[0]) / speed * fps)) + 1
     out.parent.mkdir(parents=True, exist_ok=True)
     with writer.saving(scene.fig, str(out), dpi):

@@ -2,13 +2,16 @@
 
 - ``fig4_trajectories.png``: the agents' paths in 3-D, start "o", end "x" (paper Fig. 4),
   with the leader's reference m(t) dashed.
-- ``fig5_formation.png``: the XY plane, the agents marked every 4 s of sim time and the
-  formation polygon drawn between them (paper Fig. 5).
-- ``errors_agent<id>.png``: position errors e_x, e_y, e_z (m) and attitude errors
-  roll, pitch, yaw (eta - eta_d, rad) against time, one file per agent (paper Figs. 6-8).
+- ``fig5_formation.png``: the XY plane, the agents' paths and a few snapshots of the
+  formation after take-off, its polygon drawn between them and each labelled with its
+  mission time (paper Fig. 5; the instants in :mod:`gcs.view.run_marks`).
+- ``errors_agent<id>.png`` per agent and ``errors_overview.png``: the errors on log axes in
+  mm and deg, with the evaluation window and the expect bounds (paper Figs. 6-8;
+  :mod:`gcs.view.error_plots`).
 
-All in the mission's ENU world. matplotlib is the optional ``plot`` extra; it is imported only
-when a figure is drawn, and its absence is a :class:`PlotError` with a one-line message.
+All in the mission's ENU world, m, against mission time, s. matplotlib is the optional
+``plot`` extra; it is imported only when a figure is drawn, and its absence is a
+:class:`PlotError` with a one-line message.
 """
 
 from __future__ import annotations
@@ -19,38 +22,17 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gcs.record.log_csv import load_log
-from gcs.record.stats import attitude_error
+from gcs.view.error_plots import draw_agent_errors, draw_overview
+from gcs.view.figure import PlotError, agent_colour, agent_label, new_figure
+from gcs.view.run_marks import RunMarks, run_marks, snapshot_times
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
-    from matplotlib.figure import Figure
 
-SNAPSHOT_PERIOD = 4.0
-"""Sim time between formation snapshots in Fig. 5, s (as in the paper)."""
+__all__ = ["PlotError", "plot_run"]
 
-_DPI = 110
-
-
-class PlotError(Exception):
-    """A figure cannot be drawn; str() is one line for the user."""
-
-
-def _figure(width: float, height: float) -> Figure:
-    """A Figure (inches) on an Agg canvas: no pyplot state, safe without a display."""
-    try:
-        from matplotlib.backends.backend_agg import FigureCanvasAgg
-        from matplotlib.figure import Figure
-    except ImportError:
-        raise PlotError(
-            "plotting needs matplotlib: install the plot extra (pip install 'formation-sitl[plot]')"
-        ) from None
-    fig = Figure(figsize=(width, height), dpi=_DPI)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _label(agent: int, leader: int) -> str:
-    return f"R{agent} (leader)" if agent == leader else f"R{agent}"
+# The canvas under its older name (the error budget's figure draws on it).
+_figure = new_figure
 
 
 def _finite_rows(a: np.ndarray) -> np.ndarray:
@@ -80,14 +62,15 @@ def _outline(points: np.ndarray) -> np.ndarray:
 
 
 def _fig4(log: dict[str, np.ndarray], leader: int, path: Path) -> None:
-    fig = _figure(7.0, 6.0)
+    fig = new_figure(7.0, 6.0)
     ax = fig.add_subplot(projection="3d")
     for k, agent in enumerate(log["agents"].tolist()):
         p = _finite_rows(log[f"a{agent}_position"])
         if not len(p):
             continue
-        colour = f"C{k % 10}"
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], color=colour, lw=1.2, label=_label(agent, leader))
+        colour = agent_colour(k)
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], color=colour, lw=1.2,
+                label=agent_label(agent, leader))
         ax.scatter(*p[0], color=colour, marker="o", s=30)
         ax.scatter(*p[-1], color=colour, marker="x", s=40)
     if leader in log["agents"].tolist():
@@ -102,56 +85,52 @@ def _fig4(log: dict[str, np.ndarray], leader: int, path: Path) -> None:
     fig.savefig(path)
 
 
-def _fig5(log: dict[str, np.ndarray], leader: int, path: Path) -> None:
-    fig = _figure(8.0, 6.0)
+def _time_label(ax: Axes, xy: np.ndarray, centre: np.ndarray, t: float) -> None:
+    """The snapshot's time just outside its formation, on the side away from the paths'
+    centre (where the other snapshots are not)."""
+    out = xy.mean(axis=0) - centre
+    norm = float(np.hypot(*out))
+    direction = out / norm if norm > 1e-9 else np.array([0.0, 1.0])
+    anchor = xy[int(np.argmax((xy - xy.mean(axis=0)) @ direction))] if len(xy) > 1 else xy[0]
+    ax.annotate(f"{t:g} s", anchor, xytext=tuple(16 * direction), textcoords="offset points",
+                ha="center", va="center", fontsize=8, color="0.15", zorder=6,
+                bbox={"fc": "white", "ec": "0.6", "lw": 0.5, "pad": 1.5, "alpha": 0.9})
+
+
+def _fig5(log: dict[str, np.ndarray], leader: int, marks: RunMarks, path: Path) -> None:
+    fig = new_figure(9.5, 6.0)
     ax = fig.add_subplot()
     agents = log["agents"].tolist()
     t = log["t"]
     for k, agent in enumerate(agents):
         p = log[f"a{agent}_position"]
-        ax.plot(p[:, 0], p[:, 1], color=f"C{k % 10}", lw=0.6, alpha=0.5,
-                label=_label(agent, leader))  # fmt: skip
-    if len(t):
-        snapshots = np.arange(t[0], t[-1] + 1e-9, SNAPSHOT_PERIOD)
-        rows = np.unique(np.searchsorted(t, snapshots - 1e-9).clip(0, len(t) - 1))
-        for row in rows:
-            xy = np.array([log[f"a{a}_position"][row, :2] for a in agents])
-            ok = np.all(np.isfinite(xy), axis=1)
-            poly = _outline(xy[ok])
-            if len(poly) >= 2:
-                ax.plot(poly[:, 0], poly[:, 1], color="0.35", lw=0.8)
-            for k, agent in enumerate(agents):
-                if ok[k]:
-                    marker = "s" if agent == leader else "o"
-                    ax.plot(*xy[k], marker=marker, ms=4, color=f"C{k % 10}")
+        ax.plot(p[:, 0], p[:, 1], color=agent_colour(k), lw=0.6, alpha=0.45,
+                label=agent_label(agent, leader))  # fmt: skip
+    times = snapshot_times(log, marks.window)
+    rows = np.unique(np.searchsorted(t, times - 1e-9).clip(0, len(t) - 1))
+    every = np.vstack([log[f"a{a}_position"][:, :2] for a in agents])
+    centre = np.nanmean(every, axis=0)
+    for row in rows:
+        xy = np.array([log[f"a{a}_position"][row, :2] for a in agents])
+        ok = np.all(np.isfinite(xy), axis=1)
+        if not ok.any():
+            continue
+        poly = _outline(xy[ok])
+        if len(poly) >= 2:
+            ax.plot(poly[:, 0], poly[:, 1], color="0.3", lw=0.9)
+        for k, agent in enumerate(agents):
+            if ok[k]:
+                marker = "s" if agent == leader else "o"
+                ax.plot(*xy[k], marker=marker, ms=5, color=agent_colour(k), mec="0.2", mew=0.4)
+        _time_label(ax, xy[ok], centre, float(t[row]))
     ax.set_aspect("equal", adjustable="datalim")
+    ax.margins(0.08)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(f"Formation of the agents, every {SNAPSHOT_PERIOD:g} s")
+    shown = ", ".join(f"{v:g}" for v in t[rows])
+    ax.set_title(f"Formation of the agents at t = {shown} s (square: leader)")
     ax.grid(True, lw=0.3)
-    ax.legend(loc="upper right", fontsize="small")
-    fig.savefig(path)
-
-
-def _errors(log: dict[str, np.ndarray], agent: int, leader: int, path: Path) -> None:
-    fig = _figure(10.0, 6.0)
-    axes: list[list[Axes]] = fig.subplots(2, 3, sharex=True).tolist()
-    t = log["t"]
-    e = log[f"a{agent}_error"]
-    att = attitude_error(log[f"a{agent}_euler"], log[f"a{agent}_euler_d"])
-    for j, name in enumerate(("x", "y", "z")):
-        ax = axes[0][j]
-        ax.plot(t, e[:, j], lw=1.0, color="C0")
-        ax.set_ylabel(f"e_{name} (m)")
-        ax.grid(True, lw=0.3)
-    for j, name in enumerate(("roll", "pitch", "yaw")):
-        ax = axes[1][j]
-        ax.plot(t, att[:, j], lw=1.0, color="C3")
-        ax.set_ylabel(f"{name} error (rad)")
-        ax.set_xlabel("t (s)")
-        ax.grid(True, lw=0.3)
-    role = "leader, e = xi - m(t)" if agent == leader else "follower, e = xi_i - xi_j - C_ji(t)"
-    fig.suptitle(f"Errors of agent R{agent} ({role})")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
     fig.tight_layout()
     fig.savefig(path)
 
@@ -159,23 +138,26 @@ def _errors(log: dict[str, np.ndarray], agent: int, leader: int, path: Path) -> 
 def plot_run(run_dir: Path) -> list[Path]:
     """Draw the paper's figures from a run folder's log.csv into the same folder.
 
-    Returns the paths written: fig4_trajectories.png, fig5_formation.png and
-    errors_agent<id>.png per agent. Raises PlotError (one-line message) if matplotlib is
-    missing or the folder has no log.
+    Returns the paths written: fig4_trajectories.png, fig5_formation.png,
+    errors_overview.png and errors_agent<id>.png per agent. Raises PlotError (one-line
+    message) if matplotlib is missing or the folder has no log.
     """
     run_dir = Path(run_dir)
     if not (run_dir / "log.csv").is_file():
         raise PlotError(f"{run_dir}: no log.csv (is this a run folder?)")
-    _figure(1.0, 1.0)  # fail early, before reading anything, if matplotlib is missing
+    new_figure(1.0, 1.0)  # fail early, before reading anything, if matplotlib is missing
     log = load_log(run_dir)
     if not len(log["t"]):
         raise PlotError(f"{run_dir / 'log.csv'}: no samples to plot")
     leader = int(log["leader"])
-    written = [run_dir / "fig4_trajectories.png", run_dir / "fig5_formation.png"]
+    marks = run_marks(run_dir, float(log["t"][-1]))
+    written = [run_dir / "fig4_trajectories.png", run_dir / "fig5_formation.png",
+               run_dir / "errors_overview.png"]
     _fig4(log, leader, written[0])
-    _fig5(log, leader, written[1])
+    _fig5(log, leader, marks, written[1])
+    draw_overview(log, marks, written[2])
     for agent in log["agents"].tolist():
         path = run_dir / f"errors_agent{agent}.png"
-        _errors(log, agent, leader, path)
+        draw_agent_errors(log, agent, marks, path)
         written.append(path)
     return written
