@@ -30,6 +30,7 @@ import numpy as np
 from gcs.record.log_csv import TIMING_COLUMNS, load_log
 from gcs.record.samples import AGENT_COLUMNS, AgentSample, SampleTable
 from gcs.record.summary import read_summary
+from gcs.view.flight_pace import flight_pace
 
 __all__ = ["SnapshotEncoder", "record_payload", "scene_of", "scene_of_run"]
 
@@ -154,7 +155,8 @@ def _events(run_dir: Path) -> list[dict[str, Any]]:
 def record_payload(run_dir: Path, display_hz: float = REPLAY_HZ) -> str:
     """A run folder's record as one JSON document for the replay page: ``frames`` (at
     ``display_hz`` of mission time at most, fewer for a long flight of many agents: at most
-    REPLAY_MAX_POINTS agent samples in all), ``events``, ``status`` (from summary.json)."""
+    REPLAY_MAX_POINTS agent samples in all), ``events``, ``status`` (from summary.json, and
+    the flight's own pace from the tlog: ``flight_pace``, `gcs.view.flight_pace`)."""
     run_dir = Path(run_dir)
     log = load_log(run_dir)
     agents = log["agents"].tolist()
@@ -177,8 +179,10 @@ def record_payload(run_dir: Path, display_hz: float = REPLAY_HZ) -> str:
     status: dict[str, Any] = {"phase": "unknown"}
     summary = read_summary(run_dir)
     if summary:
+        leader = summary.get("leader")
         status = {"phase": summary.get("status", "unknown"),
                   "reason": None, "wall_time_s": summary.get("wall_time_s"),
+                  "flight_pace": flight_pace(run_dir, leader if isinstance(leader, int) else None),
                   "expectations": summary.get("expectations", [])}
     return ('{"frames":[' + ",".join(snapshots) + '],"events":' + json.dumps(_events(run_dir))
             + ',"status":' + json.dumps(status) + "}")

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from gcs.record.log_csv import load_log
+from gcs.view.flight_pace import flight_pace
 from tests.helpers.browser import CHROMIUM, Browser
 from tests.helpers.flight import MISSIONS, formation
 from tests.helpers.live_run import ARTIFACTS, DURATION, STATE, start_formation
@@ -115,6 +116,12 @@ def test_the_replay_plays_and_scrubs(live_run: dict[str, Any], tmp_path: Path) -
         browser.screenshot(page, ARTIFACTS / "replay_view.png")
         status = json.loads(browser.evaluate(page, "JSON.stringify(S.status)"))
         assert status["phase"] == "finished"
+        # the real-time factor is the flight's own (the tlog's), not the whole run's
+        pace = flight_pace(run_dir, int(log["leader"]))
+        assert pace is not None and status["flight_pace"] == pytest.approx(pace)
+        shown_rtf = browser.evaluate(page, "document.getElementById('rtf').textContent")
+        assert shown_rtf.startswith(f"{pace['factor']:.2f} (recorded flight: ")
+        assert pace["factor"] > log["t"][-1] / status["wall_time_s"]
     finally:
         browser.close()
         proc.terminate()

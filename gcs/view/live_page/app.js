@@ -256,8 +256,16 @@ function header(f, idx) {
   phase.textContent = st.phase + (st.link ? " (" + st.link + ")" : "");
   phase.className = "phase " + (bad ? "failed" : st.phase);
   let rtf = "-";
-  if (S.scene.mode === "replay" && st.wall_time_s) {
-    rtf = (S.range[1] / st.wall_time_s).toFixed(2) + " (recorded)";
+  if (S.scene.mode === "replay") {
+    // the flight's own pace (first to last setpoint); the run's wall time also holds the
+    // start-up and the first compile, so it is only the fallback, and says so
+    const pace = st.flight_pace;
+    if (pace) {
+      rtf = `${pace.factor.toFixed(2)} (recorded flight: ${pace.mission_s.toFixed(1)} s ` +
+            `in ${pace.wall_s.toFixed(1)} s wall)`;
+    } else if (st.wall_time_s) {
+      rtf = (S.range[1] / st.wall_time_s).toFixed(2) + " (recorded run, start-up included)";
+    }
   } else if (f.w !== null) {
     let k = idx;
     while (k > 0 && S.frames[k - 1].w !== null && f.w - S.frames[k].w < 1) k--;
