@@ -5,6 +5,7 @@ that never reads does not change a lockstep flight (same log.csv, byte for byte)
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -127,6 +128,41 @@ def test_the_replay_plays_and_scrubs(live_run: dict[str, Any], tmp_path: Path) -
         proc.terminate()
         proc.wait(10)
     assert proc.returncode == 130  # SIGTERM stops the server like Ctrl-C
+
+
+_VERDICTS = ("[...document.querySelectorAll('#reason div')].map((d) => "
+             "[d.className, getComputedStyle(d).color, d.textContent])")
+
+
+@needs_browser
+def test_the_replay_colours_each_expectation_by_its_verdict(live_run: dict[str, Any],
+                                                            tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    shutil.copytree(live_run["run_dir"], run_dir)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    # the 30 s flight: its error bounds (from 50 s) not judged, its separation held; one
+    # more, violated, as a flight that broke a bound would have it
+    assert [e["pass"] for e in summary["expectations"]] == [None, None, True]
+    summary["expectations"].append({"expectation": "formation.rms_mm", "bound": 0.5,
+                                    "measured": 2.25, "unit": "mm", "pass": False})
+    (run_dir / "summary.json").write_text(json.dumps(summary))
+    proc, url, _ = start_formation("view", str(run_dir))
+    browser = Browser(str(CHROMIUM), tmp_path / "profile")
+    try:
+        page = browser.open(url)
+        assert browser.wait_for(page, f"{STATE} && {STATE}.mode === 'replay'", 30)
+        shown = browser.evaluate(page, _VERDICTS)
+        browser.screenshot(page, ARTIFACTS / "replay_verdicts.png")
+    finally:
+        browser.close()
+        proc.terminate()
+        proc.wait(10)
+    grey, green, red = "rgb(119, 119, 119)", "rgb(27, 122, 27)", "rgb(187, 0, 0)"
+    assert [(cls, colour) for cls, colour, _ in shown] == [
+        ("unjudged", grey), ("unjudged", grey), ("ok", green), ("bad", red)]
+    assert shown[0][2] == "expect leader.max_mm <= 1 mm: - (not judged)"
+    assert shown[2][2].startswith("expect min_separation_m >= 1 m: 1.1")
+    assert shown[3][2] == "expect formation.rms_mm <= 0.5 mm: 2.250 (VIOLATED)"
 
 
 @pytest.mark.serial  # a real-time flight, its tick timing: alone on quiet cores

@@ -222,17 +222,28 @@ function drawErrors(canvas, idx) {
   const ex = sc.expect;
   if (ex) {
     g.setLineDash([6, 4]);
-    const lines = [[ex.leader_max_mm, "#d62728", "leader max"],
-                   [ex.formation_max_mm, "#555", "formation max"]];
-    for (const [mm, colour, label] of lines) {
-      if (mm === null) continue;
+    const results = S.status.expectations || [];
+    // the judged span as the station judged it (a record's mission.yaml of a flight shortened
+    // with --duration gives another start), else the scene's
+    const judged = results.find((e) => e.from_s !== undefined && e.from_s !== null);
+    const from = judged ? judged.from_s : ex.from_s;
+    const lines = [[ex.leader_max_mm, "leader.max_mm", "leader max"],
+                   [ex.formation_max_mm, "formation.max_mm", "formation max"]];
+    for (const [mm, name, label] of lines) {
+      if (mm === null || from >= t1) continue;
+      // coloured by its verdict once the run has one, as the expectation lines below
+      const result = results.find((e) => e.expectation === name);
+      const pass = result ? result.pass : null;
+      const colour = pass === null ? "#8c8c8c" : pass ? "#262626" : "#c62828";
+      const verdict = pass === null ? "" : pass ? " (held)" : " (violated)";
       g.strokeStyle = colour; g.beginPath();
-      g.moveTo(px(Math.max(t0, ex.from_s)), py(mm)); g.lineTo(W, py(mm)); g.stroke();
-      g.fillStyle = colour; g.fillText(label + " " + mm + " mm", W - 120, py(mm) - 3);
+      g.moveTo(px(Math.max(t0, from)), py(mm)); g.lineTo(W, py(mm)); g.stroke();
+      g.fillStyle = colour;
+      g.fillText(label + " " + mm + " mm" + verdict, W - 150, py(mm) - 3);
     }
-    if (ex.from_s > t0 && ex.from_s < t1) {
+    if (from > t0 && from < t1) {
       g.strokeStyle = "#999"; g.beginPath();
-      g.moveTo(px(ex.from_s), 0); g.lineTo(px(ex.from_s), H - B); g.stroke();
+      g.moveTo(px(from), 0); g.lineTo(px(from), H - B); g.stroke();
     }
     g.setLineDash([]);
   }
@@ -247,6 +258,27 @@ function drawErrors(canvas, idx) {
     }
     g.stroke();
   }
+}
+
+// the run's stop reason (red) and each expectation, green held, red violated, grey not judged
+function verdicts(st) {
+  const lines = st.reason ? [["bad", st.reason]] : [];
+  for (const e of st.expectations || []) {
+    const sign = e.expectation === "min_separation_m" ? ">=" : "<=";
+    const measured = e.measured === null ? "-" : e.measured.toFixed(3);
+    const [cls, word] = e.pass === null ? ["unjudged", "not judged"]
+      : e.pass ? ["ok", "ok"] : ["bad", "VIOLATED"];
+    lines.push([cls, `expect ${e.expectation} ${sign} ${e.bound} ${e.unit}: ` +
+                     `${measured} (${word})`]);
+  }
+  const key = JSON.stringify(lines), box = $("reason");
+  if (box.dataset.key === key) return;
+  box.dataset.key = key;
+  box.replaceChildren(...lines.map(([cls, text]) => {
+    const div = document.createElement("div");
+    div.className = cls; div.textContent = text;
+    return div;
+  }));
 }
 
 function header(f, idx) {
@@ -276,10 +308,7 @@ function header(f, idx) {
   $("timing").textContent = f.tm === null ? "tick: lockstep (no deadlines)"
     : `tick late ${f.tm[0]} ms, telemetry ${f.tm[1]} ms old, compute ${f.tm[2]} ms; ` +
       `${f.late} late, ${f.missed} missed`;
-  const results = (st.expectations || []).map((e) => `expect ${e.expectation} ` +
-    `${e.bound} ${e.unit}: ${e.measured === null ? "-" : e.measured.toFixed(3)} ` +
-    (e.pass === null ? "(not judged)" : e.pass ? "(ok)" : "(VIOLATED)"));
-  $("reason").textContent = [st.reason || "", ...results].filter((s) => s).join("; ");
+  verdicts(st);
   const shown = S.scene.mode === "replay" ? S.events.filter((e) => e.t <= f.t) : S.events;
   const list = $("events");
   if (list.childElementCount !== shown.length) {
