@@ -141,7 +141,7 @@ class _Scene:
         ex.grid(True, lw=0.3)
         self.e_lines = [ex.plot([], [], color=self._colour(k), lw=0.8)[0]
                         for k in range(len(self.agents))]
-        shade_window(ex, marks, label=False)
+        shade_window(ex, marks, (float(t[0]), float(t[-1])), label=False)
         draw_bounds(ex, marks.bounds, ex.get_xlim()[1], label=False)
 
     def _snapshot(self, row: int) -> None:

@@ -50,8 +50,15 @@ def _limits(values: np.ndarray, t: np.ndarray, marks: RunMarks,
                               if len(steady) else np.array([]))
     finite = [float(v) for v in np.atleast_1d(levels) if np.isfinite(v) and v > 0]
     top = max([top, *(1.5 * b for b in bounds)])
+    if not top > 0:
+        top = 1.0  # nothing but exact zeros (an axis the simulator holds still)
     low = max(min(finite, default=top / 1e3), top * 1e-8)
     return 10.0 ** np.floor(np.log10(low)), 10.0 ** np.ceil(np.log10(top * 1.2))
+
+
+def _positive(values: np.ndarray) -> np.ndarray:
+    """Values for a log axis: exact zeros (an axis the simulator holds still) left out."""
+    return np.where(values > 0, values, np.nan)
 
 
 def _time_axis(ax: Axes, t: np.ndarray) -> None:
@@ -69,18 +76,19 @@ def draw_agent_errors(log: dict[str, np.ndarray], agent: int, marks: RunMarks,
     norm = 1e3 * np.linalg.norm(log[f"a{agent}_error"], axis=1)
     att = np.degrees(np.abs(attitude_error(log[f"a{agent}_euler"], log[f"a{agent}_euler_d"])))
     role = "leader" if agent == leader else "formation"
+    span = (float(t[0]), float(t[-1]))
     bounds = marks.bounds_of(role)
     fig = new_figure(12.0, 7.0)
     axes: list[list[Axes]] = fig.subplots(2, 3, sharex=True).tolist()
     lo, hi = _limits(np.column_stack([norm, e_mm]), t, marks, [b.mm for b in bounds])
     for j, name in enumerate(("x", "y", "z")):
         ax = axes[0][j]
-        shade_window(ax, marks, label=j == 0)
-        ax.plot(t, norm, lw=0.8, color="0.75", label="|e|", zorder=2)
-        ax.plot(t, e_mm[:, j], lw=0.8, color="C0", label="|e_x|, |e_y|, |e_z| (one a panel)",
-                zorder=3)
-        draw_bounds(ax, bounds, float(t[-1]), label=j == 0)
         ax.set_yscale("log")
+        shade_window(ax, marks, span, label=j == 0)
+        ax.plot(t, _positive(norm), lw=0.8, color="0.75", label="|e|", zorder=2)
+        ax.plot(t, _positive(e_mm[:, j]), lw=0.8, color="C0",
+                label="|e_x|, |e_y|, |e_z| (one a panel)", zorder=3)
+        draw_bounds(ax, bounds, float(t[-1]), label=j == 0)
         ax.set_ylim(lo, hi)
         ax.set_ylabel(f"|e_{name}| (mm)")
         _time_axis(ax, t)
@@ -89,9 +97,9 @@ def draw_agent_errors(log: dict[str, np.ndarray], agent: int, marks: RunMarks,
     att_lo, att_hi = _limits(att, t, marks)
     for j, name in enumerate(("roll", "pitch", "yaw")):
         ax = axes[1][j]
-        shade_window(ax, marks, label=False)
-        ax.plot(t, att[:, j], lw=0.8, color="C3", zorder=3)
         ax.set_yscale("log")
+        shade_window(ax, marks, span, label=False)
+        ax.plot(t, _positive(att[:, j]), lw=0.8, color="C3", zorder=3)
         ax.set_ylim(att_lo, att_hi)
         ax.set_ylabel(f"|{name} error| (deg)")
         ax.set_xlabel("t (s)")
@@ -116,23 +124,23 @@ def draw_overview(log: dict[str, np.ndarray], marks: RunMarks, path: Path) -> No
     many = len(agents) > _LABELLED_AGENTS
     fig = new_figure(11.0, 5.5)
     ax = fig.add_subplot()
-    shade_window(ax, marks)
+    ax.set_yscale("log")
+    shade_window(ax, marks, (float(t[0]), float(t[-1])))
     followers = 0
     for k, agent in enumerate(agents):
         if agent == leader:
             continue
         label = None if many and followers else (
             f"followers ({len(agents) - 1})" if many else agent_label(agent, leader))
-        ax.plot(t, norms[:, k], color="C0" if many else agent_colour(k),
+        ax.plot(t, _positive(norms[:, k]), color="C0" if many else agent_colour(k),
                 lw=0.5 if many else 0.9, alpha=0.6 if many else 1.0, label=label, zorder=2)
         followers += 1
     if leader in agents:
         k = agents.index(leader)
-        ax.plot(t, norms[:, k], color="k" if many else agent_colour(k), lw=1.4,
+        ax.plot(t, _positive(norms[:, k]), color="k" if many else agent_colour(k), lw=1.4,
                 label=agent_label(leader, leader), zorder=3)
     draw_bounds(ax, marks.bounds, float(t[-1]))
     lo, hi = _limits(norms, t, marks, [b.mm for b in marks.bounds])
-    ax.set_yscale("log")
     ax.set_ylim(lo, hi)
     _time_axis(ax, t)
     ax.set_xlabel("t (s)")

@@ -54,11 +54,18 @@ def agent_colour(k: int) -> str:
     return f"C{k % 10}"
 
 
-def shade_window(ax: Axes, marks: RunMarks, label: bool = True) -> None:
-    """The evaluation window as a light band behind the curves (labelled for a legend)."""
+def shade_window(ax: Axes, marks: RunMarks, t: tuple[float, float],
+                 label: bool = True) -> None:
+    """The evaluation window as a light band behind the curves (labelled for a legend); a
+    window over the whole run ``t`` (a flight shorter than its trajectory's period) is said
+    in the legend, not shaded: a band over everything marks nothing."""
     if marks.window is None:
         return
     a, b = marks.window
+    if a <= t[0] + 1e-6 and b >= t[1] - 1e-6:
+        if label:
+            ax.plot([], [], " ", label=f"evaluation window: the whole run, {a:g}-{b:g} s")
+        return
     text = f"evaluation window {a:g}-{b:g} s" if label else None
     ax.axvspan(a, b, color=WINDOW_COLOUR, zorder=0, lw=0, label=text)
 

@@ -33,6 +33,8 @@ __all__ = ["PlotError", "plot_run"]
 
 # The canvas under its older name (the error budget's figure draws on it).
 _figure = new_figure
+#: More agents than this: Fig. 5's legend names the leader only.
+_LABELLED_AGENTS = 10
 
 
 def _finite_rows(a: np.ndarray) -> np.ndarray:
@@ -102,10 +104,11 @@ def _fig5(log: dict[str, np.ndarray], leader: int, marks: RunMarks, path: Path) 
     ax = fig.add_subplot()
     agents = log["agents"].tolist()
     t = log["t"]
+    many = len(agents) > _LABELLED_AGENTS
     for k, agent in enumerate(agents):
         p = log[f"a{agent}_position"]
-        ax.plot(p[:, 0], p[:, 1], color=agent_colour(k), lw=0.6, alpha=0.45,
-                label=agent_label(agent, leader))  # fmt: skip
+        label = agent_label(agent, leader) if agent == leader or not many else None
+        ax.plot(p[:, 0], p[:, 1], color=agent_colour(k), lw=0.6, alpha=0.45, label=label)
     times = snapshot_times(log, marks.window)
     rows = np.unique(np.searchsorted(t, times - 1e-9).clip(0, len(t) - 1))
     every = np.vstack([log[f"a{a}_position"][:, :2] for a in agents])

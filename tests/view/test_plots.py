@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -189,3 +190,26 @@ def test_the_error_figures_shade_the_window_and_draw_the_bounds(tmp_path: Path) 
     assert lines["errors_agent1.png"][0] < 0.05 and lines["errors_agent1.png"][1] > 0.1, lines
     assert lines["errors_agent3.png"][1] < 0.05 and lines["errors_agent3.png"][0] > 0.1, lines
     assert load_log(run)["t"][-1] == pytest.approx(20.0)
+
+
+def test_a_fleet_of_twelve_held_still_on_one_axis_draws_without_a_warning(
+        tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    agents = list(range(1, 13))
+    rec = RunRecorder(tmp_path / "run", agents, 1, evaluation_window=2.0)
+    for t in np.arange(0.0, 5.0 + 1e-9, 0.1):
+        samples = {}
+        for k, agent in enumerate(agents):
+            ref = np.array([math.cos(k), math.sin(k), 1.0]) * (k > 0) + [0, 0, 1.0]
+            e = 0.1 * math.exp(-t) * np.array([1.0, 0.0, 0.0])  # e_y, e_z, attitude: 0
+            samples[agent] = AgentSample(
+                position=ref + e, velocity=np.zeros(3), euler=np.zeros(3),
+                euler_d=np.zeros(3), reference=ref, error=e, r=np.zeros(3), thrust=0.5,
+            )  # fmt: skip
+        rec.log(float(t), samples)
+    rec.close("finished", {}, [])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # log axes of exact zeros: left out, not warned of
+        paths = plot_run(tmp_path / "run")
+    assert len(paths) == 3 + 12
+    assert all(p.stat().st_size > 20_000 for p in paths)
