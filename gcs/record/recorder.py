@@ -86,6 +86,8 @@ class RunRecorder:
         self.evaluation_window = float(evaluation_window)
         self._started_unix = time.time()
         self._started_wall = time.monotonic()
+        # (mission s, wall s) of the first and the latest row of the flight (t >= 0)
+        self._flight: list[tuple[float, float]] = []
         self._closed = False
         self._summary: dict[str, Any] = {}
         self.clock = clock
@@ -148,6 +150,12 @@ class RunRecorder:
         ``truth`` on; NaN cells empty)."""
         if self._closed:
             return
+        if t >= 0.0:
+            now = (t, time.monotonic())
+            if self._flight:
+                self._flight[1] = now
+            else:
+                self._flight = [now, now]
         cells = [f"{t:.6f}"]
         table = self._table_rows(samples)
         if table is not None:
@@ -259,6 +267,9 @@ class RunRecorder:
             "clock": self.clock,
             "started_unix": self._started_unix,
             "wall_time_s": time.monotonic() - self._started_wall,
+            # the flight alone, first to last row: its own pace, without start-up or landing
+            "flight_mission_s": self._flight[1][0] - self._flight[0][0] if self._flight else None,
+            "flight_wall_s": self._flight[1][1] - self._flight[0][1] if self._flight else None,
             "duration_s": self._stats.duration(),
             "t_start_s": self._stats.t_first,
             "t_end_s": self._stats.t_last,

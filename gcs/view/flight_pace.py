@@ -1,5 +1,9 @@
-"""The pace a recorded flight flew at: mission seconds per wall second over the flight alone,
-from the run's telemetry.tlog.
+"""The pace a recorded flight flew at: mission seconds per wall second over the flight alone.
+
+summary.json's ``flight_mission_s`` and ``flight_wall_s`` (the recorder's first and last row
+of the flight) give it directly. Records without them fall back on the run's telemetry.tlog,
+as below, where its stamps are wall time (real time; a lockstep tlog is stamped on the
+lockstep clock, `gcs.record.tlog`, so its stamps cannot give a pace).
 
 summary.json's ``wall_time_s`` runs from the record's opening to its close: start-up, the
 first compile of the control kernels, bring-up and landing are in it, so a lockstep flight
@@ -17,6 +21,8 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 from typing import Any
+
+from gcs.record.summary import read_summary
 
 __all__ = ["flight_pace"]
 
@@ -52,6 +58,12 @@ def flight_pace(run_dir: Path, leader: int | None = None) -> dict[str, Any] | No
     """The flight's ``factor`` (mission s per wall s), its ``mission_s`` and ``wall_s``,
     between the first and the last flight setpoint to the leader (else to the vehicle with
     the longest flight); None without a tlog or a flight in it."""
+    summary = read_summary(Path(run_dir))
+    mission_s, wall_s = summary.get("flight_mission_s"), summary.get("flight_wall_s")
+    if isinstance(mission_s, int | float) and isinstance(wall_s, int | float) and wall_s > 0:
+        return {"factor": mission_s / wall_s, "mission_s": mission_s, "wall_s": wall_s}
+    if summary.get("clock") == "lockstep":
+        return None  # its tlog runs on the lockstep clock: no wall time in it
     path = Path(run_dir) / "telemetry.tlog"
     try:
         seen = _setpoints(path)

@@ -44,6 +44,7 @@ def test_sample_table_logs_as_its_samples(tmp_path: Path) -> None:
     for s in summaries:
         s.pop("started_unix", None)
         s.pop("wall_time_s", None)
+        s.pop("flight_wall_s", None)
     per_agent = [s.pop("per_agent") for s in summaries]
     assert json.dumps(summaries[0], sort_keys=True) == json.dumps(summaries[1], sort_keys=True)
     assert per_agent[0]["1"]["convergence_time_1cm_s"] is not None

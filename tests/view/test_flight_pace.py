@@ -69,7 +69,7 @@ def test_a_lockstep_flight_flies_faster_than_its_whole_run(live_run: dict[str, A
     summary = read_summary(run_dir)
     pace = flight_pace(run_dir, summary["leader"])
     assert pace is not None
-    # ticks 0 .. 50 DURATION - 1 send setpoints (the last tick only logs)
-    assert pace["mission_s"] == pytest.approx(float(DURATION) - 0.02)
+    # the recorder's rows of the flight: t = 0 .. DURATION (the last tick only logs)
+    assert pace["mission_s"] == pytest.approx(float(DURATION))
     assert pace["wall_s"] < summary["wall_time_s"]
     assert pace["factor"] > float(DURATION) / summary["wall_time_s"]
