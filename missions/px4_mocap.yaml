@@ -3,7 +3,7 @@
 # external vision (MAVLink ODOMETRY), with GPS and baro off, as indoor formation flight is
 # flown (gcs/sitl/px4_mocap.py). Everything else is missions/px4_sitl.yaml.
 #
-#   formation run missions/px4_mocap.yaml --px4 ../shared/peers/px4
+#   formation run missions/px4_mocap.yaml --px4 PX4_DIR
 #
 # Without GPS or baro, PX4's EKF keeps its altitude reference at 0 m: the lab's origin is at
 # sea level (origin.alt 0), so that the EKF origin PX4 reports and SIH's ground agree.

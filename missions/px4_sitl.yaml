@@ -2,13 +2,14 @@
 # quad-rotor model), started by `formation run` itself: one instance per vehicle at its start,
 # each in its own folder inside the run folder, all stopped at the end.
 #
-#   formation run missions/px4_sitl.yaml --px4 ../shared/peers/px4
+#   formation run missions/px4_sitl.yaml --px4 PX4_DIR
 #
-# (or set PX4_SITL to the folder holding bin/px4 and etc/). Vehicle id i is PX4 instance i-1:
+# (PX4_DIR, or $PX4_SITL: a PX4 SITL build holding bin/px4 and etc/; docs/autopilots.md
+# says how to build one). Vehicle id i is PX4 instance i-1:
 # MAVLink sysid i, offboard link on UDP 14580+i-1 -> 14540+i-1, where the station listens.
 # PX4 runs its own attitude loop (MC_ROLL_P, MC_PITCH_P, rate PID), so the attitude gains and
 # the airframe keys of the vehicle block do not apply; its SIH airframe is 1 kg with a linear
-# drag of 1 N per m/s (SIH_KDV), which the paper's law does not model (see the README).
+# drag of 1 N per m/s (SIH_KDV), which the paper's law does not model (docs/autopilots.md).
 name: px4_sitl
 description: >-
   Section 5 of the paper on PX4 SIH: leader R3 tracks m(t) = [3 cos(2 pi t/T),
