@@ -12,32 +12,17 @@ import math
 import statistics
 import struct
 from collections import defaultdict
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from gcs.record.tlog import tlog_frames
+
+__all__ = ["realtime_figures", "tlog_figures", "tlog_frames"]
+__all__ = ["rate_step_rms", "realtime_figures", "tlog_figures", "tlog_frames"]
 SET_ATTITUDE_TARGET_ID, LOCAL_POSITION_NED_ID = 82, 32
 _TARGET_SYSTEM_AT = 36  # SET_ATTITUDE_TARGET payload: u32, float[4], 3 floats, float, then u8
-
-
-def tlog_frames(path: Path) -> Iterator[tuple[float, int, int, bytes]]:
-    """(unix time s, sysid, message id, payload) of each MAVLink 2 frame of a tlog (8-byte
-    big-endian microseconds, then the frame); a few struct reads a frame, so the tlog of a
-    200-vehicle run is read in seconds (pymavlink's parser takes minutes)."""
-    data = path.read_bytes()
-    k, end = 0, len(data)
-    while k + 8 + 12 <= end:
-        stamp = struct.unpack_from(">Q", data, k)[0] / 1e6
-        f = k + 8
-        if data[f] != 0xFD:  # not MAVLink 2 (none are written): stop rather than misread
-            return
-        length, incompat = data[f + 1], data[f + 2]
-        sysid = data[f + 5]
-        msgid = data[f + 7] | data[f + 8] << 8 | data[f + 9] << 16
-        yield stamp, sysid, msgid, data[f + 10 : f + 10 + length]
-        k = f + 10 + length + 2 + (13 if incompat & 1 else 0)
 
 
 def tlog_figures(run_dir: Path) -> dict[str, float]:

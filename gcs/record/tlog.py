@@ -20,11 +20,12 @@ from __future__ import annotations
 import struct
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from gcs.record.files import RecordFile
 
-__all__ = ["TlogWriter", "lockstep_time_ms"]
+__all__ = ["TlogWriter", "lockstep_time_ms", "tlog_frames"]
 
 #: Wall time between flushes of the tlog, s (frames arrive at hundreds per second).
 _TLOG_FLUSH_PERIOD = 0.5
@@ -112,3 +113,21 @@ class TlogWriter:
         with self._lock:
             self._closed = True
             self.file.close()
+
+
+def tlog_frames(path: Path) -> Iterator[tuple[float, int, int, bytes]]:
+    """(unix time s, sysid, message id, payload) of each MAVLink 2 frame of a tlog (8-byte
+    big-endian microseconds, then the frame); a few struct reads a frame, so the tlog of a
+    200-vehicle run is read in seconds (pymavlink's parser takes minutes)."""
+    data = path.read_bytes()
+    k, end = 0, len(data)
+    while k + 8 + 12 <= end:
+        stamp = struct.unpack_from(">Q", data, k)[0] / 1e6
+        f = k + 8
+        if data[f] != 0xFD:  # not MAVLink 2 (none are written): stop rather than misread
+            return
+        length, incompat = data[f + 1], data[f + 2]
+        sysid = data[f + 5]
+        msgid = data[f + 7] | data[f + 8] << 8 | data[f + 9] << 16
+        yield stamp, sysid, msgid, data[f + 10 : f + 10 + length]
+        k = f + 10 + length + 2 + (13 if incompat & 1 else 0)

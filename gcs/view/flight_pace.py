@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from gcs.record.summary import read_summary
+from gcs.record.tlog import tlog_frames
 
 __all__ = ["flight_pace"]
 
@@ -34,23 +35,15 @@ _PAYLOAD = struct.Struct("<I4f3ffB")
 
 def _setpoints(path: Path) -> dict[int, list[tuple[float, int]]]:
     """Per target vehicle, (wall s, time_boot_ms) of its first and last flight setpoint."""
-    data = path.read_bytes()
     seen: dict[int, list[tuple[float, int]]] = {}
-    k, end, size = 0, len(data), _PAYLOAD.size
-    while k + 18 <= end:
-        f = k + 8
-        if data[f] != 0xFD:  # not MAVLink 2 (none are written): stop rather than misread
-            break
-        length, incompat = data[f + 1], data[f + 2]
-        nxt = f + 12 + length + (13 if incompat & 1 else 0)
-        if data[f + 7] == _SET_ATTITUDE_TARGET and data[f + 8] == 0 and data[f + 9] == 0:
-            payload = data[f + 10:f + 10 + length].ljust(size, b"\0")[:size]
-            boot_ms, *_, thrust, target = _PAYLOAD.unpack(payload)
-            if thrust > 0.0:
-                stamp = struct.unpack_from(">Q", data, k)[0] / 1e6
-                first_last = seen.setdefault(target, [(stamp, boot_ms), (stamp, boot_ms)])
-                first_last[1] = (stamp, boot_ms)
-        k = nxt
+    size = _PAYLOAD.size
+    for stamp, _, msgid, payload in tlog_frames(path):
+        if msgid != _SET_ATTITUDE_TARGET:
+            continue
+        boot_ms, *_, thrust, target = _PAYLOAD.unpack(payload.ljust(size, b"\0")[:size])
+        if thrust > 0.0:
+            first_last = seen.setdefault(target, [(stamp, boot_ms), (stamp, boot_ms)])
+            first_last[1] = (stamp, boot_ms)
     return seen
 
 
