@@ -33,9 +33,14 @@ def closest_pair(position: np.ndarray) -> tuple[float, int, int]:
     ok = np.flatnonzero(np.isfinite(p).all(axis=1))
     if len(ok) < 2:
         return math.inf, -1, -1
-    d = pdist(p[ok])  # condensed: pairs (a, b), a < b, row by row
-    k = int(np.argmin(d))
+    # pairs (a, b), a < b, row by row, as pdist orders them; pdist's own array-API wrapper
+    # costs more than this arithmetic at a formation's size, and it sums the same squares
+    # in the same order
     a, b = _pairs(len(ok))
+    q = p[ok]
+    diff = q[a] - q[b]
+    d = np.sqrt((diff * diff).sum(axis=1))
+    k = int(np.argmin(d))
     return float(d[k]), int(ok[a[k]]), int(ok[b[k]])
 
 

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial.distance import pdist
 
 from gcs.control.formation import FormationGraph, paper_formation
 from gcs.control.laws import FollowerFormation, Gains, LeaderTracking
@@ -29,6 +30,14 @@ def test_closest_pair_is_the_brute_force_one(points: list[tuple[float, float, fl
     d, a, b = closest_pair(p)
     brute = min(math.dist(p[i], p[j]) for i, j in itertools.combinations(range(len(p)), 2))
     assert a < b and abs(d - brute) < 1e-9 and abs(math.dist(p[a], p[b]) - d) < 1e-9
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.tuples(coords, coords, coords), min_size=2, max_size=40))
+def test_closest_pair_is_pdists_to_the_bit(points: list[tuple[float, float, float]]) -> None:
+    # log.csv's min_separation column was pdist's: the same squares summed in the same order
+    p = np.array(points)
+    assert closest_pair(p)[0] == float(np.min(pdist(p)))
 
 
 def test_closest_pair_leaves_out_vehicles_without_a_sample() -> None:
