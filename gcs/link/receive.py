@@ -18,6 +18,7 @@ vehicle talks but does not answer.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeAlias
 
@@ -42,6 +43,8 @@ class FrameSink(Protocol):
     """Where raw frames go for the telemetry log (``record_tlog.TlogWriter``)."""
 
     def write(self, frame: bytes, t_unix: float | None = None) -> None: ...
+
+    def write_frames(self, frames: Sequence[bytes], t_unix: float | None = None) -> None: ...
 
 
 @dataclass
@@ -82,6 +85,7 @@ class Receiver:
     last_heartbeat_wall: float | None
     guard: TelemetryGuard
     _presence: bool
+    _logged: list[bytes] | None
     _believed_peers: set[tuple[str, int]]
 
     @property
@@ -115,6 +119,10 @@ class Receiver:
         socket (udpin) answers only addresses that sent a valid frame of its vehicle, so
         strangers neither receive its setpoints nor grow the list of peers it sends to."""
         out: list[Message] = []
+        # the frames kept, for the telemetry log in one write (nothing is sent meanwhile,
+        # so the log's order is the order they came in)
+        logged: list[bytes] = []
+        self._logged = logged
         signed = conn.mav.signing.secret_key is not None
         decoder = _TELEMETRY if self.fast and not signed else _PYMAVLINK_ONLY
         stats = self.stats
@@ -141,6 +149,9 @@ class Receiver:
                     self._take(msg, out)
             if conn.udp_server:
                 self._learn_peer(conn, address, len(out) > taken)
+        self._logged = None
+        if logged and self.sink is not None:
+            self.sink.write_frames(logged)
         return out
 
     def _learn_peer(self, conn: mavutil.mavudp, address: tuple[str, int], believed: bool
@@ -188,7 +199,9 @@ class Receiver:
         """Count, log and keep one admitted message of our vehicle. Only the autopilot's
         HEARTBEAT is the vehicle's (a camera or gimbal of the same system has its own)."""
         self.stats.rx += 1
-        if self.sink is not None:
+        if self._logged is not None:
+            self._logged.append(frame)
+        elif self.sink is not None:
             self.sink.write(frame)
         kind = msg.get_type()
         if frame[0] == 0xFD and frame[2] & 1 and self.mav.signing.secret_key is None:

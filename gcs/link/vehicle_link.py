@@ -69,6 +69,7 @@ class VehicleLink(Receiver):
             raise LinkError(f"{self.url}: not a usable connection string: {exc}") from exc
         self.conn.mav.set_send_callback(self._on_send)
         self._presence = False  # the datagram being read held an unbelieved HEARTBEAT
+        self._logged: list[bytes] | None = None  # a poll's kept frames, for the tlog
         self._believed_peers: set[tuple[str, int]] = set()
         if isinstance(self.conn, mavutil.mavudp):
             with contextlib.suppress(OSError):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import struct
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 from gcs.record.files import RecordFile
@@ -83,25 +83,35 @@ class TlogWriter:
     def write(self, frame: bytes, t_unix: float | None = None) -> None:
         """Record one raw MAVLink frame seen at unix time t_unix (s; None: now, on the clock
         of the module docstring)."""
+        self.write_frames((frame,), t_unix)
+
+    def write_frames(self, frames: Sequence[bytes], t_unix: float | None = None) -> None:
+        """Record raw MAVLink frames seen together (one datagram's), in order, at unix time
+        t_unix (s; None: now, on the clock of the module docstring): one write for them all,
+        each with its own stamp (a lockstep grant among them moves the clock for the rest)."""
         with self._lock:
             if self._closed:
                 return  # frames racing the close of the run are dropped, not an error
-            if t_unix is not None:
-                stamp_us = round(t_unix * 1e6)
-            elif self.epoch_us is not None:
-                granted = lockstep_time_ms(frame)
-                if granted is not None and granted > self._lockstep_ms:
-                    self._lockstep_ms = granted
-                stamp_us = self.epoch_us + 1000 * self._lockstep_ms
-            else:
-                stamp_us = round(time.time() * 1e6)
-            data = _STAMP.pack(stamp_us) + bytes(frame)
+            parts: list[bytes] = []
+            epoch = self.epoch_us
+            for frame in frames:
+                if t_unix is not None:
+                    stamp_us = round(t_unix * 1e6)
+                elif epoch is not None:
+                    granted = lockstep_time_ms(frame)
+                    if granted is not None and granted > self._lockstep_ms:
+                        self._lockstep_ms = granted
+                    stamp_us = epoch + 1000 * self._lockstep_ms
+                else:
+                    stamp_us = round(time.time() * 1e6)
+                parts.append(_STAMP.pack(stamp_us))
+                parts.append(bytes(frame))
             now = time.monotonic()
             flush = now - self._last_flush >= _TLOG_FLUSH_PERIOD
             if flush:
                 self._last_flush = now
-            if self.file.write(data, flush):
-                self.frames += 1
+            if self.file.write(b"".join(parts), flush):
+                self.frames += len(frames)
 
     def flush(self) -> None:
         """Push buffered frames to the file."""

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import socket
 import time
+from collections.abc import Sequence
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -101,6 +102,9 @@ class FrameList:
 
     def write(self, frame: bytes, t_unix: float | None = None) -> None:
         self.frames.append(bytes(frame))
+
+    def write_frames(self, frames: Sequence[bytes], t_unix: float | None = None) -> None:
+        self.frames.extend(bytes(f) for f in frames)
 
 
 def _udp_pair() -> tuple[socket.socket, int]:
