@@ -145,7 +145,8 @@ class ExpectationMonitor:
         d = np.linalg.norm(position[i[both]] - position[j[both]], axis=1)
         if d.size == 0:
             return
-        k = int(np.nanargmin(d)) if np.isfinite(d).any() else -1
+        # nanargmin's first smallest non-NaN distance, without its wrapper's cost per tick
+        k = int(np.argmin(np.where(np.isnan(d), np.inf, d))) if np.isfinite(d).any() else -1
         if k >= 0 and d[k] < self._separation.value:
             a, b = self.agents[i[both][k]], self.agents[j[both][k]]
             self._separation = _Worst(float(d[k]), f"{a} and {b}", t)

@@ -30,18 +30,28 @@ def closest_pair(position: np.ndarray) -> tuple[float, int, int]:
     """(distance, row a, row b) of the closest two rows of ``position`` (N, 3), m; rows with
     NaN (vehicles without a sample) are left out; (inf, -1, -1) for fewer than two."""
     p = np.asarray(position, dtype=float)
-    ok = np.flatnonzero(np.isfinite(p).all(axis=1))
+    finite = np.isfinite(p).all(axis=1)
+    if finite.all():  # every vehicle has a sample: the rows as they are
+        ok, q = _rows(len(p)), p
+    else:
+        ok = np.flatnonzero(finite)
+        q = p[ok]
     if len(ok) < 2:
         return math.inf, -1, -1
     # pairs (a, b), a < b, row by row, as pdist orders them; pdist's own array-API wrapper
     # costs more than this arithmetic at a formation's size, and it sums the same squares
     # in the same order
     a, b = _pairs(len(ok))
-    q = p[ok]
     diff = q[a] - q[b]
     d = np.sqrt((diff * diff).sum(axis=1))
     k = int(np.argmin(d))
     return float(d[k]), int(ok[a[k]]), int(ok[b[k]])
+
+
+@functools.cache
+def _rows(n: int) -> np.ndarray:
+    """0 .. n - 1."""
+    return np.arange(n)
 
 
 @functools.cache

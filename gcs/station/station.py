@@ -205,11 +205,11 @@ class Station:
         """Fly the mission; raises StationStop on failsafe/loss, KeyboardInterrupt passes."""
         sysids = list(self.net.links)
         connect(self.net, self.profile, self.cfg, self.setup, self.lockstep)
-        if self.lockstep is None:
-            # Collect the start-up garbage once and freeze the rest (modules, compiled code):
-            # no collection during the flight walks it (a full one took 100-300 ms).
-            gc.collect()
-            gc.freeze()
+        # Collect the start-up garbage once and freeze the rest (modules, compiled code): no
+        # collection during the flight walks it (a full one took 100-300 ms; in lockstep
+        # that is the flight's own time, in real time a late tick).
+        gc.collect()
+        gc.freeze()
         self.compute(self.measure())  # the idle setpoints' attitude
         engage_and_arm(self.net, self.profile, self.cfg, sysids, lambda: self.send(idle=True),
                        self._event, self.watch)
