@@ -25,6 +25,7 @@ vehicle's system id and sensible values). That is what MAVLink 2 signing is for
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 MAX_POSITION_M = 1.0e6
@@ -56,6 +57,19 @@ STAMPS: dict[str, tuple[str, float]] = {
     "SYSTEM_TIME": ("time_boot_ms", 1e3),
 }
 """Per message type: the stamp field and its units per second."""
+
+
+def _bounds_check(kind: str) -> Callable[[Any], bool]:
+    """One expression that is True when every bounded field of a ``kind`` message is within
+    its bound (NaN compares false), generated once per type: a loop over the fields with
+    getattr costs several times the comparisons, for every message of every vehicle."""
+    terms = [f"abs(m.{name}) <= {bound!r}" for fields, bound in _BOUNDS.get(kind, ())
+             for name in fields]
+    check: Callable[[Any], bool] = eval(f"lambda m: {' and '.join(terms) or 'True'}")
+    return check
+
+
+_CHECKS: dict[str, Callable[[Any], bool]] = {kind: _bounds_check(kind) for kind in _BOUNDS}
 
 
 def implausible_value(kind: str, msg: Any) -> str | None:
@@ -104,9 +118,9 @@ class TelemetryGuard:
 
     def admit(self, kind: str, msg: Any) -> bool:
         """Whether ``msg`` (of type ``kind``) may be believed; else ``last_reason`` says why."""
-        reason = implausible_value(kind, msg)
-        if reason is not None:
-            self.last_reason = reason
+        check = _CHECKS.get(kind)
+        if check is not None and not check(msg):
+            self.last_reason = implausible_value(kind, msg) or kind
             return False
         stamp = STAMPS.get(kind)
         if stamp is None:

@@ -34,6 +34,8 @@ MAX_DATAGRAMS_PER_POLL = 512
 """Datagrams read from one link per poll: a flood on one port cannot starve the others."""
 _TELEMETRY = TelemetryDecoder()
 _PYMAVLINK_ONLY = TelemetryDecoder(())  # frames a datagram, decodes nothing itself
+_KEPT_WITH_MORE = frozenset({"HEARTBEAT", "STATUSTEXT"})
+"""Messages whose keeping does more than count, log and hold them (`Receiver._keep`)."""
 
 Message: TypeAlias = mavlink.MAVLink_message | Record
 """What a link hands on: pymavlink's message, or a fast-path record with the same fields."""
@@ -126,6 +128,7 @@ class Receiver:
         signed = conn.mav.signing.secret_key is not None
         decoder = _TELEMETRY if self.fast and not signed else _PYMAVLINK_ONLY
         stats = self.stats
+        sysid, admit, latest = self.sysid, self.guard.admit, self.latest
         for _ in range(MAX_DATAGRAMS_PER_POLL):
             try:
                 data, address = conn.port.recvfrom(65535)
@@ -141,8 +144,23 @@ class Receiver:
             stats.bad += decoder.datagram(data, records, frames, others)
             taken = len(out)
             for rec, frame in zip(records, frames, strict=True):
-                if self._admit(rec):
+                # `_admit` and `_keep` inlined for the telemetry streams, which are most of
+                # what arrives (a fast-path frame is never signed; HEARTBEAT and STATUSTEXT
+                # take `_keep` for what they do besides)
+                if rec.get_srcSystem() != sysid:
+                    stats.foreign += 1
+                    continue
+                kind = rec.get_type()
+                if not admit(kind, rec):
+                    stats.implausible += 1
+                    continue
+                if kind in _KEPT_WITH_MORE:
                     self._keep(rec, frame, out)
+                    continue
+                stats.rx += 1
+                logged.append(frame)
+                latest[kind] = rec
+                out.append(rec)
             for frame in others:
                 for msg in self._parse_frame(conn.mav, frame):
                     conn.post_message(msg)
