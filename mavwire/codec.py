@@ -156,6 +156,27 @@ class FrameDecoder:
             return None
         return hit[0], data[5], data[6], hit[2]
 
+    def wire_each(self, data: bytes) -> list[tuple[int, int, int, tuple[Any, ...]]] | None:
+        """:meth:`wire` of every frame of a datagram of consecutive unsigned MAVLink 2 frames
+        (a sender may put several in one datagram, as the lockstep master does with a
+        setpoint and its grant), or None if any of them is not one :meth:`wire` decodes."""
+        n = len(data)
+        if n >= 12 and n == 12 + data[1]:
+            hit = self.wire(data)
+            return None if hit is None else [hit]
+        hits = []
+        i = 0
+        while i < n:
+            if n - i < 12 or data[i] != MAGIC_V2:
+                return None
+            end = i + 12 + data[i + 1]
+            hit = self.wire(data[i:end])
+            if hit is None:
+                return None
+            hits.append(hit)
+            i = end
+        return hits
+
     def fields(self, data: bytes) -> tuple[int, int, int, list[Any]] | None:
         """(message id, source system, source component, field values in constructor order)
         of a one-frame datagram ``data``, or None (see the class): what the message object

@@ -203,20 +203,20 @@ class OnboardLink(Commands):
         it came in on the ground-control output's socket."""
         self._from_gcs = from_gcs
         if self.codec.signing.secret_key is None:
-            # The setpoint stream and the lockstep grants: one frame a datagram, unpacked
+            # The setpoint stream and the lockstep grants: a frame or a few a datagram, unpacked
             # without pymavlink's per-byte parser and message objects; the rest (and anything
             # unusual about these) takes the parser's path.
-            hit = _FAST_INPUT.wire(data)
-            if hit is not None:
-                msg_id, src_system, _, t = hit
-                if msg_id == M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
-                    self._setpoint(t[_SP_MS], t[_SP_TS], t[_SP_TC], t[_SP_MASK],
-                                   t[_SP_Q:_SP_Q + 4], t[_SP_P], t[_SP_QR], t[_SP_R],
-                                   t[_SP_THRUST])
-                elif msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
-                    self._system_time(src_system, t[_ST_UNIX], t[_ST_BOOT])
-                if self._notices:
-                    self.flush_notices()
+            hits = _FAST_INPUT.wire_each(data)
+            if hits is not None:
+                for msg_id, src_system, _, t in hits:
+                    if msg_id == M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
+                        self._setpoint(t[_SP_MS], t[_SP_TS], t[_SP_TC], t[_SP_MASK],
+                                       t[_SP_Q:_SP_Q + 4], t[_SP_P], t[_SP_QR], t[_SP_R],
+                                       t[_SP_THRUST])
+                    elif msg_id == M.MAVLINK_MSG_ID_SYSTEM_TIME:
+                        self._system_time(src_system, t[_ST_UNIX], t[_ST_BOOT])
+                    if self._notices:
+                        self.flush_notices()
                 self.flush()
                 return
         try:

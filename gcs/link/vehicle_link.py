@@ -90,18 +90,29 @@ class VehicleLink(Receiver):
         """Send one message of ``enc``'s type from its field values (constructor order), framed
         by the lean encoder on pymavlink's sequence numbers; through pymavlink itself when the
         link signs (or is not ``fast``)."""
+        self.send_together(((enc, fields),))
+
+    def send_together(self, messages: Sequence[tuple[FrameEncoder, Sequence[Any]]]) -> None:
+        """Send messages (encoder, field values) in order in one datagram (MAVLink frames may
+        share one; pymavlink, PX4 and vehicle_sim parse every frame of it): the lockstep
+        master's setpoint and grant are one send, not two. A signing (or not ``fast``) link
+        sends each through pymavlink."""
         mav = self.conn.mav
         if not self.fast or mav.signing.sign_outgoing:
-            mav.send(enc.message(fields))  # counted and logged by _on_send
+            for enc, fields in messages:
+                mav.send(enc.message(fields))  # counted and logged by _on_send
             return
-        frame = enc.frame(mav.seq, mav.srcSystem, mav.srcComponent, fields)
-        mav.seq = (mav.seq + 1) % 256
-        mav.total_packets_sent += 1
-        mav.total_bytes_sent += len(frame)
-        self.conn.write(frame)
-        self.stats.tx += 1
+        frames = []
+        for enc, fields in messages:
+            frame = enc.frame(mav.seq, mav.srcSystem, mav.srcComponent, fields)
+            mav.seq = (mav.seq + 1) % 256
+            mav.total_packets_sent += 1
+            mav.total_bytes_sent += len(frame)
+            frames.append(frame)
+        self.conn.write(frames[0] if len(frames) == 1 else b"".join(frames))
+        self.stats.tx += len(frames)
         if self.sink is not None:
-            self.sink.write(frame)
+            self.sink.write_frames(frames)
 
     def send_attitude_target(
         self, time_boot_ms: int, target_system: int, target_component: int, type_mask: int,
@@ -113,9 +124,13 @@ class VehicleLink(Receiver):
                                                 type_mask, q, roll_rate, pitch_rate, yaw_rate,
                                                 thrust))
 
-    def send_system_time(self, time_unix_usec: int, time_boot_ms: int) -> None:
-        """SYSTEM_TIME (in lockstep, the grant to run to ``time_boot_ms``)."""
-        self.send_fields(SYSTEM_TIME, (time_unix_usec, time_boot_ms))
+    def send_system_time(self, time_unix_usec: int, time_boot_ms: int,
+                         setpoint: Sequence[Any] | None = None) -> None:
+        """SYSTEM_TIME (in lockstep, the grant to run to ``time_boot_ms``), after the
+        SET_ATTITUDE_TARGET of ``setpoint`` (its field values) in the same datagram if given."""
+        grant = (SYSTEM_TIME, (time_unix_usec, time_boot_ms))
+        self.send_together(((SET_ATTITUDE_TARGET, setpoint), grant) if setpoint is not None
+                           else (grant,))
 
     def close(self) -> None:
         with contextlib.suppress(OSError):

@@ -16,7 +16,8 @@ flight the silent vehicles are lost after ``vehicle_timeout`` wall s and the res
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
 
 from gcs.link.network import LinkError, Network
 from gcs.station.config import StationStop
@@ -44,12 +45,23 @@ class LockstepClock:
         self.granted_ms = 0
         """The latest grant, vehicle ms since boot."""
 
-    def grant(self, t_ms: int) -> None:
-        """Let every vehicle run to ``t_ms`` and wait for all acknowledgements."""
+    def grant(self, t_ms: int, setpoints: Mapping[int, Sequence[Any]] | None = None) -> None:
+        """Let every vehicle run to ``t_ms`` and wait for all acknowledgements; each vehicle's
+        SET_ATTITUDE_TARGET in ``setpoints`` (sysid -> field values) goes in the grant's
+        datagram, before it."""
+        self.send(t_ms, setpoints)
+        self.wait(t_ms)
+
+    def send(self, t_ms: int, setpoints: Mapping[int, Sequence[Any]] | None = None) -> None:
+        """The grants of `grant`, not waited for."""
         self.granted_ms = t_ms
-        for link in self.net.links.values():
+        riders = setpoints or {}
+        for sysid, link in self.net.links.items():
             link.latest.pop("SYSTEM_TIME", None)
-            link.send_system_time(LOCKSTEP_EPOCH_US + 1000 * t_ms, t_ms)
+            link.send_system_time(LOCKSTEP_EPOCH_US + 1000 * t_ms, t_ms, riders.get(sysid))
+
+    def wait(self, t_ms: int) -> None:
+        """Wait for every vehicle's acknowledgement of the grant of ``t_ms``."""
 
         def acked() -> bool:
             for link in self.net.links.values():
@@ -73,6 +85,10 @@ class LockstepClock:
     def grant_more(self, ms: int | None = None) -> None:
         """``ms`` more vehicle ms for every vehicle (None: one period)."""
         self.grant(self.granted_ms + (self.period_ms if ms is None else ms))
+
+    def next_grant(self) -> int:
+        """The grant one period on, vehicle ms."""
+        return self.granted_ms + self.period_ms
 
 
 def wait_telemetry(net: Network, t_ms: int, timeout: float = 3.0) -> None:

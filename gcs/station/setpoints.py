@@ -6,31 +6,36 @@ setpoint is stamped (time_boot_ms) with the vehicle time of the telemetry it was
 from (that vehicle's own clock), so that its receiver can tell sample spacing from link
 jitter; with the prediction (`gcs.estimation.prediction`), with the instant it was computed
 for. A vehicle whose link the rejoin policy holds gets nothing: no stale command is flown.
+In lockstep the setpoint rides in one datagram with the grant that follows it
+(`gcs.station.lockstep`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from typing import Any
 
 from gcs.control.mapping import AttitudeTarget
 from gcs.link.network import Network
+from gcs.link.vehicle_link import SET_ATTITUDE_TARGET
 
-__all__ = ["send_setpoints"]
+__all__ = ["send_setpoints", "setpoint_fields"]
 
 
-def send_setpoints(net: Network, targets: Mapping[int, AttitudeTarget],
-                   stamps: Mapping[int, int], holding: Callable[[int], bool],
-                   idle: bool = False) -> None:
-    """SET_ATTITUDE_TARGET of ``targets`` to every vehicle not ``holding``; ``stamps``: the
-    prediction's stamps, vehicle ms, where it made them; ``idle``: thrust 0."""
+def setpoint_fields(net: Network, targets: Mapping[int, AttitudeTarget],
+                    stamps: Mapping[int, int], holding: Callable[[int], bool],
+                    idle: bool = False) -> dict[int, tuple[Any, ...]]:
+    """The SET_ATTITUDE_TARGET field values (pymavlink constructor order) of ``targets`` per
+    vehicle not ``holding``; ``stamps``: the prediction's stamps, vehicle ms, where it made
+    them; ``idle``: thrust 0."""
+    out: dict[int, tuple[Any, ...]] = {}
     for sysid, target in targets.items():
         if holding(sysid):
             continue  # its link is down (gcs.safety.rejoin)
-        link = net.links[sysid]
-        lp = link.latest.get("LOCAL_POSITION_NED")
+        lp = net.links[sysid].latest.get("LOCAL_POSITION_NED")
         q, rates = target.q, target.body_rates
         stamp = stamps.get(sysid)
-        link.send_attitude_target(
+        out[sysid] = (
             stamp if stamp is not None else lp.time_boot_ms if lp is not None else 0,
             sysid,
             1,
@@ -41,3 +46,13 @@ def send_setpoints(net: Network, targets: Mapping[int, AttitudeTarget],
             float(rates[2]),
             0.0 if idle else float(target.thrust),
         )
+    return out
+
+
+def send_setpoints(net: Network, targets: Mapping[int, AttitudeTarget],
+                   stamps: Mapping[int, int], holding: Callable[[int], bool],
+                   idle: bool = False) -> None:
+    """SET_ATTITUDE_TARGET of ``targets`` to every vehicle not ``holding`` (see
+    `setpoint_fields`)."""
+    for sysid, fields in setpoint_fields(net, targets, stamps, holding, idle).items():
+        net.links[sysid].send_fields(SET_ATTITUDE_TARGET, fields)

@@ -57,7 +57,7 @@ from gcs.station.observers import (
     TickObservers,
 )
 from gcs.station.realtime import judge_telemetry, pump_until, request_round_trips, timing_summary
-from gcs.station.setpoints import send_setpoints
+from gcs.station.setpoints import send_setpoints, setpoint_fields
 from gcs.station.settling import record_until_still
 from gcs.station.vehicles import VehicleSetup
 from gcs.station.watch import ModeWatch
@@ -184,6 +184,12 @@ class Station:
         send_setpoints(self.net, self.control.targets, self.control.stamp_ms,
                        self.rejoins.holding, idle)
 
+    def send_and_grant(self, clock: LockstepClock) -> None:
+        """Lockstep: every vehicle's SET_ATTITUDE_TARGET and the next grant, in one datagram
+        per vehicle."""
+        clock.send(clock.next_grant(), setpoint_fields(
+            self.net, self.control.targets, self.control.stamp_ms, self.rejoins.holding))
+
     def _tick(self, meas: Mapping[int, Measurement], late: float, t_begin: float,
               flight_start: float) -> SampleTable:
         """The control pass, the keep-out check and every observer, for one tick."""
@@ -290,12 +296,15 @@ class Station:
                 break
             t_send = time.monotonic()
             mon.compute.add(t_send - t_begin)
-            self.send()
+            if clock is None:
+                self.send()
+            else:
+                self.send_and_grant(clock)
             mon.send.add(time.monotonic() - t_send)
             if clock is None:
                 request_round_trips(self.net, self.intake.round_trips, t_send)
             else:
-                clock.grant_more()
+                clock.wait(clock.granted_ms)
             schedule.end()
         return samples
 

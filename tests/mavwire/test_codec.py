@@ -144,3 +144,25 @@ def test_wire_items_and_indices_match_pymavlinks_fields() -> None:
                 assert value in (text, text.decode("ascii")), (cls.msgname, name)
             else:
                 assert items[at] == value, (cls.msgname, name)
+
+
+def test_every_frame_of_a_shared_datagram_is_decoded_or_none_is() -> None:
+    """``wire_each``: a setpoint and its grant in one datagram give both, in order, as
+    ``wire`` gives each alone; one frame it cannot decode (another type, a cut or corrupted
+    frame, garbage between) leaves the whole datagram to pymavlink's parser."""
+    tx = M.MAVLink(None, srcSystem=255, srcComponent=190)
+    decoder = FrameDecoder([M.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET, M.MAVLINK_MSG_ID_SYSTEM_TIME])
+    setpoint = M.MAVLink_set_attitude_target_message(5, 1, 1, 7, [1, 0, 0, 0], 0.1, 0, 0, 0.5)
+    frame = setpoint.pack(tx)
+    grant = M.MAVLink_system_time_message(1_767_225_600_000_000, 20).pack(tx)
+    both = decoder.wire_each(frame + grant)
+    assert both == [decoder.wire(frame), decoder.wire(grant)]
+    assert both is not None and [hit[0] for hit in both] == [82, 2]
+    assert decoder.wire_each(frame) == [decoder.wire(frame)]
+    heartbeat = M.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(tx)
+    assert decoder.wire_each(frame + heartbeat) is None
+    assert decoder.wire_each(frame + grant[:-1]) is None
+    assert decoder.wire_each(frame + b"\x00" + grant) is None
+    bad = bytearray(grant)
+    bad[12] ^= 0x40
+    assert decoder.wire_each(frame + bytes(bad)) is None
