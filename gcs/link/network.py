@@ -82,14 +82,34 @@ class Network(Exchanges):
     # -- pumping --------------------------------------------------------------------------
 
     def poll(self, timeout: float = 0.0) -> None:
-        """Wait up to ``timeout`` s for traffic on any link, then read all links."""
-        fds = [fd for fd in (link.fileno() for link in self.links.values()) if fd is not None]
-        if timeout > 0 and fds:
-            select.select(fds, [], [], timeout)
-        elif timeout > 0:
-            time.sleep(timeout)
+        """Wait up to ``timeout`` s for traffic on any link, then read the links that have
+        some (and any link without a file descriptor), in the order of `links`.
+
+        Only the readable ones are read: a hundred vehicles' links are one select, not a
+        hundred reads that mostly find nothing. The descriptors are asked for at each call
+        (a TCP link that reconnects gets a new one)."""
+        fds: dict[int, int] = {}
+        unselectable = False
         for sysid, link in self.links.items():
-            for msg in link.poll():
+            fd = link.fileno()
+            if fd is None:
+                unselectable = True
+            else:
+                fds[fd] = sysid
+        if fds:
+            ready = select.select(list(fds), [], [], timeout if timeout > 0 else 0.0)[0]
+        else:
+            ready = []
+            if timeout > 0:
+                time.sleep(timeout)
+        if unselectable or len(ready) > 1:
+            readable = {fds[fd] for fd in ready}
+            sysids = [s for s, link in self.links.items()
+                      if s in readable or link.fileno() is None]
+        else:
+            sysids = [fds[fd] for fd in ready]
+        for sysid in sysids:
+            for msg in self.links[sysid].poll():
                 if self.on_message is not None:
                     self.on_message(sysid, msg)
         self.heartbeat()
