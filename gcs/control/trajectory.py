@@ -21,12 +21,14 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.interpolate import BSpline, make_interp_spline
 
 from gcs.control.protocols import FlatOutput, Trajectory
+
+if TYPE_CHECKING:
+    from scipy.interpolate import BSpline
 
 YAW_MODES = ("heading", "fixed")
 DEFAULT_MIN_HEADING_SPEED = 1e-3
@@ -231,6 +233,10 @@ class WaypointPath(_YawPolicy):
             raise ValueError(f"times: expected {len(pts)} times (one per waypoint), got {len(ts)}")
         if not np.all(np.isfinite(ts)) or np.any(np.diff(ts) <= 0.0):
             raise ValueError("times: expected finite, strictly increasing times")
+        # scipy.interpolate is imported here, not with the module: it is most of a second
+        # of every start (missions load this module), and only waypoint paths use it
+        from scipy.interpolate import make_interp_spline
+
         rest = [(1, np.zeros(3)), (2, np.zeros(3))]  # zero velocity and acceleration
         spline = make_interp_spline(ts, pts, k=5, bc_type=(rest, rest))
         object.__setattr__(self, "_splines", tuple(spline.derivative(k) for k in range(5)))
