@@ -21,7 +21,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial.distance import pdist
 
 __all__ = ["KeepOut", "closest_pair"]
 
@@ -33,7 +32,7 @@ def closest_pair(position: np.ndarray) -> tuple[float, int, int]:
     ok = np.flatnonzero(np.isfinite(p).all(axis=1))
     if len(ok) < 2:
         return math.inf, -1, -1
-    d = pdist(p[ok])  # condensed: pairs (a, b), a < b, row by row
+    d = _distances(p[ok])
     k = int(np.argmin(d))
     a, b = _pairs(len(ok))
     return float(d[k]), int(ok[a[k]]), int(ok[b[k]])
@@ -41,9 +40,20 @@ def closest_pair(position: np.ndarray) -> tuple[float, int, int]:
 
 @functools.cache
 def _pairs(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """Rows (a, b) of every pair a < b of n rows, in pdist's order."""
+    """Rows (a, b) of every pair a < b of n rows, row by row (scipy's condensed order)."""
     a, b = np.triu_indices(n, k=1)
     return a, b
+
+
+def _distances(p: np.ndarray) -> np.ndarray:
+    """|p[a] - p[b]| of every pair of `_pairs` order, m, for rows of 3 coordinates.
+
+    scipy's ``pdist``, written out: importing scipy.spatial costs about half a second of
+    every start, for a few subtractions a tick. The sum is taken in pdist's order (x, then
+    y, then z, from u - v with u the earlier row), so the distances are the same bits."""
+    a, b = _pairs(len(p))
+    d = p[a] - p[b]
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
 
 
 class KeepOut:
@@ -84,10 +94,10 @@ class KeepOut:
         """None while every limit holds over the horizon, else the one-line reason to stop."""
         p, v = np.asarray(position, dtype=float), np.asarray(velocity, dtype=float)
         if self.min_separation is not None and len(agents) > 1:
-            # only pairs that could close in within the horizon (pdist is one C pass)
+            # only pairs that could close in within the horizon (one vectorised pass)
             fastest = float(np.nanmax(np.linalg.norm(v, axis=1)))
             reach = self.min_separation + 2.0 * fastest * self.horizon
-            near = np.flatnonzero(pdist(p) < reach)
+            near = np.flatnonzero(_distances(p) < reach)
             a, b = (rows[near] for rows in _pairs(len(agents)))
             pair = self._closest(p[b] - p[a], v[b] - v[a])
             if pair is not None:

@@ -17,7 +17,7 @@ from gcs.control.laws import FollowerFormation, Gains, LeaderTracking
 from gcs.control.trajectory import Lemniscate
 from gcs.safety.graph_repair import ShiftedTrajectory
 from gcs.safety.loss_policy import LossPolicy
-from gcs.safety.separation import KeepOut, closest_pair
+from gcs.safety.separation import KeepOut, _distances, closest_pair
 
 coords = st.floats(-20.0, 20.0, allow_nan=False)
 
@@ -29,6 +29,17 @@ def test_closest_pair_is_the_brute_force_one(points: list[tuple[float, float, fl
     d, a, b = closest_pair(p)
     brute = min(math.dist(p[i], p[j]) for i, j in itertools.combinations(range(len(p)), 2))
     assert a < b and abs(d - brute) < 1e-9 and abs(math.dist(p[a], p[b]) - d) < 1e-9
+
+
+def test_pair_distances_are_scipy_pdist_bit_for_bit() -> None:
+    # the recorded closest distance was scipy's pdist: the written-out one keeps its bits
+    from scipy.spatial.distance import pdist
+
+    rng = np.random.default_rng(7)
+    for n in (2, 3, 5, 12, 40):
+        for scale in (1e-3, 1.0, 1e3):
+            p = rng.normal(size=(n, 3)) * scale + rng.normal(size=3) * 50.0
+            assert np.array_equal(_distances(p), pdist(p))
 
 
 def test_closest_pair_leaves_out_vehicles_without_a_sample() -> None:
