@@ -14,9 +14,17 @@ Where a local NED frame sits on the earth is `mavwire.geodesy`'s business.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+
+# scipy's Rotation is imported by the attitude functions below when first called, not with
+# this module: the station and the simulator import it for the vector conversions on every
+# start, and importing scipy.spatial costs about half a second
 
 ENU_TO_NED: np.ndarray = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
 """T: maps a world vector in ENU to NED (and back: T is an involution)."""
@@ -71,11 +79,15 @@ def body_rates_flu_from_frd(omega_frd: ArrayLike) -> np.ndarray:
 # --------------------------------------------------------------------------------------------
 def ned_frd_from_enu_flu(rotation: Rotation) -> Rotation:
     """Attitude R_enu_flu (FLU body -> ENU world) -> R_ned_frd = T R_enu_flu F."""
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_matrix(ENU_TO_NED @ rotation.as_matrix() @ FLU_TO_FRD)
 
 
 def enu_flu_from_ned_frd(rotation: Rotation) -> Rotation:
     """Attitude R_ned_frd (FRD body -> NED world) -> R_enu_flu = T R_ned_frd F."""
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_matrix(ENU_TO_NED @ rotation.as_matrix() @ FLU_TO_FRD)
 
 
@@ -95,6 +107,8 @@ def rotation_enu_flu(roll: float, pitch: float, yaw: float) -> Rotation:
     """R_enu_flu from the paper's ZYX Euler angles (rad, ENU/FLU, yaw CCW from east).
 
     R = Rz(yaw) Ry(pitch) Rx(roll); its third column is the thrust direction of eq. (1)."""
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_euler("ZYX", [yaw, pitch, roll])
 
 
@@ -109,6 +123,8 @@ def quaternion_ned_frd(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 def rotation_from_wxyz(q_wxyz: ArrayLike) -> Rotation:
     """scipy Rotation from a (w, x, y, z) quaternion (normalised by scipy)."""
+    from scipy.spatial.transform import Rotation
+
     return Rotation.from_quat(xyzw_from_wxyz(q_wxyz))
 
 

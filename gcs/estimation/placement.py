@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
-from scipy.spatial.transform import Rotation
 
 from gcs.constants import G
 from gcs.control.laws import AgentState
@@ -111,6 +110,10 @@ class Placement:
             yaw_ned += psi_dot_ned * skew
         acceleration = None
         if imu is not None:
+            # imported here: only missions that estimate accelerations read the IMU, and
+            # scipy.spatial costs about half a second of every start
+            from scipy.spatial.transform import Rotation
+
             f_frd = np.array([imu.xacc, imu.yacc, imu.zacc], dtype=float)
             r_ned_frd = Rotation.from_euler("ZYX", [att.yaw, theta, phi])
             acceleration = ned_to_enu(r_ned_frd.apply(f_frd) + np.array([0.0, 0.0, G]))
