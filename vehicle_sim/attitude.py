@@ -19,7 +19,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import (
@@ -156,6 +155,10 @@ class RatePid:
             self._integral = np.zeros((n, 3))
             self._last_rates = fleet.rates.copy()
         omega = fleet.rates
+        # imported here, not with the module: only the rate controller uses it, and importing
+        # scipy.spatial is half a second of a start
+        from scipy.spatial.transform import Rotation
+
         rot = Rotation.from_quat(fleet.quaternion, scalar_first=True)
         rot_d = Rotation.from_quat(quaternion_from_euler(eta_d), scalar_first=True)
         err = rot.inv() * rot_d  # desired attitude seen from the current body frame

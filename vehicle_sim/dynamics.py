@@ -17,9 +17,9 @@ Euler rates is omega = W(eta) eta', with
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from vehicle_sim.body import VehicleParams
+from vehicle_sim.quaternions import euler_from_quaternion, quaternion_from_euler
 from vehicle_sim.world_kernel import W_AERO, W_MOTORS, W_SIZE, fleet_world_effects
 
 PHYSICS_RATE_HZ = 500.0
@@ -27,6 +27,10 @@ PHYSICS_RATE_HZ = 500.0
 
 _THRUST_AXIS_FRD = np.array([0.0, 0.0, -1.0])
 _DOWN_NED = np.array([0.0, 0.0, 1.0])
+
+# scipy's Rotation is imported where it is used, not with the module: importing
+# scipy.spatial is about half a second of the simulator's start; the conversions every run
+# makes (a pose at spawn, the yaw a hold captures) are written out in vehicle_sim.quaternions
 
 
 def euler_rate_matrix(euler: np.ndarray) -> np.ndarray:
@@ -100,20 +104,6 @@ def thrust_axis_ned(q_wxyz: np.ndarray) -> np.ndarray:
     out[:, 1] = -2.0 * (qy * qz - qw * qx) * inv_norm2
     out[:, 2] = -(qw * qw - qx * qx - qy * qy + qz * qz) * inv_norm2
     return out
-
-
-def quaternion_from_euler(euler: np.ndarray) -> np.ndarray:
-    """Quaternion (w, x, y, z), FRD body -> NED, from ZYX (roll, pitch, yaw), rad."""
-    e = np.atleast_2d(np.asarray(euler, dtype=float))
-    q = Rotation.from_euler("ZYX", e[:, ::-1]).as_quat(scalar_first=True)
-    return q.reshape((*np.shape(euler)[:-1], 4))
-
-
-def euler_from_quaternion(q_wxyz: np.ndarray) -> np.ndarray:
-    """ZYX (roll, pitch, yaw), rad, yaw in [-pi, pi], from quaternions (w, x, y, z)."""
-    q = np.atleast_2d(np.asarray(q_wxyz, dtype=float))
-    e = Rotation.from_quat(q, scalar_first=True).as_euler("ZYX")[:, ::-1]
-    return e.reshape((*np.shape(q_wxyz)[:-1], 3))
 
 
 class Fleet:
@@ -315,6 +305,8 @@ class Fleet:
             s[sits, 0:2] = start_xy[sits]
             s[sits, 3:6] = 0.0
             s[sits, 10:13] = 0.0
+            from scipy.spatial.transform import Rotation
+
             yaw = Rotation.from_quat(s[sits, 6:10], scalar_first=True).as_euler("ZYX")[:, 0]
             s[sits, 6:10] = Rotation.from_euler("Z", yaw[:, None]).as_quat(scalar_first=True)
         self.landed = sits
@@ -325,6 +317,8 @@ class Fleet:
         sf[:, 2] = -thrust / self.params.mass
         drag = self.params.drag
         if np.any(f_ext) or drag:
+            from scipy.spatial.transform import Rotation
+
             rot = Rotation.from_quat(self._state[:, 6:10], scalar_first=True)
             sf += rot.apply((f_ext - drag * self._state[:, 3:6]) / self.params.mass, inverse=True)
         # Sitting (level) on the ground the reaction cancels gravity and everything else:

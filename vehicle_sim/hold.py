@@ -22,7 +22,8 @@ unstable at PX4's position gains.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+from vehicle_sim.quaternions import euler_zyx_of_unit, quaternion_of_matrix
 
 MIN_THRUST = 0.05
 """Normalised collective floor in flight (keeps the vehicle controllable while descending)."""
@@ -144,11 +145,15 @@ def attitude_from_body_z(z_body: np.ndarray, yaw: np.ndarray) -> np.ndarray:
 
     The body axes are x_b = y_c x z_b / |.| with y_c = (-sin yaw, cos yaw, 0), so that x_b
     lies in the vertical plane of the heading (its ground projection points along yaw), and
-    y_b = z_b x x_b; scipy turns the matrix into ZYX angles."""
+    y_b = z_b x x_b; the matrix becomes ZYX angles as scipy's
+    ``Rotation.from_matrix(m).as_euler("ZYX")`` makes them, with the same bits
+    (tests/vehicle_sim/test_quaternions.py), without importing scipy.spatial (half a second
+    of a run, at its landing)."""
     z_b = np.asarray(z_body, dtype=float)
     y_c = np.stack([-np.sin(yaw), np.cos(yaw), np.zeros_like(yaw)], axis=1)
     x_b = np.cross(y_c, z_b)
     x_b /= np.linalg.norm(x_b, axis=1, keepdims=True)
     y_b = np.cross(z_b, x_b)
     rot = np.stack([x_b, y_b, z_b], axis=2)  # columns: body axes in NED
-    return Rotation.from_matrix(rot).as_euler("ZYX")[:, ::-1]
+    rows = [euler_zyx_of_unit(*quaternion_of_matrix(m)) for m in rot.tolist()]
+    return np.array(rows, dtype=float).reshape(-1, 3)

@@ -22,7 +22,6 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 Vec3 = tuple[float, float, float]
 _ZERO: Vec3 = (0.0, 0.0, 0.0)
@@ -172,6 +171,10 @@ class SensorModel:
         att = self.attitude_error.advance(rng, dt)
         q = quaternion
         if c.attitude != _ZERO:
+            # imported here, not with the module: only attitude noise uses it, and importing
+            # scipy.spatial is half a second of a start
+            from scipy.spatial.transform import Rotation
+
             r = Rotation.from_quat(quaternion, scalar_first=True) * Rotation.from_rotvec(att)
             q = r.as_quat(scalar_first=True)
             q = np.where(q[:, :1] < 0.0, -q, q)  # the same hemisphere as the truth's w >= 0
