@@ -32,6 +32,7 @@ from typing import NoReturn
 import yaml
 
 from mavwire.signing import key_from_text
+from vehicle_sim.compile_ahead import compile_kernels
 from vehicle_sim.errors import UsageError
 from vehicle_sim.origins import DEFAULT_HOME
 from vehicle_sim.server import Simulation
@@ -91,6 +92,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MAVLink 2 signing: 64 hex digits, or a passphrase (its SHA-256)")
     parser.add_argument("--signing-key-env", default=None, metavar="NAME",
                         help="MAVLink 2 signing: the key from environment variable NAME")
+    parser.add_argument("--compile", action="store_true",
+                        help="compile the simulator's code into its on-disk cache and exit "
+                             "(what a first start does, 15-25 s; run once after installing)")
 
 
 def _floats(text: str, count: int, what: str) -> list[float]:
@@ -254,6 +258,11 @@ def join_signed_values(argv: Sequence[str], options: frozenset[str] = SIGNED_VAL
 
 def run(args: argparse.Namespace) -> int:
     """Run the simulator until SIGINT/SIGTERM; 0 on a clean stop, 2 on a usage error."""
+    if args.compile:
+        taken = compile_kernels()
+        if not args.quiet:
+            print(f"vehicle_sim: compiled code cached ({taken:.1f} s)", flush=True)
+        return 0
     try:
         config = config_from_args(args)
         sim = Simulation(config)
