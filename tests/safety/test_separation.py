@@ -11,14 +11,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy.spatial.distance import pdist
 
 from gcs.control.formation import FormationGraph, paper_formation
 from gcs.control.laws import FollowerFormation, Gains, LeaderTracking
 from gcs.control.trajectory import Lemniscate
 from gcs.safety.graph_repair import ShiftedTrajectory
 from gcs.safety.loss_policy import LossPolicy
-from gcs.safety.separation import KeepOut, closest_pair
+from gcs.safety.separation import KeepOut, _distances, closest_pair
 
 coords = st.floats(-20.0, 20.0, allow_nan=False)
 
@@ -32,12 +31,15 @@ def test_closest_pair_is_the_brute_force_one(points: list[tuple[float, float, fl
     assert a < b and abs(d - brute) < 1e-9 and abs(math.dist(p[a], p[b]) - d) < 1e-9
 
 
-@settings(max_examples=50, deadline=None)
-@given(st.lists(st.tuples(coords, coords, coords), min_size=2, max_size=40))
-def test_closest_pair_is_pdists_to_the_bit(points: list[tuple[float, float, float]]) -> None:
-    # log.csv's min_separation column was pdist's: the same squares summed in the same order
-    p = np.array(points)
-    assert closest_pair(p)[0] == float(np.min(pdist(p)))
+def test_pair_distances_are_scipy_pdist_bit_for_bit() -> None:
+    # the recorded closest distance was scipy's pdist: the written-out one keeps its bits
+    from scipy.spatial.distance import pdist
+
+    rng = np.random.default_rng(7)
+    for n in (2, 3, 5, 12, 40):
+        for scale in (1e-3, 1.0, 1e3):
+            p = rng.normal(size=(n, 3)) * scale + rng.normal(size=3) * 50.0
+            assert np.array_equal(_distances(p), pdist(p))
 
 
 def test_closest_pair_leaves_out_vehicles_without_a_sample() -> None:
