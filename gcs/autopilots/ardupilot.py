@@ -35,6 +35,21 @@ class ArduPilot(AutopilotProfile):
     hover_param = "MOT_THST_HOVER"
     stream_before_engage = False
     local_projection = "flat_earth"
+    attitude_type_mask = 0
+    """0: attitude, all three body rates and thrust.
+
+    ArduPilot master ``ArduCopter/GCS_MAVLink_Copter.cpp``,
+    ``GCS_MAVLINK_Copter::handle_message_set_attitude_target`` (only in a guided mode):
+    THROTTLE_IGNORE (64) set makes it hold (``mode_guided.init(true)``); ATTITUDE_IGNORE
+    (128) set zeroes the quaternion (rate control), else a q off unit length by more than
+    1e-3 holds; the three rate bits (1, 2, 4) are all or nothing: all clear passes the body
+    rates as ``ang_vel_body``, all set passes zero rates, a mix holds; THRUST_BODY_SET (32)
+    is not read. ``ModeGuided::set_angle`` stores them and ``ModeGuided::angle_control_run``
+    calls ``AC_AttitudeControl::input_quaternion(attitude_quat, ang_vel_body)``, which uses
+    the rates as the target's angular-velocity feed-forward: what the station means. The
+    thrust is a climb rate unless ``set_attitude_target_provides_thrust()`` (GUID_OPTIONS
+    bit 3, set in `prepare`).
+    """
 
     #: Copter flight modes (HEARTBEAT custom_mode), ArduCopter/mode.h
     MODES: ClassVar[dict[int, str]] = {

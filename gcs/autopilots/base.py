@@ -42,6 +42,11 @@ class AutopilotProfile(ABC):
     #: station s over which a vehicle's clock offset is estimated
     # (gcs.timing.deadlines.VehicleClock)
     clock_window: ClassVar[float | None] = DRIFT_WINDOW_S
+    #: SET_ATTITUDE_TARGET's type_mask (bits set = ignore: ROLL_RATE_IGNORE 1,
+    #: PITCH_RATE_IGNORE 2, YAW_RATE_IGNORE 4, THRUST_BODY_SET 32, THROTTLE_IGNORE 64,
+    #: ATTITUDE_IGNORE 128): what makes this autopilot do with the station's attitude, body
+    #: rates and thrust what the station means by them; each profile gives its source's reasons
+    attitude_type_mask: ClassVar[int]
 
     def __init__(self) -> None:
         self.speed = 1.0  # vehicle clock speed-up: waits bounded in vehicle s last 1/speed

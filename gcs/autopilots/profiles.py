@@ -8,26 +8,29 @@ from collections.abc import Callable
 
 from gcs.autopilots.ardupilot import ArduPilot
 from gcs.autopilots.base import PROFILES, AutopilotProfile
-from gcs.autopilots.px4 import Px4
+from gcs.autopilots.px4 import Px4, VehicleSim
 
-__all__ = ["PROFILES", "ArduPilot", "AutopilotProfile", "Px4", "make_profile"]
+__all__ = ["PROFILES", "ArduPilot", "AutopilotProfile", "Px4", "VehicleSim", "make_profile"]
 
 
 
 def make_profile(
     name: str, speed: float = 1.0, report: Callable[[str], None] | None = None,
-    rate_hz: float = 50.0, truth_stream: bool = False,
+    rate_hz: float = 50.0, truth_stream: bool = False, vehicle_sim: bool = False,
 ) -> AutopilotProfile:
     """The profile called ``name``; ``speed`` is the vehicles' clock speed-up (bounds of waits
     counted in vehicle time), ``report`` receives progress lines while it waits, ``rate_hz``
     the station's loop rate (the telemetry rate a PX4 is asked for), ``truth_stream``: also
-    ask a PX4 for its simulator's ground truth (PX4 SIH)."""
+    ask a PX4 for its simulator's ground truth (PX4 SIH); ``vehicle_sim``: the vehicles are
+    vehicle_sim's, so ``px4`` is `VehicleSim` (PX4's wire, the body rates sent as
+    feed-forward)."""
     try:
-        profile = PROFILES[name]()
+        cls = PROFILES[name]
     except KeyError:
         raise ValueError(
             f"unknown autopilot {name!r}, expected one of {sorted(PROFILES)}"
         ) from None
+    profile = VehicleSim() if vehicle_sim and cls is Px4 else cls()
     profile.speed = speed
     profile.report = report
     if isinstance(profile, Px4):

@@ -203,8 +203,11 @@ def fly(
             net.retries = command_retries(mission.link, list(urls))
             for sysid, url in urls.items():
                 recorder.event(0.0, f"station: vehicle {sysid} link {url}")
+            # vehicle_sim's vehicles (spawned, or started by hand for `formation gcs`) are
+            # sent the body rates as feed-forward; PX4 SITL's are not (gcs.autopilots.px4)
             profile = make_profile(mission.autopilot, speed, report, mission.rate_hz,
-                                   truth_stream=truth.asked)
+                                   truth_stream=truth.asked,
+                                   vehicle_sim=mission.vehicle.simulator == "vehicle_sim")
             station = Station(station_config(mission, clock, speed, duration), graph, laws, net,
                               profile, recorder, progress)
             station.cfg.discovery_timeout = connect_timeout

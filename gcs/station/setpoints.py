@@ -7,7 +7,9 @@ from (that vehicle's own clock), so that its receiver can tell sample spacing fr
 jitter; with the prediction (`gcs.estimation.prediction`), with the instant it was computed
 for. A vehicle whose link the rejoin policy holds gets nothing: no stale command is flown.
 In lockstep the setpoint rides in one datagram with the grant that follows it
-(`gcs.station.lockstep`).
+(`gcs.station.lockstep`). The type_mask is the autopilot profile's
+(`gcs.autopilots.base.AutopilotProfile.attitude_type_mask`): which of these fields the
+vehicle is to use, as its own source reads the bits.
 """
 
 from __future__ import annotations
@@ -24,10 +26,10 @@ __all__ = ["send_setpoints", "setpoint_fields"]
 
 def setpoint_fields(net: Network, targets: Mapping[int, AttitudeTarget],
                     stamps: Mapping[int, int], holding: Callable[[int], bool],
-                    idle: bool = False) -> dict[int, tuple[Any, ...]]:
+                    type_mask: int, idle: bool = False) -> dict[int, tuple[Any, ...]]:
     """The SET_ATTITUDE_TARGET field values (pymavlink constructor order) of ``targets`` per
     vehicle not ``holding``; ``stamps``: the prediction's stamps, vehicle ms, where it made
-    them; ``idle``: thrust 0."""
+    them; ``type_mask``: the profile's; ``idle``: thrust 0."""
     out: dict[int, tuple[Any, ...]] = {}
     for sysid, target in targets.items():
         if holding(sysid):
@@ -39,7 +41,7 @@ def setpoint_fields(net: Network, targets: Mapping[int, AttitudeTarget],
             stamp if stamp is not None else lp.time_boot_ms if lp is not None else 0,
             sysid,
             1,
-            0,
+            type_mask,
             [float(q[0]), float(q[1]), float(q[2]), float(q[3])],
             float(rates[0]),
             float(rates[1]),
@@ -51,8 +53,9 @@ def setpoint_fields(net: Network, targets: Mapping[int, AttitudeTarget],
 
 def send_setpoints(net: Network, targets: Mapping[int, AttitudeTarget],
                    stamps: Mapping[int, int], holding: Callable[[int], bool],
-                   idle: bool = False) -> None:
+                   type_mask: int, idle: bool = False) -> None:
     """SET_ATTITUDE_TARGET of ``targets`` to every vehicle not ``holding`` (see
     `setpoint_fields`)."""
-    for sysid, fields in setpoint_fields(net, targets, stamps, holding, idle).items():
+    for sysid, fields in setpoint_fields(net, targets, stamps, holding, type_mask,
+                                         idle).items():
         net.links[sysid].send_fields(SET_ATTITUDE_TARGET, fields)

@@ -182,13 +182,14 @@ class Station:
     def send(self, idle: bool = False) -> None:
         """SET_ATTITUDE_TARGET to every vehicle (thrust 0 while not yet flying)."""
         send_setpoints(self.net, self.control.targets, self.control.stamp_ms,
-                       self.rejoins.holding, idle)
+                       self.rejoins.holding, self.profile.attitude_type_mask, idle)
 
     def send_and_grant(self, clock: LockstepClock) -> None:
         """Lockstep: every vehicle's SET_ATTITUDE_TARGET and the next grant, in one datagram
         per vehicle."""
         clock.send(clock.next_grant(), setpoint_fields(
-            self.net, self.control.targets, self.control.stamp_ms, self.rejoins.holding))
+            self.net, self.control.targets, self.control.stamp_ms, self.rejoins.holding,
+            self.profile.attitude_type_mask))
 
     def _tick(self, meas: Mapping[int, Measurement], late: float, t_begin: float,
               flight_start: float) -> tuple[SampleTable, Tick]:
