@@ -1,10 +1,13 @@
 """PX4's multicopter attitude and rate loops as they run an offboard attitude setpoint.
 
 What PX4 v1.16 does with SET_ATTITUDE_TARGET (``mavlink_receiver.cpp``,
-``handle_message_set_attitude_target``): with the attitude not masked it publishes only a
+``handle_message_set_attitude_target``) with the type_mask the station sends it (3, roll and
+pitch rates ignored: `gcs.autopilots.px4.Px4.attitude_type_mask`): it publishes a
 ``vehicle_attitude_setpoint`` (q_d, thrust along -z body, and ``yaw_sp_move_rate`` = the
-message's body_yaw_rate, or NaN when masked); the body roll and pitch rates are ignored (a
-``vehicle_rates_setpoint`` is published only when the attitude is masked). The attitude
+message's body_yaw_rate, or NaN when bit 4 masks it); the body roll and pitch rates are not
+used. (With neither of bits 1 and 2 set it would also publish a ``vehicle_rates_setpoint`` of
+the message's rates, flown by the rate loop until the attitude controller's next output;
+this loop does not model that.) The attitude
 controller (``AttitudeControl::update``) then holds that setpoint until the next one (no
 extrapolation, no angular-acceleration feed-forward) and computes
 
