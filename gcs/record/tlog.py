@@ -94,18 +94,28 @@ class TlogWriter:
                 return  # frames racing the close of the run are dropped, not an error
             parts: list[bytes] = []
             epoch = self.epoch_us
-            for frame in frames:
-                if t_unix is not None:
-                    stamp_us = round(t_unix * 1e6)
-                elif epoch is not None:
-                    granted = lockstep_time_ms(frame)
-                    if granted is not None and granted > self._lockstep_ms:
-                        self._lockstep_ms = granted
-                    stamp_us = epoch + 1000 * self._lockstep_ms
-                else:
-                    stamp_us = round(time.time() * 1e6)
-                parts.append(_STAMP.pack(stamp_us))
-                parts.append(bytes(frame))
+            if t_unix is not None or epoch is None:
+                stamp = _STAMP.pack(round((time.time() if t_unix is None else t_unix) * 1e6))
+                for frame in frames:
+                    parts.append(stamp)
+                    parts.append(bytes(frame))
+            else:
+                # lockstep: one stamp until a grant among the frames moves the clock (the
+                # message id read in place: most frames are no SYSTEM_TIME)
+                stamp = b""
+                for frame in frames:
+                    magic, n = frame[0], len(frame)
+                    if ((magic == 0xFD and n >= 10 and frame[7] == _SYSTEM_TIME_ID
+                         and not frame[8] and not frame[9])
+                            or (magic == 0xFE and n >= 6 and frame[5] == _SYSTEM_TIME_ID)):
+                        granted = lockstep_time_ms(frame)
+                        if granted is not None and granted > self._lockstep_ms:
+                            self._lockstep_ms = granted
+                            stamp = b""
+                    if not stamp:
+                        stamp = _STAMP.pack(epoch + 1000 * self._lockstep_ms)
+                    parts.append(stamp)
+                    parts.append(bytes(frame))
             now = time.monotonic()
             flush = now - self._last_flush >= _TLOG_FLUSH_PERIOD
             if flush:

@@ -3,10 +3,13 @@ time_boot_ms seen (never going back), real-time stamps the wall clock; pymavlink
 
 from __future__ import annotations
 
+import struct
 import time
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink import mavutil  # MAVLINK20 is set by conftest before this import
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink2
@@ -73,6 +76,41 @@ def test_lockstep_frames_are_stamped_on_the_granted_time(tmp_path: Path) -> None
     offsets = [round(stamp - EPOCH, 6) for _, stamp in got]
     assert offsets == [0.0, 0.0, 0.0, 0.02, 0.02, 0.04, 0.04, 0.04, 0.04, 100.0, 100.0]
     assert [kind for kind, _ in got][:2] == ["HEARTBEAT", "SYSTEM_TIME"]
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(["grant", "grant v1", "heartbeat", "signed grant"]),
+                          st.integers(0, 200_000)), max_size=40),
+       st.lists(st.integers(1, 8), min_size=1, max_size=40))
+def test_frames_written_together_are_stamped_as_one_by_one(
+        tmp_path_factory: pytest.TempPathFactory, kinds: list[tuple[str, int]],
+        batches: list[int]) -> None:
+    """A datagram's frames in one write are stamped as the module says: the epoch plus the
+    latest grant so far, a grant within the batch moving the clock for the frames after it."""
+    mav, v1 = _mav(), mavlink1.MAVLink(None)
+    signer = _mav()
+    signer.signing.secret_key, signer.signing.sign_outgoing = bytes(range(32)), True
+    signer.signing.timestamp, signer.signing.link_id = 1, 0
+    frames = [system_time(mav, t) if kind == "grant" else system_time(signer, t)
+              if kind == "signed grant" else heartbeat(mav) if kind == "heartbeat"
+              else bytes(mavlink1.MAVLink_system_time_message(5, t).pack(v1))
+              for kind, t in kinds]
+    expected, latest = [], 0  # the definition: the epoch plus the latest grant so far
+    for (kind, t), frame in zip(kinds, frames, strict=True):
+        if kind != "heartbeat":
+            latest = max(latest, t)
+        expected.append(struct.pack(">Q", round(EPOCH * 1e6) + 1000 * latest) + frame)
+    path = tmp_path_factory.mktemp("tlog") / "telemetry.tlog"
+    tlog = TlogWriter(path)
+    tlog.stamp_lockstep(EPOCH)
+    k = 0
+    for size in batches * (len(frames) // sum(batches) + 1):
+        if k >= len(frames):
+            break
+        tlog.write_frames(frames[k:k + size])
+        k += size
+    tlog.close()
+    assert path.read_bytes() == b"".join(expected)
 
 
 def test_real_time_frames_are_stamped_on_the_wall_clock(tmp_path: Path) -> None:
