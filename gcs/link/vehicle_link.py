@@ -109,7 +109,15 @@ class VehicleLink(Receiver):
             mav.total_packets_sent += 1
             mav.total_bytes_sent += len(frame)
             frames.append(frame)
-        self.conn.write(frames[0] if len(frames) == 1 else b"".join(frames))
+        data = frames[0] if len(frames) == 1 else b"".join(frames)
+        conn = self.conn
+        clients = getattr(conn, "clients", None) if getattr(conn, "udp_server", False) else None
+        if clients is not None and len(clients) == 1:
+            # what mavudp.write does for one client, without its per-client bookkeeping
+            with contextlib.suppress(OSError):
+                conn.port.sendto(data, next(iter(clients)))
+        else:
+            conn.write(data)
         self.stats.tx += len(frames)
         if self.sink is not None:
             self.sink.write_frames(frames)
