@@ -59,7 +59,8 @@ class Network(Exchanges):
         self.dropped: dict[int, VehicleLink] = {}
         """Links of lost vehicles (`drop`): closed, kept for their counters."""
         self.on_idle: Callable[[], None] | None = None
-        self.on_message: Callable[[int, Message], None] | None = None
+        self.on_messages: Callable[[int, list[Message]], None] | None = None
+        """Called with each link's messages of a poll, in order (the station's intake)."""
         self._next_heartbeat = 0.0
         self.retries = 3
         """Resends of a command or parameter exchange before a vehicle counts as not
@@ -109,9 +110,9 @@ class Network(Exchanges):
         else:
             sysids = [fds[fd] for fd in ready]
         for sysid in sysids:
-            for msg in self.links[sysid].poll():
-                if self.on_message is not None:
-                    self.on_message(sysid, msg)
+            msgs = self.links[sysid].poll()
+            if msgs and self.on_messages is not None:
+                self.on_messages(sysid, msgs)
         self.heartbeat()
 
     def heartbeat(self, force: bool = False) -> None:

@@ -53,28 +53,29 @@ class Intake:
         self._freshest: dict[int, dict[str, mavlink.MAVLink_message]] = {
             sysid: {} for sysid in net.links}
         self._used_ms: dict[int, int] = {}  # time_boot_ms of the position last flown on
-        net.on_message = self.on_message
+        net.on_messages = self.on_messages
 
-    def on_message(self, sysid: int, msg: mavlink.MAVLink_message) -> None:
-        """One valid frame from ``sysid`` (module docstring)."""
+    def on_messages(self, sysid: int, msgs: list[mavlink.MAVLink_message]) -> None:
+        """The valid frames of one poll from ``sysid``, in order (module docstring)."""
         now = time.monotonic()
         self.last_frame[sysid] = now
-        kind = msg.get_type()
-        stamp_field = STAMP_FIELDS.get(kind)
-        if stamp_field is not None:
-            freshest = self._freshest[sysid]
-            held = freshest.get(kind)
-            if held is not None and getattr(msg, stamp_field) <= getattr(held, stamp_field):
-                self.out_of_order += held is not msg
-                self.net.links[sysid].latest[kind] = held
-                return
-            freshest[kind] = msg
-            if kind == "LOCAL_POSITION_NED":
-                self.clocks[sysid].observe(msg.time_boot_ms * 1e-3, now)
-        elif kind == "STATUSTEXT":
-            self.event(f"vehicle {sysid}: {msg.text}")
-        elif kind == "TIMESYNC" and msg.tc1 != 0:
-            self.round_trips[sysid].answer(msg.ts1, now)
+        freshest = self._freshest[sysid]
+        for msg in msgs:
+            kind = msg.get_type()
+            stamp_field = STAMP_FIELDS.get(kind)
+            if stamp_field is not None:
+                held = freshest.get(kind)
+                if held is not None and getattr(msg, stamp_field) <= getattr(held, stamp_field):
+                    self.out_of_order += held is not msg
+                    self.net.links[sysid].latest[kind] = held
+                    continue
+                freshest[kind] = msg
+                if kind == "LOCAL_POSITION_NED":
+                    self.clocks[sysid].observe(msg.time_boot_ms * 1e-3, now)
+            elif kind == "STATUSTEXT":
+                self.event(f"vehicle {sysid}: {msg.text}")
+            elif kind == "TIMESYNC" and msg.tc1 != 0:
+                self.round_trips[sysid].answer(msg.ts1, now)
 
     # -- silence ----------------------------------------------------------------------------
 
