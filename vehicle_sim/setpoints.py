@@ -176,9 +176,13 @@ class AttitudeSetpoints:
         self.interval = rec[:, 18]
         """(n,) time between the last two samples, s."""
         self._accel_count = np.zeros(n, dtype=np.int64)
-        self._regular = np.full(n, LEAD_AFTER_REGULAR, dtype=np.int64)
-        """(n,) consecutive samples at the interval before them since the last irregular one
-        (`LEAD_AFTER_REGULAR`; a stream is trusted until it shows an irregularity)."""
+        self._regular = [LEAD_AFTER_REGULAR] * n
+        """Per vehicle, consecutive samples at the interval before them since the last
+        irregular one (`LEAD_AFTER_REGULAR`; a stream is trusted until it shows an
+        irregularity); a list, as it is read and written one vehicle at a time."""
+        self._lead = np.zeros(n, dtype=np.int64)
+        """(n,) what :meth:`lead_count` returns, kept up to date as samples come in (the
+        physics reads it at every event, far more often than samples change it)."""
         self._flags = np.zeros(n, dtype=np.int64)
         """(n,) bit 0: the vehicle has a sample; bit 1: the next one may be differenced."""
         self.use_stamp = np.ones(n, dtype=bool)
@@ -234,21 +238,22 @@ class AttitudeSetpoints:
             body_rates is not None, p, q, r, float(thrust), self.rate_filter_tau,
             MAX_DIFFERENCING_GAP, bool(stamped), MAX_MASKED_ACCEL))
         if accepted:
+            count = self._accel_count.item(i)
+            regular = self._regular[i]
             if dt == 0.0:
-                self._regular[i] = 0  # the same instant again, with other content
-            elif self._accel_count[i] > 1:  # an interval before this one to compare with
-                if abs(dt - last_interval) <= REGULAR_TOLERANCE:
-                    self._regular[i] += 1
-                else:
-                    self._regular[i] = 0
+                regular = 0  # the same instant again, with other content
+            elif count > 1:  # an interval before this one to compare with
+                regular = regular + 1 if abs(dt - last_interval) <= REGULAR_TOLERANCE else 0
+            self._regular[i] = regular
+            self._lead[i] = count if regular >= LEAD_AFTER_REGULAR else min(count, 1)
         return accepted
 
     def lead_count(self) -> np.ndarray:
         """(n,) the derivative-sample counts that decide the lead order (order = count - 1,
         at most ``lead_order``): the counts themselves once a stream has been regular for
-        ``LEAD_AFTER_REGULAR`` samples, else at most 1 (the plain Taylor hold)."""
-        return np.where(self._regular >= LEAD_AFTER_REGULAR, self._accel_count,
-                        np.minimum(self._accel_count, 1))
+        ``LEAD_AFTER_REGULAR`` samples, else at most 1 (the plain Taylor hold). The array
+        the intake keeps up to date: read it, do not write it."""
+        return self._lead
 
     def hold(self, i: int, q_wxyz: np.ndarray, thrust: float, t: float | None = None) -> None:
         """Hold attitude ``q_wxyz`` with zero rates and accelerations (hold and land modes).
@@ -263,6 +268,7 @@ class AttitudeSetpoints:
         self.snap[i] = 0.0
         self.delay[i] = 0.0
         self._accel_count[i] = 0
+        self._lead[i] = 0
         if t is not None:
             self.time[i] = t
         self.thrust[i] = min(max(float(thrust), 0.0), 1.0)
