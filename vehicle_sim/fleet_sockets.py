@@ -12,6 +12,7 @@ import contextlib
 import errno
 import selectors
 import socket
+from collections.abc import Callable
 from typing import Protocol, cast
 
 from vehicle_sim.errors import UsageError
@@ -67,10 +68,12 @@ class FleetSockets:
         left to :meth:`poll`)."""
         return bool(self._selector.select(timeout))
 
-    def poll(self, timeout: float) -> None:
+    def poll(self, timeout: float, until: Callable[[], bool] | None = None) -> None:
         """Handle what arrives within ``timeout`` s: in rounds of one datagram from each ready
         socket (a round's readiness is one system call for all of them, where draining each
-        socket costs a failing read), until none is left or ``MAX_POLL_ROUNDS``."""
+        socket costs a failing read), until none is left, ``MAX_POLL_ROUNDS``, or ``until``
+        holds after a round (lockstep: every vehicle's grant is in, and the physics can run
+        without the system call that would only find the sockets empty)."""
         select = self._selector.select
         ready = select(timeout)
         rounds = 0
@@ -89,7 +92,7 @@ class FleetSockets:
                     continue
                 receiver.receive(data)
             rounds += 1
-            if rounds == MAX_POLL_ROUNDS:
+            if rounds == MAX_POLL_ROUNDS or (until is not None and until()):
                 return
             ready = select(0.0)
 

@@ -322,7 +322,10 @@ class Simulation:
             else:
                 grants.send_acks(self.k, self.links)
                 self._flush()
-                self._sockets.poll(0.5)
+                # Run on as soon as every grant is in: the run depends only on what arrived
+                # before the grants, and a further look would find the sockets empty (the
+                # master waits for the acknowledgements), a system call on every tick.
+                self._sockets.poll(0.5, until=lambda: clock.due_step() > self.k)
 
     # -- end -----------------------------------------------------------------------------------
     def rejected_summary(self) -> str:
