@@ -71,8 +71,8 @@ RATE_IGNORE_BITS = (M.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE
 
 @dataclass
 class GcsOutput:
-    """A vehicle's ground-control output: its own socket, sending to ``target``; a selector
-    hands what arrives on it to :meth:`receive`."""
+    """A vehicle's ground-control output: its own socket, sending to ``target``; the fleet's
+    poll hands what arrives on it to :meth:`receive`."""
 
     link: OnboardLink
     sock: socket.socket

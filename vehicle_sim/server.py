@@ -1,6 +1,6 @@
 """The vehicle_sim process: N vehicles, their sockets, one loop.
 
-One selector watches every vehicle's socket (:mod:`vehicle_sim.fleet_sockets`). The loop
+One poll watches every vehicle's socket (:mod:`vehicle_sim.fleet_sockets`). The loop
 alternates between handling whatever datagrams have arrived (at the current vehicle time) and
 advancing the batched physics (:class:`BatchPhysics`) step by step to the time the clock
 allows, emitting each step's due telemetry stamped with that step's time
