@@ -1,6 +1,6 @@
 """The vehicle_sim process: N vehicles, their sockets, one loop.
 
-One selector watches every vehicle's socket (:mod:`vehicle_sim.fleet_sockets`). The loop
+One poll watches every vehicle's socket (:mod:`vehicle_sim.fleet_sockets`). The loop
 alternates between handling whatever datagrams have arrived (at the current vehicle time) and
 advancing the batched physics (:class:`BatchPhysics`) step by step to the time the clock
 allows, emitting each step's due telemetry stamped with that step's time
@@ -325,7 +325,10 @@ class Simulation:
             else:
                 grants.send_acks(self.k, self.links)
                 self._flush()
-                self._sockets.poll(0.5)
+                # Run on as soon as every grant is in: the run depends only on what arrived
+                # before the grants, and a further look would find the sockets empty (the
+                # master waits for the acknowledgements), a system call on every tick.
+                self._sockets.poll(0.5, until=lambda: clock.due_step() > self.k)
 
     # -- end -----------------------------------------------------------------------------------
     def rejected_summary(self) -> str:
