@@ -16,8 +16,14 @@ ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = ROOT / "missions"
 
 
-def formation(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[str]:
-    """`formation ARGS...` run to its end (timeout in wall seconds), output captured."""
+def formation(*args: str, timeout: float = 900,
+              figures: bool = False) -> subprocess.CompletedProcess[str]:
+    """`formation ARGS...` run to its end (timeout in wall seconds), output captured. A
+    `run` draws no figures unless ``figures`` (``--no-figures``: drawing them costs about 6 s
+    of CPU a flight, which only the tests of the figures need; `tests/run/test_flight.py`
+    checks that a run draws them)."""
+    if args and args[0] == "run" and not figures and "--no-figures" not in args:
+        args = (*args, "--no-figures")
     return subprocess.run(
         [sys.executable, "-m", "gcs.cli", *args],
         capture_output=True,
@@ -28,9 +34,11 @@ def formation(*args: str, timeout: float = 900) -> subprocess.CompletedProcess[s
     )
 
 
-def fly(mission: Path, out: Path, *extra: str) -> dict:
-    """`formation run MISSION --out OUT --quiet EXTRA...`, which must succeed; its summary."""
-    proc = formation("run", str(mission), "--out", str(out), "--quiet", *extra)
+def fly(mission: Path, out: Path, *extra: str, figures: bool = False) -> dict:
+    """`formation run MISSION --out OUT --quiet EXTRA...`, which must succeed; its summary
+    (figures drawn only if asked, see `formation`)."""
+    proc = formation("run", str(mission), "--out", str(out), "--quiet", *extra,
+                     figures=figures)
     assert proc.returncode == 0, proc.stderr
     return json.loads((out / "summary.json").read_text())
 

@@ -26,7 +26,7 @@ from tests.helpers.flight import MISSIONS, ROOT, fly, formation, with_changes
 @pytest.fixture(scope="module")
 def paper_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     out = tmp_path_factory.mktemp("paper") / "run"
-    return out, fly(MISSIONS / "paper_lemniscate.yaml", out)
+    return out, fly(MISSIONS / "paper_lemniscate.yaml", out, figures=True)
 
 
 def test_paper_mission_meets_the_paper_accuracy(paper_run: tuple[Path, dict]) -> None:
@@ -49,6 +49,10 @@ def test_paper_mission_meets_the_paper_accuracy(paper_run: tuple[Path, dict]) ->
         kinds.add(msg.get_type())
     assert {"SET_ATTITUDE_TARGET", "LOCAL_POSITION_NED", "HEARTBEAT", "COMMAND_ACK"} <= kinds
     assert yaml.safe_load((out / "mission.yaml").read_text())["leader"] == 3
+    # and the run drew its figures (the other flights of the tests skip them)
+    for name in ("fig4_trajectories.png", "fig5_formation.png", "errors_overview.png",
+                 "errors_agent1.png", "errors_agent2.png", "errors_agent3.png"):
+        assert (out / name).stat().st_size > 20_000, name
 
 
 def test_formation_turns_with_the_leader(paper_run: tuple[Path, dict]) -> None:
