@@ -99,9 +99,9 @@ def test_the_readme_test_command_is_one_line_and_what_ci_runs() -> None:
     assert len(block) == 1, block
     command = block[0]
     assert 'pip install -e ".[test,docs]"' in command
-    # every test in one of the two halves: the parallel one, then the serial one alone
+    # every test in one of the two halves: the lockstep one, then the serial one after it
     assert command.endswith('&& python -m pytest -q -n 2 -m "not serial" '
-                            '&& python -m pytest -q -m serial')
+                            '&& python -m pytest -q -n 2 -m serial')
     ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     assert command in ci
 
