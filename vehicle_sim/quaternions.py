@@ -31,7 +31,7 @@ def quaternion_from_euler(euler: np.ndarray) -> np.ndarray:
     s = np.array([math.sin(a) for a in half]).reshape(e.shape)
     c = np.array([math.cos(a) for a in half]).reshape(e.shape)
     zero = np.zeros(len(e))
-    q = (zero, zero, s[:, 2], c[:, 2])  # about z: yaw
+    q: tuple[np.ndarray, ...] = (zero, zero, s[:, 2], c[:, 2])  # about z: yaw
     q = _compose_xyzw(q, (zero, s[:, 1], zero, c[:, 1]))  # then about y: pitch
     q = _compose_xyzw(q, (s[:, 0], zero, zero, c[:, 0]))  # then about x: roll
     out = np.stack([q[3], q[0], q[1], q[2]], axis=1)
