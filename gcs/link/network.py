@@ -90,25 +90,19 @@ class Network(Exchanges):
         hundred reads that mostly find nothing. The descriptors are asked for at each call
         (a TCP link that reconnects gets a new one)."""
         fds: dict[int, int] = {}
-        unselectable = False
+        read: set[int] = set()  # links without a descriptor are always read
         for sysid, link in self.links.items():
             fd = link.fileno()
             if fd is None:
-                unselectable = True
+                read.add(sysid)
             else:
                 fds[fd] = sysid
         if fds:
-            ready = select.select(list(fds), [], [], timeout if timeout > 0 else 0.0)[0]
-        else:
-            ready = []
-            if timeout > 0:
-                time.sleep(timeout)
-        if unselectable or len(ready) > 1:
-            readable = {fds[fd] for fd in ready}
-            sysids = [s for s, link in self.links.items()
-                      if s in readable or link.fileno() is None]
-        else:
-            sysids = [fds[fd] for fd in ready]
+            ready = select.select(list(fds), [], [], max(timeout, 0.0))[0]
+            read.update(fds[fd] for fd in ready)
+        elif timeout > 0:
+            time.sleep(timeout)
+        sysids = [s for s in self.links if s in read]
         for sysid in sysids:
             msgs = self.links[sysid].poll()
             if msgs and self.on_messages is not None:
