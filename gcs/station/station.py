@@ -192,9 +192,8 @@ class Station:
             self.profile.attitude_type_mask))
 
     def _tick(self, meas: Mapping[int, Measurement], late: float, t_begin: float,
-              flight_start: float) -> tuple[SampleTable, Tick]:
-        """The control pass and the keep-out check of one tick, and what its observers are
-        to see (`fly` shows it them once the setpoints are on their way)."""
+              flight_start: float) -> SampleTable:
+        """The control pass, the keep-out check and every observer, for one tick."""
         fm = self.control.in_order(meas, self._latest())
         samples = self.control.compute(fm, self.time.rows(fm))
         self.guard.check_keep_out(self.order, fm.state.position, fm.state.velocity)
@@ -204,7 +203,8 @@ class Station:
             1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
         tick = Tick(self.time.now, samples, timing, flight_start, mon.late_ticks,
                     mon.missed_ticks, mon.last_age, mon.limits.max_telemetry_age)
-        return samples, tick
+        self.observers.on_tick(tick)
+        return samples
 
     # -- the flight -----------------------------------------------------------------------
 
@@ -292,9 +292,8 @@ class Station:
                     meas = self.measure()  # in the order now flown
                 judge_telemetry(t_begin, self.intake, self.rejoins, mon, self.watch.hold_one)
             self.watch.check()
-            samples, tick = self._tick(meas, late, t_begin, wall0)
+            samples = self._tick(meas, late, t_begin, wall0)
             if clock is not None and schedule.k == steps:
-                self.observers.on_tick(tick)
                 break
             t_send = time.monotonic()
             mon.compute.add(t_send - t_begin)
@@ -303,11 +302,6 @@ class Station:
             else:
                 self.send_and_grant(clock)
             mon.send.add(time.monotonic() - t_send)
-            # The record, the live page and the progress line see the tick after its
-            # setpoints left: in real time they add no latency to them, in lockstep they run
-            # while the vehicles step (nothing is read meanwhile, so they see what they
-            # would have seen before).
-            self.observers.on_tick(tick)
             if clock is None:
                 request_round_trips(self.net, self.intake.round_trips, t_send)
             else:
