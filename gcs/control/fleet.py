@@ -6,9 +6,15 @@ Rows are agents in the graph's evaluation order (`FormationGraph.order()`, the l
 A follower's law needs its neighbours' acceleration and jerk of this tick, so the graph is
 walked level by level: level 0 is the leader, and each next level is the longest run of the
 order whose agents read only agents of earlier levels; within a level every edge (R_j R_i)
-and every agent is computed at once, as arrays. An agent that reads one later in the order
-(followers on a cycle) gets that one's values of the previous tick, as the per-agent path
-does (zero before the first tick).
+and every agent is computed at once, as arrays. When some follower reads one later in the
+order (followers on a cycle), all followers form one level solved together, each with its
+neighbours' r_j and r_j' of the same tick (`gcs.control.cycles`).
+
+The yaw a follower reads from a neighbour, for psi_id and for C_ji = R(psi) c_ji (11)-(16),
+is the leader's measured psi_n when the neighbour is the leader, and otherwise the yaw that
+neighbour is commanded, psi_jd and psi_jd' (its measured one before the first tick): every
+follower's psi_id is then the leader's psi_n relayed along the graph, as the paper's
+psi_id = psi_n asks, in every option of the neighbour acceleration.
 
 `gcs.control.laws` keeps the per-agent classes (`LeaderTracking`, `FollowerFormation`,
 `MeasuredDerivatives`): they are the readable reference, and `tests/control/test_fleet.py` checks
@@ -21,11 +27,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 import numpy as np
 
+from gcs.control.cycles import CycleSolve
 from gcs.control.integral import PositionIntegral
 from gcs.control.laws import FollowerFormation, LeaderTracking
 from gcs.control.protocols import FleetCommand, FleetState, NeighbourDerivatives
@@ -57,53 +65,6 @@ class AgentRows(Mapping[int, T], Generic[T]):
 
     def __len__(self) -> int:
         return len(self._row)
-
-
-class FleetDerivatives:
-    """`MeasuredDerivatives` for every row: backward-Euler filtered derivatives y_k = (tau
-    y_(k-1) + x_k - x_(k-1)) / (tau + dt), velocity -> acceleration -> jerk and yaw rate ->
-    yaw acceleration; the first update only primes the filters (derivatives 0)."""
-
-    def __init__(self, dt: float, tau: float = 0.1) -> None:
-        if not dt > 0.0:
-            raise ValueError(f"dt: expected > 0 s, got {dt}")
-        if not tau >= 0.0:
-            raise ValueError(f"tau: expected >= 0 s, got {tau}")
-        self.dt, self.tau = float(dt), float(tau)
-        self._last: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
-        self.value: NeighbourDerivatives | None = None
-        """The latest derivatives, None before the first update."""
-
-    def _step(self, y: np.ndarray, x: np.ndarray, last: np.ndarray, dt: np.ndarray
-              ) -> np.ndarray:
-        d = dt if y.ndim == 1 else dt[:, None]
-        return (self.tau * y + (x - last)) / (self.tau + d)
-
-    def update(self, velocity: np.ndarray, yaw_rate: np.ndarray,
-               dt: np.ndarray | None = None) -> NeighbourDerivatives:
-        """Feed every row's velocity (N, 3), m/s, and yaw rate (N,), rad/s, sampled dt (N,)
-        s after its previous sample (None: the nominal period). A row with dt <= 0 brings no
-        new sample (a repeat): it keeps its derivatives and filter state."""
-        v, w = np.array(velocity, dtype=float), np.array(yaw_rate, dtype=float)
-        step = np.full(len(w), self.dt) if dt is None else np.asarray(dt, dtype=float)
-        if self._last is None or self.value is None:
-            acc, jerk, yaw_acc = np.zeros_like(v), np.zeros_like(v), np.zeros_like(w)
-        else:
-            last_v, last_acc, last_w = self._last
-            fresh = step > 0.0
-            safe = np.where(fresh, step, 1.0)
-            acc = self._step(self.value.acceleration, v, last_v, safe)
-            jerk = self._step(self.value.jerk, acc, last_acc, safe)
-            yaw_acc = self._step(self.value.yaw_acceleration, w, last_w, safe)
-            if not fresh.all():
-                acc = np.where(fresh[:, None], acc, self.value.acceleration)
-                jerk = np.where(fresh[:, None], jerk, self.value.jerk)
-                yaw_acc = np.where(fresh, yaw_acc, self.value.yaw_acceleration)
-                v = np.where(fresh[:, None], v, last_v)
-                w = np.where(fresh, w, last_w)
-        self._last = (v, acc, w)
-        self.value = NeighbourDerivatives(acc, jerk, yaw_acc, np.zeros_like(w))
-        return self.value
 
 
 @dataclass(frozen=True)
@@ -166,6 +127,13 @@ class FormationFleet:
                 raise ValueError(f"agent {a} follows agents {unknown} outside the fleet")
             follower_laws.append(law)
         self._build_levels(follower_laws)
+        self.cycles: CycleSolve | None = None
+        """The followers' joint solve when some read one at or after their own level."""
+        if any(bool(np.any(lv.neighbour >= lv.rows.start)) for lv in self.levels):
+            self.levels = [self._level(1, len(self.agents), follower_laws)]
+            lv = self.levels[0]
+            self.cycles = CycleSolve(lv.owner, lv.neighbour, lv.count_edge[:, 0], 1,
+                                     len(self.agents) - 1)
         n = len(self.agents)
         gains = [leader.gains] + [law.gains for law in follower_laws]
         self.integral = PositionIntegral(np.array([g.ki for g in gains]),
@@ -175,8 +143,11 @@ class FormationFleet:
         paper's
         law); set ``integral.hold`` per row for conditional integration."""
         self._last_yaw = np.full(n, np.nan)
-        # what every agent offers its followers: (acc 3, jerk 3, yaw acc, yaw jerk)
-        self._offered = np.zeros((n, 8))
+        # what every agent offers its followers: (acc 3, jerk 3, yaw acc, yaw jerk, yaw,
+        # yaw rate)
+        self._offered = np.zeros((n, 10))
+        self._relayed = False  # no command yet: a follower's yaw is its measured one
+        self._measured = False  # this command's option: the measured derivatives
 
     def _build_levels(self, laws: list[FollowerFormation]) -> None:
         """Level of row k >= 1: one more than the deepest earlier neighbour's, and never
@@ -235,6 +206,7 @@ class FormationFleet:
         shift."""
         self._times = times
         self._t = t
+        self._measured = measured is not None
         n = len(self.agents)
         out = FleetCommand(r=np.empty((n, 3)), r_dot=np.empty((n, 3)), yaw=np.empty(n),
                            yaw_rate=np.empty(n), yaw_acceleration=np.empty(n),
@@ -246,29 +218,55 @@ class FormationFleet:
             offered[:, 3:6] = measured.jerk
             offered[:, 6] = measured.yaw_acceleration
             offered[:, 7] = measured.yaw_jerk
+        if not self._relayed:
+            offered[:, 8], offered[:, 9] = state.yaw, state.yaw_rate
+            self._relayed = True
+        offered[0, 8], offered[0, 9] = state.yaw[0], state.yaw_rate[0]  # psi_n, measured
         self._leader(t, state, out)
         if measured is None:
             self._offer(slice(0, 1), out)
+        if self.cycles is not None:
+            self._relay_fixed_point()
         for level in self.levels:
             self._followers(level, state, out)
-            if measured is None:
-                self._offer(level.rows, out)
+            self._offer(level.rows, out, derivatives=measured is None)
         return out
+
+    def _relay_fixed_point(self) -> None:
+        """Followers solved together: the yaw each offers is where the relay settles, the
+        leader's yaw and its derivatives moved to the follower's own sample time (the
+        relay's mean of equal values is that value)."""
+        offered = self._offered
+        psi, psi1, psi2, psi3 = offered[0, 8], offered[0, 9], offered[0, 6], offered[0, 7]
+        h = 0.0 if self._times is None else self._times[1:] - self._times[0]
+        offered[1:, 8] = psi + psi1 * h + psi2 * h * h / 2.0 + psi3 * h**3 / 6.0
+        offered[1:, 9] = psi1 + psi2 * h + psi3 * h * h / 2.0
+        offered[1:, 6], offered[1:, 7] = psi2 + psi3 * h, psi3
 
     def errors(self, t: float, state: FleetState, measured: NeighbourDerivatives | None = None,
                times: np.ndarray | None = None) -> np.ndarray:
         """(N, 3) e_i of (35)/(36) that `command` would give for this state, changing nothing
         (yaw memory, integral state, offered values are as before): the record's error of the
         measured state when the laws were flown on a predicted one (`gcs.estimation.prediction`)."""
+        with self._kept():
+            return self.command(t, state, measured, times).error
+
+    @contextmanager
+    def _kept(self) -> Iterator[None]:
+        """Whatever a command changes is as before on leaving: the yaw memory, the integral
+        state, the sample times and what the rows offer their followers."""
         integral = self.integral
-        last_yaw, offered, times_kept, t_kept = (self._last_yaw.copy(), self._offered.copy(),
-                                                 self._times, self._t)
+        last_yaw, offered_kept = self._last_yaw.copy(), self._offered.copy()
+        times_kept, t_kept, relayed, measured = (self._times, self._t, self._relayed,
+                                                 self._measured)
         kept_integral = [getattr(integral, a).copy() for a in _INTEGRAL_STATE]
         try:
-            return self.command(t, state, measured, times).error
+            yield
         finally:
-            self._last_yaw[:], self._offered[:] = last_yaw, offered
-            self._times, self._t = times_kept, t_kept
+            self._last_yaw[:] = last_yaw
+            self._offered[:] = offered_kept
+            self._times, self._t, self._relayed = times_kept, t_kept, relayed
+            self._measured = measured
             for name, value in zip(_INTEGRAL_STATE, kept_integral, strict=True):
                 getattr(integral, name)[...] = value
 
@@ -277,12 +275,23 @@ class FormationFleet:
         else the command's t."""
         return self._t if self._times is None else self._times[rows]
 
-    def _offer(self, rows: slice, out: FleetCommand) -> None:
-        """The commanded option: rows offer r, r', psi_d'', psi_d''' to their followers."""
-        self._offered[rows, 0:3] = out.r[rows]
-        self._offered[rows, 3:6] = out.r_dot[rows]
-        self._offered[rows, 6] = out.yaw_acceleration[rows]
-        self._offered[rows, 7] = out.yaw_jerk[rows]
+    def _offer(self, rows: slice, out: FleetCommand, derivatives: bool = True) -> None:
+        """Rows offer their followers r, r' (the commanded option: `derivatives`) and the
+        yaw they command with its derivatives, psi_d to psi_d''' (the leader: in the
+        commanded option, its yaw acceleration and jerk; its yaw is measured). So every
+        follower's psi_id is psi_n (the paper, after (28)), relayed along the graph. Reading
+        a follower's measured yaw instead would close a loop through the vehicles' attitude
+        dynamics around every cycle of followers, and at 50 Hz that loop oscillates at half
+        the rate."""
+        if derivatives:
+            self._offered[rows, 0:3] = out.r[rows]
+            self._offered[rows, 3:6] = out.r_dot[rows]
+        if derivatives or rows.start > 0:
+            self._offered[rows, 6] = out.yaw_acceleration[rows]
+            self._offered[rows, 7] = out.yaw_jerk[rows]
+        if rows.start > 0:
+            self._offered[rows, 8] = out.yaw[rows]
+            self._offered[rows, 9] = out.yaw_rate[rows]
 
     def _leader(self, t: float, state: FleetState, out: FleetCommand) -> None:
         """(17) on row 0; see `LeaderTracking.command`."""
@@ -311,19 +320,19 @@ class FormationFleet:
         `FollowerFormation.command` and `gcs.control.formation.offset` / `offset_jerk`."""
         j, rows = lv.neighbour, lv.rows
         own = rows.start + lv.owner
-        psi, psi1 = state.yaw[j], state.yaw_rate[j]
+        cycles = self.cycles
         nb = self._offered[j]
-        psi2, psi3 = nb[:, 6], nb[:, 7]
+        psi, psi1, psi2, psi3 = nb[:, 8], nb[:, 9], nb[:, 6], nb[:, 7]
         pos_j, vel_j, acc_j = state.position[j], state.velocity[j], nb[:, 0:3]
+        jerk_j = nb[:, 3:6]
         times = self._times
         if times is not None:
             h = times[own] - times[j]  # (E,) s from j's sample to i's
             if np.any(h != 0.0):
                 h1, h2, h3 = h[:, None], (h * h / 2.0)[:, None], (h**3 / 6.0)[:, None]
-                jerk = nb[:, 3:6]
-                pos_j = pos_j + vel_j * h1 + acc_j * h2 + jerk * h3
-                vel_j = vel_j + acc_j * h1 + jerk * h2
-                acc_j = acc_j + jerk * h1
+                pos_j = pos_j + vel_j * h1 + acc_j * h2 + jerk_j * h3
+                vel_j = vel_j + acc_j * h1 + jerk_j * h2
+                acc_j = acc_j + jerk_j * h1
                 psi = psi + psi1 * h + psi2 * h * h / 2.0 + psi3 * h**3 / 6.0
                 psi1 = psi1 + psi2 * h + psi3 * h * h / 2.0
                 psi2 = psi2 + psi3 * h
@@ -338,18 +347,28 @@ class FormationFleet:
         big_c3 = d1c * (psi3 - psi1**3)[:, None] + 3.0 * d2c * psi1[:, None] * psi2[:, None]
         e = state.position[own] - pos_j - rc
         e_dot = state.velocity[own] - vel_j - big_c1
+        joint = None if cycles is None or self._measured else cycles.joint[:, None]
+        if joint is not None:
+            # a follower neighbour's r_j and r_j' come from the solve below; the shift of
+            # its state to t_i (by last tick's values) stays
+            acc_j = np.where(joint, acc_j - nb[:, 0:3], acc_j)
+            jerk_j = np.where(joint, 0.0, jerk_j)
         ff = acc_j + big_c2
         n_e = lv.count_edge
         r = lv.mean((-lv.kd_edge * e_dot - lv.kp_edge * e + ff) / n_e)
         feed = lv.mean(ff / n_e)
-        rest = lv.mean((-lv.kp_edge * e_dot + nb[:, 3:6] + big_c3) / n_e)
+        rest = lv.mean((-lv.kp_edge * e_dot + jerk_j + big_c3) / n_e)
         e_mean = lv.mean(e / n_e)
         integral = self.integral
         if integral.active:
             r = r + integral.update(self._row_times(rows), e_mean, rows)
             rest = rest + integral.rate_term(rows)
+        r_dot = -lv.kd * (state.own_acceleration(rows, r) - feed) + rest
+        if joint is not None and cycles is not None:
+            r_own, r = r, cycles.accelerations(r)
+            r_dot = cycles.jerks(r_dot, r_own, r, np.isnan(state.acceleration[rows]), lv.kd)
         out.r[rows] = r
-        out.r_dot[rows] = -lv.kd * (state.own_acceleration(rows, r) - feed) + rest
+        out.r_dot[rows] = r_dot
         out.error[rows] = e_mean
         out.error_rate[rows] = lv.mean(e_dot / n_e)
         # psi_id: neighbour yaws unwrapped to each follower's first neighbour, averaged

@@ -9,8 +9,10 @@ Where a follower's neighbour data comes from is the caller's choice, fixed per r
 - "commanded" (the paper's "accelerations are calculated mathematically"): the neighbour's
   own Command gives its acceleration r_j, jerk r_j', yaw psi_jd and yaw derivatives; position
   and velocity are measured. `NeighbourState.from_command` builds it.
-- "measured": telemetry only; acceleration, jerk and yaw acceleration come from filtered
-  differentiation of the measured velocity and yaw rate. `MeasuredDerivatives` builds it.
+- "measured": acceleration and jerk come from filtered differentiation of the measured
+  velocity, and the leader's yaw acceleration from its measured yaw rate
+  (`MeasuredDerivatives` builds it); a follower neighbour's yaw and yaw derivatives are
+  still the ones it is commanded, psi_n relayed (`gcs.control.fleet`).
 
 Beyond the paper, both laws take an optional integral term of the position error (gains.ki,
 `gcs.control.integral`); with ki = 0, the default, they are exactly (17) and (23).

@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from gcs.control.fleet import AgentRows, FleetCommand, FleetDerivatives, FleetState
+from gcs.control.fleet import AgentRows, FleetCommand, FleetState
+from gcs.control.fleet_derivatives import FleetDerivatives
 from gcs.control.fleet_mapping import (
     FleetAttitudeTargets,
     FleetHoverThrust,

@@ -10,6 +10,7 @@ the yaw unwrapping memory is exercised); every output within 1e-12.
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -17,7 +18,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from gcs.control.fleet import FleetDerivatives, FleetState, FormationFleet, NeighbourDerivatives
+from gcs.control.fleet import FleetState, FormationFleet, NeighbourDerivatives
+from gcs.control.fleet_derivatives import FleetDerivatives
 from gcs.control.fleet_mapping import attitude_targets
 from gcs.control.formation import FormationGraph
 from gcs.control.laws import (
@@ -101,6 +103,13 @@ def random_states(agents: list[int], rng: np.random.Generator) -> dict[int, Agen
             for a in agents}
 
 
+def _same(a: Command, b: Command) -> bool:
+    """Two commands equal to rounding (the fixed point of a cycle's walks is reached)."""
+    x = np.concatenate([a.r, a.r_dot, [a.yaw, a.yaw_rate, a.yaw_acceleration, a.yaw_jerk]])
+    y = np.concatenate([b.r, b.r_dot, [b.yaw, b.yaw_rate, b.yaw_acceleration, b.yaw_jerk]])
+    return bool(np.allclose(x, y, rtol=1e-15, atol=1e-15))
+
+
 def fleet_state(agents: list[int], states: dict[int, AgentState]) -> FleetState:
     nan3 = np.full(3, np.nan)
     return FleetState(
@@ -113,34 +122,75 @@ def fleet_state(agents: list[int], states: dict[int, AgentState]) -> FleetState:
 
 
 class ReferencePath:
-    """The per-agent pass: commands persist from tick to tick (zero before the first), so
-    a neighbour later in the order is read as of the previous tick."""
+    """The per-agent pass in graph order. Followers on a cycle read each other's commands of
+    the same tick: the pass is repeated on copies of the laws (their yaw memory and integral
+    state untouched) until no command moves, then flown once more on the laws themselves.
+    Moving such a neighbour to the reader's sample time takes its acceleration and jerk of
+    the tick before (the feed-forward is this tick's)."""
 
     def __init__(self, graph: FormationGraph, laws: dict) -> None:
         self.graph, self.laws, self.order = graph, laws, graph.order()
         z = np.zeros(3)
         self.commands = {a: Command(z, z, 0.0, 0.0, 0.0) for a in graph.vertices}
+        self.commanded: set[int] = set()
+        later = {a: k for k, a in enumerate(self.order)}
+        self.cyclic = any(later[j] > later[i] for i in graph.followers
+                          for j in graph.neighbours(i))
+
+    def seen(self, j: int, states: dict[int, AgentState]) -> AgentState:
+        """Neighbour j's state as its followers read it: measured, with the yaw and yaw
+        rate it is commanded when it is a follower that has been commanded (the relayed
+        psi_n)."""
+        s = states[j]
+        if j == self.graph.leader or j not in self.commanded:
+            return s
+        c = self.commands[j]
+        return AgentState(s.position, s.velocity, c.yaw, c.yaw_rate, s.acceleration)
 
     def tick(self, t: float, states: dict[int, AgentState],
              measured: dict[int, tuple[np.ndarray, np.ndarray, float]] | None,
              times: dict[int, float] | None = None) -> dict[int, Command]:
+        self.last = dict(self.commands)
+        for _ in range(400 if self.cyclic else 0):
+            before = dict(self.commands)
+            self.walk(copy.deepcopy(self.laws), t, states, measured, times)
+            if all(_same(before[a], self.commands[a]) for a in self.order):
+                break
+        return self.walk(self.laws, t, states, measured, times)
+
+    def walk(self, laws: dict, t: float, states: dict[int, AgentState],
+             measured: dict[int, tuple[np.ndarray, np.ndarray, float]] | None,
+             times: dict[int, float] | None) -> dict[int, Command]:
         for i in self.order:
-            law = self.laws[i]
+            law = laws[i]
             if isinstance(law, LeaderTracking):
                 self.commands[i] = law.command(t, states[i])
                 continue
             nbs = {}
             for j in self.graph.neighbours(i):
                 if measured is not None:
-                    nbs[j] = NeighbourState(states[j], *measured[j])
+                    acc, jerk, *yaw = measured[j]
+                    if j != self.graph.leader and j in self.commanded:  # relayed
+                        yaw = [self.commands[j].yaw_acceleration, self.commands[j].yaw_jerk]
+                    nbs[j] = NeighbourState(self.seen(j, states), acc, jerk, *yaw)
                 else:
                     c = self.commands[j]
-                    nbs[j] = NeighbourState(states[j], c.r, c.r_dot, c.yaw_acceleration,
-                                            c.yaw_jerk)
-                if times is not None:
+                    nbs[j] = NeighbourState(self.seen(j, states), c.r, c.r_dot,
+                                            c.yaw_acceleration, c.yaw_jerk)
+                if times is not None and self.cyclic and measured is None \
+                        and j != self.graph.leader:
+                    last, now = self.last[j], nbs[j]
+                    moved = NeighbourState(now.state, last.r, last.r_dot,
+                                           now.yaw_acceleration, now.yaw_jerk
+                                           ).at(times[i] - times[j])
+                    nbs[j] = NeighbourState(moved.state, now.acceleration
+                                            + (moved.acceleration - last.r), now.jerk,
+                                            moved.yaw_acceleration, moved.yaw_jerk)
+                elif times is not None:
                     nbs[j] = nbs[j].at(times[i] - times[j])
             own_t = t if times is None else times[i]  # a follower's own sample time
             self.commands[i] = law.command(own_t, states[i], nbs)
+            self.commanded.add(i)
         return dict(self.commands)
 
 
