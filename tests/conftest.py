@@ -19,7 +19,22 @@ def pytest_addoption(parser: pytest.Parser) -> None:
     parser.addoption("--runslow", action="store_true", default=False, help="run long flights")
 
 
+LONGEST = (
+    "tests/sitl/test_px4_sitl.py",  # PX4 SIH in real time: 90 s
+    "tests/sitl/test_ardupilot.py",  # ArduCopter SITL in real time: 75 s
+    "tests/campaign/test_campaign_flight.py",  # campaigns on Dask workers: 110 s
+    "tests/vehicle_sim/test_interop.py",  # MAVProxy and MAVSDK against the simulator: 90 s
+    "tests/run/test_flight.py",  # the paper mission with its figures: 85 s
+    "tests/run/test_missions_fly.py",  # 70 s
+    "tests/view/test_plots.py",  # 40 s
+)
+"""Test files that take the longest (seconds of their tests on two cores), longest first."""
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    # The longest files first (each file runs on one worker), so that the shorter ones fill
+    # the other workers beside them instead of one worker finishing alone.
+    items.sort(key=lambda item: item.nodeid.split("::")[0] not in LONGEST)
     if config.getoption("--runslow"):
         return
     skip = pytest.mark.skip(reason="long flight: use --runslow")
