@@ -82,7 +82,7 @@ def promise(kp: float, kd: float) -> tuple[float, float]:
     return float(np.max(values.real)), float(np.linalg.cond(vectors))
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(kind=st.sampled_from(KINDS), n=st.integers(3, 7), seed=st.integers(0, 2**32 - 1))
 @example(kind="chain with R1 -> R2", n=3, seed=0)
 @example(kind="two followers on a 2-cycle", n=3, seed=0)

@@ -176,7 +176,8 @@ def test_an_interrupted_lockstep_run_keeps_its_tlog_to_the_last_row(tmp_path: Pa
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
         log = out / "log.csv"
-        if log.exists() and log.read_text().count("\n") > 150:
+        # 152 lines: the header and rows to t = 3.00 s at least (t = 0.00 is the first)
+        if log.exists() and log.read_text().count("\n") >= 152:
             break
         time.sleep(0.05)
     proc.send_signal(signal.SIGTERM)

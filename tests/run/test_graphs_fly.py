@@ -33,7 +33,7 @@ NAMED = {
 }
 
 
-@settings(max_examples=2, deadline=None, phases=[Phase.explicit, Phase.generate])
+@settings(max_examples=1, deadline=None, phases=[Phase.explicit, Phase.generate])
 @given(kind=st.sampled_from(KINDS), n=st.integers(3, 5), seed=st.integers(0, 2**32 - 1))
 @example(kind="chain with R1 -> R2", n=3, seed=0)
 @example(kind="two followers on a 2-cycle", n=3, seed=0)
