@@ -101,7 +101,7 @@ def test_the_readme_test_command_is_one_line_and_what_ci_runs() -> None:
     assert 'pip install -e ".[test,docs]"' in command
     # every test in one of the two halves: the lockstep one, then the serial one after it
     assert command.endswith('&& python -m pytest -q -n 3 -m "not serial" '
-                            '&& python -m pytest -q -n 2 -m serial')
+                            '&& python -m pytest -q -n 3 -m serial')
     ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
     assert command in ci
 
