@@ -45,6 +45,14 @@ _INTEGRAL_STATE = ("z", "rate", "engaged", "_last_t")
 T = TypeVar("T")
 
 
+def _yaw_at(psi: np.ndarray, psi1: np.ndarray, psi2: np.ndarray, psi3: np.ndarray,
+            h: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A yaw (rad) and its rate and acceleration h s later, by Taylor expansion in its
+    derivatives with the jerk psi3 held (as `NeighbourState.at`)."""
+    return (psi + psi1 * h + psi2 * h * h / 2.0 + psi3 * h**3 / 6.0,
+            psi1 + psi2 * h + psi3 * h * h / 2.0, psi2 + psi3 * h)
+
+
 class AgentRows(Mapping[int, T], Generic[T]):
     """Read-only mapping agent -> per-agent object, built from its row on first access: the
     per-agent view of fleet arrays for code that looks at one agent."""
@@ -147,7 +155,6 @@ class FormationFleet:
         # yaw rate)
         self._offered = np.zeros((n, 10))
         self._relayed = False  # no command yet: a follower's yaw is its measured one
-        self._measured = False  # this command's option: the measured derivatives
 
     def _build_levels(self, laws: list[FollowerFormation]) -> None:
         """Level of row k >= 1: one more than the deepest earlier neighbour's, and never
@@ -206,7 +213,6 @@ class FormationFleet:
         shift."""
         self._times = times
         self._t = t
-        self._measured = measured is not None
         n = len(self.agents)
         out = FleetCommand(r=np.empty((n, 3)), r_dot=np.empty((n, 3)), yaw=np.empty(n),
                            yaw_rate=np.empty(n), yaw_acceleration=np.empty(n),
@@ -228,7 +234,7 @@ class FormationFleet:
         if self.cycles is not None:
             self._relay_fixed_point()
         for level in self.levels:
-            self._followers(level, state, out)
+            self._followers(level, state, out, commanded=measured is None)
             self._offer(level.rows, out, derivatives=measured is None)
         return out
 
@@ -239,9 +245,8 @@ class FormationFleet:
         offered = self._offered
         psi, psi1, psi2, psi3 = offered[0, 8], offered[0, 9], offered[0, 6], offered[0, 7]
         h = 0.0 if self._times is None else self._times[1:] - self._times[0]
-        offered[1:, 8] = psi + psi1 * h + psi2 * h * h / 2.0 + psi3 * h**3 / 6.0
-        offered[1:, 9] = psi1 + psi2 * h + psi3 * h * h / 2.0
-        offered[1:, 6], offered[1:, 7] = psi2 + psi3 * h, psi3
+        offered[1:, 8], offered[1:, 9], offered[1:, 6] = _yaw_at(psi, psi1, psi2, psi3, h)
+        offered[1:, 7] = psi3
 
     def errors(self, t: float, state: FleetState, measured: NeighbourDerivatives | None = None,
                times: np.ndarray | None = None) -> np.ndarray:
@@ -257,8 +262,7 @@ class FormationFleet:
         state, the sample times and what the rows offer their followers."""
         integral = self.integral
         last_yaw, offered_kept = self._last_yaw.copy(), self._offered.copy()
-        times_kept, t_kept, relayed, measured = (self._times, self._t, self._relayed,
-                                                 self._measured)
+        times_kept, t_kept, relayed = self._times, self._t, self._relayed
         kept_integral = [getattr(integral, a).copy() for a in _INTEGRAL_STATE]
         try:
             yield
@@ -266,7 +270,6 @@ class FormationFleet:
             self._last_yaw[:] = last_yaw
             self._offered[:] = offered_kept
             self._times, self._t, self._relayed = times_kept, t_kept, relayed
-            self._measured = measured
             for name, value in zip(_INTEGRAL_STATE, kept_integral, strict=True):
                 getattr(integral, name)[...] = value
 
@@ -315,12 +318,14 @@ class FormationFleet:
         out.yaw_acceleration[0], out.yaw_jerk[0] = m.yaw_acceleration, m.yaw_jerk
         out.error[0], out.error_rate[0] = e, e_dot
 
-    def _followers(self, lv: _Level, state: FleetState, out: FleetCommand) -> None:
+    def _followers(self, lv: _Level, state: FleetState, out: FleetCommand,
+                   commanded: bool = True) -> None:
         """(23) on every edge of the level, then the mean over each follower's edges; see
         `FollowerFormation.command` and `gcs.control.formation.offset` / `offset_jerk`."""
         j, rows = lv.neighbour, lv.rows
         own = rows.start + lv.owner
-        cycles = self.cycles
+        # followers on a cycle, commanded: their r_j, r_j' come from the joint solve
+        solve = self.cycles if commanded else None
         nb = self._offered[j]
         psi, psi1, psi2, psi3 = nb[:, 8], nb[:, 9], nb[:, 6], nb[:, 7]
         pos_j, vel_j, acc_j = state.position[j], state.velocity[j], nb[:, 0:3]
@@ -333,9 +338,7 @@ class FormationFleet:
                 pos_j = pos_j + vel_j * h1 + acc_j * h2 + jerk_j * h3
                 vel_j = vel_j + acc_j * h1 + jerk_j * h2
                 acc_j = acc_j + jerk_j * h1
-                psi = psi + psi1 * h + psi2 * h * h / 2.0 + psi3 * h**3 / 6.0
-                psi1 = psi1 + psi2 * h + psi3 * h * h / 2.0
-                psi2 = psi2 + psi3 * h
+                psi, psi1, psi2 = _yaw_at(psi, psi1, psi2, psi3, h)
         c, s = np.cos(psi), np.sin(psi)
         cx, cy, cz = lv.label[:, 0], lv.label[:, 1], lv.label[:, 2]
         # R(psi) c, dR/dpsi c and d^2R/dpsi^2 c, per edge
@@ -347,10 +350,10 @@ class FormationFleet:
         big_c3 = d1c * (psi3 - psi1**3)[:, None] + 3.0 * d2c * psi1[:, None] * psi2[:, None]
         e = state.position[own] - pos_j - rc
         e_dot = state.velocity[own] - vel_j - big_c1
-        joint = None if cycles is None or self._measured else cycles.joint[:, None]
-        if joint is not None:
+        if solve is not None:
             # a follower neighbour's r_j and r_j' come from the solve below; the shift of
             # its state to t_i (by last tick's values) stays
+            joint = solve.joint[:, None]
             acc_j = np.where(joint, acc_j - nb[:, 0:3], acc_j)
             jerk_j = np.where(joint, 0.0, jerk_j)
         ff = acc_j + big_c2
@@ -364,9 +367,9 @@ class FormationFleet:
             r = r + integral.update(self._row_times(rows), e_mean, rows)
             rest = rest + integral.rate_term(rows)
         r_dot = -lv.kd * (state.own_acceleration(rows, r) - feed) + rest
-        if joint is not None and cycles is not None:
-            r_own, r = r, cycles.accelerations(r)
-            r_dot = cycles.jerks(r_dot, r_own, r, np.isnan(state.acceleration[rows]), lv.kd)
+        if solve is not None:
+            r_own, r = r, solve.accelerations(r)
+            r_dot = solve.jerks(r_dot, r_own, r, np.isnan(state.acceleration[rows]), lv.kd)
         out.r[rows] = r
         out.r_dot[rows] = r_dot
         out.error[rows] = e_mean

@@ -182,6 +182,12 @@ class FormationGraph:
             done.append(nxt)
         return done
 
+    def back_edges(self) -> list[tuple[int, int]]:
+        """Edges (j, i) whose follower i comes before its neighbour j in `order()`: the
+        followers on a cycle, which the station solves together (`gcs.control.cycles`)."""
+        rank = {v: k for k, v in enumerate(self.order())}
+        return sorted((j, i) for (j, i) in self.labels if rank[j] > rank[i])
+
     # ----------------------------------------------------------------------------------------
     @classmethod
     def leader_centred(cls, leader: int,

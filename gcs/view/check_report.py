@@ -70,10 +70,9 @@ def _graph_lines(mission: Mission, graph: FormationGraph) -> Iterator[str]:
     yield "Laplacian (8):"
     for row in graph.laplacian():
         yield "  " + " ".join(f"{v:+.0f}" for v in row)
-    rank = {v: k for k, v in enumerate(graph.order())}
-    back = sorted((i, j) for (j, i) in graph.labels if rank[j] > rank[i])
+    back = graph.back_edges()
     if back:
-        yield ("a cycle among the followers (" + ", ".join(f"{i} reads {j}" for i, j in back)
+        yield ("a cycle among the followers (" + ", ".join(f"{i} reads {j}" for j, i in back)
                + ", evaluated after it): the station solves all followers together each "
                "tick, each with its neighbours' r_j of that tick")
 

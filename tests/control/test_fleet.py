@@ -133,9 +133,7 @@ class ReferencePath:
         z = np.zeros(3)
         self.commands = {a: Command(z, z, 0.0, 0.0, 0.0) for a in graph.vertices}
         self.commanded: set[int] = set()
-        later = {a: k for k, a in enumerate(self.order)}
-        self.cyclic = any(later[j] > later[i] for i in graph.followers
-                          for j in graph.neighbours(i))
+        self.cyclic = bool(graph.back_edges())
 
     def seen(self, j: int, states: dict[int, AgentState]) -> AgentState:
         """Neighbour j's state as its followers read it: measured, with the yaw and yaw

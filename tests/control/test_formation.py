@@ -120,3 +120,17 @@ def test_offset_derivatives_match_central_differences() -> None:
             fd = (plus[k] - minus[k]) / (2 * h)
             np.testing.assert_allclose(now[k + 1], fd, atol=1e-6, err_msg=f"order {k + 1}")
         assert np.allclose(now[0][2], c[2])  # the vertical part does not rotate
+
+
+def test_back_edges_are_the_followers_on_a_cycle() -> None:
+    """missions/chain.yaml plus R1 -> R2: R2 is evaluated first and reads R1, after it; a
+    tree and a leader-centred graph have none."""
+    chain = {(3, 2): [-1.2, 0.6, 0.0], (2, 1): [-1.2, 0.6, 0.0]}
+    cycle = FormationGraph([1, 2, 3], 3, {**chain, (1, 2): [1.2, -0.6, 0.0]})
+    cycle.validate()
+    assert cycle.order() == [3, 2, 1]
+    assert cycle.back_edges() == [(1, 2)]
+    assert FormationGraph.tree(3, {2: (3, chain[(3, 2)]), 1: (2, chain[(2, 1)])}
+                               ).back_edges() == []
+    assert FormationGraph.leader_centred(3, {1: [-1.0, 1.0, 0.0], 2: [-1.0, -1.0, 0.0]}
+                                         ).back_edges() == []
