@@ -29,8 +29,10 @@ from tests.helpers.graphs import KINDS, edges_of, graph_of, slots
 
 DT = 0.02
 """s: the station's tick at 50 Hz."""
-FLOOR = 1e-4
-"""m and m/s: what 50 Hz sampling leaves, well above the model's O(dt^3) terms."""
+FLOOR = 2e-4
+"""m and m/s: what 50 Hz sampling leaves. Measured on 394 random graphs: up to 0.104 mm;
+neighbours read a tick late instead (as before the cycles were solved together) leave 1-9
+mm."""
 
 
 def random_gains(rng: np.random.Generator) -> Gains:
