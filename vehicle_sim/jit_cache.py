@@ -10,7 +10,14 @@ results), which :func:`disk_cache_available` tells them before they decorate any
 
 from __future__ import annotations
 
+import contextlib
+import sys
+from collections.abc import Iterator
+
 import numba
+
+BLAS_PROBE = "scipy.linalg.cython_blas"
+"""What numba imports, once per process, to learn whether ``np.dot`` may call BLAS."""
 
 
 def disk_cache_available(module_file: str) -> bool:
@@ -27,3 +34,24 @@ def disk_cache_available(module_file: str) -> bool:
     except RuntimeError:  # "cannot cache function ...: no locator available for file ..."
         return False
     return True
+
+
+@contextlib.contextmanager
+def without_blas_probe() -> Iterator[None]:
+    """numba's first load of compiled code, without importing scipy.linalg for it.
+
+    That first load imports numba's NumPy implementations, and one of them
+    (``numba.np.arraymath``) imports scipy.linalg, about 0.3 s of every simulator start, only
+    to learn whether ``np.dot`` and its kin may call BLAS. No kernel here calls them, so for
+    the block the probe's module is hidden (numba then takes "no BLAS", which only changes how
+    it would compile such a call); scipy.linalg imports as usual after it. In a process where
+    numba's implementations or scipy.linalg are loaded already, the block changes nothing."""
+    if "numba.np.arraymath" in sys.modules or BLAS_PROBE in sys.modules:
+        yield
+        return
+    sys.modules[BLAS_PROBE] = None  # type: ignore[assignment]  # import fails: "no BLAS"
+    try:
+        yield
+    finally:
+        if sys.modules.get(BLAS_PROBE, sys) is None:
+            del sys.modules[BLAS_PROBE]

@@ -15,3 +15,30 @@ def test_compile_ahead_exits_after_caching() -> None:
     quiet = subprocess.run([sys.executable, "-m", "vehicle_sim", "--compile", "--quiet"],
                            capture_output=True, text=True, timeout=300)
     assert quiet.returncode == 0 and quiet.stdout == ""
+
+
+START_AND_REPORT = """
+import sys
+from vehicle_sim.compile_ahead import free_port_range
+from vehicle_sim.server import Simulation
+from vehicle_sim.sim_config import SimConfig
+
+sim = Simulation(SimConfig(count=3, listen_base=free_port_range(3), clock="lockstep",
+                           quiet=True))
+sim.open()
+sim.close()
+print("numba's implementations", "numba.np.arraymath" in sys.modules)
+print("scipy.linalg at start", "scipy.linalg" in sys.modules)
+import scipy.linalg.cython_blas  # noqa: E402,F401
+print("scipy.linalg after", "scipy.linalg" in sys.modules)
+"""
+
+
+def test_a_start_loads_the_compiled_code_without_scipy_linalg_which_still_imports() -> None:
+    # numba's first load would import scipy.linalg (0.3 s a start) to probe for BLAS.
+    done = subprocess.run([sys.executable, "-c", START_AND_REPORT], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["numba's implementations True",
+                                        "scipy.linalg at start False",
+                                        "scipy.linalg after True"]
