@@ -98,12 +98,18 @@ def test_the_readme_test_command_is_one_line_and_what_ci_runs() -> None:
     block = section.split("```", 1)[0].strip().splitlines()
     assert len(block) == 1, block
     command = block[0]
-    assert 'pip install -e ".[test,docs]"' in command
+    assert 'pip install --no-compile -e ".[test,docs]"' in command
     # every test in one of the two halves: the lockstep one, then the serial one after it
     assert command.endswith('&& python -m pytest -q -n 3 -m "not serial" '
                             '&& python -m pytest -q -n 3 -m serial')
-    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
-    assert command in ci
+    # .ci/run runs each step of it, in its order (lines continued with a backslash joined)
+    ci = (ROOT / ".ci" / "run").read_text().replace("\\\n", " ")
+    ci = " ".join(ci.split())
+    at = 0
+    for step in command.split(" && "):
+        found = ci.find(step, at)
+        assert found >= 0, f"{step!r} is not in .ci/run after position {at}"
+        at = found + len(step)
 
 
 def test_every_problem_of_a_mission_is_its_own_line(tmp_path: Path) -> None:
