@@ -10,9 +10,8 @@ results), which :func:`disk_cache_available` tells them before they decorate any
 
 from __future__ import annotations
 
-import contextlib
+import importlib
 import sys
-from collections.abc import Iterator
 
 import numba
 
@@ -36,22 +35,21 @@ def disk_cache_available(module_file: str) -> bool:
     return True
 
 
-@contextlib.contextmanager
-def without_blas_probe() -> Iterator[None]:
-    """numba's first load of compiled code, without importing scipy.linalg for it.
+def load_numba_numpy() -> None:
+    """Import numba's NumPy implementations, which its first load of compiled code needs,
+    without the scipy.linalg import one of them makes.
 
-    That first load imports numba's NumPy implementations, and one of them
-    (``numba.np.arraymath``) imports scipy.linalg, about 0.3 s of every simulator start, only
-    to learn whether ``np.dot`` and its kin may call BLAS. No kernel here calls them, so for
-    the block the probe's module is hidden (numba then takes "no BLAS", which only changes how
-    it would compile such a call); scipy.linalg imports as usual after it. In a process where
-    numba's implementations or scipy.linalg are loaded already, the block changes nothing."""
+    ``numba.np.arraymath`` imports scipy.linalg at its import, about 0.3 s of every simulator
+    start, only to learn whether ``np.dot`` and its kin may call BLAS. No kernel here calls
+    them, so for that one import the probe's module is hidden (numba then takes "no BLAS",
+    which only changes how it would compile such a call); scipy.linalg imports as usual
+    afterwards, for the sensors' rotations and anyone else. Where numba's implementations or
+    scipy.linalg are loaded already, nothing changes."""
     if "numba.np.arraymath" in sys.modules or BLAS_PROBE in sys.modules:
-        yield
         return
-    sys.modules[BLAS_PROBE] = None  # type: ignore[assignment]  # import fails: "no BLAS"
+    sys.modules[BLAS_PROBE] = None  # type: ignore[assignment]  # its import fails: "no BLAS"
     try:
-        yield
+        importlib.import_module("numba.np.arraymath")
     finally:
         if sys.modules.get(BLAS_PROBE, sys) is None:
             del sys.modules[BLAS_PROBE]

@@ -45,7 +45,7 @@ from vehicle_sim.emitter import TelemetryEmitter
 from vehicle_sim.errors import UsageError
 from vehicle_sim.fleet_sockets import FleetSockets
 from vehicle_sim.grants import LockstepGrants
-from vehicle_sim.jit_cache import without_blas_probe
+from vehicle_sim.jit_cache import load_numba_numpy
 from vehicle_sim.link import GcsOutput, OnboardLink
 from vehicle_sim.origins import VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects
@@ -153,9 +153,9 @@ class Simulation:
     def _warm_up(self) -> None:
         """Load the compiled physics and telemetry code before the clock starts (a load
         after it would put vehicle time behind by the load time, then catch up in a burst)."""
-        with without_blas_probe():
-            self.physics.warm_up()
-            self.telemetry.warm_up()
+        load_numba_numpy()  # without scipy.linalg: a third of a second a start
+        self.physics.warm_up()
+        self.telemetry.warm_up()
 
     def _autopilot_for(self, link: OnboardLink) -> Autopilot:
         i = link.index

@@ -6,6 +6,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
+import pytest
+
 
 def test_compile_ahead_exits_after_caching() -> None:
     done = subprocess.run([sys.executable, "-m", "vehicle_sim", "--compile"],
@@ -21,10 +23,15 @@ START_AND_REPORT = """
 import sys
 from vehicle_sim.compile_ahead import free_port_range
 from vehicle_sim.server import Simulation
+from vehicle_sim.sensors import SensorConfig
 from vehicle_sim.sim_config import SimConfig
+from vehicle_sim.world import WorldConfig
 
+# attitude errors: the sensor model imports scipy's rotations (and scipy.linalg) at the start
+sensors = sys.argv[1] == "sensors"
+world = WorldConfig(sensors=SensorConfig(attitude=(0.01, 0.01, 0.01))) if sensors else None
 sim = Simulation(SimConfig(count=3, listen_base=free_port_range(3), clock="lockstep",
-                           quiet=True))
+                           quiet=True, world=world))
 sim.open()
 sim.close()
 print("numba's implementations", "numba.np.arraymath" in sys.modules)
@@ -34,11 +41,14 @@ print("scipy.linalg after", "scipy.linalg" in sys.modules)
 """
 
 
-def test_a_start_loads_the_compiled_code_without_scipy_linalg_which_still_imports() -> None:
-    # numba's first load would import scipy.linalg (0.3 s a start) to probe for BLAS.
-    done = subprocess.run([sys.executable, "-c", START_AND_REPORT], capture_output=True,
-                          text=True, timeout=300)
+@pytest.mark.parametrize("world", ["plain", "sensors"])
+def test_a_start_loads_the_compiled_code_without_scipy_linalg_which_still_imports(
+        world: str) -> None:
+    # numba's first load would import scipy.linalg (0.3 s a start) to probe for BLAS; the
+    # sensors' model imports it (scipy's rotations) during the start, and must be able to.
+    done = subprocess.run([sys.executable, "-c", START_AND_REPORT, world],
+                          capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines() == ["numba's implementations True",
-                                        "scipy.linalg at start False",
+                                        f"scipy.linalg at start {world == 'sensors'}",
                                         "scipy.linalg after True"]
