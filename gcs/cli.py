@@ -331,7 +331,9 @@ def build_parser() -> argparse.ArgumentParser:
     verbosity(p)
     p = _parser(sub, "budget", "error budget: the mission in each effect of the simulated world",
                 "Fly the mission once per effect of the simulated world (drag, wind, "
-                "turbulence, motors, sensors) and print what each costs the formation.")
+                "turbulence, motors, sensors) and print what each costs the formation; on "
+                "PX4 SIH, once per suspect (type_mask, drag, hover thrust, prediction, IMU "
+                "rate, EKF noise, height source, motion capture), per axis against its truth.")
     error_budget.add_arguments(p)
     verbosity(p, "no line per row flown")
     from gcs.examples import cli as examples_cli

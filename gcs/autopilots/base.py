@@ -46,7 +46,8 @@ class AutopilotProfile(ABC):
     #: PITCH_RATE_IGNORE 2, YAW_RATE_IGNORE 4, THRUST_BODY_SET 32, THROTTLE_IGNORE 64,
     #: ATTITUDE_IGNORE 128): what makes this autopilot do with the station's attitude, body
     #: rates and thrust what the station means by them; each profile gives its source's reasons
-    attitude_type_mask: ClassVar[int]
+    #: (a mission's setpoint_rate_mask may change the rate bits of one profile object)
+    attitude_type_mask: int
 
     def __init__(self) -> None:
         self.speed = 1.0  # vehicle clock speed-up: waits bounded in vehicle s last 1/speed

@@ -17,13 +17,15 @@ __all__ = ["PROFILES", "ArduPilot", "AutopilotProfile", "Px4", "VehicleSim", "ma
 def make_profile(
     name: str, speed: float = 1.0, report: Callable[[str], None] | None = None,
     rate_hz: float = 50.0, truth_stream: bool = False, vehicle_sim: bool = False,
+    rate_mask: int | None = None,
 ) -> AutopilotProfile:
     """The profile called ``name``; ``speed`` is the vehicles' clock speed-up (bounds of waits
     counted in vehicle time), ``report`` receives progress lines while it waits, ``rate_hz``
     the station's loop rate (the telemetry rate a PX4 is asked for), ``truth_stream``: also
     ask a PX4 for its simulator's ground truth (PX4 SIH); ``vehicle_sim``: the vehicles are
     vehicle_sim's, so ``px4`` is `VehicleSim` (PX4's wire, the body rates sent as
-    feed-forward)."""
+    feed-forward); ``rate_mask``: the body-rate bits (1, 2, 4) of its type_mask instead of
+    the profile's own (the mission's ``setpoint_rate_mask``)."""
     try:
         cls = PROFILES[name]
     except KeyError:
@@ -33,6 +35,8 @@ def make_profile(
     profile = VehicleSim() if vehicle_sim and cls is Px4 else cls()
     profile.speed = speed
     profile.report = report
+    if rate_mask is not None:
+        profile.attitude_type_mask = profile.attitude_type_mask & ~0b111 | rate_mask
     if isinstance(profile, Px4):
         profile.rate_hz = rate_hz
         profile.truth_stream = truth_stream

@@ -5,7 +5,10 @@ lockstep once per row below, with that effect alone (then all together), and pri
 formation error (followers, (36)) and the leader's tracking error (35), RMS and max over the
 evaluation window (the last trajectory period), as the station saw them and, where the
 vehicles report an estimator's output, as they truly were (the truth columns). It writes
-``budget.json`` and ``budget.png`` into ``--out``.
+``budget.json`` (after every row: an interrupted budget keeps what it flew) and ``budget.png``
+into ``--out``. ``--repeat N`` flies every row N times. A mission flown on PX4 SIH (``vehicle:
+{simulator: px4}``) has other rows, in real time: the suspects of `gcs.campaign.px4_budget`,
+per axis and against SIH's truth.
 
 Rows (the mission's own world settings are replaced by each row's):
 
@@ -34,6 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from gcs.campaign.px4_budget import SUSPECTS, axis_figures, median_figures, suspect
+from gcs.campaign.px4_budget import table as px4_table
 from gcs.errors import EXIT_CODES_HELP, EXIT_USAGE, missing_extra
 from gcs.mission.loading import MissionError
 from gcs.mission.schema import Mission
@@ -207,6 +212,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=argparse.SUPPRESS)  # the old name of --no-figures
     parser.add_argument("--airframe", choices=("paper", "crazyflie", "x500"), default=None,
                         help="fly every row on this airframe preset (default the mission's)")
+    parser.add_argument("--repeat", type=int, default=1, metavar="N",
+                        help="fly every row N times; the table gives medians (default 1)")
+    parser.add_argument("--px4", metavar="PATH",
+                        help="PX4 SITL folder for a PX4 mission (default: $PX4_SITL, then the "
+                        "mission's vehicle.px4)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -216,10 +226,16 @@ def run(args: argparse.Namespace) -> int:
         for line in exc.lines:  # every problem of the file, one line each
             print(f"formation: {line}", file=sys.stderr)
         return EXIT_USAGE
-    names = list(ROWS) if args.only is None else [n.strip() for n in args.only.split(",")]
-    unknown = [n for n in names if n not in ROWS]
+    on_px4 = mission.vehicle.simulator == "px4"
+    known = list(SUSPECTS if on_px4 else ROWS)
+    names = known if args.only is None else [n.strip() for n in args.only.split(",")]
+    unknown = [n for n in names if n not in known]
     if unknown:
-        print(f"formation: --only: unknown row {unknown[0]!r} (rows: {', '.join(ROWS)})",
+        print(f"formation: --only: unknown row {unknown[0]!r} (rows: {', '.join(known)})",
+              file=sys.stderr)
+        return EXIT_USAGE
+    if args.repeat < 1:
+        print(f"formation: --repeat: expected a count of at least 1, got {args.repeat}",
               file=sys.stderr)
         return EXIT_USAGE
     if not args.no_figures:
@@ -234,23 +250,57 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
         return EXIT_USAGE
     quiet = getattr(args, "quiet", False)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in names:
         try:
-            rows.append(fly_row(mission, name, out, args.airframe))
+            if on_px4:
+                rows.append(fly_suspect(mission, name, out, args.repeat, args.px4))
+            else:
+                rows.append(fly_row(mission, name, out, args.airframe))
         except MissionError as exc:
             print(f"formation: budget: {exc}", file=sys.stderr)
             return EXIT_USAGE
         if not quiet:
             print(f"  {name}: {rows[-1]['status']}", file=sys.stderr, flush=True)
-    text = table(rows)
+        # after every row, so that an interrupted budget keeps the rows it flew
+        (out / "budget.json").write_text(json.dumps({"mission": args.mission, "rows": rows},
+                                                    indent=2))
+    text = px4_table(rows) if on_px4 else table(rows)
     print(text)
-    (out / "budget.json").write_text(json.dumps({"mission": args.mission, "rows": rows},
-                                                indent=2))
     if not args.no_figures:
-        figure(rows, out / "budget.png")
+        figure([_median_row(r) for r in rows] if on_px4 else rows, out / "budget.png")
         print(f"figure: {out / 'budget.png'}")
     return 0
+
+
+def _median_row(row: dict[str, Any]) -> dict[str, Any]:
+    """A PX4 row as `figure` draws it: the medians of its runs (none: not flown to the end)."""
+    medians = median_figures(row["runs"])
+    if not medians:
+        return {"row": row["row"]}
+    return {"row": row["row"], "reported": medians["station"], "true": medians["true"]}
+
+
+def fly_suspect(mission: Mission, name: str, out: Path, repeat: int, px4: str | None
+                ) -> dict[str, Any]:
+    """Fly one PX4 row ``repeat`` times (`gcs.campaign.px4_budget`); each run's figures."""
+    from gcs.run.fly import fly
+
+    flown = suspect(mission, name)
+    runs = []
+    for k in range(repeat):
+        run_dir = out / (name.replace(" ", "_").replace("/", "_").replace(",", "")
+                         + (f"_{k + 1}" if repeat > 1 else ""))
+        result = fly(flown, run_dir, px4=px4)
+        run: dict[str, Any] = {"run": str(run_dir), "status": result.status}
+        if result.exit_code != 0:
+            run["reason"] = result.reason
+        else:
+            run.update(axis_figures(load_log(run_dir), flown))
+        runs.append(run)
+    statuses = {r["status"] for r in runs}
+    return {"row": name, "status": statuses.pop() if len(statuses) == 1 else "mixed",
+            "runs": runs}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

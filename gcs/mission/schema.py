@@ -74,6 +74,13 @@ class Mission(Block):
     autopilot: Literal["px4", "ardupilot"] = Field(
         "px4", description="Wire profile: 'px4' (default; also vehicle_sim) or 'ardupilot'."
     )
+    setpoint_rate_mask: Annotated[int, Field(ge=0, le=7)] | None = Field(
+        None,
+        description="The body-rate bits of SET_ATTITUDE_TARGET's type_mask sent to every "
+        "vehicle (1 roll, 2 pitch, 4 yaw rate ignored), in place of the autopilot profile's "
+        "(px4: 3; vehicle_sim, ardupilot: 0; docs/autopilots.md says why): for measuring what "
+        "each costs. Default: the profile's.",
+    )
     hover_thrust: Literal["param", "estimate"] = Field(
         "param",
         description="'param' (default): read MPC_THR_HOVER/MOT_THST_HOVER; 'estimate': learn "

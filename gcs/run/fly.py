@@ -207,7 +207,8 @@ def fly(
             # sent the body rates as feed-forward; PX4 SITL's are not (gcs.autopilots.px4)
             profile = make_profile(mission.autopilot, speed, report, mission.rate_hz,
                                    truth_stream=truth.asked,
-                                   vehicle_sim=mission.vehicle.simulator == "vehicle_sim")
+                                   vehicle_sim=mission.vehicle.simulator == "vehicle_sim",
+                                   rate_mask=mission.setpoint_rate_mask)
             station = Station(station_config(mission, clock, speed, duration), graph, laws, net,
                               profile, recorder, progress)
             station.cfg.discovery_timeout = connect_timeout

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import socket
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,8 +18,10 @@ from gcs.control.laws import PAPER_GAINS, LeaderTracking
 from gcs.control.mapping import AttitudeTarget
 from gcs.control.trajectory import Hover
 from gcs.link.network import Network
+from gcs.run.missions import load_mission
 from gcs.station.config import StationConfig
 from gcs.station.station import Station
+from tests.helpers.flight import MISSIONS
 
 ROLL, PITCH, YAW = (mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_ROLL_RATE_IGNORE,
                     mavlink.ATTITUDE_TARGET_TYPEMASK_BODY_PITCH_RATE_IGNORE,
@@ -63,6 +66,18 @@ def received(vehicle: socket.socket) -> list[mavlink.MAVLink_message]:
     return mavlink.MAVLink(None).parse_buffer(vehicle.recv(65535)) or []
 
 
+def sent_in_real_time(vehicle: socket.socket, profile: AutopilotProfile
+                      ) -> mavlink.MAVLink_message:
+    """The one message a real-time station with ``profile`` sends ``vehicle`` in a tick."""
+    st = station(vehicle, profile, "realtime")
+    try:
+        st.send()
+        [msg] = received(vehicle)
+        return msg
+    finally:
+        st.net.close()
+
+
 def check_setpoint(msg: mavlink.MAVLink_message, mask: int) -> None:
     assert msg.get_type() == "SET_ATTITUDE_TARGET"
     assert (msg.target_system, msg.target_component, msg.type_mask) == (1, 1, mask)
@@ -77,13 +92,7 @@ def check_setpoint(msg: mavlink.MAVLink_message, mask: int) -> None:
 def test_realtime_setpoint_carries_the_profiles_type_mask(
         vehicle: socket.socket, made: tuple[str, bool], mask: int) -> None:
     name, is_sim = made
-    st = station(vehicle, make_profile(name, vehicle_sim=is_sim), "realtime")
-    try:
-        st.send()
-        [msg] = received(vehicle)
-        check_setpoint(msg, mask)
-    finally:
-        st.net.close()
+    check_setpoint(sent_in_real_time(vehicle, make_profile(name, vehicle_sim=is_sim)), mask)
 
 
 @pytest.mark.parametrize(("made", "mask"), CASES)
@@ -115,3 +124,36 @@ def test_the_masks_keep_attitude_and_thrust_and_the_rates_all_or_none_where_requ
     assert type(make_profile("px4")) is Px4
     # vehicle_sim's flag changes nothing but PX4's profile
     assert type(make_profile("ardupilot", vehicle_sim=True)) is ArduPilot
+
+
+@pytest.mark.parametrize(("made", "rate_mask", "mask"), [
+    (("px4", False), 0, 0),  # PX4 with every rate: its rate setpoint as well (measured so)
+    (("px4", False), 7, ROLL | PITCH | YAW),
+    (("px4", True), 3, ROLL | PITCH),
+    (("ardupilot", False), 4, YAW),
+])
+def test_a_missions_rate_mask_replaces_the_profiles_rate_bits_on_the_wire(
+        vehicle: socket.socket, made: tuple[str, bool], rate_mask: int, mask: int) -> None:
+    name, is_sim = made
+    profile = make_profile(name, vehicle_sim=is_sim, rate_mask=rate_mask)
+    check_setpoint(sent_in_real_time(vehicle, profile), mask)
+    # the class keeps its own mask: other profiles of the same kind are not changed
+    assert make_profile(name, vehicle_sim=is_sim).attitude_type_mask == dict(CASES)[made]
+
+
+def test_a_mission_flies_with_its_rate_mask_on_the_wire(tmp_path: Path) -> None:
+    """The paper mission (vehicle_sim, whose profile sends 0) with setpoint_rate_mask 3, one
+    lockstep second: every setpoint in the tlog carries 3; the shipped mission has none."""
+    from pymavlink import mavutil
+
+    from tests.helpers.flight import fly, with_changes
+
+    assert load_mission(MISSIONS / "paper_lemniscate.yaml").setpoint_rate_mask is None
+    mission = with_changes(tmp_path, "paper_lemniscate.yaml", setpoint_rate_mask=3,
+                           clock={"mode": "lockstep"})
+    assert fly(mission, tmp_path / "run", "--duration", "1")["status"] == "finished"
+    tlog = mavutil.mavlink_connection(str(tmp_path / "run" / "telemetry.tlog"))
+    masks = set()
+    while (msg := tlog.recv_match(type="SET_ATTITUDE_TARGET")) is not None:
+        masks.add(msg.type_mask)
+    assert masks == {ROLL | PITCH}
