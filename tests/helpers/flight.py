@@ -34,6 +34,14 @@ def formation(*args: str, timeout: float = 900,
     )
 
 
+def python_module(module: str, *args: str, timeout: float = 300
+                  ) -> subprocess.CompletedProcess[str]:
+    """`python -m MODULE ARGS...` from the checkout's root, run to its end, output captured."""
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True,
+                          text=True, timeout=timeout, cwd=ROOT,
+                          env={**os.environ, "MAVLINK20": "1"})
+
+
 def fly(mission: Path, out: Path, *extra: str, figures: bool = False) -> dict:
     """`formation run MISSION --out OUT --quiet EXTRA...`, which must succeed; its summary
     (figures drawn only if asked, see `formation`)."""

@@ -18,7 +18,7 @@ import yaml
 from gcs.mission.loading import parse_mission
 from gcs.sitl.px4 import check_free
 from gcs.sitl.vehicle_sim_params import sim_params as _sim_params
-from tests.helpers.flight import MISSIONS, ROOT, formation
+from tests.helpers.flight import MISSIONS, ROOT, formation, python_module
 
 PX4 = os.environ.get("PX4_SITL", "")
 HAVE_PX4 = bool(PX4) and (Path(PX4) / "bin" / "px4").is_file()
@@ -129,3 +129,25 @@ def test_px4_sih_on_motion_capture_flies_on_an_estimate_close_to_the_truth(
         print(i, "EKF - truth std mm", np.round(1000 * spread))
         assert (spread < 0.08).all(), (i, spread)
     check_free([0, 1, 2])
+
+
+@pytest.mark.serial  # PX4 SITL in real time
+@pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder")
+def test_px4_flies_the_leaders_m_of_t_with_its_position_controller(tmp_path: Path) -> None:
+    """20 s of the PX4 mission's m(t), judged over its last 8 s: PX4 follows it within a
+    metre by its estimate and by SIH's truth, about 50 samples a second of each reach the
+    station, and instance 9's ports are free again afterwards."""
+    data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
+    data["duration"] = 20.0
+    mission = tmp_path / "m.yaml"
+    mission.write_text(yaml.safe_dump(data))
+    proc = python_module("gcs.bench.px4_position", str(mission), "--px4", PX4,
+                         "--out", str(tmp_path / "out"), "--from", "12")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads((tmp_path / "out" / "px4_position.json").read_text())
+    for source in ("ekf", "truth"):
+        f = result[source]
+        assert 0.0 < f["rms_mm"] <= f["max_mm"] < 1000.0, (source, f)
+        assert 280 <= f["samples"] <= 480, (source, f)  # 8 s at 50 Hz, less what was lost
+    assert "| against SIH's truth |" in proc.stdout
+    check_free([9])
