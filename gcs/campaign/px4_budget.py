@@ -131,10 +131,12 @@ def median_figures(runs: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
 
 
 def table(rows: list[dict[str, Any]]) -> str:
-    """The budget as a Markdown table, mm: per axis RMS (x / y / z) and the max."""
-    head = ("| suspect (runs) | true formation RMS x / y / z | max | station formation RMS "
-            "x / y / z | estimate part x / y / z | true leader RMS x / y / z | max |\n"
-            "| --- | ---: | ---: | ---: | ---: | ---: | ---: |")
+    """The budget as a Markdown table, mm: per axis RMS (x / y / z) and the max of the norm,
+    true, as the station saw it, and the estimate's part; medians over each row's runs."""
+    head = ("| suspect (runs flown) | true formation RMS x / y / z | max | station formation "
+            "RMS x / y / z | max | estimate part x / y / z | true leader RMS x / y / z | max "
+            "| station leader max |\n"
+            "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     lines = [head]
 
     def xyz(f: dict[str, float], who: str) -> str:
@@ -147,10 +149,11 @@ def table(rows: list[dict[str, Any]]) -> str:
         if not figures:
             first = r["runs"][0]
             lines.append(f"| {label} | {first['status']}: {first.get('reason', '')} "
-                         "| | | | | |")
+                         "| | | | | | | |")
             continue
         tr, st, es = figures["true"], figures["station"], figures["estimate"]
         lines.append(f"| {label} | {xyz(tr, 'formation')} | {tr['formation_max_mm']:.0f} "
-                     f"| {xyz(st, 'formation')} | {xyz(es, 'formation')} "
-                     f"| {xyz(tr, 'leader')} | {tr['leader_max_mm']:.0f} |")
+                     f"| {xyz(st, 'formation')} | {st['formation_max_mm']:.0f} "
+                     f"| {xyz(es, 'formation')} | {xyz(tr, 'leader')} "
+                     f"| {tr['leader_max_mm']:.0f} | {st['leader_max_mm']:.0f} |")
     return "\n".join(lines)

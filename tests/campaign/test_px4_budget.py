@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.campaign.px4_budget import SUSPECTS, axis_figures, median_figures, suspect
+from gcs.campaign.px4_budget import SUSPECTS, axis_figures, median_figures, suspect, table
 from gcs.run.missions import load_mission
 from tests.helpers.flight import MISSIONS
 
@@ -75,3 +75,17 @@ def test_medians_are_over_the_runs_that_flew() -> None:
             for v in (3.0, 1.0, 2.0)] + [{"status": "failed", "reason": "no heartbeat"}]
     assert median_figures(runs)["true"]["formation_max_mm"] == 2.0
     assert median_figures(runs[3:]) == {}
+
+
+def test_the_table_gives_medians_and_says_how_many_runs_flew() -> None:
+    keys = [f"{who}_{what}_mm" for who in ("formation", "leader")
+            for what in ("rms", "max", "rms_x", "rms_y", "rms_z")]
+    runs = [{"status": "finished", **{k: dict.fromkeys(keys, v) for k in
+                                      ("true", "station", "estimate")}} for v in (10.0, 30.0)]
+    failed = {"status": "failed", "reason": "PX4 did not arm"}
+    text = table([{"row": "as written", "runs": [*runs, failed]},
+                  {"row": "motion capture", "runs": [failed]}])
+    lines = text.splitlines()
+    assert lines[2].startswith("| as written (2/3) | 20 / 20 / 20 | 20 |")
+    assert lines[3].startswith("| motion capture (0/1) | failed: PX4 did not arm |")
+    assert all(line.count("|") == lines[0].count("|") for line in lines)
