@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -289,8 +290,8 @@ def fly_suspect(mission: Mission, name: str, out: Path, repeat: int, px4: str | 
     flown = suspect(mission, name)
     runs = []
     for k in range(repeat):
-        run_dir = out / (name.replace(" ", "_").replace("/", "_").replace(",", "")
-                         + (f"_{k + 1}" if repeat > 1 else ""))
+        slug = re.sub(r"[^A-Za-z0-9.]+", "_", name).strip("_")
+        run_dir = out / (slug + (f"_{k + 1}" if repeat > 1 else ""))
         result = fly(flown, run_dir, px4=px4)
         run: dict[str, Any] = {"run": str(run_dir), "status": result.status}
         if result.exit_code != 0:
