@@ -134,9 +134,10 @@ def test_px4_sih_on_motion_capture_flies_on_an_estimate_close_to_the_truth(
 @pytest.mark.serial  # PX4 SITL in real time
 @pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder")
 def test_px4_flies_the_leaders_m_of_t_with_its_position_controller(tmp_path: Path) -> None:
-    """20 s of the PX4 mission's m(t), judged over its last 8 s: PX4 follows it within a
-    metre by its estimate and by SIH's truth, about 50 samples a second of each reach the
-    station, and instance 9's ports are free again afterwards."""
+    """20 s of the PX4 mission's m(t), judged over its last 8 s: PX4 follows it within
+    1.5 m by its estimate and 3 m by SIH's truth (about 1.7 times the maxima of whole flights:
+    0.66-0.90 m and 1.6-1.9 m, docs/autopilots.md), about 50 samples a second of each reach
+    the station, and instance 9's ports are free again afterwards."""
     data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
     data["duration"] = 20.0
     mission = tmp_path / "m.yaml"
@@ -145,9 +146,9 @@ def test_px4_flies_the_leaders_m_of_t_with_its_position_controller(tmp_path: Pat
                          "--out", str(tmp_path / "out"), "--from", "12")
     assert proc.returncode == 0, proc.stderr
     result = json.loads((tmp_path / "out" / "px4_position.json").read_text())
-    for source in ("ekf", "truth"):
+    for source, bound in (("ekf", 1500.0), ("truth", 3000.0)):
         f = result[source]
-        assert 0.0 < f["rms_mm"] <= f["max_mm"] < 1000.0, (source, f)
+        assert 0.0 < f["rms_mm"] <= f["max_mm"] < bound, (source, f)
         assert 280 <= f["samples"] <= 480, (source, f)  # 8 s at 50 Hz, less what was lost
     assert "| against SIH's truth |" in proc.stdout
     check_free([9])
