@@ -6,9 +6,9 @@ formation error (followers, (36)) and the leader's tracking error (35), RMS and 
 evaluation window (the last trajectory period), as the station saw them and, where the
 vehicles report an estimator's output, as they truly were (the truth columns). It writes
 ``budget.json`` (after every row: an interrupted budget keeps what it flew) and ``budget.png``
-into ``--out``. ``--repeat N`` flies every row N times. A mission flown on PX4 SIH (``vehicle:
-{simulator: px4}``) has other rows, in real time: the suspects of `gcs.campaign.px4_budget`,
-per axis and against SIH's truth.
+into ``--out``. A mission flown on PX4 SIH (``vehicle: {simulator: px4}``) has other rows,
+in real time: the suspects of `gcs.campaign.px4_budget`, per axis and against SIH's truth;
+``--repeat N`` flies each N times (a lockstep row is the same every time).
 
 Rows (the mission's own world settings are replaced by each row's):
 
@@ -38,7 +38,13 @@ from typing import Any
 
 import numpy as np
 
-from gcs.campaign.px4_budget import SUSPECTS, axis_figures, median_figures, suspect
+from gcs.campaign.px4_budget import (
+    SUSPECTS,
+    axis_figures,
+    median_figures,
+    suspect,
+    window_errors,
+)
 from gcs.campaign.px4_budget import table as px4_table
 from gcs.errors import EXIT_CODES_HELP, EXIT_USAGE, missing_extra
 from gcs.mission.loading import MissionError
@@ -105,21 +111,10 @@ def variant(mission: Mission, world: dict[str, Any], airframe: str | None = None
 def _window_errors(log: dict[str, np.ndarray], mission: Mission, truth: bool
                    ) -> dict[int, np.ndarray]:
     """Per agent |e| over the evaluation window, m; with ``truth`` from the truth columns:
-    e_true = e + (xi_true - xi)_i - (xi_true - xi)_j (j the neighbours, averaged)."""
-    t = log["t"]
-    window = t >= t[-1] - mission.evaluation_window() + 1e-9
-    graph = mission.graph()
-    out: dict[int, np.ndarray] = {}
-    for agent in mission.ids:
-        e = log[f"a{agent}_error"]
-        if truth:
-            def offset(a: int) -> np.ndarray:
-                return log[f"a{a}_true_position"] - log[f"a{a}_position"]
-            e = e + offset(agent)
-            if agent != graph.leader:
-                e = e - np.mean([offset(j) for j in graph.neighbours(agent)], axis=0)
-        out[agent] = np.linalg.norm(e[window], axis=1)
-    return out
+    e_true = e + (xi_true - xi)_i - (xi_true - xi)_j (j the neighbours, averaged)
+    (`gcs.campaign.px4_budget.window_errors`)."""
+    errors = window_errors(log, mission, truth)["true" if truth else "station"]
+    return {a: np.linalg.norm(e, axis=1) for a, e in errors.items()}
 
 
 def _figures(errors: dict[int, np.ndarray], leader: int) -> dict[str, float]:
@@ -214,7 +209,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--airframe", choices=("paper", "crazyflie", "x500"), default=None,
                         help="fly every row on this airframe preset (default the mission's)")
     parser.add_argument("--repeat", type=int, default=1, metavar="N",
-                        help="fly every row N times; the table gives medians (default 1)")
+                        help="a PX4 mission: fly every row N times, the table gives "
+                        "medians (default 1; a lockstep row is the same every time)")
     parser.add_argument("--px4", metavar="PATH",
                         help="PX4 SITL folder for a PX4 mission (default: $PX4_SITL, then the "
                         "mission's vehicle.px4)")
@@ -288,9 +284,9 @@ def fly_suspect(mission: Mission, name: str, out: Path, repeat: int, px4: str | 
     from gcs.run.fly import fly
 
     flown = suspect(mission, name)
+    slug = re.sub(r"[^A-Za-z0-9.]+", "_", name).strip("_")
     runs = []
     for k in range(repeat):
-        slug = re.sub(r"[^A-Za-z0-9.]+", "_", name).strip("_")
         run_dir = out / (slug + (f"_{k + 1}" if repeat > 1 else ""))
         result = fly(flown, run_dir, px4=px4)
         run: dict[str, Any] = {"run": str(run_dir), "status": result.status}

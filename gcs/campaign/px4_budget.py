@@ -81,10 +81,12 @@ def suspect(mission: Mission, name: str) -> Mission:
     return parse_mission(data, f"{mission.name} ({name})")
 
 
-def axis_figures(log: dict[str, np.ndarray], mission: Mission) -> dict[str, dict[str, float]]:
-    """The row's figures, mm: ``true``, ``station`` and ``estimate`` (module docstring), each
-    with formation_rms_mm / formation_max_mm / leader_rms_mm / leader_max_mm and per-axis
-    RMS (formation_rms_x_mm ...; the formation's is its worst follower's on that axis)."""
+def window_errors(log: dict[str, np.ndarray], mission: Mission, truth: bool = True
+                  ) -> dict[str, dict[int, np.ndarray]]:
+    """Per agent (T, 3) errors over the evaluation window, m: ``station`` (the log's e), and
+    with ``truth`` (the log's truth columns) ``estimate``, d_j averaged over the neighbours
+    less d_i (d = EKF - truth; the leader: -d_i), and ``true`` = station + estimate. The
+    world budget (`gcs.campaign.budget`) takes its norms from here too."""
     t = log["t"]
     window = t >= t[-1] - mission.evaluation_window() + 1e-9
     graph = mission.graph()
@@ -92,17 +94,27 @@ def axis_figures(log: dict[str, np.ndarray], mission: Mission) -> dict[str, dict
     def drift(a: int) -> np.ndarray:  # d_a = EKF - truth, m (T, 3)
         return log[f"a{a}_position"] - log[f"a{a}_true_position"]
 
-    station: dict[int, np.ndarray] = {}
-    true: dict[int, np.ndarray] = {}
-    estimate: dict[int, np.ndarray] = {}
+    out: dict[str, dict[int, np.ndarray]] = {"station": {}}
+    if truth:
+        out["true"], out["estimate"] = {}, {}
     for a in mission.ids:
         e = log[f"a{a}_error"]
-        part = -drift(a)  # e_true = e + (xi_true - xi)_i - mean_j (xi_true - xi)_j
-        if a != graph.leader:
-            part = part + np.mean([drift(j) for j in graph.neighbours(a)], axis=0)
-        station[a], true[a], estimate[a] = e[window], (e + part)[window], part[window]
-    return {name: _summary(errors, graph.leader)
-            for name, errors in (("true", true), ("station", station), ("estimate", estimate))}
+        out["station"][a] = e[window]
+        if truth:
+            part = -drift(a)  # e_true = e + (xi_true - xi)_i - mean_j (xi_true - xi)_j
+            if a != graph.leader:
+                part = part + np.mean([drift(j) for j in graph.neighbours(a)], axis=0)
+            out["true"][a], out["estimate"][a] = (e + part)[window], part[window]
+    return out
+
+
+def axis_figures(log: dict[str, np.ndarray], mission: Mission) -> dict[str, dict[str, float]]:
+    """The row's figures, mm: ``true``, ``station`` and ``estimate`` (module docstring), each
+    with formation_rms_mm / formation_max_mm / leader_rms_mm / leader_max_mm and per-axis
+    RMS (formation_rms_x_mm ...; the formation's is its worst follower's on that axis)."""
+    leader = mission.graph().leader
+    return {name: _summary(errors, leader)
+            for name, errors in window_errors(log, mission).items()}
 
 
 def _summary(errors: dict[int, np.ndarray], leader: int) -> dict[str, float]:
