@@ -37,6 +37,7 @@ from gcs.control.cycles import CycleSolve
 from gcs.control.integral import PositionIntegral
 from gcs.control.laws import FollowerFormation, LeaderTracking
 from gcs.control.protocols import FleetCommand, FleetState, NeighbourDerivatives
+from gcs.control.rotations import stack_last
 from gcs.control.trajectory import unwrap
 
 TWO_PI = 2.0 * math.pi
@@ -104,6 +105,15 @@ class _Level:
     def mean(self, per_edge: np.ndarray) -> np.ndarray:
         """Sum over each follower's edges of values already divided by card N_i."""
         return per_edge if self.single else np.add.reduceat(per_edge, self.first, axis=0)
+
+    def share(self, per_edge: np.ndarray) -> np.ndarray:
+        """(E, 3) -> (n, 3): the sum over each follower's edges of the values divided by
+        card N_i (with one edge each, the values: x / 1 is x)."""
+        return per_edge if self.single else self.mean(per_edge / self.count_edge)
+
+    def average(self, per_edge: np.ndarray) -> np.ndarray:
+        """(E,) -> (n,): the sum over each follower's edges over card N_i."""
+        return per_edge if self.single else self.mean(per_edge) / self.count[:, 0]
 
 
 class FormationFleet:
@@ -333,7 +343,7 @@ class FormationFleet:
         times = self._times
         if times is not None:
             h = times[own] - times[j]  # (E,) s from j's sample to i's
-            if np.any(h != 0.0):
+            if (h != 0.0).any():
                 h1, h2, h3 = h[:, None], (h * h / 2.0)[:, None], (h**3 / 6.0)[:, None]
                 pos_j = pos_j + vel_j * h1 + acc_j * h2 + jerk_j * h3
                 vel_j = vel_j + acc_j * h1 + jerk_j * h2
@@ -341,10 +351,13 @@ class FormationFleet:
                 psi, psi1, psi2 = _yaw_at(psi, psi1, psi2, psi3, h)
         c, s = np.cos(psi), np.sin(psi)
         cx, cy, cz = lv.label[:, 0], lv.label[:, 1], lv.label[:, 2]
-        # R(psi) c, dR/dpsi c and d^2R/dpsi^2 c, per edge
-        rc = np.stack([c * cx - s * cy, s * cx + c * cy, cz], axis=1)
-        d1c = np.stack([-s * cx - c * cy, c * cx - s * cy, np.zeros_like(cx)], axis=1)
-        d2c = np.stack([-c * cx + s * cy, -s * cx - c * cy, np.zeros_like(cx)], axis=1)
+        # R(psi) c, dR/dpsi c and d^2R/dpsi^2 c, per edge; the products once (negation is
+        # exact, so -s cx - c cy is -(s cx) - c cy, and dR/dpsi c's y is R(psi) c's x)
+        c_cx, s_cy, s_cx, c_cy = c * cx, s * cy, s * cx, c * cy
+        rc_x, d1c_x = c_cx - s_cy, -s_cx - c_cy
+        rc = stack_last(rc_x, s_cx + c_cy, cz)
+        d1c = stack_last(d1c_x, rc_x, 0.0)
+        d2c = stack_last(-c_cx + s_cy, d1c_x, 0.0)
         big_c1 = d1c * psi1[:, None]
         big_c2 = d1c * psi2[:, None] + d2c * (psi1**2)[:, None]
         big_c3 = d1c * (psi3 - psi1**3)[:, None] + 3.0 * d2c * psi1[:, None] * psi2[:, None]
@@ -357,11 +370,10 @@ class FormationFleet:
             acc_j = np.where(joint, acc_j - nb[:, 0:3], acc_j)
             jerk_j = np.where(joint, 0.0, jerk_j)
         ff = acc_j + big_c2
-        n_e = lv.count_edge
-        r = lv.mean((-lv.kd_edge * e_dot - lv.kp_edge * e + ff) / n_e)
-        feed = lv.mean(ff / n_e)
-        rest = lv.mean((-lv.kp_edge * e_dot + jerk_j + big_c3) / n_e)
-        e_mean = lv.mean(e / n_e)
+        r = lv.share(-lv.kd_edge * e_dot - lv.kp_edge * e + ff)
+        feed = lv.share(ff)
+        rest = lv.share(-lv.kp_edge * e_dot + jerk_j + big_c3)
+        e_mean = lv.share(e)
         integral = self.integral
         if integral.active:
             r = r + integral.update(self._row_times(rows), e_mean, rows)
@@ -373,17 +385,19 @@ class FormationFleet:
         out.r[rows] = r
         out.r_dot[rows] = r_dot
         out.error[rows] = e_mean
-        out.error_rate[rows] = lv.mean(e_dot / n_e)
-        # psi_id: neighbour yaws unwrapped to each follower's first neighbour, averaged
-        ref = psi[lv.first][lv.owner]
-        near = psi + TWO_PI * np.round((ref - psi) / TWO_PI)
-        count = lv.count[:, 0]
-        yaw = lv.mean(near) / count
+        out.error_rate[rows] = lv.share(e_dot)
+        # psi_id: neighbour yaws unwrapped to each follower's first neighbour, averaged (one
+        # neighbour: its yaw; psi - psi is 0, so the unwrap adds 0.0, which turns -0.0 into 0.0)
+        if lv.single:
+            yaw = psi + 0.0
+        else:
+            ref = psi[lv.first][lv.owner]
+            yaw = lv.average(psi + TWO_PI * np.round((ref - psi) / TWO_PI))
         last = self._last_yaw[rows]
         previous = np.where(np.isnan(last), state.yaw[rows], last)
         yaw = yaw + TWO_PI * np.round((previous - yaw) / TWO_PI)
         self._last_yaw[rows] = yaw
         out.yaw[rows] = yaw
-        out.yaw_rate[rows] = lv.mean(psi1) / count
-        out.yaw_acceleration[rows] = lv.mean(psi2) / count
-        out.yaw_jerk[rows] = lv.mean(psi3) / count
+        out.yaw_rate[rows] = lv.average(psi1)
+        out.yaw_acceleration[rows] = lv.average(psi2)
+        out.yaw_jerk[rows] = lv.average(psi3)

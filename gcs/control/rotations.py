@@ -19,6 +19,16 @@ from numpy.typing import ArrayLike
 _HALF_SQRT2 = np.sqrt(0.5)
 
 
+def stack_last(*columns: np.ndarray | float) -> np.ndarray:
+    """``np.stack(columns, axis=-1)`` for columns of one shape (scalars broadcast), filled in
+    place: np.stack's checks and copies cost a few microseconds a call, several times a tick
+    for a handful of agents."""
+    out = np.empty((*np.shape(columns[0]), len(columns)))
+    for k, column in enumerate(columns):
+        out[..., k] = column
+    return out
+
+
 def quaternion_zyx(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> np.ndarray:
     """Quaternions (w, x, y, z), shape (..., 4), of R = Rz(yaw) Ry(pitch) Rx(roll) (rad): the
     product q_z(yaw) q_y(pitch) q_x(roll) of the three elementary half-angle quaternions."""
@@ -30,10 +40,10 @@ def quaternion_zyx(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> np.ndar
 def _compose(cr: np.ndarray, sr: np.ndarray, cp: np.ndarray, sp: np.ndarray, cy: np.ndarray,
              sy: np.ndarray) -> np.ndarray:
     """q_z q_y q_x from the cosines and sines of the half angles."""
-    return np.stack([cr * cp * cy + sr * sp * sy,
-                     sr * cp * cy - cr * sp * sy,
-                     cr * sp * cy + sr * cp * sy,
-                     cr * cp * sy - sr * sp * cy], axis=-1)
+    return stack_last(cr * cp * cy + sr * sp * sy,
+                      sr * cp * cy - cr * sp * sy,
+                      cr * sp * cy + sr * cp * sy,
+                      cr * cp * sy - sr * sp * cy)
 
 
 def quaternion_ned_frd(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> np.ndarray:
@@ -62,7 +72,7 @@ def rotate_zyx(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike, v: ArrayLike) 
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
     y1, z1 = cr * y - sr * z, sr * y + cr * z  # Rx(roll)
     x2, z2 = cp * x + sp * z1, cp * z1 - sp * x  # Ry(pitch)
-    return np.stack([cy * x2 - sy * y1, sy * x2 + cy * y1, z2], axis=-1)  # Rz(yaw)
+    return stack_last(cy * x2 - sy * y1, sy * x2 + cy * y1, z2)  # Rz(yaw)
 
 
 def body_rates_flu(roll: np.ndarray, pitch: np.ndarray, roll_rate: np.ndarray,
@@ -71,6 +81,6 @@ def body_rates_flu(roll: np.ndarray, pitch: np.ndarray, roll_rate: np.ndarray,
     kinematics of `gcs.control.mapping.euler_rates_to_body_rates_flu`, elementwise."""
     sf, cf = np.sin(roll), np.cos(roll)
     st, ct = np.sin(pitch), np.cos(pitch)
-    return np.stack([roll_rate - yaw_rate * st,
-                     pitch_rate * cf + yaw_rate * ct * sf,
-                     -pitch_rate * sf + yaw_rate * ct * cf], axis=-1)
+    return stack_last(roll_rate - yaw_rate * st,
+                      pitch_rate * cf + yaw_rate * ct * sf,
+                      -pitch_rate * sf + yaw_rate * ct * cf)

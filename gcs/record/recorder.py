@@ -109,6 +109,9 @@ class RunRecorder:
         self.safety: Callable[[], dict[str, Any]] | None = None
         """Gives summary.json's ``safety`` block (the station's guard)."""
         self._closest: dict[str, Any] = {"m": math.inf, "agents": None, "t_s": None}
+        self._pending: tuple[float, np.ndarray | None, np.ndarray | None, np.ndarray | None,
+                             np.ndarray] | None = None
+        """The latest row's numbers not yet folded into the statistics (`account`)."""
         self.flush_rows = True
         """Flush log.csv after every row (a killed run loses nothing; `gcs.bench.record`)."""
         self._row_format = ",".join(["%.9g"] * (len(AGENT_COLUMNS) * len(self.agents)))
@@ -150,6 +153,7 @@ class RunRecorder:
         ``truth`` on; NaN cells empty)."""
         if self._closed:
             return
+        self.account()
         if t >= 0.0:
             now = (t, time.monotonic())
             if self._flight:
@@ -162,8 +166,7 @@ class RunRecorder:
             # the whole instant at once: one formatting call, the norms and errors by rows
             cells.append(self._row_format % tuple(table.ravel().tolist()))
             positions = table[:, 0:3]
-            e_norms = np.linalg.norm(table[:, 15:18], axis=1)
-            att_errors = np.abs(attitude_error(table[:, 6:9], table[:, 9:12]))
+            e_norms = att_errors = None  # from the table, in `account`
         else:
             e_norms = np.full(len(self.agents), np.nan)
             att_errors = np.full((len(self.agents), 3), np.nan)
@@ -193,6 +196,21 @@ class RunRecorder:
         stop = self.failure()
         if stop is not None:
             raise stop
+        self._pending = (t, table, e_norms, att_errors, positions)
+
+    def account(self) -> None:
+        """Fold the latest row into the summary's statistics and expectations (and rewrite
+        summary.json every 10 s of mission time). `log` leaves this for later so that the
+        station can do it while the vehicles step (lockstep) or before its next deadline;
+        every reader of the statistics, and the next `log`, folds first."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        t, table, e_norms, att_errors, positions = pending
+        if e_norms is None or att_errors is None:
+            assert table is not None
+            e_norms = np.linalg.norm(table[:, 15:18], axis=1)
+            att_errors = np.abs(attitude_error(table[:, 6:9], table[:, 9:12]))
         if self._monitor is not None:
             self._monitor.update(t, e_norms, positions)
         self._stats.add(t, e_norms, att_errors)
@@ -237,6 +255,7 @@ class RunRecorder:
         """
         if self._closed:
             return self._summary
+        self.account()
         self._closed = True
         self._csv.close()
         self._events.close()
@@ -253,12 +272,14 @@ class RunRecorder:
 
     def expectation_results(self) -> list[dict[str, Any]]:
         """Each expectation so far (empty without a monitor)."""
+        self.account()
         return self._monitor.results() if self._monitor is not None else []
 
     # -- summary -----------------------------------------------------------------------
 
     def _write_summary(self, status: str, link_stats: dict[str, Any],
                        failsafes: list[dict[str, Any]]) -> dict[str, Any]:
+        self.account()
         per_agent, span = self._stats.per_agent()
         self._summary = {
             "status": status,

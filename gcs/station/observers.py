@@ -7,7 +7,9 @@ the deadline counters so far. Three come with the ground station: the run's reco
 (`RecordingObserver`: log.csv, with the simulators' truth where recorded), the live page's
 latest tick (`LiveObserver`) and the progress display (`ProgressObserver`). An observer may
 end the flight by raising `StationStop` (the record could not be written: ``record_failed``);
-the observers after it then do not see that tick.
+the observers after it then do not see that tick. The record's statistics of the row (the
+summary's errors and expectations) wait until the tick's setpoints are out
+(`TickObservers.after_send`): in lockstep they are computed while the vehicles step.
 """
 
 from __future__ import annotations
@@ -79,6 +81,10 @@ class RecordingObserver:
                               for s in recorder.agents])
         recorder.log(tick.t, tick.samples, tick.timing, truth)
 
+    def after_send(self) -> None:
+        """The row's statistics, once the tick's setpoints are out (`RunRecorder.account`)."""
+        self.recorder.account()
+
 
 class Publisher(Protocol):
     """The live page's end (`gcs.view.live.LivePublisher`)."""
@@ -138,3 +144,9 @@ class TickObservers:
     def on_tick(self, tick: Tick) -> None:
         for observer in self._all:
             observer.on_tick(tick)
+
+    def after_send(self) -> None:
+        """The work a tick's record leaves until its setpoints are out: in lockstep it runs
+        while the vehicles step."""
+        if self._recording is not None:
+            self._recording.after_send()

@@ -302,6 +302,7 @@ class Station:
             else:
                 self.send_and_grant(clock)
             mon.send.add(time.monotonic() - t_send)
+            self.observers.after_send()
             if clock is None:
                 request_round_trips(self.net, self.intake.round_trips, t_send)
             else:

@@ -5,7 +5,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from gcs.control.rotations import body_rates_flu, quaternion_ned_frd, quaternion_zyx, rotate_zyx
+from gcs.control.rotations import (
+    body_rates_flu,
+    quaternion_ned_frd,
+    quaternion_zyx,
+    rotate_zyx,
+    stack_last,
+)
 
 T = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # ENU <-> NED
 F = np.diag([1.0, -1.0, -1.0])  # FLU <-> FRD
@@ -89,3 +95,19 @@ def test_body_rates_are_the_derivative_of_the_zyx_attitude(seed: int) -> None:
     expected = np.column_stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]])
     got = body_rates_flu(roll, pitch, rates[0], rates[1], rates[2])
     np.testing.assert_allclose(got, expected, rtol=0.0, atol=1e-8)
+
+
+@settings(max_examples=50, deadline=None)
+@given(seeds, st.integers(0, 3), st.integers(1, 5))
+def test_stack_last_is_np_stack_bit_for_bit(seed: int, dims: int, k: int) -> None:
+    """The in-place fill gives np.stack(axis=-1)'s array, shape and bits, for any shape of
+    columns (scalars included), with a scalar 0.0 column broadcast as np.zeros_like."""
+    rng = np.random.default_rng(seed)
+    shape = tuple(rng.integers(1, 4, dims).tolist())
+    columns = [rng.normal(size=shape) * 10.0 ** rng.integers(-300, 300) for _ in range(k)]
+    got = stack_last(*columns)
+    want = np.stack(columns, axis=-1)
+    assert got.shape == want.shape and got.dtype == want.dtype
+    assert got.tobytes() == want.tobytes()
+    with_zero = stack_last(*columns, 0.0)
+    assert with_zero.tobytes() == np.stack([*columns, np.zeros(shape)], axis=-1).tobytes()
