@@ -10,12 +10,13 @@ against them to 1e-12.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from gcs.constants import G
+from gcs.control.fleet import AgentRows
 from gcs.control.mapping import MAPPINGS, AttitudeTarget, HoverThrustEstimator
 from gcs.control.rotations import body_rates_flu, quaternion_ned_frd
 
@@ -45,6 +46,21 @@ class FleetAttitudeTargets:
                               thrust=float(self.thrust[k]), roll=float(self.roll[k]),
                               pitch=float(self.pitch[k]), yaw=float(self.yaw[k]),
                               specific_thrust=float(self.specific_thrust[k]))
+
+
+class TargetRows(AgentRows[AttitudeTarget]):
+    """Every agent's `AttitudeTarget` by sysid, the rows of one `FleetAttitudeTargets` (built on
+    first access), and what goes on the wire for all of them at once (`wire_values`)."""
+
+    def __init__(self, agents: Sequence[int], targets: FleetAttitudeTargets) -> None:
+        super().__init__(agents, targets.target)
+        self.fleet = targets
+
+    def wire_values(self) -> Iterator[tuple[int, list[float], list[float], float]]:
+        """(sysid, q (w, x, y, z), body rates FRD rad/s, normalised thrust) per agent, as
+        Python floats from one conversion per array, not an AttitudeTarget per agent."""
+        t = self.fleet
+        return zip(self, t.q.tolist(), t.body_rates.tolist(), t.thrust.tolist(), strict=True)
 
 
 def _paper_angles(r: np.ndarray, r_dot: np.ndarray, yaw: np.ndarray, yaw_rate: np.ndarray,

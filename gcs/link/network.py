@@ -22,6 +22,7 @@ One link is `gcs.link.vehicle_link`'s; commands and parameters, asked and waited
 
 from __future__ import annotations
 
+import contextlib
 import select
 import time
 from collections.abc import Callable
@@ -46,6 +47,8 @@ class Network(Exchanges):
         signing_key: bytes | None = None,
     ) -> None:
         self.links: dict[int, VehicleLink] = {}
+        self.sink = sink
+        """Where every link's frames are logged (the run's tlog), if anywhere."""
         try:
             for sysid, url in urls.items():
                 self.links[sysid] = VehicleLink(sysid, url, sink, fast=fast)
@@ -79,6 +82,12 @@ class Network(Exchanges):
         link = self.links.pop(sysid)
         link.close()
         self.dropped[sysid] = link
+
+    def log_held(self) -> contextlib.AbstractContextManager[None]:
+        """The frames sent and received meanwhile go to the log on leaving, in order (a sink
+        that cannot hold them, or none: at once; `gcs.record.tlog.TlogWriter.held`)."""
+        held = getattr(self.sink, "held", None)
+        return held() if held is not None else contextlib.nullcontext()
 
     # -- pumping --------------------------------------------------------------------------
 

@@ -17,6 +17,7 @@ for it.
 
 from __future__ import annotations
 
+import contextlib
 import struct
 import threading
 import time
@@ -75,10 +76,29 @@ class TlogWriter:
         self.epoch_us: int | None = None
         """Lockstep: unix microseconds of lockstep time 0; None: stamped on the wall clock."""
         self._lockstep_ms = 0
+        self._held: list[tuple[Sequence[bytes], float | None]] | None = None
+        """Frames kept by `held`, in order (None: written at once)."""
 
     def stamp_lockstep(self, epoch: float) -> None:
         """Stamp the frames from now on at ``epoch`` (unix s) + the lockstep clock's time."""
         self.epoch_us = round(epoch * 1e6)
+
+    @contextlib.contextmanager
+    def held(self) -> Iterator[None]:
+        """Frames written meanwhile are kept, and written in their order on leaving (also
+        when leaving by an exception): the same bytes as written at once, later. The lockstep
+        station sends a grant this way before the row of the tick it follows is recorded, so
+        that the vehicles step while it is (the log never runs more than one grant past the
+        last row)."""
+        with self._lock:
+            self._held = []
+        try:
+            yield
+        finally:
+            with self._lock:
+                held, self._held = self._held, None
+            for frames, t_unix in held or ():
+                self.write_frames(frames, t_unix)
 
     def write(self, frame: bytes, t_unix: float | None = None) -> None:
         """Record one raw MAVLink frame seen at unix time t_unix (s; None: now, on the clock
@@ -92,6 +112,9 @@ class TlogWriter:
         with self._lock:
             if self._closed:
                 return  # frames racing the close of the run are dropped, not an error
+            if self._held is not None:
+                self._held.append((frames, t_unix))
+                return
             parts: list[bytes] = []
             epoch = self.epoch_us
             if t_unix is not None or epoch is None:

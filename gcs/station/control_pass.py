@@ -34,6 +34,7 @@ from gcs.control.fleet_derivatives import FleetDerivatives
 from gcs.control.fleet_mapping import (
     FleetAttitudeTargets,
     FleetHoverThrust,
+    TargetRows,
     attitude_targets,
     thrust_saturated,
 )
@@ -157,7 +158,7 @@ class ControlPass:
         self.fleet_targets = targets
         self.fleet.integral.hold[:] = thrust_saturated(targets.thrust)  # anti-windup
         self.commands = AgentRows(self.order, cmd.command)
-        self.targets = AgentRows(self.order, targets.target)
+        self.targets = TargetRows(self.order, targets)
         s = fm.state
         # the law's error is the paper's (35)/(36), with the measured neighbour yaw; the
         # record's is the measured state's at its own time, also when the laws flew ahead

@@ -1,7 +1,8 @@
 """Tick observers: what looks at every tick the station computed, and never changes it.
 
-The station calls each observer once per formation tick, after the control pass and before
-sending, with a `Tick`: the mission time (s), the tick's `SampleTable` (ENU m, m/s, rad,
+The station calls each observer once per formation tick, after the control pass (in real
+time before the setpoints are sent; in lockstep once they and the next grant are out, while
+the vehicles step), with a `Tick`: the mission time (s), the tick's `SampleTable` (ENU m, m/s, rad,
 m/s^2; thrust 0..1), its timing (lateness, telemetry age, compute; ms; None in lockstep) and
 the deadline counters so far. Three come with the ground station: the run's record
 (`RecordingObserver`: log.csv, with the simulators' truth where recorded), the live page's
@@ -9,7 +10,7 @@ latest tick (`LiveObserver`) and the progress display (`ProgressObserver`). An o
 end the flight by raising `StationStop` (the record could not be written: ``record_failed``);
 the observers after it then do not see that tick. The record's statistics of the row (the
 summary's errors and expectations) wait until the tick's setpoints are out
-(`TickObservers.after_send`): in lockstep they are computed while the vehicles step.
+(`TickObservers.after_send`).
 """
 
 from __future__ import annotations

@@ -14,9 +14,10 @@ vehicle is to use, as its own source reads the bits.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+from gcs.control.fleet_mapping import TargetRows
 from gcs.control.mapping import AttitudeTarget
 from gcs.link.network import Network
 from gcs.link.vehicle_link import SET_ATTITUDE_TARGET
@@ -31,24 +32,34 @@ def setpoint_fields(net: Network, targets: Mapping[int, AttitudeTarget],
     vehicle not ``holding``; ``stamps``: the prediction's stamps, vehicle ms, where it made
     them; ``type_mask``: the profile's; ``idle``: thrust 0."""
     out: dict[int, tuple[Any, ...]] = {}
-    for sysid, target in targets.items():
+    links = net.links
+    for sysid, q, rates, thrust in _wire_values(targets):
         if holding(sysid):
             continue  # its link is down (gcs.safety.rejoin)
-        lp = net.links[sysid].latest.get("LOCAL_POSITION_NED")
-        q, rates = target.q, target.body_rates
+        lp = links[sysid].latest.get("LOCAL_POSITION_NED")
         stamp = stamps.get(sysid)
         out[sysid] = (
             stamp if stamp is not None else lp.time_boot_ms if lp is not None else 0,
             sysid,
             1,
             type_mask,
-            [float(q[0]), float(q[1]), float(q[2]), float(q[3])],
-            float(rates[0]),
-            float(rates[1]),
-            float(rates[2]),
-            0.0 if idle else float(target.thrust),
+            q,
+            rates[0],
+            rates[1],
+            rates[2],
+            0.0 if idle else thrust,
         )
     return out
+
+
+def _wire_values(targets: Mapping[int, AttitudeTarget]
+                 ) -> Iterable[tuple[int, list[float], list[float], float]]:
+    """(sysid, q, body rates, thrust) of every target as Python floats: a fleet's rows from
+    its arrays at once (`gcs.control.fleet_mapping.TargetRows`), or target by target."""
+    if isinstance(targets, TargetRows):
+        return targets.wire_values()
+    return ((sysid, [float(v) for v in t.q[:4]], [float(v) for v in t.body_rates[:3]],
+             float(t.thrust)) for sysid, t in targets.items())
 
 
 def send_setpoints(net: Network, targets: Mapping[int, AttitudeTarget],

@@ -192,8 +192,8 @@ class Station:
             self.profile.attitude_type_mask))
 
     def _tick(self, meas: Mapping[int, Measurement], late: float, t_begin: float,
-              flight_start: float) -> SampleTable:
-        """The control pass, the keep-out check and every observer, for one tick."""
+              flight_start: float) -> Tick:
+        """The control pass and the keep-out check, for one tick: what its observers see."""
         fm = self.control.in_order(meas, self._latest())
         samples = self.control.compute(fm, self.time.rows(fm))
         self.guard.check_keep_out(self.order, fm.state.position, fm.state.velocity)
@@ -201,10 +201,20 @@ class Station:
         mon = self.monitor
         timing = None if self.lockstep is not None else (
             1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))
-        tick = Tick(self.time.now, samples, timing, flight_start, mon.late_ticks,
+        return Tick(self.time.now, samples, timing, flight_start, mon.late_ticks,
                     mon.missed_ticks, mon.last_age, mon.limits.max_telemetry_age)
-        self.observers.on_tick(tick)
-        return samples
+
+    def _grant_and_observe(self, clock: LockstepClock, tick: Tick, t_send: float) -> None:
+        """Lockstep: the setpoints and the next grant out, then the observers (the record's
+        row) while the vehicles step. The log holds the grant until the row is written (also
+        when interrupted between the two), so it never runs more than one grant past the
+        last row."""
+        with self.net.log_held():
+            try:
+                self.send_and_grant(clock)
+                self.monitor.send.add(time.monotonic() - t_send)
+            finally:
+                self.observers.on_tick(tick)
 
     # -- the flight -----------------------------------------------------------------------
 
@@ -292,16 +302,20 @@ class Station:
                     meas = self.measure()  # in the order now flown
                 judge_telemetry(t_begin, self.intake, self.rejoins, mon, self.watch.hold_one)
             self.watch.check()
-            samples = self._tick(meas, late, t_begin, wall0)
-            if clock is not None and schedule.k == steps:
+            tick = self._tick(meas, late, t_begin, wall0)
+            samples = tick.samples
+            last = clock is not None and schedule.k == steps
+            if clock is None or last:
+                self.observers.on_tick(tick)
+            if last:
                 break
             t_send = time.monotonic()
             mon.compute.add(t_send - t_begin)
             if clock is None:
                 self.send()
+                mon.send.add(time.monotonic() - t_send)
             else:
-                self.send_and_grant(clock)
-            mon.send.add(time.monotonic() - t_send)
+                self._grant_and_observe(clock, tick, t_send)
             self.observers.after_send()
             if clock is None:
                 request_round_trips(self.net, self.intake.round_trips, t_send)
