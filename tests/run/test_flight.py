@@ -99,8 +99,11 @@ def test_a_vehicle_that_never_answers_is_named(tmp_path: Path) -> None:
     from gcs.sitl.vehicle_sim import free_port_range
     from tests.helpers.simproc import spawn_vehicles
 
-    silent_port = free_port_range(1)
     with spawn_vehicles(count=2, extra_args=["--sysids", "1,3"]) as sim:
+        # the station's ports of the others are free too until it binds them: not those
+        silent_port = free_port_range(1)
+        while silent_port in sim.target_ports:
+            silent_port = free_port_range(1)
         data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
         urls = {1: f"udpin:127.0.0.1:{sim.target_ports[0]}",
                 2: f"udpin:127.0.0.1:{silent_port}",
