@@ -28,6 +28,7 @@ from gcs.control.laws import AgentState
 from gcs.control.rotations import rotate_zyx
 from gcs.estimation.latency import YawAcceleration, move_yaw
 from gcs.estimation.placement import Measurement, Placement
+from gcs.estimation.velocity_observer import VelocityObserver
 
 _POSITION = attrgetter("time_boot_ms", "x", "y", "z", "vx", "vy", "vz")
 _ATTITUDE = attrgetter("roll", "pitch", "yaw", "pitchspeed", "yawspeed", "time_boot_ms")
@@ -97,13 +98,18 @@ class FleetMeasurement(Mapping[int, Measurement]):
 class FleetPlacement:
     """Every vehicle's telemetry to the mission ENU frame (see the module docstring)."""
 
-    def __init__(self, agents: Sequence[int], placements: Mapping[int, Placement]) -> None:
+    def __init__(self, agents: Sequence[int], placements: Mapping[int, Placement],
+                 velocity_hz: float | None = None) -> None:
+        """velocity_hz: the horizontal velocity from the position and the accelerometer,
+        observed with this bandwidth (`gcs.estimation.velocity_observer`); None: as reported."""
         self.agents = list(agents)
         self.placements = [placements[a] for a in self.agents]
         self.own_origin = [k for k, p in enumerate(self.placements) if not p.shared]
         """Rows placed through their own origin's geodesy."""
         self.yaw_acceleration = YawAcceleration(len(self.agents))
         """psi'' of every row from its ATTITUDE samples (NED, rad/s^2)."""
+        self.velocity_observer = (None if velocity_hz is None
+                                  else VelocityObserver(len(self.agents), velocity_hz))
 
     def measure(self, latest: Sequence[Mapping[str, Any]]) -> FleetMeasurement:
         """latest: each agent's latest message per type (rows in `agents` order), with
@@ -138,8 +144,11 @@ class FleetPlacement:
         # measured, not differentiated: the specific force in NED plus gravity, then ENU
         a_ned = rotate_zyx(phi, theta, psi, f_frd)
         a_ned[:, 2] += G
+        acceleration = a_ned[:, [1, 0, 2]] * np.array([1.0, 1.0, -1.0])
+        if self.velocity_observer is not None:
+            velocity[:, :2] = self.velocity_observer.update(lp[:, 0] * 1e-3, position,
+                                                            velocity, acceleration)
         state = FleetState(position=position, velocity=velocity, yaw=np.pi / 2.0 - psi_at_position,
-                           yaw_rate=-psi_dot_ned,
-                           acceleration=a_ned[:, [1, 0, 2]] * np.array([1.0, 1.0, -1.0]))
+                           yaw_rate=-psi_dot_ned, acceleration=acceleration)
         return FleetMeasurement(self.agents, lp[:, 0] * 1e-3, state, phi.copy(), -theta,
                                 -f_frd[:, 2], imu_time)

@@ -1,6 +1,7 @@
 """The mission's ``estimation:`` block: how the station filters the telemetry it
-differentiates or divides by (gcs/estimation/telemetry_filter.py), and whether it predicts each
-vehicle's state to the instant its setpoint will be flown (gcs/estimation/prediction.py)."""
+differentiates or divides by (gcs/estimation/telemetry_filter.py), whether it predicts each
+vehicle's state to the instant its setpoint will be flown (gcs/estimation/prediction.py), and
+which horizontal velocity it flies on (gcs/estimation/velocity_observer.py)."""
 
 from __future__ import annotations
 
@@ -51,4 +52,17 @@ class Estimation(Block):
         "spawned vehicle_sim with the paper's attitude loop that honours the stamp "
         "(vehicle.setpoint_stamp), which compensates the latency itself. Real time only "
         "(lockstep has no latency).",
+    )
+    velocity: Literal["auto", "reported", "observer"] = Field(
+        "auto",
+        description="Which horizontal velocity the laws damp with and the rotor-drag "
+        "feed-forward multiplies: 'reported' (LOCAL_POSITION_NED's), 'observer' (observed "
+        "from the reported position and the accelerometer, gcs/estimation/velocity_observer.py)"
+        ", or 'auto' (default): the observer on ArduPilot, whose reported velocity is about "
+        "3 % smaller than its true one and ahead of it, the reported one elsewhere.",
+    )
+    velocity_hz: Positive = Field(
+        2.0,
+        description="Bandwidth of the velocity observer, Hz: the position's errors above it "
+        "are filtered, the accelerometer's below it corrected.",
     )

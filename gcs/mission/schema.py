@@ -225,6 +225,15 @@ class Mission(Block):
         compensates = v.simulator == "vehicle_sim" and stamp == 1 and loop != 2
         return not (compensates and all(v.connection == "spawn" for v in self.vehicles))
 
+    def velocity_hz(self) -> float | None:
+        """The velocity observer's bandwidth, Hz, when the station observes the horizontal
+        velocity (``estimation.velocity``: 'auto' observes it on ArduPilot, whose reported
+        velocity is not its position's derivative); None: the reported velocity."""
+        est = self.estimation
+        observe = (est.velocity == "observer"
+                   or (est.velocity == "auto" and self.autopilot == "ardupilot"))
+        return est.velocity_hz if observe else None
+
     def world(self) -> str | None:
         """The simulator's ``--world`` JSON for this mission (None: the paper's world)."""
         v = self.vehicle

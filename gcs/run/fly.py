@@ -76,6 +76,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         drag_compensation=mission.drag_compensation,
         filter_hz=mission.estimation.filter_hz,
         predict=mission.predicts() and clock != "lockstep",
+        velocity_hz=mission.velocity_hz(),
         attitude_lead=mission.attitude_lead_s,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
         max_telemetry_age=mission.safety.max_telemetry_age_s,

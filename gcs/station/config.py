@@ -33,6 +33,8 @@ class StationConfig:
                                     # (gcs/estimation/telemetry_filter.py)
     predict: bool = False  # realtime: the laws at each setpoint's own instant
                            # (gcs.estimation.prediction)
+    velocity_hz: float | None = None  # horizontal velocity observed from position and
+                                      # accelerometer (gcs.estimation.velocity_observer)
     attitude_lead: float = 0.0  # tau, s: attitude asked tau ahead (gcs.control.lead)
     origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(*DEFAULT_HOME))
     discovery_timeout: float = 10.0

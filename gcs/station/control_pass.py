@@ -115,7 +115,8 @@ class ControlPass:
         """Every row's latest telemetry placed in the mission ENU frame, filtered where asked
         (also a mapping sysid -> Measurement)."""
         if self._placement is None:
-            self._placement = FleetPlacement(self.order, self.setup.placement)
+            self._placement = FleetPlacement(self.order, self.setup.placement,
+                                             self.cfg.velocity_hz)
         fm = self._placement.measure(latest)
         if self._filter is None:
             return fm
