@@ -154,11 +154,12 @@ def test_three_arducopters_fly_the_paper_formation(sitl_run: tuple[Path, dict]) 
         print(aid, a["role"], "rms mm", a["rms_error_mm"], "max mm", a["max_error_mm"])
     followers = [a for a in agents.values() if a["role"] == "follower"]
     leader = next(a for a in agents.values() if a["role"] == "leader")
-    # Measured on a loaded two-core machine (README, Real autopilots): followers 13-15 mm RMS,
-    # 29-35 mm max; the leader 47 mm RMS, 64-65 mm max. Stalls of the loaded machine add
-    # short spikes, so the tight bounds are on the RMS.
+    # Measured on a loaded two-core machine (docs/autopilots.md): followers 13-15 mm RMS,
+    # 29-35 mm max; the leader 47 mm RMS, 64-65 mm max on ArduCopter's reported velocity,
+    # 16 mm RMS on the velocity the station observes (estimation.velocity: auto). Stalls of
+    # the loaded machine add short spikes, so the tight bounds are on the RMS.
     assert max(a["rms_error_mm"] for a in followers) < 32.0
-    assert leader["rms_error_mm"] < 70.0
+    assert leader["rms_error_mm"] < 35.0
     assert max(a["max_error_mm"] for a in agents.values()) < 300.0
     texts = [e["text"] for e in summary["events"]]
     assert any("EKF origin/position from every vehicle" in t for t in texts)
