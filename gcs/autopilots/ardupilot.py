@@ -69,6 +69,8 @@ class ArduPilot(AutopilotProfile):
         mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
         mavlink.MAVLINK_MSG_ID_HIGHRES_IMU,
     )
+    #: ArduCopter SITL: also ask for the simulator's state, SIM_STATE (the record's truth)
+    truth_stream = False
     BOOT_TIMEOUT = 120.0  # vehicle s from connection to EKF origin and position (~40 s seen)
     ARM_TIMEOUT = 60.0  # vehicle s of refused arming before giving up
     PARAM_RETRIES = 10  # parameters are not served while it initialises
@@ -86,6 +88,12 @@ class ArduPilot(AutopilotProfile):
                                  [message_id, self.STREAM_INTERVAL_US]),
                 f"SET_MESSAGE_INTERVAL {mavlink.mavlink_map[message_id].msgname}",
             )
+        if self.truth_stream:
+            # best effort: only SITL has a simulator state to send (the record's truth
+            # columns stay empty where it is refused); its position is lat_int / lon_int,
+            # 1e-7 deg (about 1 cm), its velocity m/s
+            net.command_long(sysids, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                             [mavlink.MAVLINK_MSG_ID_SIM_STATE, self.STREAM_INTERVAL_US])
         guid_timeout = net.param_read(sysids[0], "GUID_TIMEOUT", False,
                                       retries=self.PARAM_RETRIES)
         if guid_timeout / self.speed < 1.0:

@@ -22,10 +22,11 @@ def make_profile(
     """The profile called ``name``; ``speed`` is the vehicles' clock speed-up (bounds of waits
     counted in vehicle time), ``report`` receives progress lines while it waits, ``rate_hz``
     the station's loop rate (the telemetry rate a PX4 is asked for), ``truth_stream``: also
-    ask a PX4 for its simulator's ground truth (PX4 SIH); ``vehicle_sim``: the vehicles are
-    vehicle_sim's, so ``px4`` is `VehicleSim` (PX4's wire, the body rates sent as
-    feed-forward); ``rate_mask``: the body-rate bits (1, 2, 4) of its type_mask instead of
-    the profile's own (the mission's ``setpoint_rate_mask``)."""
+    ask for the simulator's ground truth (PX4 SIH's HIL_STATE_QUATERNION, ArduCopter SITL's
+    SIM_STATE); ``vehicle_sim``: the vehicles are vehicle_sim's, so ``px4`` is `VehicleSim`
+    (PX4's wire, the body rates sent as feed-forward); ``rate_mask``: the body-rate bits
+    (1, 2, 4) of its type_mask instead of the profile's own (the mission's
+    ``setpoint_rate_mask``)."""
     try:
         cls = PROFILES[name]
     except KeyError:
@@ -39,5 +40,6 @@ def make_profile(
         profile.attitude_type_mask = profile.attitude_type_mask & ~0b111 | rate_mask
     if isinstance(profile, Px4):
         profile.rate_hz = rate_hz
+    if isinstance(profile, Px4 | ArduPilot):
         profile.truth_stream = truth_stream
     return profile

@@ -206,7 +206,9 @@ class ArduPilotBackend:
                                launch.signing_key is not None)
 
     def truth(self, mission: Mission) -> Truth:
-        return Truth()
+        # SITL's own state (SIM_STATE) beside the reports; lat/lon through the same
+        # geodesy as the station's placement of the EKF's local NED
+        return Truth(recorded=True, asked=True)
 
     def after_connect(self, net: Network, mission: Mission, fleet: Fleet) -> None:
         pass  # booted with the mission's parameters (mission.parm); keyed by the station

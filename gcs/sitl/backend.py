@@ -77,7 +77,8 @@ class Launch:
 @dataclass(frozen=True)
 class Truth:
     """What ground truth a backend's vehicles give the record: ``recorded`` log.csv has the
-    truth columns; ``asked`` the station asks each vehicle for HIL_STATE_QUATERNION."""
+    truth columns; ``asked`` the station asks each vehicle for its simulator's state
+    (HIL_STATE_QUATERNION of PX4 SIH, SIM_STATE of ArduCopter SITL)."""
 
     recorded: bool = False
     asked: bool = False

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from gcs.estimation.placement import GeodeticPoint, Placement
+from gcs.record.log_csv import load_log
 from gcs.sitl.ardupilot import ENV_ARDUPILOT, SitlVehicle
 from mavwire.geodesy import flat_earth_to_geodetic, geodetic_to_flat_earth, geodetic_to_ned
 from tests.helpers.ardupilot import BINARY, needs_sitl
@@ -165,6 +166,32 @@ def test_three_arducopters_fly_the_paper_formation(sitl_run: tuple[Path, dict]) 
     assert any("EKF origin/position from every vehicle" in t for t in texts)
     assert sum("Arming motors" in t for t in texts) == 3
     assert sum("Disarming motors" in t for t in texts) == 3  # LAND, then disarmed
+
+
+@pytest.mark.serial  # ArduCopter SITL in real time: alone on quiet cores
+@needs_sitl
+def test_the_record_has_sitl_truth_and_the_flown_velocity_is_the_true_one(
+        sitl_run: tuple[Path, dict]) -> None:
+    """log.csv carries SITL's own state (SIM_STATE) beside the reports. The horizontal velocity
+    the laws flew on (the observer's, estimation.velocity: auto) is within 12 mm/s RMS of the
+    simulator's (3-7 mm/s measured); ArduCopter's reported one was 16 mm/s off
+    (docs/autopilots.md)."""
+    out, _ = sitl_run
+    log = load_log(out)
+    airborne = np.asarray(log["t"]) > 10.0
+    for agent in (1, 2, 3):
+        v = np.stack([log[f"a{agent}_vx"], log[f"a{agent}_vy"]], 1)[airborne]
+        true_v = np.stack([log[f"a{agent}_true_vx"], log[f"a{agent}_true_vy"]], 1)[airborne]
+        p = np.stack([log[f"a{agent}_x"], log[f"a{agent}_y"]], 1)[airborne]
+        true_p = np.stack([log[f"a{agent}_true_x"], log[f"a{agent}_true_y"]], 1)[airborne]
+        ok = np.all(np.isfinite(true_v) & np.isfinite(true_p), axis=1)
+        assert ok.mean() > 0.9, f"vehicle {agent}: SIM_STATE in {ok.mean():.0%} of the rows"
+        v_rms = np.sqrt(np.mean((v - true_v)[ok] ** 2, axis=0))
+        p_rms = np.sqrt(np.mean((p - true_p)[ok] ** 2, axis=0))
+        print(f"vehicle {agent}: velocity - truth RMS {1e3 * v_rms} mm/s, "
+              f"EKF position - truth RMS {1e3 * p_rms} mm")
+        assert np.all(v_rms < 0.012)
+        assert np.all(p_rms < 0.100)
 
 
 @pytest.mark.serial  # ArduCopter SITL in real time: alone on quiet cores

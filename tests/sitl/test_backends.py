@@ -144,7 +144,8 @@ def test_what_truth_each_simulator_gives_the_record() -> None:
     assert backend("vehicle_sim").truth(sensed) == Truth(recorded=True, asked=False)
     assert backend("vehicle_sim").truth(mission()) == Truth()
     assert backend("px4").truth(mission(vehicle={"simulator": "px4"})) == Truth(True, True)
-    assert backend("ardupilot").truth(mission()) == Truth()
+    assert backend("ardupilot").truth(mission()) == Truth(True, True)  # SITL's SIM_STATE
+    assert backend("external").truth(mission()) == Truth()  # any autopilot: none asked for
 
 
 def test_external_vehicles_are_reached_on_their_connection_strings(tmp_path: Path) -> None:
