@@ -102,18 +102,16 @@ class _Level:
     single: bool
     """Every follower of the level has one neighbour (the means are the values)."""
 
-    def mean(self, per_edge: np.ndarray) -> np.ndarray:
-        """Sum over each follower's edges of values already divided by card N_i."""
-        return per_edge if self.single else np.add.reduceat(per_edge, self.first, axis=0)
-
     def share(self, per_edge: np.ndarray) -> np.ndarray:
         """(E, 3) -> (n, 3): the sum over each follower's edges of the values divided by
         card N_i (with one edge each, the values: x / 1 is x)."""
-        return per_edge if self.single else self.mean(per_edge / self.count_edge)
+        return per_edge if self.single else np.add.reduceat(per_edge / self.count_edge,
+                                                            self.first, axis=0)
 
     def average(self, per_edge: np.ndarray) -> np.ndarray:
         """(E,) -> (n,): the sum over each follower's edges over card N_i."""
-        return per_edge if self.single else self.mean(per_edge) / self.count[:, 0]
+        return per_edge if self.single else (np.add.reduceat(per_edge, self.first, axis=0)
+                                             / self.count[:, 0])
 
 
 class FormationFleet:
@@ -351,8 +349,7 @@ class FormationFleet:
                 psi, psi1, psi2 = _yaw_at(psi, psi1, psi2, psi3, h)
         c, s = np.cos(psi), np.sin(psi)
         cx, cy, cz = lv.label[:, 0], lv.label[:, 1], lv.label[:, 2]
-        # R(psi) c, dR/dpsi c and d^2R/dpsi^2 c, per edge; the products once (negation is
-        # exact, so -s cx - c cy is -(s cx) - c cy, and dR/dpsi c's y is R(psi) c's x)
+        # R(psi) c, dR/dpsi c, d^2R/dpsi^2 c per edge, each product once (negation is exact)
         c_cx, s_cy, s_cx, c_cy = c * cx, s * cy, s * cx, c * cy
         rc_x, d1c_x = c_cx - s_cy, -s_cx - c_cy
         rc = stack_last(rc_x, s_cx + c_cy, cz)
@@ -386,8 +383,7 @@ class FormationFleet:
         out.r_dot[rows] = r_dot
         out.error[rows] = e_mean
         out.error_rate[rows] = lv.share(e_dot)
-        # psi_id: neighbour yaws unwrapped to each follower's first neighbour, averaged (one
-        # neighbour: its yaw; psi - psi is 0, so the unwrap adds 0.0, which turns -0.0 into 0.0)
+        # psi_id: neighbour yaws unwrapped to each follower's first, averaged (one: psi + 0.0)
         if lv.single:
             yaw = psi + 0.0
         else:

@@ -20,8 +20,9 @@ with k1 = 2 zeta w, k2 = w^2, w = 2 pi f (f the mission's ``estimation.velocity_
 0.7). With the accelerometer the velocity has no lag at frequencies below f: the position's
 errors above f are filtered, the accelerometer's below it are corrected. A row without an
 accelerometer sample (NaN) is predicted at constant velocity. The first sample of a row, and
-one after a gap longer than `MAX_GAP_S`, starts the observer at the reported position and
-velocity; a sample no newer than the previous one changes nothing.
+one after a gap longer than `MAX_GAP_S` (the yaw acceleration's, 0.25 s), starts the
+observer at the reported position and velocity; a sample no newer than the previous one
+changes nothing.
 
 Units: s, m, m/s, m/s^2; ENU; rows as the caller's.
 """
@@ -32,13 +33,12 @@ import math
 
 import numpy as np
 
+from gcs.estimation.latency import MAX_GAP_S
+
 __all__ = ["DAMPING", "MAX_GAP_S", "VelocityObserver"]
 
 DAMPING = 0.7
 """zeta of the observer's error dynamics."""
-
-MAX_GAP_S = 0.25
-"""Samples further apart than this, vehicle s, restart the observer (a link that was down)."""
 
 
 class VelocityObserver:
