@@ -36,6 +36,10 @@ gains:
 
 autopilot: px4
 hover_thrust: estimate   # MPC_THR_HOVER is 0.5; SIH hovers at 1 kg g / 20 N = 0.49
+# SIH's accelerometer reads 1.0-1.2 m/s^2 of noise per sample in flight (HIGHRES_IMU): with
+# the default 2 s the estimate's own noise (about 0.9 % of hover) flies as 10-15 cm of slow
+# altitude error; 20 s leaves a third of that.
+estimation: {hover_tau_s: 20.0}
 mapping: paper
 rate_hz: 50
 duration: 100.0

@@ -216,6 +216,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "mission's vehicle.px4)")
 
 
+def select_rows(text: str, known: list[str]) -> tuple[list[str], str | None]:
+    """The rows named in ``text``, comma-separated; a row's own name may hold a comma
+    ("IMU 400 Hz, gyro 1 kHz"), so the longest run of pieces that names a row is taken.
+    Returns (rows, None), or ([], the first piece that names none)."""
+    pieces = [p.strip() for p in text.split(",")]
+    names: list[str] = []
+    i = 0
+    while i < len(pieces):
+        for j in range(len(pieces), i, -1):
+            if ", ".join(pieces[i:j]) in known:
+                names.append(", ".join(pieces[i:j]))
+                i = j
+                break
+        else:
+            return [], pieces[i]
+    return names, None
+
+
 def run(args: argparse.Namespace) -> int:
     try:
         mission = load_mission(args.mission)
@@ -225,10 +243,9 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_USAGE
     on_px4 = mission.vehicle.simulator == "px4"
     known = list(SUSPECTS if on_px4 else ROWS)
-    names = known if args.only is None else [n.strip() for n in args.only.split(",")]
-    unknown = [n for n in names if n not in known]
-    if unknown:
-        print(f"formation: --only: unknown row {unknown[0]!r} (rows: {', '.join(known)})",
+    names, unknown = (known, None) if args.only is None else select_rows(args.only, known)
+    if unknown is not None:
+        print(f"formation: --only: unknown row {unknown!r} (rows: {', '.join(known)})",
               file=sys.stderr)
         return EXIT_USAGE
     if args.repeat < 1:

@@ -22,6 +22,7 @@ Rows (each changes one thing of the mission as written):
   the message's body rates as a rate setpoint (`gcs/autopilots/px4.py`);
 - no drag compensation (``drag_compensation: 0``): SIH's linear drag left to the PD;
 - hover thrust from MPC_THR_HOVER (``hover_thrust: param``) instead of estimated;
+- the hover estimate's time constant at its default 2 s (``estimation.hover_tau_s``);
 - no prediction (``estimation.predict: off``): the state not moved to the setpoint's instant;
 - attitude lead 0.154 s (``attitude_lead_s``, `gcs/control/lead.py`);
 - IMU 400 Hz / gyro 1 kHz (IMU_INTEG_RATE, IMU_GYRO_RATEMAX; 250 Hz in SITL);
@@ -30,7 +31,8 @@ Rows (each changes one thing of the mission as written):
   0.14 / 0.07 / 0.03 rad/s while its rotors thrust, against EKF2's 0.35 and 0.015);
 - height from GPS (EKF2_HGT_REF 1) instead of the barometer;
 - motion capture (``vehicle.positioning: mocap``, `gcs/sitl/px4_mocap.py`): SIH's truth fed to
-  each EKF, GPS and baro off.
+  each EKF, GPS and baro off;
+- motion capture with the EKF IMU noise above.
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ SUSPECTS: dict[str, dict[str, Any]] = {
     "type_mask 0": {"setpoint_rate_mask": 0},
     "no drag compensation": {"drag_compensation": 0.0},
     "hover thrust MPC_THR_HOVER": {"hover_thrust": "param"},
+    "hover estimate tau 2 s": {"estimation.hover_tau_s": 2.0},
     "no prediction": {"estimation.predict": "off"},
     "attitude lead 0.154 s": {"attitude_lead_s": 0.154},
     "IMU 400 Hz, gyro 1 kHz": {"vehicle.params": {"IMU_INTEG_RATE": 400,
@@ -56,6 +59,9 @@ SUSPECTS: dict[str, dict[str, Any]] = {
     "height from GPS": {"vehicle.params": {"EKF2_HGT_REF": 1}},
     "motion capture": {"vehicle.positioning": "mocap",
                        "origin.alt": 0.0},  # no GPS or baro: the EKF's height reference is 0 m
+    "motion capture + EKF IMU noise 1.0 / 0.1": {
+        "vehicle.positioning": "mocap", "origin.alt": 0.0,
+        "vehicle.params": {"EKF2_ACC_NOISE": 1.0, "EKF2_GYR_NOISE": 0.1}},
 }
 """Row name -> what it changes: dotted mission keys -> value (a mapping is merged into the
 mission's own, as ``vehicle.params``)."""

@@ -152,9 +152,9 @@ class FleetHoverThrust:
         with np.errstate(invalid="ignore", divide="ignore"):
             use = (airborne & (margin < thrust) & (thrust < 1.0 - margin)
                    & (specific_force_up > HoverThrustEstimator.MIN_SPECIFIC_FORCE))
-            sample = thrust * self.g / specific_force_up
+            residual = (thrust * self.g - self.value * specific_force_up) / self.g
         alpha = dt / (self.tau + dt)
-        updated = self.value + alpha * (sample - self.value)
+        updated = self.value + alpha * residual
         updated = np.minimum(HoverThrustEstimator.UPPER,
                              np.maximum(HoverThrustEstimator.LOWER, updated))
         self.value = np.where(use, updated, self.value)

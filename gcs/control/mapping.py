@@ -134,12 +134,20 @@ class HoverThrustEstimator:
 
     With thrust proportional to the normalised command (the model PX4 and ArduPilot use
     once linearised by MOT_THST_EXPO / THR_MDL_FAC), the specific force along the body z
-    axis is a = thrust g / hover_thrust, so each sample gives hover_thrust ~ thrust g / a.
-    The samples are low-pass filtered with time constant `tau` (s) and the estimate is kept
-    in [0.05, 0.95]. A sample is used only when the vehicle is airborne, the command is not
-    saturated (it then no longer says what the motors do) and the specific force is well
-    away from zero. A wrong initial value (a wrong MPC_THR_HOVER or a mass mismatch) thus
-    fades with time constant tau instead of leaving a standing altitude error."""
+    axis is a = thrust g / hover_thrust. The estimate h follows the residual of that model,
+
+        h <- h + alpha (thrust g - h a) / g,    alpha = dt / (tau + dt),
+
+    a first-order low-pass of time constant `tau` (s) at hover (a = g); it is kept in
+    [0.05, 0.95]. The residual is linear in the measured a, so accelerometer noise averages
+    out of it; filtering the ratio thrust g / a instead would not (E[1/a] > 1/E[a]: noise of
+    sigma biases that by about sigma^2 / g^2, +1.5 % at PX4 SIH's 1.2 m/s^2, a standing
+    climb of 0.15 m/s^2 / k_p). The estimate's own noise is about h (sigma / g)
+    sqrt(alpha / 2) per sample; a longer `tau` (``estimation.hover_tau_s``) lowers it.
+    A sample is used only when the vehicle is airborne, the command is not saturated (it
+    then no longer says what the motors do) and the specific force is well away from zero.
+    A wrong initial value (a wrong MPC_THR_HOVER or a mass mismatch) thus fades with time
+    constant tau instead of leaving a standing altitude error."""
 
     LOWER, UPPER = 0.05, 0.95
     SATURATION_MARGIN = 0.02
@@ -160,8 +168,8 @@ class HoverThrustEstimator:
         +9.81 in hover). Returns the estimate."""
         saturated = not (self.SATURATION_MARGIN < thrust < 1.0 - self.SATURATION_MARGIN)
         if airborne and not saturated and specific_force_up > self.MIN_SPECIFIC_FORCE:
-            sample = thrust * self.g / specific_force_up
             alpha = dt / (self.tau + dt)  # backward-Euler first-order low-pass
-            self.value += alpha * (sample - self.value)
+            residual = (thrust * self.g - self.value * specific_force_up) / self.g
+            self.value += alpha * residual
             self.value = min(self.UPPER, max(self.LOWER, self.value))
         return self.value

@@ -4,9 +4,9 @@ Two measured quantities enter the station's output without the position loop's o
 - the measured acceleration xi_i'' (specific force rotated to ENU, plus gravity), which the
   laws use for r_i' and hence for the feed-forward body rates (`AgentState.acceleration`):
   accelerometer noise would go straight into the rate setpoint, multiplied by k_d / g;
-- the specific force along body up, which the hover-thrust estimate divides the commanded
-  thrust by (`HoverThrustEstimator`): the division turns zero-mean noise of variance
-  sigma^2 into a bias of about sigma^2 / f^2 (E[1/f] > 1/E[f]), i.e. a steady thrust error.
+- the specific force along body up, which the hover-thrust estimate compares the commanded
+  thrust with (`HoverThrustEstimator`, whose residual is linear in it, so noise leaves it
+  unbiased; the filter lowers the estimate's noise above the cut-off only).
 
 Where the mission asks for it (`estimation.filter_hz`, off by default: clean telemetry flies
 best unfiltered), both are low-pass filtered per vehicle by a first-order filter with cut-off

@@ -1,5 +1,6 @@
 """The mission's ``estimation:`` block: how the station filters the telemetry it
-differentiates or divides by (gcs/estimation/telemetry_filter.py), whether it predicts each
+differentiates or divides by (gcs/estimation/telemetry_filter.py), how fast the hover-thrust
+estimate follows (gcs/control/mapping.py), whether it predicts each
 vehicle's state to the instant its setpoint will be flown (gcs/estimation/prediction.py), and
 which horizontal velocity it flies on (gcs/estimation/velocity_observer.py)."""
 
@@ -60,6 +61,14 @@ class Estimation(Block):
         "from the reported position and the accelerometer, gcs/estimation/velocity_observer.py)"
         ", or 'auto' (default): the observer on ArduPilot, whose reported velocity is about "
         "3 % smaller than its true one and ahead of it, the reported one elsewhere.",
+    )
+    hover_tau_s: Positive = Field(
+        2.0,
+        description="Time constant, s, of the in-flight hover-thrust estimate "
+        "(hover_thrust: estimate): a wrong initial value fades with it, and the "
+        "accelerometer's noise leaves the estimate with about (sigma / g) sqrt(dt / (2 tau)) "
+        "of relative noise, a slow thrust error the position loop flies as an altitude error. "
+        "Default 2; about 20 for a noisy accelerometer (PX4 SIH's, 1.2 m/s^2 per sample).",
     )
     velocity_hz: Positive = Field(
         2.0,

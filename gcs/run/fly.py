@@ -70,6 +70,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         speed=speed,
         mapping=mission.mapping,
         hover_thrust=mission.hover_thrust,
+        hover_tau=mission.estimation.hover_tau_s,
         rotor_drag=mission.rotor_drag,
         neighbour_acceleration=mission.neighbour_acceleration,
         end_action=mission.end_action,

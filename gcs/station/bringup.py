@@ -51,7 +51,7 @@ def connect(net: Network, profile: AutopilotProfile, cfg: StationConfig, setup: 
             hover = 0.5
         setup.hover[sysid] = hover
         if cfg.hover_thrust == "estimate":
-            setup.estimators[sysid] = HoverThrustEstimator(hover)
+            setup.estimators[sysid] = HoverThrustEstimator(hover, cfg.hover_tau)
         if cfg.rotor_drag == "estimate":
             setup.drag[sysid] = RotorDragEstimator()
     link_of = net.links

@@ -25,6 +25,7 @@ class StationConfig:
     speed: float = 1.0  # vehicle speed-up factor in realtime
     mapping: str = "paper"  # paper | exact
     hover_thrust: str = "param"  # param | estimate
+    hover_tau: float = 2.0  # s: the hover-thrust estimate's time constant
     rotor_drag: str = "none"  # none | estimate (gcs/estimation/drag.py)
     neighbour_acceleration: str = "commanded"  # commanded | measured
     end_action: str = "land"  # land | hold

@@ -10,6 +10,7 @@ import math
 import numpy as np
 import pytest
 
+from gcs.campaign.budget import select_rows
 from gcs.campaign.px4_budget import SUSPECTS, axis_figures, median_figures, suspect, table
 from gcs.run.missions import load_mission
 from tests.helpers.flight import MISSIONS
@@ -89,3 +90,11 @@ def test_the_table_gives_medians_and_says_how_many_runs_flew() -> None:
     assert lines[2].startswith("| as written (2/3) | 20 / 20 / 20 | 20 |")
     assert lines[3].startswith("| motion capture (0/1) | failed: PX4 did not arm |")
     assert all(line.count("|") == lines[0].count("|") for line in lines)
+
+
+def test_rows_are_picked_by_name_also_where_a_name_holds_a_comma() -> None:
+    known = list(SUSPECTS)
+    assert select_rows("as written, IMU 400 Hz, gyro 1 kHz,motion capture", known) == (
+        ["as written", "IMU 400 Hz, gyro 1 kHz", "motion capture"], None)
+    assert select_rows("as written, IMU 400 Hz", known) == ([], "IMU 400 Hz")
+    assert select_rows("nothing", known) == ([], "nothing")

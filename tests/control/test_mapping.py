@@ -110,6 +110,24 @@ def test_hover_thrust_estimator_converges_from_a_20_percent_wrong_start() -> Non
     assert history[-1] == pytest.approx(true_hover, rel=5e-3)
 
 
+@pytest.mark.parametrize("tau", [2.0, 20.0])
+def test_hover_thrust_estimate_is_unbiased_by_accelerometer_noise(tau: float) -> None:
+    """Hover at 50 Hz, specific force g plus white noise of 1.2 m/s^2 (PX4 SIH's HIGHRES_IMU
+    in flight): the estimate's mean is the true hover thrust to 0.1 % (filtering the ratio
+    thrust g / a instead gave (sigma / g)^2 = +1.5 %), and its spread is
+    h (sigma / g) sqrt(alpha / 2), alpha = dt / (tau + dt), as the docstring says."""
+    true_hover, dt, sigma = 0.49, 0.02, 1.2
+    est = HoverThrustEstimator(initial=true_hover, tau=tau)
+    rng = np.random.default_rng(11)
+    noise = rng.normal(0.0, sigma, 200_000)
+    history = np.array([est.update(dt, true_hover, G + n, airborne=True) for n in noise])
+    settled = history[int(10 * tau / dt):]
+    assert settled.mean() / true_hover - 1.0 == pytest.approx(0.0, abs=1e-3)
+    alpha = dt / (tau + dt)
+    spread = true_hover * sigma / G * math.sqrt(alpha / 2.0)
+    assert settled.std() == pytest.approx(spread, rel=0.15)
+
+
 def test_hover_thrust_estimator_ignores_ground_and_saturation_and_is_bounded() -> None:
     est = HoverThrustEstimator(initial=0.5)
     assert est.update(0.02, 0.3, 9.81, airborne=False) == 0.5  # on the ground

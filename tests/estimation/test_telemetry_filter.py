@@ -101,12 +101,12 @@ def telemetry(rng: np.random.Generator, n: int, sigma: float, time_ms: int
     return lp, att, imu
 
 
-def test_noisy_imu_through_the_stations_decoding_is_filtered_and_unbiases_the_hover_estimate(
+def test_noisy_imu_through_the_stations_decoding_is_filtered_and_the_hover_estimate_unbiased(
 ) -> None:
     """Hover, accelerometer noise 1.5 m/s^2 per axis: unfiltered, the measured acceleration
-    keeps sigma and the hover estimate h g / f a bias of about h sigma^2 / f^2 (+2.3 %); at
-    5 Hz the acceleration's sigma drops to sqrt(a / (2 - a)) of it and the bias by
-    a / (2 - a)."""
+    keeps sigma; at 5 Hz its sigma drops to sqrt(a / (2 - a)) of it. The hover estimate is
+    unbiased either way (its residual is linear in the specific force; a filtered ratio
+    h g / f would be h sigma^2 / f^2 = +2.3 % high unfiltered)."""
     rng = np.random.default_rng(3)
     origin = GeodeticPoint(47.397742, 8.545594, 488.0)
     n, sigma, hover = 4, 1.5, 0.42
@@ -134,9 +134,8 @@ def test_noisy_imu_through_the_stations_decoding_is_filtered_and_unbiases_the_ho
     a = float(LowPass(5.0).gain(T))
     np.testing.assert_allclose(raw_sd, sigma, rtol=0.03)
     np.testing.assert_allclose(filtered_sd / raw_sd, math.sqrt(a / (2.0 - a)), rtol=0.05)
-    bias = (sigma / 9.81) ** 2  # relative bias of E[g / f], second order
-    assert np.mean(raw_h) / hover - 1.0 == pytest.approx(bias, rel=0.15)
-    assert np.mean(filtered_h) / hover - 1.0 == pytest.approx(bias * a / (2.0 - a), rel=0.15)
+    assert np.mean(raw_h) / hover - 1.0 == pytest.approx(0.0, abs=1e-3)
+    assert np.mean(filtered_h) / hover - 1.0 == pytest.approx(0.0, abs=1e-3)
 
 
 def test_complementary_filtering_keeps_the_command_and_the_steady_difference() -> None:
