@@ -154,10 +154,10 @@ class FormationFleet:
         gains = [leader.gains] + [law.gains for law in follower_laws]
         self.integral = PositionIntegral(np.array([g.ki for g in gains]),
                                          np.array([g.limit for g in gains]),
-                                         np.array([g.zone for g in gains]), rows=n)
+                                         np.array([g.zone for g in gains]), rows=n,
+                                         heading=[g.frame == "heading" for g in gains])
         """Every row's integral term (`gcs.control.integral`; inactive when every ki = 0, the
-        paper's
-        law); set ``integral.hold`` per row for conditional integration."""
+        paper's law); set ``integral.hold`` per row for conditional integration."""
         self._last_yaw = np.full(n, np.nan)
         # what every agent offers its followers: (acc 3, jerk 3, yaw acc, yaw jerk, yaw,
         # yaw rate)
@@ -313,7 +313,7 @@ class FormationFleet:
         r = -kd * e_dot - kp * e + m.acceleration
         integral, row = self.integral, slice(0, 1)
         if integral.active:
-            r = r + integral.update(self._t, e[None, :], row)[0]  # t: the leader's time
+            r = r + integral.update(self._t, e[None, :], row, m.yaw, m.yaw_rate)[0]  # t: its own
         own = state.own_acceleration(row, r[None, :])[0]
         out.r[0] = r
         out.r_dot[0] = -kd * (own - m.acceleration) - kp * e_dot + m.jerk
@@ -371,18 +371,6 @@ class FormationFleet:
         feed = lv.share(ff)
         rest = lv.share(-lv.kp_edge * e_dot + jerk_j + big_c3)
         e_mean = lv.share(e)
-        integral = self.integral
-        if integral.active:
-            r = r + integral.update(self._row_times(rows), e_mean, rows)
-            rest = rest + integral.rate_term(rows)
-        r_dot = -lv.kd * (state.own_acceleration(rows, r) - feed) + rest
-        if solve is not None:
-            r_own, r = r, solve.accelerations(r)
-            r_dot = solve.jerks(r_dot, r_own, r, np.isnan(state.acceleration[rows]), lv.kd)
-        out.r[rows] = r
-        out.r_dot[rows] = r_dot
-        out.error[rows] = e_mean
-        out.error_rate[rows] = lv.share(e_dot)
         # psi_id: neighbour yaws unwrapped to each follower's first, averaged (one: psi + 0.0)
         if lv.single:
             yaw = psi + 0.0
@@ -397,3 +385,16 @@ class FormationFleet:
         out.yaw_rate[rows] = lv.average(psi1)
         out.yaw_acceleration[rows] = lv.average(psi2)
         out.yaw_jerk[rows] = lv.average(psi3)
+        integral = self.integral
+        if integral.active:
+            r = r + integral.update(self._row_times(rows), e_mean, rows, yaw,
+                                    out.yaw_rate[rows])
+            rest = rest + integral.rate_term(rows)
+        r_dot = -lv.kd * (state.own_acceleration(rows, r) - feed) + rest
+        if solve is not None:
+            r_own, r = r, solve.accelerations(r)
+            r_dot = solve.jerks(r_dot, r_own, r, np.isnan(state.acceleration[rows]), lv.kd)
+        out.r[rows] = r
+        out.r_dot[rows] = r_dot
+        out.error[rows] = e_mean
+        out.error_rate[rows] = lv.share(e_dot)

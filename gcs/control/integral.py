@@ -31,11 +31,24 @@ latest (dt <= 0: a repeat or an older one), does not integrate. z' (for r_i', th
 feed-forward) is e where the axis integrated and 0 where it is clamped, held or not yet
 engaged.
 
+In the heading frame (``heading``, the mission's ``integral_frame: heading``) the horizontal
+error is integrated in the agent's yaw frame (x ahead, y left; z stays vertical) and the term
+turned back: with R = R(psi), psi the agent's commanded yaw,
+
+    z_h' = R^T e,    term = -R K_I z_h,    term' = -R K_I z_h' - psi' J R K_I z_h,
+
+J the rotation by +90 deg about z. A disturbance fixed in the vehicle's body (an estimator's
+tilt error of a tenth of a degree is g sin(0.1 deg) = 0.017 m/s^2) then settles into z_h
+however the agent turns; in the world frame it turns with the heading, and an integral there
+only follows it below its own bandwidth. With psi constant both frames are the same loop.
+
 One class for one agent ((3,) arrays, `gcs.control.laws`) and for the fleet ((N, 3) rows,
 `gcs.control.fleet`, updated level by level).
 """
 
 from __future__ import annotations
+
+from types import EllipsisType
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -45,10 +58,19 @@ class PositionIntegral:
     """z = integral of e dt per axis (m s), with the anti-windup of the module docstring."""
 
     def __init__(self, ki: ArrayLike, limit: ArrayLike, zone: ArrayLike,
-                 rows: int | None = None) -> None:
+                 rows: int | None = None, heading: ArrayLike = False) -> None:
         """ki: 1/s^3 per axis, >= 0; limit: m/s^2, > 0; zone: m, > 0 (each (3,), or (N, 3)
-        for N rows); rows: N for the fleet's (N, 3) state, None for one agent's (3,)."""
+        for N rows); rows: N for the fleet's (N, 3) state, None for one agent's (3,);
+        heading: integrate in the yaw frame (per row for the fleet; see the module
+        docstring), else in the world frame."""
         shape = (3,) if rows is None else (rows, 3)
+        self.heading = np.broadcast_to(np.asarray(heading, dtype=bool), shape[:-1]).copy()
+        """Per row: the integral is kept in the agent's yaw frame."""
+        self.turns = bool(self.heading.any())
+        self._c = np.ones(shape[:-1])
+        self._s = np.zeros(shape[:-1])
+        self._yaw_rate = np.zeros(shape[:-1])
+        """cos psi, sin psi, psi' of the latest update (1, 0, 0 on world-frame rows)."""
         self.ki = np.broadcast_to(np.asarray(ki, dtype=float), shape).copy()
         self.limit = np.broadcast_to(np.asarray(limit, dtype=float), shape).copy()
         self.zone = np.broadcast_to(np.asarray(zone, dtype=float), shape).copy()
@@ -79,14 +101,22 @@ class PositionIntegral:
         `FormationLaw` without one keeps, for the station's anti-windup hold."""
         return cls(np.zeros(3), np.ones(3), np.ones(3), rows=rows)
 
-    def update(self, t: ArrayLike, e: np.ndarray, rows: slice | None = None) -> np.ndarray:
+    def update(self, t: ArrayLike, e: np.ndarray, rows: slice | None = None,
+               yaw: ArrayLike = 0.0, yaw_rate: ArrayLike = 0.0) -> np.ndarray:
         """A sample at time t (s; scalar, or one per row) with error e (m); returns the term
         -K_I z to add to r (m/s^2). Call once per command; ``rows``: only those rows of the
-        fleet's state (a level of the graph walk), None: all."""
+        fleet's state (a level of the graph walk), None: all; yaw, yaw_rate: the agents'
+        commanded psi (rad, ENU) and psi' (rad/s), used by heading-frame rows."""
         at = ... if rows is None else rows
         z, bound = self.z[at], self.bound[at]
         if not self.active:
             return np.zeros_like(z)
+        if self.turns:
+            heading = self.heading[at]
+            self._c[at] = np.where(heading, np.cos(yaw), 1.0)
+            self._s[at] = np.where(heading, np.sin(yaw), 0.0)
+            self._yaw_rate[at] = np.where(heading, yaw_rate, 0.0)
+            e = self._turn(e, at, -1.0)
         t = np.broadcast_to(np.asarray(t, dtype=float), self._last_t[at].shape)
         dt = t - self._last_t[at]  # NaN at the first sample
         self._last_t[at] = np.fmax(self._last_t[at], t)  # an older sample moves nothing
@@ -97,9 +127,28 @@ class PositionIntegral:
         # z' is e only where z actually moved by it (not at the clamp, not held)
         self.rate[at] = np.where((step > 0.0) & (np.abs(raw) < bound), e, 0.0)
         self.z[at] = np.clip(raw, -bound, bound)
-        return -self.ki[at] * self.z[at]
+        term = -self.ki[at] * self.z[at]
+        return self._turn(term, at, 1.0) if self.turns else term
 
     def rate_term(self, rows: slice | None = None) -> np.ndarray:
-        """-K_I z' of the latest update, m/s^3 (adds to r'); ``rows`` as in `update`."""
+        """-K_I z' of the latest update, m/s^3 (adds to r'); ``rows`` as in `update`. In
+        the heading frame also the term's turn with the yaw, -psi' J R K_I z_h."""
         at = ... if rows is None else rows
-        return -self.ki[at] * self.rate[at]
+        rate = -self.ki[at] * self.rate[at]
+        if not self.turns:
+            return rate
+        term = self._turn(-self.ki[at] * self.z[at], at, 1.0)
+        turned = self._turn(rate, at, 1.0)
+        w = self._yaw_rate[at]
+        turned[..., 0] -= w * term[..., 1]  # psi' J v = psi' (-v_y, v_x, 0)
+        turned[..., 1] += w * term[..., 0]
+        return turned
+
+    def _turn(self, v: np.ndarray, at: slice | EllipsisType, sign: float) -> np.ndarray:
+        """v (m or m/s^2, (..., 3)) turned by +psi (``sign`` 1: yaw frame to world) or -psi
+        (-1: world to yaw frame) about z, with the latest update's psi per row."""
+        c, s = self._c[at], sign * self._s[at]
+        out = np.array(v, dtype=float)
+        out[..., 0] = c * v[..., 0] - s * v[..., 1]
+        out[..., 1] = s * v[..., 0] + c * v[..., 1]
+        return out

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -74,6 +75,9 @@ class Gains:
     """Anti-windup clamp per axis, m/s^2: |k_i z| <= limit."""
     zone: np.ndarray = field(default_factory=lambda: np.full(3, DEFAULT_INTEGRAL_ZONE))
     """Anti-windup per axis, m: integrate from the first sample with |e| <= zone on."""
+    frame: Literal["world", "heading"] = "world"
+    """Where the integral is kept: the world's axes, or the agent's yaw frame (x ahead, y
+    left), where a disturbance fixed in the vehicle's body stays fixed."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "kp", _per_axis("kp", self.kp))
@@ -81,18 +85,24 @@ class Gains:
         object.__setattr__(self, "ki", _per_axis("ki", self.ki, zero=True))
         object.__setattr__(self, "limit", _per_axis("integral limit", self.limit))
         object.__setattr__(self, "zone", _per_axis("integral zone", self.zone))
+        if self.frame not in ("world", "heading"):
+            raise ValueError(f"integral frame: expected 'world' or 'heading', got {self.frame!r}")
 
     @classmethod
     def of(cls, kp: float | Sequence[float], kd: float | Sequence[float],
            ki: float | Sequence[float] = 0.0,
            limit: float | Sequence[float] = DEFAULT_INTEGRAL_LIMIT,
-           zone: float | Sequence[float] = DEFAULT_INTEGRAL_ZONE) -> Gains:
+           zone: float | Sequence[float] = DEFAULT_INTEGRAL_ZONE,
+           frame: Literal["world", "heading"] = "world") -> Gains:
         """Gains from scalars (same on every axis) or 3-sequences (x, y, z)."""
-        return cls(*(np.asarray(g, dtype=float) for g in (kp, kd, ki, limit, zone)))
+        kp_, kd_, ki_, limit_, zone_ = (np.asarray(g, dtype=float)
+                                        for g in (kp, kd, ki, limit, zone))
+        return cls(kp_, kd_, ki_, limit_, zone_, frame)
 
     def integral(self) -> PositionIntegral:
         """A fresh integral state for these gains (one agent)."""
-        return PositionIntegral(self.ki, self.limit, self.zone)
+        return PositionIntegral(self.ki, self.limit, self.zone,
+                                heading=self.frame == "heading")
 
 
 PAPER_GAINS = Gains.of(1.0, 1.0)
@@ -252,7 +262,7 @@ class LeaderTracking:
         r = -kd * e_dot - kp * e + m.acceleration
         integral = self.integral
         if integral.active:
-            r = r + integral.update(t, e)
+            r = r + integral.update(t, e, yaw=m.yaw, yaw_rate=m.yaw_rate)
         r_dot = -kd * (state.own_acceleration(r) - m.acceleration) - kp * e_dot + m.jerk
         if integral.active:
             r_dot = r_dot + integral.rate_term()
@@ -314,13 +324,13 @@ class FollowerFormation:
             rest += (-kp * e_dot + np.asarray(nb.jerk, dtype=float) + big_c3) / n
             e_mean += e / n
             e_dot_mean += e_dot / n
+        yaw, yaw1, yaw2, yaw3 = self._desired_yaw(state, neighbours)
         integral = self.integral
         if integral.active:
-            r = r + integral.update(t, e_mean)
+            r = r + integral.update(t, e_mean, yaw=yaw, yaw_rate=yaw1)
         r_dot = -kd * (state.own_acceleration(r) - feed) + rest
         if integral.active:
             r_dot = r_dot + integral.rate_term()
-        yaw, yaw1, yaw2, yaw3 = self._desired_yaw(state, neighbours)
         return Command(r, r_dot, yaw, yaw1, yaw2, yaw3, e_mean, e_dot_mean)
 
     def _desired_yaw(self, state: AgentState, neighbours: Mapping[int, NeighbourState]

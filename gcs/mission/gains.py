@@ -3,6 +3,8 @@ agent, and per-agent overrides."""
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from gcs.control.laws import DEFAULT_INTEGRAL_LIMIT, DEFAULT_INTEGRAL_ZONE
@@ -41,6 +43,13 @@ class PositionGains(Block):
         description="m, > 0: anti-windup, an axis starts integrating once its error has come "
         "within this, and integrates from then on (the start-up transient, a climb from the "
         f"ground, is left to the PD part). Default {DEFAULT_INTEGRAL_ZONE:g}.",
+    )
+    integral_frame: Literal["world", "heading"] = Field(
+        "world",
+        description="Where the integral is kept: 'world' (default: the mission's axes) or "
+        "'heading' (each agent's yaw frame, x ahead, y left): a disturbance fixed in the "
+        "vehicle's body, such as its estimator's tilt error, then stays fixed as it turns "
+        "and the integral removes it; in the world frame it turns with the heading.",
     )
 
 

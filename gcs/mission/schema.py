@@ -205,7 +205,8 @@ class Mission(Block):
         att_kp = np.array(over.attitude.kp or att.kp)
         att_kd = np.array(over.attitude.kd or att.kd)
         position = Gains(kp=np.array(kp), kd=np.array(kd), ki=np.array(ki),
-                         limit=np.array(limit), zone=np.array(zone))
+                         limit=np.array(limit), zone=np.array(zone),
+                         frame=pos.integral_frame)
         return position, att_kp, att_kd
 
     def predicts(self) -> bool:

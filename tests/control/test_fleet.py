@@ -66,12 +66,13 @@ def random_graph(kind: str, n: int, rng: np.random.Generator) -> FormationGraph:
 
 def random_gains(rng: np.random.Generator) -> Gains:
     """kp, kd; half the time an integral term (ki below kp kd on every axis, some axes 0)
-    with its clamp."""
+    with its clamp, in the world or the heading frame."""
     kp, kd = rng.uniform(0.2, 5.0, 3), rng.uniform(0.2, 5.0, 3)
     if rng.random() < 0.5:
         return Gains(kp, kd)
     ki = rng.uniform(0.0, 0.9, 3) * kp * kd * (rng.random(3) < 0.8)
-    return Gains(kp, kd, ki, rng.uniform(0.3, 3.0, 3), rng.uniform(0.5, 8.0, 3))
+    frame = "heading" if rng.random() < 0.5 else "world"
+    return Gains(kp, kd, ki, rng.uniform(0.3, 3.0, 3), rng.uniform(0.5, 8.0, 3), frame)
 
 
 def random_holds(agents: list[int], laws: dict, fleet: FormationFleet,

@@ -20,7 +20,7 @@ from gcs.control.formation import paper_formation
 from gcs.control.integral import PositionIntegral
 from gcs.control.laws import AgentState, FollowerFormation, Gains, LeaderTracking
 from gcs.control.stability import axis_block, check_stability, closed_loop_matrix, xi_system
-from gcs.control.trajectory import Hover
+from gcs.control.trajectory import Circle, Hover
 from tests.helpers.eigen import _same_multiset
 
 D = np.array([0.6, -0.4, 0.3])  # a steady disturbance, m/s^2 (wind on drag, a thrust error)
@@ -74,6 +74,72 @@ def test_integral_refuses_bad_settings() -> None:
 def test_thrust_saturation_is_the_clamp_within_the_estimators_margin() -> None:
     got = thrust_saturated(np.array([0.0, 0.01, 0.03, 0.5, 0.97, 0.99, 1.0]))
     assert got.tolist() == [True, True, False, False, False, True, True]
+
+
+def test_heading_frame_rate_is_the_terms_derivative() -> None:
+    """With the yaw turning (psi = 0.3 + 0.4 t) and a smooth error, the heading-frame term's
+    central difference equals rate_term() to the 1 ms step's order."""
+    dt, ki = 1e-3, np.array([0.7, 0.4, 0.5])
+    z = PositionIntegral(ki, limit=50.0, zone=50.0, heading=True)
+
+    def error(t: float) -> np.ndarray:
+        return np.array([0.3 * np.sin(0.7 * t), 0.2 * np.cos(0.5 * t) + 0.1, -0.05 * t])
+
+    terms, rates = [], []
+    for k in range(4001):
+        t = k * dt
+        terms.append(z.update(t, error(t), yaw=0.3 + 0.4 * t, yaw_rate=0.4))
+        rates.append(z.rate_term())
+    terms_a, rates_a = np.array(terms), np.array(rates)
+    central = (terms_a[2:] - terms_a[:-2]) / (2 * dt)
+    scale = np.abs(rates_a).max()
+    assert np.abs(central[1000:] - rates_a[1001:-1]).max() < 2e-3 * scale
+    # psi constant and ki equal on x and y: the same integral in either frame; unequal
+    # x and y gains act along the heading's axes
+    for gains, same in (([0.6, 0.6, 0.5], True), (ki, False)):
+        world = PositionIntegral(gains, 50.0, 50.0)
+        turned = PositionIntegral(gains, 50.0, 50.0, heading=True)
+        for k in range(50):
+            a = world.update(k * 0.02, error(k * 0.02))
+            b = turned.update(k * 0.02, error(k * 0.02), yaw=0.9)
+        assert np.allclose(b, a, rtol=1e-12, atol=1e-15) == same
+
+
+def fly_circle(frame: str, d_body: np.ndarray, t_end: float = 150.0, dt: float = 0.01
+               ) -> np.ndarray:
+    """The leader's law (k_p = k_d = 1, k_i = 0.5) on a 2 m circle of period 20 s, heading
+    along it (psi' = 0.31 rad/s), on xi'' = r + R(psi) d_body: a disturbance fixed in the
+    body, as a tilt error of the vehicle's estimator makes. Returns the errors (T, 3)."""
+    law = LeaderTracking(Circle(radius=2.0, period=20.0),
+                         Gains.of(1.0, 1.0, 0.5, limit=2.0, zone=5.0, frame=frame))
+    m0 = law.trajectory.sample(0.0)
+    x, v = m0.position.copy(), m0.velocity.copy()
+    errors = []
+    for k in range(round(t_end / dt)):
+        psi = law.trajectory.sample(k * dt).yaw  # flown as commanded
+        cmd = law.command(k * dt, AgentState(x, v, psi))
+        c, s = np.cos(psi), np.sin(psi)
+        d = np.array([c * d_body[0] - s * d_body[1], s * d_body[0] + c * d_body[1], d_body[2]])
+        v = v + (cmd.r + d) * dt
+        x = x + v * dt
+        errors.append(cmd.error.copy())
+    return np.array(errors)
+
+
+def test_a_body_fixed_disturbance_is_removed_in_the_heading_frame_only() -> None:
+    """0.017 m/s^2 ahead and -0.012 left in the body (g sin 0.1 / 0.07 deg): the PD law leaves
+    |d| / k_p = 21 mm turning with the heading; the world-frame integral follows a disturbance
+    that turns at 0.31 rad/s only in part (|j w / (k_i - k_d w^2 + j w (k_p - w^2))| = 0.64 of
+    it); in the heading frame the error goes to nothing."""
+    d_body = np.array([0.017, -0.012, 0.0])
+    world = fly_circle("world", d_body)
+    heading = fly_circle("heading", d_body)
+    last = slice(-2000, None)  # the last 20 s (one turn)
+    w = 2 * np.pi / 20.0
+    ratio = abs(1j * w / (0.5 - w**2 + 1j * w * (1.0 - w**2)))
+    world_max = np.linalg.norm(world[last, :2], axis=1).max()
+    assert world_max == pytest.approx(ratio * np.linalg.norm(d_body), rel=0.05)
+    assert np.linalg.norm(heading[last, :2], axis=1).max() < 1e-3 * world_max
 
 
 def fly_leader(gains: Gains, x0: np.ndarray, v0: np.ndarray, d: np.ndarray, t_end: float,

@@ -99,7 +99,7 @@ MALFORMED: list[tuple[str, Any, str, str]] = [
     ("leader not a vehicle", setter("leader", 7), "leader", "7 is not a vehicle id"),
     ("unknown top-level key", setter("speed", 3), "speed", "unknown key (expected one of: name,"),
     ("unknown nested key", setter("gains.position.kx", 1), "gains.position.kx",
-     "unknown key (expected one of: kp, kd, ki, integral_limit, integral_zone)"),
+     "unknown key (expected one of: kp, kd, ki, integral_limit, integral_zone, integral_frame)"),
     ("unknown key in a list item", setter("vehicles.0.start.w", 1), "vehicles.0.start.w",
      "expected one of: x, y, z, yaw_deg"),
     ("unknown trajectory param", setter("trajectory.speed", 1), "trajectory.speed",
