@@ -84,10 +84,14 @@ class Network(Exchanges):
         self.dropped[sysid] = link
 
     def log_held(self) -> contextlib.AbstractContextManager[None]:
-        """The frames sent and received meanwhile go to the log on leaving, in order (a sink
-        that cannot hold them, or none: at once; `gcs.record.tlog.TlogWriter.held`)."""
-        held = getattr(self.sink, "held", None)
-        return held() if held is not None else contextlib.nullcontext()
+        """The frames sent and received meanwhile go to the log on leaving (or at each
+        `log_release`), in order (`gcs.record.tlog.TlogWriter.held`; no sink: nothing)."""
+        return self.sink.held() if self.sink is not None else contextlib.nullcontext()
+
+    def log_release(self) -> None:
+        """Within `log_held`: what it has kept goes to the log now."""
+        if self.sink is not None:
+            self.sink.release()
 
     # -- pumping --------------------------------------------------------------------------
 

@@ -17,6 +17,7 @@ vehicle talks but does not answer.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -42,11 +43,19 @@ Message: TypeAlias = mavlink.MAVLink_message | Record
 
 
 class FrameSink(Protocol):
-    """Where raw frames go for the telemetry log (``record_tlog.TlogWriter``)."""
+    """Where raw frames go for the telemetry log (`gcs.record.tlog.TlogWriter`)."""
 
     def write(self, frame: bytes, t_unix: float | None = None) -> None: ...
 
     def write_frames(self, frames: Sequence[bytes], t_unix: float | None = None) -> None: ...
+
+    def held(self) -> contextlib.AbstractContextManager[None]:
+        """Frames written meanwhile are kept, and written in order on leaving."""
+        ...
+
+    def release(self) -> None:
+        """Write what `held` has kept so far, and go on holding."""
+        ...
 
 
 @dataclass

@@ -97,8 +97,19 @@ class TlogWriter:
         finally:
             with self._lock:
                 held, self._held = self._held, None
-            for frames, t_unix in held or ():
-                self.write_frames(frames, t_unix)
+                if held:
+                    self._write_held(held)
+
+    def release(self) -> None:
+        """Write what `held` has kept so far, and go on holding (nothing while not held).
+        The lockstep station holds its whole flight and releases once a tick, after the
+        tick's row: the frames received and sent go to the file while the vehicles step,
+        never on the path from the telemetry to the next grant."""
+        with self._lock:
+            if not self._held:
+                return
+            held, self._held = self._held, []
+            self._write_held(held)
 
     def write(self, frame: bytes, t_unix: float | None = None) -> None:
         """Record one raw MAVLink frame seen at unix time t_unix (s; None: now, on the clock
@@ -110,41 +121,57 @@ class TlogWriter:
         t_unix (s; None: now, on the clock of the module docstring): one write for them all,
         each with its own stamp (a lockstep grant among them moves the clock for the rest)."""
         with self._lock:
-            if self._closed:
-                return  # frames racing the close of the run are dropped, not an error
-            if self._held is not None:
+            if self._held is not None and not self._closed:
                 self._held.append((frames, t_unix))
                 return
-            parts: list[bytes] = []
-            epoch = self.epoch_us
-            if t_unix is not None or epoch is None:
-                stamp = _STAMP.pack(round((time.time() if t_unix is None else t_unix) * 1e6))
-                for frame in frames:
-                    parts.append(stamp)
-                    parts.append(bytes(frame))
-            else:
-                # lockstep: one stamp until a grant among the frames moves the clock (the
-                # message id read in place: most frames are no SYSTEM_TIME)
-                stamp = b""
-                for frame in frames:
-                    magic, n = frame[0], len(frame)
-                    if ((magic == 0xFD and n >= 10 and frame[7] == _SYSTEM_TIME_ID
-                         and not frame[8] and not frame[9])
-                            or (magic == 0xFE and n >= 6 and frame[5] == _SYSTEM_TIME_ID)):
-                        granted = lockstep_time_ms(frame)
-                        if granted is not None and granted > self._lockstep_ms:
-                            self._lockstep_ms = granted
-                            stamp = b""
-                    if not stamp:
-                        stamp = _STAMP.pack(epoch + 1000 * self._lockstep_ms)
-                    parts.append(stamp)
-                    parts.append(bytes(frame))
-            now = time.monotonic()
-            flush = now - self._last_flush >= _TLOG_FLUSH_PERIOD
-            if flush:
-                self._last_flush = now
-            if self.file.write(b"".join(parts), flush):
-                self.frames += len(frames)
+            self._write(frames, t_unix)
+
+    def _write(self, frames: Sequence[bytes], t_unix: float | None) -> None:
+        """`write_frames` now, with the lock held."""
+        self._append(self._encode(frames, t_unix), len(frames))
+
+    def _write_held(self, held: list[tuple[Sequence[bytes], float | None]]) -> None:
+        """What `held` kept, in one write, with the lock held."""
+        data = b"".join(self._encode(frames, t_unix) for frames, t_unix in held)
+        self._append(data, sum(len(frames) for frames, _ in held))
+
+    def _append(self, data: bytes, count: int) -> None:
+        if self._closed:
+            return  # frames racing the close of the run are dropped, not an error
+        now = time.monotonic()
+        flush = now - self._last_flush >= _TLOG_FLUSH_PERIOD
+        if flush:
+            self._last_flush = now
+        if self.file.write(data, flush):
+            self.frames += count
+
+    def _encode(self, frames: Sequence[bytes], t_unix: float | None) -> bytes:
+        """The frames as tlog records: each one's stamp, then its bytes."""
+        parts: list[bytes] = []
+        epoch = self.epoch_us
+        if t_unix is not None or epoch is None:
+            stamp = _STAMP.pack(round((time.time() if t_unix is None else t_unix) * 1e6))
+            for frame in frames:
+                parts.append(stamp)
+                parts.append(bytes(frame))
+        else:
+            # lockstep: one stamp until a grant among the frames moves the clock (the
+            # message id read in place: most frames are no SYSTEM_TIME)
+            stamp = b""
+            for frame in frames:
+                magic, n = frame[0], len(frame)
+                if ((magic == 0xFD and n >= 10 and frame[7] == _SYSTEM_TIME_ID
+                     and not frame[8] and not frame[9])
+                        or (magic == 0xFE and n >= 6 and frame[5] == _SYSTEM_TIME_ID)):
+                    granted = lockstep_time_ms(frame)
+                    if granted is not None and granted > self._lockstep_ms:
+                        self._lockstep_ms = granted
+                        stamp = b""
+                if not stamp:
+                    stamp = _STAMP.pack(epoch + 1000 * self._lockstep_ms)
+                parts.append(stamp)
+                parts.append(bytes(frame))
+        return b"".join(parts)
 
     def flush(self) -> None:
         """Push buffered frames to the file."""

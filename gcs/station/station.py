@@ -206,15 +206,16 @@ class Station:
 
     def _grant_and_observe(self, clock: LockstepClock, tick: Tick, t_send: float) -> None:
         """Lockstep: the setpoints and the next grant out, then the observers (the record's
-        row) while the vehicles step. The log holds the grant until the row is written (also
-        when interrupted between the two), so it never runs more than one grant past the
-        last row."""
-        with self.net.log_held():
-            try:
-                self.send_and_grant(clock)
-                self.monitor.send.add(time.monotonic() - t_send)
-            finally:
-                self.observers.on_tick(tick)
+        row) while the vehicles step. The log holds the tick's frames, the telemetry received
+        and the grant sent, until the row is written (also when interrupted between the two),
+        so it never runs more than one grant past the last row, and writes them while the
+        vehicles step."""
+        try:
+            self.send_and_grant(clock)
+            self.monitor.send.add(time.monotonic() - t_send)
+        finally:
+            self.observers.on_tick(tick)
+            self.net.log_release()
 
     # -- the flight -----------------------------------------------------------------------
 
@@ -270,7 +271,7 @@ class Station:
         Realtime: tick k starts at its deadline on the station's clock (`TickSchedule`),
         reads whatever has arrived, and flies on each vehicle's freshest sample; a tick that
         starts a period or more late skips the deadlines it overran (missed ticks)."""
-        clock, mon = self.lockstep, self.monitor
+        clock = self.lockstep
         steps = round(self.cfg.duration * self.cfg.rate_hz)
         wall0 = time.monotonic()
         period = self.dt / self.cfg.speed
@@ -283,6 +284,15 @@ class Station:
             arrival = self.intake.clocks[lead].station_time(self.intake.used_s(lead))
             start = aligned_start(arrival, period, wall0)
         schedule = TickSchedule(period, start)
+        if clock is None:
+            return self._ticks(meas, None, steps, schedule, wall0)
+        with self.net.log_held():  # released tick by tick (`_grant_and_observe`)
+            return self._ticks(meas, clock, steps, schedule, wall0)
+
+    def _ticks(self, meas: Mapping[int, Measurement], clock: LockstepClock | None, steps: int,
+               schedule: TickSchedule, wall0: float) -> Mapping[int, AgentSample]:
+        """`fly`'s ticks, from the first (``meas``: its telemetry) to the last."""
+        mon = self.monitor
         samples: Mapping[int, AgentSample] = {}
         while True:
             late = math.nan

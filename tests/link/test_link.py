@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import time
 from collections.abc import Sequence
@@ -105,6 +106,12 @@ class FrameList:
 
     def write_frames(self, frames: Sequence[bytes], t_unix: float | None = None) -> None:
         self.frames.extend(bytes(f) for f in frames)
+
+    def held(self) -> contextlib.AbstractContextManager[None]:
+        return contextlib.nullcontext()  # kept as they come: nothing to hold
+
+    def release(self) -> None:
+        pass
 
 
 def _udp_pair() -> tuple[socket.socket, int]:
