@@ -53,6 +53,12 @@ def _mapping_without_duplicates(loader: yaml.SafeLoader, node: yaml.MappingNode)
     seen: set[Any] = set()
     for key_node, _ in node.value:
         key = loader.construct_object(key_node)
+        try:
+            hash(key)
+        except TypeError:  # a mapping or a list as a key (`{a: 1}: x`)
+            raise yaml.constructor.ConstructorError(
+                None, None, f"a key must be a name, got {type(key).__name__} {key!r}",
+                key_node.start_mark) from None
         if key in seen:
             raise yaml.constructor.ConstructorError(
                 None, None, f"duplicate key {key!r}", key_node.start_mark

@@ -88,6 +88,7 @@ def duplicate_sysid(data: dict) -> None:
 
 BAD_YAML = "name: x\nvehicles:\n  - id: 1\n    start: {x: 1, y: [2}\nleader: 1\n"
 DUPLICATE_KEY = "name: x\nduration: 1\nleader: 1\nduration: 2\n"
+MAPPING_KEY = "name: x\nvehicles:\n  - ? {id: 1}\n    : 2\n"
 
 # (case id, mission data or text or a change to BASE, expected field path, message fragment)
 MALFORMED: list[tuple[str, Any, str, str]] = [
@@ -165,6 +166,7 @@ MALFORMED: list[tuple[str, Any, str, str]] = [
     ("sysid out of range", setter("vehicles.0.id", 255), "vehicles.0.id", "must be <= 254"),
     ("bad YAML syntax", BAD_YAML, "line 4, column 24", "invalid YAML"),
     ("duplicate YAML key", DUPLICATE_KEY, "line 4, column 1", "duplicate key 'duration'"),
+    ("a mapping as a key", MAPPING_KEY, "line 3, column 7", "a key must be a name, got dict"),
     ("not a mapping", "- just\n- a list\n", "mission", "must be a mapping"),
     ("empty file", "", "mission", "empty"),
     ("bad connection string", setter("vehicles.0.connection", "udp-in:127.0.0.1:14540"),

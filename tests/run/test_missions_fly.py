@@ -3,6 +3,7 @@ lockstep repeats itself; distinct vehicle origins and a wrong hover thrust chang
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +61,26 @@ def test_distinct_origins_fly_the_same_formation(tmp_path: Path) -> None:
         print(i, "position gap mm", 1000 * gap)
         assert gap < 1e-4
     assert shared["status"] == distinct["status"] == "finished"
+
+
+def test_a_noisy_accelerometer_leaves_the_hover_estimate_unbiased(tmp_path: Path) -> None:
+    """1.5 m/s^2 of accelerometer noise per sample (paper_noisy_imu.yaml; PX4 SIH's is 1.2),
+    low-passed at 5 Hz, the hover thrust estimated from MPC_THR_HOVER = 0.5, the truth: a
+    ratio thrust g / a filtered would be (sigma / g)^2 a / (2 - a) = 0.7 % high on every
+    vehicle. The residual form's estimates are each off by their own noise (0.4 % std at
+    tau 5 s, 5 Hz) and on average by under 0.25 %; without the noise they are 0.5 exactly."""
+    summary = fly(with_changes(tmp_path, "paper_noisy_imu.yaml", hover_thrust="estimate",
+                               estimation={"filter_hz": 5.0, "hover_tau_s": 5.0}),
+                  tmp_path / "run", "--duration", "40")
+    events = " ".join(e["text"] for e in summary["events"])
+    found = re.search(r"in-flight estimates: (.*)", events)
+    assert found is not None, events
+    estimates = [float(h) for h in re.findall(r"hover thrust ([0-9.]+)", found.group(1))]
+    print("hover estimates at 40 s:", estimates)
+    assert summary["status"] == "finished"
+    assert len(estimates) == 3
+    assert abs(np.mean(estimates) / 0.5 - 1.0) < 2.5e-3
+    assert max(abs(h / 0.5 - 1.0) for h in estimates) < 1.5e-2
 
 
 def test_estimated_hover_thrust_removes_a_mass_mismatch(tmp_path: Path) -> None:
