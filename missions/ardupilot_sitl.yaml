@@ -40,6 +40,17 @@ trajectory:
   period: 60.0
   center: [-4.0, 0.0]   # so that m(0) = (0, 0, 2.5) is straight above the leader's start
 
+# The paper's gains (k_p = k_d = 1), and for the leader an integral in its yaw frame: each
+# ArduCopter's EKF attitude sits 0.06 deg (roll and pitch) off SITL's own, the same in every
+# flight, so the vehicle flies g sin(0.06 deg) = 0.01 m/s^2 fixed in its body beside the
+# setpoint; turning with the leader's heading along the lemniscate that was 27 mm RMS of its
+# error. The followers feed the leader's r forward, which carries its correction (their own
+# EKFs are off alike), and need none (docs/autopilots.md).
+gains:
+  position: {kp: 1.0, kd: 1.0, integral_frame: heading}
+  per_agent:
+    1: {position: {ki: 0.5}}
+
 autopilot: ardupilot
 # MOT_THST_HOVER is not learned while flown by attitude targets and can be several percent
 # off: estimate the hover thrust from commanded thrust against measured specific force.

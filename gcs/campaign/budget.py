@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 import sys
 from collections.abc import Sequence
@@ -183,16 +184,20 @@ def figure(rows: Sequence[dict[str, Any]], path: Path) -> None:
               ("formation_rms_mm", "formation RMS", "lightsteelblue", 0.1),
               ("leader_max_mm", "leader max", "tab:orange", -0.1),
               ("leader_rms_mm", "leader RMS", "navajowhite", -0.3)]
+    lowest = math.inf
     for key, label, colour, dy in series:
         values = [max(r.get("true", r["reported"])[key], 1e-3) for r in rows]
+        lowest = min(lowest, *values)
         ax.barh(y + dy, values, height=0.2, color=colour, label=label)
     ax.set_yticks(y, [r["row"] for r in rows])
     ax.invert_yaxis()
     ax.set_xscale("log")
     ax.set_xlabel("error over the second period, mm (true where the reports are estimates)")
     ax.grid(axis="x", which="both", alpha=0.3)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
+    ax.set_xlim(left=0.7 * lowest)  # a log axis's own limit can cut the shortest bar
+    # below the axes: inside, it covers the first row's longest bars
+    fig.legend(loc="lower center", ncol=4, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0.0, 0.5 / fig.get_figheight(), 1.0, 1.0))
     fig.savefig(path)
 
 
