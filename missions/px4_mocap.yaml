@@ -11,7 +11,7 @@ name: px4_mocap
 description: >-
   Section 5 of the paper on PX4 SIH on motion capture: leader R3 tracks m(t) = [3 cos(2 pi t/T),
   1.5 sin(4 pi t/T), 1.5], T = 50 s; R1 and R2 keep c31 and c32 in the leader's yaw frame.
-  Gains k_p = k_d = 1; 50 Hz; two periods; real time.
+  Gains k_p = k_d = 4; 50 Hz; two periods; real time.
 
 vehicles:
   - {id: 1, start: {x: 2.0, y: -1.0, yaw_deg: 90.0}}
@@ -31,8 +31,11 @@ trajectory:
   altitude: 1.5
   period: 50.0
 
+# Stiffer than the paper's k_p = k_d = 1: what is left on motion capture is PX4's own attitude
+# estimate, 0.3-0.75 deg (std) off SIH's truth and slower than the k_p = 1 loop, which PX4
+# flies beside the setpoint; k_p = k_d = 4 attenuates it (PX4's attitude loop flies it stably).
 gains:
-  position: {kp: 1.0, kd: 1.0}
+  position: {kp: 4.0, kd: 4.0}
 
 autopilot: px4
 hover_thrust: estimate   # MPC_THR_HOVER is 0.5; SIH hovers at 1 kg g / 20 N = 0.49
@@ -48,23 +51,23 @@ end_action: land
 # SIH's drag, SIH_KDV / SIH_MASS = 1 N s/m / 1 kg: fed forward by the station (r + c v), else
 # the law's PD alone leaves about c |v| / k_p of error (0.5 m at the paper's 0.5 m/s).
 drag_compensation: 1.0
-# PX4 flies the attitude through a P of MC_ROLL_P = MC_PITCH_P = 6.5 and ignores the roll and
-# pitch rates: the attitude is asked for 1/6.5 s ahead (gcs/control/lead.py)
-attitude_lead_s: 0.154
-vehicle: {simulator: px4, positioning: mocap}
+# SIH adds accelerometer noise of sigma 0.5 / 1.7 / 1.4 m/s^2 and gyro noise of 0.14 / 0.07 /
+# 0.03 rad/s per sample while its rotors thrust; EKF2's defaults assume 0.35 and 0.015. The
+# largest values PX4 accepts halve the EKF's part of the error (docs/autopilots.md, the budget).
+vehicle:
+  simulator: px4
+  positioning: mocap
+  params: {EKF2_ACC_NOISE: 1.0, EKF2_GYR_NOISE: 0.1}
 origin: {lat: 47.397742, lon: 8.545594, alt: 0.0}
-# With motion capture each EKF is 2-5 cm (std) off SIH's truth, against 12-17 cm on SIH's GPS;
-# what is left is PX4 SIH's own closed loop: its vehicles realise 0.7-1.1 of the acceleration
-# asked for, with 0.06-0.10 m/s^2 besides that no model here explains (README, "Real
-# autopilots"); PX4's own position controller flying m(t) with velocity and acceleration
-# feed-forward, on the same machine, was 214 mm RMS and 422 mm max off it. Its EKF's attitude
-# is 0.3-0.7 deg (std) off SIH's truth, a 0.05-0.1 m/s^2 error in every acceleration.
-# Measured over 50-100 s (load 4-5): formation max 244 / 585 mm, leader max 494 mm.
+# With motion capture each EKF is 2-5 cm (std) off SIH's truth, against 12-17 cm on SIH's GPS.
+# Measured over 50-100 s against SIH's truth, three flights: formation max 128, 109 and 124 mm
+# (32-36 / 28-36 / 19-25 mm RMS per axis), leader max 141, 128 and 165 mm; at k_p = k_d = 1 the
+# formation was 298 mm max (median of 3). The bounds are about three times that.
 # PX4's telemetry arrives older than vehicle_sim's: its LOCAL_POSITION_NED stamps lag their
 # arrival by 44 ms (median; p99 57 ms, max 83 ms, one flight on the shared 2-core machine),
 # over the default bound of 3 ticks (60 ms); 150 ms still stops a stalled link in 0.5 s.
 safety: {max_telemetry_age_s: 0.15}
 expect:
-  leader: {max_mm: 1000.0}
-  formation: {max_mm: 1000.0}
+  leader: {max_mm: 500.0}
+  formation: {max_mm: 500.0}
   min_separation_m: 0.5

@@ -134,6 +134,7 @@ def _serve(pairs: list[Pair], seed: int, what: str, duration: float | None,
     raise_priority()
     try:
         relay.run(lambda: stopping or time.monotonic() >= end)
+        relay.drain()
     finally:
         ordinary_priority()
         print(json.dumps({"relay": relay.stats()}), flush=True)

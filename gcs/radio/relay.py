@@ -320,6 +320,16 @@ class Relay:
         while not stop():
             self.pump(0.1)
 
+    def drain(self, timeout: float = 1.0) -> None:
+        """Deliver what is still on its way (received, its delay not yet over), waiting at
+        most ``timeout`` s; nothing new is taken. A relay stopped between a datagram's
+        arrival and its release would otherwise count it received and never delivered, as
+        if the radio had lost it."""
+        deadline = time.monotonic() + timeout
+        while self._queue and self._queue[0][0] <= deadline:
+            time.sleep(max(0.0, self._queue[0][0] - time.monotonic()))
+            self._release(time.monotonic())
+
 
 IMPAIRMENT_KEYS = {
     "loss": ("loss", 1.0),

@@ -112,6 +112,32 @@ def test_random_loss_matches_its_probability(running: list[Running]) -> None:
     assert r.relay.stats()[0]["forward"]["lost"] == n - got
 
 
+def test_a_stopped_relay_delivers_what_is_on_its_way() -> None:
+    """Datagrams received but still inside their 200 ms delay when the relay stops are
+    delivered by `drain`, not left counted as received and never delivered."""
+    base = free_port_range(2)
+    target = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    target.bind((HOST, base + 1))
+    target.settimeout(1.0)
+    relay = Relay([Pair((HOST, base), (HOST, base + 1), Impairment(delay_s=0.2), Impairment())])
+    sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        for k in range(5):
+            sender.sendto(bytes([k]) * 8, (HOST, base))
+        deadline = time.monotonic() + 1.0
+        while relay.stats()[0]["forward"]["received"] < 5 and time.monotonic() < deadline:
+            relay.pump(0.01)  # taken in, none due for 200 ms
+        stats = relay.stats()[0]["forward"]
+        assert (stats["received"], stats["delivered"]) == (5, 0)
+        relay.drain()
+        assert relay.stats()[0]["forward"]["delivered"] == 5
+        assert sorted(target.recvfrom(64)[0][0] for _ in range(5)) == [0, 1, 2, 3, 4]
+    finally:
+        relay.close()
+        sender.close()
+        target.close()
+
+
 def test_bursts_have_their_mean_length() -> None:
     """Gilbert-Elliott: bursts start with burst_rate and last burst_length on average."""
     import random
