@@ -94,6 +94,14 @@ def _gain_lines(mission: Mission, graph: FormationGraph) -> Iterator[str]:
     yield (f"closed-loop eigenvalues of M (43)-(45), {len(eig)} in all{states}, distinct: "
            + ", ".join(f"{z.real:+.4f}{z.imag:+.4f}j" for z in uniq))
     yield f"stable: max real part {eig.real.max():+.4f} < 0"
+    ringing = eig[eig.imag > 1e-9]
+    if ringing.size:
+        # stable is not all: a lightly damped mode rings at its frequency whenever a
+        # disturbance (an estimator's error, a gust) has some there
+        damping = -ringing.real / np.abs(ringing)
+        k = int(np.argmin(damping))
+        yield (f"least damped mode: damping {damping[k]:.2f} at "
+               f"{ringing[k].imag / (2.0 * np.pi):.3f} Hz")
 
 
 def _safety_line(mission: Mission) -> str:

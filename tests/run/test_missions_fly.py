@@ -23,6 +23,19 @@ def test_every_shipped_mission_passes_check(name: str) -> None:
     assert "stable: max real part -" in proc.stdout
 
 
+def test_check_names_the_least_damped_mode(tmp_path: Path) -> None:
+    """The paper's k_p = k_d = 1 gives s^2 + s + 1 per axis: damping 0.5 at 0.866 rad/s
+    (0.138 Hz). k_i 0.5 adds a state per axis, s^3 + s^2 + s + 0.5: still stable, but its
+    complex pair is damped at 0.20 (it rang on ArduPilot's followers)."""
+    paper = formation("check", str(MISSIONS / "paper_lemniscate.yaml"))
+    assert "least damped mode: damping 0.50 at 0.138 Hz" in paper.stdout, paper.stdout
+    gains = {"position": {"kp": 1.0, "kd": 1.0, "ki": 0.5}}
+    ringing = formation("check", str(with_changes(tmp_path, "paper_lemniscate.yaml",
+                                                  gains=gains)))
+    assert ringing.returncode == 0, ringing.stderr
+    assert "least damped mode: damping 0.20 at 0.137 Hz" in ringing.stdout, ringing.stdout
+
+
 @pytest.mark.parametrize(
     ("name", "duration", "final_mm"),
     [("waypoints.yaml", 30, 10.0), ("swarm25.yaml", 12, 50.0), ("v_circle.yaml", 30, 10.0)],
