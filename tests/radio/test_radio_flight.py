@@ -65,7 +65,8 @@ def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     assert 1.0 < outage["back_t"] - outage["out_t"] < 2.5, outage  # 2 s, less the declaration
     # in formation again at the first heartbeat (1 Hz) that shows it armed in the mode; with
     # 10 % of them lost on the way back, one time in ten that is the second (1.98 s measured)
-    assert outage["rejoined_t"] is not None and outage["rejoined_t"] - outage["back_t"] < 2.5
+    # and one in a hundred the third (2.99 s measured once): bounded at the fourth
+    assert outage["rejoined_t"] is not None and outage["rejoined_t"] - outage["back_t"] < 3.5
     stats = json.loads((out / "radio_stats.json").read_text())["relay"]
     cut = [pair["forward"]["lost_in_outage"] + pair["back"]["lost_in_outage"] for pair in stats]
     assert cut[0] == cut[2] == 0 and cut[1] > 100, cut  # ~2 s of 50 Hz each way
