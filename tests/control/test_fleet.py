@@ -150,6 +150,17 @@ class ReferencePath:
              measured: dict[int, tuple[np.ndarray, np.ndarray, float]] | None,
              times: dict[int, float] | None = None) -> dict[int, Command]:
         self.last = dict(self.commands)
+        if self.cyclic and not self.commanded:
+            # The relay's yaws around a cycle have more than one fixed point: averages
+            # unwrapped from yaws far apart (random states) can settle wound by 2 pi k / m
+            # around an m-cycle. The station takes psi_n relayed (the paper's psi_id = psi_n);
+            # the iteration starts there so that it finds that one.
+            lead = states[self.graph.leader]
+            for a in self.order:
+                if a != self.graph.leader:
+                    c = self.commands[a]
+                    self.commands[a] = Command(c.r, c.r_dot, lead.yaw, lead.yaw_rate, 0.0)
+                    self.commanded.add(a)
         for _ in range(400 if self.cyclic else 0):
             before = dict(self.commands)
             self.walk(copy.deepcopy(self.laws), t, states, measured, times)
