@@ -71,6 +71,8 @@ class PositionIntegral:
         self._s = np.zeros(shape[:-1])
         self._yaw_rate = np.zeros(shape[:-1])
         """cos psi, sin psi, psi' of the latest update (1, 0, 0 on world-frame rows)."""
+        self._term = np.zeros(shape)
+        """-R K_I z_h of the latest update, world axes (the heading frame's rate turns it)."""
         self.ki = np.broadcast_to(np.asarray(ki, dtype=float), shape).copy()
         self.limit = np.broadcast_to(np.asarray(limit, dtype=float), shape).copy()
         self.zone = np.broadcast_to(np.asarray(zone, dtype=float), shape).copy()
@@ -128,7 +130,10 @@ class PositionIntegral:
         self.rate[at] = np.where((step > 0.0) & (np.abs(raw) < bound), e, 0.0)
         self.z[at] = np.clip(raw, -bound, bound)
         term = -self.ki[at] * self.z[at]
-        return self._turn(term, at, 1.0) if self.turns else term
+        if not self.turns:
+            return term
+        self._term[at] = self._turn(term, at, 1.0)
+        return self._term[at].copy()  # a view would change with the next update
 
     def rate_term(self, rows: slice | None = None) -> np.ndarray:
         """-K_I z' of the latest update, m/s^3 (adds to r'); ``rows`` as in `update`. In
@@ -137,7 +142,7 @@ class PositionIntegral:
         rate = -self.ki[at] * self.rate[at]
         if not self.turns:
             return rate
-        term = self._turn(-self.ki[at] * self.z[at], at, 1.0)
+        term = self._term[at]
         turned = self._turn(rate, at, 1.0)
         w = self._yaw_rate[at]
         turned[..., 0] -= w * term[..., 1]  # psi' J v = psi' (-v_y, v_x, 0)
