@@ -259,7 +259,11 @@ def assert_target_equal(got, expected) -> None:
         assert abs(q_ref[0]) < 1e-12
         q = -q
     np.testing.assert_allclose(q, q_ref, **TOL)
-    np.testing.assert_allclose(got.body_rates, expected.body_rates, rtol=1e-12, atol=1e-11)
+    # the body rates are the Euler rates turned into the body: each component's rounding is
+    # that of the largest (measured 4e-11 on -13 rad/s beside 239 rad/s, a 9-vehicle cycle)
+    largest = float(np.abs(expected.body_rates).max())
+    np.testing.assert_allclose(got.body_rates, expected.body_rates, rtol=1e-12,
+                               atol=max(1e-11, 1e-12 * largest))
     np.testing.assert_allclose(
         [got.thrust, got.roll, got.pitch, got.yaw, got.specific_thrust],
         [expected.thrust, expected.roll, expected.pitch, expected.yaw,
