@@ -28,6 +28,7 @@ from vehicle_sim.dynamics import (
     euler_rates_from_body_rates,
     quaternion_from_euler,
 )
+from vehicle_sim.quaternions import euler_from_quaternion
 
 PX4_RATE_MAX = (float(np.radians(220.0)), float(np.radians(220.0)), float(np.radians(200.0)))
 """PX4's default MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX, rad/s."""
@@ -80,12 +81,14 @@ class ComputedTorque:
         self._inertia = np.asarray(params.inertia, dtype=float)
 
     def torque(
-        self, fleet: Fleet, eta_d: np.ndarray, eta_d_dot: np.ndarray, eta_d_ddot: np.ndarray
+        self, fleet: Fleet, eta_d: np.ndarray, eta_d_dot: np.ndarray, eta_d_ddot: np.ndarray,
+        attitude: np.ndarray | None = None,
     ) -> np.ndarray:
-        """(n, 3) body FRD torque, N m, for references in rad, rad/s, rad/s^2."""
+        """(n, 3) body FRD torque, N m, for references in rad, rad/s, rad/s^2; the loop
+        closes on ``attitude`` (n, 4), the estimate (default: the truth)."""
         kp = _per_vehicle(self.kp, fleet.n, "kp")
         kd = _per_vehicle(self.kd, fleet.n, "kd")
-        eta = fleet.euler()
+        eta = fleet.euler() if attitude is None else euler_from_quaternion(attitude)
         eta_dot = euler_rates_from_body_rates(eta, fleet.rates)
         error = eta - eta_d
         error[:, 2] = wrap_angle(error[:, 2])
@@ -147,8 +150,11 @@ class RatePid:
         eta_d_dot: np.ndarray,
         eta_d_ddot: np.ndarray,
         dt: float | None = None,
+        attitude: np.ndarray | None = None,
     ) -> np.ndarray:
-        """(n, 3) body FRD torque, N m; ``dt`` s since the previous call (default ``self.dt``)."""
+        """(n, 3) body FRD torque, N m; ``dt`` s since the previous call (default
+        ``self.dt``); the loop closes on ``attitude`` (n, 4), the estimate (default: the
+        truth)."""
         n = fleet.n
         dt = self.dt if dt is None else dt
         if self._integral is None or self._integral.shape[0] != n:
@@ -159,7 +165,8 @@ class RatePid:
         # scipy.spatial is half a second of a start
         from scipy.spatial.transform import Rotation
 
-        rot = Rotation.from_quat(fleet.quaternion, scalar_first=True)
+        rot = Rotation.from_quat(fleet.quaternion if attitude is None else attitude,
+                                 scalar_first=True)
         rot_d = Rotation.from_quat(quaternion_from_euler(eta_d), scalar_first=True)
         err = rot.inv() * rot_d  # desired attitude seen from the current body frame
         omega_ff = err.apply(body_rates_from_euler_rates(eta_d, eta_d_dot))

@@ -32,10 +32,13 @@ from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import Fleet, body_rates_from_euler_rates, quaternion_from_euler
 from vehicle_sim.hold import HoldController
 from vehicle_sim.px4_attitude import PX4_YAW_WEIGHT, Px4Attitude
+from vehicle_sim.quaternions import estimated_attitude
 from vehicle_sim.setpoints import MAX_EXTRAPOLATION, AttitudeSetpoints
 from vehicle_sim.snapshot import CommandState
 from vehicle_sim.world import WorldConfig, world_array, world_modes
 
+_IDENTITY = np.array([[1.0, 0.0, 0.0, 0.0]])
+"""The kernel's estimate error when the loops close on the truth (it is not read then)."""
 HOLD_RATE_HZ = 50.0
 """Rate of the vehicle's own position controller, Hz (as PX4's mc_pos_control long ran)."""
 
@@ -79,6 +82,10 @@ class BatchPhysics:
         self._hold_fresh = False
         self.world_config = WorldConfig()
         """Wind, drag and motors around the paper's rigid bodies (none by default)."""
+        self.estimate_error: np.ndarray | None = None
+        """(n, 3) rad, body axes: the attitude the inner loops close on is the truth q times
+        exp(estimate_error), as an autopilot's closes on its estimator's (`vehicle_sim.sensors`
+        keeps it); None: they close on the truth."""
         self.rebuild_controllers()
 
     def apply_world(self, config: WorldConfig) -> None:
@@ -169,9 +176,10 @@ class BatchPhysics:
             eta_ddot = np.where(h, self.hold.eta_ddot, eta_ddot)
             thrust = np.where(holds, self._hold_thrust, thrust)
         active = (self.flies_setpoints | holds) & ~idle
-        torque = self.computed_torque.torque(fleet, eta, eta_dot, eta_ddot)
+        seen = self._estimated_attitude()
+        torque = self.computed_torque.torque(fleet, eta, eta_dot, eta_ddot, seen)
         if self.use_pid.any():
-            pid = self.rate_pid.torque(fleet, eta, eta_dot, eta_ddot, self.dt)
+            pid = self.rate_pid.torque(fleet, eta, eta_dot, eta_ddot, self.dt, seen)
             torque = np.where(self.use_pid[:, None], pid, torque)
         if self.use_px4.any():
             # PX4 holds the last setpoint as sent (no extrapolation) and feeds forward only
@@ -183,12 +191,19 @@ class BatchPhysics:
             # PX4 takes as a rate about the world z axis
             yaw_rate = body_rates_from_euler_rates(
                 held, np.where(h, self.hold.eta_dot, sp.eta_dot))[:, 2]
-            px4 = self.px4_attitude.torque(fleet, quaternion_from_euler(held), yaw_rate, self.dt)
+            px4 = self.px4_attitude.torque(fleet, quaternion_from_euler(held), yaw_rate, self.dt,
+                                           seen)
             torque = np.where(self.use_px4[:, None], px4, torque)
         thrust = np.where(active, thrust, 0.0)
         torque = np.where(active[:, None], torque, 0.0)
         fleet.step(self.dt, thrust * self.params.max_thrust, torque, t)
         self.command = CommandState(eta, eta_dot, thrust)
+
+    def _estimated_attitude(self) -> np.ndarray | None:
+        """(n, 4) the attitude the inner loops close on, None for the truth itself."""
+        if self.estimate_error is None:
+            return None
+        return estimated_attitude(self.fleet.quaternion, self.estimate_error)
 
     def step_many(self, k: int, steps: int) -> None:
         """Advance every vehicle from step ``k`` to ``k + steps``: the same flight as
@@ -264,6 +279,10 @@ class BatchPhysics:
                    rec[:, 0]]
         eta = self.command.eta.copy()
         eta_dot = self.command.eta_dot.copy()
+        # the estimate's error as the unit quaternion exp(error), applied after the truth's
+        error = self.estimate_error
+        seen = _IDENTITY if error is None else np.ascontiguousarray(estimated_attitude(
+            np.tile([1.0, 0.0, 0.0, 0.0], (self.n, 1)), error))
         # The kernel works on the fleet's own state arrays, in place: it is the compiled form
         # of Fleet.step, AttitudeSetpoints.reference and ComputedTorque.torque.
         advance(
@@ -271,7 +290,7 @@ class BatchPhysics:
             eta, eta_dot, active, *src, sp.lead_order, MAX_EXTRAPOLATION,
             np.ascontiguousarray(self.kp, dtype=float), np.ascontiguousarray(self.kd, dtype=float),
             self._inertia, self._max_torque, p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
-            fleet.rotors, fleet.world, fleet.modes, fleet.aero_force,
+            fleet.rotors, fleet.world, fleet.modes, fleet.aero_force, seen, error is not None,
         )
         if not (holding or any_flies):
             self.command = CommandState(sp.eta.copy(), np.zeros((self.n, 3)), np.zeros(self.n))

@@ -75,6 +75,7 @@ def advance(
     kp: np.ndarray, kd: np.ndarray, inertia: np.ndarray, max_torque: np.ndarray,
     mass: float, g: float, max_thrust: float, k0: int, steps: int, dt: float,
     rotors: np.ndarray, world: np.ndarray, modes: np.ndarray, aero: np.ndarray,
+    seen: np.ndarray, on_estimate: bool,
 ) -> None:
     """Advance every vehicle from step k0 to k0 + steps (in place).
 
@@ -83,7 +84,9 @@ def advance(
     under held inputs with saturation, quaternion renormalisation, ground contact and the
     accelerometer reading (`Fleet.step`). Inactive vehicles get zero thrust and torque. The
     world model (``rotors`` (n, 4) rad/s, ``world``, ``modes``: `world_kernel`) acts as in
-    `Fleet.step`; ``aero`` (n, 3) receives the aerodynamic force, NED N.
+    `Fleet.step`; ``aero`` (n, 3) receives the aerodynamic force, NED N. With
+    ``on_estimate`` the attitude loop closes on the truth times ``seen`` (n, 4), the unit
+    quaternion of each vehicle's estimate error (`BatchPhysics.estimate_error`).
     """
     n = state.shape[0]
     tau = np.zeros(3)
@@ -117,6 +120,12 @@ def advance(
                     tmp[ax] = a0 + j0 * sx + snap * sx**2 / 2.0  # eta_d''
                 # -- computed torque (26) --
                 qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+                if on_estimate:  # q exp(error): what the vehicle's estimator says
+                    dw, dx, dy, dz = seen[i, 0], seen[i, 1], seen[i, 2], seen[i, 3]
+                    qw, qx, qy, qz = (qw * dw - qx * dx - qy * dy - qz * dz,
+                                      qw * dx + qx * dw + qy * dz - qz * dy,
+                                      qw * dy - qx * dz + qy * dw + qz * dx,
+                                      qw * dz + qx * dy - qy * dx + qz * dw)
                 phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
                 sin_th = min(max(2.0 * (qw * qy - qz * qx), -1.0), 1.0)
                 th = math.asin(sin_th)

@@ -35,21 +35,12 @@ import numpy as np
 from vehicle_sim.attitude import PX4_RATE_MAX, Gain, _gain, _per_vehicle
 from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import Fleet
+from vehicle_sim.quaternions import qmul
 
 PX4_ATT_P = (6.5, 6.5, 2.8)
 """PX4's default MC_ROLL_P, MC_PITCH_P, MC_YAW_P, 1/s."""
 PX4_YAW_WEIGHT = 0.4
 """PX4's default MC_YAW_WEIGHT."""
-
-
-def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product a b of (n, 4) quaternions (w, x, y, z)."""
-    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
-    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
-                     aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx,
-                     aw * bz + ax * by - ay * bx + az * bw], axis=1)  # fmt: skip
 
 
 def qconj(q: np.ndarray) -> np.ndarray:
@@ -137,16 +128,17 @@ class Px4Attitude:
         """(n, 3) the last body-rate setpoint, rad/s."""
 
     def torque(self, fleet: Fleet, q_d: np.ndarray, yaw_rate: np.ndarray,
-               dt: float | None = None) -> np.ndarray:
+               dt: float | None = None, attitude: np.ndarray | None = None) -> np.ndarray:
         """(n, 3) body FRD torque, N m, for setpoints ``q_d`` (n, 4) and world-z yaw-rate
-        feed-forward ``yaw_rate`` (n,) rad/s; ``dt`` s since the previous call."""
+        feed-forward ``yaw_rate`` (n,) rad/s; ``dt`` s since the previous call; the loop
+        closes on ``attitude`` (n, 4), the estimate (default: the truth)."""
         n = fleet.n
         dt = self.dt if dt is None else dt
         if self._integral is None or self._integral.shape[0] != n:
             self._integral = np.zeros((n, 3))
             self._last_rates = fleet.rates.copy()
         omega = fleet.rates
-        rate_sp = rate_setpoint(fleet.quaternion, q_d, yaw_rate,
+        rate_sp = rate_setpoint(fleet.quaternion if attitude is None else attitude, q_d, yaw_rate,
                                 _per_vehicle(self.kp_att, n, "kp_att"), self.yaw_weight,
                                 _per_vehicle(self.rate_max, n, "rate_max"))
         self.rate_sp = rate_sp

@@ -126,3 +126,25 @@ def quaternion_of_matrix(m: list[list[float]]) -> tuple[float, float, float, flo
         q = [m[2][1] - m[1][2], m[0][2] - m[2][0], m[1][0] - m[0][1], 1 + decision[3]]
     norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     return q[3] / norm, q[0] / norm, q[1] / norm, q[2] / norm
+
+
+def estimated_attitude(q_wxyz: np.ndarray, error: np.ndarray) -> np.ndarray:
+    """(n, 4) the attitude an estimate off by ``error`` reports: q exp(error), the rotation
+    vector ``error`` (n, 3) rad in body axes applied after q (scipy's
+    ``Rotation.from_quat(q) * Rotation.from_rotvec(error)``; tests/vehicle_sim/test_sensors.py
+    holds them together)."""
+    angle = np.linalg.norm(error, axis=1)
+    half = 0.5 * angle
+    # sin(a / 2) / a, and its limit 1/2 at a = 0
+    scale = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5)
+    return qmul(q_wxyz, np.column_stack([np.cos(half), error * scale[:, None]]))
+
+
+def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a b of (n, 4) quaternions (w, x, y, z)."""
+    aw, ax, ay, az = a[:, 0], a[:, 1], a[:, 2], a[:, 3]
+    bw, bx, by, bz = b[:, 0], b[:, 1], b[:, 2], b[:, 3]
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz,
+                     aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx,
+                     aw * bz + ax * by - ay * bx + az * bw], axis=1)  # fmt: skip

@@ -7,8 +7,14 @@ correlation time tau), a delay (the output lags the truth by ``delay`` s), attit
 (Gauss-Markov too), and an IMU with white noise (density, per sqrt(Hz) at the sample rate)
 and a turn-on bias per axis. Per vehicle and quantity the processes come from one seeded
 generator, advanced only at the steps where telemetry is taken, so a lockstep run gives the
-same reports every time. The truth itself goes out as SIM_STATE (as simulators do); the
-physics and the vehicle's own attitude loop run on the truth.
+same reports every time. The truth itself goes out as SIM_STATE (as simulators do).
+
+The vehicle's own attitude loop closes on the reported attitude, as an autopilot's closes on
+its estimator's: with an attitude error delta the body settles at R_d exp(-delta), and its
+thrust points off the commanded direction by delta (g sin(0.06 deg) = 0.01 m/s^2 for
+ArduCopter's measured EKF tilt). ``attitude_flown: false`` only reports the error. Position
+and velocity errors are only reported (the station flies on them, the vehicle's own loop is
+the attitude loop).
 
 Defaults: all zero (the reports are the truth). Gauss-Markov step over dt:
 x <- x e^(-dt/tau) + sigma sqrt(1 - e^(-2 dt/tau)) n, n ~ N(0, 1), stationary from the
@@ -43,6 +49,10 @@ class SensorConfig:
     attitude: Vec3 = _ZERO
     """Attitude error sigma (roll, pitch, yaw), rad (a small rotation in body axes)."""
     attitude_tau: float = 1.0
+    attitude_bias: Vec3 = _ZERO
+    """A constant attitude error (roll, pitch, yaw), rad, body axes, every vehicle alike."""
+    attitude_flown: bool = True
+    """Whether the attitude loop closes on the reported attitude (module docstring)."""
     gyro_noise: float = 0.0
     """Gyro white noise density, rad/s per sqrt(Hz)."""
     gyro_bias: float = 0.0
@@ -59,7 +69,12 @@ class SensorConfig:
             (any(v != 0.0 for v in getattr(self, f.name)) if isinstance(getattr(self, f.name),
                                                                          tuple)
              else getattr(self, f.name) != 0.0)
-            for f in fields(self) if not f.name.endswith("_tau"))
+            for f in fields(self) if not f.name.endswith(("_tau", "_flown")))
+
+    @property
+    def attitude_on(self) -> bool:
+        """Whether the reported attitude differs from the truth."""
+        return self.attitude != _ZERO or self.attitude_bias != _ZERO
 
     @classmethod
     def from_dict(cls, data: Any) -> SensorConfig:
@@ -71,16 +86,23 @@ class SensorConfig:
         for key, value in data.items():
             if key not in names:
                 raise ValueError(f"{key}: unknown key (expected one of: {', '.join(names)})")
+            if isinstance(getattr(cls(), key), bool):
+                if not isinstance(value, bool):
+                    raise ValueError(f"{key}: expected true or false, got {value!r}")
+                out[key] = value
+                continue
             vector = isinstance(getattr(cls(), key), tuple)
+            signed = key == "attitude_bias"  # an error, not a sigma
             items = value if vector and isinstance(value, list) else [value]
             good = (len(items) == (3 if vector else 1)
                     and all(isinstance(v, int | float) and not isinstance(v, bool)
-                            and math.isfinite(v) and v >= 0 for v in items))
+                            and math.isfinite(v) and (signed or v >= 0) for v in items))
             if good and key.endswith("_tau"):
                 good = items[0] > 0
             if not good:
-                what = "a list of 3 numbers >= 0" if vector else (
-                    "a number > 0" if key.endswith("_tau") else "a number >= 0")
+                what = ("a list of 3 numbers" if signed else "a list of 3 numbers >= 0"
+                        if vector else "a number > 0" if key.endswith("_tau")
+                        else "a number >= 0")
                 raise ValueError(f"{key}: expected {what}, got {value!r}")
             out[key] = tuple(float(v) for v in items) if vector else float(items[0])
         return cls(**out)
@@ -131,8 +153,17 @@ class SensorModel:
         self.attitude_error = _GaussMarkov(self.rng, n, c.attitude, c.attitude_tau)
         self.gyro_bias = self.rng.standard_normal((n, 3)) * c.gyro_bias
         self.accel_bias = self.rng.standard_normal((n, 3)) * c.accel_bias
+        self.flown_error = np.zeros((n, 3))
+        """(n, 3) the attitude error the vehicles' attitude loops fly on now, rotation vector
+        in body axes, rad (updated in place at each report; zero with ``attitude_flown``
+        false)."""
+        self._flown()
         self._t: float | None = None
         self._history: list[tuple[float, np.ndarray, np.ndarray]] = []
+
+    def _flown(self) -> None:
+        if self.config.attitude_flown and self.config.attitude_on:
+            self.flown_error[:] = self.attitude_error.value + np.asarray(self.config.attitude_bias)
 
     def _delayed(self, t: float, position: np.ndarray, velocity: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
@@ -168,9 +199,10 @@ class SensorModel:
         p_true, v_true = self._delayed(t, position, velocity)
         pos = p_true + self.position_error.advance(rng, dt)
         vel = v_true + self.velocity_error.advance(rng, dt)
-        att = self.attitude_error.advance(rng, dt)
+        att = self.attitude_error.advance(rng, dt) + np.asarray(c.attitude_bias)
+        self._flown()
         q = quaternion
-        if c.attitude != _ZERO:
+        if c.attitude_on:
             # imported here, not with the module: only attitude noise uses it, and importing
             # scipy.spatial is half a second of a start
             from scipy.spatial.transform import Rotation

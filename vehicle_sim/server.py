@@ -117,7 +117,11 @@ class Simulation:
                                           config.signing_key is not None, self._unix_t0_us)
         if self.world.sensors.enabled:
             # the reports become an estimator's; the truth streams beside them as SIM_STATE
-            self.telemetry.sensors = SensorModel(self.world.sensors, n, self.world.seed)
+            sensors = SensorModel(self.world.sensors, n, self.world.seed)
+            self.telemetry.sensors = sensors
+            if self.world.sensors.attitude_flown and self.world.sensors.attitude_on:
+                # the attitude loops close on the reported attitude (vehicle_sim.sensors)
+                self.physics.estimate_error = sensors.flown_error
             lpn = self.schedule.interval_us(0, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)
             for i in range(n):
                 self.schedule.set_interval_us(i, mavlink.MAVLINK_MSG_ID_SIM_STATE, lpn, 0)

@@ -86,6 +86,12 @@ class Sensors(Block):
     attitude_deg: Vec3 = Field((0.0, 0.0, 0.0), description="Attitude error sigma [roll, "
                                "pitch, yaw], deg.")
     attitude_tau: Positive = Field(1.0, description="Its correlation time, s. Default 1.")
+    attitude_bias_deg: Vec3 = Field(
+        (0.0, 0.0, 0.0), description="A constant attitude error [roll, pitch, yaw], deg, "
+        "body axes, every vehicle alike (ArduCopter's EKF: about [0.06, 0.06, 0]).")
+    attitude_flown: bool = Field(True, description="Whether the vehicle's attitude loop "
+                                 "closes on the reported attitude, as an autopilot's closes "
+                                 "on its estimator's (false: the error is only reported).")
     gyro_noise: NonNegative = Field(0.0, description="Gyro noise density, rad/s/sqrt(Hz).")
     gyro_bias: NonNegative = Field(0.0, description="Gyro turn-on bias sigma, rad/s.")
     accel_noise: NonNegative = Field(0.0, description="Accelerometer noise density, "
@@ -135,7 +141,9 @@ def world_json(environment: Environment, airframe: str, aerodynamics: Any, motor
             "position": _axes(s.position), "position_tau": s.position_tau,
             "velocity": _axes(s.velocity), "velocity_tau": s.velocity_tau, "delay": s.delay,
             "attitude": [math.radians(a) for a in s.attitude_deg],
-            "attitude_tau": s.attitude_tau, "gyro_noise": s.gyro_noise,
+            "attitude_tau": s.attitude_tau,
+            "attitude_bias": [math.radians(a) for a in s.attitude_bias_deg],
+            "attitude_flown": s.attitude_flown, "gyro_noise": s.gyro_noise,
             "gyro_bias": s.gyro_bias, "accel_noise": s.accel_noise, "accel_bias": s.accel_bias,
         }
     if not out:

@@ -35,8 +35,16 @@ def _make(n: int) -> BatchPhysics:
 
 
 @pytest.mark.parametrize("n", [1, 4])
-def test_kernel_matches_the_numpy_step(n: int) -> None:
+@pytest.mark.parametrize("on_estimate", [False, True])
+def test_kernel_matches_the_numpy_step(n: int, on_estimate: bool) -> None:
+    """Also with the attitude loops closed on an estimate off the truth (a different
+    rotation for every vehicle, a few degrees, which moves the flight by metres)."""
     reference, fast = _make(n), _make(n)
+    if on_estimate:
+        error = np.radians([[3.0, -2.0, 5.0], [-1.0, 4.0, 0.0], [0.5, 0.5, -3.0],
+                            [2.0, 2.0, 2.0]])[:n]
+        for b in (reference, fast):
+            b.estimate_error = error
     k = 0
     for sample in range(150):  # 3 s of a 50 Hz stream, 10 physics steps per sample
         t = sample * 0.02
@@ -61,6 +69,15 @@ def test_kernel_matches_the_numpy_step(n: int) -> None:
     assert np.max(np.abs(fast.command.eta - reference.command.eta)) < 1e-9
     # and it really flew: a climb of metres, tilts of a tenth of a radian
     assert -ref.position[0, 2] > 1.0
+    if on_estimate:  # and the estimate's error moved it (compare with it on the truth)
+        plain = _make(n)
+        k = 0
+        for sample in range(150):
+            for i in range(n):
+                plain.setpoints.update(i, sample * 0.02, *_stream(sample * 0.02, i))
+            plain.step_many(k, 10)
+            k += 10
+        assert np.max(np.abs(plain.fleet.position - ref.position)) > 0.05
 
 
 def test_kernel_falls_back_for_modes_it_does_not_cover() -> None:

@@ -71,6 +71,65 @@ def test_imu_noise_density_and_bias() -> None:
     assert (a - bias).std() == pytest.approx(0.004 * 5.0, rel=0.05)
 
 
+def test_an_attitude_bias_is_reported_and_flown() -> None:
+    """A constant attitude error (every vehicle alike) and a Gauss-Markov one: the reported
+    quaternion is the truth times exp(error) (scipy's composition), and the error the
+    attitude loops fly on is the same rotation vector; not flown, it stays zero."""
+    from scipy.spatial.transform import Rotation
+
+    bias = (0.002, -0.001, 0.0)
+    for flown in (True, False):
+        model = SensorModel(SensorConfig(attitude=(0.01, 0.02, 0.0), attitude_bias=bias,
+                                         attitude_flown=flown), 3, seed=5)
+        q = Rotation.from_euler("ZYX", [[0.3, 0.1, -0.2], [2.0, 0.0, 0.1], [-1.0, 0.2, 0.0]]
+                                ).as_quat(scalar_first=True)
+        for k in range(20):
+            p, v, _, w, f = _truth(3, 0.02 * k)
+            got = model.report(0.02 * k, p, v, q, w, f, np.zeros(3, bool), 50.0)
+        error = model.attitude_error.value + np.asarray(bias)
+        want = (Rotation.from_quat(q, scalar_first=True) * Rotation.from_rotvec(error)
+                ).as_quat(scalar_first=True)
+        want = np.where(want[:, :1] < 0, -want, want)
+        np.testing.assert_allclose(got.quaternion, want, atol=1e-15)
+        np.testing.assert_array_equal(model.flown_error, error if flown else 0.0)
+    with pytest.raises(ValueError, match="attitude_flown: expected true or false"):
+        SensorConfig.from_dict({"attitude_flown": 1})
+    assert SensorConfig.from_dict({"attitude_bias": [-0.001, 0, 0]}).attitude_bias[0] < 0
+
+
+@pytest.mark.parametrize("flown", [True, False])
+def test_a_hover_on_a_tilted_estimate_stands_where_the_loops_put_it(tmp_path: Path,
+                                                                    flown: bool) -> None:
+    """The paper's triangle hovering, every vehicle's attitude estimate rolled by a constant
+    delta = 0.2 deg. The station takes the acceleration from the reported attitude, so it
+    sees g delta that is not there and feeds r' = -k_d g delta forward as a roll rate; the
+    paper's attitude loop (26), closed on the estimate, holds it at rest only (k_d / k_p)
+    of that rate off its target. Together, at rest (true tilt zero) the leader stands
+    g delta (1 + k_d k_d,att / k_p,att) / k_p off its reference: 85.6 mm at the paper's
+    gains (1, 1; 2, 3), away from the side the estimate leans to (west: the vehicles face
+    north). With the error only reported (the loop on the truth) the estimate's own term
+    goes: g delta (k_d k_d,att / k_p,att) / k_p = 51.4 mm."""
+    data = yaml.safe_load((MISSIONS / "hover_wind_pd.yaml").read_text())
+    for key in ("expect", "environment", "neighbour_acceleration"):
+        data.pop(key)
+    data["vehicle"] = {"mass": 0.42, "sensors": {"attitude_bias_deg": [0.2, 0.0, 0.0],
+                                                 "attitude_flown": flown}}
+    data["duration"] = 30.0
+    path = tmp_path / "m.yaml"
+    path.write_text(yaml.safe_dump(data))
+    fly(path, tmp_path / "run")
+    log = load_log(tmp_path / "run")
+    late = log["t"] > 25.0
+    # the station's error: the positions are reported as they are (SIM_STATE's truth is
+    # quantised to 1 cm, too coarse here)
+    leader = log["a3_error"][late].mean(axis=0)
+    delta, g = math.radians(0.2), 9.80665
+    want = g * math.tan(delta) * ((1.0 if flown else 0.0) + 1.0 * 3.0 / 2.0) / 1.0
+    print("leader (east, north, up) mm", (1e3 * leader).round(2), "want", -1e3 * want)
+    assert leader[0] == pytest.approx(-want, rel=0.01)
+    assert abs(leader[1]) < 1e-4
+
+
 def test_reports_and_truth_in_a_flight(tmp_path: Path) -> None:
     """The paper mission with an EKF-like error model (in wind, turbulence, drag and rotor
     lag): the log's truth columns (from the vehicles' SIM_STATE) differ from the reports by
