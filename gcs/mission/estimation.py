@@ -2,7 +2,8 @@
 differentiates or divides by (gcs/estimation/telemetry_filter.py), how fast the hover-thrust
 estimate follows (gcs/control/mapping.py), whether it predicts each
 vehicle's state to the instant its setpoint will be flown (gcs/estimation/prediction.py), and
-which horizontal velocity it flies on (gcs/estimation/velocity_observer.py)."""
+which horizontal velocity it flies on (gcs/estimation/velocity_observer.py), and whether it
+corrects the acceleration's slow biases (gcs/estimation/acceleration_bias.py)."""
 
 from __future__ import annotations
 
@@ -69,6 +70,15 @@ class Estimation(Block):
         "accelerometer's noise leaves the estimate with about (sigma / g) sqrt(dt / (2 tau)) "
         "of relative noise, a slow thrust error the position loop flies as an altitude error. "
         "Default 2; about 20 for a noisy accelerometer (PX4 SIH's, 1.2 m/s^2 per sample).",
+    )
+    bias_tau_s: Positive | None = Field(
+        None,
+        description="Time constant, s, of the estimates of every vehicle's slow horizontal "
+        "acceleration biases in its yaw frame, against its velocity's own derivative "
+        "(gcs/estimation/acceleration_bias.py): the measured acceleration's (an estimator's "
+        "attitude off by delta reads g delta) and what the vehicle flies short of what it was "
+        "sent (the same tilt), each corrected in the open loop. Default null: off. About 5 "
+        "(slower than the vehicle's estimator corrects its velocity).",
     )
     velocity_hz: Positive = Field(
         2.0,

@@ -37,6 +37,8 @@ class StationConfig:
     velocity_hz: float | None = None  # horizontal velocity observed from position and
                                       # accelerometer (gcs.estimation.velocity_observer)
     attitude_lead: float = 0.0  # tau, s: attitude asked tau ahead (gcs.control.lead)
+    bias_tau: float | None = None  # s: the acceleration's slow biases corrected
+                                   # (gcs.estimation.acceleration_bias); None: off
     origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(*DEFAULT_HOME))
     discovery_timeout: float = 10.0
     lockstep_timeout: float = 5.0  # wall s to wait for a grant's acknowledgement

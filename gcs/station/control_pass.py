@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,7 @@ from gcs.control.laws import Command
 from gcs.control.lead import AttitudeLead
 from gcs.control.mapping import AttitudeTarget
 from gcs.control.protocols import FormationLaw
+from gcs.estimation.acceleration_bias import AccelerationBias
 from gcs.estimation.drag import drag_feed_forward
 from gcs.estimation.fleet_placement import FleetMeasurement, FleetPlacement
 from gcs.estimation.placement import Measurement
@@ -97,6 +99,9 @@ class ControlPass:
         self.fleet = fleet
         self.order = [int(a) for a in order]
         self._placement: FleetPlacement | None = None
+        tau = self.cfg.bias_tau
+        self.bias = None if tau is None else AccelerationBias(len(self.order), tau)
+        """The acceleration's slow biases (``bias_tau``), None when off."""
         self._derivatives = FleetDerivatives(self.dt)
         self.fleet_targets: FleetAttitudeTargets | None = None
 
@@ -118,9 +123,14 @@ class ControlPass:
             self._placement = FleetPlacement(self.order, self.setup.placement,
                                              self.cfg.velocity_hz)
         fm = self._placement.measure(latest)
-        if self._filter is None:
+        if self._filter is not None:
+            fm = self._filter.apply(fm, None if self.commanded is None else self.commanded.r)
+        if self.bias is None:
             return fm
-        return self._filter.apply(fm, None if self.commanded is None else self.commanded.r)
+        s = fm.state
+        state = replace(s, acceleration=self.bias.correct(s.acceleration, s.yaw))
+        return FleetMeasurement(fm.agents, fm.time, state, fm.roll, fm.pitch,
+                                fm.specific_force_up, fm.imu_time)
 
     def in_order(self, meas: Mapping[int, Measurement], latest: Latest) -> FleetMeasurement:
         """``meas`` as arrays in the order flown (a measurement of `measure` already is; one
@@ -150,6 +160,8 @@ class ControlPass:
         cmd = self.commanded = self.fleet.command(float(flown_at[0]), state, measured, flown_at)
         r, r_dot = drag_feed_forward(cmd.r, cmd.r_dot, state.velocity, cfg.drag_compensation,
                                      [self.setup.drag.get(s) for s in self.order])
+        if self.bias is not None:  # what each vehicle flies short of, sent on top
+            r, r_dot = self.bias.compensate(r, r_dot, fm.state.yaw, fm.state.yaw_rate)
         # a vehicle back from an outage: from its own attitude into the law's
         r, r_dot = self.handover.apply(float(times[0]), self.order, r, r_dot,
                                        fm.roll, fm.pitch, cmd.yaw, cfg.mapping)
@@ -213,6 +225,8 @@ class ControlPass:
                 airborne = fm.state.position[:, 2] > 0.2
                 self._fleet_hover.update(dt, self.fleet_targets.thrust,
                                          fm.specific_force_up, airborne)
+        if self.bias is not None:
+            self.bias.update(dt, fm.state.velocity, fm.state.yaw, fm.state.position[:, 2] > 0.2)
         drags = self.setup.drag
         for k, sysid in enumerate(self.order if drags else ()):
             drag = drags.get(sysid)
@@ -232,6 +246,11 @@ class ControlPass:
             f"vehicle {s} hover thrust {hover[s]:.4f}"
             + (f" rotor drag {drag[s].value:.3f}/s" if s in drag else "")
             for s in self.order)]  # fmt: skip
+        if self.bias is not None:  # yaw frame: x ahead, y to the left
+            b = self.bias
+            lines.append("station: acceleration biases (yaw frame, m/s^2): " + ", ".join(
+                f"vehicle {s} [{b.value[k, 0]:+.4f}, {b.value[k, 1]:+.4f}]"
+                for k, s in enumerate(self.order)))
         integral = self.fleet.integral
         if integral.active:  # -K_I z: what the integral holds against
             terms = -integral.ki * integral.z

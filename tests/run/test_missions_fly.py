@@ -3,6 +3,7 @@ lockstep repeats itself; distinct vehicle origins and a wrong hover thrust chang
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
@@ -94,6 +95,35 @@ def test_a_noisy_accelerometer_leaves_the_hover_estimate_unbiased(tmp_path: Path
     assert len(estimates) == 3
     assert abs(np.mean(estimates) / 0.5 - 1.0) < 2.5e-3
     assert max(abs(h / 0.5 - 1.0) for h in estimates) < 1.5e-2
+
+
+def test_the_tilt_of_arducopters_estimators_is_estimated_and_flown_out(tmp_path: Path
+                                                                      ) -> None:
+    """The paper mission on vehicles whose attitude estimates are off as ArduCopter SITL's
+    EKF is (+0.058 deg roll, +0.063 deg pitch, body axes, every vehicle alike), their attitude
+    loops closed on them. Without the station's bias estimate that flight is leader 37.5 mm
+    RMS and followers 34.3 mm RMS, 36 mm max over 50-100 s (the tilt flown, and the rate
+    feed-forward from the acceleration it reads); with it (tau 5 s) 4.9 and 7.4 mm RMS, 12.1
+    mm max. The estimates are g sin(delta) in the yaw frame: -0.0108 ahead (the nose reads
+    high), -0.0099 to the left (the right side reads low)."""
+    sensors = {"attitude_bias_deg": [0.058, 0.063, 0.0]}
+    summary = fly(with_changes(tmp_path, "paper_lemniscate.yaml",
+                               vehicle={"mass": 0.42, "sensors": sensors},
+                               estimation={"bias_tau_s": 5.0}, expect={}),
+                  tmp_path / "run")
+    agents = summary["per_agent"]
+    for aid, a in agents.items():
+        print(aid, a["role"], "rms mm", a["rms_error_mm"], "max mm", a["max_error_mm"])
+    assert summary["status"] == "finished"
+    assert all(a["rms_error_mm"] < 9.0 and a["max_error_mm"] < 15.0 for a in agents.values())
+    events = " ".join(e["text"] for e in summary["events"])
+    found = re.findall(r"vehicle \d+ \[([-+0-9.]+), ([-+0-9.]+)\]", events)
+    assert len(found) == 3, events
+    g = 9.80665
+    want = (-g * math.sin(math.radians(0.063)), -g * math.sin(math.radians(0.058)))
+    for ahead, left in found:
+        assert float(ahead) == pytest.approx(want[0], rel=0.05)
+        assert float(left) == pytest.approx(want[1], rel=0.05)
 
 
 def test_estimated_hover_thrust_removes_a_mass_mismatch(tmp_path: Path) -> None:
