@@ -57,6 +57,15 @@ autopilot: ardupilot
 hover_thrust: estimate
 # Rotor drag (about 0.25 /s on ArduCopter's SITL quad) would leave c |v| / k_p of error.
 rotor_drag: estimate
+# ArduPilot follows the attitude target 120-180 ms late, and the followers' slots turn with the
+# leader: the attitude asked 0.15 s ahead halves their error. The EKFs' tilt also makes the
+# station read g sin(0.06 deg) of acceleration that is not there (fed forward as rates): that
+# bias is estimated in each vehicle's yaw frame against its velocity and flown out
+# (docs/autopilots.md). Measured with both (two runs, 60-120 s): leader 6.6-6.8 / 15.4-15.9 mm
+# RMS / max, followers 16.7-18.0 / 33.5-38.8 mm, against 8.1 / 19.0 and 32.5-33.1 / 72.1-76.0
+# without.
+attitude_lead_s: 0.15
+estimation: {bias_tau_s: 5.0}
 rate_hz: 50
 duration: 120.0
 clock: {mode: realtime, speed: 1}
