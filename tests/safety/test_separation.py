@@ -53,12 +53,16 @@ def test_closest_pair_leaves_out_vehicles_without_a_sample() -> None:
        st.floats(0.1, 3.0))
 def test_predicted_closest_approach_against_sampling(dp: tuple, dv: tuple, horizon: float
                                                      ) -> None:
-    """The pair's distance min over [0, horizon] (sampled every 1e-4 of the horizon) decides
-    the stop: a limit just above it stops, one just below does not."""
+    """The pair's distance min over [0, horizon] (sampled every 1e-4 of the horizon, then
+    every 2e-8 about the sampled minimum) decides the stop: a limit just above it stops, one
+    just below does not. (The coarse grid alone overshoots a near miss: 2.77 mm sampled of
+    2.76 mm passing at 2.1 m/s, more than the 0.1 % margin.)"""
     p = np.array([[0.0, 0.0, 0.0], dp])
     v = np.array([[0.0, 0.0, 0.0], dv]) / 4.0
     tau = np.linspace(0.0, horizon, 10001)
-    sampled = np.linalg.norm(p[1] + np.outer(tau, v[1]), axis=1).min()
+    k = int(np.argmin(np.linalg.norm(p[1] + np.outer(tau, v[1]), axis=1)))
+    fine = np.linspace(tau[max(k - 1, 0)], tau[min(k + 1, len(tau) - 1)], 10001)
+    sampled = np.linalg.norm(p[1] + np.outer(fine, v[1]), axis=1).min()
     if sampled < 1e-3:
         return
     assert KeepOut(sampled * 1.001 + 1e-6, None, horizon).check([1, 2], p, v) is not None
