@@ -32,7 +32,7 @@ from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import Fleet, body_rates_from_euler_rates, quaternion_from_euler
 from vehicle_sim.hold import HoldController
 from vehicle_sim.px4_attitude import PX4_YAW_WEIGHT, Px4Attitude
-from vehicle_sim.quaternions import estimated_attitude
+from vehicle_sim.quaternions import estimated_attitude, euler_from_quaternion
 from vehicle_sim.setpoints import MAX_EXTRAPOLATION, AttitudeSetpoints
 from vehicle_sim.snapshot import CommandState
 from vehicle_sim.world import WorldConfig, world_array, world_modes
@@ -133,8 +133,11 @@ class BatchPhysics:
         self.rebuild_controllers()
 
     def capture_hold(self, i: int, landing: bool) -> None:
-        """Hold (or land from) vehicle ``i``'s present position and heading."""
-        yaw = float(self.fleet.euler()[i, 2])
+        """Hold (or land from) vehicle ``i``'s present position and heading (the heading its
+        attitude loop sees: with an estimate off the truth, its estimate's)."""
+        seen = self._estimated_attitude()
+        eta = self.fleet.euler() if seen is None else euler_from_quaternion(seen)
+        yaw = float(eta[i, 2])
         self.hold.capture(i, self.fleet.position[i].copy(), yaw, landing)
         self._hold_fresh = False
 

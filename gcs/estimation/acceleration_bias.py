@@ -8,8 +8,8 @@ body axes). That does two things the position loop cannot tell from a real error
   (`gcs.estimation.fleet_placement`), so it reads g delta that is not there. That
   acceleration is e'' in r' (the rate feed-forward), and the attitude loop, told to turn at
   that rate, stands off its target;
-- the vehicle holds its estimate on the target, so its thrust points g delta away from what
-  was asked: it flies R B short of what it was sent.
+- the vehicle holds its estimate on the target, so its thrust points delta away from what
+  was asked: it flies g sin(delta) (R B) short of what it was sent.
 
 B shows against the velocity's own derivative, which the estimator's position fixes keep
 right on average. Per agent, at each new sample (spacing dt s), in its yaw frame (R = R(psi),
@@ -18,7 +18,8 @@ x along the heading, y to its left; ENU):
     d = (v - v_prev) / dt                       what the velocity did over the interval
     B <- B + alpha (R^T ((a + a_prev) / 2 - d) - B),   alpha = min(dt / tau, 1)
 
-horizontal only, not on the ground. The station then flies a - R B as the measured
+horizontal only, not on the ground, and not across a gap of more than ``max_gap`` (the mean
+of two accelerations is no longer the interval's). The station then flies a - R B as the measured
 acceleration and sends u = r + R B, u' = r' + psi' J R B (J the quarter turn), the laws' own r
 unchanged (a follower feeds forward its neighbour's r, which the neighbour now flies). B is
 the telemetry's error whatever is flown, so it is not inside the position loop and cannot
@@ -55,11 +56,15 @@ def _to_world(h: np.ndarray, yaw: np.ndarray) -> np.ndarray:
 class AccelerationBias:
     """B of n agents (module docstring), m/s^2, each row in its agent's yaw frame."""
 
-    def __init__(self, n: int, tau: float) -> None:
+    def __init__(self, n: int, tau: float, max_gap: float = 0.1,
+                 value: np.ndarray | None = None) -> None:
         """tau: the estimate's time constant, s (slower than the vehicle's estimator
-        corrects its velocity: that velocity follows its attitude for a few seconds)."""
+        corrects its velocity: that velocity follows its attitude for a few seconds);
+        max_gap: the longest sample spacing compared, s; value: (n, 2) the estimates to
+        start from (zero)."""
         self.tau = tau
-        self.value = np.zeros((n, 2))
+        self.max_gap = max_gap
+        self.value = np.zeros((n, 2)) if value is None else np.array(value, dtype=float)
         """(n, 2) B, m/s^2, yaw frame (x ahead, y left)."""
         self._last: tuple[np.ndarray, np.ndarray] | None = None  # velocity, acceleration
         self._raw: np.ndarray | None = None
@@ -75,7 +80,8 @@ class AccelerationBias:
         """Feed every row its new sample: dt (N,) s since its previous one (0: a repeat,
         nothing changes), velocity (N, 3) ENU m/s, yaw (N,) rad, with the acceleration last
         given to `correct`; rows on the ground or without an accelerometer (NaN) keep their
-        estimates."""
+        estimates, as do rows without a velocity or a yaw, and samples spaced more than
+        ``max_gap`` (the next one is compared with them)."""
         raw = self._raw
         if raw is None:
             return
@@ -83,8 +89,9 @@ class AccelerationBias:
         if last is None:
             return
         v0, a0 = last
-        fresh = ((dt > 0.0) & airborne & np.isfinite(raw).all(axis=1)
-                 & np.isfinite(a0).all(axis=1))
+        fresh = ((dt > 0.0) & (dt <= self.max_gap) & airborne & np.isfinite(yaw)
+                 & np.isfinite(raw).all(axis=1) & np.isfinite(a0).all(axis=1)
+                 & np.isfinite(velocity).all(axis=1) & np.isfinite(v0).all(axis=1))
         step = np.where(fresh, dt, 1.0)
         d = (velocity - v0) / step[:, None]
         alpha = np.minimum(step / self.tau, 1.0)[:, None]

@@ -88,7 +88,9 @@ class Sensors(Block):
     attitude_tau: Positive = Field(1.0, description="Its correlation time, s. Default 1.")
     attitude_bias_deg: Vec3 = Field(
         (0.0, 0.0, 0.0), description="A constant attitude error [roll, pitch, yaw], deg, "
-        "body axes, every vehicle alike (ArduCopter's EKF: about [0.06, 0.06, 0]).")
+        "a rotation in body FRD axes (positive roll: the estimate reads the right side low; "
+        "positive pitch: the nose high), every vehicle alike (ArduCopter SITL's EKF: about "
+        "[0.06, 0.06, 0]).")
     attitude_flown: bool = Field(True, description="Whether the vehicle's attitude loop "
                                  "closes on the reported attitude, as an autopilot's closes "
                                  "on its estimator's (false: the error is only reported).")

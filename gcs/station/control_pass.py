@@ -101,15 +101,22 @@ class ControlPass:
         self._placement: FleetPlacement | None = None
         tau = self.cfg.bias_tau
         self.bias = None if tau is None else AccelerationBias(len(self.order), tau)
-        """The acceleration's slow biases (``bias_tau``), None when off."""
+        """The acceleration's slow biases (``bias_tau``), None when off (carried over a
+        refly by `refly`)."""
         self._derivatives = FleetDerivatives(self.dt)
         self.fleet_targets: FleetAttitudeTargets | None = None
 
     def refly(self, fleet: FormationLaw, order: Sequence[int]) -> None:
         """Fly ``fleet`` from the next tick on: every per-row cache rebuilt in its order, the
-        hover estimates carried over."""
+        hover and acceleration-bias estimates carried over."""
         hover = dict(zip(self.order, self.hover_thrust().tolist(), strict=True))
+        bias = (None if self.bias is None
+                else dict(zip(self.order, self.bias.value.tolist(), strict=True)))
         self._start(fleet, order)
+        if bias is not None and self.bias is not None:  # each vehicle keeps its own
+            self.bias = AccelerationBias(len(self.order), self.bias.tau,
+                                         value=np.array([bias.get(s, [0.0, 0.0])
+                                                         for s in self.order]))
         if self._fleet_hover is not None:
             self._fleet_hover = FleetHoverThrust([hover[s] for s in self.order],
                                                  self._fleet_hover.tau, self._fleet_hover.g)

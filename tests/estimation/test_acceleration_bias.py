@@ -85,15 +85,41 @@ def test_the_rate_term_is_the_derivative_of_the_push() -> None:
     np.testing.assert_allclose(u_dot, (u_plus - u_minus) / (2 * h), atol=1e-9)
 
 
-def test_rows_without_a_sample_an_accelerometer_or_air_keep_their_estimates() -> None:
-    """A repeated sample (spacing 0), a row whose accelerometer is missing (NaN) and a row
-    on the ground change nothing, and a NaN does not spread into the estimates."""
-    est = AccelerationBias(3, TAU)
+def test_rows_without_a_sample_an_accelerometer_a_velocity_or_air_keep_their_estimates(
+        ) -> None:
+    """A repeated sample (spacing 0), a row whose accelerometer is missing (NaN), one whose
+    velocity or yaw is NaN, and a row on the ground change nothing, and no NaN spreads into
+    the estimates; a row with all of them moves."""
+    est = AccelerationBias(6, TAU)
     est.value[:] = 0.01
-    yaw = np.zeros(3)
-    v = np.zeros((3, 3))
-    for _ in range(5):
-        a = np.array([[0.3, 0.0, 0.0], [np.nan] * 3, [0.3, 0.0, 0.0]])
+    yaw = np.array([0.0, 0.0, 0.0, 0.0, np.nan, 0.0])
+    v = np.zeros((6, 3))
+    v[3] = np.nan
+    a = np.tile([0.3, 0.0, 0.0], (6, 1))
+    a[1] = np.nan
+    spacing = np.array([0.0, DT, DT, DT, DT, DT])
+    airborne = np.array([True, True, False, True, True, True])
+    for _ in range(5):  # the first call only keeps the sample
         est.correct(a, yaw)
-        est.update(np.array([0.0, DT, DT]), v, yaw, np.array([True, True, False]))
-    np.testing.assert_array_equal(est.value, 0.01)
+        est.update(spacing, v, yaw, airborne)
+    np.testing.assert_array_equal(est.value[:5], 0.01)
+    assert est.value[5, 0] > 0.01  # 0.3 m/s^2 read beside a velocity that does not change
+
+
+def test_a_gap_is_not_compared_across() -> None:
+    """After 2 s without samples (an outage) the velocity has changed by what the vehicle
+    did meanwhile, which the two accelerations at its ends do not tell: the sample after the
+    gap is not compared (the estimate stays), the next one is."""
+    est = AccelerationBias(1, TAU)
+    yaw = np.zeros(1)
+    est.correct(np.zeros((1, 3)), yaw)
+    est.update(np.array([DT]), np.zeros((1, 3)), yaw, np.ones(1, bool))
+    est.correct(np.zeros((1, 3)), yaw)
+    est.update(np.array([2.0]), np.array([[1.0, 0.0, 0.0]]), yaw, np.ones(1, bool))
+    np.testing.assert_array_equal(est.value, 0.0)
+    est.correct(np.zeros((1, 3)), yaw)
+    est.update(np.array([DT]), np.array([[1.0, 0.0, 0.0]]), yaw, np.ones(1, bool))
+    np.testing.assert_array_equal(est.value, 0.0)  # no change of velocity: nothing read
+    est.correct(np.array([[0.1, 0.0, 0.0]]), yaw)
+    est.update(np.array([DT]), np.array([[1.0, 0.0, 0.0]]), yaw, np.ones(1, bool))
+    assert est.value[0, 0] == pytest.approx(0.05 * DT / TAU)

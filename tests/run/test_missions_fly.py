@@ -107,8 +107,14 @@ def test_the_tilt_of_arducopters_estimators_is_estimated_and_flown_out(tmp_path:
     mm max. The estimates are g sin(delta) in the yaw frame: -0.0108 ahead (the nose reads
     high), -0.0099 to the left (the right side reads low)."""
     sensors = {"attitude_bias_deg": [0.058, 0.063, 0.0]}
-    summary = fly(with_changes(tmp_path, "paper_lemniscate.yaml",
-                               vehicle={"mass": 0.42, "sensors": sensors},
+    vehicle = {"mass": 0.42, "sensors": sensors}
+    (tmp_path / "plain").mkdir()
+    plain = fly(with_changes(tmp_path / "plain", "paper_lemniscate.yaml", vehicle=vehicle,
+                             expect={}), tmp_path / "plain" / "run")
+    print("without the estimate:", {a: round(v["rms_error_mm"], 1)
+                                     for a, v in plain["per_agent"].items()})
+    assert all(a["rms_error_mm"] > 25.0 for a in plain["per_agent"].values())
+    summary = fly(with_changes(tmp_path, "paper_lemniscate.yaml", vehicle=vehicle,
                                estimation={"bias_tau_s": 5.0}, expect={}),
                   tmp_path / "run")
     agents = summary["per_agent"]

@@ -10,7 +10,11 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from vehicle_sim.hold import attitude_from_body_z
-from vehicle_sim.quaternions import euler_from_quaternion, quaternion_from_euler
+from vehicle_sim.quaternions import (
+    estimated_attitude,
+    euler_from_quaternion,
+    quaternion_from_euler,
+)
 
 
 def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
@@ -83,3 +87,24 @@ def test_hold_attitude_is_scipy_from_matrix_bit_for_bit() -> None:
         rot = np.stack([x_b, np.cross(z, x_b), z], axis=2)
         scipy_e = Rotation.from_matrix(rot).as_euler("ZYX")[:, ::-1]
         assert _same_bits(attitude_from_body_z(z, yaw), scipy_e)
+
+
+def test_the_estimated_attitude_is_scipys_composition() -> None:
+    """q exp(e), the error applied in body axes after the attitude (what vehicle_sim's loops
+    and the sensor model's reports both take), is scipy's from_quat(q) * from_rotvec(e) to
+    1e-15 on random attitudes (any yaw) and errors up to a radian, and a zero error is q;
+    the other order, exp(e) q, is not (by about the error's size)."""
+    rng = np.random.default_rng(11)
+    q = Rotation.random(500, random_state=12).as_quat(scalar_first=True)
+    e = rng.normal(size=(500, 3)) * rng.uniform(0.0, 0.6, (500, 1))
+    e[:5] = 0.0
+    got = estimated_attitude(q, e)
+    want = (Rotation.from_quat(q, scalar_first=True) * Rotation.from_rotvec(e)
+            ).as_quat(scalar_first=True)
+    want = np.where((got * want).sum(axis=1)[:, None] < 0.0, -want, want)
+    np.testing.assert_allclose(got, want, atol=1e-15)
+    np.testing.assert_array_equal(got[:5], q[:5])
+    other = (Rotation.from_rotvec(e) * Rotation.from_quat(q, scalar_first=True)
+             ).as_quat(scalar_first=True)
+    other = np.where((got * other).sum(axis=1)[:, None] < 0.0, -other, other)
+    assert np.abs(got - other).max() > 0.1

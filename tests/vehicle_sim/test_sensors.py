@@ -97,6 +97,36 @@ def test_an_attitude_bias_is_reported_and_flown() -> None:
     assert SensorConfig.from_dict({"attitude_bias": [-0.001, 0, 0]}).attitude_bias[0] < 0
 
 
+def test_the_physics_flies_the_error_the_reports_carry(tmp_path: Path) -> None:
+    """The simulator hands its attitude loops the sensor model's own error array, updated in
+    place at each report (Gauss-Markov part and bias), so what is flown is what is
+    reported; with attitude_flown false, or no attitude error, the loops see the truth."""
+    from vehicle_sim.compile_ahead import free_port_range
+    from vehicle_sim.server import Simulation
+    from vehicle_sim.sim_config import SimConfig
+    from vehicle_sim.world import WorldConfig
+
+    cases = {"flown": SensorConfig(attitude=(0.01, 0.02, 0.0), attitude_bias=(0.003, 0, 0)),
+             "reported": SensorConfig(attitude=(0.01, 0.0, 0.0), attitude_flown=False),
+             "none": SensorConfig(position=(0.1, 0.1, 0.1))}
+    for name, sensors in cases.items():
+        sim = Simulation(SimConfig(count=2, listen_base=free_port_range(2), clock="lockstep",
+                                   quiet=True, world=WorldConfig(sensors=sensors)))
+        model = sim.telemetry.sensors
+        assert model is not None
+        if name != "flown":
+            assert sim.physics.estimate_error is None
+            continue
+        assert sim.physics.estimate_error is model.flown_error
+        before = model.flown_error.copy()
+        for k in range(1, 4):  # three reports, 0.1 s apart: the Gauss-Markov part moves
+            sim.telemetry.snapshot(50 * k)
+        assert np.abs(model.flown_error - before).max() > 1e-4
+        np.testing.assert_allclose(model.flown_error,
+                                   model.attitude_error.value + np.array([0.003, 0.0, 0.0]),
+                                   atol=0)
+
+
 @pytest.mark.parametrize("flown", [True, False])
 def test_a_hover_on_a_tilted_estimate_stands_where_the_loops_put_it(tmp_path: Path,
                                                                     flown: bool) -> None:
