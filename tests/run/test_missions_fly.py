@@ -103,17 +103,21 @@ def test_the_tilt_of_arducopters_estimators_is_estimated_and_flown_out(tmp_path:
     EKF is (+0.058 deg roll, +0.063 deg pitch, body axes, every vehicle alike), their attitude
     loops closed on them. Without the station's bias estimate that flight is leader 37.5 mm
     RMS and followers 34.3 mm RMS, 36 mm max over 50-100 s (the tilt flown, and the rate
-    feed-forward from the acceleration it reads); with it (tau 5 s) 4.9 and 7.4 mm RMS, 12.1
+    feed-forward from the acceleration it reads; flown here for 30 s: 34.5-37.7 mm RMS over
+    20-30 s); with it (tau 5 s) 4.9 and 7.4 mm RMS, 12.1
     mm max. The estimates are g sin(delta) in the yaw frame: -0.0108 ahead (the nose reads
     high), -0.0099 to the left (the right side reads low)."""
     sensors = {"attitude_bias_deg": [0.058, 0.063, 0.0]}
     vehicle = {"mass": 0.42, "sensors": sensors}
-    (tmp_path / "plain").mkdir()
-    plain = fly(with_changes(tmp_path / "plain", "paper_lemniscate.yaml", vehicle=vehicle,
-                             expect={}), tmp_path / "plain" / "run")
-    print("without the estimate:", {a: round(v["rms_error_mm"], 1)
-                                     for a, v in plain["per_agent"].items()})
-    assert all(a["rms_error_mm"] > 25.0 for a in plain["per_agent"].values())
+    (tmp_path / "plain").mkdir()  # without the estimate, 30 s: its errors over 20-30 s
+    fly(with_changes(tmp_path / "plain", "paper_lemniscate.yaml", vehicle=vehicle, expect={}),
+        tmp_path / "plain" / "run", "--duration", "30")
+    log = load_log(tmp_path / "plain" / "run")
+    late = log["t"] > 20.0
+    for agent in (1, 2, 3):
+        rms = 1e3 * float(np.sqrt(np.mean(np.sum(log[f"a{agent}_error"][late] ** 2, axis=1))))
+        print("without the estimate, agent", agent, "RMS mm over 20-30 s", round(rms, 1))
+        assert rms > 25.0
     summary = fly(with_changes(tmp_path, "paper_lemniscate.yaml", vehicle=vehicle,
                                estimation={"bias_tau_s": 5.0}, expect={}),
                   tmp_path / "run")
