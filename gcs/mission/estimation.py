@@ -78,7 +78,9 @@ class Estimation(Block):
         "(gcs/estimation/acceleration_bias.py): the measured acceleration's (an estimator's "
         "attitude off by delta reads g delta) and what the vehicle flies short of what it was "
         "sent (the same tilt), each corrected in the open loop. Default null: off. About 5 "
-        "(slower than the vehicle's estimator corrects its velocity).",
+        "(slower than the vehicle's estimator corrects its velocity). The bias is taken as the "
+        "estimator's tilt: leave it off where the accelerometer itself is biased and the "
+        "attitude estimate is not (it would then tilt the thrust by the bias).",
     )
     velocity_hz: Positive = Field(
         2.0,
