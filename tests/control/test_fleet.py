@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from gcs.control.fleet import FleetState, FormationFleet, NeighbourDerivatives
@@ -209,6 +209,7 @@ class ReferencePath:
        source=st.sampled_from(("commanded", "measured")), mapping=st.sampled_from(("paper",
                                                                                   "exact")),
        seed=st.integers(0, 2**32 - 1))
+@example(kind="cycle", n=8, source="commanded", mapping="paper", seed=4294967294)
 def test_fleet_pass_equals_the_per_agent_path(kind: str, n: int, source: str, mapping: str,
                                               seed: int) -> None:
     rng = np.random.default_rng(seed)
@@ -236,10 +237,15 @@ def test_fleet_pass_equals_the_per_agent_path(kind: str, n: int, source: str, ma
         expected = reference.tick(t, states, measured)
         got = fleet.command(t, fleet_state(agents, states), derivatives)
         targets = attitude_targets(got.r, got.r_dot, got.yaw, got.yaw_rate, hover, mapping)
+        # around a cycle the joint solve mixes every follower's r_j' into each one's, so a
+        # component carries the rounding of the fleet's largest (seed 4294967294: 2.7e-12
+        # on -0.32 m/s^3 beside 979): 1e-13 of that, at least the element-wise 1e-12
+        jerk_tol = {"rtol": 1e-12, "atol": max(1e-12, 1e-13 * max(
+            float(np.abs(expected[a].r_dot).max()) for a in agents))}
         for k, a in enumerate(agents):
             e = expected[a]
             np.testing.assert_allclose(got.r[k], e.r, **TOL)
-            np.testing.assert_allclose(got.r_dot[k], e.r_dot, **TOL)
+            np.testing.assert_allclose(got.r_dot[k], e.r_dot, **jerk_tol)
             np.testing.assert_allclose(got.error[k], e.error, **TOL)
             np.testing.assert_allclose(got.error_rate[k], e.error_rate, **TOL)
             np.testing.assert_allclose(
