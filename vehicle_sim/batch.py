@@ -32,7 +32,11 @@ from vehicle_sim.body import VehicleParams
 from vehicle_sim.dynamics import Fleet, body_rates_from_euler_rates, quaternion_from_euler
 from vehicle_sim.hold import HoldController
 from vehicle_sim.px4_attitude import PX4_YAW_WEIGHT, Px4Attitude
-from vehicle_sim.quaternions import estimated_attitude, euler_from_quaternion
+from vehicle_sim.quaternions import (
+    estimated_attitude,
+    euler_from_quaternion,
+    quaternion_from_rotvec,
+)
 from vehicle_sim.setpoints import MAX_EXTRAPOLATION, AttitudeSetpoints
 from vehicle_sim.snapshot import CommandState
 from vehicle_sim.world import WorldConfig, world_array, world_modes
@@ -284,8 +288,7 @@ class BatchPhysics:
         eta_dot = self.command.eta_dot.copy()
         # the estimate's error as the unit quaternion exp(error), applied after the truth's
         error = self.estimate_error
-        seen = _IDENTITY if error is None else np.ascontiguousarray(estimated_attitude(
-            np.tile([1.0, 0.0, 0.0, 0.0], (self.n, 1)), error))
+        seen = _IDENTITY if error is None else quaternion_from_rotvec(error)
         # The kernel works on the fleet's own state arrays, in place: it is the compiled form
         # of Fleet.step, AttitudeSetpoints.reference and ComputedTorque.torque.
         advance(

@@ -131,13 +131,18 @@ def quaternion_of_matrix(m: list[list[float]]) -> tuple[float, float, float, flo
 def estimated_attitude(q_wxyz: np.ndarray, error: np.ndarray) -> np.ndarray:
     """(n, 4) the attitude an estimate off by ``error`` reports: q exp(error), the rotation
     vector ``error`` (n, 3) rad in body axes applied after q (scipy's
-    ``Rotation.from_quat(q) * Rotation.from_rotvec(error)``; tests/vehicle_sim/test_sensors.py
-    holds them together)."""
-    angle = np.linalg.norm(error, axis=1)
+    ``Rotation.from_quat(q) * Rotation.from_rotvec(error)``;
+    tests/vehicle_sim/test_quaternions.py holds them together)."""
+    return qmul(q_wxyz, quaternion_from_rotvec(error))
+
+
+def quaternion_from_rotvec(v: np.ndarray) -> np.ndarray:
+    """(n, 4) the unit quaternions exp(v) of rotation vectors v (n, 3), rad."""
+    angle = np.linalg.norm(v, axis=1)
     half = 0.5 * angle
     # sin(a / 2) / a, and its limit 1/2 at a = 0
     scale = np.where(angle > 1e-12, np.sin(half) / np.where(angle > 1e-12, angle, 1.0), 0.5)
-    return qmul(q_wxyz, np.column_stack([np.cos(half), error * scale[:, None]]))
+    return np.column_stack([np.cos(half), v * scale[:, None]])
 
 
 def qmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -76,6 +76,11 @@ class SensorConfig:
         """Whether the reported attitude differs from the truth."""
         return self.attitude != _ZERO or self.attitude_bias != _ZERO
 
+    @property
+    def flies_attitude_error(self) -> bool:
+        """Whether the attitude loops close on an attitude off the truth."""
+        return self.attitude_flown and self.attitude_on
+
     @classmethod
     def from_dict(cls, data: Any) -> SensorConfig:
         """From a JSON object; ValueError "key: what was expected" on a bad one."""
@@ -162,7 +167,7 @@ class SensorModel:
         self._history: list[tuple[float, np.ndarray, np.ndarray]] = []
 
     def _flown(self) -> None:
-        if self.config.attitude_flown and self.config.attitude_on:
+        if self.config.flies_attitude_error:
             self.flown_error[:] = self.attitude_error.value + np.asarray(self.config.attitude_bias)
 
     def _delayed(self, t: float, position: np.ndarray, velocity: np.ndarray

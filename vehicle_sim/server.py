@@ -119,7 +119,7 @@ class Simulation:
             # the reports become an estimator's; the truth streams beside them as SIM_STATE
             sensors = SensorModel(self.world.sensors, n, self.world.seed)
             self.telemetry.sensors = sensors
-            if self.world.sensors.attitude_flown and self.world.sensors.attitude_on:
+            if self.world.sensors.flies_attitude_error:
                 # the attitude loops close on the reported attitude (vehicle_sim.sensors)
                 self.physics.estimate_error = sensors.flown_error
             lpn = self.schedule.interval_us(0, mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED)

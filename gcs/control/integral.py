@@ -53,6 +53,8 @@ from types import EllipsisType
 import numpy as np
 from numpy.typing import ArrayLike
 
+from gcs.control.rotations import turn_about_up
+
 
 class PositionIntegral:
     """z = integral of e dt per axis (m s), with the anti-windup of the module docstring."""
@@ -152,8 +154,4 @@ class PositionIntegral:
     def _turn(self, v: np.ndarray, at: slice | EllipsisType, sign: float) -> np.ndarray:
         """v (m or m/s^2, (..., 3)) turned by +psi (``sign`` 1: yaw frame to world) or -psi
         (-1: world to yaw frame) about z, with the latest update's psi per row."""
-        c, s = self._c[at], sign * self._s[at]
-        out = np.array(v, dtype=float)
-        out[..., 0] = c * v[..., 0] - s * v[..., 1]
-        out[..., 1] = s * v[..., 0] + c * v[..., 1]
-        return out
+        return turn_about_up(v, self._c[at], sign * self._s[at])

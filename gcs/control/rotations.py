@@ -29,6 +29,16 @@ def stack_last(*columns: np.ndarray | float) -> np.ndarray:
     return out
 
 
+def turn_about_up(v: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """v (..., 3) turned about the world's up axis by the angle whose cosine and sine are c
+    and s (one per row): x' = c x - s y, y' = s x + c y, z kept (a yaw frame to the world
+    with s = sin psi, the world to it with -sin psi). A new array."""
+    out = np.array(v, dtype=float)
+    out[..., 0] = c * v[..., 0] - s * v[..., 1]
+    out[..., 1] = s * v[..., 0] + c * v[..., 1]
+    return out
+
+
 def quaternion_zyx(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> np.ndarray:
     """Quaternions (w, x, y, z), shape (..., 4), of R = Rz(yaw) Ry(pitch) Rx(roll) (rad): the
     product q_z(yaw) q_y(pitch) q_x(roll) of the three elementary half-angle quaternions."""

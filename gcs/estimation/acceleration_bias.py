@@ -37,20 +37,19 @@ from __future__ import annotations
 
 import numpy as np
 
+from gcs.control.rotations import turn_about_up
+
 __all__ = ["AccelerationBias"]
 
 
 def _to_heading(v: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """(N, 2) R(psi)^T of the horizontal part of (N, 3) ENU vectors."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.column_stack([c * v[:, 0] + s * v[:, 1], -s * v[:, 0] + c * v[:, 1]])
+    return turn_about_up(v, np.cos(yaw), -np.sin(yaw))[:, :2]
 
 
 def _to_world(h: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     """(N, 3) ENU R(psi) of (N, 2) yaw-frame vectors, zero up."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.column_stack([c * h[:, 0] - s * h[:, 1], s * h[:, 0] + c * h[:, 1],
-                            np.zeros(len(yaw))])
+    return turn_about_up(np.column_stack([h, np.zeros(len(yaw))]), np.cos(yaw), np.sin(yaw))
 
 
 class AccelerationBias:
