@@ -13,6 +13,7 @@ optional extra) end in one line on stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import signal
 import subprocess
@@ -236,6 +237,18 @@ def cmd_sim(argv: list[str]) -> int:
     return EXIT_USAGE  # not reached
 
 
+def cmd_compile(args: argparse.Namespace) -> int:
+    """``formation compile``: the station's compiled kernels into numba's cache, then the
+    simulator's (``python -m vehicle_sim --compile``, its own process: the station never
+    imports the simulator), so that no flight compiles."""
+    t0 = time.monotonic()
+    importlib.import_module("gcs.estimation.compiled")  # imports gcs.control.compiled
+    if not args.quiet:
+        print(f"station: compiled code cached ({time.monotonic() - t0:.1f} s)", flush=True)
+    sim = [sys.executable, "-m", "vehicle_sim", "--compile", *(["--quiet"] if args.quiet else [])]
+    return subprocess.run(sim, check=False).returncode
+
+
 def cmd_examples(args: argparse.Namespace) -> int:
     from gcs.examples import cli as examples_cli
 
@@ -324,6 +337,10 @@ def build_parser() -> argparse.ArgumentParser:
                 "duplication, reordering, bandwidth, outages; counters as JSON on exit.")
     relay_cli.add_arguments(p)
     verbosity(p, "no start-up line")
+    verbosity(_parser(sub, "compile", "compile the station's and the simulator's code once",
+                      "Compile the station's and the simulator's code into their on-disk "
+                      "caches (once after installing: otherwise the first flight does it)."),
+              "no lines, only the exit code")
     p = _parser(sub, "bench", "speed of the whole chain: table + JSON",
                 "How fast the whole chain flies (lockstep, real time, the codec): a table, "
                 "and bench.json in --out.")
@@ -374,6 +391,7 @@ def main(argv: list[str] | None = None) -> int:
         "plot": cmd_plot,
         "schema": cmd_schema,
         "bench": cmd_bench,
+        "compile": cmd_compile,
         "budget": cmd_budget,
         "examples": cmd_examples,
     }

@@ -102,17 +102,21 @@ def _exact_angles(r: np.ndarray, r_dot: np.ndarray, yaw: np.ndarray, yaw_rate: n
 
 
 def attitude_targets(r: np.ndarray, r_dot: np.ndarray, yaw: np.ndarray, yaw_rate: np.ndarray,
-                     hover_thrust: np.ndarray, mapping: str = "paper", g: float = G
-                     ) -> FleetAttitudeTargets:
+                     hover_thrust: np.ndarray, mapping: str = "paper", g: float = G,
+                     compiled: bool = True) -> FleetAttitudeTargets:
     """Attitude, thrust and feed-forward rates for every row: r (N, 3) ENU m/s^2, r_dot
     (N, 3) m/s^3, desired yaw (N,) rad ENU and yaw rate (N,) rad/s, hover thrust (N,)
-    normalised, each in (0, 1). mapping: "paper" (eq. 6) or "exact" (thrust vector)."""
+    normalised, each in (0, 1). mapping: "paper" (eq. 6) or "exact" (thrust vector).
+    compiled: the paper's mapping by its kernel (`gcs.control.compiled.paper_targets`, equal
+    bit for bit); False: by the numpy functions below, the reference."""
     if mapping not in MAPPINGS:
         raise ValueError(f"mapping: expected one of {', '.join(MAPPINGS)}, got {mapping!r}")
     hover_thrust = np.asarray(hover_thrust, dtype=float)
-    if not np.all((hover_thrust > 0.0) & (hover_thrust < 1.0)):
+    if not ((hover_thrust > 0.0) & (hover_thrust < 1.0)).all():
         raise ValueError(f"hover_thrust: expected normalised thrusts in (0, 1), "
                          f"got {hover_thrust.tolist()}")
+    if compiled and mapping == "paper":
+        return _compiled_paper(r, r_dot, yaw, yaw_rate, hover_thrust, g)
     angles = _paper_angles if mapping == "paper" else _exact_angles
     roll, pitch, roll_rate, pitch_rate, specific = angles(r, r_dot, yaw, yaw_rate, g)
     omega = body_rates_flu(roll, pitch, roll_rate, pitch_rate, yaw_rate)
@@ -121,6 +125,21 @@ def attitude_targets(r: np.ndarray, r_dot: np.ndarray, yaw: np.ndarray, yaw_rate
     return FleetAttitudeTargets(q=quaternion_ned_frd(roll, pitch, yaw), body_rates=omega,
                                 thrust=thrust, roll=roll, pitch=pitch,
                                 yaw=np.asarray(yaw, dtype=float), specific_thrust=specific)
+
+
+def _compiled_paper(r: np.ndarray, r_dot: np.ndarray, yaw: np.ndarray, yaw_rate: np.ndarray,
+                    hover_thrust: np.ndarray, g: float) -> FleetAttitudeTargets:
+    """`attitude_targets` with the paper's mapping, in one kernel call."""
+    from gcs.control.compiled import paper_targets  # numba: loaded on first use
+
+    n = len(hover_thrust)
+    out = FleetAttitudeTargets(q=np.empty((n, 4)), body_rates=np.empty((n, 3)),
+                               thrust=np.empty(n), roll=np.empty(n), pitch=np.empty(n),
+                               yaw=np.array(yaw, dtype=float), specific_thrust=np.empty(n))
+    paper_targets(np.asarray(r, dtype=float), np.asarray(r_dot, dtype=float), out.yaw,
+                  np.asarray(yaw_rate, dtype=float), hover_thrust, float(g), out.q,
+                  out.body_rates, out.thrust, out.roll, out.pitch, out.specific_thrust)
+    return out
 
 
 def thrust_saturated(thrust: np.ndarray) -> np.ndarray:

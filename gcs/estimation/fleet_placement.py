@@ -26,7 +26,7 @@ from gcs.constants import G
 from gcs.control.fleet import FleetState
 from gcs.control.laws import AgentState
 from gcs.control.rotations import rotate_zyx
-from gcs.estimation.latency import YawAcceleration, move_yaw
+from gcs.estimation.latency import MAX_GAP_S, YawAcceleration, move_yaw
 from gcs.estimation.placement import Measurement, Placement
 from gcs.estimation.velocity_observer import VelocityObserver
 
@@ -99,9 +99,12 @@ class FleetPlacement:
     """Every vehicle's telemetry to the mission ENU frame (see the module docstring)."""
 
     def __init__(self, agents: Sequence[int], placements: Mapping[int, Placement],
-                 velocity_hz: float | None = None) -> None:
+                 velocity_hz: float | None = None, compiled: bool = True) -> None:
         """velocity_hz: the horizontal velocity from the position and the accelerometer,
-        observed with this bandwidth (`gcs.estimation.velocity_observer`); None: as reported."""
+        observed with this bandwidth (`gcs.estimation.velocity_observer`); None: as reported.
+        compiled: the rows placed by one kernel call (`gcs.estimation.compiled.place_rows`,
+        equal bit for bit); False: by the numpy forms, the reference."""
+        self.compiled = compiled
         self.agents = list(agents)
         self.placements = [placements[a] for a in self.agents]
         self.own_origin = [k for k, p in enumerate(self.placements) if not p.shared]
@@ -126,6 +129,8 @@ class FleetPlacement:
         pitch, yaw, pitchspeed, yawspeed, time_boot_ms (rad, rad/s, ms; NED/FRD); f_frd (N, 3):
         HIGHRES_IMU xacc, yacc, zacc (m/s^2, FRD), NaN rows without one; imu_time (N,): its
         time_usec in s (None: unknown)."""
+        if self.compiled:
+            return self._from_arrays_compiled(lp, att, f_frd, imu_time)
         position = lp[:, [2, 1, 3]] * np.array([1.0, 1.0, -1.0])  # NED -> ENU
         for k in self.own_origin:
             position[k] = self.placements[k].position_enu(lp[k, 1:4])
@@ -152,3 +157,25 @@ class FleetPlacement:
                            yaw_rate=-psi_dot_ned, acceleration=acceleration)
         return FleetMeasurement(self.agents, lp[:, 0] * 1e-3, state, phi.copy(), -theta,
                                 -f_frd[:, 2], imu_time)
+
+    def _from_arrays_compiled(self, lp: np.ndarray, att: np.ndarray, f_frd: np.ndarray,
+                              imu_time: np.ndarray | None) -> FleetMeasurement:
+        """`from_arrays` by `place_rows`, then the rows on their own origin and the velocity
+        observer as there."""
+        from gcs.estimation.compiled import place_rows  # numba: loaded on first use
+
+        n = len(lp)
+        position, velocity, acceleration = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        yaw, yaw_rate = np.empty(n), np.empty(n)
+        ya = self.yaw_acceleration
+        place_rows(lp, att, f_frd, G, ya.tau, MAX_GAP_S, ya.last_time, ya.last_rate, ya.value,
+                   position, velocity, yaw, yaw_rate, acceleration)
+        for k in self.own_origin:
+            position[k] = self.placements[k].position_enu(lp[k, 1:4])
+        if self.velocity_observer is not None:
+            velocity[:, :2] = self.velocity_observer.update(lp[:, 0] * 1e-3, position,
+                                                            velocity, acceleration)
+        state = FleetState(position=position, velocity=velocity, yaw=yaw, yaw_rate=yaw_rate,
+                           acceleration=acceleration)
+        return FleetMeasurement(self.agents, lp[:, 0] * 1e-3, state, att[:, 0].copy(),
+                                -att[:, 1], -f_frd[:, 2], imu_time)

@@ -40,8 +40,10 @@ class YawAcceleration:
         if not tau >= 0.0:
             raise ValueError(f"tau: expected >= 0 s, got {tau}")
         self.tau = tau
-        self._time = np.full(n, np.nan)
-        self._rate = np.full(n, np.nan)
+        self.last_time = np.full(n, np.nan)
+        """(N,) each row's latest ATTITUDE time, s (NaN: none yet)."""
+        self.last_rate = np.full(n, np.nan)
+        """(N,) its yaw rate, rad/s."""
         self.value = np.zeros(n)
         """(N,) filtered psi'' at each row's latest ATTITUDE sample, rad/s^2 (0 unknown)."""
 
@@ -50,18 +52,18 @@ class YawAcceleration:
         A row whose time did not advance keeps its value. Returns `value`."""
         t = np.asarray(time, dtype=float)
         w = np.asarray(yaw_rate, dtype=float)
-        dt = t - self._time
+        dt = t - self.last_time
         new = ~(dt <= 0.0)  # NaN (a first sample) counts as new
         ok = new & (dt <= MAX_GAP_S)
         if np.any(ok):
             d = dt[ok]
-            quotient = (w[ok] - self._rate[ok]) / d
+            quotient = (w[ok] - self.last_rate[ok]) / d
             alpha = 1.0 - np.exp(-d / self.tau) if self.tau > 0.0 else np.ones_like(d)
             self.value[ok] += alpha * (quotient - self.value[ok])
         restart = new & ~ok
         self.value[restart] = 0.0
-        self._time[new] = t[new]
-        self._rate[new] = w[new]
+        self.last_time[new] = t[new]
+        self.last_rate[new] = w[new]
         return self.value
 
 

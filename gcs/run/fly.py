@@ -11,6 +11,8 @@ Times are mission s (the vehicles' clock), speed a factor of wall time.
 from __future__ import annotations
 
 import contextlib
+import importlib
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -42,6 +44,19 @@ class RunResult:
     exit_code: int
     reason: str
     summary: dict
+
+
+def _load_kernels_meanwhile() -> None:
+    """The station's compiled kernels (`gcs.control.compiled`, `gcs.estimation.compiled`)
+    loaded on a thread while the vehicles start: numba's import and the kernels' load from
+    its cache take about 0.6 s, which the first tick would otherwise wait for. A failure is
+    left to that first use, which raises it."""
+
+    def load() -> None:
+        with contextlib.suppress(Exception):
+            importlib.import_module("gcs.estimation.compiled")
+
+    threading.Thread(target=load, name="load-kernels", daemon=True).start()
 
 
 def build_laws(mission: Mission) -> dict[int, Law]:
@@ -188,6 +203,7 @@ def fly(
     status, code, reason = "finished", EXIT_OK, "mission flown as planned"
     net: Network | None = None
     station: Station | None = None
+    _load_kernels_meanwhile()
     try:
         with contextlib.ExitStack() as stack:
             fleets = [

@@ -416,3 +416,60 @@ def test_fleet_derivatives_take_each_rows_spacing_and_skip_repeats(seed: int, ta
             np.testing.assert_allclose(got.acceleration[k], nb.acceleration, **TOL)
             np.testing.assert_allclose(got.jerk[k], nb.jerk, **TOL)
             np.testing.assert_allclose(got.yaw_acceleration[k], nb.yaw_acceleration, **TOL)
+
+
+@settings(max_examples=80, deadline=None)
+@given(kind=st.sampled_from(GRAPH_KINDS), n=st.integers(1, 9),
+       source=st.sampled_from(("commanded", "measured")), shifted=st.booleans(),
+       seed=st.integers(0, 2**32 - 1))
+def test_the_compiled_fleet_pass_is_its_numpy_form_bit_for_bit(kind: str, n: int, source: str,
+                                                               shifted: bool, seed: int) -> None:
+    """`gcs.control.compiled`'s kernels in the laws and the paper's mapping against their
+    numpy forms over several ticks: every output equal, not just close (the lockstep record
+    stays byte for byte)."""
+    rng = np.random.default_rng(seed)
+    graph = random_graph(kind, max(n, 2) if kind != "centred" else n, rng)
+    laws = build_laws(graph, rng)
+    fleets = [FormationFleet(graph.order(), laws, compiled=c) for c in (True, False)]
+    agents = fleets[0].agents
+    hover = rng.uniform(0.05, 0.95, len(agents))
+    t = float(rng.uniform(0.0, 100.0))
+    for _ in range(4):
+        state = fleet_state(agents, random_states(agents, rng))
+        state.velocity[0, 1] = -0.0  # signed zeros go through as they are
+        derivatives = None if source == "commanded" else NeighbourDerivatives(
+            rng.normal(size=(len(agents), 3)), rng.normal(size=(len(agents), 3)),
+            rng.normal(size=len(agents)), rng.normal(size=len(agents)))
+        times = t + rng.uniform(-0.05, 0.05, len(agents)) if shifted else None
+        hold = rng.random(len(agents)) < 0.2
+        got = []
+        for fleet in fleets:
+            fleet.integral.hold[:] = hold
+            cmd = fleet.command(t, state, derivatives, times)
+            got.append((cmd, attitude_targets(cmd.r, cmd.r_dot, cmd.yaw, cmd.yaw_rate, hover,
+                                              compiled=fleet.compiled)))
+        (a, ta), (b, tb) = got
+        for name in ("r", "r_dot", "yaw", "yaw_rate", "yaw_acceleration", "yaw_jerk", "error",
+                     "error_rate"):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+        for name in ("q", "body_rates", "thrust", "roll", "pitch", "yaw", "specific_thrust"):
+            assert np.array_equal(getattr(ta, name), getattr(tb, name), equal_nan=True), name
+        t += 0.02
+
+
+def test_the_compiled_mapping_keeps_nan_and_the_clamps_as_numpy_does() -> None:
+    """Rows beyond full thrust, below zero, NaN and signed zeros: the kernel's outputs equal
+    the numpy form's, NaN where it is NaN and zeros of the same sign."""
+    r = np.array([[0.0, 0.0, 30.0], [0.3, -0.2, -12.0], [np.nan, 0.0, 0.0], [-0.0, 0.0, -0.0],
+                  [1.0, 2.0, np.inf]])
+    r_dot = np.array([[0.1, 0.2, 0.3], [0.0, -0.0, 0.0], [0.0, 0.0, 0.0], [-0.0, -0.0, 0.0],
+                      [0.0, 0.0, 0.0]])
+    yaw, yaw_rate, hover = np.array([0.0, -3.0, 1.0, -0.0, 2.0]), np.zeros(5), np.full(5, 0.5)
+    a = attitude_targets(r, r_dot, yaw, yaw_rate, hover)
+    b = attitude_targets(r, r_dot, yaw, yaw_rate, hover, compiled=False)
+    assert a.thrust[0] == 1.0 and a.thrust[1] == 0.0 and np.isnan(a.q[2]).all()
+    for name in ("q", "body_rates", "thrust", "roll", "pitch", "yaw", "specific_thrust"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+        numbers = ~np.isnan(getattr(b, name))  # a NaN's sign means nothing
+        assert np.array_equal(np.signbit(getattr(a, name)[numbers]),
+                              np.signbit(getattr(b, name)[numbers])), name

@@ -92,3 +92,35 @@ def test_fleet_hover_thrust_equals_the_estimator(seed: int) -> None:
             if not np.isnan(force[k]):
                 e.update(dt, float(thrust[k]), float(force[k]), bool(airborne[k]))
             assert got[k] == e.value
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 8), observed=st.booleans())
+def test_compiled_placement_is_its_numpy_form_bit_for_bit(seed: int, n: int,
+                                                         observed: bool) -> None:
+    """`gcs.estimation.compiled.place_rows` against the numpy form over ticks in a row:
+    ATTITUDE stamps apart from the position's, repeated, and after gaps (the yaw
+    acceleration's filter), rows without an IMU, rows on their own origin, the velocity
+    observer on and off. Every output equal, not just close."""
+    rng = np.random.default_rng(seed)
+    agents = list(range(1, n + 1))
+    placements = {a: Placement(MISSION_ORIGIN if rng.random() < 0.6 else GeodeticPoint(
+        MISSION_ORIGIN.lat + 1e-4, MISSION_ORIGIN.lon, MISSION_ORIGIN.alt), MISSION_ORIGIN)
+        for a in agents}
+    hz = 2.0 if observed else None
+    fleets = [FleetPlacement(agents, placements, hz, compiled=c) for c in (True, False)]
+    t_ms = rng.integers(0, 10**6, n).astype(float)
+    for _ in range(8):
+        t_ms += rng.choice([0.0, 20.0, 20.0, 400.0], n)  # repeated, a tick, a gap
+        lp = np.column_stack([t_ms, rng.normal(0.0, 20.0, (n, 3)), rng.normal(0.0, 3.0, (n, 3))])
+        att = np.column_stack([rng.uniform(-1.3, 1.3, (n, 2)), rng.uniform(-np.pi, np.pi, n),
+                               rng.normal(0.0, 1.0, (n, 2)), t_ms - rng.choice([0.0, 14.0], n)])
+        f_frd = rng.normal(0.0, 3.0, (n, 3)) + np.array([0.0, 0.0, -9.81])
+        f_frd[rng.random(n) < 0.3] = np.nan
+        a, b = (fleet.from_arrays(lp, att, f_frd, t_ms * 1e-3) for fleet in fleets)
+        for name in ("position", "velocity", "yaw", "yaw_rate", "acceleration"):
+            assert np.array_equal(getattr(a.state, name), getattr(b.state, name),
+                                  equal_nan=True), name
+        for name in ("time", "roll", "pitch", "specific_force_up"):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+        assert np.array_equal(fleets[0].yaw_acceleration.value, fleets[1].yaw_acceleration.value)

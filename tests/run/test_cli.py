@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -172,3 +174,23 @@ def test_a_run_without_expectations_says_so_and_names_its_window(tmp_path: Path)
         ["R1", "follower", "-", "-"], ["R2", "follower", "-", "-"], ["R3", "leader", "-", "-"]]
     assert len({line.index(" mm") for line in lines[2:]}) == 1
     assert re.fullmatch(r"R3 +leader +- +- +\d+ mm +1500 mm", lines[4]), lines[4]
+
+
+LOADED_FROM_CACHE = """
+import gcs.control.compiled as c, gcs.estimation.compiled as e
+kernels = [c.paper_targets, c.formation_edges, e.place_rows]
+print(all(sum(k.stats.cache_hits.values()) == 1 and not k.stats.cache_misses for k in kernels))
+"""
+
+
+def test_compile_caches_the_station_and_simulator_code_and_later_starts_load_it() -> None:
+    done = formation("compile", timeout=600)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("station: compiled code cached (")
+    assert lines[1].startswith("vehicle_sim: compiled code cached (")
+    quiet = formation("compile", "-q", timeout=600)
+    assert quiet.returncode == 0 and quiet.stdout == ""
+    loaded = subprocess.run([sys.executable, "-c", LOADED_FROM_CACHE], capture_output=True,
+                            text=True, timeout=120)
+    assert loaded.stdout.strip() == "True", loaded.stderr
