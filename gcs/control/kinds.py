@@ -207,11 +207,19 @@ def checked_law(kind: FormationLawKind, setup: FormationSetup, name: str) -> For
     if not isinstance(integral, PositionIntegral) or integral.hold.shape != (n,):
         raise KindError(f"{name!r} is not a FormationLaw: missing integral (a PositionIntegral "
                         f"of {n} rows; PositionIntegral.inactive({n}) for none)")
+    # the paper's law answers this one command in its numpy form: numba's load (0.6 s) is
+    # left to the flight, which does it while the vehicles start (gcs.run.fly)
+    numpy_form = isinstance(law, FormationFleet) and law.compiled
     try:
+        if numpy_form:
+            law.compiled = False  # type: ignore[attr-defined]
         out = law.command(0.0, reference_state(setup))
     except Exception as exc:
         raise KindError(f"{name!r}: command() failed on the formation at t = 0 "
                         f"({_reason(exc)})") from None
+    finally:
+        if numpy_form:
+            law.compiled = True  # type: ignore[attr-defined]
     problem = command_problem(out, n)
     if problem is not None:
         raise KindError(f"{name!r} is not a FormationLaw: command() {problem}")
