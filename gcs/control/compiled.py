@@ -1,14 +1,14 @@
 """Compiled (numba) forms of the fleet pass's elementwise arithmetic, row by row.
 
-At a handful of agents the numpy forms (`gcs.control.rotations`, `gcs.control.fleet_mapping`,
+At a handful of agents the numpy forms (`gcs.control.fleet_mapping`, `gcs.control.edges`,
 `gcs.estimation.fleet_placement`) cost numpy's few hundred nanoseconds per call, dozens of
 calls per function and tick, for a few multiplications each: most of the station's tick in
 lockstep. Each kernel here is one call for every row. They do the numpy forms' arithmetic in
 the same order, operation by operation (no fast-math: no reassociation, no fused
 multiply-add), with the same libm sine and cosine, so their results equal the numpy forms' bit
-for bit: `tests/control/test_compiled.py` checks them with ``==``, and the paper mission's
-lockstep record is unchanged by them. The numpy forms stay the readable reference, and the
-station's path for what the kernels do not cover.
+for bit: `tests/control/test_fleet.py` and `tests/estimation/test_fleet_estimation.py` check
+them with ``==``, and the paper mission's lockstep record is unchanged by them. The numpy
+forms stay the readable reference, and the station's path for what the kernels do not cover.
 
 The kernels are compiled at import for float64 arrays (C-contiguous or not) and kept on disk
 beside this file (numba's cache), so only the first import after an install compiles; where no
@@ -100,14 +100,11 @@ def paper_targets(r: Any, r_dot: Any, yaw: Any, yaw_rate: Any, hover: Any, g: fl
 def formation_edges(psi: Any, psi1: Any, psi2: Any, psi3: Any, label: Any, pos_i: Any,
                     vel_i: Any, pos_j: Any, vel_j: Any, acc_j: Any, jerk_j: Any, kp: Any,
                     kd: Any, e: Any, e_dot: Any, r: Any, feed: Any, rest: Any) -> None:
-    """Law (23) on every edge (R_j R_i), the arithmetic of
-    `gcs.control.fleet.FormationFleet._followers` between the neighbours' states and the means
-    over each follower's edges. Per edge (E rows): the yaw relayed to i and its first three
-    derivatives (rad, rad/s, rad/s^2, rad/s^3), c_ji (m, the leader's yaw frame), i's and
-    j's positions and velocities (m, m/s ENU, j's at i's sample time), the r_j and r_j' read
-    from j (m/s^2, m/s^3) and i's gains -> e_ij and e_ij' (m, m/s), the edge's share of r_i
-    before its mean, -kd e' - kp e + r_j + C'', its feed-forward r_j + C'' (m/s^2) and its
-    rate terms without the measured acceleration, -kp e' + r_j' + C''' (m/s^3)."""
+    """Law (23) on every edge (R_j R_i), `gcs.control.edges.numpy_edge_terms` into the given
+    output arrays (the arguments in that module's docstring) -> e_ij and e_ij' (m, m/s), the
+    edge's share of r_i before its mean, -kd e' - kp e + r_j + C'', its feed-forward r_j + C''
+    (m/s^2) and its rate terms without the measured acceleration, -kp e' + r_j' + C'''
+    (m/s^3)."""
     for k in range(psi.shape[0]):
         c, s = math.cos(psi[k]), math.sin(psi[k])
         w1, w2, w3 = psi1[k], psi2[k], psi3[k]

@@ -34,10 +34,10 @@ from typing import Generic, TypeVar
 import numpy as np
 
 from gcs.control.cycles import CycleSolve
+from gcs.control.edges import edge_terms
 from gcs.control.integral import PositionIntegral
 from gcs.control.laws import FollowerFormation, LeaderTracking
 from gcs.control.protocols import FleetCommand, FleetState, NeighbourDerivatives
-from gcs.control.rotations import stack_last
 from gcs.control.trajectory import unwrap
 
 TWO_PI = 2.0 * math.pi
@@ -114,51 +114,14 @@ class _Level:
                                              / self.count[:, 0])
 
 
-def _edges(psi: np.ndarray, psi1: np.ndarray, psi2: np.ndarray, psi3: np.ndarray, lv: _Level,
-           pos_i: np.ndarray, vel_i: np.ndarray, pos_j: np.ndarray, vel_j: np.ndarray,
-           acc_j: np.ndarray, jerk_j: np.ndarray) -> tuple[np.ndarray, ...]:
-    """(23) on every edge of a level (E rows), before the means over each follower's edges:
-    e, e', the edge's -kd e' - kp e + r_j + C'', its r_j + C'' and -kp e' + r_j' + C'''; the
-    arguments as `gcs.control.compiled.formation_edges`, which equals this bit for bit."""
-    c, s = np.cos(psi), np.sin(psi)
-    cx, cy, cz = lv.label[:, 0], lv.label[:, 1], lv.label[:, 2]
-    # R(psi) c, dR/dpsi c, d^2R/dpsi^2 c per edge, each product once (negation is exact)
-    c_cx, s_cy, s_cx, c_cy = c * cx, s * cy, s * cx, c * cy
-    rc_x, d1c_x = c_cx - s_cy, -s_cx - c_cy
-    rc = stack_last(rc_x, s_cx + c_cy, cz)
-    d1c = stack_last(d1c_x, rc_x, 0.0)
-    d2c = stack_last(-c_cx + s_cy, d1c_x, 0.0)
-    big_c1 = d1c * psi1[:, None]
-    big_c2 = d1c * psi2[:, None] + d2c * (psi1**2)[:, None]
-    big_c3 = d1c * (psi3 - psi1**3)[:, None] + 3.0 * d2c * psi1[:, None] * psi2[:, None]
-    e = pos_i - pos_j - rc
-    e_dot = vel_i - vel_j - big_c1
-    ff = acc_j + big_c2
-    return (e, e_dot, -lv.kd_edge * e_dot - lv.kp_edge * e + ff, ff,
-            -lv.kp_edge * e_dot + jerk_j + big_c3)
-
-
-def _compiled_edges(psi: np.ndarray, psi1: np.ndarray, psi2: np.ndarray, psi3: np.ndarray,
-                    lv: _Level, pos_i: np.ndarray, vel_i: np.ndarray, pos_j: np.ndarray,
-                    vel_j: np.ndarray, acc_j: np.ndarray, jerk_j: np.ndarray
-                    ) -> tuple[np.ndarray, ...]:
-    """`_edges` in one kernel call."""
-    import gcs.control.compiled as compiled  # numba: loaded on first use
-
-    out = tuple(np.empty(pos_i.shape) for _ in range(5))
-    compiled.formation_edges(psi, psi1, psi2, psi3, lv.label, pos_i, vel_i, pos_j, vel_j,
-                             acc_j, jerk_j, lv.kp_edge, lv.kd_edge, *out)
-    return out
-
-
 class FormationFleet:
     """(17) for the leader and (23) for every follower, for all agents per call (see the
     module docstring). Rows follow `agents`, the evaluation order."""
 
     def __init__(self, order: Sequence[int], laws: Mapping[int, LeaderTracking | FollowerFormation],
                  compiled: bool = True) -> None:
-        """compiled: each level's edges by one kernel call (`gcs.control.compiled`, equal bit
-        for bit); False: by the numpy form `_edges`, the reference."""
+        """compiled: each level's edges by one kernel call (`gcs.control.edges`, equal bit
+        for bit); False: by their numpy form, the reference."""
         self.compiled = compiled
         self.agents = [int(a) for a in order]
         if not self.agents:
@@ -393,9 +356,9 @@ class FormationFleet:
             joint = solve.joint[:, None]
             acc_j = np.where(joint, acc_j - nb[:, 0:3], acc_j)
             jerk_j = np.where(joint, 0.0, jerk_j)
-        e, e_dot, r_edge, ff, rest_edge = (_compiled_edges if self.compiled else _edges)(
-            psi, psi1, psi2, psi3, lv, state.position[own], state.velocity[own], pos_j, vel_j,
-            acc_j, jerk_j)
+        e, e_dot, r_edge, ff, rest_edge = edge_terms(
+            psi, psi1, psi2, psi3, lv.label, lv.kp_edge, lv.kd_edge, state.position[own],
+            state.velocity[own], pos_j, vel_j, acc_j, jerk_j, self.compiled)
         r, feed, rest, e_mean = (lv.share(x) for x in (r_edge, ff, rest_edge, e))
         # psi_id: neighbour yaws unwrapped to each follower's first, averaged (one: psi + 0.0)
         if lv.single:

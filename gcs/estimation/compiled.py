@@ -1,7 +1,8 @@
 """Compiled (numba) forms of the measurement's elementwise arithmetic, row by row.
 
 The same contract as `gcs.control.compiled`: each kernel does its numpy form's arithmetic in
-the same order, so the results are equal bit for bit (`tests/estimation/test_compiled.py`).
+the same order, so the results are equal bit for bit
+(`tests/estimation/test_fleet_estimation.py`).
 Their numpy forms: `gcs.estimation.fleet_placement.FleetPlacement.from_arrays` (with
 `gcs.control.rotations.rotate_zyx`, `gcs.estimation.latency.YawAcceleration.update` and
 `gcs.estimation.latency.move_yaw`).
