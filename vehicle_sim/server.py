@@ -198,7 +198,7 @@ class Simulation:
         setpoints = self.physics.setpoints
         t, stamped = setpoint_time(time_boot_ms, self.k, self.steps.rate_hz,
                                    bool(setpoints.use_stamp[i]))
-        return setpoints.update(i, t, q, rates, thrust, stamped)
+        return setpoints.update(i, t, q, rates, thrust, stamped, self.k / self.steps.rate_hz)
 
     def grant(self, i: int, t_ms: int, unix_us: int) -> None:
         assert self.grants is not None

@@ -40,8 +40,9 @@ sender's estimate of the vehicle clock, by TIMESYNC, can run a little ahead)."""
 
 
 LEAD_AFTER_REGULAR = 25
-"""Consecutive samples at one interval (stamps spaced alike within ``REGULAR_TOLERANCE``)
-before the lead terms (estimated jerk and snap) are used: half a second of a 50 Hz stream.
+"""Consecutive samples at one interval (stamps spaced alike within ``REGULAR_TOLERANCE``,
+arrivals within ``ARRIVAL_TOLERANCE``) before the lead terms (estimated jerk and snap) are
+used: half a second of a 50 Hz stream.
 
 The lead terms are second and third differences of the stream divided by the interval, so
 they multiply any roughness of the stream by 1/interval^2 and more. A regular stream is what a
@@ -55,7 +56,21 @@ the same instant) the stream is flown with the plain Taylor hold (order 0) until
 regular again for this many samples; a stream that never shows one keeps its lead."""
 
 REGULAR_TOLERANCE = 1e-4
-"""Largest change of the interval between samples, s, that still counts as regular."""
+"""Largest change of the interval between samples' stamps, s, that still counts as regular."""
+
+ARRIVAL_TOLERANCE = 0.008
+"""Largest change of the interval between samples' arrivals, s, that still counts as regular.
+
+A stream of regular stamps can still be rough: through a jittery link the sender's samples
+of the other vehicles are of random age against the stamped one, and its setpoints carry
+that (measured on two followers of the lemniscate through 40 +/- 10 ms each way: excursions
+of 14-48 mm lasting seconds, 11-12 mm with the lead kept off, 9.4-9.9 mm without the link).
+Such a link also spreads the arrivals, by up to twice its jitter, so a stream counts as
+regular only where both its stamps and its arrivals are; lockstep and a link of constant
+latency keep the lead. 8 ms is four physics steps at 500 Hz, more than a real-time sender's
+tick lateness (p99 0.6-2.4 ms) moves an interval, and less than half of what +/- 10 ms does:
+25 regular arrivals in a row through it were none in 10 million simulated (55 hours at
+50 Hz; the longest run was 22)."""
 
 
 RECORD_COLUMNS = 19
@@ -180,6 +195,9 @@ class AttitudeSetpoints:
         """Per vehicle, consecutive samples at the interval before them since the last
         irregular one (`LEAD_AFTER_REGULAR`; a stream is trusted until it shows an
         irregularity); a list, as it is read and written one vehicle at a time."""
+        self._arrival = [(math.nan, math.nan)] * n
+        """Per vehicle, the latest accepted sample's arrival time and the interval since the
+        one before, s (`ARRIVAL_TOLERANCE`)."""
         self._lead = np.zeros(n, dtype=np.int64)
         """(n,) what :meth:`lead_count` returns, kept up to date as samples come in (the
         physics reads it at every event, far more often than samples change it)."""
@@ -211,9 +229,12 @@ class AttitudeSetpoints:
         body_rates: Sequence[float] | np.ndarray | None,
         thrust: float,
         stamped: bool = False,
+        arrival: float | None = None,
     ) -> bool:
         """Store the setpoint vehicle ``i`` accepted, of vehicle time ``t`` (s); False when it
-        was ignored (an older stamp than the stored sample's: reordered).
+        was ignored (an older stamp than the stored sample's: reordered). ``arrival``: the
+        vehicle time it arrived at, s (None: ``t``), for the regularity of the stream's
+        arrivals (`ARRIVAL_TOLERANCE`).
 
         ``q_wxyz`` attitude FRD -> NED; ``body_rates`` (p, q, r) FRD rad/s, or None when the
         setpoint masks them; ``thrust`` normalised collective, clipped to 0..1; ``stamped``:
@@ -240,10 +261,16 @@ class AttitudeSetpoints:
         if accepted:
             count = self._accel_count.item(i)
             regular = self._regular[i]
+            arrived = float(t) if arrival is None else float(arrival)
+            last_arrival, last_gap = self._arrival[i]
+            gap = arrived - last_arrival
+            self._arrival[i] = (arrived, gap)
             if dt == 0.0:
                 regular = 0  # the same instant again, with other content
             elif count > 1:  # an interval before this one to compare with
-                regular = regular + 1 if abs(dt - last_interval) <= REGULAR_TOLERANCE else 0
+                alike = (abs(dt - last_interval) <= REGULAR_TOLERANCE
+                         and not abs(gap - last_gap) > ARRIVAL_TOLERANCE)  # NaN: no gap yet
+                regular = regular + 1 if alike else 0
             self._regular[i] = regular
             self._lead[i] = count if regular >= LEAD_AFTER_REGULAR else min(count, 1)
         return accepted

@@ -20,6 +20,8 @@ import yaml
 
 from gcs.record.log_csv import load_log
 from tests.helpers.flight import MISSIONS, fly, formation
+from tests.helpers.graphs import graph_of, slots
+from tests.helpers.graphs import mission as graph_mission
 
 pytestmark = pytest.mark.serial  # real-time flights: alone on quiet cores
 
@@ -79,6 +81,30 @@ def test_jitter_loss_and_a_follower_outage(tmp_path: Path) -> None:
     assert err[2][(t > outage["back_t"]) & (t < outage["back_t"] + 5)].max() > 200.0
     rejoined = t > outage["back_t"] + 10.0
     assert rejoined.sum() > 350 and err[2][rejoined].max() < 30.0
+
+
+def test_jitter_without_loss_keeps_the_followers_of_a_tree_in_formation(tmp_path: Path) -> None:
+    """Two followers of the lemniscate's leader on slots 2.4-3.6 m away, 40 +/- 10 ms each
+    way and no loss, for 30 s: their setpoints' stamps stay regular for dozens of ticks while
+    the leader's samples they are computed from are of random age, and vehicle_sim's lead
+    (vehicle_sim.setpoints.ARRIVAL_TOLERANCE) must not amplify that. Measured over 12-30 s:
+    10.5-12.9 mm (4 flights), 9.5-13.4 mm without the link; 14-48 mm when the lead followed
+    the stamps alone, which failed this bound in 2 of 3 flights."""
+    rng = np.random.default_rng(0)
+    slot = slots(3, rng)
+    data = graph_mission(graph_of(3, [(3, 1), (3, 2)], slot), slot, 30.0)
+    data["clock"] = {"mode": "realtime"}
+    data["link"] = {"delay_ms": 40, "jitter_ms": 10}
+    path = tmp_path / "tree.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    out = tmp_path / "run"
+    summary = fly(path, out, "--no-figures")
+    assert summary["status"] == "finished", summary.get("reason")
+    log = load_log(out)
+    settled = log["t"] >= 12.0
+    worst = {i: float(1e3 * np.linalg.norm(log[f"a{i}_error"], axis=1)[settled].max())
+             for i in (1, 2)}
+    assert max(worst.values()) < 20.0, worst
 
 
 def test_a_follower_landed_by_its_failsafe_in_an_outage_is_lost(tmp_path: Path) -> None:

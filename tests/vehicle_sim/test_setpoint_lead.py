@@ -72,3 +72,27 @@ def test_the_hold_spares_a_rough_irregular_stream_the_lead_amplification() -> No
                 errors[name].append(float(np.linalg.norm(sp.reference(s)[2][0] - truth)))
     rms = {k: float(np.sqrt(np.mean(np.square(v)))) for k, v in errors.items()}
     assert rms["gated"] < rms["plain"] / 3, rms
+
+
+def test_regular_stamps_arriving_through_jitter_are_flown_without_the_lead() -> None:
+    """Stamps 20 ms apart to the microsecond, arrivals spread by a link's +/- 10 ms: the
+    stream is not trusted with the lead (its setpoints carry the link's randomness in the
+    sender's other samples); arrivals spread by a real-time sender's few milliseconds keep it,
+    and so does a stream without arrival times (lockstep, or a caller that has none)."""
+    rng = np.random.default_rng(3)
+    leads = {}
+    for name, spread in (("jittery link", 0.010), ("sender's lateness", 0.0015), ("none", None)):
+        sp = AttitudeSetpoints(1)
+        held = []
+        for k in range(1, 200):
+            t = 0.02 * k
+            eta = np.array([0.2 * np.sin(np.pi * t), 0.1 * np.cos(np.pi * t), 0.5 + 0.3 * t])
+            eta_dot = np.array([0.2 * np.pi * np.cos(np.pi * t),
+                                -0.1 * np.pi * np.sin(np.pi * t), 0.3])
+            arrival = None if spread is None else t + 0.040 + rng.uniform(-spread, spread)
+            sp.update(0, t, quaternion_from_euler(eta), body_rates_from_euler_rates(eta, eta_dot),
+                      0.5, stamped=True, arrival=arrival)
+            held.append(int(sp.lead_count()[0]))
+        leads[name] = sum(h > 1 for h in held[50:]) / len(held[50:])
+    assert leads["jittery link"] == 0.0, leads
+    assert leads["sender's lateness"] == 1.0 and leads["none"] == 1.0, leads
