@@ -1,6 +1,6 @@
 """Compile the simulator's kernels ahead of its first start: ``python -m vehicle_sim --compile``.
 
-The compiled code (numba) is cached on disk (`vehicle_sim.jit_cache`), so only a first start
+The compiled code (numba) is cached on disk (`mavwire.jit_cache`), so only a first start
 compiles it, which takes 15-25 s; a start with the cache takes about a second. This compiles
 what such a start would, without flying anything: simulations of one vehicle and of three (a
 lone vehicle's arrays are typed apart from a fleet's), each opened on free loopback ports (its

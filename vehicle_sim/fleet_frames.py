@@ -22,7 +22,7 @@ import numba
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from vehicle_sim.jit_cache import disk_cache_available
+from mavwire.jit_cache import disk_cache_available
 from vehicle_sim.telemetry_kernel import attitude_row, geodetic_row, target_row
 
 M = mavlink
@@ -37,7 +37,7 @@ BLOCK_IDS = (*HOT_IDS, M.MAVLINK_MSG_ID_SYSTEM_TIME)
 _KINDS = "BbHhIiQqfd"  # struct codes -> kind numbers 0..9
 _SIZES = (1, 1, 2, 2, 4, 4, 8, 8, 4, 8)
 _MAX_ITEMS = 16
-_CACHE = disk_cache_available(__file__)  # on-disk compiled code (vehicle_sim.jit_cache)
+_CACHE = disk_cache_available(__file__)  # on-disk compiled code (mavwire.jit_cache)
 
 
 class FrameTables:

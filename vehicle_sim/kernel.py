@@ -28,7 +28,7 @@ import math
 import numba
 import numpy as np
 
-from vehicle_sim.jit_cache import disk_cache_available
+from mavwire.jit_cache import disk_cache_available
 from vehicle_sim.world_kernel import W_AERO, W_MOTORS, world_effects
 
 # Compiled code is cached on disk (beside this file, or numba's user cache directory), so

@@ -29,6 +29,7 @@ from types import FrameType
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from mavwire.jit_cache import load_numba_numpy
 from mavwire.scheduling import ordinary_priority
 from mavwire.signing import counts
 from vehicle_sim.airframes import airframe
@@ -45,7 +46,6 @@ from vehicle_sim.emitter import TelemetryEmitter
 from vehicle_sim.errors import UsageError
 from vehicle_sim.fleet_sockets import FleetSockets
 from vehicle_sim.grants import LockstepGrants
-from vehicle_sim.jit_cache import load_numba_numpy
 from vehicle_sim.link import GcsOutput, OnboardLink
 from vehicle_sim.origins import VehicleOrigins
 from vehicle_sim.param_effects import ParamEffects

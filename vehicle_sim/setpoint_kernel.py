@@ -12,7 +12,7 @@ import math
 import numba
 import numpy as np
 
-from vehicle_sim.jit_cache import disk_cache_available
+from mavwire.jit_cache import disk_cache_available
 from vehicle_sim.kernel import _wrap  # the physics step's angle wrap: one definition for both
 
 # Compiled code is cached on disk (beside this file, or numba's user cache directory), so

@@ -14,7 +14,7 @@ import math
 import numba
 import numpy as np
 
-from vehicle_sim.jit_cache import disk_cache_available
+from mavwire.jit_cache import disk_cache_available
 
 # Compiled code is cached on disk (beside this file, or numba's user cache directory), so
 # only a first start compiles; where no cache directory is writable it compiles in memory.

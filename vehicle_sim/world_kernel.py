@@ -28,7 +28,7 @@ import math
 import numba
 import numpy as np
 
-from vehicle_sim.jit_cache import disk_cache_available
+from mavwire.jit_cache import disk_cache_available
 
 _CACHE = disk_cache_available(__file__)
 

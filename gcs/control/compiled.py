@@ -26,9 +26,13 @@ from typing import Any, TypeVar
 
 import numba
 
+from mavwire.jit_cache import load_numba_numpy
+
 __all__ = ["COLUMN", "ROWS", "kernel", "paper_targets"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
+
+load_numba_numpy()  # before the first kernel loads: without scipy.linalg's 0.25 s import
 
 _HALF_SQRT2 = math.sqrt(0.5)  # the value of gcs.control.rotations._HALF_SQRT2
 

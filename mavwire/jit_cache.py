@@ -1,4 +1,6 @@
-"""Whether numba can keep a module's compiled code on disk, so that only a first start compiles.
+"""Whether numba can keep a module's compiled code on disk, so that only a first start compiles;
+and numba's first load without the import of scipy.linalg it would make. The simulator's
+kernels and the station's use them alike (here because neither side imports the other).
 
 numba looks for a writable cache directory in this order: ``NUMBA_CACHE_DIR`` if set, the
 ``__pycache__`` beside the source file, then the user's cache directory (``~/.cache/numba``
@@ -39,10 +41,11 @@ def load_numba_numpy() -> None:
     """Import numba's NumPy implementations, which its first load of compiled code needs,
     without the scipy.linalg import one of them makes.
 
-    ``numba.np.arraymath`` imports scipy.linalg at its import, about 0.3 s of every simulator
-    start, only to learn whether ``np.dot`` and its kin may call BLAS. No kernel here calls
-    them, so for that one import the probe's module is hidden (numba then takes "no BLAS",
-    which only changes how it would compile such a call); scipy.linalg imports as usual
+    ``numba.np.arraymath`` imports scipy.linalg at its import, about 0.3 s of every
+    simulator's and station's start, only to learn whether ``np.dot`` and its kin may call
+    BLAS. No kernel of either calls them, so for that one import the probe's module is
+    hidden (numba then takes "no BLAS", which only changes how it would compile such a
+    call); scipy.linalg imports as usual
     afterwards, for the sensors' rotations and anyone else. Where numba's implementations or
     scipy.linalg are loaded already, nothing changes."""
     if "numba.np.arraymath" in sys.modules or BLAS_PROBE in sys.modules:
