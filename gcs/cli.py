@@ -13,7 +13,6 @@ optional extra) end in one line on stderr and exit code 2, never a traceback.
 from __future__ import annotations
 
 import argparse
-import importlib
 import os
 import signal
 import subprocess
@@ -238,15 +237,9 @@ def cmd_sim(argv: list[str]) -> int:
 
 
 def cmd_compile(args: argparse.Namespace) -> int:
-    """``formation compile``: the station's compiled kernels into numba's cache, then the
-    simulator's (``python -m vehicle_sim --compile``, its own process: the station never
-    imports the simulator), so that no flight compiles."""
-    t0 = time.monotonic()
-    importlib.import_module("gcs.estimation.compiled")  # imports gcs.control.compiled
-    if not args.quiet:
-        print(f"station: compiled code cached ({time.monotonic() - t0:.1f} s)", flush=True)
-    sim = [sys.executable, "-m", "vehicle_sim", "--compile", *(["--quiet"] if args.quiet else [])]
-    return subprocess.run(sim, check=False).returncode
+    from gcs.run import compile_ahead
+
+    return compile_ahead.run(args)
 
 
 def cmd_examples(args: argparse.Namespace) -> int:
