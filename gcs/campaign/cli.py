@@ -64,6 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="wall s after which a run is stopped and recorded as timed out")
     p.add_argument("--keep", choices=["all", "summary"], default="all",
                    help="each run's whole record folder (default) or only its summary")
+    p.add_argument("--fresh-processes", action="store_true",
+                   help="start every run as a new formation run process (about 2 s of CPU "
+                        "more per run) instead of forking it from its worker's warmed one")
     p.add_argument("--no-figures", action="store_true", help="skip the report's plots")
     p.add_argument("--no-report", dest="no_figures", action="store_true",
                    help=argparse.SUPPRESS)  # the old name of --no-figures
@@ -175,7 +178,8 @@ def cmd_fly(args: argparse.Namespace) -> int:
             with (cluster_client(args.scheduler, args.workers) if flown
                   else contextlib.nullcontext()) as client:
                 fly_plans(client, todo, out, journal,
-                          lambda p: job(p, out, duration, timeout, args.keep, campaign.collect),
+                          lambda p: job(p, out, duration, timeout, args.keep, campaign.collect,
+                                        args.fresh_processes),
                           on_row)
     except KeyboardInterrupt:
         interrupted = True

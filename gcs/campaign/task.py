@@ -2,12 +2,15 @@
 process on a mission file of its own, bounded in wall time, its summary read back as a row.
 
 The run is the same command a user types (``python -m gcs.cli run MISSION --out DIR --quiet
---no-figures``): it picks its own free loopback ports and spawns its own simulator, so runs
-on one machine never share a socket or a process. A run that outlives its timeout gets
-SIGTERM (``formation run`` then stops its vehicles and closes its record), SIGKILL 10 s later,
-and is recorded ``timeout``; a run that ends without a summary is recorded ``error`` with its
-last line of stderr. Paths are the client's: with a remote scheduler, the output folder must
-be on a file system the workers share.
+--no-figures``): it picks its own free loopback ports and starts its own simulator, so runs
+on one machine never share a socket or a process. By default the run's process is forked
+from the worker's warmed interpreter (`gcs.campaign.warm`: no start-up cost per run); with
+``fresh`` in the job, or on a worker that may not have children of its own, it is a new
+interpreter. A run that outlives its timeout gets SIGTERM (``formation run`` then stops its
+vehicles and closes its record), SIGKILL 10 s later, and is recorded ``timeout``; a run that
+ends without a summary is recorded ``error`` with its last line of stderr. Paths are the
+client's: with a remote scheduler, the output folder must be on a file system the workers
+share.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from typing import Any
 import yaml
 
 from gcs.campaign.figures import collect, figures
+from gcs.campaign.warm import can_fork, fly_forked
 from gcs.record.summary import read_summary
 from gcs.run.command import formation_command
 
@@ -67,35 +71,44 @@ def _reason(stderr: str, status: str) -> str:
     return line.removeprefix(f"{status}: ").removeprefix("formation: ")
 
 
+def _fly_fresh(args: list[str], timeout_s: float) -> tuple[int | None, str, bool]:
+    """``formation ARGS`` as a new process; (exit code, stderr, stopped at the timeout)."""
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.Popen(formation_command(*args), stdin=subprocess.DEVNULL,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            env=env, preexec_fn=_die_with_parent)
+    try:
+        _, stderr = proc.communicate(timeout=timeout_s)
+        return proc.returncode, stderr, False
+    except subprocess.TimeoutExpired:
+        _stop(proc)
+        return proc.returncode, "", True
+    except BaseException:
+        _stop(proc)
+        raise
+
+
 def fly_run(job: dict[str, Any]) -> dict[str, Any]:
     """Fly one run; returns its row (status, reason, exit code, wall time, figures). Keys of
     ``job``: run_dir, mission (plain data), duration (s or None), timeout_s, keep ('all' or
-    'summary'), collect (column -> summary path)."""
+    'summary'), collect (column -> summary path), fresh (true: a new process, not forked from
+    the worker's warmed one: `gcs.campaign.warm`)."""
     run_dir = Path(job["run_dir"])
     if run_dir.exists():  # what an interrupted attempt left
         shutil.rmtree(run_dir)
     run_dir.mkdir(parents=True)
     mission_file = run_dir / MISSION_FILE
     mission_file.write_text(yaml.safe_dump(job["mission"], sort_keys=False), encoding="utf-8")
-    cmd = formation_command("run", str(mission_file), "--out", str(run_dir), "--quiet",
-                            "--no-figures")
+    args = ["run", str(mission_file), "--out", str(run_dir), "--quiet", "--no-figures"]
     if job.get("duration") is not None:
-        cmd += ["--duration", repr(float(job["duration"]))]
-    env = dict(os.environ, MPLBACKEND="Agg")
+        args += ["--duration", repr(float(job["duration"]))]
+    timeout_s = float(job["timeout_s"])
     start = time.perf_counter()
-    proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, env=env,
-                            preexec_fn=_die_with_parent)
-    timed_out = False
-    try:
-        _, stderr = proc.communicate(timeout=float(job["timeout_s"]))
-    except subprocess.TimeoutExpired:
-        timed_out = True
-        _stop(proc)
-        stderr = ""
-    except BaseException:
-        _stop(proc)
-        raise
+    if job.get("fresh") or not can_fork():
+        returncode, stderr, timed_out = _fly_fresh(args, timeout_s)
+    else:
+        returncode, stderr, timed_out = fly_forked(args, {"MPLBACKEND": "Agg"}, timeout_s,
+                                                   run_dir.parent / f".{run_dir.name}.stderr")
     wall = time.perf_counter() - start
     summary = read_summary(run_dir)
     if timed_out:
@@ -104,16 +117,16 @@ def fly_run(job: dict[str, Any]) -> dict[str, Any]:
     elif "status" in summary:
         status = str(summary["status"])
         reason = _reason(stderr, status) or status
-        if status == "finished" and proc.returncode != 0:
-            status, reason = "error", f"exit code {proc.returncode} after a finished flight"
+        if status == "finished" and returncode != 0:
+            status, reason = "error", f"exit code {returncode} after a finished flight"
     else:
         status = "error"
-        reason = _reason(stderr, "") or f"exit code {proc.returncode}, no summary.json"
+        reason = _reason(stderr, "") or f"exit code {returncode}, no summary.json"
     if job.get("keep") == "summary":
         for item in run_dir.iterdir():
             if item.name not in KEEP_WITH_SUMMARY:
                 shutil.rmtree(item) if item.is_dir() else item.unlink()
-    row: dict[str, Any] = {"status": status, "reason": reason, "exit_code": proc.returncode,
+    row: dict[str, Any] = {"status": status, "reason": reason, "exit_code": returncode,
                            "wall_s": wall, "worker_host": os.uname().nodename}
     row |= figures(summary)
     row |= collect(summary, job.get("collect", {}))

@@ -43,6 +43,7 @@ def cluster_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
     ``workers`` processes (default: default_workers()) with one thread each, its dashboard
     on any free port (never a fixed one another cluster on the machine may hold); the cluster
     is closed on leaving."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -53,22 +54,26 @@ def cluster_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
         with client:
             yield client
         return
-    cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                           processes=True, dashboard_address=":0",
-                           silence_logs=logging.ERROR)
-    try:
-        with Client(cluster) as client:
-            yield client
-    finally:
-        cluster.close()
+    # Workers that are not daemonic processes may have children of their own: the fork
+    # server their runs start from (gcs.campaign.warm); for the cluster's whole life, so
+    # that a worker started again after a death is so too.
+    with dask.config.set({"distributed.worker.daemon": False}):
+        cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
+                               processes=True, dashboard_address=":0",
+                               silence_logs=logging.ERROR)
+        try:
+            with Client(cluster) as client:
+                yield client
+        finally:
+            cluster.close()
 
 
 def job(plan: RunPlan, out: Path, duration: float | None, timeout_s: float, keep: str,
-        collect: dict[str, str]) -> dict[str, Any]:
-    """What a worker needs to fly one run (plain data)."""
+        collect: dict[str, str], fresh: bool = False) -> dict[str, Any]:
+    """What a worker needs to fly one run (plain data; `gcs.campaign.task.fly_run`)."""
     return {"run_dir": str((out / "runs" / f"run{plan.index:05d}").resolve()),
             "mission": plan.mission, "duration": duration, "timeout_s": timeout_s,
-            "keep": keep, "collect": collect}
+            "keep": keep, "collect": collect, "fresh": fresh}
 
 
 def refused_row(plan: RunPlan) -> dict[str, Any]:

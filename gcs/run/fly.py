@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import sys
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -50,7 +51,10 @@ def _load_kernels_meanwhile() -> None:
     """The station's compiled kernels (`gcs.control.compiled`, `gcs.estimation.compiled`)
     loaded on a thread while the vehicles start: numba's import and the kernels' load from
     its cache take about 0.6 s, which the first tick would otherwise wait for. A failure is
-    left to that first use, which raises it."""
+    left to that first use, which raises it. No thread where they are loaded already (a run
+    forked from a warmed process, which may then fork its simulator: `gcs.sitl.forked`)."""
+    if "gcs.estimation.compiled" in sys.modules:
+        return
 
     def load() -> None:
         with contextlib.suppress(Exception):

@@ -34,8 +34,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from gcs.sitl.backend import Fleet, Launch, Problem, Truth
+from gcs.sitl.forked import ForkedSimulator, forking, start_forked
 from gcs.sitl.processes import HOST, die_with_parent, free_port_range
 from gcs.sitl.vehicle_sim_params import set_agent_attitude_gains, sim_params
+from vehicle_sim.cli import main as simulator_main
 from vehicle_sim.param_table import parameter_names
 
 if TYPE_CHECKING:
@@ -52,6 +54,10 @@ seconds on a loaded machine); later starts load them from the on-disk cache."""
 
 START_ATTEMPTS = 3
 """Starts tried when the simulator lost a race for its ports to another process."""
+
+
+Simulator = subprocess.Popen[Any] | ForkedSimulator
+"""A simulator's process: a new interpreter, or forked (`gcs.sitl.forked`)."""
 
 
 class SimStartError(Exception):
@@ -75,9 +81,9 @@ class SimProcess:
     ``others``: further processes of the same fleet (one per vehicle: `spawn_vehicles`
     with ``per_vehicle``), ``pids`` which process simulates which vehicle."""
 
-    process: subprocess.Popen[bytes]
+    process: Simulator
     urls: dict[int, str]
-    others: list[subprocess.Popen[bytes]] = field(default_factory=list)
+    others: list[Simulator] = field(default_factory=list)
     pids: dict[int, int] = field(default_factory=dict)
 
     def stop(self) -> None:
@@ -92,7 +98,7 @@ class SimProcess:
         return None
 
 
-def _last_line(proc: subprocess.Popen[Any]) -> str:
+def _last_line(proc: Simulator) -> str:
     """The simulator's last stderr line after it exited (or its exit code)."""
     err = proc.stderr.read() if proc.stderr else ""
     text = err.decode(errors="replace") if isinstance(err, bytes) else err
@@ -100,7 +106,7 @@ def _last_line(proc: subprocess.Popen[Any]) -> str:
     return lines[-1] if lines else f"vehicle_sim exited with code {proc.returncode}"
 
 
-def _stop(proc: subprocess.Popen[Any]) -> None:
+def _stop(proc: Simulator) -> None:
     if proc.poll() is None:
         proc.terminate()
         try:
@@ -110,7 +116,7 @@ def _stop(proc: subprocess.Popen[Any]) -> None:
             proc.wait()
 
 
-def wait_ready(proc: subprocess.Popen[Any], ready_fd: int, timeout: float) -> None:
+def wait_ready(proc: Simulator, ready_fd: int, timeout: float) -> None:
     """Block until the simulator writes ``ready`` on the pipe ``ready_fd`` (read end).
 
     Raises SimStartError with the simulator's last error line if it exits first, or after
@@ -144,8 +150,9 @@ def start_simulator(
     text: bool = False,
     ports: Callable[[], Sequence[str]] | None = None,
     env: dict[str, str] | None = None,
-) -> subprocess.Popen[Any]:
-    """``python -m vehicle_sim ARGS`` once it is ready (sockets bound, code loaded).
+) -> Simulator:
+    """``python -m vehicle_sim ARGS`` once it is ready (sockets bound, code loaded); forked
+    from this process instead where `gcs.sitl.forked` says so (``stdout`` not asked for).
 
     ``ports``, if given, returns fresh port options for each attempt (appended to ``args``):
     a start that failed because a port was taken meanwhile is retried on others. Raises
@@ -157,10 +164,15 @@ def start_simulator(
         cmd = [sys.executable, "-m", "vehicle_sim", *args, *(ports() if ports else ()),
                "--ready-fd", str(write_end)]  # fmt: skip
         try:
-            proc = subprocess.Popen(
-                cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=subprocess.PIPE,
-                pass_fds=(write_end,), text=text, env=environment, preexec_fn=die_with_parent,
-            )  # fmt: skip
+            proc: Simulator
+            if forking() and stdout == subprocess.DEVNULL and not text:
+                proc = start_forked(simulator_main, cmd[3:], env)  # after -m vehicle_sim
+            else:
+                proc = subprocess.Popen(
+                    cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=subprocess.PIPE,
+                    pass_fds=(write_end,), text=text, env=environment,
+                    preexec_fn=die_with_parent,
+                )  # fmt: skip
         finally:
             os.close(write_end)  # the child holds its own copy: EOF once it closes or dies
         try:
@@ -175,6 +187,15 @@ def start_simulator(
         finally:
             os.close(read_end)
     raise AssertionError("unreachable")
+
+
+def preload_simulator() -> None:
+    """Load the simulator's modules and compiled code into this process (for one vehicle and
+    for three; compiled into the on-disk cache if it is empty), so that the simulators forked
+    from it later (`gcs.sitl.forked`) start without loading them again."""
+    from vehicle_sim.compile_ahead import compile_kernels
+
+    compile_kernels()
 
 
 def spawn_arguments(vehicles: Sequence[SpawnedVehicle]) -> str:

@@ -6,6 +6,7 @@ table's. The 200-run sweep of campaigns/paper_gains.yaml is behind --runslow."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -215,9 +216,22 @@ def test_a_run_past_its_timeout_is_recorded_and_the_campaign_goes_on(tmp_path: P
     table = pd.read_parquet(out / "results.parquet")
     assert table["status"].tolist() == ["refused", "timeout"]
     assert "stopped after 3 s" in table["reason"].iloc[1]
-    # the run's own process tree is gone: no simulator of it left on the machine
+    # the run's own process tree is gone: no simulator of it left on the machine, neither by
+    # its command line (a new process) nor by the record files it holds open (a forked one:
+    # its command line is its worker's fork server's)
     ps = subprocess.run(["ps", "-eo", "args"], capture_output=True, text=True).stdout
     assert str(out / "runs" / "run00001") not in ps
+    assert not _holding(out / "runs" / "run00001")
+
+
+def _holding(folder: Path) -> list[str]:
+    """The processes with a file under ``folder`` open (Linux /proc; those of this user)."""
+    holders = []
+    for fd in Path("/proc").glob("[0-9]*/fd/*"):
+        with contextlib.suppress(OSError):
+            if os.readlink(fd).startswith(str(folder)):
+                holders.append(fd.parts[2])
+    return holders
 
 
 def _cut(campaign: Path, runs: int, tmp: Path) -> Path:
