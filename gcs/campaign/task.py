@@ -4,7 +4,7 @@ process on a mission file of its own, bounded in wall time, its summary read bac
 The run is the same command a user types (``python -m gcs.cli run MISSION --out DIR --quiet
 --no-figures``): it picks its own free loopback ports and starts its own simulator, so runs
 on one machine never share a socket or a process. By default the run's process is forked
-from the worker's warmed interpreter (`gcs.campaign.warm`: no start-up cost per run); with
+from the worker's warmed interpreter (`gcs.run.warm`: no start-up cost per run); with
 ``fresh`` in the job, or on a worker that may not have children of its own, it is a new
 interpreter. A run that outlives its timeout gets SIGTERM (``formation run`` then stops its
 vehicles and closes its record), SIGKILL 10 s later, and is recorded ``timeout``; a run that
@@ -27,9 +27,9 @@ from typing import Any
 import yaml
 
 from gcs.campaign.figures import collect, figures
-from gcs.campaign.warm import can_fork, fly_forked
 from gcs.record.summary import read_summary
 from gcs.run.command import formation_command
+from gcs.run.warm import can_fork, run_forked
 
 __all__ = ["MISSION_FILE", "fly_run"]
 
@@ -88,11 +88,27 @@ def _fly_fresh(args: list[str], timeout_s: float) -> tuple[int | None, str, bool
         raise
 
 
+def _fly_forked(args: list[str], timeout_s: float, run_dir: Path
+                ) -> tuple[int | None, str, bool]:
+    """``formation ARGS`` forked from the warmed fork server (`gcs.run.warm`); as
+    `_fly_fresh`. Its stderr goes through a scratch file beside the run's folder."""
+    scratch = run_dir.parent / f".{run_dir.name}.stderr"
+    try:
+        returncode, timed_out = run_forked(args, timeout_s, dict(os.environ, MPLBACKEND="Agg"),
+                                           stderr_path=scratch)
+        stderr = "" if timed_out else scratch.read_text(encoding="utf-8", errors="replace")
+    except FileNotFoundError:  # died before it opened the file
+        stderr = ""
+    finally:
+        scratch.unlink(missing_ok=True)
+    return returncode, stderr, timed_out
+
+
 def fly_run(job: dict[str, Any]) -> dict[str, Any]:
     """Fly one run; returns its row (status, reason, exit code, wall time, figures). Keys of
     ``job``: run_dir, mission (plain data), duration (s or None), timeout_s, keep ('all' or
     'summary'), collect (column -> summary path), fresh (true: a new process, not forked from
-    the worker's warmed one: `gcs.campaign.warm`)."""
+    the worker's warmed one: `gcs.run.warm`)."""
     run_dir = Path(job["run_dir"])
     if run_dir.exists():  # what an interrupted attempt left
         shutil.rmtree(run_dir)
@@ -107,8 +123,7 @@ def fly_run(job: dict[str, Any]) -> dict[str, Any]:
     if job.get("fresh") or not can_fork():
         returncode, stderr, timed_out = _fly_fresh(args, timeout_s)
     else:
-        returncode, stderr, timed_out = fly_forked(args, {"MPLBACKEND": "Agg"}, timeout_s,
-                                                   run_dir.parent / f".{run_dir.name}.stderr")
+        returncode, stderr, timed_out = _fly_forked(args, timeout_s, run_dir)
     wall = time.perf_counter() - start
     summary = read_summary(run_dir)
     if timed_out:

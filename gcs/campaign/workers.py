@@ -55,7 +55,7 @@ def cluster_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
             yield client
         return
     # Workers that are not daemonic processes may have children of their own: the fork
-    # server their runs start from (gcs.campaign.warm); for the cluster's whole life, so
+    # server their runs start from (gcs.run.warm); for the cluster's whole life, so
     # that a worker started again after a death is so too.
     with dask.config.set({"distributed.worker.daemon": False}):
         cluster = LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,

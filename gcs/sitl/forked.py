@@ -2,7 +2,7 @@
 
 A fresh ``python -m vehicle_sim`` spends about a second of CPU before ``ready``: the
 interpreter, numpy, pymavlink, numba and its compiled code from the cache. A campaign's run
-is forked from a worker's warmed interpreter (`gcs.campaign.warm`), which has all of that
+is forked from a warmed interpreter (`gcs.run.warm`), which has all of that
 loaded already; that run starts its simulator the same way, by forking itself, when
 `fork_simulators` was called in it. The child runs the simulator's own command line (its
 ``main``, handed over by `gcs.sitl.vehicle_sim`) with the arguments, standard streams,

@@ -1,4 +1,4 @@
-"""A campaign's run forked from the warmed fork server (gcs.campaign.warm) against the same run
+"""A campaign's run forked from the warmed fork server (gcs.run.warm) against the same run
 as a new ``formation run`` process: the same record byte for byte, its simulator forked too,
 and a run past its timeout stopped with every process it started."""
 

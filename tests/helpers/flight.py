@@ -7,31 +7,45 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import yaml
+
+from gcs.run.warm import can_fork, run_forked
 
 ROOT = Path(__file__).resolve().parents[2]
 """The checkout: tests/helpers/flight.py is two folders below it."""
 MISSIONS = ROOT / "missions"
 
 
-def formation(*args: str, timeout: float = 900,
-              figures: bool = False) -> subprocess.CompletedProcess[str]:
+def formation(*args: str, timeout: float = 900, figures: bool = False,
+              fresh: bool = False) -> subprocess.CompletedProcess[str]:
     """`formation ARGS...` run to its end (timeout in wall seconds), output captured. A
     `run` draws no figures unless ``figures`` (``--no-figures``: drawing them costs about 6 s
     of CPU a flight, which only the tests of the figures need; `tests/run/test_flight.py`
-    checks that a run draws them)."""
+    checks that a run draws them).
+
+    The command is a process of its own, forked from a warmed interpreter (`gcs.run.warm`:
+    the same command line, environment and working folder, without the 1-2 s of CPU a new
+    interpreter spends importing and loading compiled code); ``fresh``: a new interpreter,
+    ``python -m gcs.cli ARGS``, as a user starts it (every call so with FORMATION_TESTS_FRESH=1
+    in the environment)."""
     if args and args[0] == "run" and not figures and "--no-figures" not in args:
         args = (*args, "--no-figures")
-    return subprocess.run(
-        [sys.executable, "-m", "gcs.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        cwd=ROOT,
-        env={**os.environ, "MAVLINK20": "1"},
-    )
+    command = [sys.executable, "-m", "gcs.cli", *args]
+    env = {**os.environ, "MAVLINK20": "1"}
+    if fresh or os.environ.get("FORMATION_TESTS_FRESH") == "1" or not can_fork():
+        return subprocess.run(command, capture_output=True, text=True, timeout=timeout,
+                              cwd=ROOT, env=env)
+    with tempfile.TemporaryDirectory() as scratch:
+        out, err = Path(scratch) / "stdout", Path(scratch) / "stderr"
+        code, timed_out = run_forked(list(args), timeout, env, ROOT, out, err)
+        stdout, stderr = (f.read_text(errors="replace") if f.exists() else "" for f in (out, err))
+    if timed_out:
+        raise subprocess.TimeoutExpired(command, timeout, stdout, stderr)
+    return subprocess.CompletedProcess(command, code if code is not None else -9, stdout,
+                                       stderr)
 
 
 def python_module(module: str, *args: str, timeout: float = 300

@@ -1,5 +1,5 @@
-"""Imported once by a campaign worker's fork server (`gcs.campaign.warm`, after the command
-line's modules it names): its import loads what every run would load again, so that the runs
+"""Imported once by the fork server of `gcs.run.warm` (after the command line's modules it
+names): its import loads what every run would load again, so that the commands
 forked from it start at once.
 
 That is the runner and the station's compiled kernels, and the simulator's modules with its

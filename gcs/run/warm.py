@@ -1,0 +1,108 @@
+"""``formation`` commands forked from a warmed interpreter: no start-up cost per command.
+
+A new ``formation run`` process spends about 2 s of CPU before it flies (two interpreters:
+the station's imports and compiled kernels, then the simulator's), a fifth of a paper
+flight's CPU. Here a process keeps one warmed process, multiprocessing's fork server, which
+has imported the command line, the station and the simulator and loaded their compiled code
+once (`PRELOAD`, `gcs.run.warmup`). Each command is a child forked from it: the same command
+line, run as ``python -m gcs.cli ARGS`` runs it, in its own process, with the environment,
+working folder and standard streams given; a ``run`` starts its simulator by forking itself
+(`gcs.sitl.forked`). A campaign's runs are started so (`gcs.campaign.task`), and the record
+is the same byte for byte as a new process's (``tests/campaign/test_warm_runs.py``).
+
+The child dies with the fork server, which ends with the process that started it; a command
+that outlives its timeout gets SIGTERM (``formation run`` then stops its vehicles and closes
+its record) and SIGKILL 10 s later, as a new process does.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import runpy
+import sys
+from pathlib import Path
+from typing import Any
+
+__all__ = ["PRELOAD", "can_fork", "run_forked"]
+
+PRELOAD = ["gcs.cli", "gcs.api", "gcs.view.cli", "gcs.view.progress", "gcs.run.warmup"]
+"""The modules the fork server imports once: the command line's, then the warm-up's."""
+
+_context: Any = None
+
+
+def can_fork() -> bool:
+    """Whether this process may start commands from a fork server: a POSIX system, and not a
+    daemonic process (a Dask worker is one unless ``distributed.worker.daemon`` is false, as
+    `gcs.campaign.workers.cluster_client` sets it; a worker that is runs new processes)."""
+    return hasattr(os, "fork") and not multiprocessing.current_process().daemon
+
+
+def _fork_server() -> Any:
+    """This process's fork-server context, preloading `PRELOAD` (started on first use)."""
+    global _context
+    if _context is None:
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(PRELOAD)
+        _context = context
+    return _context
+
+
+def _redirect(fd: int, path: str | None) -> None:
+    target = os.open(path or os.devnull, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+    os.dup2(target, fd)
+    os.close(target)
+
+
+def _run(argv: list[str], env: dict[str, str], cwd: str, stdout_path: str | None,
+         stderr_path: str | None) -> None:
+    """In the forked child: ``python -m gcs.cli ARGV`` in ``cwd`` with the environment
+    ``env``, standard output and error to the files named (None: /dev/null); its exit code is
+    the child's."""
+    from gcs.sitl.forked import fork_simulators
+    from gcs.sitl.processes import die_with_parent
+
+    die_with_parent()
+    _redirect(1, stdout_path)
+    _redirect(2, stderr_path)
+    os.chdir(cwd)
+    os.environ.clear()
+    os.environ.update(env)
+    fork_simulators()
+    sys.argv = ["formation", *argv]
+    runpy.run_module("gcs.cli", run_name="__main__", alter_sys=True)
+
+
+def run_forked(argv: list[str], timeout_s: float | None = None, env: dict[str, str] | None = None,
+               cwd: Path | None = None, stdout_path: Path | None = None,
+               stderr_path: Path | None = None) -> tuple[int | None, bool]:
+    """Run ``formation ARGV`` in a child of the warmed fork server, for at most ``timeout_s``
+    wall s (None: no bound); returns (its exit code, whether it was stopped at the timeout).
+    ``env``: its whole environment (default this process's); ``cwd``: its working folder
+    (default this process's); its standard output and error go to the files named (None:
+    /dev/null)."""
+    process = _fork_server().Process(
+        target=_run, name="formation",
+        args=(argv, dict(os.environ if env is None else env), str(cwd or Path.cwd()),
+              None if stdout_path is None else str(stdout_path),
+              None if stderr_path is None else str(stderr_path)))  # fmt: skip
+    process.start()
+    timed_out = False
+    try:
+        process.join(timeout_s)
+        if process.exitcode is None:
+            timed_out = True
+            _stop(process)
+    except BaseException:
+        _stop(process)
+        raise
+    return process.exitcode, timed_out
+
+
+def _stop(process: Any) -> None:
+    process.terminate()
+    process.join(10.0)
+    if process.exitcode is None:
+        process.kill()
+        process.join()
