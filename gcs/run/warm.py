@@ -5,10 +5,11 @@ the station's imports and compiled kernels, then the simulator's), a fifth of a 
 flight's CPU. Here a process keeps one warmed process, multiprocessing's fork server, which
 has imported the command line, the station and the simulator and loaded their compiled code
 once (`PRELOAD`, `gcs.run.warmup`). Each command is a child forked from it: the same command
-line, run as ``python -m gcs.cli ARGS`` runs it, in its own process, with the environment,
-working folder and standard streams given; a ``run`` starts its simulator by forking itself
-(`gcs.sitl.forked`). A campaign's runs are started so (`gcs.campaign.task`), and the record
-is the same byte for byte as a new process's (``tests/campaign/test_warm_runs.py``).
+line (`gcs.cli.main`, as ``python -m gcs.cli ARGS`` runs it) in its own process, with the
+environment, working folder and standard streams given; a ``run`` starts its simulator by
+forking itself (`gcs.sitl.forked`). A campaign's runs are started so (`gcs.campaign.task`),
+and the tests' flights; the record is the same byte for byte as a new process's
+(``tests/campaign/test_warm_runs.py``).
 
 The child dies with the fork server, which ends with the process that started it; a command
 that outlives its timeout gets SIGTERM (``formation run`` then stops its vehicles and closes
@@ -17,9 +18,9 @@ its record) and SIGKILL 10 s later, as a new process does.
 
 from __future__ import annotations
 
+import importlib
 import multiprocessing
 import os
-import runpy
 import sys
 from pathlib import Path
 from typing import Any
@@ -58,8 +59,8 @@ def _redirect(fd: int, path: str | None) -> None:
 def _run(argv: list[str], env: dict[str, str], cwd: str, stdout_path: str | None,
          stderr_path: str | None) -> None:
     """In the forked child: ``python -m gcs.cli ARGV`` in ``cwd`` with the environment
-    ``env``, standard output and error to the files named (None: /dev/null); its exit code is
-    the child's."""
+    ``env``, standard output and error to the files named (None: /dev/null); the command's
+    exit code is the child's."""
     from gcs.sitl.forked import fork_simulators
     from gcs.sitl.processes import die_with_parent
 
@@ -70,8 +71,11 @@ def _run(argv: list[str], env: dict[str, str], cwd: str, stdout_path: str | None
     os.environ.clear()
     os.environ.update(env)
     fork_simulators()
-    sys.argv = ["formation", *argv]
-    runpy.run_module("gcs.cli", run_name="__main__", alter_sys=True)
+    # The command line sits above this package; it is named here as `formation_command` names
+    # it for a new interpreter (``-m gcs.cli``), and is in this process already (`PRELOAD`).
+    command_line = importlib.import_module("gcs.cli")
+    sys.argv = [command_line.__file__ or "formation", *argv]
+    sys.exit(command_line.main(argv))
 
 
 def run_forked(argv: list[str], timeout_s: float | None = None, env: dict[str, str] | None = None,

@@ -1,14 +1,14 @@
 """vehicle_sim started by forking a process that has it loaded, instead of a new interpreter.
 
 A fresh ``python -m vehicle_sim`` spends about a second of CPU before ``ready``: the
-interpreter, numpy, pymavlink, numba and its compiled code from the cache. A campaign's run
-is forked from a warmed interpreter (`gcs.run.warm`), which has all of that
-loaded already; that run starts its simulator the same way, by forking itself, when
-`fork_simulators` was called in it. The child runs the simulator's own command line (its
+interpreter, numpy, pymavlink, numba and its compiled code from the cache. A command forked
+from a warmed interpreter (`gcs.run.warm`: a campaign's runs, the tests' flights) has all of
+that loaded already, and starts its simulator the same way, by forking itself
+(`fork_simulators` is called in it). The child runs the simulator's own command line (its
 ``main``, handed over by `gcs.sitl.vehicle_sim`) with the arguments, standard streams,
 environment and signal dispositions ``python -m vehicle_sim`` would have, and dies with its
-parent like a spawned one (`gcs.sitl.processes.die_with_parent`). Off by default:
-``formation run`` and the tests start real interpreters.
+parent like a spawned one (`gcs.sitl.processes.die_with_parent`). Off by default: a
+``formation run`` a user starts starts a new interpreter.
 
 Forking is only safe in a process with one thread (another thread may hold a lock the child
 then waits on forever), so `forking` says no while any other thread runs, and the start falls

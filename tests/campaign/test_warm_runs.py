@@ -83,7 +83,8 @@ def test_a_forked_run_past_its_timeout_is_stopped_with_its_simulator(tmp_path: P
     assert row["status"] == "timeout", row
     assert "stopped after 4 s" in row["reason"]
     assert len(seen) >= 2, seen  # the run's process and its simulator's
-    assert not [c for c in seen.values() if b"vehicle_sim" in c]  # forked, no new interpreter
+    # forked: no new interpreter's ``python -m vehicle_sim`` among them
+    assert not [c for c in seen.values() if b"-m\x00vehicle_sim\x00" in c], seen
     assert not [pid for pid in seen if _alive(pid)]
     summary = yaml.safe_load((tmp_path / "slow" / "summary.json").read_text())
     assert summary["status"] == "interrupted"  # SIGTERM: the record closed, as a fresh run's
