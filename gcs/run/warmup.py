@@ -11,6 +11,7 @@ imports itself, only later.
 from __future__ import annotations
 
 import os
+import warnings
 
 os.environ.setdefault("MPLBACKEND", "Agg")  # before anything may import matplotlib
 
@@ -20,6 +21,13 @@ import gcs.run.missions
 from gcs.sitl.vehicle_sim import preload_simulator
 
 __all__: list[str] = []
+
+# A child of the fork server first runs its client's main module again, as multiprocessing
+# does for every child it starts; where that is ``python -m gcs.cli`` (a campaign's workers),
+# runpy warns that gcs.cli is loaded already, once per run on the campaign's terminal. It is:
+# on purpose, here. The children inherit this filter.
+warnings.filterwarnings("ignore", message="'gcs.cli' found in sys.modules",
+                        category=RuntimeWarning)
 
 _ = (gcs.estimation.compiled, gcs.run.fly, gcs.run.missions)
 preload_simulator()

@@ -18,7 +18,7 @@ from gcs.bench import paths
 from gcs.bench.chain import grid_mission
 from gcs.mission.loading import parse_mission
 from tests.helpers.cli import _one_line_error
-from tests.helpers.flight import MISSIONS, ROOT, formation
+from tests.helpers.flight import MISSIONS, ROOT, formation, python_module
 
 
 @pytest.mark.parametrize("n", [25, 50, 100, 200])
@@ -44,6 +44,7 @@ def test_swarm100_is_the_bench_grid_of_100() -> None:
 def test_bench_inputs_are_one_line_errors(tmp_path: Path) -> None:
     _one_line_error(formation("bench", "--repeat", "0"), "--repeat")
     _one_line_error(formation("bench", "--sizes", "3,many"), "--sizes")
+    _one_line_error(python_module("gcs.bench.campaign", "--starts", "warm"), "--starts")
 
 
 def test_bench_codec_part_writes_its_json(tmp_path: Path) -> None:

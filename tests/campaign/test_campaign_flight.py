@@ -213,6 +213,7 @@ def test_a_run_past_its_timeout_is_recorded_and_the_campaign_goes_on(tmp_path: P
                                         "--timeout", "3", "--no-report"),
                           cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stderr  # a run failed: said in the exit code
+    assert "Warning" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
     table = pd.read_parquet(out / "results.parquet")
     assert table["status"].tolist() == ["refused", "timeout"]
     assert "stopped after 3 s" in table["reason"].iloc[1]
