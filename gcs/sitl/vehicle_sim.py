@@ -37,7 +37,6 @@ from gcs.sitl.backend import Fleet, Launch, Problem, Truth
 from gcs.sitl.forked import ForkedSimulator, forking, start_forked
 from gcs.sitl.processes import HOST, die_with_parent, free_port_range
 from gcs.sitl.vehicle_sim_params import set_agent_attitude_gains, sim_params
-from vehicle_sim.cli import main as simulator_main
 from vehicle_sim.param_table import parameter_names
 
 if TYPE_CHECKING:
@@ -166,6 +165,10 @@ def start_simulator(
         try:
             proc: Simulator
             if forking() and stdout == subprocess.DEVNULL and not text:
+                # here, not at the top: the simulator's modules bring numba (0.25 s) to every
+                # formation command (a forked one has them loaded already)
+                from vehicle_sim.cli import main as simulator_main
+
                 proc = start_forked(simulator_main, cmd[3:], env)  # after -m vehicle_sim
             else:
                 proc = subprocess.Popen(

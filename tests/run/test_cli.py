@@ -194,3 +194,19 @@ def test_compile_caches_the_station_and_simulator_code_and_later_starts_load_it(
     loaded = subprocess.run([sys.executable, "-c", LOADED_FROM_CACHE], capture_output=True,
                             text=True, timeout=120)
     assert loaded.stdout.strip() == "True", loaded.stderr
+
+
+STARTS_LIGHT = """
+import sys
+import gcs.cli, gcs.run.fly, gcs.run.missions, gcs.sitl.vehicle_sim
+print(sorted(m for m in ("numba", "vehicle_sim.server", "matplotlib") if m in sys.modules))
+"""
+
+
+def test_the_command_line_starts_without_numba_or_the_simulator() -> None:
+    """What every formation command imports before it does anything: numba (0.25 s) is the
+    station's kernels' to load, on a thread during a run, and the simulator's modules are
+    its own process's; neither belongs to the start of `formation check`."""
+    loaded = subprocess.run([sys.executable, "-c", STARTS_LIGHT], capture_output=True,
+                            text=True, timeout=120)
+    assert loaded.stdout.strip() == "[]", loaded.stdout + loaded.stderr
