@@ -11,6 +11,9 @@ forking itself (`gcs.sitl.forked`). A campaign's runs are started so (`gcs.campa
 and the tests' flights; the record is the same byte for byte as a new process's
 (``tests/campaign/test_warm_runs.py``).
 
+As with any multiprocessing start, a script that calls `run_forked` at its top level needs the
+``if __name__ == "__main__":`` guard: each child imports the caller's main module first.
+
 The child dies with the fork server, which ends with the process that started it; a command
 that outlives its timeout gets SIGTERM (``formation run`` then stops its vehicles and closes
 its record) and SIGKILL 10 s later, as a new process does.
