@@ -15,10 +15,8 @@ share.
 
 from __future__ import annotations
 
-import ctypes
 import os
 import shutil
-import signal
 import subprocess
 import time
 from pathlib import Path
@@ -29,27 +27,14 @@ import yaml
 from gcs.campaign.figures import collect, figures
 from gcs.record.summary import read_summary
 from gcs.run.command import formation_command
-from gcs.run.warm import can_fork, run_forked
+from gcs.run.warm import Completed, can_fork, run_forked
+from gcs.sitl.processes import die_with_parent
 
 __all__ = ["MISSION_FILE", "fly_run"]
 
 MISSION_FILE = "campaign_mission.yaml"
 """The run's mission as the campaign wrote it (the record's mission.yaml is the resolved one)."""
 KEEP_WITH_SUMMARY = ("summary.json", "mission.yaml", MISSION_FILE, "events.log")
-_PR_SET_PDEATHSIG = 1
-try:  # looked up here, not in the forked child (a lookup there could wait on a lock forever)
-    _PRCTL: Any = ctypes.CDLL(None, use_errno=True).prctl
-except (OSError, AttributeError):  # not Linux: the worker's own clean-up must do
-    _PRCTL = None
-
-
-def _die_with_parent() -> None:
-    """In the child, before exec: SIGTERM when the worker that started it dies, so a worker
-    stopped mid-run (an interrupted campaign, a cluster closed) leaves no flight behind."""
-    if _PRCTL is not None:
-        _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
-
-
 def _stop(proc: subprocess.Popen[str]) -> None:
     proc.terminate()
     try:
@@ -71,37 +56,20 @@ def _reason(stderr: str, status: str) -> str:
     return line.removeprefix(f"{status}: ").removeprefix("formation: ")
 
 
-def _fly_fresh(args: list[str], timeout_s: float) -> tuple[int | None, str, bool]:
-    """``formation ARGS`` as a new process; (exit code, stderr, stopped at the timeout)."""
-    env = dict(os.environ, MPLBACKEND="Agg")
+def _fly_fresh(args: list[str], timeout_s: float, env: dict[str, str]) -> Completed:
+    """``formation ARGS`` as a new process, as `gcs.run.warm.run_forked` forks it."""
     proc = subprocess.Popen(formation_command(*args), stdin=subprocess.DEVNULL,
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                            env=env, preexec_fn=_die_with_parent)
+                            env=env, preexec_fn=die_with_parent)
     try:
         _, stderr = proc.communicate(timeout=timeout_s)
-        return proc.returncode, stderr, False
+        return Completed(proc.returncode, "", stderr, False)
     except subprocess.TimeoutExpired:
         _stop(proc)
-        return proc.returncode, "", True
+        return Completed(proc.returncode, "", "", True)
     except BaseException:
         _stop(proc)
         raise
-
-
-def _fly_forked(args: list[str], timeout_s: float, run_dir: Path
-                ) -> tuple[int | None, str, bool]:
-    """``formation ARGS`` forked from the warmed fork server (`gcs.run.warm`); as
-    `_fly_fresh`. Its stderr goes through a scratch file beside the run's folder."""
-    scratch = run_dir.parent / f".{run_dir.name}.stderr"
-    try:
-        returncode, timed_out = run_forked(args, timeout_s, dict(os.environ, MPLBACKEND="Agg"),
-                                           stderr_path=scratch)
-        stderr = "" if timed_out else scratch.read_text(encoding="utf-8", errors="replace")
-    except FileNotFoundError:  # died before it opened the file
-        stderr = ""
-    finally:
-        scratch.unlink(missing_ok=True)
-    return returncode, stderr, timed_out
 
 
 def fly_run(job: dict[str, Any]) -> dict[str, Any]:
@@ -120,10 +88,11 @@ def fly_run(job: dict[str, Any]) -> dict[str, Any]:
         args += ["--duration", repr(float(job["duration"]))]
     timeout_s = float(job["timeout_s"])
     start = time.perf_counter()
-    if job.get("fresh") or not can_fork():
-        returncode, stderr, timed_out = _fly_fresh(args, timeout_s)
-    else:
-        returncode, stderr, timed_out = _fly_forked(args, timeout_s, run_dir)
+    env = dict(os.environ, MPLBACKEND="Agg")
+    fly = _fly_fresh if job.get("fresh") or not can_fork() else run_forked
+    done = fly(args, timeout_s, env)
+    returncode, timed_out = done.returncode, done.timed_out
+    stderr = "" if timed_out else done.stderr
     wall = time.perf_counter() - start
     summary = read_summary(run_dir)
     if timed_out:

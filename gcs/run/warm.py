@@ -6,7 +6,7 @@ flight's CPU. Here a process keeps one warmed process, multiprocessing's fork se
 has imported the command line, the station and the simulator and loaded their compiled code
 once (`PRELOAD`, `gcs.run.warmup`). Each command is a child forked from it: the same command
 line (`gcs.cli.main`, as ``python -m gcs.cli ARGS`` runs it) in its own process, with the
-environment, working folder and standard streams given; a ``run`` starts its simulator by
+environment and working folder given and its output captured; a ``run`` starts its simulator by
 forking itself (`gcs.sitl.forked`). A campaign's runs are started so (`gcs.campaign.task`),
 and the tests' flights; the record is the same byte for byte as a new process's
 (``tests/campaign/test_warm_runs.py``).
@@ -25,10 +25,11 @@ import importlib
 import multiprocessing
 import os
 import sys
+import tempfile
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
-__all__ = ["PRELOAD", "can_fork", "run_forked"]
+__all__ = ["PRELOAD", "Completed", "can_fork", "run_forked"]
 
 PRELOAD = ["gcs.cli", "gcs.api", "gcs.view.cli", "gcs.view.progress", "gcs.run.warmup"]
 """The modules the fork server imports once: the command line's, then the warm-up's."""
@@ -53,17 +54,17 @@ def _fork_server() -> Any:
     return _context
 
 
-def _redirect(fd: int, path: str | None) -> None:
-    target = os.open(path or os.devnull, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+def _redirect(fd: int, path: str) -> None:
+    target = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
     os.dup2(target, fd)
     os.close(target)
 
 
-def _run(argv: list[str], env: dict[str, str], cwd: str, stdout_path: str | None,
-         stderr_path: str | None) -> None:
+def _run(argv: list[str], env: dict[str, str], cwd: str, stdout_path: str,
+         stderr_path: str) -> None:
     """In the forked child: ``python -m gcs.cli ARGV`` in ``cwd`` with the environment
-    ``env``, standard output and error to the files named (None: /dev/null); the command's
-    exit code is the child's."""
+    ``env``, standard output and error to the files named; the command's exit code is the
+    child's."""
     from gcs.sitl.forked import fork_simulators
     from gcs.sitl.processes import die_with_parent
 
@@ -81,30 +82,40 @@ def _run(argv: list[str], env: dict[str, str], cwd: str, stdout_path: str | None
     sys.exit(command_line.main(argv))
 
 
+class Completed(NamedTuple):
+    """How a forked command ended: exit code (-N after signal N), its output, and whether it
+    was stopped at its timeout (then its output is what it wrote until then)."""
+
+    returncode: int | None
+    stdout: str
+    stderr: str
+    timed_out: bool
+
+
 def run_forked(argv: list[str], timeout_s: float | None = None, env: dict[str, str] | None = None,
-               cwd: Path | None = None, stdout_path: Path | None = None,
-               stderr_path: Path | None = None) -> tuple[int | None, bool]:
+               cwd: Path | None = None) -> Completed:
     """Run ``formation ARGV`` in a child of the warmed fork server, for at most ``timeout_s``
-    wall s (None: no bound); returns (its exit code, whether it was stopped at the timeout).
-    ``env``: its whole environment (default this process's); ``cwd``: its working folder
-    (default this process's); its standard output and error go to the files named (None:
-    /dev/null)."""
-    process = _fork_server().Process(
-        target=_run, name="formation",
-        args=(argv, dict(os.environ if env is None else env), str(cwd or Path.cwd()),
-              None if stdout_path is None else str(stdout_path),
-              None if stderr_path is None else str(stderr_path)))  # fmt: skip
-    process.start()
-    timed_out = False
-    try:
-        process.join(timeout_s)
-        if process.exitcode is None:
-            timed_out = True
+    wall s (None: no bound), its standard output and error captured. ``env``: its whole
+    environment (default this process's); ``cwd``: its working folder (default this
+    process's)."""
+    with tempfile.TemporaryDirectory(prefix="formation-") as scratch:
+        out, err = Path(scratch) / "stdout", Path(scratch) / "stderr"
+        process = _fork_server().Process(
+            target=_run, name="formation",
+            args=(argv, dict(os.environ if env is None else env), str(cwd or Path.cwd()),
+                  str(out), str(err)))  # fmt: skip
+        process.start()
+        timed_out = False
+        try:
+            process.join(timeout_s)
+            if process.exitcode is None:
+                timed_out = True
+                _stop(process)
+        except BaseException:
             _stop(process)
-    except BaseException:
-        _stop(process)
-        raise
-    return process.exitcode, timed_out
+            raise
+        text = [f.read_text(errors="replace") if f.exists() else "" for f in (out, err)]
+    return Completed(process.exitcode, text[0], text[1], timed_out)
 
 
 def _stop(process: Any) -> None:

@@ -7,13 +7,20 @@ the station that started it.
 
 from __future__ import annotations
 
-import contextlib
+import ctypes
 import random
 import signal
 import socket
 from collections.abc import Sequence
+from typing import Any
 
 HOST = "127.0.0.1"
+
+_PR_SET_PDEATHSIG = 1
+try:  # looked up here, not in the forked child (a lookup there could wait on a lock forever)
+    _PRCTL: Any = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux: the parent's own clean-up must do
+    _PRCTL = None
 
 
 def udp_port_free(port: int) -> bool:
@@ -72,7 +79,5 @@ def die_with_parent() -> None:
     """In a spawned child (``preexec_fn``): die with the parent (Linux prctl
     PR_SET_PDEATHSIG, SIGTERM), so that a station killed outright (SIGKILL, a crash) leaves no
     simulator or autopilot behind to fly on alone."""
-    with contextlib.suppress(Exception):
-        import ctypes
-
-        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)
+    if _PRCTL is not None:
+        _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM))

@@ -7,7 +7,6 @@ import json
 import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import yaml
@@ -38,14 +37,11 @@ def formation(*args: str, timeout: float = 900, figures: bool = False,
     if fresh or os.environ.get("FORMATION_TESTS_FRESH") == "1" or not can_fork():
         return subprocess.run(command, capture_output=True, text=True, timeout=timeout,
                               cwd=ROOT, env=env)
-    with tempfile.TemporaryDirectory() as scratch:
-        out, err = Path(scratch) / "stdout", Path(scratch) / "stderr"
-        code, timed_out = run_forked(list(args), timeout, env, ROOT, out, err)
-        stdout, stderr = (f.read_text(errors="replace") if f.exists() else "" for f in (out, err))
-    if timed_out:
-        raise subprocess.TimeoutExpired(command, timeout, stdout, stderr)
-    return subprocess.CompletedProcess(command, code if code is not None else -9, stdout,
-                                       stderr)
+    done = run_forked(list(args), timeout, env, ROOT)
+    if done.timed_out:
+        raise subprocess.TimeoutExpired(command, timeout, done.stdout, done.stderr)
+    code = done.returncode if done.returncode is not None else -9
+    return subprocess.CompletedProcess(command, code, done.stdout, done.stderr)
 
 
 def python_module(module: str, *args: str, timeout: float = 300
