@@ -13,6 +13,8 @@ the r_j and r_j' read from j (m/s^2, m/s^3).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from gcs.control.rotations import stack_last
@@ -36,11 +38,18 @@ def numpy_edge_terms(psi: np.ndarray, psi1: np.ndarray, psi2: np.ndarray, psi3: 
     d2c = stack_last(-c_cx + s_cy, d1c_x, 0.0)
     big_c1 = d1c * psi1[:, None]
     big_c2 = d1c * psi2[:, None] + d2c * (psi1**2)[:, None]
-    big_c3 = d1c * (psi3 - psi1**3)[:, None] + 3.0 * d2c * psi1[:, None] * psi2[:, None]
+    big_c3 = d1c * (psi3 - libm_cube(psi1))[:, None] + 3.0 * d2c * psi1[:, None] * psi2[:, None]
     e = pos_i - pos_j - rc
     e_dot = vel_i - vel_j - big_c1
     ff = acc_j + big_c2
     return e, e_dot, -kd * e_dot - kp * e + ff, ff, -kp * e_dot + jerk_j + big_c3
+
+
+def libm_cube(x: np.ndarray) -> np.ndarray:
+    """x**3 by the C library's pow, as the kernel takes it: numpy's own power differs from it
+    in the last bit for about 3 % of values on CPUs where numpy uses its AVX-512 loops (x**2
+    is x * x in both, exact)."""
+    return np.array([math.pow(v, 3.0) for v in x.tolist()], dtype=float).reshape(x.shape)
 
 
 def edge_terms(psi: np.ndarray, psi1: np.ndarray, psi2: np.ndarray, psi3: np.ndarray,
