@@ -25,6 +25,7 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import numba
+import numpy as np
 
 from mavwire.jit_cache import load_numba_numpy
 
@@ -134,3 +135,112 @@ def formation_edges(psi: Any, psi1: Any, psi2: Any, psi3: Any, label: Any, pos_i
             e[k, a], e_dot[k, a], feed[k, a] = err, err_dot, ff
             r[k, a] = -kd[k, a] * err_dot - kp[k, a] * err + ff
             rest[k, a] = -kp[k, a] * err_dot + jerk_j[k, a] + c3[a]
+
+
+_TWO_PI = 2.0 * math.pi  # gcs.control.fleet.TWO_PI
+INDEX = "int64[:]"
+"""numba's type of an (N,) int64 array, any layout."""
+
+
+@kernel(f"void({ROWS}, {INDEX}, {INDEX}, {INDEX}, {COLUMN}, boolean, {ROWS}, {ROWS}, {ROWS}, "
+        f"{ROWS}, {ROWS}, {ROWS}, {ROWS}, {ROWS}, int64, {COLUMN}, {COLUMN}, boolean, "
+        f"{ROWS}, {ROWS}, {COLUMN}, {COLUMN}, {COLUMN}, {COLUMN}, {ROWS}, {ROWS})")
+def follower_level(offered: Any, neighbour: Any, owner: Any, first: Any, count: Any,
+                   single: bool, label: Any, kp_edge: Any, kd_edge: Any, kp: Any, kd: Any,
+                   position: Any, velocity: Any, acceleration: Any, start: int, last_yaw: Any,
+                   yaw_now: Any, derivatives: bool, r: Any, r_dot: Any, yaw: Any,
+                   yaw_rate: Any, yaw_acc: Any, yaw_jerk: Any, error: Any,
+                   error_rate: Any) -> None:
+    """One level of `gcs.control.fleet.FormationFleet._followers` and its `_offer`, with no
+    cycle, no integral and every neighbour's sample at its reader's time: law (23) on each
+    edge (`formation_edges`), the means over each follower's edges (`_Level._sum`'s order:
+    from the first edge on), psi_id relayed and unwrapped against the follower's last one,
+    r_i' with the measured acceleration where known, and the offer to the next levels. The
+    level's rows are ``start`` on; its arrays are `_Level`'s (``count``: card N_i per row);
+    the rows of the fleet's arrays are written in place."""
+    n_edges = neighbour.shape[0]
+    psi, psi1, psi2, psi3 = (np.empty(n_edges), np.empty(n_edges), np.empty(n_edges),
+                             np.empty(n_edges))
+    pos_i, vel_i = np.empty((n_edges, 3)), np.empty((n_edges, 3))
+    pos_j, vel_j = np.empty((n_edges, 3)), np.empty((n_edges, 3))
+    acc_j, jerk_j = np.empty((n_edges, 3)), np.empty((n_edges, 3))
+    for k in range(n_edges):
+        j, i = neighbour[k], start + owner[k]
+        psi[k], psi1[k], psi2[k], psi3[k] = (offered[j, 8], offered[j, 9], offered[j, 6],
+                                             offered[j, 7])
+        for a in range(3):
+            pos_i[k, a], vel_i[k, a] = position[i, a], velocity[i, a]
+            pos_j[k, a], vel_j[k, a] = position[j, a], velocity[j, a]
+            acc_j[k, a], jerk_j[k, a] = offered[j, a], offered[j, 3 + a]
+    e, e_dot = np.empty((n_edges, 3)), np.empty((n_edges, 3))
+    r_edge, feed, rest = np.empty((n_edges, 3)), np.empty((n_edges, 3)), np.empty((n_edges, 3))
+    formation_edges(psi, psi1, psi2, psi3, label, pos_i, vel_i, pos_j, vel_j, acc_j, jerk_j,
+                    kp_edge, kd_edge, e, e_dot, r_edge, feed, rest)
+    rows = first.shape[0]
+    for f in range(rows):
+        row = start + f
+        lo = first[f]
+        hi = first[f + 1] if f + 1 < rows else n_edges
+        c = count[f]
+        # psi_id and its derivatives: the neighbours' yaws unwrapped to the first one's,
+        # averaged (sum, then / card N_i); one neighbour: its values (psi + 0.0)
+        if single:
+            y, y1, y2, y3 = psi[lo] + 0.0, psi1[lo], psi2[lo], psi3[lo]
+        else:
+            ref = psi[lo]
+            y = psi[lo] + _TWO_PI * np.rint((ref - psi[lo]) / _TWO_PI)
+            y1, y2, y3 = psi1[lo], psi2[lo], psi3[lo]
+            for k in range(lo + 1, hi):
+                y += psi[k] + _TWO_PI * np.rint((ref - psi[k]) / _TWO_PI)
+                y1 += psi1[k]
+                y2 += psi2[k]
+                y3 += psi3[k]
+            y, y1, y2, y3 = y / c, y1 / c, y2 / c, y3 / c
+        last = last_yaw[row]
+        previous = yaw_now[row] if math.isnan(last) else last
+        y = y + _TWO_PI * np.rint((previous - y) / _TWO_PI)
+        last_yaw[row] = y
+        yaw[row], yaw_rate[row], yaw_acc[row], yaw_jerk[row] = y, y1, y2, y3
+        for a in range(3):
+            # the means over the edges (sum of value / card N_i); one edge: the value
+            if single:
+                r_i, ff, rs = r_edge[lo, a], feed[lo, a], rest[lo, a]
+                err, err_dot = e[lo, a], e_dot[lo, a]
+            else:
+                r_i, ff, rs = r_edge[lo, a] / c, feed[lo, a] / c, rest[lo, a] / c
+                err, err_dot = e[lo, a] / c, e_dot[lo, a] / c
+                for k in range(lo + 1, hi):
+                    r_i += r_edge[k, a] / c
+                    ff += feed[k, a] / c
+                    rs += rest[k, a] / c
+                    err += e[k, a] / c
+                    err_dot += e_dot[k, a] / c
+            measured = acceleration[row, a]
+            own = r_i if math.isnan(measured) else measured
+            rd = -kd[f, a] * (own - ff) + rs
+            r[row, a], r_dot[row, a] = r_i, rd
+            error[row, a], error_rate[row, a] = err, err_dot
+            if derivatives:
+                offered[row, a], offered[row, 3 + a] = r_i, rd
+        offered[row, 6], offered[row, 7] = y2, y3
+        offered[row, 8], offered[row, 9] = y, y1
+
+
+@kernel(f"void({COLUMN}, {COLUMN}, {COLUMN}, {COLUMN}, {COLUMN}, {COLUMN}, {ROWS}, {ROWS}, "
+        f"{ROWS}, boolean, {ROWS}, {ROWS}, {ROWS}, {ROWS}, {ROWS})")
+def leader_row(m: Any, m_dot: Any, m_ddot: Any, m_dddot: Any, kp: Any, kd: Any,
+               position: Any, velocity: Any, acceleration: Any, derivatives: bool, r: Any,
+               r_dot: Any, error: Any, error_rate: Any, offered: Any) -> None:
+    """Law (17) on row 0 without the integral (`gcs.control.fleet.FormationFleet._leader`'s
+    arithmetic and its `_offer` of r and r'): m(t) and its first three derivatives (3,) ENU,
+    the leader's gains (3,); r_0' with the measured acceleration where known."""
+    for a in range(3):
+        e = position[0, a] - m[a]
+        e_dot = velocity[0, a] - m_dot[a]
+        r_0 = -kd[a] * e_dot - kp[a] * e + m_ddot[a]
+        measured = acceleration[0, a]
+        own = r_0 if math.isnan(measured) else measured
+        rd = -kd[a] * (own - m_ddot[a]) - kp[a] * e_dot + m_dddot[a]
+        r[0, a], r_dot[0, a], error[0, a], error_rate[0, a] = r_0, rd, e, e_dot
+        if derivatives:
+            offered[0, a], offered[0, 3 + a] = r_0, rd

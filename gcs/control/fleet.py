@@ -37,7 +37,7 @@ from gcs.control.cycles import CycleSolve
 from gcs.control.edges import edge_terms
 from gcs.control.integral import PositionIntegral
 from gcs.control.laws import FollowerFormation, LeaderTracking
-from gcs.control.protocols import FleetCommand, FleetState, NeighbourDerivatives
+from gcs.control.protocols import FlatOutput, FleetCommand, FleetState, NeighbourDerivatives
 from gcs.control.trajectory import unwrap
 
 TWO_PI = 2.0 * math.pi
@@ -95,23 +95,42 @@ class _Level:
     kd: np.ndarray
     """(n, 3) the followers' gains."""
     first: np.ndarray
-    """(n,) the first edge of each follower (np.add.reduceat's offsets)."""
+    """(n,) the first edge of each follower."""
     count: np.ndarray
     """(n, 1) card N_i; `count_edge` (E, 1) the same on each edge."""
     count_edge: np.ndarray
     single: bool
     """Every follower of the level has one neighbour (the means are the values)."""
+    later: tuple[tuple[np.ndarray, np.ndarray], ...]
+    """For each follower's s-th edge, s = 1, 2, ...: the followers that have one and its
+    edge rows (`_sum`'s order)."""
 
     def share(self, per_edge: np.ndarray) -> np.ndarray:
         """(E, 3) -> (n, 3): the sum over each follower's edges of the values divided by
         card N_i (with one edge each, the values: x / 1 is x)."""
-        return per_edge if self.single else np.add.reduceat(per_edge / self.count_edge,
-                                                            self.first, axis=0)
+        return per_edge if self.single else self._sum(per_edge / self.count_edge)
 
     def average(self, per_edge: np.ndarray) -> np.ndarray:
         """(E,) -> (n,): the sum over each follower's edges over card N_i."""
-        return per_edge if self.single else (np.add.reduceat(per_edge, self.first, axis=0)
-                                             / self.count[:, 0])
+        return per_edge if self.single else self._sum(per_edge) / self.count[:, 0]
+
+    def _sum(self, per_edge: np.ndarray) -> np.ndarray:
+        """The sum over each follower's edges, from its first edge on, one edge at a time
+        (((x_1 + x_2) + x_3) ...: the order the kernel takes; np.add.reduceat's own order
+        is numpy's to choose, and it takes x_1 + (x_2 + x_3))."""
+        out = per_edge[self.first]
+        for followers, edges in self.later:
+            out[followers] += per_edge[edges]
+        return out
+
+
+def _later_edges(first: list[int], count: list[int]) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    """`_Level.later` of followers whose edges start at ``first`` and number ``count``."""
+    out = []
+    for s in range(1, max(count, default=1)):
+        followers = np.array([f for f, c in enumerate(count) if c > s], dtype=int)
+        out.append((followers, np.asarray(first)[followers] + s))
+    return tuple(out)
 
 
 class FormationFleet:
@@ -205,7 +224,7 @@ class FormationFleet:
                       kp=np.asarray([law.gains.kp for law in laws]),
                       kd=np.asarray([law.gains.kd for law in laws]),
                       first=np.asarray(first), count=counts, count_edge=counts[owner],
-                      single=bool(np.all(counts == 1.0)))
+                      single=bool(np.all(counts == 1.0)), later=_later_edges(first, count))
 
     def command(self, t: float, state: FleetState,
                 measured: NeighbourDerivatives | None = None,
@@ -239,15 +258,39 @@ class FormationFleet:
             offered[:, 8], offered[:, 9] = state.yaw, state.yaw_rate
             self._relayed = True
         offered[0, 8], offered[0, 9] = state.yaw[0], state.yaw_rate[0]  # psi_n, measured
-        self._leader(t, state, out)
-        if measured is None:
-            self._offer(slice(0, 1), out)
+        if not self._compiled_leader(t, state, out, commanded=measured is None):
+            self._leader(t, state, out)
+            if measured is None:
+                self._offer(slice(0, 1), out)
         if self.cycles is not None:
             self._relay_fixed_point()
         for level in self.levels:
-            self._followers(level, state, out, commanded=measured is None)
-            self._offer(level.rows, out, derivatives=measured is None)
+            if not self._compiled_level(level, state, out, commanded=measured is None):
+                self._followers(level, state, out, commanded=measured is None)
+                self._offer(level.rows, out, derivatives=measured is None)
         return out
+
+    def _compiled_level(self, lv: _Level, state: FleetState, out: FleetCommand,
+                        commanded: bool) -> bool:
+        """`_followers` and `_offer` of one level in one kernel call
+        (`gcs.control.compiled.follower_level`, equal bit for bit) where it covers the level:
+        compiled, no cycle, no integral, every neighbour's sample at its reader's time (in
+        lockstep, always). False: nothing done."""
+        if not self.compiled or self.cycles is not None or self.integral.active:
+            return False
+        times = self._times
+        if times is not None and bool(
+                (times[lv.rows.start + lv.owner] - times[lv.neighbour] != 0.0).any()):
+            return False
+        import gcs.control.compiled as kernels  # numba: loaded on first use
+
+        kernels.follower_level(
+            self._offered, lv.neighbour, lv.owner, lv.first, lv.count[:, 0], lv.single,
+            lv.label, lv.kp_edge, lv.kd_edge, lv.kp, lv.kd, state.position, state.velocity,
+            state.acceleration, lv.rows.start, self._last_yaw, state.yaw, commanded, out.r,
+            out.r_dot, out.yaw, out.yaw_rate, out.yaw_acceleration, out.yaw_jerk, out.error,
+            out.error_rate)
+        return True
 
     def _relay_fixed_point(self) -> None:
         """Followers solved together: the yaw each offers is where the relay settles, the
@@ -307,6 +350,37 @@ class FormationFleet:
             self._offered[rows, 8] = out.yaw[rows]
             self._offered[rows, 9] = out.yaw_rate[rows]
 
+    def _compiled_leader(self, t: float, state: FleetState, out: FleetCommand,
+                         commanded: bool) -> bool:
+        """`_leader` and its `_offer` with law (17)'s arithmetic in one kernel call
+        (`gcs.control.compiled.leader_row`, equal bit for bit) where it covers it: compiled,
+        no integral, m(t) as float arrays. False: nothing done."""
+        if not self.compiled or self.integral.active:
+            return False
+        import gcs.control.compiled as kernels  # numba: loaded on first use
+
+        m = self.leader.trajectory.sample(t)
+        gains = self.leader.gains
+        try:
+            kernels.leader_row(m.position, m.velocity, m.acceleration, m.jerk, gains.kp,
+                               gains.kd, state.position, state.velocity, state.acceleration,
+                               commanded, out.r, out.r_dot, out.error, out.error_rate,
+                               self._offered)
+        except TypeError:  # a user's trajectory's m(t) not as float64 arrays: numpy's form
+            return False
+        self._leader_yaw(state, out, m)
+        if commanded:
+            self._offered[0, 6], self._offered[0, 7] = m.yaw_acceleration, m.yaw_jerk
+        return True
+
+    def _leader_yaw(self, state: FleetState, out: FleetCommand, m: FlatOutput) -> None:
+        """psi_nd unwrapped against the leader's last one, with its derivatives, on row 0."""
+        last = self._last_yaw[0]
+        yaw = unwrap(float(state.yaw[0]) if math.isnan(last) else float(last), m.yaw)
+        self._last_yaw[0] = yaw
+        out.yaw[0], out.yaw_rate[0] = yaw, m.yaw_rate
+        out.yaw_acceleration[0], out.yaw_jerk[0] = m.yaw_acceleration, m.yaw_jerk
+
     def _leader(self, t: float, state: FleetState, out: FleetCommand) -> None:
         """(17) on row 0; see `LeaderTracking.command`."""
         m = self.leader.trajectory.sample(t)
@@ -322,11 +396,7 @@ class FormationFleet:
         out.r_dot[0] = -kd * (own - m.acceleration) - kp * e_dot + m.jerk
         if integral.active:
             out.r_dot[0] += integral.rate_term(row)[0]
-        last = self._last_yaw[0]
-        yaw = unwrap(float(state.yaw[0]) if math.isnan(last) else float(last), m.yaw)
-        self._last_yaw[0] = yaw
-        out.yaw[0], out.yaw_rate[0] = yaw, m.yaw_rate
-        out.yaw_acceleration[0], out.yaw_jerk[0] = m.yaw_acceleration, m.yaw_jerk
+        self._leader_yaw(state, out, m)
         out.error[0], out.error_rate[0] = e, e_dot
 
     def _followers(self, lv: _Level, state: FleetState, out: FleetCommand,

@@ -457,6 +457,62 @@ def test_the_compiled_fleet_pass_is_its_numpy_form_bit_for_bit(kind: str, n: int
         t += 0.02
 
 
+@settings(max_examples=80, deadline=None)
+@given(kind=st.sampled_from(GRAPH_KINDS), n=st.integers(1, 9),
+       source=st.sampled_from(("commanded", "measured")), lockstep=st.booleans(),
+       seed=st.integers(0, 2**32 - 1))
+def test_the_paper_law_runs_in_its_kernels_and_equals_its_numpy_form(
+        kind: str, n: int, source: str, lockstep: bool, seed: int) -> None:
+    """The PD law (no integral) with every sample at one time, as lockstep flies it: the
+    leader's row and every level of followers without a cycle run in one kernel call each
+    (`leader_row`, `follower_level`), a cycle's level in numpy, and every output equals the
+    numpy form's bit for bit over several ticks."""
+    import gcs.control.compiled as kernels
+
+    calls = {"leader_row": 0, "follower_level": 0}
+    with pytest.MonkeyPatch.context() as patch:
+        for name in calls:
+            def counted(*args: object, _name: str = name, _f: object = getattr(kernels, name)
+                        ) -> None:
+                calls[_name] += 1
+                _f(*args)  # type: ignore[operator]
+            patch.setattr(kernels, name, counted)
+        fleets = _fly_both(kind, n, source, lockstep, seed)
+    compiled = fleets[0]
+    levels = 0 if compiled.cycles is not None else len(compiled.levels)
+    assert calls == {"leader_row": TICKS, "follower_level": TICKS * levels}
+
+
+TICKS = 4
+
+
+def _fly_both(kind: str, n: int, source: str, lockstep: bool, seed: int
+              ) -> list[FormationFleet]:
+    """`TICKS` commands of the compiled and the numpy fleet on the same random states, each
+    output and what the rows offer their followers equal bit for bit; the two fleets."""
+    rng = np.random.default_rng(seed)
+    graph = random_graph(kind, max(n, 2) if kind != "centred" else n, rng)
+    laws = build_laws(graph, rng)
+    for law in laws.values():  # the paper's PD gains: no integral anywhere
+        law.gains = Gains(law.gains.kp, law.gains.kd)
+    fleets = [FormationFleet(graph.order(), laws, compiled=c) for c in (True, False)]
+    agents = fleets[0].agents
+    t = float(rng.uniform(0.0, 100.0))
+    for _ in range(TICKS):
+        state = fleet_state(agents, random_states(agents, rng))
+        derivatives = None if source == "commanded" else NeighbourDerivatives(
+            rng.normal(size=(len(agents), 3)), rng.normal(size=(len(agents), 3)),
+            rng.normal(size=len(agents)), rng.normal(size=len(agents)))
+        times = np.full(len(agents), t) if lockstep else None
+        a, b = (fleet.command(t, state, derivatives, times) for fleet in fleets)
+        for name in ("r", "r_dot", "yaw", "yaw_rate", "yaw_acceleration", "yaw_jerk", "error",
+                     "error_rate"):
+            assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
+        assert np.array_equal(fleets[0]._offered, fleets[1]._offered, equal_nan=True)
+        t += 0.02
+    return fleets
+
+
 def test_the_compiled_mapping_keeps_nan_and_the_clamps_as_numpy_does() -> None:
     """Rows beyond full thrust, below zero, NaN and signed zeros: the kernel's outputs equal
     the numpy form's, NaN where it is NaN and zeros of the same sign."""
