@@ -14,6 +14,9 @@ on stderr and FD is closed having received nothing (the reader sees end of file)
 passes the write end of a pipe (``subprocess.Popen(..., pass_fds=[w])``) and waits for the
 line: `gcs.sitl.vehicle_sim.start_simulator` does, for ``formation run`` and the tests alike.
 
+Started before its options are known (``--args-fd FD``), it loads its code and then reads
+them from FD (`gcs.sitl.early`: ``formation run`` starts it while the station loads).
+
 Values that start with a minus sign (``--spawn -1,2,0,0``, ``--home -33.9,151.2,20``) are
 read as values, not as options.
 """
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import math
 import os
 import re
@@ -92,6 +96,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="MAVLink 2 signing: 64 hex digits, or a passphrase (its SHA-256)")
     parser.add_argument("--signing-key-env", default=None, metavar="NAME",
                         help="MAVLink 2 signing: the key from environment variable NAME")
+    parser.add_argument("--args-fd", type=int, default=None, metavar="FD",
+                        help="load the code first, then read this start's options from this "
+                             "file descriptor: one line of JSON, {\"argv\": [...], \"env\": "
+                             "{...}} (a simulator started before its options are known)")
     parser.add_argument("--compile", action="store_true",
                         help="compile the simulator's code into its on-disk cache and exit "
                              "(what a first start does, 15-25 s; run once after installing)")
@@ -305,4 +313,21 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m vehicle_sim")
     parser = _Parser(prog=prog, epilog=EPILOG,
                      description="Simulated PX4-like quad-rotors speaking MAVLink over UDP.")
     add_arguments(parser)
-    return run(parser.parse_args(join_signed_values(sys.argv[1:] if argv is None else argv)))
+    args = parser.parse_args(join_signed_values(sys.argv[1:] if argv is None else argv))
+    if args.args_fd is not None:
+        return _run_when_told(args.args_fd, prog)
+    return run(args)
+
+
+def _run_when_told(fd: int, prog: str) -> int:
+    """``--args-fd``: the compiled code loaded (`compile_kernels`, as a start loads it), then
+    the options and environment read from ``fd`` and run; nothing read (the starter closed
+    it unused): exit 0."""
+    compile_kernels()
+    with os.fdopen(fd, encoding="utf-8") as pipe:
+        line = pipe.readline()
+    if not line:
+        return 0
+    told = json.loads(line)
+    os.environ.update(told["env"])
+    return main(told["argv"], prog)

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from gcs.sitl.backend import Fleet, Launch, Problem, Truth
+from gcs.sitl.early import take_early
 from gcs.sitl.forked import ForkedSimulator, forking, start_forked
 from gcs.sitl.processes import HOST, die_with_parent, free_port_range
 from gcs.sitl.vehicle_sim_params import set_agent_attitude_gains, sim_params
@@ -158,26 +159,16 @@ def start_simulator(
     SimStartError (one line) if the simulator cannot start. ``env``: extra environment
     variables for it."""
     environment = {**os.environ, **env} if env else None
+    plain = stdout == subprocess.DEVNULL and not text
     for attempt in range(START_ATTEMPTS):
-        read_end, write_end = os.pipe()
-        cmd = [sys.executable, "-m", "vehicle_sim", *args, *(ports() if ports else ()),
-               "--ready-fd", str(write_end)]  # fmt: skip
-        try:
-            proc: Simulator
-            if forking() and stdout == subprocess.DEVNULL and not text:
-                # here, not at the top: the simulator's modules bring numba (0.25 s) to every
-                # formation command (a forked one has them loaded already)
-                from vehicle_sim.cli import main as simulator_main
-
-                proc = start_forked(simulator_main, cmd[3:], env)  # after -m vehicle_sim
-            else:
-                proc = subprocess.Popen(
-                    cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=subprocess.PIPE,
-                    pass_fds=(write_end,), text=text, env=environment,
-                    preexec_fn=die_with_parent,
-                )  # fmt: skip
-        finally:
-            os.close(write_end)  # the child holds its own copy: EOF once it closes or dies
+        options = [*args, *(ports() if ports else ())]
+        early = take_early() if attempt == 0 and plain and not forking() else None
+        if early is not None:  # started before the mission was read (gcs.sitl.early)
+            early.hand(options, env)
+            proc: Simulator = early.proc
+            read_end = early.ready
+        else:
+            proc, read_end = _start_new(options, stdout, text, env, environment)
         try:
             wait_ready(proc, read_end, timeout)
             return proc
@@ -190,6 +181,34 @@ def start_simulator(
         finally:
             os.close(read_end)
     raise AssertionError("unreachable")
+
+
+def _start_new(options: list[str], stdout: int | None, text: bool, env: dict[str, str] | None,
+               environment: dict[str, str] | None) -> tuple[Simulator, int]:
+    """A simulator of ``options`` forked (`gcs.sitl.forked`) or a new ``python -m
+    vehicle_sim``, and the read end of its readiness pipe."""
+    read_end, write_end = os.pipe()
+    cmd = [sys.executable, "-m", "vehicle_sim", *options, "--ready-fd", str(write_end)]
+    try:
+        proc: Simulator
+        if forking() and stdout == subprocess.DEVNULL and not text:
+            # here, not at the top: the simulator's modules bring numba (0.25 s) to every
+            # formation command (a forked one has them loaded already)
+            from vehicle_sim.cli import main as simulator_main
+
+            proc = start_forked(simulator_main, cmd[3:], env)  # after -m vehicle_sim
+        else:
+            proc = subprocess.Popen(
+                cmd, stdin=subprocess.DEVNULL, stdout=stdout, stderr=subprocess.PIPE,
+                pass_fds=(write_end,), text=text, env=environment,
+                preexec_fn=die_with_parent,
+            )  # fmt: skip
+    except BaseException:
+        os.close(read_end)
+        raise
+    finally:
+        os.close(write_end)  # the child holds its own copy: EOF once it closes or dies
+    return proc, read_end
 
 
 def preload_simulator() -> None:
