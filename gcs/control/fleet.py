@@ -153,6 +153,7 @@ class FormationFleet:
         self.leader = leader
         self.levels: list[_Level] = []
         self._times: np.ndarray | None = None
+        self._simultaneous = True
         self._t = 0.0
         follower_laws = []
         for a in self.agents[1:]:
@@ -243,6 +244,10 @@ class FormationFleet:
         shift."""
         self._times = times
         self._t = t
+        # every row sampled at one finite instant (lockstep): no edge's neighbour is moved,
+        # whatever the level (`_compiled_level` checks its own edges otherwise)
+        self._simultaneous = times is None or (
+            math.isfinite(times[0]) and bool((times == times[0]).all()))
         n = len(self.agents)
         out = FleetCommand(r=np.empty((n, 3)), r_dot=np.empty((n, 3)), yaw=np.empty(n),
                            yaw_rate=np.empty(n), yaw_acceleration=np.empty(n),
@@ -279,7 +284,7 @@ class FormationFleet:
         if not self.compiled or self.cycles is not None or self.integral.active:
             return False
         times = self._times
-        if times is not None and bool(
+        if not self._simultaneous and times is not None and bool(
                 (times[lv.rows.start + lv.owner] - times[lv.neighbour] != 0.0).any()):
             return False
         import gcs.control.compiled as kernels  # numba: loaded on first use
@@ -317,6 +322,7 @@ class FormationFleet:
         integral = self.integral
         last_yaw, offered_kept = self._last_yaw.copy(), self._offered.copy()
         times_kept, t_kept, relayed = self._times, self._t, self._relayed
+        simultaneous = self._simultaneous
         kept_integral = [getattr(integral, a).copy() for a in _INTEGRAL_STATE]
         try:
             yield
@@ -324,6 +330,7 @@ class FormationFleet:
             self._last_yaw[:] = last_yaw
             self._offered[:] = offered_kept
             self._times, self._t, self._relayed = times_kept, t_kept, relayed
+            self._simultaneous = simultaneous
             for name, value in zip(_INTEGRAL_STATE, kept_integral, strict=True):
                 getattr(integral, name)[...] = value
 

@@ -133,11 +133,12 @@ class Lemniscate(_YawPolicy):
         c2, s2 = math.cos(2 * w * t), math.sin(2 * w * t)
         cx, cy = float(self.center[0]), float(self.center[1])
         # d^k/dt^k cos(wt) cycles through -w s, -w^2 c, w^3 s, w^4 c (and likewise for sin).
-        p = np.array([cx + ax_ * c1, cy + ay_ * s2, self.altitude])
-        v = np.array([-ax_ * w * s1, 2 * w * ay_ * c2, 0.0])
-        a = np.array([-ax_ * w**2 * c1, -4 * w**2 * ay_ * s2, 0.0])
-        j = np.array([ax_ * w**3 * s1, -8 * w**3 * ay_ * c2, 0.0])
-        s = np.array([ax_ * w**4 * c1, 16 * w**4 * ay_ * s2, 0.0])
+        p, v, a, j, s = np.array([  # one array, its rows the derivatives
+            [cx + ax_ * c1, cy + ay_ * s2, self.altitude],
+            [-ax_ * w * s1, 2 * w * ay_ * c2, 0.0],
+            [-ax_ * w**2 * c1, -4 * w**2 * ay_ * s2, 0.0],
+            [ax_ * w**3 * s1, -8 * w**3 * ay_ * c2, 0.0],
+            [ax_ * w**4 * c1, 16 * w**4 * ay_ * s2, 0.0]])
         return self._flat(p, v, a, j, s)
 
 
