@@ -50,9 +50,13 @@ STATION_TELEMETRY: tuple[int, ...] = (
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
     M.MAVLINK_MSG_ID_HOME_POSITION,
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT,
+    M.MAVLINK_MSG_ID_BATTERY_STATUS,
 )
 """The streams a PX4-like vehicle sends by default (MAVLINK.md, Telemetry): the station's
-fast path."""
+fast path. The last three are only kept and logged, but ATTITUDE_QUATERNION comes with every
+ATTITUDE: through pymavlink's parser it took a quarter of a lockstep tick's decoding."""
 
 
 HEADER_ITEMS = 9

@@ -54,16 +54,21 @@ def events_of_the_flight(run: Path) -> list[str]:
             and not t.startswith("station: simulated by ")]
 
 
+DURATION_S = 40
+"""Mission s of both flights."""
+
+
 def test_attacks_during_a_signed_flight_achieve_nothing_and_are_counted(tmp_path: Path) -> None:
     key_file = tmp_path / "key.txt"
     key_file.write_text(PASSPHRASE + "\n")
     mission = with_changes(tmp_path, "paper_lemniscate.yaml", signing={"key_file": str(key_file)})
     clean = tmp_path / "clean"
-    reference = fly(mission, clean, "--duration", "15", "--no-figures")
+    # long enough that the attack (wall time) ends mid-flight however fast lockstep flies
+    reference = fly(mission, clean, "--duration", str(DURATION_S), "--no-figures")
     run = tmp_path / "attacked"
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli", "run", str(mission), "--out", str(run), "--quiet",
-         "--duration", "15", "--no-figures"],
+         "--duration", str(DURATION_S), "--no-figures"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "MAVLINK20": "1"})
     try:
@@ -83,8 +88,8 @@ def test_attacks_during_a_signed_flight_achieve_nothing_and_are_counted(tmp_path
         rows = (run / "log.csv").read_text().splitlines()
         t_attacked = float(rows[-1].split(",")[0]) if len(rows) > 1 else 0.0
         # the vehicles' SYS_STATUS after the last attack frame must reach the record
-        assert proc.poll() is None and t_attacked < 12.0, (
-            f"the attack ended at t={t_attacked:.1f} s of a 15 s flight: lengthen it")
+        assert proc.poll() is None and t_attacked < DURATION_S - 3.0, (
+            f"the attack ended at t={t_attacked:.1f} s of a {DURATION_S} s flight: lengthen it")
         _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
