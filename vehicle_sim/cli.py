@@ -320,10 +320,11 @@ def main(argv: Sequence[str] | None = None, prog: str = "python -m vehicle_sim")
 
 
 def _run_when_told(fd: int, prog: str) -> int:
-    """``--args-fd``: the compiled code loaded (`compile_kernels`, as a start loads it), then
-    the options and environment read from ``fd`` and run; nothing read (the starter closed
-    it unused): exit 0."""
-    compile_kernels()
+    """``--args-fd``: the compiled code of a fleet loaded (`compile_kernels` for three
+    vehicles, as a start of two or more loads it; a lone vehicle's loads after its options,
+    and a first start compiles no more than it needs), then the options and environment read
+    from ``fd`` and run; nothing read (the starter closed it unused): exit 0."""
+    compile_kernels(counts=(3,))
     with os.fdopen(fd, encoding="utf-8") as pipe:
         line = pipe.readline()
     if not line:

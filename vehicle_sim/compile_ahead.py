@@ -16,6 +16,7 @@ import contextlib
 import random
 import socket
 import time
+from collections.abc import Sequence
 
 from vehicle_sim.server import Simulation
 from vehicle_sim.sim_config import SimConfig
@@ -39,10 +40,11 @@ def free_port_range(count: int) -> int:
         return base
 
 
-def compile_kernels() -> float:
-    """Compile (or load) every kernel a start loads, into the on-disk cache; wall s taken."""
+def compile_kernels(counts: Sequence[int] = COUNTS) -> float:
+    """Compile (or load) every kernel a start of ``counts`` vehicles loads, into the on-disk
+    cache; wall s taken."""
     start = time.monotonic()
-    for count in COUNTS:
+    for count in counts:
         # lockstep: no ground-control sockets; the vehicles' own on any free ports
         sim = Simulation(SimConfig(count=count, listen_base=free_port_range(count),
                                    clock="lockstep", quiet=True))
