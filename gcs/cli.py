@@ -63,29 +63,12 @@ def _sigterm_as_interrupt() -> None:
 
 
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
-    from gcs.sitl.early import started_early
+    from gcs.sitl.early import flies_vehicle_sim, started_early
     from gcs.sitl.forked import forking
 
     # the simulator loads its code while the station loads its own (gcs.sitl.early)
-    with started_early(not station_only and not forking() and _flies_vehicle_sim(args.mission)):
+    with started_early(not station_only and not forking() and flies_vehicle_sim(args.mission)):
         return _run(args, station_only)
-
-
-def _flies_vehicle_sim(path: str) -> bool:
-    """Whether the mission file, as written, has its vehicles simulated by vehicle_sim in one
-    process (the default). An unreadable file: no (loading it says why)."""
-    import yaml
-
-    try:
-        with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        return False
-    vehicle = data.get("vehicle") if isinstance(data, dict) else None
-    if not isinstance(vehicle, dict):
-        return isinstance(data, dict)
-    return (vehicle.get("simulator", "vehicle_sim") == "vehicle_sim"
-            and vehicle.get("processes", "fleet") == "fleet")
 
 
 def _run(args: argparse.Namespace, station_only: bool) -> int:

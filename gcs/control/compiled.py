@@ -153,11 +153,12 @@ def follower_level(offered: Any, neighbour: Any, owner: Any, first: Any, count: 
                    error_rate: Any) -> None:
     """One level of `gcs.control.fleet.FormationFleet._followers` and its `_offer`, with no
     cycle, no integral and every neighbour's sample at its reader's time: law (23) on each
-    edge (`formation_edges`), the means over each follower's edges (`_Level._sum`'s order:
-    from the first edge on), psi_id relayed and unwrapped against the follower's last one,
-    r_i' with the measured acceleration where known, and the offer to the next levels. The
-    level's rows are ``start`` on; its arrays are `_Level`'s (``count``: card N_i per row);
-    the rows of the fleet's arrays are written in place."""
+    edge (`formation_edges`), the means over each follower's edges (in the order of
+    `gcs.control.levels.Level._sum`: from the first edge on), psi_id relayed and unwrapped
+    against the follower's last one, r_i' with the measured acceleration where known, and the
+    offer to the next levels. The level's rows are ``start`` on; its arrays are
+    `gcs.control.levels.Level`'s (``count``: card N_i per row); the rows of the fleet's arrays
+    are written in place."""
     n_edges = neighbour.shape[0]
     psi, psi1, psi2, psi3 = (np.empty(n_edges), np.empty(n_edges), np.empty(n_edges),
                              np.empty(n_edges))

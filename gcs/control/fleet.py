@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
 from typing import Generic, TypeVar
 
 import numpy as np
@@ -37,6 +36,7 @@ from gcs.control.cycles import CycleSolve
 from gcs.control.edges import edge_terms
 from gcs.control.integral import PositionIntegral
 from gcs.control.laws import FollowerFormation, LeaderTracking
+from gcs.control.levels import Level, level_of, walk_levels
 from gcs.control.protocols import FlatOutput, FleetCommand, FleetState, NeighbourDerivatives
 from gcs.control.trajectory import unwrap
 
@@ -76,63 +76,6 @@ class AgentRows(Mapping[int, T], Generic[T]):
         return len(self._row)
 
 
-@dataclass(frozen=True)
-class _Level:
-    """One level of the walk: rows start..stop of the order and their edges (R_j R_i),
-    grouped by follower in the law's neighbour order."""
-
-    rows: slice
-    owner: np.ndarray
-    """(E,) row of the follower i of each edge, relative to rows.start."""
-    neighbour: np.ndarray
-    """(E,) row of the neighbour j of each edge."""
-    label: np.ndarray
-    """(E, 3) c_ji, m, leader-yaw frame."""
-    kp_edge: np.ndarray
-    kd_edge: np.ndarray
-    """(E, 3) the follower's gains on its edges."""
-    kp: np.ndarray
-    kd: np.ndarray
-    """(n, 3) the followers' gains."""
-    first: np.ndarray
-    """(n,) the first edge of each follower."""
-    count: np.ndarray
-    """(n, 1) card N_i; `count_edge` (E, 1) the same on each edge."""
-    count_edge: np.ndarray
-    single: bool
-    """Every follower of the level has one neighbour (the means are the values)."""
-    later: tuple[tuple[np.ndarray, np.ndarray], ...]
-    """For each follower's s-th edge, s = 1, 2, ...: the followers that have one and its
-    edge rows (`_sum`'s order)."""
-
-    def share(self, per_edge: np.ndarray) -> np.ndarray:
-        """(E, 3) -> (n, 3): the sum over each follower's edges of the values divided by
-        card N_i (with one edge each, the values: x / 1 is x)."""
-        return per_edge if self.single else self._sum(per_edge / self.count_edge)
-
-    def average(self, per_edge: np.ndarray) -> np.ndarray:
-        """(E,) -> (n,): the sum over each follower's edges over card N_i."""
-        return per_edge if self.single else self._sum(per_edge) / self.count[:, 0]
-
-    def _sum(self, per_edge: np.ndarray) -> np.ndarray:
-        """The sum over each follower's edges, from its first edge on, one edge at a time
-        (((x_1 + x_2) + x_3) ...: the order the kernel takes; np.add.reduceat's own order
-        is numpy's to choose, and it takes x_1 + (x_2 + x_3))."""
-        out = per_edge[self.first]
-        for followers, edges in self.later:
-            out[followers] += per_edge[edges]
-        return out
-
-
-def _later_edges(first: list[int], count: list[int]) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
-    """`_Level.later` of followers whose edges start at ``first`` and number ``count``."""
-    out = []
-    for s in range(1, max(count, default=1)):
-        followers = np.array([f for f, c in enumerate(count) if c > s], dtype=int)
-        out.append((followers, np.asarray(first)[followers] + s))
-    return tuple(out)
-
-
 class FormationFleet:
     """(17) for the leader and (23) for every follower, for all agents per call (see the
     module docstring). Rows follow `agents`, the evaluation order."""
@@ -151,7 +94,6 @@ class FormationFleet:
             raise ValueError(f"agent {self.agents[0]} comes first in the order but its law is "
                              "not the leader's tracking law (17)")
         self.leader = leader
-        self.levels: list[_Level] = []
         self._times: np.ndarray | None = None
         self._simultaneous = True
         self._t = 0.0
@@ -165,11 +107,11 @@ class FormationFleet:
             if unknown:
                 raise ValueError(f"agent {a} follows agents {unknown} outside the fleet")
             follower_laws.append(law)
-        self._build_levels(follower_laws)
+        self.levels = walk_levels(self.row, follower_laws)
         self.cycles: CycleSolve | None = None
         """The followers' joint solve when some read one at or after their own level."""
         if any(bool(np.any(lv.neighbour >= lv.rows.start)) for lv in self.levels):
-            self.levels = [self._level(1, len(self.agents), follower_laws)]
+            self.levels = [level_of(self.row, 1, len(self.agents), follower_laws)]
             lv = self.levels[0]
             self.cycles = CycleSolve(lv.owner, lv.neighbour, lv.count_edge[:, 0], 1,
                                      len(self.agents) - 1)
@@ -186,46 +128,6 @@ class FormationFleet:
         # yaw rate)
         self._offered = np.zeros((n, 10))
         self._relayed = False  # no command yet: a follower's yaw is its measured one
-
-    def _build_levels(self, laws: list[FollowerFormation]) -> None:
-        """Level of row k >= 1: one more than the deepest earlier neighbour's, and never
-        below row k-1's, so that each level is a run of the order and a neighbour later in
-        the order is never computed before its reader."""
-        level_of = [0]
-        for k, law in enumerate(laws, start=1):
-            earlier = [level_of[self.row[j]] for j in law.labels if self.row[j] < k]
-            level_of.append(max(level_of[-1], 1 + max(earlier, default=0)))
-        start = 1
-        for k in range(2, len(self.agents) + 1):
-            if k == len(self.agents) or level_of[k] != level_of[start]:
-                self.levels.append(self._level(start, k, laws[start - 1:k - 1]))
-                start = k
-
-    def _level(self, start: int, stop: int, laws: list[FollowerFormation]) -> _Level:
-        owner: list[int] = []  # per edge: the follower's index in the level
-        neighbour: list[int] = []  # per edge: j's row
-        label: list[np.ndarray] = []  # per edge: c_ji, m
-        first: list[int] = []  # per follower: its first edge
-        count: list[int] = []  # per follower: card N_i
-        kp_e: list[np.ndarray] = []
-        kd_e: list[np.ndarray] = []
-        for i, law in enumerate(laws):
-            first.append(len(owner))
-            count.append(len(law.labels))
-            for j, c in law.labels.items():
-                owner.append(i)
-                neighbour.append(self.row[j])
-                label.append(c)
-                kp_e.append(law.gains.kp)
-                kd_e.append(law.gains.kd)
-        counts = np.asarray(count, dtype=float)[:, None]
-        return _Level(rows=slice(start, stop), owner=np.asarray(owner),
-                      neighbour=np.asarray(neighbour), label=np.asarray(label, dtype=float),
-                      kp_edge=np.asarray(kp_e), kd_edge=np.asarray(kd_e),
-                      kp=np.asarray([law.gains.kp for law in laws]),
-                      kd=np.asarray([law.gains.kd for law in laws]),
-                      first=np.asarray(first), count=counts, count_edge=counts[owner],
-                      single=bool(np.all(counts == 1.0)), later=_later_edges(first, count))
 
     def command(self, t: float, state: FleetState,
                 measured: NeighbourDerivatives | None = None,
@@ -263,8 +165,9 @@ class FormationFleet:
             offered[:, 8], offered[:, 9] = state.yaw, state.yaw_rate
             self._relayed = True
         offered[0, 8], offered[0, 9] = state.yaw[0], state.yaw_rate[0]  # psi_n, measured
-        if not self._compiled_leader(t, state, out, commanded=measured is None):
-            self._leader(t, state, out)
+        m = self.leader.trajectory.sample(t)
+        if not self._compiled_leader(state, out, m, commanded=measured is None):
+            self._leader(state, out, m)
             if measured is None:
                 self._offer(slice(0, 1), out)
         if self.cycles is not None:
@@ -275,7 +178,7 @@ class FormationFleet:
                 self._offer(level.rows, out, derivatives=measured is None)
         return out
 
-    def _compiled_level(self, lv: _Level, state: FleetState, out: FleetCommand,
+    def _compiled_level(self, lv: Level, state: FleetState, out: FleetCommand,
                         commanded: bool) -> bool:
         """`_followers` and `_offer` of one level in one kernel call
         (`gcs.control.compiled.follower_level`, equal bit for bit) where it covers the level:
@@ -357,7 +260,7 @@ class FormationFleet:
             self._offered[rows, 8] = out.yaw[rows]
             self._offered[rows, 9] = out.yaw_rate[rows]
 
-    def _compiled_leader(self, t: float, state: FleetState, out: FleetCommand,
+    def _compiled_leader(self, state: FleetState, out: FleetCommand, m: FlatOutput,
                          commanded: bool) -> bool:
         """`_leader` and its `_offer` with law (17)'s arithmetic in one kernel call
         (`gcs.control.compiled.leader_row`, equal bit for bit) where it covers it: compiled,
@@ -366,7 +269,6 @@ class FormationFleet:
             return False
         import gcs.control.compiled as kernels  # numba: loaded on first use
 
-        m = self.leader.trajectory.sample(t)
         gains = self.leader.gains
         try:
             kernels.leader_row(m.position, m.velocity, m.acceleration, m.jerk, gains.kp,
@@ -388,9 +290,8 @@ class FormationFleet:
         out.yaw[0], out.yaw_rate[0] = yaw, m.yaw_rate
         out.yaw_acceleration[0], out.yaw_jerk[0] = m.yaw_acceleration, m.yaw_jerk
 
-    def _leader(self, t: float, state: FleetState, out: FleetCommand) -> None:
-        """(17) on row 0; see `LeaderTracking.command`."""
-        m = self.leader.trajectory.sample(t)
+    def _leader(self, state: FleetState, out: FleetCommand, m: FlatOutput) -> None:
+        """(17) on row 0 for m(t) ``m``; see `LeaderTracking.command`."""
         kp, kd = self.leader.gains.kp, self.leader.gains.kd
         e = state.position[0] - m.position
         e_dot = state.velocity[0] - m.velocity
@@ -406,7 +307,7 @@ class FormationFleet:
         self._leader_yaw(state, out, m)
         out.error[0], out.error_rate[0] = e, e_dot
 
-    def _followers(self, lv: _Level, state: FleetState, out: FleetCommand,
+    def _followers(self, lv: Level, state: FleetState, out: FleetCommand,
                    commanded: bool = True) -> None:
         """(23) on every edge of the level, then the mean over each follower's edges; see
         `FollowerFormation.command` and `gcs.control.formation.offset` / `offset_jerk`."""

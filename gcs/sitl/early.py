@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from gcs.sitl.processes import die_with_parent
 
-__all__ = ["EarlySimulator", "started_early", "take_early"]
+__all__ = ["EarlySimulator", "flies_vehicle_sim", "started_early", "take_early"]
 
 
 @dataclass
@@ -61,6 +61,24 @@ class EarlySimulator:
 
 
 _pending: EarlySimulator | None = None
+
+
+def flies_vehicle_sim(path: str) -> bool:
+    """Whether the mission file, as written, has its vehicles simulated by vehicle_sim in one
+    process (the default): then it is worth starting early. An unreadable file: no (loading it
+    says why)."""
+    import yaml
+
+    try:
+        with open(path, encoding="utf-8") as f:
+            data = yaml.safe_load(f)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return False
+    vehicle = data.get("vehicle") if isinstance(data, dict) else None
+    if not isinstance(vehicle, dict):
+        return isinstance(data, dict)
+    return (vehicle.get("simulator", "vehicle_sim") == "vehicle_sim"
+            and vehicle.get("processes", "fleet") == "fleet")
 
 
 def take_early() -> EarlySimulator | None:

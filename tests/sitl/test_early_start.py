@@ -129,3 +129,20 @@ def test_formation_run_flies_on_the_simulator_it_started_first(tmp_path: Path) -
     assert run.wait() == 0, run.stderr.read() if run.stderr else ""
     assert simulators and all(b"--args-fd" in cmd for cmd in simulators), simulators
     assert _marked(mark) == []
+
+
+@pytest.mark.parametrize(("text", "wanted"), [
+    ("name: a\n", True),  # vehicle_sim in one process is the default
+    ("vehicle: {simulator: vehicle_sim}\n", True),
+    ("vehicle: {simulator: px4}\n", False),
+    ("vehicle: {simulator: ardupilot}\n", False),
+    ("vehicle: {processes: per_vehicle}\n", False),
+    ("[1, 2\n", False),  # not YAML: the loader says why, nothing is started
+    ("- a list\n", False),
+])
+def test_a_simulator_is_started_early_only_for_missions_vehicle_sim_flies(
+        tmp_path: Path, text: str, wanted: bool) -> None:
+    mission = tmp_path / "m.yaml"
+    mission.write_text(text)
+    assert early.flies_vehicle_sim(str(mission)) is wanted
+    assert early.flies_vehicle_sim(str(tmp_path / "missing.yaml")) is False
