@@ -324,11 +324,22 @@ def _run_when_told(fd: int, prog: str) -> int:
     vehicles, as a start of two or more loads it; a lone vehicle's loads after its options,
     and a first start compiles no more than it needs), then the options and environment read
     from ``fd`` and run; nothing read (the starter closed it unused): exit 0."""
+    try:
+        pipe = os.fdopen(fd, encoding="utf-8")
+    except OSError as e:
+        print(f"vehicle_sim: --args-fd {fd}: {e.strerror}", file=sys.stderr)
+        return EXIT_USAGE
     compile_kernels(counts=(3,))
-    with os.fdopen(fd, encoding="utf-8") as pipe:
+    with pipe:
         line = pipe.readline()
     if not line:
         return 0
-    told = json.loads(line)
-    os.environ.update(told["env"])
-    return main(told["argv"], prog)
+    try:
+        told = json.loads(line)
+        argv, env = list(told["argv"]), dict(told["env"])
+    except (ValueError, TypeError, KeyError):
+        print(f"vehicle_sim: --args-fd {fd}: expected one line of JSON "
+              '{"argv": [...], "env": {...}}', file=sys.stderr)
+        return EXIT_USAGE
+    os.environ.update(env)
+    return main(argv, prog)

@@ -146,3 +146,18 @@ def test_a_simulator_is_started_early_only_for_missions_vehicle_sim_flies(
     mission.write_text(text)
     assert early.flies_vehicle_sim(str(mission)) is wanted
     assert early.flies_vehicle_sim(str(tmp_path / "missing.yaml")) is False
+
+
+@pytest.mark.parametrize(("args", "given", "line"), [
+    (["--args-fd", "99"], "", "vehicle_sim: --args-fd 99: Bad file descriptor"),
+    (["--args-fd", "0"], "not json\n",
+     'vehicle_sim: --args-fd 0: expected one line of JSON {"argv": [...], "env": {...}}'),
+    (["--args-fd", "0"], '{"argv": ["--count", "0"], "env": {}}\n',
+     "vehicle_sim: --count: expected at least 1 vehicle, got 0"),
+])
+def test_bad_options_on_the_descriptor_are_one_line_and_exit_2(
+        args: list[str], given: str, line: str) -> None:
+    done = subprocess.run([sys.executable, "-m", "vehicle_sim", *args], input=given,
+                          capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [line]
