@@ -209,8 +209,9 @@ def test_a_run_past_its_timeout_is_recorded_and_the_campaign_goes_on(tmp_path: P
         "name": "slow", "mission": str(ROOT / "missions" / "paper_lemniscate.yaml"),
         "grid": {"gains.position.kp": [0.0, 1.0]}}))
     out = tmp_path / "out"
+    # 1000 mission s: longer than the timeout however fast lockstep flies
     proc = subprocess.run(_campaign_cmd(str(campaign), "--out", str(out), "--workers", "1",
-                                        "--timeout", "3", "--no-report"),
+                                        "--timeout", "3", "--duration", "1000", "--no-report"),
                           cwd=ROOT, env=_env(), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1, proc.stderr  # a run failed: said in the exit code
     assert "Warning" not in proc.stderr and "Traceback" not in proc.stderr, proc.stderr

@@ -69,7 +69,8 @@ def test_a_forked_run_past_its_timeout_is_stopped_with_its_simulator(tmp_path: P
     row: dict = {}
 
     def fly() -> None:
-        row.update(fly_run(_job(tmp_path / "slow", False, None, timeout_s=4.0)))
+        # 1000 mission s: longer than the timeout however fast lockstep flies
+        row.update(fly_run(_job(tmp_path / "slow", False, 1000.0, timeout_s=4.0)))
 
     flight = threading.Thread(target=fly)
     flight.start()
