@@ -299,8 +299,9 @@ class _Version(argparse.Action):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from gcs.bench import chain as bench
-    from gcs.campaign import budget as error_budget
+    # the commands' options only: their modules load when they run
+    from gcs.bench import chain_options as bench
+    from gcs.campaign import budget_rows as error_budget
     from gcs.radio import cli as relay_cli
     from gcs.view import cli as live_cli
 

@@ -45,13 +45,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from gcs.bench.chain_options import PARTS, REALTIME_SWARMS, add_arguments
 from gcs.bench.flights import formation_run, write_mission
-from gcs.bench.paths import MissionsNotFound, add_missions_option, mission_file
+from gcs.bench.paths import MissionsNotFound, mission_file
 from gcs.bench.tlog import realtime_figures
 from gcs.errors import EXIT_CODES_HELP
 
 LOCKSTEP_SWARMS = (25, 100)
-REALTIME_SWARMS = (25, 50, 100, 200)
 SETTLED_FRACTION = 0.75
 """The formation error is compared over the last quarter of each flight (settled)."""
 
@@ -184,28 +184,6 @@ def print_table(report: dict[str, Any]) -> None:
         for r in codec:
             a, b = r["pymavlink_per_s"], r["station_per_s"]
             print(f"| {r['what'].removeprefix('codec ')} | {a:,.0f} | {b:,.0f} | {b / a:.1f}x |")
-
-
-PARTS = ("lockstep", "realtime", "codec")
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--repeat", type=int, default=3, help="runs per row (median; default 3)")
-    p.add_argument("--only", choices=PARTS, action="append", help="run only these parts")
-    p.add_argument("--swarm-duration", type=float, default=20.0,
-                   help="flown s of the lockstep swarm rows (default 20)")
-    p.add_argument("--realtime-duration", type=float, default=20.0,
-                   help="flown s of each real-time row (default 20)")
-    p.add_argument("--sizes", default=",".join(map(str, REALTIME_SWARMS)),
-                   help="vehicle counts of the real-time rows (default 25,50,100,200)")
-    p.add_argument("--out", default=".", metavar="DIR",
-                   help="folder for bench.json and, with --keep all, the run folders (default: "
-                   "the current folder)")
-    p.add_argument("--keep", default="none", metavar="{none,all}",
-                   help="the run folders: none (default: flown in a temporary folder, removed) "
-                   "or all (kept in --out/runs)")
-    p.add_argument("--json", default=None, help=argparse.SUPPRESS)  # the old file option
-    add_missions_option(p)
 
 
 def _places(args: argparse.Namespace) -> tuple[Path, Path | None]:
