@@ -210,3 +210,22 @@ def test_the_command_line_starts_without_numba_or_the_simulator() -> None:
     loaded = subprocess.run([sys.executable, "-c", STARTS_LIGHT], capture_output=True,
                             text=True, timeout=120)
     assert loaded.stdout.strip() == "[]", loaded.stdout + loaded.stderr
+
+
+PARSES_LIGHT = """
+import sys
+import gcs.cli
+gcs.cli.build_parser().parse_args(["run", "missions/paper_lemniscate.yaml"])
+print(sorted(m for m in ("pydantic", "numpy", "pymavlink", "gcs.mission.schema", "gcs.run.fly")
+             if m in sys.modules))
+"""
+
+
+def test_the_command_line_is_parsed_before_the_mission_schema_or_numpy_loads() -> None:
+    """formation run starts its simulator once its arguments are parsed (gcs.sitl.early):
+    the parser must not bring the schema, numpy or pymavlink (0.5 s) before it."""
+    from tests.helpers.flight import ROOT
+
+    loaded = subprocess.run([sys.executable, "-c", PARSES_LIGHT], capture_output=True,
+                            text=True, timeout=120, cwd=ROOT)
+    assert loaded.stdout.strip() == "[]", loaded.stdout + loaded.stderr
