@@ -31,7 +31,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.link.exchange import Exchanges, decode_param, encode_param
-from gcs.link.receive import VEHICLE_COMPID, FrameSink, Message
+from gcs.link.receive import MAX_DATAGRAMS_PER_POLL, VEHICLE_COMPID, FrameSink, Message
 from gcs.link.vehicle_link import HEARTBEAT, STATION_COMPID, STATION_SYSID, LinkError, VehicleLink
 from mavwire.signing import counts, sign_link
 
@@ -112,14 +112,24 @@ class Network(Exchanges):
                 fds[fd] = sysid
         if fds:
             ready = select.select(list(fds), [], [], max(timeout, 0.0))[0]
-            read.update(fds[fd] for fd in ready)
-        elif timeout > 0:
-            time.sleep(timeout)
-        sysids = [s for s in self.links if s in read]
-        for sysid in sysids:
-            msgs = self.links[sysid].poll()
-            if msgs and self.on_messages is not None:
-                self.on_messages(sysid, msgs)
+        else:
+            ready = []
+            if timeout > 0:
+                time.sleep(timeout)
+        # Rounds of one datagram from each ready socket, as long as one has more: one select
+        # for all of them, where draining each socket ends in a failing read of its own (a
+        # hundred vehicles' telemetry is a hundred datagrams a tick, one a socket).
+        for rounds in range(MAX_DATAGRAMS_PER_POLL):
+            ready_sysids = {fds[fd] for fd in ready}
+            for sysid in [s for s in self.links if s in ready_sysids or
+                          (rounds == 0 and s in read)]:
+                link = self.links[sysid]
+                msgs = link.poll() if sysid in read else link.poll(datagrams=1)
+                if msgs and self.on_messages is not None:
+                    self.on_messages(sysid, msgs)
+            if not ready:
+                break
+            ready = select.select(ready, [], [], 0.0)[0]
         self.heartbeat()
 
     def heartbeat(self, force: bool = False) -> None:

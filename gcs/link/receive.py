@@ -104,13 +104,12 @@ class Receiver:
         """The pymavlink codec of this link."""
         return self.conn.mav
 
-    def poll(self) -> list[Message]:
-        """Read everything pending (at most `MAX_DATAGRAMS_PER_POLL` datagrams on UDP); keep
-        the latest message of each type from our vehicle. What is dropped is counted
-        (`LinkStats`)."""
+    def poll(self, datagrams: int = MAX_DATAGRAMS_PER_POLL) -> list[Message]:
+        """Read everything pending (on UDP at most ``datagrams`` datagrams); keep the latest
+        message of each type from our vehicle. What is dropped is counted (`LinkStats`)."""
         conn = self.conn
         if isinstance(conn, mavutil.mavudp):
-            return self._poll_datagrams(conn)
+            return self._poll_datagrams(conn, datagrams)
         out: list[Message] = []
         while True:  # a byte stream (TCP, serial): pymavlink's parser across reads
             try:
@@ -122,7 +121,7 @@ class Receiver:
             self._take(msg, out)
         return out
 
-    def _poll_datagrams(self, conn: mavutil.mavudp) -> list[Message]:
+    def _poll_datagrams(self, conn: mavutil.mavudp, datagrams: int) -> list[Message]:
         """UDP: each datagram is whole frames, parsed on its own (a frame cut short is
         garbage, never the start of the next datagram's). The telemetry streams go through
         `mavwire.stream`'s decoder on an unsigned fast link, every other frame (all of them
@@ -138,7 +137,7 @@ class Receiver:
         decoder = _TELEMETRY if self.fast and not signed else _PYMAVLINK_ONLY
         stats = self.stats
         sysid, admit, latest = self.sysid, self.guard.admit, self.latest
-        for _ in range(MAX_DATAGRAMS_PER_POLL):
+        for _ in range(datagrams):
             try:
                 data, address = conn.port.recvfrom(65535)
             except (OSError, ConnectionError):
