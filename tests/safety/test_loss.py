@@ -101,7 +101,9 @@ def test_a_lost_follower_s_follower_flies_on_with_the_composed_offset(tmp_path: 
     lost = summary["safety"]["lost"]
     assert [(x["vehicle"], x["role"]) for x in lost] == [(2, "follower")]
     t_lost = lost[0]["t_s"]
-    assert 6.0 <= t_lost < 6.2
+    # the kill lands within a poll of the log after t = 6 s: 10 ms of wall time, up to
+    # half a mission second at lockstep's speed
+    assert 6.0 <= t_lost < 7.0
     assert any("vehicle lost" in e["text"] for e in summary["events"])
     (edge,) = summary["safety"]["edges"]
     assert (edge["from"], edge["to"]) == (3, 1)
