@@ -88,8 +88,8 @@ class TlogWriter:
         """Frames written meanwhile are kept, and written in their order on leaving (also
         when leaving by an exception): the same bytes as written at once, later. The lockstep
         station sends a grant this way before the row of the tick it follows is recorded, so
-        that the vehicles step while it is (the log never runs more than one grant past the
-        last row)."""
+        that the vehicles step while it is (the log runs at most two grants past the last
+        row: `gcs.station.station.Station._grant_and_observe`)."""
         with self._lock:
             self._held = []
         try:

@@ -16,16 +16,13 @@ flight the silent vehicles are lost after ``vehicle_timeout`` wall s and the res
 
 from __future__ import annotations
 
-import contextlib
-import signal
-import threading
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 from gcs.link.network import LinkError, Network
 from gcs.station.config import StationStop
 
-__all__ = ["LOCKSTEP_EPOCH_US", "LockstepClock", "interrupts_held", "wait_telemetry"]
+__all__ = ["LOCKSTEP_EPOCH_US", "LockstepClock", "wait_telemetry"]
 
 LOCKSTEP_EPOCH_US = 1_767_225_600_000_000  # 2026-01-01T00:00:00Z, fixed so runs repeat
 
@@ -107,21 +104,3 @@ def wait_telemetry(net: Network, t_ms: int, timeout: float = 3.0) -> None:
 
     if not net.wait_for(fresh, timeout):
         raise LinkError("no LOCAL_POSITION_NED/ATTITUDE telemetry from every vehicle")
-
-
-@contextlib.contextmanager
-def interrupts_held() -> Iterator[None]:
-    """SIGINT and SIGTERM (the run's interrupts) held back meanwhile and delivered on leaving:
-    a grant and the row of the tick it follows are one step that an interrupt cannot split,
-    so an interrupted run's telemetry log never runs more than one grant past its last row
-    (two system calls; nothing held off the main thread, or where the platform has no
-    signal masks)."""
-    if not hasattr(signal, "pthread_sigmask") or (
-            threading.current_thread() is not threading.main_thread()):
-        yield
-        return
-    before = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, before)

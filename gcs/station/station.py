@@ -46,7 +46,7 @@ from gcs.station.control_pass import ControlPass
 from gcs.station.ending import end_action, safe_action
 from gcs.station.guard import StationGuard
 from gcs.station.intake import Intake
-from gcs.station.lockstep import LockstepClock, interrupts_held
+from gcs.station.lockstep import LockstepClock
 from gcs.station.mission_time import MissionTime
 from gcs.station.observers import (
     ProgressObserver,
@@ -207,16 +207,15 @@ class Station:
     def _grant_and_observe(self, clock: LockstepClock, tick: Tick, t_send: float) -> None:
         """Lockstep: the setpoints and the next grant out, then the observers (the record's
         row) while the vehicles step. The log holds the tick's frames, the telemetry received
-        and the grant sent, until the row is written, and writes them while the vehicles
-        step; an interrupt waits for the row (`interrupts_held`), so the log never runs more
-        than one grant past the last row."""
-        with interrupts_held():
-            try:
-                self.send_and_grant(clock)
-                self.monitor.send.add(time.monotonic() - t_send)
-            finally:
-                self.observers.on_tick(tick)
-                self.net.log_release()
+        and the grant sent, until the row is written, and writes them while the vehicles step.
+        It runs at most two grants past the last row: an interrupt between a grant and its
+        row leaves the grant in the log (it was sent), not the row."""
+        try:
+            self.send_and_grant(clock)
+            self.monitor.send.add(time.monotonic() - t_send)
+        finally:
+            self.observers.on_tick(tick)
+            self.net.log_release()
 
     # -- the flight -----------------------------------------------------------------------
 

@@ -166,7 +166,8 @@ def test_events_log_is_lines_that_end_in_a_newline(run: tuple[Path, dict]) -> No
 
 def test_an_interrupted_lockstep_run_keeps_its_tlog_to_the_last_row(tmp_path: Path) -> None:
     """SIGTERM mid-flight: the tlog is closed with the rest, its stamps run on mission time to
-    the instant of log.csv's last row (at most one grant past it), none lost to its buffer."""
+    the instant of log.csv's last row (at most two grants past it: one signalled between a
+    grant and its row leaves the grant, sent, in the log), none lost to its buffer."""
     out = tmp_path / "run"
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli", "run", str(MISSIONS / "paper_lemniscate.yaml"),
@@ -190,4 +191,4 @@ def test_an_interrupted_lockstep_run_keeps_its_tlog_to_the_last_row(tmp_path: Pa
     assert len(every) == summary["tlog_frames"] and np.all(np.diff(every) >= 0)
     span = every[-1] - every[0]
     print(f"\nlast row t={last_row:.2f} s, tlog to {span:.3f} s, {len(every)} frames")
-    assert last_row >= 3.0 and last_row - 1e-6 <= span <= last_row + TICK + 1e-6
+    assert last_row >= 3.0 and last_row - 1e-6 <= span <= last_row + 2 * TICK + 1e-6

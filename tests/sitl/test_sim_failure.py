@@ -23,7 +23,7 @@ def test_a_simulator_killed_in_flight_is_named_in_the_status_line(tmp_path: Path
     out = tmp_path / "run"
     proc = subprocess.Popen(
         [sys.executable, "-m", "gcs.cli", "run", str(MISSIONS / "paper_lemniscate.yaml"),
-         "--out", str(out), "--quiet", "--duration", "20"],
+         "--out", str(out), "--quiet", "--duration", "100"],  # seconds of wall time at 30x
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
         env={**os.environ, "MAVLINK20": "1"},
     )  # fmt: skip
@@ -33,7 +33,7 @@ def test_a_simulator_killed_in_flight_is_named_in_the_status_line(tmp_path: Path
         # flying: a few rows logged (the simulator is the station's only child)
         while not (log.exists() and log.read_text().count("\n") > 20):
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-            time.sleep(0.2)
+            time.sleep(0.02)
         (sim,) = _children(proc.pid)
         os.kill(sim, signal.SIGKILL)
         stdout, stderr = proc.communicate(timeout=120)
