@@ -11,10 +11,7 @@ import numpy as np
 
 from gcs.record.columns import AGENT_FIELDS
 
-Columns = tuple[np.ndarray, np.ndarray, np.ndarray]
-"""Three (N,) columns of one field (x, y, z or roll, pitch, yaw)."""
-
-__all__ = ["AGENT_COLUMNS", "AgentSample", "Columns", "SampleTable"]
+__all__ = ["AGENT_COLUMNS", "AgentSample", "SampleTable"]
 
 #: Column suffixes of one agent's group in log.csv, in order (units, frames and meanings:
 #: `gcs.record.columns.AGENT_FIELDS`, which they are taken from).
@@ -69,20 +66,11 @@ class SampleTable(Mapping[int, AgentSample]):
 
     @classmethod
     def of(cls, agents: Sequence[int], position: np.ndarray, velocity: np.ndarray,
-           euler: np.ndarray | Columns, euler_d: np.ndarray | Columns, reference: np.ndarray,
-           error: np.ndarray, r: np.ndarray, thrust: np.ndarray) -> SampleTable:
-        """From (N, 3) columns of AgentSample's fields (the angles also as three (N,)
-        columns: roll, pitch, yaw) and (N,) thrusts, rows in agents order."""
-        table = np.empty((len(agents), len(AGENT_COLUMNS)))
-        for at, part in ((0, position), (3, velocity), (6, euler), (9, euler_d),
-                         (12, reference), (15, error), (18, r)):
-            if isinstance(part, tuple):
-                for k, column in enumerate(part):
-                    table[:, at + k] = column
-            else:
-                table[:, at:at + 3] = part
-        table[:, 21] = thrust
-        return cls(agents, table)
+           euler: np.ndarray, euler_d: np.ndarray, reference: np.ndarray, error: np.ndarray,
+           r: np.ndarray, thrust: np.ndarray) -> SampleTable:
+        """From (N, 3) columns of AgentSample's fields and (N,) thrusts, rows in agents order."""
+        return cls(agents, np.concatenate([position, velocity, euler, euler_d, reference,
+                                           error, r, thrust[:, None]], axis=1))
 
     def __getitem__(self, agent: int) -> AgentSample:
         row = self.table[self._row[agent]]

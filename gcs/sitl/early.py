@@ -19,7 +19,7 @@ import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
-from gcs.sitl.processes import die_with_parent
+from gcs.sitl.processes import die_with_parent, stop_process
 
 __all__ = ["EarlySimulator", "flies_vehicle_sim", "started_early", "take_early"]
 
@@ -49,13 +49,7 @@ class EarlySimulator:
         for fd in (self.options, self.ready):
             with contextlib.suppress(OSError):
                 os.close(fd)
-        with contextlib.suppress(OSError):
-            self.proc.terminate()
-        try:
-            self.proc.wait(timeout=5.0)
-        except subprocess.TimeoutExpired:
-            self.proc.kill()
-            self.proc.wait()
+        stop_process(self.proc)
         if self.proc.stderr is not None:
             self.proc.stderr.close()
 

@@ -11,6 +11,7 @@ import ctypes
 import random
 import signal
 import socket
+import subprocess
 from collections.abc import Sequence
 from typing import Any
 
@@ -81,3 +82,15 @@ def die_with_parent() -> None:
     simulator or autopilot behind to fly on alone."""
     if _PRCTL is not None:
         _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
+
+
+def stop_process(proc: Any, grace_s: float = 5.0) -> None:
+    """SIGTERM, and SIGKILL after ``grace_s`` wall s, for a child still running (anything with
+    Popen's ``poll``, ``terminate``, ``wait`` and ``kill``); reaped either way."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(grace_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()

@@ -36,7 +36,7 @@ from typing import TYPE_CHECKING, Any
 from gcs.sitl.backend import Fleet, Launch, Problem, Truth
 from gcs.sitl.early import take_early
 from gcs.sitl.forked import ForkedSimulator, forking, start_forked
-from gcs.sitl.processes import HOST, die_with_parent, free_port_range
+from gcs.sitl.processes import HOST, die_with_parent, free_port_range, stop_process
 from gcs.sitl.vehicle_sim_params import set_agent_attitude_gains, sim_params
 from vehicle_sim.param_table import parameter_names
 
@@ -88,7 +88,7 @@ class SimProcess:
 
     def stop(self) -> None:
         for proc in (self.process, *self.others):
-            _stop(proc)
+            stop_process(proc)
 
     def failure(self) -> str | None:
         """The last error line of a simulator that has exited, else None."""
@@ -106,16 +106,6 @@ def _last_line(proc: Simulator) -> str:
     return lines[-1] if lines else f"vehicle_sim exited with code {proc.returncode}"
 
 
-def _stop(proc: Simulator) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-
-
 def wait_ready(proc: Simulator, ready_fd: int, timeout: float) -> None:
     """Block until the simulator writes ``ready`` on the pipe ``ready_fd`` (read end).
 
@@ -126,7 +116,7 @@ def wait_ready(proc: Simulator, ready_fd: int, timeout: float) -> None:
     while True:
         left = deadline - time.monotonic()
         if left <= 0:
-            _stop(proc)
+            stop_process(proc)
             raise SimStartError(f"vehicle_sim was not ready within {timeout:g} s")
         readable, _, _ = select.select([ready_fd], [], [], min(left, 1.0))
         if not readable:
@@ -136,7 +126,7 @@ def wait_ready(proc: Simulator, ready_fd: int, timeout: float) -> None:
             try:
                 proc.wait(5)
             except subprocess.TimeoutExpired:
-                _stop(proc)
+                stop_process(proc)
             raise SimStartError(_last_line(proc))
         got += chunk
         if got.startswith(b"ready"):
@@ -176,7 +166,7 @@ def start_simulator(
             if ports is None or "already in use" not in str(exc) or attempt == START_ATTEMPTS - 1:
                 raise
         except BaseException:
-            _stop(proc)
+            stop_process(proc)
             raise
         finally:
             os.close(read_end)

@@ -184,9 +184,10 @@ class ControlPass:
         # record's is the measured state's at its own time, also when the laws flew ahead
         error = cmd.error if self.prediction is None else self.fleet.errors(
             float(times[0]), s, measured, times)
-        return SampleTable.of(self.order, s.position, s.velocity, (fm.roll, fm.pitch, s.yaw),
-                              (targets.roll, targets.pitch, targets.yaw), s.position - error,
-                              error, cmd.r, targets.thrust)
+        return SampleTable.of(self.order, s.position, s.velocity,
+                              np.column_stack([fm.roll, fm.pitch, s.yaw]),
+                              np.column_stack([targets.roll, targets.pitch, targets.yaw]),
+                              s.position - error, error, cmd.r, targets.thrust)
 
     def _predict(self, fm: FleetMeasurement) -> tuple[FleetState, np.ndarray]:
         """Every row's state at the instant its setpoint will be flown, and the horizons, s;
