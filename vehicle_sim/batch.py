@@ -17,8 +17,9 @@ last setpoint held, roll/pitch rates ignored, yaw rate fed forward); the others 
 only when some vehicle uses them.
 
 :meth:`step_many` runs several steps in one call through the compiled twin of this step
-(:mod:`vehicle_sim.kernel`) when every vehicle is either flying the setpoint stream with the
-computed torque or unpowered, and through :meth:`step` otherwise; both give the same flight.
+(:mod:`vehicle_sim.kernel`) when no powered vehicle flies the rate PID and no external force
+acts (computed torque or PX4's attitude loop, holding, unpowered, SIH's linear drag), and
+through :meth:`step` otherwise; both give the same flight.
 """
 
 from __future__ import annotations
@@ -43,6 +44,8 @@ from vehicle_sim.world import WorldConfig, world_array, world_modes
 
 _IDENTITY = np.array([[1.0, 0.0, 0.0, 0.0]])
 """The kernel's estimate error when the loops close on the truth (it is not read then)."""
+_NO_PX4 = (np.zeros((1, 5, 3)), np.zeros(3), np.zeros((1, 3)), np.zeros((1, 3)))
+"""The kernel's PX4 arrays when no vehicle flies PX4's loops (never read)."""
 HOLD_RATE_HZ = 50.0
 """Rate of the vehicle's own position controller, Hz (as PX4's mc_pos_control long ran)."""
 
@@ -224,9 +227,8 @@ class BatchPhysics:
             self._step_each(k, steps)
             return
         any_flies, any_holds, all_flies, covers = _modes()(
-            self.flies_setpoints, self.holds, self.use_pid | self.use_px4,
-            self.fleet.external_force)
-        if not covers or self.params.drag:  # the compiled step has neither
+            self.flies_setpoints, self.holds, self.use_pid, self.fleet.external_force)
+        if not covers:  # the compiled step has neither the rate PID nor external forces
             self._step_each(k, steps)
         elif not any_holds:
             self._advance_compiled(advance, k, steps, any_flies, all_flies, holding=False)
@@ -289,14 +291,24 @@ class BatchPhysics:
         # the estimate's error as the unit quaternion exp(error), applied after the truth's
         error = self.estimate_error
         seen = _IDENTITY if error is None else quaternion_from_rotvec(error)
+        # PX4's loops run for the whole fleet, as step runs them, when a vehicle flies them
+        # and the fleet is powered (an unpowered fleet's step runs no loop at all)
+        px4_on = bool(self.use_px4.any()) and (any_flies or holding)
+        if px4_on:
+            gains, limit, integral, last_rates = self.px4_attitude.kernel_arrays(fleet)
+        else:
+            gains, limit, integral, last_rates = _NO_PX4
         # The kernel works on the fleet's own state arrays, in place: it is the compiled form
-        # of Fleet.step, AttitudeSetpoints.reference and ComputedTorque.torque.
+        # of Fleet.step, AttitudeSetpoints.reference, ComputedTorque.torque and
+        # Px4Attitude.torque.
         advance(
             fleet._state, fleet.landed, fleet.specific_force, fleet.thrust, fleet.torque,
             eta, eta_dot, active, *src, sp.lead_order, MAX_EXTRAPOLATION,
             np.ascontiguousarray(self.kp, dtype=float), np.ascontiguousarray(self.kd, dtype=float),
             self._inertia, self._max_torque, p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
             fleet.rotors, fleet.world, fleet.modes, fleet.aero_force, seen, error is not None,
+            p.drag / p.mass, self.use_px4, px4_on, gains, self.px4_attitude.yaw_weight, limit,
+            integral, last_rates,
         )
         if not (holding or any_flies):
             self.command = CommandState(sp.eta.copy(), np.zeros((self.n, 3)), np.zeros(self.n))

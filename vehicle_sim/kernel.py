@@ -9,10 +9,11 @@ telemetry message or a lockstep grant), so that the Python loop runs at message 
 at the 500 Hz physics rate. `tests/vehicle_sim/test_kernel.py` checks that both give the same
 flight.
 
-Covered: vehicles flying the setpoint stream with the paper's computed torque (26), holding
-ones (their reference as a sample that is not extrapolated), and unpowered ones, in the world
-model's wind, drag and rotors (`world_kernel`, shared with the numpy path). The PX4-like
-rate PID, SIH's linear drag and external forces use the numpy path. The fleet's mode flags
+Covered: vehicles flying the setpoint stream with the paper's computed torque (26) or PX4's
+attitude loop (`px4_kernel`), holding ones (their reference as a sample that is not
+extrapolated), and unpowered ones, in the world model's wind, drag and rotors (`world_kernel`,
+shared with the numpy path), and SIH's linear drag. The PX4-like rate PID and external forces
+use the numpy path. The fleet's mode flags
 (`fleet_modes`), which decide whether this path covers the fleet, are one compiled call
 instead of a numpy reduction each.
 
@@ -29,6 +30,7 @@ import numba
 import numpy as np
 
 from mavwire.jit_cache import disk_cache_available
+from vehicle_sim.px4_kernel import px4_torque
 from vehicle_sim.world_kernel import W_AERO, W_MOTORS, world_effects
 
 # Compiled code is cached on disk (beside this file, or numba's user cache directory), so
@@ -43,9 +45,10 @@ def _wrap(a: float) -> float:
 
 @numba.njit(cache=_CACHE)
 def _derivative(s: np.ndarray, ds: np.ndarray, f: float, tau: np.ndarray, mass: float,
-                g: float, inertia: np.ndarray, ax: float, ay: float, az: float) -> None:
+                g: float, inertia: np.ndarray, ax: float, ay: float, az: float,
+                drag_m: float) -> None:
     """d/dt of one vehicle's 13-state (as `Fleet._derivative`; (ax, ay, az) NED m/s^2, the
-    world's force per unit mass)."""
+    world's force per unit mass; ``drag_m`` the linear drag per unit mass, 1/s)."""
     qw, qx, qy, qz = s[6], s[7], s[8], s[9]
     p, q, r = s[10], s[11], s[12]
     inv = 1.0 / (qw * qw + qx * qx + qy * qy + qz * qz)
@@ -54,6 +57,10 @@ def _derivative(s: np.ndarray, ds: np.ndarray, f: float, tau: np.ndarray, mass: 
     ds[3] = -2.0 * (qx * qz + qw * qy) * inv * a + ax
     ds[4] = -2.0 * (qy * qz - qw * qx) * inv * a + ay
     ds[5] = -(qw * qw - qx * qx - qy * qy + qz * qz) * inv * a + g + az
+    if drag_m != 0.0:
+        ds[3] -= drag_m * s[3]
+        ds[4] -= drag_m * s[4]
+        ds[5] -= drag_m * s[5]
     ds[6] = 0.5 * (-qx * p - qy * q - qz * r)
     ds[7] = 0.5 * (qw * p + qy * r - qz * q)
     ds[8] = 0.5 * (qw * q + qz * p - qx * r)
@@ -75,7 +82,9 @@ def advance(
     kp: np.ndarray, kd: np.ndarray, inertia: np.ndarray, max_torque: np.ndarray,
     mass: float, g: float, max_thrust: float, k0: int, steps: int, dt: float,
     rotors: np.ndarray, world: np.ndarray, modes: np.ndarray, aero: np.ndarray,
-    seen: np.ndarray, on_estimate: bool,
+    seen: np.ndarray, on_estimate: bool, drag_m: float, px4: np.ndarray, px4_on: bool,
+    px4_gains: np.ndarray, yaw_weight: float, integral_limit: np.ndarray,
+    px4_integral: np.ndarray, px4_last_rates: np.ndarray,
 ) -> None:
     """Advance every vehicle from step k0 to k0 + steps (in place).
 
@@ -86,7 +95,11 @@ def advance(
     world model (``rotors`` (n, 4) rad/s, ``world``, ``modes``: `world_kernel`) acts as in
     `Fleet.step`; ``aero`` (n, 3) receives the aerodynamic force, NED N. With
     ``on_estimate`` the attitude loop closes on the truth times ``seen`` (n, 4), the unit
-    quaternion of each vehicle's estimate error (`BatchPhysics.estimate_error`).
+    quaternion of each vehicle's estimate error (`BatchPhysics.estimate_error`). ``drag_m``:
+    SIH's linear drag per unit mass, 1/s. With ``px4_on`` PX4's loops run for every vehicle
+    (their integrators ``px4_integral`` and ``px4_last_rates`` (n, 3) updated in place, as
+    `Px4Attitude.torque` updates them for the fleet), and fly those marked ``px4`` (n,), on the
+    held setpoint and ``px4_gains`` (n, 5, 3) (`px4_kernel`).
     """
     n = state.shape[0]
     tau = np.zeros(3)
@@ -96,6 +109,7 @@ def advance(
     k4 = np.zeros(13)
     tmp = np.zeros(13)
     wind = np.zeros(3)
+    tau_px4 = np.zeros(3)
     world_on = world[W_AERO] != 0.0 or world[W_MOTORS] != 0.0
     for k in range(k0, k0 + steps):
         t = k * dt
@@ -103,6 +117,17 @@ def advance(
             s = state[i]
             f = 0.0
             tau[0] = tau[1] = tau[2] = 0.0
+            qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+            if on_estimate:  # q exp(error): what the vehicle's estimator says
+                dw, dx, dy, dz = seen[i, 0], seen[i, 1], seen[i, 2], seen[i, 3]
+                qw, qx, qy, qz = (qw * dw - qx * dx - qy * dy - qz * dz,
+                                  qw * dx + qx * dw + qy * dz - qz * dy,
+                                  qw * dy - qx * dz + qy * dw + qz * dx,
+                                  qw * dz + qx * dy - qy * dx + qz * dw)
+            if px4_on:
+                px4_torque(qw, qx, qy, qz, s, sp_eta[i], sp_eta_dot[i], px4_gains[i],
+                           yaw_weight, integral_limit, inertia, px4_integral[i],
+                           px4_last_rates[i], landed[i], dt, tau_px4)
             if active[i]:
                 # -- reference (AttitudeSetpoints.reference) --
                 sx = min(max(t - sp_time[i], 0.0), max_extrapolation)
@@ -118,14 +143,11 @@ def advance(
                     cmd_eta_dot[i, ax] = (sp_eta_dot[i, ax] + a0 * sx + j0 * sx**2 / 2.0
                                           + snap * sx**3 / 6.0)
                     tmp[ax] = a0 + j0 * sx + snap * sx**2 / 2.0  # eta_d''
+                f = sp_thrust[i] * max_thrust
+            if active[i] and px4[i]:
+                tau[0], tau[1], tau[2] = tau_px4[0], tau_px4[1], tau_px4[2]
+            elif active[i]:
                 # -- computed torque (26) --
-                qw, qx, qy, qz = s[6], s[7], s[8], s[9]
-                if on_estimate:  # q exp(error): what the vehicle's estimator says
-                    dw, dx, dy, dz = seen[i, 0], seen[i, 1], seen[i, 2], seen[i, 3]
-                    qw, qx, qy, qz = (qw * dw - qx * dx - qy * dy - qz * dz,
-                                      qw * dx + qx * dw + qy * dz - qz * dy,
-                                      qw * dy - qx * dz + qy * dw + qz * dx,
-                                      qw * dz + qx * dy - qy * dx + qz * dw)
                 phi = math.atan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
                 sin_th = min(max(2.0 * (qw * qy - qz * qx), -1.0), 1.0)
                 th = math.asin(sin_th)
@@ -153,7 +175,6 @@ def advance(
                 tau[0] = jx * w0 + (q * jz * r - r * jy * q)
                 tau[1] = jy * w1 + (r * jx * p - p * jz * r)
                 tau[2] = jz * w2 + (p * jy * q - q * jx * p)
-                f = sp_thrust[i] * max_thrust
             # -- Fleet.step: saturation, RK4, contact, accelerometer --
             f = min(max(f, 0.0), max_thrust)
             for ax in range(3):
@@ -170,16 +191,16 @@ def advance(
                 f = world_effects(s, f, tau, rotors[i], t, world, modes, wind, fe)
                 fwx, fwy, fwz = fe[0] / mass, fe[1] / mass, fe[2] / mass
             x0, y0 = s[0], s[1]
-            _derivative(s, k1, f, tau, mass, g, inertia, fwx, fwy, fwz)
+            _derivative(s, k1, f, tau, mass, g, inertia, fwx, fwy, fwz, drag_m)
             for j in range(13):
                 tmp[j] = s[j] + 0.5 * dt * k1[j]
-            _derivative(tmp, k2, f, tau, mass, g, inertia, fwx, fwy, fwz)
+            _derivative(tmp, k2, f, tau, mass, g, inertia, fwx, fwy, fwz, drag_m)
             for j in range(13):
                 tmp[j] = s[j] + 0.5 * dt * k2[j]
-            _derivative(tmp, k3, f, tau, mass, g, inertia, fwx, fwy, fwz)
+            _derivative(tmp, k3, f, tau, mass, g, inertia, fwx, fwy, fwz, drag_m)
             for j in range(13):
                 tmp[j] = s[j] + dt * k3[j]
-            _derivative(tmp, k4, f, tau, mass, g, inertia, fwx, fwy, fwz)
+            _derivative(tmp, k4, f, tau, mass, g, inertia, fwx, fwy, fwz, drag_m)
             for j in range(13):
                 s[j] += (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
             norm = math.sqrt(s[6] ** 2 + s[7] ** 2 + s[8] ** 2 + s[9] ** 2)
@@ -208,7 +229,9 @@ def advance(
             specific_force[i, 0] = 0.0
             specific_force[i, 1] = 0.0
             specific_force[i, 2] = -g if sits else -f / mass
-            if world_on and not sits and (fwx != 0.0 or fwy != 0.0 or fwz != 0.0):
+            if drag_m != 0.0:  # (f_ext - drag v) / m, v after the step (as Fleet.step)
+                fwx, fwy, fwz = fwx - drag_m * s[3], fwy - drag_m * s[4], fwz - drag_m * s[5]
+            if not sits and (fwx != 0.0 or fwy != 0.0 or fwz != 0.0):
                 # R^T f_ext / m with the quaternion after the step (as Fleet.step reads it)
                 qw, qx, qy, qz = s[6], s[7], s[8], s[9]
                 specific_force[i, 0] += ((qw * qw + qx * qx - qy * qy - qz * qz) * fwx

@@ -127,6 +127,24 @@ class Px4Attitude:
         self.rate_sp: np.ndarray | None = None
         """(n, 3) the last body-rate setpoint, rad/s."""
 
+    def kernel_arrays(self, fleet: Fleet) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray]:
+        """What the compiled step (`vehicle_sim.px4_kernel`) flies these loops with: the gains
+        (n, 5, 3) (attitude P, rate P, I, D, rate limits), the integrator limits (3,), and the
+        integrator and last rates (n, 3), which it updates in place (started here as
+        :meth:`torque` starts them)."""
+        n = fleet.n
+        if self._integral is None or self._integral.shape[0] != n:
+            self._integral = np.zeros((n, 3))
+            self._last_rates = fleet.rates.copy()
+        assert self._last_rates is not None
+        gains = np.stack([_per_vehicle(g, n, name) for g, name in (
+            (self.kp_att, "kp_att"), (self.kp_rate, "kp_rate"), (self.ki_rate, "ki_rate"),
+            (self.kd_rate, "kd_rate"), (self.rate_max, "rate_max"))], axis=1)
+        return (np.ascontiguousarray(gains, dtype=float),
+                np.ascontiguousarray(self._integral_limit, dtype=float),
+                self._integral, self._last_rates)
+
     def torque(self, fleet: Fleet, q_d: np.ndarray, yaw_rate: np.ndarray,
                dt: float | None = None, attitude: np.ndarray | None = None) -> np.ndarray:
         """(n, 3) body FRD torque, N m, for setpoints ``q_d`` (n, 4) and world-z yaw-rate

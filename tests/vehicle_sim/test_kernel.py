@@ -177,3 +177,56 @@ def test_kernel_matches_the_numpy_step_in_wind_with_drag_and_motors() -> None:
     # the world acted: drag is felt in the accelerometer's body x/y, the rotors lag
     assert np.max(np.abs(ref.aero_force[:2])) > 0.05
     assert np.max(np.abs(ref.specific_force[:2, :2])) > 0.05
+
+
+@pytest.mark.parametrize("on_estimate", [False, True])
+def test_kernel_flies_px4s_attitude_loop_and_sih_drag_as_the_numpy_step(
+    on_estimate: bool,
+) -> None:
+    """PX4's attitude and rate loops (SIM_ATT_MODE 2) on SIH's airframe with its linear drag
+    (1 N s/m on 1 kg), two vehicles on them and one on the paper's loop, then a hold: the
+    compiled step flies what the numpy step flies, integrators included, with the loops on
+    the truth or on an estimate off it."""
+    from vehicle_sim.body import rotor_limited_torque
+
+    # missions/px4_standin.yaml's vehicle: SIH's quad-rotor
+    params = VehicleParams(mass=1.0, inertia=(0.025, 0.025, 0.03), max_thrust=20.0,
+                           max_torque=rotor_limited_torque(20.0, VehicleParams().arm_length),
+                           drag=1.0)
+
+    def make() -> BatchPhysics:
+        b = BatchPhysics(params, 3, 500)
+        for i in range(3):
+            b.fleet.reset(i, np.array([i, -i, 0.0]), 0.3 * i)
+        b.flies_setpoints[:] = True
+        b.use_px4[:2] = True
+        if on_estimate:
+            b.estimate_error = np.radians([[2.0, -1.0, 3.0], [-1.0, 2.0, 0.0], [0.5, 0.5, -2.0]])
+        return b
+
+    reference, fast = make(), make()
+    assert reference.params.drag > 0.0
+    k = 0
+    for sample in range(150):
+        t = sample * 0.02
+        for b in (reference, fast):
+            for i in range(3):
+                q, rates, thrust = _stream(t, i)
+                b.setpoints.update(i, t, q, rates, thrust)
+            if sample == 120:
+                b.flies_setpoints[0] = False
+                b.capture_hold(0, False)
+        for step in range(10):
+            reference.step(k + step)
+        fast.step_many(k, 10)
+        k += 10
+    ref, got = reference.fleet, fast.fleet
+    assert not ref.landed.any()
+    for a, b in ((got._state, ref._state), (got.specific_force, ref.specific_force),
+                 (got.thrust, ref.thrust), (got.torque, ref.torque),
+                 (fast.px4_attitude._integral, reference.px4_attitude._integral)):
+        assert np.max(np.abs(a - b)) < 1e-9
+    # it flew PX4's loop, and the drag was felt: climbed metres, the accelerometer's body x/y
+    assert -ref.position[:2, 2].min() > 1.0
+    assert np.max(np.abs(ref.specific_force[:, :2])) > 0.05
+    assert np.max(np.abs(reference.px4_attitude._integral)) > 1e-3
