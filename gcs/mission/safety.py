@@ -9,6 +9,8 @@ the walls of a box.
       min_separation_m: 0.8           # stop (hold) before any two vehicles come closer
       geofence: {min: [-5, -5, 0], max: [5, 5, 4]}   # stop (hold) before a vehicle leaves the box
       stop_horizon_s: 1.0             # how far ahead the two checks look
+      max_tilt_deg: 60.0              # stop when a vehicle flies tilted past this ...
+      tilt_time_s: 0.3                # ... for this long (out of control)
 
 Times are vehicle seconds; positions are the mission's ENU frame (x east, y north, z up, m).
 Cross checks against the vehicles (ids, start positions) are in ``gcs.mission.loading``.
@@ -16,13 +18,16 @@ Cross checks against the vehicles (ids, start positions) are in ``gcs.mission.lo
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Annotated, Literal
 
 from pydantic import Field, model_validator
 
 from gcs.mission.types import Block, Positive, SysId, Vec3
 
 __all__ = ["Geofence", "LossAndSeparation"]
+
+Tilt = Annotated[float, Field(gt=0.0, le=180.0)]
+"""An angle from level, deg."""
 
 
 class Geofence(Block):
@@ -66,6 +71,14 @@ class LossAndSeparation(Block):
         1.0, description="How far ahead, vehicle s, the separation and geofence checks "
         "extrapolate every vehicle along its velocity (the time a hold takes to stop it). "
         "Default 1.")
+    max_tilt_deg: Tilt | None = Field(
+        60.0, description="A vehicle whose reported attitude is tilted "
+        "further than this from level (deg) for tilt_time_s is out of control: the station "
+        "stops the formation (status attitude_failure, safe_action). Default 60 with 0.3 s, "
+        "PX4's failure detector (FD_FAIL_R, FD_FAIL_P, FD_FAIL_R_TTRI); null: never.")
+    tilt_time_s: Positive = Field(
+        0.3, description="How long, vehicle s, a vehicle may fly past max_tilt_deg. Default "
+        "0.3.")
 
 
 def safety_problem(safety: LossAndSeparation, vehicles: list, leader: int

@@ -113,6 +113,8 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
             mission.safety.geofence.min, mission.safety.geofence.max),
         stop_horizon=mission.safety.stop_horizon_s,
         link_loss=mission.safety.link_loss,
+        max_tilt=mission.safety.max_tilt_deg,
+        tilt_time=mission.safety.tilt_time_s,
     )
 
 

@@ -53,6 +53,8 @@ class StationConfig:
     min_separation: float | None = None  # m, between any two vehicles (gcs.safety.separation)
     geofence: tuple[tuple[float, ...], tuple[float, ...]] | None = None  # (min, max) ENU, m
     stop_horizon: float = 1.0  # vehicle s the keep-out checks look ahead
+    max_tilt: float | None = 60.0  # deg from level; past it for tilt_time: out of control
+    tilt_time: float = 0.3  # vehicle s
     link_loss: str = "stop"  # stop | rejoin: a leaf follower's lost link (gcs.safety.rejoin)
 
     def limits(self) -> SafetyLimits:

@@ -1,7 +1,7 @@
 """The station's watch over its vehicles in flight: silence turned into losses (the mission's
 ``safety.vehicle_timeout_s`` and ``leader_loss``, `gcs.safety.loss_policy`), the keep-out limits
-(``safety.min_separation_m``, ``safety.geofence``, `gcs.safety.separation`), and the safety block
-of the record.
+(``safety.min_separation_m``, ``safety.geofence``, `gcs.safety.separation`), a vehicle out of
+control (``safety.max_tilt_deg``), and the safety block of the record.
 
 Silence: every valid frame from a vehicle (telemetry, heartbeat, an answer) is proof that it
 is alive (`gcs.station.intake.Intake` stamps it). In real time a vehicle from which nothing has
@@ -77,6 +77,9 @@ class StationGuard:
         self.report: Callable[[str], None] = lambda line: print(line, file=sys.stderr,
                                                                 flush=True)
         self.stopped: str | None = None
+        self._tilted_since: dict[int, float] = {}  # sysid -> mission s it first flew past
+        self._cos_tilt = (-2.0 if cfg.max_tilt is None
+                          else math.cos(math.radians(cfg.max_tilt)))
         self._unread: set[int] | None = set()  # silent followers no one reads (None: redo)
 
     # -- silence ----------------------------------------------------------------------------
@@ -151,6 +154,35 @@ class StationGuard:
         if reason is not None:
             raise StationStop("safety_stop", reason, action=self.cfg.safe_action)
 
+    def check_tilt(self, agents: Sequence[int], roll: np.ndarray, pitch: np.ndarray,
+                   t: float) -> None:
+        """Stop the formation (status ``attitude_failure``, the mission's safe action) once a
+        vehicle has flown tilted past ``safety.max_tilt_deg`` for ``safety.tilt_time_s`` by
+        mission time ``t`` (s): such a vehicle is out of control (PX4's failure detector
+        draws the line there too), and a formation flown on without it, or on it, is no
+        success. ``roll``, ``pitch`` (N,) the reported Euler angles, rad, rows in ``agents``
+        order; the tilt from level is acos(cos(roll) cos(pitch))."""
+        if not self.flying:
+            return
+        level = np.cos(roll) * np.cos(pitch)
+        over = level < self._cos_tilt  # NaN (no attitude yet): not over
+        since = self._tilted_since
+        if not over.any():
+            since.clear()
+            return
+        for k, agent in enumerate(agents):
+            if not over[k]:
+                since.pop(agent, None)
+                continue
+            first = since.setdefault(agent, t)
+            if t - first >= self.cfg.tilt_time:
+                tilt = math.degrees(math.acos(max(-1.0, min(1.0, float(level[k])))))
+                raise StationStop(
+                    "attitude_failure",
+                    f"vehicle {agent} out of control at t={t:.2f} s: tilted {tilt:.0f} deg, "
+                    f"past safety.max_tilt_deg {self.cfg.max_tilt:g}, for {t - first:.2f} s",
+                    action=self.cfg.safe_action)
+
     # -- the record -------------------------------------------------------------------------
 
     def summary(self) -> dict[str, object]:
@@ -160,6 +192,7 @@ class StationGuard:
                "min_separation_m": cfg.min_separation,
                "geofence": None if cfg.geofence is None else {
                    "min": list(cfg.geofence[0]), "max": list(cfg.geofence[1])},
-               "stop_horizon_s": cfg.stop_horizon, "stopped": self.stopped}
+               "stop_horizon_s": cfg.stop_horizon, "max_tilt_deg": cfg.max_tilt,
+               "tilt_time_s": cfg.tilt_time, "stopped": self.stopped}
         return {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                 for k, v in out.items()}

@@ -198,6 +198,7 @@ class Station:
         samples = self.control.compute(fm, self.time.rows(fm))
         self.guard.check_keep_out(self.order, fm.state.position, fm.state.velocity)
         self.time.now = self.time.of(self.order[0], fm[self.order[0]])
+        self.guard.check_tilt(self.order, fm.roll, fm.pitch, self.time.now)
         mon = self.monitor
         timing = None if self.lockstep is not None else (
             1e3 * late, 1e3 * mon.last_age, 1e3 * (time.monotonic() - t_begin))

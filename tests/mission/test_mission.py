@@ -221,6 +221,10 @@ MALFORMED: list[tuple[str, Any, str, str]] = [
      "safety.max_telemetry_age_s", "must be > 0"),
     ("mocap without px4", setter("vehicle", {"positioning": "mocap"}), "vehicle.positioning",
      "needs vehicle.simulator 'px4', got 'vehicle_sim'"),
+    ("tilt limit zero", setter("safety", {"max_tilt_deg": 0}), "safety.max_tilt_deg",
+     "must be > 0"),
+    ("tilt limit past upside down", setter("safety", {"max_tilt_deg": 200}),
+     "safety.max_tilt_deg", "must be <= 180"),
     ("vehicle_sim parameter unknown", setter("vehicle", {"params": {"ATC_INPUT_TC": 0.1}}),
      "vehicle.params.ATC_INPUT_TC", "not a vehicle_sim parameter"),
 ]  # fmt: skip
