@@ -7,7 +7,8 @@ SET_POSITION_TARGET_LOCAL_NED at the mission's rate: the position, velocity and 
 of m(t) (NED about the vehicle's home, its start) and its yaw, with SIH's linear drag added to
 the acceleration feed-forward, m'' + c m' (``--drag`` c, 1/s; default the mission's
 ``drag_compensation``). PX4 closes the loop itself (its multicopter position controller,
-MPC_XY_P / MPC_Z_P over its velocity PID, on its EKF). The flight starts, as the station's,
+MPC_XY_P / MPC_Z_P over its velocity PID, on its EKF; on the mission's motion capture, an EKF
+fed the truth as theirs are). The flight starts, as the station's,
 when the vehicle is armed in OFFBOARD on the ground below m(0).
 
 It prints and writes (``--out``/px4_position.json) |xi - m| over the mission's evaluation
@@ -92,7 +93,10 @@ def fly_position_controller(mission_path: str, px4: str | None, out: Path,
     period = 1.0 / mission.rate_hz
     out.mkdir(parents=True, exist_ok=True)
     rows: list[tuple[float, str, np.ndarray]] = []  # (t, "ekf" | "truth", ENU position)
-    with spawn_px4(folder, [home], out, params) as fleet:
+    # on motion capture (vehicle.positioning: mocap) its EKF is fed the truth, as the
+    # mission's vehicles' are
+    with spawn_px4(folder, [home], out, params,
+                   positioning=mission.vehicle.positioning) as fleet:
         conn = mavutil.mavlink_connection(fleet.urls[SYSID], source_system=255)
         conn.wait_heartbeat(timeout=30)
         for msg_id in (32, 115):  # LOCAL_POSITION_NED, HIL_STATE_QUATERNION at the rate

@@ -9,6 +9,14 @@ their own `Placement` (exact geodesy, one row each); the rest, the common case, 
 permutation ENU <-> NED on all rows at once. `tests/estimation/test_fleet_estimation.py` checks the
 result against `Placement.measure` to 1e-12.
 
+With ``mocap`` the positions and velocities are a motion-capture lab's instead of the
+autopilots' estimates: each vehicle's PX4 SIH ground truth (HIL_STATE_QUATERNION, the pose
+the lab's bridge feeds its EKF, `gcs.sitl.px4_mocap`), put in its local NED about its own EKF
+origin and then placed like LOCAL_POSITION_NED. It keeps LOCAL_POSITION_NED's time stamp
+(HIL_STATE_QUATERNION's time_usec is not on the vehicle's boot clock; both stream at the
+tick rate, so the pose is at most a sample newer than the stamp says). A vehicle whose
+pose has not come yet flies on its estimate.
+
 The result, `FleetMeasurement`, is also a read-only mapping sysid -> `Measurement` (built on
 access), for code that looks at one vehicle.
 """
@@ -29,6 +37,7 @@ from gcs.control.rotations import rotate_zyx
 from gcs.estimation.latency import MAX_GAP_S, YawAcceleration, move_yaw
 from gcs.estimation.placement import Measurement, Placement
 from gcs.estimation.velocity_observer import VelocityObserver
+from mavwire.geodesy import geodetic_to_ned
 
 _POSITION = attrgetter("time_boot_ms", "x", "y", "z", "vx", "vy", "vz")
 _ATTITUDE = attrgetter("roll", "pitch", "yaw", "pitchspeed", "yawspeed", "time_boot_ms")
@@ -99,12 +108,15 @@ class FleetPlacement:
     """Every vehicle's telemetry to the mission ENU frame (see the module docstring)."""
 
     def __init__(self, agents: Sequence[int], placements: Mapping[int, Placement],
-                 velocity_hz: float | None = None, compiled: bool = True) -> None:
-        """velocity_hz: the horizontal velocity from the position and the accelerometer,
+                 velocity_hz: float | None = None, compiled: bool = True,
+                 mocap: bool = False) -> None:
+        """mocap: positions and velocities from the motion capture (module docstring).
+        velocity_hz: the horizontal velocity from the position and the accelerometer,
         observed with this bandwidth (`gcs.estimation.velocity_observer`); None: as reported.
         compiled: the rows placed by one kernel call (`gcs.estimation.compiled.place_rows`,
         equal bit for bit); False: by the numpy forms, the reference."""
         self.compiled = compiled
+        self.mocap = mocap
         self.agents = list(agents)
         self.placements = [placements[a] for a in self.agents]
         self.own_origin = [k for k, p in enumerate(self.placements) if not p.shared]
@@ -118,10 +130,25 @@ class FleetPlacement:
         """latest: each agent's latest message per type (rows in `agents` order), with
         LOCAL_POSITION_NED and ATTITUDE present and HIGHRES_IMU optional."""
         lp = np.array([_POSITION(m["LOCAL_POSITION_NED"]) for m in latest], dtype=float)
+        if self.mocap:
+            self._mocap_rows(latest, lp)
         att = np.array([_ATTITUDE(m["ATTITUDE"]) for m in latest], dtype=float)
         imus = [m.get("HIGHRES_IMU") for m in latest]
         imu = np.array([_NO_IMU if i is None else _IMU(i) for i in imus], dtype=float)
         return self.from_arrays(lp, att, imu[:, :3], imu[:, 3] * 1e-6)
+
+    def _mocap_rows(self, latest: Sequence[Mapping[str, Any]], lp: np.ndarray) -> None:
+        """Overwrite lp's x, y, z, vx, vy, vz (local NED about each vehicle's own origin, m,
+        m/s) with the vehicle's motion-capture pose, where one has come."""
+        for k, m in enumerate(latest):
+            pose = m.get("HIL_STATE_QUATERNION")
+            if pose is None:
+                continue
+            o = self.placements[k].origin
+            lp[k, 1:4] = np.asarray(geodetic_to_ned(pose.lat * 1e-7, pose.lon * 1e-7,
+                                                    pose.alt * 1e-3, o.lat, o.lon, o.alt),
+                                    dtype=float).ravel()
+            lp[k, 4:7] = (pose.vx / 100.0, pose.vy / 100.0, pose.vz / 100.0)  # cm/s
 
     def from_arrays(self, lp: np.ndarray, att: np.ndarray, f_frd: np.ndarray,
                     imu_time: np.ndarray | None = None) -> FleetMeasurement:

@@ -2,8 +2,9 @@
 differentiates or divides by (gcs/estimation/telemetry_filter.py), how fast the hover-thrust
 estimate follows (gcs/control/mapping.py), whether it predicts each
 vehicle's state to the instant its setpoint will be flown (gcs/estimation/prediction.py), and
-which horizontal velocity it flies on (gcs/estimation/velocity_observer.py), and whether it
-corrects the acceleration's slow biases (gcs/estimation/acceleration_bias.py)."""
+which horizontal velocity it flies on (gcs/estimation/velocity_observer.py), whether it
+corrects the acceleration's slow biases (gcs/estimation/acceleration_bias.py), and whether it
+flies on the vehicles' estimates or on a motion-capture lab's poses."""
 
 from __future__ import annotations
 
@@ -81,6 +82,17 @@ class Estimation(Block):
         "(slower than the vehicle's estimator corrects its velocity). The bias is taken as the "
         "estimator's tilt: leave it off where the accelerometer itself is biased and the "
         "attitude estimate is not (it would then tilt the thrust by the bias).",
+    )
+    position: Literal["estimate", "mocap"] = Field(
+        "estimate",
+        description="Where the laws' positions and velocities come from: 'estimate' (default), "
+        "each autopilot's own (LOCAL_POSITION_NED); 'mocap', the motion-capture system's "
+        "(vehicle.positioning: mocap), as a lab's ground station reads its tracking system "
+        "beside the vehicles' EKFs: the same poses the EKFs are fed (PX4 SIH's ground truth, "
+        "HIL_STATE_QUATERNION). On PX4 SIH the EKF is 2-5 cm off the truth, twice as much "
+        "at the relative positions a formation is judged by; 'mocap' takes that out of the "
+        "loop (missions/px4_mocap.yaml). The attitude, yaw and accelerometer stay the "
+        "vehicle's.",
     )
     velocity_hz: Positive = Field(
         2.0,

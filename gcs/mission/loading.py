@@ -333,6 +333,10 @@ def _vehicle_rules(mission: Mission) -> list[tuple[str, str]]:
         found.append(("vehicle.positioning",
                       "'mocap' feeds PX4 SIH's ground truth to its EKF: needs vehicle.simulator "
                       f"'px4', got {mission.vehicle.simulator!r}"))
+    if mission.estimation.position == "mocap" and mission.vehicle.positioning != "mocap":
+        found.append(("estimation.position",
+                      "'mocap' flies on the motion-capture poses: needs vehicle.positioning "
+                      f"'mocap', got {mission.vehicle.positioning!r}"))
     mass = mission.vehicle.mass
     if mass is None and mission.vehicle.airframe == "paper":
         mass = PAPER_MASS

@@ -99,6 +99,7 @@ def station_config(mission: Mission, clock: str, speed: float, duration: float) 
         velocity_hz=mission.velocity_hz(),
         attitude_lead=mission.attitude_lead_s,
         bias_tau=mission.estimation.bias_tau_s,
+        position_source=mission.estimation.position,
         origin=GeodeticPoint(o.lat, o.lon, o.alt),
         max_telemetry_age=mission.safety.max_telemetry_age_s,
         telemetry_grace=mission.safety.telemetry_grace_s,

@@ -37,6 +37,8 @@ class StationConfig:
     velocity_hz: float | None = None  # horizontal velocity observed from position and
                                       # accelerometer (gcs.estimation.velocity_observer)
     attitude_lead: float = 0.0  # tau, s: attitude asked tau ahead (gcs.control.lead)
+    position_source: str = "estimate"  # estimate | mocap: what the laws' positions are
+                                       # (gcs.estimation.fleet_placement)
     bias_tau: float | None = None  # s: the acceleration's slow biases corrected
                                    # (gcs.estimation.acceleration_bias); None: off
     origin: GeodeticPoint = field(default_factory=lambda: GeodeticPoint(*DEFAULT_HOME))

@@ -128,7 +128,8 @@ class ControlPass:
         (also a mapping sysid -> Measurement)."""
         if self._placement is None:
             self._placement = FleetPlacement(self.order, self.setup.placement,
-                                             self.cfg.velocity_hz)
+                                             self.cfg.velocity_hz,
+                                             mocap=self.cfg.position_source == "mocap")
         fm = self._placement.measure(latest)
         if self._filter is not None:
             fm = self._filter.apply(fm, None if self.commanded is None else self.commanded.r)

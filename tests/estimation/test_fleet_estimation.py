@@ -124,3 +124,52 @@ def test_compiled_placement_is_its_numpy_form_bit_for_bit(seed: int, n: int,
         for name in ("time", "roll", "pitch", "specific_force_up"):
             assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=True), name
         assert np.array_equal(fleets[0].yaw_acceleration.value, fleets[1].yaw_acceleration.value)
+
+
+def _pose(rng: np.random.Generator, origin: GeodeticPoint) -> tuple[object, np.ndarray]:
+    """A HIL_STATE_QUATERNION (PX4 SIH's ground truth) near ``origin`` and its ENU position
+    about the mission origin and velocity, from the independent geodesy of truth_enu."""
+    from gcs.estimation.truth import truth_enu
+
+    lat = origin.lat + rng.normal(0.0, 2e-4)
+    lon = origin.lon + rng.normal(0.0, 2e-4)
+    alt = origin.alt + rng.uniform(0.5, 5.0)
+    v_cm = rng.integers(-300, 300, 3)
+    msg = mavlink.MAVLink_hil_state_quaternion_message(
+        0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7),
+        round(alt * 1e3), *(int(c) for c in v_cm), 0, 0, 0, 0, 0)
+    return msg, truth_enu(msg, MISSION_ORIGIN)
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 6))
+def test_the_station_on_motion_capture_flies_the_poses_in_the_mission_frame(
+    seed: int, n: int
+) -> None:
+    """mocap: each vehicle with a pose gets the pose's position and velocity (placed through
+    its own EKF origin, equal to the truth's own conversion about the mission origin to
+    0.1 mm), and keeps its own attitude, yaw and time stamp; one without a pose yet flies on
+    its estimate, as without mocap."""
+    rng = np.random.default_rng(seed)
+    agents = list(range(1, n + 1))
+    placements = {a: Placement(GeodeticPoint(MISSION_ORIGIN.lat + rng.normal(0.0, 1e-4),
+                                             MISSION_ORIGIN.lon + rng.normal(0.0, 1e-4),
+                                             MISSION_ORIGIN.alt), MISSION_ORIGIN)
+                  for a in agents}
+    latest = [_telemetry(rng, with_imu=True) for _ in agents]
+    truth = {}
+    for k, a in enumerate(agents):
+        if rng.random() < 0.7:
+            latest[k]["HIL_STATE_QUATERNION"], truth[a] = _pose(rng, placements[a].origin)
+    on_mocap = FleetPlacement(agents, placements, mocap=True).measure(latest)
+    on_estimate = FleetPlacement(agents, placements).measure(latest)
+    for a in agents:
+        got, own = on_mocap[a], on_estimate[a]
+        if a in truth:
+            np.testing.assert_allclose(got.state.position, truth[a][:3], rtol=0, atol=1e-4)
+            np.testing.assert_allclose(got.state.velocity, truth[a][3:], rtol=0, atol=1e-12)
+        else:
+            np.testing.assert_array_equal(got.state.position, own.state.position)
+            np.testing.assert_array_equal(got.state.velocity, own.state.velocity)
+        assert (got.time, got.state.yaw, got.state.yaw_rate, got.roll, got.pitch) == \
+            (own.time, own.state.yaw, own.state.yaw_rate, own.roll, own.pitch)

@@ -32,6 +32,25 @@ def _mission(tmp_path: Path, **vehicle: object) -> Path:
     return path
 
 
+def _fly(tmp_path: Path, name: str, duration: float, timeout: float,
+         **changes: object) -> Path:
+    """missions/``name`` with ``changes`` merged in (dicts one level deep), flown by real PX4
+    SIH for ``duration`` s; the run folder. A shared CI machine starves the three PX4 processes
+    for a few hundred ms at times: the tests judge the flight, so the deadline bound is the
+    ArduCopter test's (0.5 s, 2 s grace)."""
+    out = tmp_path / "run"
+    data = yaml.safe_load((MISSIONS / name).read_text())
+    data["safety"] = {"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0}
+    for key, value in changes.items():
+        data[key] = {**data.get(key, {}), **value} if isinstance(value, dict) else value
+    mission = tmp_path / name
+    mission.write_text(yaml.safe_dump(data))
+    proc = formation("run", str(mission), "--px4", PX4, "--out", str(out),
+                     "--quiet", "--duration", str(duration), timeout=timeout)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return out
+
+
 def test_a_missing_px4_folder_is_one_line(tmp_path: Path) -> None:
     mission = _mission(tmp_path, px4=str(tmp_path / "nowhere"))
     env_free = {k: v for k, v in os.environ.items() if k != "PX4_SITL"}
@@ -74,16 +93,7 @@ def test_three_px4_sih_instances_fly_the_paper_mission(tmp_path: Path) -> None:
     flight finishes within the mission's expectations (max errors under 1.5 m, separation
     over 0.5 m), RMS errors under 0.8 m (about twice the 0.26-0.38 m measured: PX4's EKF
     noise, see the mission), and every instance's ports are free again afterwards."""
-    out = tmp_path / "run"
-    # a shared CI machine starves the three PX4 processes for a few hundred ms at times: the
-    # test judges the flight, so the deadline bound is the ArduCopter test's (0.5 s, 2 s grace)
-    data = yaml.safe_load((MISSIONS / "px4_sitl.yaml").read_text())
-    data["safety"] = {"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0}
-    mission = tmp_path / "px4_sitl.yaml"
-    mission.write_text(yaml.safe_dump(data))
-    proc = formation("run", str(mission), "--px4", PX4, "--out", str(out),
-                     "--quiet", "--duration", "70", timeout=240)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = _fly(tmp_path, "px4_sitl.yaml", 70, 240)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "finished"
     for aid, agent in summary["per_agent"].items():
@@ -111,14 +121,8 @@ def test_px4_sih_on_motion_capture_flies_on_an_estimate_close_to_the_truth(
 
     from gcs.record.log_csv import load_log
 
-    out = tmp_path / "run"
-    data = yaml.safe_load((MISSIONS / "px4_mocap.yaml").read_text())
-    data["safety"] = {"max_telemetry_age_s": 0.5, "telemetry_grace_s": 2.0}
-    mission = tmp_path / "px4_mocap.yaml"
-    mission.write_text(yaml.safe_dump(data))
-    proc = formation("run", str(mission), "--px4", PX4, "--out", str(out),
-                     "--quiet", "--duration", "40", timeout=200)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    # the record's positions are the EKFs' (the mission itself flies on the motion capture)
+    out = _fly(tmp_path, "px4_mocap.yaml", 40, 200, estimation={"position": "estimate"})
     assert json.loads((out / "summary.json").read_text())["status"] == "finished"
     log = load_log(out)
     airborne = log["t"] > 10.0
@@ -128,6 +132,35 @@ def test_px4_sih_on_motion_capture_flies_on_an_estimate_close_to_the_truth(
         spread = np.std(off, axis=0)
         print(i, "EKF - truth std mm", np.round(1000 * spread))
         assert (spread < 0.08).all(), (i, spread)
+    check_free([0, 1, 2])
+
+
+@pytest.mark.serial  # PX4 SITL in real time: alone on quiet cores
+@pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder")
+def test_the_station_flies_px4_sih_on_the_motion_capture(tmp_path: Path) -> None:
+    """missions/px4_mocap.yaml as shipped (estimation.position: mocap), 35 s: the laws fly
+    on the motion capture's poses, so the record's positions are SIH's truth recorded beside
+    them, within 1 mm on every tick (the EKFs fed the same poses are 2-5 cm off it), and the
+    followers are within 0.2 m of their slots over the last 10 s (46-77 mm max measured over
+    50-100 s of the whole mission)."""
+    import numpy as np
+
+    from gcs.record.log_csv import load_log
+
+    shipped = yaml.safe_load((MISSIONS / "px4_mocap.yaml").read_text())
+    assert shipped["estimation"]["position"] == "mocap"
+    log = load_log(_fly(tmp_path, "px4_mocap.yaml", 35, 200))
+    flying = log["t"] >= 0.0
+    last = log["t"] > log["t"][-1] - 10.0
+    for i in (1, 2, 3):
+        off = log[f"a{i}_position"][flying] - log[f"a{i}_true_position"][flying]
+        assert not np.isnan(off).any(), i
+        print(i, "flown - truth max mm", round(1000 * float(np.abs(off).max()), 3))
+        assert np.abs(off).max() < 1e-3, i
+    for i in (1, 2):
+        worst = float(np.linalg.norm(log[f"a{i}_error"][last], axis=1).max())
+        print(i, "follower error max over the last 10 s mm", round(1000 * worst))
+        assert worst < 0.2, i
     check_free([0, 1, 2])
 
 
