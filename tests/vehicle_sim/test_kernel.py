@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -34,6 +35,25 @@ def _make(n: int) -> BatchPhysics:
     return b
 
 
+def _fly_both(reference: BatchPhysics, fast: BatchPhysics, samples: int,
+              at: Callable[[int, BatchPhysics], None] | None = None) -> None:
+    """``samples`` samples of the 50 Hz stream (`_stream`), 10 physics steps each: the
+    reference by `BatchPhysics.step`, ``fast`` by `BatchPhysics.step_many`; ``at(sample, b)``
+    changes both the same way before a sample's steps."""
+    n = reference.n
+    for sample in range(samples):
+        t = sample * 0.02
+        for b in (reference, fast):
+            for i in range(n):
+                q, rates, thrust = _stream(t, i)
+                b.setpoints.update(i, t, q, rates, thrust)
+            if at is not None:
+                at(sample, b)
+        for step in range(10):
+            reference.step(sample * 10 + step)
+        fast.step_many(sample * 10, 10)
+
+
 @pytest.mark.parametrize("n", [1, 4])
 @pytest.mark.parametrize("on_estimate", [False, True])
 def test_kernel_matches_the_numpy_step(n: int, on_estimate: bool) -> None:
@@ -45,17 +65,7 @@ def test_kernel_matches_the_numpy_step(n: int, on_estimate: bool) -> None:
                             [2.0, 2.0, 2.0]])[:n]
         for b in (reference, fast):
             b.estimate_error = error
-    k = 0
-    for sample in range(150):  # 3 s of a 50 Hz stream, 10 physics steps per sample
-        t = sample * 0.02
-        for b in (reference, fast):
-            for i in range(n):
-                q, rates, thrust = _stream(t, i)
-                b.setpoints.update(i, t, q, rates, thrust)
-        for step in range(10):
-            reference.step(k + step)
-        fast.step_many(k, 10)
-        k += 10
+    _fly_both(reference, fast, 150)  # 3 s of a 50 Hz stream
     ref, got = reference.fleet, fast.fleet
     flying = 1 if n == 1 else n - 1
     assert not ref.landed[:flying].any()
@@ -86,15 +96,7 @@ def test_kernel_falls_back_for_modes_it_does_not_cover() -> None:
     for b in (reference, fast):
         b.use_pid[0] = True
         b.flies_setpoints[1] = True
-    for sample in range(50):
-        t = sample * 0.02
-        for b in (reference, fast):
-            for i in range(2):
-                q, rates, thrust = _stream(t, i)
-                b.setpoints.update(i, t, q, rates, thrust)
-        for step in range(10):
-            reference.step(sample * 10 + step)
-        fast.step_many(sample * 10, 10)
+    _fly_both(reference, fast, 50)
     assert np.array_equal(fast.fleet.position, reference.fleet.position)
 
 
@@ -158,17 +160,7 @@ def test_kernel_matches_the_numpy_step_in_wind_with_drag_and_motors() -> None:
     reference, fast = _make(3), _make(3)
     for b in (reference, fast):
         b.apply_world(world)
-    k = 0
-    for sample in range(100):
-        t = sample * 0.02
-        for b in (reference, fast):
-            for i in range(3):
-                q, rates, thrust = _stream(t, i)
-                b.setpoints.update(i, t, q, rates, thrust)
-        for step in range(10):
-            reference.step(k + step)
-        fast.step_many(k, 10)
-        k += 10
+    _fly_both(reference, fast, 100)
     ref, got = reference.fleet, fast.fleet
     assert not ref.landed[:2].any() and ref.landed[2]
     for a, b in ((got._state, ref._state), (got.rotors, ref.rotors),
@@ -206,20 +198,12 @@ def test_kernel_flies_px4s_attitude_loop_and_sih_drag_as_the_numpy_step(
 
     reference, fast = make(), make()
     assert reference.params.drag > 0.0
-    k = 0
-    for sample in range(150):
-        t = sample * 0.02
-        for b in (reference, fast):
-            for i in range(3):
-                q, rates, thrust = _stream(t, i)
-                b.setpoints.update(i, t, q, rates, thrust)
-            if sample == 120:
-                b.flies_setpoints[0] = False
-                b.capture_hold(0, False)
-        for step in range(10):
-            reference.step(k + step)
-        fast.step_many(k, 10)
-        k += 10
+    def hold_at_120(sample: int, b: BatchPhysics) -> None:
+        if sample == 120:
+            b.flies_setpoints[0] = False
+            b.capture_hold(0, False)
+
+    _fly_both(reference, fast, 150, hold_at_120)
     ref, got = reference.fleet, fast.fleet
     assert not ref.landed.any()
     for a, b in ((got._state, ref._state), (got.specific_force, ref.specific_force),
