@@ -26,11 +26,12 @@ from gcs.estimation.placement import GeodeticPoint
 from gcs.link.network import LinkError, Network
 from gcs.link.signing_setup import give_keys
 from gcs.mission.schema import Mission
+from gcs.mission.vehicles import Vehicle
 from gcs.record.recorder import RunRecorder
 from gcs.run.radio import command_retries, radio
 from gcs.run.verdict import judged, watch_expectations
 from gcs.sitl.autopilot import SitlError
-from gcs.sitl.backend import Fleet, Launch, assignment, backend, validate
+from gcs.sitl.backend import Fleet, Launch, SimulatorBackend, assignment, backend, validate
 from gcs.sitl.vehicle_sim import SimStartError
 from gcs.station.config import Law, Progress, StationConfig, StationStop
 from gcs.station.observers import Publisher
@@ -152,6 +153,10 @@ def _failure(fleets: Sequence[tuple[object, Fleet]]) -> str | None:
     return next((why for _, f in fleets if (why := f.failure())), None)
 
 
+LINK_ATTEMPTS = 3
+"""Starts of spawned vehicle_sim vehicles when a port they were given is taken meanwhile."""
+
+
 def fly(
     mission: Mission,
     out_dir: Path,
@@ -213,19 +218,13 @@ def fly(
     _load_kernels_meanwhile()
     try:
         with contextlib.ExitStack() as stack:
-            fleets = [
-                (b, stack.enter_context(b.spawn(mission, vehicles, Launch(
-                    clock, speed, out_dir, found[b.name], signing_key, report))))
-                for b, vehicles in assigned
-            ]
-            started = {sysid: url for _, f in fleets for sysid, url in f.urls.items()}
-            urls = {v.id: started[v.id] for v in mission.vehicles}
-            urls, radio_mark = stack.enter_context(radio(mission.link, urls, out_dir))
             # ArduPilot is keyed by the station itself (SETUP_SIGNING, once it answers); every
             # other vehicle has its key already and the link signs from the first frame
             keyed_here = signing_key is not None and mission.autopilot == "ardupilot"
-            net = Network(urls, sink=recorder.tlog(),
-                          signing_key=None if keyed_here else signing_key)
+            fleets, urls, radio_mark, net = _open_fleet(
+                stack, mission, assigned,
+                lambda name: Launch(clock, speed, out_dir, found[name], signing_key, report),
+                out_dir, recorder, None if keyed_here else signing_key)
             net.retries = command_retries(mission.link, list(urls))
             for sysid, url in urls.items():
                 recorder.event(0.0, f"station: vehicle {sysid} link {url}")
@@ -286,3 +285,37 @@ def fly(
         summary = recorder.close(status, {str(k): v for k, v in stats.items()}, failsafes)
     return RunResult(status, code, reason, summary)
 
+
+def _open_fleet(stack: contextlib.ExitStack, mission: Mission,
+                assigned: Sequence[tuple[SimulatorBackend, list[Vehicle]]],
+                launch: Callable[[str], Launch],
+                out_dir: Path, recorder: RunRecorder, signing_key: bytes | None
+                ) -> tuple[list[tuple[SimulatorBackend, Fleet]], dict[int, str], Callable[[], None],
+                           Network]:
+    """Start every backend's vehicles (``launch(name)``: how, for the backend ``name``) and
+    the radio, and open the station's links (signing with ``signing_key``), their stops on
+    ``stack``. The vehicle_sim backend picks free ports that the station binds only
+    once the simulator is up; meanwhile another program (a parallel test, another run) may
+    take one: then its vehicles start again on other ports, up to `LINK_ATTEMPTS` times."""
+    for attempt in range(LINK_ATTEMPTS):
+        tries = contextlib.ExitStack()
+        try:
+            fleets = [(b, tries.enter_context(b.spawn(mission, vehicles, launch(b.name))))
+                      for b, vehicles in assigned]
+            started = {sysid: url for _, f in fleets for sysid, url in f.urls.items()}
+            urls = {v.id: started[v.id] for v in mission.vehicles}
+            urls, radio_mark = tries.enter_context(radio(mission.link, urls, out_dir))
+            net = Network(urls, sink=recorder.tlog(), signing_key=signing_key)
+        except LinkError as exc:
+            tries.close()
+            ours = all(b.name == "vehicle_sim" for b, _ in assigned)
+            if not ours or "already in use" not in str(exc) or attempt == LINK_ATTEMPTS - 1:
+                raise
+            recorder.event(0.0, f"station: {exc}: the vehicles start again")
+            continue
+        except BaseException:
+            tries.close()
+            raise
+        stack.push(tries.__exit__)
+        return fleets, urls, radio_mark, net
+    raise AssertionError("unreachable")  # the last attempt returns or raises

@@ -171,3 +171,41 @@ def test_compiled_code_without_a_writable_cache_directory_still_runs(tmp_path: P
     cached, _ = _cache_probe(root, env | {"NUMBA_CACHE_DIR": str(cache_dir)})
     assert cached
     assert any(p.suffix == ".nbi" and "kernel._wrap" in p.name for p in cache_dir.rglob("*"))
+
+
+def test_a_station_port_taken_meanwhile_starts_the_vehicles_again(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The station binds the ports it was given only once the simulator is up: one taken
+    meanwhile (here by this test, on the first start's station ports) makes the runner stop
+    the simulator and start the vehicles again on other ports, once; the flight then flies
+    as any other, and the record says so."""
+    import json
+
+    import gcs.sitl.vehicle_sim as backend
+    from gcs.api import fly
+
+    taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    taken.bind((HOST, 0))
+    port = taken.getsockname()[1]
+    picked: list[int] = []
+    real = backend.free_port_range
+
+    def picker(count: int, avoid: object = ()) -> int:
+        # the second pick of the first start is the station's (target) range
+        base = port - 1 if len(picked) == 1 else real(count, avoid)  # type: ignore[arg-type]
+        picked.append(base)
+        return base
+
+    monkeypatch.setattr(backend, "free_port_range", picker)
+    try:
+        flight = fly(ROOT / "missions" / "paper_lemniscate.yaml", tmp_path / "run",
+                     duration=2.0)
+    finally:
+        taken.close()
+    assert flight.status == "finished", flight.reason
+    assert len(picked) == 4 and picked[3] != port - 1  # two starts, two ranges each
+    events = [e["text"] for e in json.loads((tmp_path / "run" / "summary.json").read_text())
+              ["events"]]
+    again = [e for e in events if e.endswith("the vehicles start again")]
+    assert len(again) == 1 and "already in use" in again[0], events
