@@ -50,6 +50,12 @@ vehicle:
   max_thrust: 20.0
   drag: 1.0
   attitude_loop: px4
+  # PX4's rate loop outputs a normalised torque; SIH's control allocation turns 1 of it into
+  # 2.83 N m of roll or pitch and 0.40 N m of yaw (rotors at 0.2 m, SIH_T_MAX 5 N, SIH_Q_MAX
+  # 0.1 N m), about 2.4 and 1.6 times this airframe's torque limits, which the rate gains
+  # would otherwise be scaled by. With it the stand-in's loop keeps SIH's margin: it flies
+  # k_p 6, k_d 5 without the drag feed-forward as PX4 SIH does (docs/autopilots.md).
+  params: {SIM_TQ_UNIT_RP: 2.83, SIM_TQ_UNIT_Y: 0.40}
 # the paper's bounds do not hold on this airframe (drag, a 2 % hover-thrust belief error, a
 # slower attitude loop); these are about twice what it measured (formation 77 mm, leader 184 mm
 # max over 50-100 s, most of the leader's a steady 18 cm of altitude from MPC_THR_HOVER).

@@ -78,6 +78,11 @@ class BatchPhysics:
         """(n,) SIM_ATT_MODE = 2: PX4's attitude loop on the held setpoint."""
         self.rate_max = np.tile(np.radians([220.0, 220.0, 200.0]), (n, 1))
         """(n, 3) PX4's MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX, rad/s."""
+        self.torque_unit = np.zeros((n, 3))
+        """(n, 3) N m per unit of PX4's normalised torque (SIM_TQ_UNIT_RP, SIM_TQ_UNIT_Y), 0
+        for the airframe's torque limit: what the vehicle's control allocation turns a
+        normalised torque of 1 into (PX4 SIH's quad: 2.83, 2.83, 0.40 N m, above its own
+        limits near hover)."""
         self.yaw_weight = PX4_YAW_WEIGHT
         """PX4's MC_YAW_WEIGHT (one value for the fleet)."""
         self.flies_setpoints = np.zeros(n, dtype=bool)
@@ -104,13 +109,15 @@ class BatchPhysics:
     def rebuild_controllers(self) -> None:
         """Take the gain arrays and the airframe in (after a parameter change).
 
-        PX4's rate controller outputs torque as a share of each axis' authority, so its
-        MC_*RATE gains are (share of max torque) per (rad/s); times max_torque / J they become
-        the angular acceleration per (rad/s) that the physical-unit RatePid takes."""
+        PX4's rate controller outputs a normalised torque, so its MC_*RATE gains are
+        (normalised torque) per (rad/s); times the torque a unit of it gives (`torque_unit`,
+        by default the airframe's limit) over J they become the angular acceleration per
+        (rad/s) that the physical-unit RatePid takes."""
         p = self.params
         self._inertia = np.asarray(p.inertia, dtype=float)
         self._max_torque = np.asarray(p.max_torque, dtype=float)
-        scale = np.asarray(p.max_torque) / np.asarray(p.inertia)
+        unit = np.where(self.torque_unit > 0.0, self.torque_unit, self._max_torque)
+        scale = unit / self._inertia
         self.computed_torque = ComputedTorque(p, kp=self.kp.copy(), kd=self.kd.copy())
         self.rate_pid = RatePid(
             p, kp_att=self.kp_att.copy(), kp_rate=self.px4_rate_gains["p"] * scale,

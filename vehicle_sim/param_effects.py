@@ -138,6 +138,10 @@ class ParamEffects:
         elif name == "SIM_ATT_MODE":
             physics.use_pid[i] = int(value) == 1
             physics.use_px4[i] = int(value) == 2
+        elif name.startswith("SIM_TQ_UNIT_"):
+            rp, yaw = table["SIM_TQ_UNIT_RP"], table["SIM_TQ_UNIT_Y"]
+            physics.torque_unit[i] = [rp, rp, yaw]
+            physics.rebuild_controllers()
         elif name == "SIM_SP_STAMP":
             physics.setpoints.use_stamp[i] = int(value) == 1
         elif name.startswith("MC_"):

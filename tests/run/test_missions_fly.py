@@ -152,3 +152,34 @@ def test_estimated_hover_thrust_removes_a_mass_mismatch(tmp_path: Path) -> None:
     assert z_param < -0.1
     assert abs(z_est) < 0.005
     assert trusting["status"] == estimating["status"] == "finished"
+
+
+@pytest.mark.parametrize(("unit", "flies"), [(True, True), (False, False)])
+def test_the_px4_stand_in_keeps_sihs_margin_with_sihs_torque_unit(tmp_path: Path, unit: bool,
+                                                                  flies: bool) -> None:
+    """missions/px4_standin.yaml at k_p 6, k_d 5 without the drag feed-forward, the attitude
+    loop's margin at stake (SIH's drag adds its 1/s to k_d): with SIH's torque unit (the
+    mission's SIM_TQ_UNIT_RP 2.83, SIM_TQ_UNIT_Y 0.40) the stand-in flies it, as PX4 SIH does
+    (117-149 mm max there); with the airframe's torque limits as the unit (2.4 times slower
+    rate loop) it tumbled, and the tilt check stops it."""
+    import yaml
+
+    data = yaml.safe_load((MISSIONS / "px4_standin.yaml").read_text())
+    data.pop("expect")
+    data.update(gains={"position": {"kp": 6.0, "kd": 5.0}}, drag_compensation=0.0,
+                duration=30.0)
+    if not unit:
+        data["vehicle"]["params"] = {"SIM_TQ_UNIT_RP": 0.0, "SIM_TQ_UNIT_Y": 0.0}
+    path = tmp_path / "standin.yaml"
+    path.write_text(yaml.safe_dump(data))
+    proc = formation("run", str(path), "--out", str(tmp_path / "run"), "--quiet")
+    if flies:
+        assert proc.returncode == 0, proc.stderr
+        log = load_log(tmp_path / "run")
+        last = log["t"] > 20.0
+        worst = max(float(np.linalg.norm(log[f"a{i}_error"][last], axis=1).max())
+                    for i in (1, 2, 3))
+        print(f"with SIH's torque unit: worst error over 20-30 s {1000 * worst:.0f} mm")
+        assert worst < 0.3
+    else:
+        assert proc.returncode == 1 and "attitude_failure" in proc.stderr, proc.stderr

@@ -328,6 +328,15 @@ def test_physical_and_gain_parameters_reach_the_physics_and_leave_the_hover_beli
     assert tables[0].set("MC_ROLLRATE_P", 0.3)
     scale = base.max_torque[0] / base.inertia[0]
     assert b.rate_pid.kp_rate[0, 0] == pytest.approx(0.3 * scale)
+    # The torque a unit of PX4's normalised torque gives (SIH's quad: 2.83 / 0.40 N m) scales
+    # the rate gains of that vehicle alone, and 0 gives the torque limit back.
+    assert tables[1].set("SIM_TQ_UNIT_RP", 2.83) and tables[1].set("SIM_TQ_UNIT_Y", 0.40)
+    assert b.px4_attitude.kp_rate[1, 1] == pytest.approx(0.15 * 2.83 / base.inertia[1])
+    assert b.px4_attitude.ki_rate[1, 2] == pytest.approx(0.1 * 0.40 / base.inertia[2])
+    assert b.px4_attitude.kp_rate[0, 1] == pytest.approx(0.15 * base.max_torque[1]
+                                                         / base.inertia[1])
+    assert tables[1].set("SIM_TQ_UNIT_RP", 0.0)
+    assert b.px4_attitude.kp_rate[1, 0] == pytest.approx(0.15 * scale)
     assert tables[0].set("MPC_XY_P", 0.5) and b.hold.xy_p.tolist() == [0.5, 0.95]
     # A 10 % heavier airframe: every vehicle's table shows it, the hover belief stays.
     heavy = 1.1 * base.mass
