@@ -124,6 +124,8 @@ class Px4Attitude:
         self._integral_limit = 0.3 * np.asarray(params.max_torque) / self._inertia
         self._integral: np.ndarray | None = None
         self._last_rates: np.ndarray | None = None
+        self._kernel_gains: np.ndarray | None = None
+        self._kernel_limit: np.ndarray | None = None
         self.rate_sp: np.ndarray | None = None
         """(n, 3) the last body-rate setpoint, rad/s."""
 
@@ -138,12 +140,15 @@ class Px4Attitude:
             self._integral = np.zeros((n, 3))
             self._last_rates = fleet.rates.copy()
         assert self._last_rates is not None
-        gains = np.stack([_per_vehicle(g, n, name) for g, name in (
-            (self.kp_att, "kp_att"), (self.kp_rate, "kp_rate"), (self.ki_rate, "ki_rate"),
-            (self.kd_rate, "kd_rate"), (self.rate_max, "rate_max"))], axis=1)
-        return (np.ascontiguousarray(gains, dtype=float),
-                np.ascontiguousarray(self._integral_limit, dtype=float),
-                self._integral, self._last_rates)
+        if self._kernel_gains is None or self._kernel_gains.shape[0] != n:
+            # the gains are fixed for this object's life (a parameter change builds a new one)
+            gains = np.stack([_per_vehicle(g, n, name) for g, name in (
+                (self.kp_att, "kp_att"), (self.kp_rate, "kp_rate"), (self.ki_rate, "ki_rate"),
+                (self.kd_rate, "kd_rate"), (self.rate_max, "rate_max"))], axis=1)
+            self._kernel_gains = np.ascontiguousarray(gains, dtype=float)
+            self._kernel_limit = np.ascontiguousarray(self._integral_limit, dtype=float)
+        assert self._kernel_limit is not None
+        return self._kernel_gains, self._kernel_limit, self._integral, self._last_rates
 
     def torque(self, fleet: Fleet, q_d: np.ndarray, yaw_rate: np.ndarray,
                dt: float | None = None, attitude: np.ndarray | None = None) -> np.ndarray:

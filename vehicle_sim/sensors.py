@@ -31,6 +31,20 @@ import numpy as np
 
 Vec3 = tuple[float, float, float]
 _ZERO: Vec3 = (0.0, 0.0, 0.0)
+_ROTATION: Any = None
+
+
+def _rotation() -> Any:
+    """scipy's Rotation, imported at first use, not with the module: only attitude noise uses
+    it, and importing scipy.spatial is half a second of a start. Kept here because a
+    function-level ``from scipy.spatial.transform import Rotation`` went through the import
+    machinery at every report (scipy's lazy submodules): two fifths of the report's time."""
+    global _ROTATION
+    if _ROTATION is None:
+        from scipy.spatial.transform import Rotation
+
+        _ROTATION = Rotation
+    return _ROTATION
 
 
 @dataclass(frozen=True)
@@ -208,11 +222,8 @@ class SensorModel:
         self._flown()
         q = quaternion
         if c.attitude_on:
-            # imported here, not with the module: only attitude noise uses it, and importing
-            # scipy.spatial is half a second of a start
-            from scipy.spatial.transform import Rotation
-
-            r = Rotation.from_quat(quaternion, scalar_first=True) * Rotation.from_rotvec(att)
+            rotation = _rotation()
+            r = rotation.from_quat(quaternion, scalar_first=True) * rotation.from_rotvec(att)
             q = r.as_quat(scalar_first=True)
             q = np.where(q[:, :1] < 0.0, -q, q)  # the same hemisphere as the truth's w >= 0
         bandwidth = math.sqrt(rate_hz / 2.0)
