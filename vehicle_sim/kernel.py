@@ -30,7 +30,7 @@ import numba
 import numpy as np
 
 from mavwire.jit_cache import disk_cache_available
-from vehicle_sim.px4_kernel import px4_torque
+from vehicle_sim.px4_kernel import px4_torque, qmul
 from vehicle_sim.world_kernel import W_AERO, W_MOTORS, world_effects
 
 # Compiled code is cached on disk (beside this file, or numba's user cache directory), so
@@ -119,11 +119,8 @@ def advance(
             tau[0] = tau[1] = tau[2] = 0.0
             qw, qx, qy, qz = s[6], s[7], s[8], s[9]
             if on_estimate:  # q exp(error): what the vehicle's estimator says
-                dw, dx, dy, dz = seen[i, 0], seen[i, 1], seen[i, 2], seen[i, 3]
-                qw, qx, qy, qz = (qw * dw - qx * dx - qy * dy - qz * dz,
-                                  qw * dx + qx * dw + qy * dz - qz * dy,
-                                  qw * dy - qx * dz + qy * dw + qz * dx,
-                                  qw * dz + qx * dy - qy * dx + qz * dw)
+                qw, qx, qy, qz = qmul(qw, qx, qy, qz, seen[i, 0], seen[i, 1], seen[i, 2],
+                                      seen[i, 3])
             if px4_on:
                 px4_torque(qw, qx, qy, qz, s, sp_eta[i], sp_eta_dot[i], px4_gains[i],
                            yaw_weight, integral_limit, inertia, px4_integral[i],

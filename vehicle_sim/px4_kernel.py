@@ -21,9 +21,10 @@ KP_ATT, KP_RATE, KI_RATE, KD_RATE, RATE_MAX = range(5)
 
 
 @numba.njit(cache=_CACHE)
-def _qmul(aw: float, ax: float, ay: float, az: float, bw: float, bx: float, by: float,
+def qmul(aw: float, ax: float, ay: float, az: float, bw: float, bx: float, by: float,
           bz: float) -> tuple[float, float, float, float]:
-    """The Hamilton product a b (`vehicle_sim.quaternions.qmul`)."""
+    """The Hamilton product a b (`vehicle_sim.quaternions.qmul`), also the physics step's
+    estimate composition q exp(error)."""
     return (aw * bw - ax * bx - ay * by - az * bz,
             aw * bx + ax * bw + ay * bz - az * by,
             aw * by - ax * bz + ay * bw + az * bx,
@@ -89,21 +90,20 @@ def px4_torque(qw: float, qx: float, qy: float, qz: float, s: np.ndarray, held: 
     if abs(rx) > 1 - 1e-5 or abs(ry) > 1 - 1e-5:  # antiparallel: the full attitude
         rw, rx, ry, rz = dw, dx, dy, dz
     else:
-        rw, rx, ry, rz = _qmul(rw, rx, ry, rz, qw, qx, qy, qz)
-    mw, _, _, mz = _canonical(*_qmul(rw, -rx, -ry, -rz, dw, dx, dy, dz))
+        rw, rx, ry, rz = qmul(rw, rx, ry, rz, qw, qx, qy, qz)
+    mw, _, _, mz = _canonical(*qmul(rw, -rx, -ry, -rz, dw, dx, dy, dz))
     w = min(max(mw, -1.0), 1.0)
     z = min(max(mz, -1.0), 1.0)
     yw, yz = math.cos(yaw_weight * math.acos(w)), math.sin(yaw_weight * math.asin(z))
-    cw, cx, cy, cz = _qmul(rw, rx, ry, rz, yw, 0.0, 0.0, yz)
-    _, ex, ey, ez = _canonical(*_qmul(qw, -qx, -qy, -qz, cw, cx, cy, cz))
+    cw, cx, cy, cz = qmul(rw, rx, ry, rz, yw, 0.0, 0.0, yz)
+    _, ex, ey, ez = _canonical(*qmul(qw, -qx, -qy, -qz, cw, cx, cy, cz))
     g0, g1, g2 = gains[KP_ATT, 0], gains[KP_ATT, 1], gains[KP_ATT, 2]
     if yaw_weight > 1e-4:
         g2 = g2 / yaw_weight
     z0, z1, z2 = _dcm_z(qw, -qx, -qy, -qz)
     ff = 0.0 if math.isnan(yaw_rate) else yaw_rate
     sp = (2.0 * ex * g0 + ff * z0, 2.0 * ey * g1 + ff * z1, 2.0 * ez * g2 + ff * z2)
-    # -- the rate PID --
-    omega_dot = np.empty(3)
+    # -- the rate PID: tau = J omega_dot_cmd + omega x (J omega), J omega_dot_cmd first --
     for ax in range(3):
         top = gains[RATE_MAX, ax]
         rate_sp = min(max(sp[ax], -top), top)
@@ -113,10 +113,10 @@ def px4_torque(qw: float, qx: float, qy: float, qz: float, s: np.ndarray, held: 
         integral[ax] = 0.0 if landed else min(max(integral[ax] + err * dt, -limit), limit)
         rate_dot = (s[10 + ax] - last_rates[ax]) / dt
         last_rates[ax] = s[10 + ax]
-        omega_dot[ax] = (gains[KP_RATE, ax] * err + ki * integral[ax]
-                         - gains[KD_RATE, ax] * rate_dot)
+        tau[ax] = inertia[ax] * (gains[KP_RATE, ax] * err + ki * integral[ax]
+                                 - gains[KD_RATE, ax] * rate_dot)
     p, q, r = s[10], s[11], s[12]
     jp, jq, jr = inertia[0] * p, inertia[1] * q, inertia[2] * r
-    tau[0] = inertia[0] * omega_dot[0] + (q * jr - r * jq)
-    tau[1] = inertia[1] * omega_dot[1] + (r * jp - p * jr)
-    tau[2] = inertia[2] * omega_dot[2] + (p * jq - q * jp)
+    tau[0] += q * jr - r * jq
+    tau[1] += r * jp - p * jr
+    tau[2] += p * jq - q * jp

@@ -297,25 +297,21 @@ def _open_fleet(stack: contextlib.ExitStack, mission: Mission,
     ``stack``. The vehicle_sim backend picks free ports that the station binds only
     once the simulator is up; meanwhile another program (a parallel test, another run) may
     take one: then its vehicles start again on other ports, up to `LINK_ATTEMPTS` times."""
+    ours = all(b.name == "vehicle_sim" for b, _ in assigned)
     for attempt in range(LINK_ATTEMPTS):
-        tries = contextlib.ExitStack()
-        try:
-            fleets = [(b, tries.enter_context(b.spawn(mission, vehicles, launch(b.name))))
-                      for b, vehicles in assigned]
-            started = {sysid: url for _, f in fleets for sysid, url in f.urls.items()}
-            urls = {v.id: started[v.id] for v in mission.vehicles}
-            urls, radio_mark = tries.enter_context(radio(mission.link, urls, out_dir))
-            net = Network(urls, sink=recorder.tlog(), signing_key=signing_key)
-        except LinkError as exc:
-            tries.close()
-            ours = all(b.name == "vehicle_sim" for b, _ in assigned)
-            if not ours or "already in use" not in str(exc) or attempt == LINK_ATTEMPTS - 1:
-                raise
-            recorder.event(0.0, f"station: {exc}: the vehicles start again")
-            continue
-        except BaseException:
-            tries.close()
-            raise
-        stack.push(tries.__exit__)
-        return fleets, urls, radio_mark, net
+        with contextlib.ExitStack() as tries:  # what fails is stopped before the next try
+            try:
+                fleets = [(b, tries.enter_context(b.spawn(mission, vehicles, launch(b.name))))
+                          for b, vehicles in assigned]
+                started = {sysid: url for _, f in fleets for sysid, url in f.urls.items()}
+                urls = {v.id: started[v.id] for v in mission.vehicles}
+                urls, radio_mark = tries.enter_context(radio(mission.link, urls, out_dir))
+                net = Network(urls, sink=recorder.tlog(), signing_key=signing_key)
+            except LinkError as exc:
+                if not ours or "already in use" not in str(exc) or attempt == LINK_ATTEMPTS - 1:
+                    raise
+                recorder.event(0.0, f"station: {exc}: the vehicles start again")
+                continue
+            stack.push(tries.pop_all().__exit__)  # flown: the run's stack stops them
+            return fleets, urls, radio_mark, net
     raise AssertionError("unreachable")  # the last attempt returns or raises

@@ -11,23 +11,18 @@ import json
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from gcs.record.log_csv import load_log
-from tests.helpers.flight import MISSIONS, formation
+from tests.helpers.flight import formation, with_changes
 
 UNSTABLE = {"position": {"kp": 16.0, "kd": 8.0}}
 
 
 def _mission(tmp_path: Path, **safety: object) -> Path:
-    data = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
-    data.pop("expect", None)
-    data.update(gains=UNSTABLE, duration=30.0)
+    changes: dict[str, object] = {"expect": None, "gains": UNSTABLE, "duration": 30.0}
     if safety:
-        data["safety"] = safety
-    path = tmp_path / "unstable.yaml"
-    path.write_text(yaml.safe_dump(data))
-    return path
+        changes["safety"] = safety
+    return with_changes(tmp_path, "paper_lemniscate.yaml", **changes)
 
 
 def _tilt_deg(log: dict[str, np.ndarray], agent: int) -> np.ndarray:
