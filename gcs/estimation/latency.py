@@ -22,6 +22,8 @@ Units: s, rad, rad/s, rad/s^2; NED yaw (the caller's frame); rows as the caller'
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 MAX_GAP_S = 0.25
@@ -31,6 +33,14 @@ down): the estimate starts afresh."""
 FILTER_TAU_S = 0.05
 """Time constant of the first-order filter on the difference quotient, s (a noisy gyro's
 yaw rate over 20 ms would otherwise make psi'' noise of 70 times its own)."""
+
+
+def libm_exp(x: np.ndarray) -> np.ndarray:
+    """exp by the C library's, as the compiled placement's kernel takes it
+    (`gcs.estimation.compiled.place_rows`): numpy's own exp differs from it in the last bit for
+    some values on CPUs where numpy uses its AVX-512 loops (as its power does,
+    `gcs.control.edges.libm_cube`)."""
+    return np.array([math.exp(v) for v in x.tolist()], dtype=float).reshape(x.shape)
 
 
 class YawAcceleration:
@@ -58,7 +68,7 @@ class YawAcceleration:
         if np.any(ok):
             d = dt[ok]
             quotient = (w[ok] - self.last_rate[ok]) / d
-            alpha = 1.0 - np.exp(-d / self.tau) if self.tau > 0.0 else np.ones_like(d)
+            alpha = 1.0 - libm_exp(-d / self.tau) if self.tau > 0.0 else np.ones_like(d)
             self.value[ok] += alpha * (quotient - self.value[ok])
         restart = new & ~ok
         self.value[restart] = 0.0

@@ -1,7 +1,7 @@
 """FleetPlacement.measure equals Placement.measure vehicle by vehicle, on pymavlink messages."""
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -96,6 +96,7 @@ def test_fleet_hover_thrust_equals_the_estimator(seed: int) -> None:
 
 @settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 8), observed=st.booleans())
+@example(seed=13, n=7, observed=False)  # numpy's AVX-512 exp, a bit off the C library's
 def test_compiled_placement_is_its_numpy_form_bit_for_bit(seed: int, n: int,
                                                          observed: bool) -> None:
     """`gcs.estimation.compiled.place_rows` against the numpy form over ticks in a row:
