@@ -4,6 +4,7 @@ talks to it with pymavlink as a station would."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import socket
 import struct
@@ -218,8 +219,13 @@ def test_parameters_read_set_and_unknown_names_are_ignored() -> None:
         assert echo.param_value == pytest.approx(0.5)
         with pytest.raises(AssertionError):
             wait_message(conn, "PARAM_VALUE", 0.5, lambda m: m.param_id == "NO_SUCH_PARAM")
-        conn.mav.param_request_read_send(1, 1, b"SIM_RX_BAD", -1)
-        bad = wait_message(conn, "PARAM_VALUE", condition=lambda m: m.param_id == "SIM_RX_BAD")
+        bad = None
+        for _ in range(3):  # asked again when the answer is lost, as a ground station does
+            conn.mav.param_request_read_send(1, 1, b"SIM_RX_BAD", -1)
+            with contextlib.suppress(AssertionError):
+                bad = wait_message(conn, "PARAM_VALUE", 1.0, lambda m: m.param_id == "SIM_RX_BAD")
+                break
+        assert bad is not None, "no answer to three reads of SIM_RX_BAD"
         assert struct.unpack("<i", struct.pack("<f", bad.param_value))[0] == 3
 
 
