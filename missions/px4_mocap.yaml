@@ -12,7 +12,7 @@ name: px4_mocap
 description: >-
   Section 5 of the paper on PX4 SIH on motion capture: leader R3 tracks m(t) = [3 cos(2 pi t/T),
   1.5 sin(4 pi t/T), 1.5], T = 50 s; R1 and R2 keep c31 and c32 in the leader's yaw frame.
-  Gains k_p = 6, k_d = 5; the laws on the motion capture; 50 Hz; two periods; real time.
+  Gains k_p = 10, k_d = 7; the laws on the motion capture; 50 Hz; two periods; real time.
 
 vehicles:
   - {id: 1, start: {x: 2.0, y: -1.0, yaw_deg: 90.0}}
@@ -36,8 +36,12 @@ trajectory:
 # estimate, 0.3-0.75 deg (std) off SIH's truth and slower than the k_p = 1 loop, which PX4
 # flies beside the setpoint; k_p = 6, k_d = 5 attenuates it (PX4's attitude loop flies it
 # stably; the stand-in diverges at k_p = 8, k_d = 6, and PX4 SIH flew k_p = 9 worse).
+# PX4's attitude estimate, which its attitude loop flies, is 0.3-0.7 deg off SIH's truth and
+# mostly slower than the position loop: a stiffer loop takes more of it out. On PX4 SIH
+# k_p 10, k_d 7 left the leader 37-45 mm off m(t) at the max where 6 / 5 left 52-56 mm
+# (three flights each); 14 / 9 still flew (docs/autopilots.md).
 gains:
-  position: {kp: 6.0, kd: 5.0}
+  position: {kp: 10.0, kd: 7.0}
 
 autopilot: px4
 hover_thrust: estimate   # MPC_THR_HOVER is 0.5; SIH hovers at 1 kg g / 20 N = 0.49

@@ -141,7 +141,7 @@ def test_the_station_flies_px4_sih_on_the_motion_capture(tmp_path: Path) -> None
     """missions/px4_mocap.yaml as shipped (estimation.position: mocap), 35 s: the laws fly
     on the motion capture's poses, so the record's positions are SIH's truth recorded beside
     them, within 1 mm on every tick (the EKFs fed the same poses are 2-5 cm off it), and the
-    followers are within 0.2 m of their slots over the last 10 s (46-77 mm max measured over
+    followers are within 0.2 m of their slots over the last 10 s (52-70 mm max measured over
     50-100 s of the whole mission)."""
     import numpy as np
 
