@@ -183,3 +183,37 @@ def test_the_px4_stand_in_keeps_sihs_margin_with_sihs_torque_unit(tmp_path: Path
         assert worst < 0.3
     else:
         assert proc.returncode == 1 and "attitude_failure" in proc.stderr, proc.stderr
+
+
+def test_the_px4_stand_in_of_the_motion_capture_carries_its_pose_age(tmp_path: Path) -> None:
+    """missions/px4_standin_mocap.yaml for 40 s, errors against the truth over 20-40 s: the
+    formation within 0.1 m and the leader within 0.06 m, as PX4 SIH flies
+    missions/px4_mocap.yaml (52-70 and 37-45 mm max over 50-100 s); the same without the
+    poses' 45 ms age (`vehicle.sensors.delay` 0) is closer, by the part of the error that the
+    age makes (measured over 20-40 s: 50 / 41 mm, without the age 42 / 27 mm; over 50-100 s of
+    the whole mission 62 / 37 and 39 / 25 mm)."""
+    import yaml
+
+    data = yaml.safe_load((MISSIONS / "px4_standin_mocap.yaml").read_text())
+    assert data["vehicle"]["sensors"]["delay"] == 0.045
+    worst = {}
+    for delay in (0.045, 0.0):
+        data["vehicle"]["sensors"]["delay"] = delay
+        path = tmp_path / f"standin_{delay}.yaml"
+        path.write_text(yaml.safe_dump(data))
+        out = tmp_path / f"run_{delay}"
+        proc = formation("run", str(path), "--out", str(out), "--quiet", "--duration", "40")
+        assert proc.returncode == 0, proc.stderr
+        log = load_log(out)
+        window = (log["t"] >= 20.0) & (log["t"] <= 40.0)
+        # against the truth: e_i - d_i + d_leader for the followers (formation error (36)),
+        # e - d for the leader, d = reported - true position
+        d = {i: (log[f"a{i}_position"] - log[f"a{i}_true_position"])[window] for i in (1, 2, 3)}
+        ref = {i: log[f"a{i}_error"][window] - d[i] + (d[3] if i != 3 else 0.0)
+               for i in (1, 2, 3)}
+        worst[delay] = (max(float(np.linalg.norm(ref[i], axis=1).max()) for i in (1, 2)),
+                        float(np.linalg.norm(ref[3], axis=1).max()))
+        print(f"delay {delay}: true formation / leader max over 20-40 s "
+              f"{1000 * worst[delay][0]:.0f} / {1000 * worst[delay][1]:.0f} mm")
+    assert worst[0.045][0] < 0.1 and worst[0.045][1] < 0.06
+    assert worst[0.0][0] < worst[0.045][0] and worst[0.0][1] < worst[0.045][1]
