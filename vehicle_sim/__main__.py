@@ -1,9 +1,16 @@
 """``python -m vehicle_sim``: run the simulator (see vehicle_sim.cli)."""
 
+import gc
 import os
 import sys
 
-from vehicle_sim.cli import main
+# The start-up allocates several hundred thousand objects (numba, numpy, the compiled code
+# loaded) and makes almost no garbage, so the cyclic collector's passes over them are the
+# start-up's time: two full collections of 24 and 73 ms before the first step. It is off until
+# the simulation runs (vehicle_sim.cli.run turns it on, the start-up's objects frozen out).
+gc.disable()
+
+from vehicle_sim.cli import main  # noqa: E402  (after the collector is off)
 
 code = main()
 sys.stdout.flush()

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import gc
 import json
 import math
 import os
@@ -289,6 +290,12 @@ def run(args: argparse.Namespace) -> int:
         for k, sysid in enumerate(config.sysids if getattr(args, "verbose", 0) else []):
             print(f"vehicle_sim: vehicle {sysid}: listening {config.host}:"
                   f"{config.listen_base + k}, sending to {config.target_base + k}", flush=True)
+    if not gc.isenabled():
+        # `python -m vehicle_sim` starts with the collector off (vehicle_sim/__main__.py): on
+        # from here, the start-up's objects frozen out of its passes (a real-time run then
+        # collects and freezes once more: `clock.prepare_realtime`)
+        gc.freeze()
+        gc.enable()
     try:
         sim.run()
     finally:
