@@ -73,3 +73,33 @@ def test_the_ground_control_output_is_on_in_real_time_and_off_in_lockstep() -> N
     assert port("--clock", "lockstep") == 0
     assert port("--clock", "lockstep", "--gcs-port", "14551") == 14551
     assert port("--gcs-port", "0") == 0
+
+
+def test_python_m_vehicle_sim_runs_with_the_collector_on_and_its_start_up_frozen() -> None:
+    """`python -m vehicle_sim` loads with Python's cyclic collector off (its start-up makes
+    almost no garbage; vehicle_sim/__main__.py) and runs the simulation with it on, the
+    start-up's objects frozen out of its passes: the real command line, its simulation loop
+    replaced by a probe of the collector (the loop itself is not what this checks)."""
+    import subprocess
+    import sys
+
+    from gcs.sitl.vehicle_sim import free_port_range
+
+    listen = free_port_range(1)
+    target = free_port_range(1, avoid=[range(listen, listen + 1)])
+    probe = (
+        "import gc, runpy, sys\n"
+        "import vehicle_sim.server as server\n"
+        "def run(self):\n"
+        "    print('collector', gc.isenabled(), 'frozen', gc.get_freeze_count(), flush=True)\n"
+        "server.Simulation.run = run\n"
+        f"sys.argv = ['vehicle_sim', '--quiet', '--listen-base', '{listen}',"
+        f" '--target-base', '{target}']\n"
+        "runpy.run_module('vehicle_sim', run_name='__main__')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    words = proc.stdout.split()
+    assert words[:2] == ["collector", "True"], proc.stdout
+    assert int(words[3]) > 100_000, proc.stdout  # the imports and the compiled code
