@@ -23,6 +23,7 @@ start (x_0 ~ N(0, sigma^2)).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields
 from typing import Any
@@ -31,20 +32,17 @@ import numpy as np
 
 Vec3 = tuple[float, float, float]
 _ZERO: Vec3 = (0.0, 0.0, 0.0)
-_ROTATION: Any = None
 
 
+@functools.cache
 def _rotation() -> Any:
     """scipy's Rotation, imported at first use, not with the module: only attitude noise uses
-    it, and importing scipy.spatial is half a second of a start. Kept here because a
+    it, and importing scipy.spatial is half a second of a start. Cached because a
     function-level ``from scipy.spatial.transform import Rotation`` went through the import
     machinery at every report (scipy's lazy submodules): two fifths of the report's time."""
-    global _ROTATION
-    if _ROTATION is None:
-        from scipy.spatial.transform import Rotation
+    from scipy.spatial.transform import Rotation
 
-        _ROTATION = Rotation
-    return _ROTATION
+    return Rotation
 
 
 @dataclass(frozen=True)

@@ -87,14 +87,16 @@ def suspect(mission: Mission, name: str) -> Mission:
     return parse_mission(data, f"{mission.name} ({name})")
 
 
-def window_errors(log: dict[str, np.ndarray], mission: Mission, truth: bool = True
-                  ) -> dict[str, dict[int, np.ndarray]]:
-    """Per agent (T, 3) errors over the evaluation window, m: ``station`` (the log's e), and
-    with ``truth`` (the log's truth columns) ``estimate``, d_j averaged over the neighbours
-    less d_i (d = EKF - truth; the leader: -d_i), and ``true`` = station + estimate. The
-    world budget (`gcs.campaign.budget`) takes its norms from here too."""
+def window_errors(log: dict[str, np.ndarray], mission: Mission, truth: bool = True,
+                  since: float | None = None) -> dict[str, dict[int, np.ndarray]]:
+    """Per agent (T, 3) errors over the evaluation window (or from mission time ``since``, s,
+    to the end), m: ``station`` (the log's e), and with ``truth`` (the log's truth columns)
+    ``estimate``, d_j averaged over the neighbours less d_i (d = EKF - truth; the leader:
+    -d_i), and ``true`` = station + estimate. The world budget (`gcs.campaign.budget`) takes
+    its norms from here too."""
     t = log["t"]
-    window = t >= t[-1] - mission.evaluation_window() + 1e-9
+    window = (t >= t[-1] - mission.evaluation_window() + 1e-9 if since is None
+              else t >= since)
     graph = mission.graph()
 
     def drift(a: int) -> np.ndarray:  # d_a = EKF - truth, m (T, 3)

@@ -194,9 +194,12 @@ def test_the_px4_stand_in_of_the_motion_capture_carries_its_pose_age(tmp_path: P
     the whole mission 62 / 37 and 39 / 25 mm)."""
     import yaml
 
+    from gcs.campaign.px4_budget import window_errors
+    from gcs.run.missions import load_mission
+
     data = yaml.safe_load((MISSIONS / "px4_standin_mocap.yaml").read_text())
     assert data["vehicle"]["sensors"]["delay"] == 0.045
-    worst = {}
+    worst: dict[float, tuple[float, float]] = {}
     for delay in (0.045, 0.0):
         data["vehicle"]["sensors"]["delay"] = delay
         path = tmp_path / f"standin_{delay}.yaml"
@@ -204,15 +207,10 @@ def test_the_px4_stand_in_of_the_motion_capture_carries_its_pose_age(tmp_path: P
         out = tmp_path / f"run_{delay}"
         proc = formation("run", str(path), "--out", str(out), "--quiet", "--duration", "40")
         assert proc.returncode == 0, proc.stderr
-        log = load_log(out)
-        window = (log["t"] >= 20.0) & (log["t"] <= 40.0)
-        # against the truth: e_i - d_i + d_leader for the followers (formation error (36)),
-        # e - d for the leader, d = reported - true position
-        d = {i: (log[f"a{i}_position"] - log[f"a{i}_true_position"])[window] for i in (1, 2, 3)}
-        ref = {i: log[f"a{i}_error"][window] - d[i] + (d[3] if i != 3 else 0.0)
-               for i in (1, 2, 3)}
-        worst[delay] = (max(float(np.linalg.norm(ref[i], axis=1).max()) for i in (1, 2)),
-                        float(np.linalg.norm(ref[3], axis=1).max()))
+        # against the truth, as the PX4 budget takes them (the flight ends at 40 s)
+        true = window_errors(load_log(out), load_mission(path), since=20.0)["true"]
+        worst[delay] = (max(float(np.linalg.norm(true[i], axis=1).max()) for i in (1, 2)),
+                        float(np.linalg.norm(true[3], axis=1).max()))
         print(f"delay {delay}: true formation / leader max over 20-40 s "
               f"{1000 * worst[delay][0]:.0f} / {1000 * worst[delay][1]:.0f} mm")
     assert worst[0.045][0] < 0.1 and worst[0.045][1] < 0.06
