@@ -21,6 +21,7 @@ import socket
 from collections.abc import Callable
 from typing import Protocol
 
+from mavwire.spin import Spinner
 from vehicle_sim.errors import UsageError
 
 RECV_BYTES = 4096
@@ -83,16 +84,21 @@ class FleetSockets:
         left to :meth:`poll`)."""
         return bool(self._poll.poll(_millis(timeout)))
 
-    def poll(self, timeout: float, until: Callable[[], bool] | None = None) -> None:
+    def poll(self, timeout: float, until: Callable[[], bool] | None = None,
+             spinner: Spinner | None = None) -> None:
         """Handle what arrives within ``timeout`` s: in rounds of one datagram from each ready
         socket (a round's readiness is one system call for all of them, where draining each
         socket costs a failing read), until none is left, ``MAX_POLL_ROUNDS``, or ``until``
         holds after a round (lockstep: every vehicle's grant is in, and the physics can run
-        without the system call that would only find the sockets empty)."""
+        without the system call that would only find the sockets empty). With a ``spinner``
+        (lockstep) a wait spins before it blocks (`mavwire.spin`)."""
         poll = self._poll.poll
         watched = self._watched
         # Any event counts as ready (an error too: the read then fails and is skipped).
-        ready = poll(_millis(timeout))
+        if spinner is None or timeout <= 0.0:
+            ready = poll(_millis(timeout))
+        else:
+            ready = poll(0) or spinner.spin(lambda: poll(0)) or poll(_millis(timeout))
         rounds = 0
         while ready:
             for fd, _ in ready:

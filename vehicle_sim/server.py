@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from mavwire.jit_cache import load_numba_numpy
 from mavwire.scheduling import ordinary_priority
 from mavwire.signing import counts
+from mavwire.spin import Spinner
 from vehicle_sim.airframes import airframe
 from vehicle_sim.autopilot import Autopilot
 from vehicle_sim.batch import BatchPhysics
@@ -307,6 +308,7 @@ class Simulation:
         grants = self.grants
         assert grants is not None
         clock = grants.clock
+        spinner = Spinner()  # the station answers within a small fleet's turn
         next_beat = time.monotonic()
         while not self._stop:
             if not clock.started:
@@ -334,7 +336,8 @@ class Simulation:
                 # Run on as soon as every grant is in: the run depends only on what arrived
                 # before the grants, and a further look would find the sockets empty (the
                 # master waits for the acknowledgements), a system call on every tick.
-                self._sockets.poll(0.5, until=lambda: clock.due_step() > self.k)
+                self._sockets.poll(0.5, until=lambda: clock.due_step() > self.k,
+                                   spinner=spinner)
 
     # -- end -----------------------------------------------------------------------------------
     def rejected_summary(self) -> str:

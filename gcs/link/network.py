@@ -34,6 +34,7 @@ from gcs.link.exchange import Exchanges, decode_param, encode_param
 from gcs.link.receive import MAX_DATAGRAMS_PER_POLL, VEHICLE_COMPID, FrameSink, Message
 from gcs.link.vehicle_link import HEARTBEAT, STATION_COMPID, STATION_SYSID, LinkError, VehicleLink
 from mavwire.signing import counts, sign_link
+from mavwire.spin import Spinner
 
 __all__ = ["STATION_COMPID", "STATION_SYSID", "VEHICLE_COMPID", "LinkError", "Network",
            "VehicleLink", "decode_param", "encode_param"]
@@ -64,6 +65,8 @@ class Network(Exchanges):
         self.on_idle: Callable[[], None] | None = None
         self.on_messages: Callable[[int, list[Message]], None] | None = None
         """Called with each link's messages of a poll, in order (the station's intake)."""
+        self.spinner: Spinner | None = None
+        """Set in lockstep: a wait spins before it blocks (`mavwire.spin`)."""
         self._next_heartbeat = 0.0
         self.retries = 3
         """Resends of a command or parameter exchange before a vehicle counts as not
@@ -111,7 +114,13 @@ class Network(Exchanges):
             else:
                 fds[fd] = sysid
         if fds:
-            ready = select.select(list(fds), [], [], max(timeout, 0.0))[0]
+            watch = list(fds)
+            if self.spinner is None or timeout <= 0.0:
+                ready = select.select(watch, [], [], max(timeout, 0.0))[0]
+            else:
+                ready = (select.select(watch, [], [], 0.0)[0]
+                         or self.spinner.spin(lambda: select.select(watch, [], [], 0.0)[0])
+                         or select.select(watch, [], [], timeout)[0])
         else:
             ready = []
             if timeout > 0:

@@ -21,6 +21,7 @@ from typing import Any
 
 from gcs.link.network import LinkError, Network
 from gcs.station.config import StationStop
+from mavwire.spin import Spinner
 
 __all__ = ["LOCKSTEP_EPOCH_US", "LockstepClock", "wait_telemetry"]
 
@@ -44,6 +45,9 @@ class LockstepClock:
         self.lose = lose
         self.granted_ms = 0
         """The latest grant, vehicle ms since boot."""
+        # the vehicles answer a small fleet's grant within a few hundred us: the network's
+        # waits spin before they block (mavwire.spin)
+        net.spinner = Spinner()
 
     def grant(self, t_ms: int, setpoints: Mapping[int, Sequence[Any]] | None = None) -> None:
         """Let every vehicle run to ``t_ms`` and wait for all acknowledgements; each vehicle's
