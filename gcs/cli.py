@@ -61,9 +61,12 @@ def _sigterm_as_interrupt() -> None:
 def cmd_run(args: argparse.Namespace, station_only: bool = False) -> int:
     from gcs.sitl.early import flies_vehicle_sim, started_early
     from gcs.sitl.forked import forking
+    from mavwire.scheduling import collector_paused
 
-    # the simulator loads its code while the station loads its own (gcs.sitl.early)
-    with started_early(not station_only and not forking() and flies_vehicle_sim(args.mission)):
+    # the simulator loads its code while the station loads its own (gcs.sitl.early); the
+    # station's start-up without the cyclic collector, on from the flight (Station.run)
+    with (collector_paused(),
+          started_early(not station_only and not forking() and flies_vehicle_sim(args.mission))):
         return _run(args, station_only)
 
 

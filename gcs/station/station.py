@@ -24,7 +24,6 @@ After a loss the station flies the repaired graph (`Station.refly`).
 
 from __future__ import annotations
 
-import gc
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -62,7 +61,7 @@ from gcs.station.settling import record_until_still
 from gcs.station.vehicles import VehicleSetup
 from gcs.station.watch import ModeWatch
 from gcs.timing.deadlines import DeadlineMonitor, TickSchedule, aligned_start
-from mavwire.scheduling import ordinary_priority, raise_priority
+from mavwire.scheduling import ordinary_priority, raise_priority, resume_collector
 
 __all__ = ["Station"]
 
@@ -224,12 +223,11 @@ class Station:
         """Fly the mission; raises StationStop on failsafe/loss, KeyboardInterrupt passes."""
         sysids = list(self.net.links)
         connect(self.net, self.profile, self.cfg, self.setup, self.lockstep)
-        # Collect the start-up garbage once and freeze the rest (modules, compiled code): no
-        # collection during the flight walks it (a full one took 100-300 ms; in lockstep
-        # that is the flight's own time, in real time a late tick).
-        gc.collect()
-        gc.freeze()
-        self.compute(self.measure())  # the idle setpoints' attitude
+        self.compute(self.measure())  # the idle setpoints' attitude (the kernels loaded)
+        # The start-up's objects (modules, compiled code) frozen: no collection during the
+        # flight walks them (a full one took 100-300 ms; in lockstep that is the flight's own
+        # time, in real time a late tick).
+        resume_collector()
         engage_and_arm(self.net, self.profile, self.cfg, sysids, lambda: self.send(idle=True),
                        self._event, self.watch)
         if self.lockstep is not None:
