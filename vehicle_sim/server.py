@@ -59,10 +59,10 @@ from vehicle_sim.world import WorldConfig
 
 TICK_S = 0.02
 """Autopilot timer period, s of vehicle time (offboard loss, auto-disarm are this exact)."""
-DISCOVERY_HEARTBEAT_WALL_S = 0.1
+DISCOVERY_HEARTBEAT_WALL_S = 0.02
 """Lockstep, before the first grant: wall s between HEARTBEATs. The station opens its sockets
 once the simulator is ready, so the first one is often lost; at 1 s every lockstep start
-waited a second for the next."""
+waited a second for the next, at 0.1 s 50-110 ms (the paper mission)."""
 MAX_STEPS_PER_PASS = 25
 """Realtime: physics steps run before the sockets are looked at again (bounds the latency)."""
 LAG_WARNING_S = 0.5
