@@ -38,8 +38,13 @@ def test_a_spin_returns_the_answer_at_the_check_that_finds_it() -> None:
     assert spinner.answered + spinner.backoffs == 1
 
 
-def test_an_unanswered_spin_blocks_the_next_waits_for_a_doubling_backoff() -> None:
+def test_an_unanswered_spin_blocks_the_next_waits_for_a_doubling_backoff(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The answers' side alone: no spin is judged preempted here (on a loaded machine every
+    one may be), and the backoff is long enough that no descheduling outlasts it."""
     _needs_two_cores()
+    monkeypatch.setattr(spin, "FAIR_SHARE", 0.0)
+    monkeypatch.setattr(spin, "BACKOFF_S", 0.2)
     calls: list[int] = []
 
     def never() -> list[int]:
