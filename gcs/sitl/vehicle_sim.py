@@ -311,6 +311,22 @@ def _start(vehicles: Sequence[SpawnedVehicle], clock: str, speed: float,
                       pids={v.sysid: proc.pid for v in vehicles})
 
 
+def lockstep_unflyable(mission: Mission) -> str:
+    """The first of the mission's radio impairments lockstep cannot fly ('' if none): loss of
+    any kind (independent, bursts, outages) or a jitter that may reorder."""
+    for sysid in sorted(mission.ids):
+        for direction, imp in zip(("uplink", "downlink"), mission.link.impairments(sysid),
+                                  strict=True):
+            where = f"vehicle {sysid}'s {direction}"
+            if imp.loss > 0.0 or imp.burst_rate > 0.0:
+                return f"the loss on {where}"
+            if imp.outages:
+                return f"the outage of {where}"
+            if imp.jitter_s > 0.0 and imp.reorder:
+                return f"the reordering jitter on {where} (reorder: true)"
+    return ""
+
+
 class VehicleSimBackend:
     """vehicle_sim for the vehicles with ``connection: spawn``; see the module doc. It is the
     one simulator the station can step (lockstep), and its vehicles get the signing key at
@@ -319,6 +335,15 @@ class VehicleSimBackend:
     name = "vehicle_sim"
 
     def validate(self, mission: Mission, clock: str) -> Problem | None:
+        if clock == "lockstep":
+            lossy = lockstep_unflyable(mission)
+            if lossy:
+                # lockstep waits for each grant's acknowledgement and never sends one again:
+                # a datagram the radio drops stalls the vehicles' clock for good, and a grant
+                # delivered before an earlier one is refused as stale
+                return ("link", f"{lossy} needs clock: {{mode: realtime}} (or --clock "
+                                "realtime): lockstep flies a link that delays or duplicates, "
+                                "never one that drops or reorders")
         if mission.vehicle.simulator != "vehicle_sim" or not mission.vehicle.params:
             return None
         names = parameter_names()

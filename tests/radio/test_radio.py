@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from gcs.record.log_csv import load_log
-from tests.helpers.flight import fly, with_changes
+from tests.helpers.flight import fly, formation, with_changes
 
 
 def test_a_delayed_lossless_link_flies_the_lockstep_mission_through_the_relay(
@@ -33,6 +33,41 @@ def test_a_delayed_lossless_link_flies_the_lockstep_mission_through_the_relay(
     for i in (1, 2, 3):
         gap = abs(a[f"a{i}_position"] - b[f"a{i}_position"]).max()
         assert gap < 1e-6, (i, gap)
+
+
+def test_lockstep_refuses_a_radio_that_drops_or_reorders(tmp_path: Path) -> None:
+    """Lockstep waits for every grant's acknowledgement and sends none again: a lossy link
+    ended every run vehicle_lost (a reordering jitter had OFFBOARD refused) while ``check``
+    accepted it. Now ``check`` and ``run`` refuse it with one line (exit 2, no run folder),
+    and take it in real time; a delay, a duplication and a jitter that keeps the order fly."""
+    refused = {
+        "loss": ({"loss": 0.01}, "the loss on vehicle 1's uplink"),
+        "burst": ({"downlink": {"burst_rate": 0.01}}, "the loss on vehicle 1's downlink"),
+        "outage": ({"outages": [{"vehicle": 2, "at_s": 5, "duration_s": 1,
+                                 "direction": "uplink"}]}, "the outage of vehicle 2's uplink"),
+        "jitter": ({"vehicles": {3: {"jitter_ms": 5}}},
+                   "the reordering jitter on vehicle 3's uplink (reorder: true)"),
+    }
+    for name, (link, what) in refused.items():
+        (tmp_path / name).mkdir()
+        mission = with_changes(tmp_path / name, "paper_lemniscate.yaml", link=link)
+        for command in ("check", "run"):
+            out = tmp_path / name / "out"
+            extra = ["--out", str(out), "--quiet"] if command == "run" else []
+            proc = formation(command, str(mission), *extra, timeout=60)
+            lines = [line for line in proc.stderr.splitlines() if line.strip()]
+            assert proc.returncode == 2, (name, command, proc.stderr)
+            assert lines == [f"formation: {mission}: link: {what} needs clock: {{mode: "
+                             "realtime} (or --clock realtime): lockstep flies a link that "
+                             "delays or duplicates, never one that drops or reorders"], lines
+            assert not out.exists()
+        realtime = formation("check", str(mission), "--clock", "realtime", timeout=60)
+        assert realtime.returncode == 0, (name, realtime.stderr)
+    (tmp_path / "kept").mkdir()
+    kept = {"delay_ms": 5, "duplicate": 0.1, "jitter_ms": 3, "reorder": False}
+    proc = formation("check", str(with_changes(tmp_path / "kept", "paper_lemniscate.yaml",
+                                               link=kept)), timeout=60)
+    assert proc.returncode == 0, proc.stderr
 
 
 def test_command_retries_follow_the_radios_loss() -> None:
