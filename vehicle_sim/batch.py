@@ -150,8 +150,10 @@ class BatchPhysics:
         """Hold (or land from) vehicle ``i``'s present position and heading (the heading its
         attitude loop sees: with an estimate off the truth, its estimate's)."""
         seen = self._estimated_attitude()
-        eta = self.fleet.euler() if seen is None else euler_from_quaternion(seen)
-        yaw = float(eta[i, 2])
+        # vehicle i's row alone: the whole fleet's, converted for each vehicle a swarm's
+        # landing puts in hold, went through scipy (half a second's import at the first)
+        q = self.fleet.quaternion[i] if seen is None else seen[i]
+        yaw = float(euler_from_quaternion(q)[2])
         self.hold.capture(i, self.fleet.position[i].copy(), yaw, landing)
         self._hold_fresh = False
 

@@ -381,3 +381,35 @@ def test_batched_steps_fly_the_same_hold_and_stream_as_single_steps() -> None:
     np.testing.assert_allclose(batched.command.eta, single.command.eta, atol=1e-9)
     np.testing.assert_allclose(batched.command.thrust, single.command.thrust, atol=1e-12)
     assert single.fleet.position[0, 2] < -2.2 and single.fleet.landed[2]
+
+
+def test_a_swarms_hold_captures_each_vehicles_own_heading_without_scipy() -> None:
+    """A swarm's landing puts every vehicle in hold one after the other: each capture takes
+    that vehicle's heading alone (it converted the whole fleet, for a fleet of more than 16
+    through scipy, whose import cost the swarm's landing half a second). 40 vehicles at their
+    own yaw, each captured at it, in a process that never imports scipy.spatial."""
+    import subprocess
+    import sys
+
+    code = """
+import sys
+import numpy as np
+from vehicle_sim.batch import BatchPhysics
+from vehicle_sim.body import VehicleParams
+n = 40
+b = BatchPhysics(VehicleParams(), n, 500)
+yaws = np.linspace(-3.1, 3.1, n)
+for i in range(n):
+    b.fleet.reset(i, np.array([i, 0.0, -2.0]), np.array([yaws[i]]))
+for i in range(n):
+    b.holds[i] = True
+    b.capture_hold(i, landing=False)
+print(float(np.max(np.abs(b.hold.target[:, 0] - np.arange(n)))),
+      float(np.max(np.abs(np.angle(np.exp(1j * (b.hold.yaw - yaws)))))),
+      "scipy.spatial" in sys.modules)
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, timeout=120).stdout.split()
+    assert float(out[0]) == 0.0  # each vehicle holds its own position
+    assert float(out[1]) < 1e-12  # and its own heading
+    assert out[2] == "False"
