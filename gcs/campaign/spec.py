@@ -175,7 +175,7 @@ def _describe(error: Any) -> str:
     tail = f", got {got!r}" if isinstance(got, int | float | str | bool) else ""
     if kind == "missing":
         return "required"
-    if kind == "extra_forbidden":
+    if kind in ("extra_forbidden", "invalid_key"):  # invalid_key: a key not a string, 3:
         loc = error["loc"][:-1]
         model: type[BaseModel] = Campaign
         if loc and loc[0] == "random":

@@ -152,7 +152,7 @@ def _describe(error: ErrorDetails) -> str:
     tail = f", got {got!r}" if isinstance(got, int | float | str | bool) else ""
     if kind == "missing":
         return "required"
-    if kind == "extra_forbidden":
+    if kind in ("extra_forbidden", "invalid_key"):  # invalid_key: a key not a string, 2:
         allowed = _allowed_keys(tuple(error["loc"][:-1]))
         if allowed == []:
             return "unknown key (this block takes no keys yet)"

@@ -98,6 +98,14 @@ def test_a_bad_campaign_is_one_line_and_exit_2(tmp_path: Path, fields: dict,
     assert not (tmp_path / "out").exists()
 
 
+def test_a_key_that_is_not_a_string_is_an_unknown_key(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "c.yaml"
+    path.write_text(f"name: t\nmission: {MISSIONS / 'paper_lemniscate.yaml'}\n3: 4\n")
+    _one_line_error(run(capsys, "campaign", "--check", str(path)), str(path),
+                    ": 3: unknown key (expected one of: name, ")
+
+
 def test_bad_files_and_folders_are_one_line(tmp_path: Path,
                                            capsys: pytest.CaptureFixture[str]) -> None:
     # the console command itself, once: one line on stderr, exit 2, no traceback

@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from gcs.mission.loading import MissionError, load_mission
@@ -134,10 +134,26 @@ def test_mutated_missions_are_flown_or_refused_in_one_line(
 @settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                     HealthCheck.function_scoped_fixture])
 @given(st.sampled_from(SOURCES), st.integers(0, 2**32 - 1))
+# a stray "!" before "    2: [...]" of formation.offsets: a top-level key 2, not a string
+@example(source=MISSIONS / "px4_sitl.yaml", seed=173215)
 def test_broken_yaml_is_refused_in_one_line(tmp_path: Path, source: Path, seed: int) -> None:
     path = tmp_path / source.name
     path.write_text(break_yaml(source.read_text(), random.Random(seed)))
     judge(path)
+
+
+def test_a_key_that_is_not_a_string_is_an_unknown_key(tmp_path: Path) -> None:
+    """YAML keys may be numbers or booleans; the mission's blocks take names only."""
+    doc = yaml.safe_load((MISSIONS / "paper_lemniscate.yaml").read_text())
+    doc[2] = [0.0, 1.0, 0.0]
+    doc["vehicles"][0]["start"][5] = 1.0
+    path = tmp_path / "keys.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    lines = judge(path)
+    assert lines is not None and len(lines) == 2, lines
+    top, start = sorted(lines, key=lambda line: ": vehicles.0.start" in line)
+    assert top.startswith(f"{path}: 2: unknown key (expected one of: name, "), lines
+    assert start == f"{path}: vehicles.0.start.5: unknown key (expected one of: x, y, z, yaw_deg)"
 
 
 def test_shipped_missions_load() -> None:
