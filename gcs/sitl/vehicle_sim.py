@@ -52,6 +52,14 @@ READY_TIMEOUT_S = 180.0
 """Wall s to wait for ``ready``: generous, a first start compiles the kernels (tens of
 seconds on a loaded machine); later starts load them from the on-disk cache."""
 
+SLOW_START_S = 3.0
+"""Wall s after which a start still not ready is said to be slow (`SLOW_START_NOTICE`): a
+start with the kernels cached is ready in about a second."""
+
+SLOW_START_NOTICE = ("station: vehicle_sim not ready after 3 s: a first start after "
+                     "installing compiles its kernels once (10-25 s; `formation compile` does "
+                     "it ahead of time)")
+
 START_ATTEMPTS = 3
 """Starts tried when the simulator lost a race for its ports to another process."""
 
@@ -106,19 +114,27 @@ def _last_line(proc: Simulator) -> str:
     return lines[-1] if lines else f"vehicle_sim exited with code {proc.returncode}"
 
 
-def wait_ready(proc: Simulator, ready_fd: int, timeout: float) -> None:
-    """Block until the simulator writes ``ready`` on the pipe ``ready_fd`` (read end).
+def wait_ready(proc: Simulator, ready_fd: int, timeout: float,
+               on_slow: Callable[[], None] | None = None) -> None:
+    """Block until the simulator writes ``ready`` on the pipe ``ready_fd`` (read end);
+    ``on_slow`` is called once if that takes more than `SLOW_START_S`.
 
     Raises SimStartError with the simulator's last error line if it exits first, or after
     ``timeout`` wall seconds (the process is then stopped)."""
-    deadline = time.monotonic() + timeout
+    start = time.monotonic()
+    deadline = start + timeout
+    slow_at = start + SLOW_START_S if on_slow is not None else math.inf
     got = b""
     while True:
-        left = deadline - time.monotonic()
+        now = time.monotonic()
+        left = deadline - now
         if left <= 0:
             stop_process(proc)
             raise SimStartError(f"vehicle_sim was not ready within {timeout:g} s")
-        readable, _, _ = select.select([ready_fd], [], [], min(left, 1.0))
+        if on_slow is not None and now >= slow_at:
+            on_slow()
+            on_slow, slow_at = None, math.inf
+        readable, _, _ = select.select([ready_fd], [], [], min(left, slow_at - now, 1.0))
         if not readable:
             continue
         chunk = os.read(ready_fd, 64)
@@ -140,6 +156,7 @@ def start_simulator(
     text: bool = False,
     ports: Callable[[], Sequence[str]] | None = None,
     env: dict[str, str] | None = None,
+    on_slow: Callable[[], None] | None = None,
 ) -> Simulator:
     """``python -m vehicle_sim ARGS`` once it is ready (sockets bound, code loaded); forked
     from this process instead where `gcs.sitl.forked` says so (``stdout`` not asked for).
@@ -147,7 +164,8 @@ def start_simulator(
     ``ports``, if given, returns fresh port options for each attempt (appended to ``args``):
     a start that failed because a port was taken meanwhile is retried on others. Raises
     SimStartError (one line) if the simulator cannot start. ``env``: extra environment
-    variables for it."""
+    variables for it. ``on_slow``: called once if a start is not ready within `SLOW_START_S`
+    (`wait_ready`)."""
     environment = {**os.environ, **env} if env else None
     plain = stdout == subprocess.DEVNULL and not text
     for attempt in range(START_ATTEMPTS):
@@ -160,7 +178,7 @@ def start_simulator(
         else:
             proc, read_end = _start_new(options, stdout, text, env, environment)
         try:
-            wait_ready(proc, read_end, timeout)
+            wait_ready(proc, read_end, timeout, on_slow)
             return proc
         except SimStartError as exc:
             if ports is None or "already in use" not in str(exc) or attempt == START_ATTEMPTS - 1:
@@ -231,21 +249,29 @@ def spawn_vehicles(
     airframe: str = "paper",
     world: str | None = None,
     per_vehicle: bool = False,
+    on_slow: Callable[[], None] | None = None,
 ) -> Iterator[SimProcess]:
     """Start vehicle_sim for ``vehicles``, wait until it is ready, always stop it afterwards.
     ``signing_key``: MAVLink 2 signing, handed over in the environment (never argv, which
     other users of the machine can read). ``airframe``, ``world``: the simulator's
     ``--airframe`` and ``--world`` (vehicle_sim.world; None: the paper's world).
     ``per_vehicle``: one process per vehicle (each can be stopped alone) instead of one for
-    the fleet, started side by side.
+    the fleet, started side by side. ``on_slow``: called once if a start is not ready within
+    `SLOW_START_S` (a first start compiling its kernels).
 
     Raises SimStartError (one line) if it cannot start."""
     groups = [[v] for v in vehicles] if per_vehicle else [list(vehicles)]
     started: list[SimProcess] = []
+    said: list[bool] = []
+
+    def slow() -> None:
+        if on_slow is not None and not said:  # once for all the processes started
+            said.append(True)
+            on_slow()
 
     def start(group: list[SpawnedVehicle]) -> SimProcess:
         sim = _start(group, clock, speed, home, params, distinct_origins, signing_key,
-                     airframe, world)
+                     airframe, world, slow)
         started.append(sim)
         return sim
 
@@ -268,7 +294,7 @@ def spawn_vehicles(
 def _start(vehicles: Sequence[SpawnedVehicle], clock: str, speed: float,
            home: tuple[float, float, float], params: dict[str, float],
            distinct_origins: bool, signing_key: bytes | None, airframe: str,
-           world: str | None) -> SimProcess:
+           world: str | None, on_slow: Callable[[], None] | None = None) -> SimProcess:
     """One vehicle_sim process for ``vehicles``, ready (see `spawn_vehicles`)."""
     n = len(vehicles)
     chosen: list[int] = []
@@ -304,7 +330,7 @@ def _start(vehicles: Sequence[SpawnedVehicle], clock: str, speed: float,
     if signing_key is not None:
         env = {SIGNING_ENV: signing_key.hex()}
         args += ["--signing-key-env", SIGNING_ENV]
-    proc = start_simulator(args, ports=ports, env=env)
+    proc = start_simulator(args, ports=ports, env=env, on_slow=on_slow)
     target = chosen[1]
     return SimProcess(proc, {v.sysid: f"udpin:{HOST}:{target + k}"
                              for k, v in enumerate(vehicles)},
@@ -367,7 +393,8 @@ class VehicleSimBackend:
         with spawn_vehicles(poses, launch.clock, launch.speed, (o.lat, o.lon, o.alt),
                             sim_params(mission), mission.vehicle.origins == "distinct",
                             launch.signing_key, mission.vehicle.airframe, mission.world(),
-                            per_vehicle=mission.vehicle.processes == "per_vehicle") as sim:
+                            per_vehicle=mission.vehicle.processes == "per_vehicle",
+                            on_slow=lambda: launch.report(SLOW_START_NOTICE)) as sim:
             launch.report("station: simulated by vehicle_sim: " + ", ".join(
                 f"vehicle {s} process {pid} at {sim.urls[s]}" for s, pid in sim.pids.items()))
             yield sim

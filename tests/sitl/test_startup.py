@@ -209,3 +209,28 @@ def test_a_station_port_taken_meanwhile_starts_the_vehicles_again(
               ["events"]]
     again = [e for e in events if e.endswith("the vehicles start again")]
     assert len(again) == 1 and "already in use" in again[0], events
+
+
+@pytest.mark.parametrize(("delay_s", "notices"), [(0.0, 0), (0.8, 1)])
+def test_a_slow_start_is_said_once(monkeypatch: pytest.MonkeyPatch, delay_s: float,
+                                   notices: int) -> None:
+    """A start not ready within SLOW_START_S (0.3 s here) is said once, however long it then
+    takes (a first start compiles its kernels for 10-25 s in silence otherwise); a prompt one
+    says nothing. A real process writes ``ready`` on a real pipe after ``delay_s``."""
+    import gcs.sitl.vehicle_sim as backend
+
+    monkeypatch.setattr(backend, "SLOW_START_S", 0.3)
+    read_end, write_end = os.pipe()
+    code = f"import os, time; time.sleep({delay_s}); os.write({write_end}, b'ready')"
+    proc = subprocess.Popen([sys.executable, "-c", code], pass_fds=(write_end,),
+                            stderr=subprocess.PIPE)
+    os.close(write_end)
+    said: list[float] = []
+    start = time.monotonic()
+    try:
+        wait_ready(proc, read_end, 10.0, on_slow=lambda: said.append(time.monotonic() - start))
+    finally:
+        os.close(read_end)
+        proc.wait(10)
+    assert len(said) == notices, said
+    assert all(0.3 <= t < 0.6 for t in said), said  # when due, not at the next 1 s poll
