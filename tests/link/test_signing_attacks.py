@@ -48,10 +48,11 @@ def attack(vehicles: dict[int, str], capture: Path, stale: Path | None, rounds: 
 
 
 def events_of_the_flight(run: Path) -> list[str]:
-    """events.log's texts, without the lines about addresses, ports and process ids."""
+    """events.log's texts, without the lines about addresses, ports and process ids, and
+    about a start that was slow (SLOW_START_NOTICE: a loaded machine's)."""
     texts = [line.split("\t", 1)[1] for line in (run / "events.log").read_text().splitlines()]
     return [t for t in texts if " link " not in t and " answers from " not in t
-            and not t.startswith("station: simulated by ")]
+            and not t.startswith(("station: simulated by ", "station: vehicle_sim not ready"))]
 
 
 DURATION_S = 40

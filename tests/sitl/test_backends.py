@@ -182,7 +182,8 @@ def test_a_run_tells_its_progress_the_start_up_lines_and_every_tick(tmp_path: Pa
     data = {**copy.deepcopy(BASE), "clock": {"mode": "lockstep"}}
     result = fly(parse_mission(data, "m"), tmp_path / "run", duration=2.0, progress=watched)
     assert result.status == "finished", result.reason
-    first = watched.lines[0]
+    # (a start slower than 3 s, on a loaded machine, says so first: SLOW_START_NOTICE)
+    first = next(line for line in watched.lines if line.startswith("station: simulated by "))
     assert first.startswith("station: simulated by vehicle_sim: vehicle 1 process ")
     assert first in (tmp_path / "run" / "events.log").read_text()
     times = [p.t for p in watched.ticks]
