@@ -56,9 +56,9 @@ SLOW_START_S = 3.0
 """Wall s after which a start still not ready is said to be slow (`SLOW_START_NOTICE`): a
 start with the kernels cached is ready in about a second."""
 
-SLOW_START_NOTICE = ("station: vehicle_sim not ready after 3 s: a first start after "
-                     "installing compiles its kernels once (10-25 s; `formation compile` does "
-                     "it ahead of time)")
+SLOW_START_NOTICE = (f"station: vehicle_sim not ready after {SLOW_START_S:g} s: a first start "
+                     "after installing compiles its kernels once (10-25 s; `formation compile` "
+                     "does it ahead of time)")
 
 START_ATTEMPTS = 3
 """Starts tried when the simulator lost a race for its ports to another process."""
