@@ -61,6 +61,11 @@ class Spinner:
         self.backoffs = 0
         """Spins that ended preempted or unanswered, each followed by a backoff."""
 
+    def wait(self, check: Callable[[], T], block: Callable[[], T]) -> T:
+        """A lockstep wait: ``check()`` (a look that does not wait), then a spin of such
+        looks, then ``block()`` (the wait that sleeps) if neither found anything."""
+        return check() or self.spin(check) or block()
+
     def spin(self, check: Callable[[], T]) -> T | None:
         """``check()`` again and again until it returns something true (returned) or the spin
         ends (None: the caller blocks as usual)."""

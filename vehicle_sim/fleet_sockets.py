@@ -98,7 +98,7 @@ class FleetSockets:
         if spinner is None or timeout <= 0.0:
             ready = poll(_millis(timeout))
         else:
-            ready = poll(0) or spinner.spin(lambda: poll(0)) or poll(_millis(timeout))
+            ready = spinner.wait(lambda: poll(0), lambda: poll(_millis(timeout)))
         rounds = 0
         while ready:
             for fd, _ in ready:

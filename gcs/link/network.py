@@ -118,9 +118,8 @@ class Network(Exchanges):
             if self.spinner is None or timeout <= 0.0:
                 ready = select.select(watch, [], [], max(timeout, 0.0))[0]
             else:
-                ready = (select.select(watch, [], [], 0.0)[0]
-                         or self.spinner.spin(lambda: select.select(watch, [], [], 0.0)[0])
-                         or select.select(watch, [], [], timeout)[0])
+                ready = self.spinner.wait(lambda: select.select(watch, [], [], 0.0)[0],
+                                          lambda: select.select(watch, [], [], timeout)[0])
         else:
             ready = []
             if timeout > 0:

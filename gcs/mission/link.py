@@ -90,6 +90,22 @@ class LinkConfig(VehicleRadio):
         default_factory=list, description="Scheduled total outages of single vehicles' links."
     )
 
+    def lockstep_unflyable(self, sysids: list[int]) -> str:
+        """The first impairment of these vehicles' links that lockstep cannot fly ('' if
+        none): loss of any kind (independent, bursts, outages) or a jitter that may reorder.
+        Lockstep sends no grant twice, so a dropped one stalls the vehicles' clock."""
+        for sysid in sysids:
+            for direction, imp in zip(("uplink", "downlink"), self.impairments(sysid),
+                                      strict=True):
+                where = f"vehicle {sysid}'s {direction}"
+                if imp.loss > 0.0 or imp.burst_rate > 0.0:
+                    return f"the loss on {where}"
+                if imp.outages:
+                    return f"the outage of {where}"
+                if imp.jitter_s > 0.0 and imp.reorder:
+                    return f"the reordering jitter on {where} (reorder: true)"
+        return ""
+
     def impairments(self, sysid: int) -> tuple[Impairment, Impairment]:
         """(uplink, downlink) of one vehicle, every level applied."""
         own = self.vehicles.get(sysid, VehicleRadio())

@@ -337,22 +337,6 @@ def _start(vehicles: Sequence[SpawnedVehicle], clock: str, speed: float,
                       pids={v.sysid: proc.pid for v in vehicles})
 
 
-def lockstep_unflyable(mission: Mission) -> str:
-    """The first of the mission's radio impairments lockstep cannot fly ('' if none): loss of
-    any kind (independent, bursts, outages) or a jitter that may reorder."""
-    for sysid in sorted(mission.ids):
-        for direction, imp in zip(("uplink", "downlink"), mission.link.impairments(sysid),
-                                  strict=True):
-            where = f"vehicle {sysid}'s {direction}"
-            if imp.loss > 0.0 or imp.burst_rate > 0.0:
-                return f"the loss on {where}"
-            if imp.outages:
-                return f"the outage of {where}"
-            if imp.jitter_s > 0.0 and imp.reorder:
-                return f"the reordering jitter on {where} (reorder: true)"
-    return ""
-
-
 class VehicleSimBackend:
     """vehicle_sim for the vehicles with ``connection: spawn``; see the module doc. It is the
     one simulator the station can step (lockstep), and its vehicles get the signing key at
@@ -362,7 +346,7 @@ class VehicleSimBackend:
 
     def validate(self, mission: Mission, clock: str) -> Problem | None:
         if clock == "lockstep":
-            lossy = lockstep_unflyable(mission)
+            lossy = mission.link.lockstep_unflyable(sorted(mission.ids))
             if lossy:
                 # lockstep waits for each grant's acknowledgement and never sends one again:
                 # a datagram the radio drops stalls the vehicles' clock for good, and a grant
