@@ -54,6 +54,19 @@ attitude lag, and a 44 ms old xi'' beside a state 44 ms ahead left the paper's f
 compensated on the vehicle does (position and velocity alone, from the same records, are
 carried 40 ms to within 1 um and 0.1 mm/s either way).
 
+The jerk is the law's own output, so the carry closes a loop inside the station: r_i'
+depends on the carried acceleration, xi'' + r' h, through -k_d, and on the carried velocity
+through -k_p, so one tick's r' enters the next tick's with the gain g = k_d h + k_p h^2 / 2
+(the paper's laws) and the opposite sign. Past g = 1 that loop alternates and grows every
+tick with nothing on the vehicles to stop it: k_p = 10, k_d = 7 reach it at h = 0.12 s, which
+a PX4 process held for 0.3 s by a busy machine gives (its telemetry then arrives 330 ms old
+for 2 s), and a setpoint stream of r' doubling every tick threw the vehicle over. So the
+jerk carried is r' low-passed once per tick, j <- j + JERK_BLEND (r' - j): the loop's pole
+is 1 - JERK_BLEND (1 + g), inside the unit circle for every g < 3 (the cap at k_p = 14,
+k_d = 9 is 2.7), and at the 60-110 ms of PX4's usual horizons (g = 0.4-0.8 for 10 / 7) it
+no longer rings at half the tick rate; a smooth r' is followed a tick late, which moves a
+carried acceleration by r'' h dt.
+
 In lockstep the vehicles wait for the setpoint before they step, so there is no latency and
 nothing to predict. Units: s (vehicle time unless said), m, rad; rows as the fleet's.
 """
@@ -73,6 +86,9 @@ from gcs.timing.timesync import RoundTrip
 
 MAX_HORIZON_S = 0.25
 """Longest prediction, vehicle s (four times the default telemetry age bound of 60 ms)."""
+
+JERK_BLEND = 0.5
+"""Share of the law's newest r' the carried jerk takes each tick (see the module doc)."""
 
 
 def horizon(age: np.ndarray, rtt_min: np.ndarray, rtt_median: np.ndarray,
@@ -124,6 +140,8 @@ class FleetPrediction:
         """Every row's horizon of every tick, vehicle s (summary.json)."""
         self.last: np.ndarray | None = None
         """(N,) the latest tick's horizons, vehicle s."""
+        self.jerk: np.ndarray | None = None
+        """(N, 3) the jerk the latest tick carried, m/s^3 (r' low-passed; None before)."""
 
     def predict(self, agents: Sequence[int], sample_time: np.ndarray, state: FleetState,
                 now: float, clocks: Mapping[int, VehicleClock],
@@ -133,7 +151,7 @@ class FleetPrediction:
 
         sample_time (N,): each row's sample stamp, vehicle s; now: station monotonic s;
         commanded: the laws' last output (its r where no acceleration is measured, its r'
-        as the jerk), None before the first; yaw_acceleration (N,) ENU rad/s^2."""
+        low-passed as the jerk), None before the first; yaw_acceleration (N,) ENU rad/s^2."""
         age = np.array([clocks[s].age(float(t), now) for s, t in zip(agents, sample_time,
                                                                       strict=True)])
         low, mid = round_trips_s(agents, round_trips)
@@ -141,12 +159,23 @@ class FleetPrediction:
         a, jerk = state.acceleration, None
         if commanded is not None and commanded.r.shape == a.shape:  # the same rows
             a = np.where(np.isnan(a), commanded.r, a)
-            jerk = commanded.r_dot
+            jerk = self._blend(commanded.r_dot)
         a = np.where(np.isnan(a), 0.0, a)
         for value in h.tolist():
             self.horizons.add(value)
         self.last = h
         return carry(state, h, a, yaw_acceleration, jerk), h
+
+    def _blend(self, r_dot: np.ndarray) -> np.ndarray:
+        """The jerk to carry: the last one moved JERK_BLEND of the way to ``r_dot`` (N, 3);
+        r_dot itself on the first tick, or where the rows changed or a row was unknown."""
+        last = self.jerk
+        if last is None or last.shape != r_dot.shape:
+            blended = r_dot.copy()
+        else:
+            blended = np.where(np.isnan(last), r_dot, last + JERK_BLEND * (r_dot - last))
+        self.jerk = blended
+        return blended
 
     def summary(self) -> dict[str, object]:
         """The ``timing.prediction`` block of summary.json."""

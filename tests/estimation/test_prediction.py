@@ -276,3 +276,44 @@ def test_sim_sp_stamp_zero_makes_every_setpoint_of_its_arrival() -> None:
     assert tables[1].set("SIM_SP_STAMP", 1)
     assert physics.setpoints.use_stamp.tolist() == [False, True]
     assert not tables[0].set("SIM_SP_STAMP", 2)
+
+
+# -- the carried jerk's loop -------------------------------------------------------------------
+
+def _jerk_loop(monkeypatch: pytest.MonkeyPatch, blend: float, ticks: int) -> np.ndarray:
+    """A leader at k_p = 10, k_d = 7 whose telemetry is past the horizon's cap (h = 0.25 s),
+    one measured state and one reference instant held: the station's own loop, r' of one tick
+    carried as the jerk of the next, alone. Every tick's r', (ticks, 3) m/s^3."""
+    monkeypatch.setattr("gcs.estimation.prediction.JERK_BLEND", blend)
+    gains = Gains(kp=np.full(3, 10.0), kd=np.full(3, 7.0))
+    fleet = FormationFleet([1], {1: LeaderTracking(Lemniscate(3.0, 1.5, 1.5, 50.0), gains)})
+    clock, rt, arrival, stamp = _clock_and_round_trips(0.02, 0.02, 10.0, 1.0)
+    state = FleetState(np.array([[3.1, 0.05, 1.45]]), np.array([[0.2, 0.4, -0.1]]),
+                       np.zeros(1), np.zeros(1), np.array([[0.3, -0.2, 0.1]]))
+    pred, last, out = FleetPrediction(), None, []
+    for _ in range(ticks):
+        moved, h = pred.predict([1], np.array([stamp]), state, arrival + 1.0, {1: clock},
+                                {1: rt}, last, np.zeros(1))
+        assert h[0] == MAX_HORIZON_S
+        last = fleet.command(2.0, moved, None, np.array([2.0]))
+        out.append(last.r_dot[0].copy())
+    return np.array(out)
+
+
+def test_the_carried_jerk_settles_where_the_laws_own_r_dot_runs_away(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """With r' itself as the jerk (blend 1) the loop gain is g = k_d h + k_p h^2 / 2 = 2.06
+    at the cap: r' alternates and doubles every tick (2^30 in 30 ticks). Blended by 0.5 the
+    pole is 1 - 0.5 (1 + g) = -0.53: r' settles on the fixed point r'(j) = j to 1e-6."""
+    g = 7.0 * MAX_HORIZON_S + 10.0 * MAX_HORIZON_S**2 / 2.0
+    raw = _jerk_loop(monkeypatch, 1.0, 30)
+    steps = np.diff(raw, axis=0)
+    ratio = steps[1:, 0] / steps[:-1, 0]
+    np.testing.assert_allclose(ratio[5:], -g, rtol=1e-6)
+    assert np.abs(raw[-1]).max() > 1e6
+    blended = _jerk_loop(monkeypatch, 0.5, 30)
+    steps = np.diff(blended, axis=0)
+    np.testing.assert_allclose(steps[6:, 0] / steps[5:-1, 0], 1.0 - 0.5 * (1.0 + g),
+                               rtol=1e-6)
+    assert np.abs(steps[-1]).max() < 1e-6
+    assert np.abs(blended).max() < 10.0 * np.abs(blended[0]).max()
