@@ -5,8 +5,21 @@ is what that clock read at mission time 0: in lockstep the stamp of its first sa
 the arming (every vehicle is at the same granted instant); in real time its clock's reading
 at the station's start instant, from its sample arrivals (`gcs.timing.deadlines.VehicleClock`).
 A sample's mission time is its stamp minus its vehicle's t0; a vehicle without t0 yet (before
-the flight) is at 0. ``now`` is the mission time of the latest tick: the time of the record's
-events and of every loss or failsafe recorded.
+the flight) is at 0.
+
+In real time t0 is read again on every tick from the clock's newest offset, not kept from
+the start. A simulated autopilot's clock is its simulator's: PX4 SITL's stops while a busy
+machine holds its process and runs at 0.988 of the wall clock under load. A t0 kept from
+the start would put that vehicle's samples behind the others' by every pause (0.3 s each)
+and by 12 ms for every second flown, and law (23), which moves a follower's neighbours to
+its own sample time, would carry them over that gap with their measured acceleration and
+jerk: a follower whose PX4 was held six times for 0.3 s flew 24 m off its slot. With t0
+read again, a sample's mission time is the station time at which its vehicle was in that
+state (its fastest possible arrival), less the start: a vehicle's clock that stopped and
+went on is placed where it is. ``clock_steps`` keeps what moved, for the record.
+
+``now`` is the mission time of the latest tick: the time of the record's events and of every
+loss or failsafe recorded.
 """
 
 from __future__ import annotations
@@ -20,7 +33,10 @@ from gcs.estimation.fleet_placement import FleetMeasurement
 from gcs.estimation.placement import Measurement
 from gcs.timing.deadlines import VehicleClock
 
-__all__ = ["MissionTime"]
+__all__ = ["STEP_REPORT_S", "MissionTime"]
+
+STEP_REPORT_S = 0.1
+"""Vehicle s a vehicle's clock moves against the station's before the record says so."""
 
 
 class MissionTime:
@@ -31,15 +47,53 @@ class MissionTime:
         """sysid -> vehicle s at mission time 0."""
         self.now = 0.0
         """Mission time of the latest tick, s."""
+        self._clocks: Mapping[int, VehicleClock] | None = None
+        self._start = 0.0
+        self.start_t0: dict[int, float] = {}
+        """Real time: sysid -> t0 read at the start, vehicle s."""
+        self._said: dict[int, float] = {}  # sysid -> the clock step last reported, s
 
     def of(self, sysid: int, m: Measurement) -> float:
         """Mission time of ``sysid``'s sample ``m``, s (its own stamp before the flight)."""
+        self._follow((sysid,))
         return m.time - self.t0.get(sysid, m.time)
 
     def rows(self, fm: FleetMeasurement) -> np.ndarray:
         """(N,) mission time of every row's sample, s (0 for a vehicle without t0 yet)."""
+        self._follow(fm.agents)
         t0 = np.array([self.t0.get(s, math.nan) for s in fm.agents])
         return np.where(np.isnan(t0), 0.0, fm.time - t0)
+
+    def clock_steps(self) -> dict[int, float]:
+        """Real time: sysid -> how far its t0 has moved since the start, vehicle s (positive:
+        its clock fell behind the station's)."""
+        return {s: self.start_t0[s] - t0 for s, t0 in self.t0.items() if s in self.start_t0}
+
+    def step_lines(self) -> list[str]:
+        """One line for each vehicle whose clock has moved `STEP_REPORT_S` or more against
+        the station's since its last line (the first: since the start), for the record."""
+        lines: list[str] = []
+        if self._clocks is None:  # lockstep: one granted clock
+            return lines
+        for sysid, step in self.clock_steps().items():
+            said = self._said.get(sysid, 0.0)
+            if abs(step - said) >= STEP_REPORT_S:
+                self._said[sysid] = step
+                way = "behind" if step > 0.0 else "ahead of"
+                lines.append(f"vehicle {sysid}: its clock is {abs(step):.2f} s {way} the "
+                             "station's since the start (a simulator held or slow): mission "
+                             "time follows it")
+        return lines
+
+    def _follow(self, sysids: Iterable[int]) -> None:
+        clocks = self._clocks
+        if clocks is None:
+            return
+        start = self._start
+        for sysid in sysids:
+            clock = clocks.get(sysid)
+            if clock is not None and sysid in self.t0:
+                self.t0[sysid] = clock.vehicle_time(start)
 
     def start_lockstep(self, meas: Mapping[int, Measurement]) -> None:
         """Lockstep: mission time 0 is the instant of these samples (one granted instant)."""
@@ -52,3 +106,5 @@ class MissionTime:
         its clock's reading at that instant."""
         for sysid in sysids:
             self.t0[sysid] = clocks[sysid].vehicle_time(start)
+        self.start_t0 = dict(self.t0)
+        self._clocks, self._start = clocks, start

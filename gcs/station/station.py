@@ -197,6 +197,8 @@ class Station:
         samples = self.control.compute(fm, self.time.rows(fm))
         self.guard.check_keep_out(self.order, fm.state.position, fm.state.velocity)
         self.time.now = self.time.of(self.order[0], fm[self.order[0]])
+        for line in self.time.step_lines():
+            self._event(line)
         self.guard.check_tilt(self.order, fm.roll, fm.pitch, self.time.now)
         mon = self.monitor
         timing = None if self.lockstep is not None else (
