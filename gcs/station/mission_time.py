@@ -16,7 +16,8 @@ its own sample time, would carry them over that gap with their measured accelera
 jerk: a follower whose PX4 was held six times for 0.3 s flew 24 m off its slot. With t0
 read again, a sample's mission time is the station time at which its vehicle was in that
 state (its fastest possible arrival), less the start: a vehicle's clock that stopped and
-went on is placed where it is. ``clock_steps`` keeps what moved, for the record.
+went on is placed where it is once the samples from before the stop have left the clock's
+window (`DRIFT_WINDOW_S`, 2 s). ``clock_steps`` keeps what moved, for the record.
 
 ``now`` is the mission time of the latest tick: the time of the record's events and of every
 loss or failsafe recorded.

@@ -8,8 +8,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import signal
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -161,6 +165,74 @@ def test_the_station_flies_px4_sih_on_the_motion_capture(tmp_path: Path) -> None
         worst = float(np.linalg.norm(log[f"a{i}_error"][last], axis=1).max())
         print(i, "follower error max over the last 10 s mm", round(1000 * worst))
         assert worst < 0.2, i
+    check_free([0, 1, 2])
+
+
+def _hold_px4(folder: Path, events: Path, at: tuple[float, ...], hold: float,
+              held: list[float]) -> None:
+    """The PX4 process running in ``folder`` stopped (SIGSTOP) for ``hold`` s at each of
+    ``at`` s after the station armed (events.log), as a busy machine holds it; each hold's
+    length measured into ``held``."""
+    deadline = time.monotonic() + 120.0
+    while time.monotonic() < deadline and not (
+            events.exists() and "station: armed" in events.read_text()):
+        time.sleep(0.1)
+    armed = time.monotonic()
+    pids = [int(d.name) for d in Path("/proc").iterdir() if d.name.isdigit()
+            and _cwd(d) == folder.resolve()]
+    for when in at:
+        time.sleep(max(0.0, armed + when - time.monotonic()))
+        for pid in pids:
+            os.kill(pid, signal.SIGSTOP)
+        begun = time.monotonic()
+        time.sleep(hold)
+        for pid in pids:
+            os.kill(pid, signal.SIGCONT)
+        held.append(time.monotonic() - begun)
+
+
+def _cwd(proc: Path) -> Path | None:
+    try:
+        return (proc / "cwd").resolve(strict=True)
+    except OSError:
+        return None
+
+
+@pytest.mark.serial  # PX4 SITL in real time: alone on quiet cores
+@pytest.mark.skipif(not HAVE_PX4, reason="PX4_SITL is not set to a PX4 SITL folder")
+def test_a_px4_held_by_a_busy_machine_is_flown_on(tmp_path: Path) -> None:
+    """missions/px4_mocap.yaml, 30 s, vehicle 1's PX4 process stopped for 0.3 s twice (at 6
+    and 14 s after arming), as a busy machine holds it. PX4 SIH's clock is its simulator's:
+    it stands still, so vehicle 1's telemetry reads 0.33 s old for the 2 s of its clock's
+    window. The flight finishes (no tilt past 60 deg), the record says how far vehicle 1's
+    clock fell behind, and the followers stay within 0.4 m of their slots (0.23 m max
+    measured with six holds; before the station's prediction blended its jerk and mission
+    time followed the clock, the first hold threw vehicle 1 over, 77-107 deg)."""
+    import numpy as np
+
+    from gcs.record.log_csv import load_log
+
+    held: list[float] = []
+    out = tmp_path / "run"
+    freezer = threading.Thread(target=_hold_px4, args=(
+        out / "px4" / "vehicle1", out / "events.log", (6.0, 14.0), 0.3, held), daemon=True)
+    freezer.start()
+    log = load_log(_fly(tmp_path, "px4_mocap.yaml", 30, 200))
+    freezer.join(5.0)
+    assert len(held) == 2 and min(held) >= 0.3, held
+    # PX4 SIH's clocks also run slow of the wall clock (0.99 here): every vehicle's steps
+    # are said, vehicle 1's are the two holds more
+    steps: dict[int, float] = {}
+    for m in re.finditer(r"vehicle (\d+): its clock is ([\d.]+) s behind the station's",
+                         (out / "events.log").read_text()):
+        steps[int(m[1])] = max(steps.get(int(m[1]), 0.0), float(m[2]))
+    print("clock steps said, s", steps)
+    assert steps.get(1, 0.0) >= 0.6 and steps[1] - steps.get(2, 0.0) >= 0.4, steps
+    flying = log["t"] >= 3.0
+    for i in (1, 2):
+        worst = float(np.linalg.norm(log[f"a{i}_error"][flying], axis=1).max())
+        print(i, "follower error max after 3 s mm", round(1000 * worst))
+        assert worst < 0.4, i
     check_free([0, 1, 2])
 
 
