@@ -20,7 +20,8 @@ went on is placed where it is once the samples from before the stop have left th
 window (`DRIFT_WINDOW_S`, 2 s). ``clock_steps`` keeps what moved, for the record.
 
 ``now`` is the mission time of the latest tick: the time of the record's events and of every
-loss or failsafe recorded.
+loss or failsafe recorded. In real time it never goes back (`advance`), though a sample's own
+mission time may, by a few ms, when a faster sample moves its clock's offset.
 """
 
 from __future__ import annotations
@@ -64,6 +65,12 @@ class MissionTime:
         self._follow(fm.agents)
         t0 = np.array([self.t0.get(s, math.nan) for s in fm.agents])
         return np.where(np.isnan(t0), 0.0, fm.time - t0)
+
+    def advance(self, t: float) -> None:
+        """``now`` to ``t``, the latest tick's mission time, s; in real time never back: a
+        faster sample than any in the clock's window moves t0 up by what it gained (a few ms;
+        up to tens on a loaded PX4), which would put a tick before the one it follows."""
+        self.now = t if self._clocks is None else max(self.now, t)
 
     def clock_steps(self) -> dict[int, float]:
         """Real time: sysid -> how far its t0 has moved since the start, vehicle s (positive:

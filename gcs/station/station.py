@@ -196,7 +196,7 @@ class Station:
         fm = self.control.in_order(meas, self._latest())
         samples = self.control.compute(fm, self.time.rows(fm))
         self.guard.check_keep_out(self.order, fm.state.position, fm.state.velocity)
-        self.time.now = self.time.of(self.order[0], fm[self.order[0]])
+        self.time.advance(self.time.of(self.order[0], fm[self.order[0]]))
         for line in self.time.step_lines():
             self._event(line)
         self.guard.check_tilt(self.order, fm.roll, fm.pitch, self.time.now)

@@ -75,3 +75,25 @@ def test_lockstep_keeps_the_first_samples_t0() -> None:
     fm = FleetMeasurement.from_measurements([1, 2], {1: _sample(3.5), 2: _sample(6.5)})
     np.testing.assert_array_equal(mt.rows(fm), [1.5, 1.5])
     assert mt.clock_steps() == {} and mt.step_lines() == []
+
+
+def test_the_ticks_mission_time_never_goes_back_when_a_faster_sample_moves_t0() -> None:
+    """Samples 30 ms down the link, then one that took 5 ms: the clock's offset moves 25 ms
+    and that sample's own mission time is 5 ms before the previous one's; the tick's time
+    (`advance`) stays where it was instead."""
+    clock = VehicleClock()
+    mt = MissionTime()
+    raw, ticks = [], []
+    for k in range(1, 201):
+        stamp = 0.02 * k
+        clock.observe(stamp, ZERO + stamp + (0.005 if k == 150 else 0.03))
+        if k == 50:
+            mt.start_realtime([1], {1: clock}, ZERO + stamp + 0.03)
+        if k > 50:
+            raw.append(mt.of(1, _sample(stamp)))
+            mt.advance(raw[-1])
+            ticks.append(mt.now)
+    steps = np.diff(raw)
+    assert steps.min() == pytest.approx(0.02 - 0.025, abs=1e-9)  # back 5 ms at the fast one
+    assert np.diff(ticks).min() >= 0.0
+    assert ticks[-1] == pytest.approx(raw[-1], abs=1e-9)  # and it goes on from there
