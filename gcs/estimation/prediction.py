@@ -142,6 +142,7 @@ class FleetPrediction:
         """(N,) the latest tick's horizons, vehicle s."""
         self.jerk: np.ndarray | None = None
         """(N, 3) the jerk the latest tick carried, m/s^3 (r' low-passed; None before)."""
+        self._agents: tuple[int, ...] | None = None  # the rows of the latest tick
 
     def predict(self, agents: Sequence[int], sample_time: np.ndarray, state: FleetState,
                 now: float, clocks: Mapping[int, VehicleClock],
@@ -157,6 +158,12 @@ class FleetPrediction:
         low, mid = round_trips_s(agents, round_trips)
         h = horizon(age, low, mid, self.speed)
         a, jerk = state.acceleration, None
+        rows = tuple(agents)
+        if self._agents is not None and rows != self._agents:
+            # a vehicle lost, or the graph flown again in another order: the last command's
+            # rows are other vehicles', and so is the carried jerk
+            commanded, self.jerk = None, None
+        self._agents = rows
         if commanded is not None and commanded.r.shape == a.shape:  # the same rows
             a = np.where(np.isnan(a), commanded.r, a)
             jerk = self._blend(commanded.r_dot)

@@ -48,7 +48,7 @@ def record_until_still(net: Network, placement: Mapping[int, Placement],
         fm = fleet.measure([net.links[s].latest for s in agents])
         s = fm.state
         lead = agents[0] if leader not in agents else leader
-        mission.now = mission.of(lead, fm[lead])
+        mission.advance(mission.of(lead, fm[lead]))
         recorder.log(mission.now, SampleTable.of(
             agents, s.position, s.velocity, np.column_stack([fm.roll, fm.pitch, s.yaw]),
             nan, nan, nan, nan, np.full(len(agents), math.nan)), None)

@@ -317,3 +317,36 @@ def test_the_carried_jerk_settles_where_the_laws_own_r_dot_runs_away(
                                rtol=1e-6)
     assert np.abs(steps[-1]).max() < 1e-6
     assert np.abs(blended).max() < 10.0 * np.abs(blended[0]).max()
+
+
+def test_rows_in_another_order_carry_neither_the_last_command_nor_its_jerk() -> None:
+    """The graph flown again in another order (a vehicle not read until it answers): the
+    first tick after carries no jerk and no commanded acceleration of another vehicle's row;
+    the next blends from its own rows again."""
+    clock, rt, arrival, stamp = _clock_and_round_trips(0.02, 0.02, 10.0, 1.0)
+    nan = math.nan
+    state = FleetState(np.zeros((2, 3)), np.zeros((2, 3)), np.zeros(2), np.zeros(2),
+                       np.full((2, 3), nan))
+    z = np.zeros(2)
+
+    def command(r_dot_z: tuple[float, float]) -> FleetCommand:
+        r = np.array([[1.0, 0.0, 0.0], [0.0, 2.0, 0.0]])
+        r_dot = np.array([[0.0, 0.0, r_dot_z[0]], [0.0, 0.0, r_dot_z[1]]])
+        return FleetCommand(r, r_dot, z, z, z, z, np.zeros((2, 3)), np.zeros((2, 3)))
+
+    clocks, rts = {1: clock, 2: clock}, {1: rt, 2: rt}
+    pred = FleetPrediction()
+    pred.predict([1, 2], np.array([stamp, stamp]), state, arrival, clocks, rts, None, z)
+    pred.predict([1, 2], np.array([stamp, stamp]), state, arrival, clocks, rts,
+                 command((4.0, 8.0)), z)
+    np.testing.assert_array_equal(pred.jerk, [[0.0, 0.0, 4.0], [0.0, 0.0, 8.0]])
+    moved, _ = pred.predict([2, 1], np.array([stamp, stamp]), state, arrival, clocks, rts,
+                            command((4.0, 8.0)), z)
+    assert pred.jerk is None
+    np.testing.assert_array_equal(moved.velocity, np.zeros((2, 3)))  # nothing carried
+    pred.predict([2, 1], np.array([stamp, stamp]), state, arrival, clocks, rts,
+                 command((6.0, 2.0)), z)
+    np.testing.assert_array_equal(pred.jerk, [[0.0, 0.0, 6.0], [0.0, 0.0, 2.0]])
+    pred.predict([2, 1], np.array([stamp, stamp]), state, arrival, clocks, rts,
+                 command((8.0, 4.0)), z)
+    np.testing.assert_array_equal(pred.jerk, [[0.0, 0.0, 7.0], [0.0, 0.0, 3.0]])
