@@ -61,6 +61,26 @@ def fly(mission: Path, out: Path, *extra: str, figures: bool = False) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
+def failure_context(out: Path, lines: int = 12) -> str:
+    """What a failed flight's record says about it, for an assertion's message (the run
+    folder goes with the test's temporary folder): events.log's last ``lines`` and the
+    summary's timing (late and missed ticks, every vehicle's oldest telemetry)."""
+    parts = []
+    events = out / "events.log"
+    if events.is_file():
+        parts.append("events.log, last lines:\n" + "\n".join(
+            events.read_text(errors="replace").splitlines()[-lines:]))
+    summary = out / "summary.json"
+    if summary.is_file():
+        try:
+            timing = json.loads(summary.read_text()).get("timing") or {}
+        except ValueError:
+            timing = {}
+        keep = ("late_ticks", "missed_ticks", "max_telemetry_age_ms_per_vehicle")
+        parts.append("timing: " + json.dumps({k: timing.get(k) for k in keep}))
+    return "\n".join(parts)
+
+
 def with_changes(tmp_path: Path, name: str, **changes: object) -> Path:
     """The shipped mission ``name`` with top-level keys replaced, as tmp_path/name."""
     data = yaml.safe_load((MISSIONS / name).read_text())

@@ -21,7 +21,7 @@ from gcs.record.log_csv import load_log
 from gcs.sitl.ardupilot import ENV_ARDUPILOT, SitlVehicle
 from mavwire.geodesy import flat_earth_to_geodetic, geodetic_to_flat_earth, geodetic_to_ned
 from tests.helpers.ardupilot import BINARY, needs_sitl
-from tests.helpers.flight import formation, with_changes
+from tests.helpers.flight import failure_context, formation, with_changes
 
 SPEEDUP = 2.0
 """Vehicle seconds per wall second: boot (~40 s) + 100 s of flight + landing in about 80 s of
@@ -141,7 +141,7 @@ def sitl_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     proc = formation("run", str(mission), "--out", str(out), "--quiet", timeout=240)
     assert (out / "summary.json").is_file(), proc.stderr
     summary = json.loads((out / "summary.json").read_text())
-    assert proc.returncode == 0, f"{summary['status']}: {proc.stderr}"
+    assert proc.returncode == 0, f"{summary['status']}: {proc.stderr}\n{failure_context(out)}"
     return out, summary
 
 

@@ -22,7 +22,7 @@ import yaml
 from gcs.mission.loading import parse_mission
 from gcs.sitl.px4 import check_free
 from gcs.sitl.vehicle_sim_params import sim_params as _sim_params
-from tests.helpers.flight import MISSIONS, ROOT, formation, python_module
+from tests.helpers.flight import MISSIONS, ROOT, failure_context, formation, python_module
 
 PX4 = os.environ.get("PX4_SITL", "")
 HAVE_PX4 = bool(PX4) and (Path(PX4) / "bin" / "px4").is_file()
@@ -51,7 +51,7 @@ def _fly(tmp_path: Path, name: str, duration: float, timeout: float,
     mission.write_text(yaml.safe_dump(data))
     proc = formation("run", str(mission), "--px4", PX4, "--out", str(out),
                      "--quiet", "--duration", str(duration), timeout=timeout)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.returncode == 0, proc.stderr[-2000:] + "\n" + failure_context(out)
     return out
 
 
