@@ -3,8 +3,10 @@ recorder writes, so that a killed run loses nothing) against buffered, for 3 and
 
     python -m gcs.bench.record [--rows 5000] [--runs 5]
 
-Prints a table of the median cost per row (us) over ``--runs`` runs, and the difference,
-which is the price of the flush (one write system call a row).
+Prints a table of the median cost per row (us) over ``--runs`` runs of each, and the price of
+the flush (one write system call a row): the median of the differences of runs taken in turn,
+flushed then buffered, so that the machine's slow drift cancels, with their range. Where the
+range spans 0 the machine's noise is larger than the flush: a negative median is that noise.
 """
 
 from __future__ import annotations
@@ -47,14 +49,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rows", type=int, default=5000)
     parser.add_argument("--runs", type=int, default=5)
     args = parser.parse_args(argv)
-    print("| agents | row, flushed (us) | row, buffered (us) | flush cost (us/row) |")
-    print("| ---: | ---: | ---: | ---: |")
+    print("| agents | row, flushed (us) | row, buffered (us) | flush cost (us/row) "
+          "| its range over the pairs (us) |")
+    print("| ---: | ---: | ---: | ---: | ---: |")
     for agents in (3, 100):
-        flushed = statistics.median(per_row_us(agents, args.rows, True)
-                                    for _ in range(args.runs))
-        buffered = statistics.median(per_row_us(agents, args.rows, False)
-                                     for _ in range(args.runs))
-        print(f"| {agents} | {flushed:.1f} | {buffered:.1f} | {flushed - buffered:.1f} |")
+        pairs = [(per_row_us(agents, args.rows, True), per_row_us(agents, args.rows, False))
+                 for _ in range(args.runs)]
+        flushed = statistics.median(f for f, _ in pairs)
+        buffered = statistics.median(b for _, b in pairs)
+        costs = [f - b for f, b in pairs]
+        print(f"| {agents} | {flushed:.1f} | {buffered:.1f} | {statistics.median(costs):.1f} "
+              f"| {min(costs):.1f} to {max(costs):.1f} |")
     return 0
 
 

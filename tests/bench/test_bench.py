@@ -175,3 +175,19 @@ def test_wind_bench_airframe_is_the_simulators_paper_airframe() -> None:
     assert wind.drag_per_unit_mass(mission) == pytest.approx(1.5693, abs=1e-4)
     mission["vehicle"]["aerodynamics"] = {"rotor_drag": 0.0, "parasitic_drag": [0.01, 0, 0]}
     assert wind.drag_per_unit_mass(mission) == pytest.approx(0.01 * 9 / 0.42)
+
+
+def test_the_record_bench_prints_each_pairs_flush_cost_with_its_range() -> None:
+    """`python -m gcs.bench.record`, a few rows: a row per agent count, its five columns of
+    numbers, the median cost within its range."""
+    proc = python_module("gcs.bench.record", "--rows", "40", "--runs", "3")
+    assert proc.returncode == 0, proc.stderr
+    rows = [line for line in proc.stdout.splitlines() if line.startswith("| 3 ")
+            or line.startswith("| 100 ")]
+    assert len(rows) == 2, proc.stdout
+    for row in rows:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        flushed, buffered, cost = (float(c) for c in cells[1:4])
+        low, high = (float(x) for x in cells[4].split(" to "))
+        assert flushed > 0.0 and buffered > 0.0
+        assert low - 0.05 <= cost <= high + 0.05
