@@ -175,9 +175,10 @@ class FleetPrediction:
 
     def _blend(self, r_dot: np.ndarray) -> np.ndarray:
         """The jerk to carry: the last one moved JERK_BLEND of the way to ``r_dot`` (N, 3);
-        r_dot itself on the first tick, or where the rows changed or a row was unknown."""
+        r_dot itself on the first tick, after the rows changed (`predict` forgets the jerk),
+        or where a row was unknown."""
         last = self.jerk
-        if last is None or last.shape != r_dot.shape:
+        if last is None:
             blended = r_dot.copy()
         else:
             blended = np.where(np.isnan(last), r_dot, last + JERK_BLEND * (r_dot - last))

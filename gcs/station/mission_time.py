@@ -17,7 +17,8 @@ jerk: a follower whose PX4 was held six times for 0.3 s flew 24 m off its slot. 
 read again, a sample's mission time is the station time at which its vehicle was in that
 state (its fastest possible arrival), less the start: a vehicle's clock that stopped and
 went on is placed where it is once the samples from before the stop have left the clock's
-window (`DRIFT_WINDOW_S`, 2 s). ``clock_steps`` keeps what moved, for the record.
+window (`DRIFT_WINDOW_S`, 2 s). ``t0`` keeps the readings at the start; ``clock_steps`` is
+what has moved since, for the record.
 
 ``now`` is the mission time of the latest tick: the time of the record's events and of every
 loss or failsafe recorded. In real time it never goes back (`advance`), though a sample's own
@@ -46,24 +47,21 @@ class MissionTime:
 
     def __init__(self) -> None:
         self.t0: dict[int, float] = {}
-        """sysid -> vehicle s at mission time 0."""
+        """sysid -> vehicle s at mission time 0 (real time: as read at the start)."""
         self.now = 0.0
         """Mission time of the latest tick, s."""
-        self._clocks: Mapping[int, VehicleClock] | None = None
+        self._clocks: Mapping[int, VehicleClock] | None = None  # real time: t0 read again
         self._start = 0.0
-        self.start_t0: dict[int, float] = {}
-        """Real time: sysid -> t0 read at the start, vehicle s."""
         self._said: dict[int, float] = {}  # sysid -> the clock step last reported, s
 
     def of(self, sysid: int, m: Measurement) -> float:
         """Mission time of ``sysid``'s sample ``m``, s (its own stamp before the flight)."""
-        self._follow((sysid,))
-        return m.time - self.t0.get(sysid, m.time)
+        t0 = self._t0(sysid)
+        return 0.0 if math.isnan(t0) else m.time - t0
 
     def rows(self, fm: FleetMeasurement) -> np.ndarray:
         """(N,) mission time of every row's sample, s (0 for a vehicle without t0 yet)."""
-        self._follow(fm.agents)
-        t0 = np.array([self.t0.get(s, math.nan) for s in fm.agents])
+        t0 = np.array([self._t0(s) for s in fm.agents])
         return np.where(np.isnan(t0), 0.0, fm.time - t0)
 
     def advance(self, t: float) -> None:
@@ -75,7 +73,9 @@ class MissionTime:
     def clock_steps(self) -> dict[int, float]:
         """Real time: sysid -> how far its t0 has moved since the start, vehicle s (positive:
         its clock fell behind the station's)."""
-        return {s: self.start_t0[s] - t0 for s, t0 in self.t0.items() if s in self.start_t0}
+        if self._clocks is None:
+            return {}
+        return {s: t0 - self._t0(s) for s, t0 in self.t0.items()}
 
     def step_lines(self) -> list[str]:
         """One line for each vehicle whose clock has moved `STEP_REPORT_S` or more against
@@ -93,15 +93,14 @@ class MissionTime:
                              "time follows it")
         return lines
 
-    def _follow(self, sysids: Iterable[int]) -> None:
-        clocks = self._clocks
-        if clocks is None:
-            return
-        start = self._start
-        for sysid in sysids:
-            clock = clocks.get(sysid)
-            if clock is not None and sysid in self.t0:
-                self.t0[sysid] = clock.vehicle_time(start)
+    def _t0(self, sysid: int) -> float:
+        """``sysid``'s t0 now, vehicle s (NaN: none yet): in real time its clock's reading
+        at the start from the clock's newest offset (module docstring)."""
+        t0 = self.t0.get(sysid)
+        if t0 is None:
+            return math.nan
+        clock = None if self._clocks is None else self._clocks.get(sysid)
+        return t0 if clock is None else clock.vehicle_time(self._start)
 
     def start_lockstep(self, meas: Mapping[int, Measurement]) -> None:
         """Lockstep: mission time 0 is the instant of these samples (one granted instant)."""
@@ -114,5 +113,4 @@ class MissionTime:
         its clock's reading at that instant."""
         for sysid in sysids:
             self.t0[sysid] = clocks[sysid].vehicle_time(start)
-        self.start_t0 = dict(self.t0)
         self._clocks, self._start = clocks, start

@@ -61,6 +61,23 @@ def fly(mission: Path, out: Path, *extra: str, figures: bool = False) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
+def processes_in(folder: Path) -> list[int]:
+    """Process ids whose working folder is ``folder`` or inside it (Linux /proc): what a
+    run started there (an autopilot runs in its vehicle's folder of the run)."""
+    top = folder.resolve()
+    pids = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            cwd = (proc / "cwd").resolve(strict=True)
+        except OSError:  # gone, or not ours to read
+            continue
+        if cwd.is_relative_to(top):
+            pids.append(int(proc.name))
+    return pids
+
+
 def failure_context(out: Path, lines: int = 12) -> str:
     """What a failed flight's record says about it, for an assertion's message (the run
     folder goes with the test's temporary folder): events.log's last ``lines`` and the

@@ -21,7 +21,7 @@ from gcs.record.log_csv import load_log
 from gcs.sitl.ardupilot import ENV_ARDUPILOT, SitlVehicle
 from mavwire.geodesy import flat_earth_to_geodetic, geodetic_to_flat_earth, geodetic_to_ned
 from tests.helpers.ardupilot import BINARY, needs_sitl
-from tests.helpers.flight import failure_context, formation, with_changes
+from tests.helpers.flight import failure_context, formation, processes_in, with_changes
 
 SPEEDUP = 2.0
 """Vehicle seconds per wall second: boot (~40 s) + 100 s of flight + landing in about 80 s of
@@ -202,15 +202,7 @@ def test_every_arducopter_has_its_own_folder_and_is_stopped(sitl_run: tuple[Path
     assert folders == ["1", "2", "3"]
     for f in folders:
         assert (out / "ardupilot" / f / "eeprom.bin").is_file()
-    alive = []
-    for proc in Path("/proc").iterdir():
-        try:
-            cwd = (proc / "cwd").resolve()
-        except OSError:
-            continue
-        if proc.name.isdigit() and str(cwd).startswith(str(out.resolve())):
-            alive.append(proc.name)
-    assert alive == []
+    assert processes_in(out) == []
 
 
 def test_a_windowed_vehicle_clock_follows_a_clock_that_falls_behind() -> None:

@@ -22,7 +22,14 @@ import yaml
 from gcs.mission.loading import parse_mission
 from gcs.sitl.px4 import check_free
 from gcs.sitl.vehicle_sim_params import sim_params as _sim_params
-from tests.helpers.flight import MISSIONS, ROOT, failure_context, formation, python_module
+from tests.helpers.flight import (
+    MISSIONS,
+    ROOT,
+    failure_context,
+    formation,
+    processes_in,
+    python_module,
+)
 
 PX4 = os.environ.get("PX4_SITL", "")
 HAVE_PX4 = bool(PX4) and (Path(PX4) / "bin" / "px4").is_file()
@@ -178,8 +185,7 @@ def _hold_px4(folder: Path, events: Path, at: tuple[float, ...], hold: float,
             events.exists() and "station: armed" in events.read_text()):
         time.sleep(0.1)
     armed = time.monotonic()
-    pids = [int(d.name) for d in Path("/proc").iterdir() if d.name.isdigit()
-            and _cwd(d) == folder.resolve()]
+    pids = processes_in(folder)
     for when in at:
         time.sleep(max(0.0, armed + when - time.monotonic()))
         for pid in pids:
@@ -189,13 +195,6 @@ def _hold_px4(folder: Path, events: Path, at: tuple[float, ...], hold: float,
         for pid in pids:
             os.kill(pid, signal.SIGCONT)
         held.append(time.monotonic() - begun)
-
-
-def _cwd(proc: Path) -> Path | None:
-    try:
-        return (proc / "cwd").resolve(strict=True)
-    except OSError:
-        return None
 
 
 @pytest.mark.serial  # PX4 SITL in real time: alone on quiet cores
