@@ -8,6 +8,12 @@ compiled code loads as the simulator loads it before ``ready``) and closed again
 the world's effects (wind, drag) still compiles at the first flight that has them. Run it
 after installing (``.ci/run`` does) so that the first ``formation run`` starts as quickly as
 the later ones; running it again with the cache in place costs about a second.
+
+On a cold cache (none of the telemetry's compiled code on disk: a fresh install, or a changed
+source) the telemetry's kernels compile in a second process while this one compiles the
+physics, so that a first start takes both cores (the station compiles its own kernels in its
+process meanwhile); this process then loads what the helper cached. Where the helper cannot
+run or fails, this process compiles everything itself, as before.
 """
 
 from __future__ import annotations
@@ -15,9 +21,14 @@ from __future__ import annotations
 import contextlib
 import random
 import socket
+import subprocess
+import sys
 import time
 from collections.abc import Sequence
 
+from mavwire.jit_cache import load_numba_numpy
+from vehicle_sim.errors import UsageError
+from vehicle_sim.fleet_frames import hot_frames
 from vehicle_sim.server import Simulation
 from vehicle_sim.sim_config import SimConfig
 
@@ -42,14 +53,75 @@ def free_port_range(count: int) -> int:
 
 def compile_kernels(counts: Sequence[int] = COUNTS) -> float:
     """Compile (or load) every kernel a start of ``counts`` vehicles loads, into the on-disk
-    cache; wall s taken."""
+    cache; wall s taken. On a cold cache the telemetry's compile in a helper process
+    (module docstring)."""
     start = time.monotonic()
+    helper = telemetry_helper(counts) if telemetry_cache_cold() else None
     for count in counts:
-        # lockstep: no ground-control sockets; the vehicles' own on any free ports
-        sim = Simulation(SimConfig(count=count, listen_base=free_port_range(count),
-                                   clock="lockstep", quiet=True))
+        sim = _opened(count, warm_up=False)
         try:
-            sim.open()
+            load_numba_numpy()
+            sim.physics.warm_up()
+            sim.telemetry.schedule.warm_up()  # here: the helper has the larger part
+            if helper is not None:
+                # the helper's kernels, once on disk, load here instead of compiling again
+                with contextlib.suppress(OSError, subprocess.SubprocessError):
+                    helper.wait()
+                helper = None
+            sim.telemetry.warm_up()
         finally:
             sim.close()
     return time.monotonic() - start
+
+
+def compile_telemetry(counts: Sequence[int]) -> None:
+    """The helper's part: the telemetry's conversions and framing of ``counts`` vehicles (its
+    schedule is `compile_kernels`'s own), into the cache."""
+    for count in counts:
+        sim = _opened(count, warm_up=False)
+        try:
+            load_numba_numpy()
+            sim.telemetry.warm_up(schedule=False)
+        finally:
+            sim.close()
+
+
+def telemetry_cache_cold() -> bool:
+    """True when the disk cache holds no compiled framing code for this source (numba's
+    index of `hot_frames`, the telemetry's largest kernel, is missing or of another source);
+    False when it does, or when there is no disk cache to share with a helper."""
+    cache = getattr(hot_frames, "_cache", None)
+    cache_file = getattr(cache, "_cache_file", None)
+    if cache_file is None:  # compiled in memory only (no writable cache directory)
+        return False
+    try:
+        return not cache_file._load_index()  # {} when absent or stale (numba's own check)
+    except Exception:  # numba's private layout changed: behave as on a warm cache
+        return False
+
+
+def telemetry_helper(counts: Sequence[int]) -> subprocess.Popen[bytes] | None:
+    """A process compiling the telemetry's kernels of ``counts`` vehicles (`compile_telemetry`),
+    its output discarded; None if it cannot start."""
+    code = ("from vehicle_sim.compile_ahead import compile_telemetry; "
+            f"compile_telemetry({tuple(counts)!r})")
+    try:
+        return subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    except OSError:
+        return None
+
+
+def _opened(count: int, warm_up: bool) -> Simulation:
+    """A lockstep simulation of ``count`` vehicles opened on free loopback ports (no
+    ground-control sockets); a port taken meanwhile by another process: other ports."""
+    for _ in range(8):
+        sim = Simulation(SimConfig(count=count, listen_base=free_port_range(count),
+                                   clock="lockstep", quiet=True))
+        try:
+            sim.open(warm_up=warm_up)
+        except UsageError:
+            sim.close()
+            continue
+        return sim
+    raise UsageError(f"no {count} free consecutive UDP ports on loopback")

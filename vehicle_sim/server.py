@@ -128,8 +128,9 @@ class Simulation:
                 self.schedule.set_interval_us(i, mavlink.MAVLINK_MSG_ID_SIM_STATE, lpn, 0)
 
     # -- setup -------------------------------------------------------------------------------
-    def open(self) -> None:
-        """Bind every vehicle's socket(s); a port in use raises UsageError naming host:port."""
+    def open(self, warm_up: bool = True) -> None:
+        """Bind every vehicle's socket(s); a port in use raises UsageError naming host:port.
+        With ``warm_up`` the compiled code is loaded too (`_warm_up`)."""
         host = self.config.host
         sockets = self._sockets
         for i in range(self.n):
@@ -153,7 +154,8 @@ class Simulation:
                 gcs_sock = sockets.bind(host, base + i if base else 0)
                 link.gcs = GcsOutput(link, gcs_sock, (host, self.gcs_port))
                 sockets.watch(gcs_sock, link.gcs)
-        self._warm_up()
+        if warm_up:
+            self._warm_up()
 
     def _warm_up(self) -> None:
         """Load the compiled physics and telemetry code before the clock starts (a load

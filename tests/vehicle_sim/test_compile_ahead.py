@@ -3,8 +3,10 @@ exits 0 with one line."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -52,3 +54,39 @@ def test_a_start_loads_the_compiled_code_without_scipy_linalg_which_still_import
     assert done.stdout.splitlines() == ["numba's implementations True",
                                         f"scipy.linalg at start {world == 'sensors'}",
                                         "scipy.linalg after True"]
+
+
+COLD_THEN_HELPED = """
+import sys
+from vehicle_sim.compile_ahead import compile_telemetry, telemetry_cache_cold
+print("cold before", telemetry_cache_cold())
+compile_telemetry((3,))
+print("cold after", telemetry_cache_cold())
+"""
+
+LOADS_WHAT_THE_HELPER_CACHED = """
+from mavwire.jit_cache import load_numba_numpy
+from vehicle_sim.compile_ahead import _opened
+from vehicle_sim.fleet_frames import hot_frames
+sim = _opened(3, warm_up=False)
+load_numba_numpy()
+sim.telemetry.warm_up(schedule=False)
+sim.close()
+print("hits", sum(hot_frames.stats.cache_hits.values()),
+      "misses", sum(hot_frames.stats.cache_misses.values()))
+"""
+
+
+def test_a_cold_cache_gets_the_telemetry_compiled_by_a_helper_that_a_start_then_loads(
+        tmp_path: Path) -> None:
+    # a fresh install: nothing cached; the helper's process compiles the framing code into
+    # the cache, which a later process (the simulator's, after its physics) loads, not compiles
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    helped = subprocess.run([sys.executable, "-c", COLD_THEN_HELPED], capture_output=True,
+                            text=True, timeout=300, env=env)
+    assert helped.returncode == 0, helped.stderr
+    assert helped.stdout.splitlines() == ["cold before True", "cold after False"]
+    loaded = subprocess.run([sys.executable, "-c", LOADS_WHAT_THE_HELPER_CACHED],
+                            capture_output=True, text=True, timeout=300, env=env)
+    assert loaded.returncode == 0, loaded.stderr
+    assert loaded.stdout.split() == ["hits", "1", "misses", "0"]
