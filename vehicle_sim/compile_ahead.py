@@ -57,20 +57,21 @@ def compile_kernels(counts: Sequence[int] = COUNTS) -> float:
     (module docstring)."""
     start = time.monotonic()
     helper = telemetry_helper(counts) if telemetry_cache_cold() else None
-    for count in counts:
-        sim = _opened(count, warm_up=False)
-        try:
-            load_numba_numpy()
+    with contextlib.ExitStack() as opened:
+        sims = []
+        for count in counts:
+            sims.append(_opened(count, warm_up=False))
+            opened.callback(sims[-1].close)
+        load_numba_numpy()
+        for sim in sims:  # every count's physics first, the helper's part meanwhile
             sim.physics.warm_up()
             sim.telemetry.schedule.warm_up()  # here: the helper has the larger part
-            if helper is not None:
-                # the helper's kernels, once on disk, load here instead of compiling again
-                with contextlib.suppress(OSError, subprocess.SubprocessError):
-                    helper.wait()
-                helper = None
+        if helper is not None:
+            # the helper's kernels, once on disk, load here instead of compiling again
+            with contextlib.suppress(OSError, subprocess.SubprocessError):
+                helper.wait()
+        for sim in sims:
             sim.telemetry.warm_up()
-        finally:
-            sim.close()
     return time.monotonic() - start
 
 

@@ -1,6 +1,6 @@
-"""`formation compile`: the station's compiled kernels into numba's cache, then the
-simulator's (``python -m vehicle_sim --compile``, its own process: the station never imports
-the simulator), so that no flight compiles."""
+"""`formation compile`: the station's compiled kernels into numba's cache while the
+simulator's compile in its own process (``python -m vehicle_sim --compile``: the station never
+imports the simulator), so that no flight compiles."""
 
 from __future__ import annotations
 
@@ -15,8 +15,9 @@ def run(args: argparse.Namespace) -> int:
     """Compile (or, cached, load) both sides' code; a line each unless ``args.quiet``; the
     simulator's exit code."""
     t0 = time.monotonic()
-    importlib.import_module("gcs.estimation.compiled")  # imports gcs.control.compiled
-    if not args.quiet:
-        print(f"station: compiled code cached ({time.monotonic() - t0:.1f} s)", flush=True)
     sim = [sys.executable, "-m", "vehicle_sim", "--compile", *(["--quiet"] if args.quiet else [])]
-    return subprocess.run(sim, check=False).returncode
+    with subprocess.Popen(sim) as simulator:  # on the other core meanwhile
+        importlib.import_module("gcs.estimation.compiled")  # imports gcs.control.compiled
+        if not args.quiet:
+            print(f"station: compiled code cached ({time.monotonic() - t0:.1f} s)", flush=True)
+        return simulator.wait()
