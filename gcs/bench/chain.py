@@ -7,6 +7,9 @@ subprocess with its own simulator process, so start-up is included where it says
   ``formation run --no-figures`` command including start-up; real-time factor = flown mission
   seconds / wall seconds of the command.
 - ``lockstep swarm N`` (N = 25, 100): the grid missions, the same measure.
+- ``lockstep paper, first run`` (only with ``--only first-run``): the paper's mission as the
+  first run after installing flies it, each run on an empty compiled-code cache of its own
+  (``NUMBA_CACHE_DIR``), so its kernels compile in it.
 - ``realtime N`` (N = 25, 50, 100, 200; simulator and station on this machine): the station's
   tick p99 and telemetry age p99 (from summary.json's ``timing`` when the station records it,
   else from the tlog: the p99 of the intervals between the setpoint bursts, and the age of each
@@ -22,7 +25,7 @@ The paper's mission is the project's missions/paper_lemniscate.yaml, found as gc
 says (``--missions DIR``, $FORMATION_MISSIONS, the checkout's); the grids are written here.
 Not a test: the numbers depend on the machine and on what else runs on it.
 
-    formation bench [--repeat 3] [--only lockstep|realtime|codec] [--sizes 25,50]
+    formation bench [--repeat 3] [--only lockstep|realtime|codec|first-run] [--sizes 25,50]
                     [--swarm-duration 20] [--realtime-duration 20] [--missions DIR]
                     [--out DIR] [--keep none|all]
 
@@ -121,6 +124,19 @@ def bench_lockstep(work: Path, repeat: int, swarm_duration: float, paper: Path
     return rows
 
 
+def bench_first_run(work: Path, repeat: int, paper: Path) -> list[dict[str, Any]]:
+    """The paper mission's first run after installing: each run on an empty compiled-code
+    cache (``NUMBA_CACHE_DIR``), its kernels compiled in it."""
+    runs = []
+    for k in range(repeat):
+        cache = work / f"numba-cache-{k}"
+        wall, summary = formation_run(paper, work / f"first-run-{k}",
+                                      env={"NUMBA_CACHE_DIR": str(cache)})
+        runs.append({"wall_s": wall, "flown_s": 100.0, "rtf": 100.0 / wall,
+                     "status": summary.get("status")})
+    return [{"what": "lockstep paper, first run", **median_dict(runs)}]
+
+
 def bench_realtime(work: Path, repeat: int, duration: float,
                    sizes: tuple[int, ...] = REALTIME_SWARMS) -> list[dict[str, Any]]:  # fmt: skip
     rows = []
@@ -210,8 +226,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     parts = args.only or list(PARTS)
     try:
-        paper = mission_file("paper_lemniscate.yaml", args.missions) if "lockstep" in parts \
-            else None
+        paper = (mission_file("paper_lemniscate.yaml", args.missions)
+                 if {"lockstep", "first-run"} & set(parts) else None)
     except MissionsNotFound as exc:
         print(f"formation: {exc}", file=sys.stderr)
         return 2
@@ -227,8 +243,10 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="formation-bench-") as tmp:
         work = kept or Path(tmp)
         work.mkdir(parents=True, exist_ok=True)
-        if paper is not None:
+        if paper is not None and "lockstep" in parts:
             report["lockstep"] = bench_lockstep(work, args.repeat, args.swarm_duration, paper)
+        if paper is not None and "first-run" in parts:
+            report.setdefault("lockstep", []).extend(bench_first_run(work, args.repeat, paper))
         if "realtime" in parts:
             report["realtime"] = bench_realtime(work, args.repeat, args.realtime_duration, sizes)
         if "codec" in parts:

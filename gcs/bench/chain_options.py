@@ -7,17 +7,22 @@ import argparse
 
 from gcs.bench.paths import add_missions_option
 
-__all__ = ["PARTS", "REALTIME_SWARMS", "add_arguments"]
+__all__ = ["OPT_IN", "PARTS", "REALTIME_SWARMS", "add_arguments"]
 
 REALTIME_SWARMS = (25, 50, 100, 200)
 """Vehicle counts of the real-time rows."""
 
 PARTS = ("lockstep", "realtime", "codec")
+"""The parts run by default."""
+OPT_IN = ("first-run",)
+"""Parts run only when asked for (``--only first-run``: each run compiles, about 10 s)."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--repeat", type=int, default=3, help="runs per row (median; default 3)")
-    p.add_argument("--only", choices=PARTS, action="append", help="run only these parts")
+    p.add_argument("--only", choices=PARTS + OPT_IN, action="append",
+                   help="run only these parts (first-run, the paper mission on an empty "
+                   "compiled-code cache, only when named)")
     p.add_argument("--swarm-duration", type=float, default=20.0,
                    help="flown s of the lockstep swarm rows (default 20)")
     p.add_argument("--realtime-duration", type=float, default=20.0,

@@ -10,8 +10,10 @@ same ``gcs`` as the benchmark.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -44,15 +46,17 @@ def write_mission(data: dict[str, Any], path: Path) -> Path:
     return path
 
 
-def formation_run(mission: Path, out: Path, *extra: str,
-                  timeout: float = 3600.0) -> tuple[float, dict[str, Any]]:
+def formation_run(mission: Path, out: Path, *extra: str, timeout: float = 3600.0,
+                  env: Mapping[str, str] | None = None) -> tuple[float, dict[str, Any]]:
     """Wall seconds of one whole ``formation run MISSION --out OUT --quiet --no-figures`` (and
-    ``extra``) and its summary ({} if it wrote none). Exit 0 and 1 (out of tolerance) are
-    flights; any other exit raises RuntimeError with the last line it printed."""
+    ``extra``; ``env``: variables set for it) and its summary ({} if it wrote none). Exit 0 and
+    1 (out of tolerance) are flights; any other exit raises RuntimeError with the last line it
+    printed."""
     cmd = formation_command("run", str(mission), "--out", str(out), "--quiet", "--no-figures",
                             *extra)
     t0 = time.monotonic()
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                          env=None if env is None else {**os.environ, **env})
     wall = time.monotonic() - t0
     summary = read_summary(out)
     if done.returncode not in (0, 1):

@@ -56,6 +56,18 @@ def test_bench_codec_part_writes_its_json(tmp_path: Path) -> None:
     assert "codec" in proc.stdout
 
 
+def test_bench_first_run_part_flies_the_paper_mission_on_an_empty_cache(tmp_path: Path) -> None:
+    # the first run after installing: the kernels compile in it (the simulator's physics
+    # beside its telemetry's helper, the station's in its own process), and it still flies
+    proc = formation("bench", "--only", "first-run", "--repeat", "1", "--out", str(tmp_path),
+                     timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    (row,) = json.loads((tmp_path / "bench.json").read_text())["lockstep"]
+    assert row["what"] == "lockstep paper, first run"
+    assert row["status"] == "finished" and row["flown_s"] == 100.0
+    assert "lockstep paper, first run" in proc.stdout
+
+
 def test_tlog_reader_agrees_with_pymavlink(tmp_path: Path) -> None:
     """Frames written by the recorder's tlog writer, read back: the same ids, senders and
     payloads as pymavlink's parser sees, and the setpoint rate counted per target."""
