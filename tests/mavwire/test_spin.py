@@ -10,6 +10,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 
 import pytest
 
@@ -100,7 +101,8 @@ def test_a_process_on_one_core_never_spins() -> None:
     assert float(out) == 0.0
 
 
-def test_the_simulators_poll_reads_a_datagram_that_arrives_while_it_spins() -> None:
+def test_the_simulators_poll_reads_a_datagram_that_arrives_while_it_spins(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     _needs_two_cores()
     sockets = FleetSockets()
     got: list[bytes] = []
@@ -113,7 +115,22 @@ def test_the_simulators_poll_reads_a_datagram_that_arrives_while_it_spins() -> N
     sockets.watch(sock, Inbox())
     sender = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     spinner = Spinner(budget_s=0.5)
-    late = threading.Timer(0.002, lambda: sender.sendto(b"grant", sock.getsockname()))
+    spinning = threading.Event()
+    spin = spinner.spin
+
+    def spin_and_say(check: Callable[[], object]) -> object:
+        spinning.set()
+        return spin(check)
+
+    monkeypatch.setattr(spinner, "spin", spin_and_say)
+
+    def send_once_spinning() -> None:
+        # the datagram comes while the poll spins, however late a loaded machine runs it
+        spinning.wait(5.0)
+        time.sleep(0.002)
+        sender.sendto(b"grant", sock.getsockname())
+
+    late = threading.Thread(target=send_once_spinning)
     try:
         late.start()
         t0 = time.perf_counter()
