@@ -103,7 +103,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "{...}} (a simulator started before its options are known)")
     parser.add_argument("--compile", action="store_true",
                         help="compile the simulator's code into its on-disk cache and exit "
-                             "(what a first start does, 15-25 s; run once after installing)")
+                             "(what a first start does, about 10 s on two cores; run once after "
+                             "installing)")
 
 
 def _floats(text: str, count: int, what: str) -> list[float]:

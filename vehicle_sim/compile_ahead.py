@@ -1,7 +1,8 @@
 """Compile the simulator's kernels ahead of its first start: ``python -m vehicle_sim --compile``.
 
 The compiled code (numba) is cached on disk (`mavwire.jit_cache`), so only a first start
-compiles it, which takes 15-25 s; a start with the cache takes about a second. This compiles
+compiles it, which takes about 10 s on two cores (below); a start with the cache takes
+about a second. This compiles
 what such a start would, without flying anything: simulations of one vehicle and of three (a
 lone vehicle's arrays are typed apart from a fleet's), each opened on free loopback ports (its
 compiled code loads as the simulator loads it before ``ready``) and closed again. The code of
@@ -9,16 +10,18 @@ the world's effects (wind, drag) still compiles at the first flight that has the
 after installing (``.ci/run`` does) so that the first ``formation run`` starts as quickly as
 the later ones; running it again with the cache in place costs about a second.
 
-On a cold cache (none of the telemetry's compiled code on disk: a fresh install, or a changed
-source) the telemetry's kernels compile in a second process while this one compiles the
-physics, so that a first start takes both cores (the station compiles its own kernels in its
-process meanwhile); this process then loads what the helper cached. Where the helper cannot
-run or fails, this process compiles everything itself, as before.
+On a cold cache (no framing code of this source on disk: a fresh install, or a changed
+`vehicle_sim.fleet_frames`) and more than one core, the telemetry's kernels compile in a helper
+process while this one compiles the physics (the station compiles its own kernels in its
+process meanwhile); this process then loads what the helper cached. The helper dies with this
+process (`mavwire.lifetime`) and is stopped with it; where it cannot start, fails or takes
+longer than `HELPER_TIMEOUT_S`, this process compiles the rest itself, as it would alone.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import random
 import socket
 import subprocess
@@ -27,6 +30,7 @@ import time
 from collections.abc import Sequence
 
 from mavwire.jit_cache import load_numba_numpy
+from mavwire.lifetime import die_with_parent
 from vehicle_sim.errors import UsageError
 from vehicle_sim.fleet_frames import hot_frames
 from vehicle_sim.server import Simulation
@@ -34,6 +38,14 @@ from vehicle_sim.sim_config import SimConfig
 
 COUNTS = (1, 3)
 """Vehicles of the simulations compiled for."""
+HELPER_TIMEOUT_S = 300.0
+"""Wall s the telemetry's helper is waited for (its part takes about 7 s) before it is stopped
+and this process compiles that part itself."""
+HELPER_CODE = ("import gc, os, sys; gc.disable(); "
+               "from vehicle_sim.compile_ahead import compile_telemetry; "
+               "compile_telemetry({counts}); sys.stdout.flush(); os._exit(0)")
+"""The helper's program: the collector off and no interpreter teardown (as `python -m
+vehicle_sim`: 0.3-0.4 s of its exit, which this process would wait for)."""
 
 
 def free_port_range(count: int) -> int:
@@ -54,10 +66,12 @@ def free_port_range(count: int) -> int:
 def compile_kernels(counts: Sequence[int] = COUNTS) -> float:
     """Compile (or load) every kernel a start of ``counts`` vehicles loads, into the on-disk
     cache; wall s taken. On a cold cache the telemetry's compile in a helper process
-    (module docstring)."""
+    (module docstring). What it loads is `Simulation._warm_up`'s, in two parts."""
     start = time.monotonic()
-    helper = telemetry_helper(counts) if telemetry_cache_cold() else None
     with contextlib.ExitStack() as opened:
+        helper = telemetry_helper(counts) if telemetry_cache_cold() else None
+        if helper is not None:
+            opened.callback(_reap, helper)  # also when a compile here raises
         sims = []
         for count in counts:
             sims.append(_opened(count, warm_up=False))
@@ -68,10 +82,11 @@ def compile_kernels(counts: Sequence[int] = COUNTS) -> float:
             sim.telemetry.schedule.warm_up()  # here: the helper has the larger part
         if helper is not None:
             # the helper's kernels, once on disk, load here instead of compiling again
-            with contextlib.suppress(OSError, subprocess.SubprocessError):
-                helper.wait()
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                helper.wait(HELPER_TIMEOUT_S)
+            _reap(helper)
         for sim in sims:
-            sim.telemetry.warm_up()
+            sim.telemetry.warm_up(schedule=False)
     return time.monotonic() - start
 
 
@@ -103,14 +118,24 @@ def telemetry_cache_cold() -> bool:
 
 def telemetry_helper(counts: Sequence[int]) -> subprocess.Popen[bytes] | None:
     """A process compiling the telemetry's kernels of ``counts`` vehicles (`compile_telemetry`),
-    its output discarded; None if it cannot start."""
-    code = ("from vehicle_sim.compile_ahead import compile_telemetry; "
-            f"compile_telemetry({tuple(counts)!r})")
+    its output discarded, dying with this one; None on a single core (it could only wait its
+    turn) or if it cannot start."""
+    if len(os.sched_getaffinity(0)) < 2:
+        return None
+    code = HELPER_CODE.format(counts=tuple(int(c) for c in counts))
     try:
         return subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                preexec_fn=die_with_parent)
     except OSError:
         return None
+
+
+def _reap(helper: subprocess.Popen[bytes]) -> None:
+    """Stop the helper if it still runs (killed: what it cached is whole or absent), and wait."""
+    if helper.poll() is None:
+        helper.kill()
+    helper.wait()
 
 
 def _opened(count: int, warm_up: bool) -> Simulation:

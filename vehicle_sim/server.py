@@ -159,7 +159,9 @@ class Simulation:
 
     def _warm_up(self) -> None:
         """Load the compiled physics and telemetry code before the clock starts (a load
-        after it would put vehicle time behind by the load time, then catch up in a burst)."""
+        after it would put vehicle time behind by the load time, then catch up in a burst).
+        `vehicle_sim.compile_ahead.compile_kernels` loads the same in two parts: keep the two
+        in step."""
         load_numba_numpy()  # without scipy.linalg: a third of a second a start
         self.physics.warm_up()
         self.telemetry.warm_up()

@@ -129,9 +129,10 @@ def bench_first_run(work: Path, repeat: int, paper: Path) -> list[dict[str, Any]
     cache (``NUMBA_CACHE_DIR``), its kernels compiled in it."""
     runs = []
     for k in range(repeat):
-        cache = work / f"numba-cache-{k}"
-        wall, summary = formation_run(paper, work / f"first-run-{k}",
-                                      env={"NUMBA_CACHE_DIR": str(cache)})
+        # a cache of its own, never a kept folder's: a second bench would find it warm
+        with tempfile.TemporaryDirectory(prefix="formation-bench-numba-") as cache:
+            wall, summary = formation_run(paper, work / f"first-run-{k}",
+                                          env={"NUMBA_CACHE_DIR": cache})
         runs.append({"wall_s": wall, "flown_s": 100.0, "rtf": 100.0 / wall,
                      "status": summary.get("status")})
     return [{"what": "lockstep paper, first run", **median_dict(runs)}]

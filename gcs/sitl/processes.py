@@ -2,26 +2,23 @@
 
 Which UDP/TCP ports on 127.0.0.1 are free now, a free run of consecutive UDP ports for a
 fleet, and the one rule every spawned simulator or autopilot process follows: it dies with
-the station that started it.
+the station that started it (`mavwire.lifetime.die_with_parent`).
 """
 
 from __future__ import annotations
 
-import ctypes
 import random
-import signal
 import socket
 import subprocess
 from collections.abc import Sequence
 from typing import Any
 
-HOST = "127.0.0.1"
+from mavwire.lifetime import die_with_parent
 
-_PR_SET_PDEATHSIG = 1
-try:  # looked up here, not in the forked child (a lookup there could wait on a lock forever)
-    _PRCTL: Any = ctypes.CDLL(None, use_errno=True).prctl
-except (OSError, AttributeError):  # not Linux: the parent's own clean-up must do
-    _PRCTL = None
+__all__ = ["HOST", "die_with_parent", "free_port_range", "stop_process", "tcp_port_free",
+           "udp_port_free"]
+
+HOST = "127.0.0.1"
 
 
 def udp_port_free(port: int) -> bool:
@@ -74,14 +71,6 @@ def free_port_range(count: int, avoid: Sequence[range] = (), attempts: int = 200
         if all(udp_port_free(p) for p in span):
             return base
     raise OSError(f"no {count} consecutive free UDP ports on {HOST}")
-
-
-def die_with_parent() -> None:
-    """In a spawned child (``preexec_fn``): die with the parent (Linux prctl
-    PR_SET_PDEATHSIG, SIGTERM), so that a station killed outright (SIGKILL, a crash) leaves no
-    simulator or autopilot behind to fly on alone."""
-    if _PRCTL is not None:
-        _PRCTL(_PR_SET_PDEATHSIG, int(signal.SIGTERM))
 
 
 def stop_process(proc: Any, grace_s: float = 5.0) -> None:
