@@ -56,9 +56,12 @@ def test_bench_codec_part_writes_its_json(tmp_path: Path) -> None:
     assert "codec" in proc.stdout
 
 
+@pytest.mark.slow
 def test_bench_first_run_part_flies_the_paper_mission_on_an_empty_cache(tmp_path: Path) -> None:
     # the first run after installing: the kernels compile in it (the simulator's physics
-    # beside its telemetry's helper, the station's in its own process), and it still flies
+    # beside its telemetry's helper, the station's in its own process), and it still flies;
+    # about 35 s of both cores, so behind --runslow (the helper's part alone:
+    # tests/vehicle_sim/test_compile_ahead.py)
     proc = formation("bench", "--only", "first-run", "--repeat", "1", "--out", str(tmp_path),
                      timeout=600)
     assert proc.returncode == 0, proc.stderr
