@@ -32,6 +32,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from mavwire.codec import MAGIC_V2, crc16
+from mavwire.layouts import Layouts
 
 M = mavlink
 MAGIC_V1 = 0xFE
@@ -63,6 +64,8 @@ HEADER_ITEMS = 9
 """Items of the MAVLink 2 header at the start of a record: magic, payload length, incompat
 and compat flags, sequence, source system, source component, message id low 16 and high 8
 bits. The message's fields follow (wire order), then the frame's CRC."""
+SRC_SYSTEM_ITEM = 5
+"""The record's item that is its source system (``get_srcSystem``)."""
 
 
 class Record(tuple):  # type: ignore[type-arg]
@@ -85,7 +88,7 @@ class Record(tuple):  # type: ignore[type-arg]
         return self[4]  # type: ignore[no-any-return]
 
     def get_srcSystem(self) -> int:
-        return self[5]  # type: ignore[no-any-return]
+        return self[SRC_SYSTEM_ITEM]  # type: ignore[no-any-return]
 
     def get_srcComponent(self) -> int:
         return self[6]  # type: ignore[no-any-return]
@@ -157,6 +160,9 @@ class TelemetryDecoder:
 
     def __init__(self, msg_ids: Iterable[int] = STATION_TELEMETRY) -> None:
         self._specs: dict[int, _Spec] = {i: _Spec(M.mavlink_map[i]) for i in msg_ids}
+        self.layouts = Layouts(self._specs)
+        """The datagram layouts seen whole, each read by one generated function
+        (`mavwire.layouts`)."""
 
     def record_type(self, msg_id: int) -> type[Record]:
         return self._specs[msg_id].record
@@ -166,7 +172,24 @@ class TelemetryDecoder:
     ) -> int:
         """Append the records of ``data``'s fast-path frames to ``records`` (and their bytes
         to ``frames``, index for index), every other whole frame to ``others``; return how
-        many bad frames (cut short, bad CRC, no frame start) were skipped."""
+        many bad frames (cut short, bad CRC, no frame start) were skipped. A layout seen
+        before is read by its generated function; a datagram read whole into records teaches
+        its layout (`mavwire.layouts`)."""
+        fast = self.layouts.decode(data)
+        if fast is not None:
+            records.extend(fast[0])
+            frames.extend(fast[1])
+            return 0
+        first, others_before = len(frames), len(others)
+        bad = self._datagram(data, records, frames, others)
+        if not bad and len(others) == others_before and len(frames) > first:
+            self.layouts.learn(data, frames[first:])
+        return bad
+
+    def _datagram(
+        self, data: bytes, records: list[Record], frames: list[bytes], others: list[bytes]
+    ) -> int:
+        """`datagram`, frame by frame."""
         n = len(data)
         i = 0
         bad = 0

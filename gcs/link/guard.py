@@ -113,24 +113,48 @@ class TelemetryGuard:
     def __init__(self, max_leap_s: float = MAX_LEAP_S) -> None:
         self.max_leap_s = max_leap_s
         self._windows: dict[str, StampWindow] = {}
+        self._admitters: dict[str, Callable[[Any], bool] | None] = {}
         self.last_reason = ""
         """What the latest refused message had (for a diagnostic line)."""
 
     def admit(self, kind: str, msg: Any) -> bool:
         """Whether ``msg`` (of type ``kind``) may be believed; else ``last_reason`` says why."""
+        check = self.admitter(kind)
+        return check is None or check(msg)
+
+    def admitter(self, kind: str) -> Callable[[Any], bool] | None:
+        """`admit` for ``kind``'s messages, made once per type (the receive loop calls it for
+        every frame: the look-ups of the type's bounds and stamp are made here, not per
+        message); None where every message of the type is believed (no bounds, no stamp)."""
+        try:
+            return self._admitters[kind]
+        except KeyError:
+            pass
         check = _CHECKS.get(kind)
-        if check is not None and not check(msg):
-            self.last_reason = implausible_value(kind, msg) or kind
-            return False
         stamp = STAMPS.get(kind)
-        if stamp is None:
-            return True
-        field, per_second = stamp
-        window = self._windows.get(kind)
-        if window is None:
-            window = self._windows[kind] = StampWindow(self.max_leap_s * per_second)
-        value = getattr(msg, field)
-        if window.admit(value):
-            return True
-        self.last_reason = f"{kind}.{field} {value} leaps ahead of {window.last}"
-        return False
+        admit = None if check is None and stamp is None else self._admit_of(kind, check, stamp)
+        self._admitters[kind] = admit
+        return admit
+
+    def _admit_of(self, kind: str, check: Callable[[Any], bool] | None,
+                  stamp: tuple[str, float] | None) -> Callable[[Any], bool]:
+        """The values' bounds, then the stamp's leap rule (its window made on first use)."""
+        field = "" if stamp is None else stamp[0]
+        windows = self._windows
+
+        def admit(msg: Any) -> bool:
+            if check is not None and not check(msg):
+                self.last_reason = implausible_value(kind, msg) or kind
+                return False
+            if stamp is None:
+                return True
+            window = windows.get(kind)
+            if window is None:
+                window = windows[kind] = StampWindow(self.max_leap_s * stamp[1])
+            value = getattr(msg, field)
+            if window.admit(value):
+                return True
+            self.last_reason = f"{kind}.{field} {value} leaps ahead of {window.last}"
+            return False
+
+        return admit

@@ -28,7 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gcs.link.guard import TelemetryGuard
 from mavwire.signing import counts
-from mavwire.stream import Record, TelemetryDecoder
+from mavwire.stream import SRC_SYSTEM_ITEM, Record, TelemetryDecoder
 
 VEHICLE_COMPID = mavlink.MAV_COMP_ID_AUTOPILOT1
 MAX_DATAGRAMS_PER_POLL = 512
@@ -136,7 +136,7 @@ class Receiver:
         signed = conn.mav.signing.secret_key is not None
         decoder = _TELEMETRY if self.fast and not signed else _PYMAVLINK_ONLY
         stats = self.stats
-        sysid, admit, latest = self.sysid, self.guard.admit, self.latest
+        sysid, admitter, latest = self.sysid, self.guard.admitter, self.latest
         for _ in range(datagrams):
             try:
                 data, address = conn.port.recvfrom(65535)
@@ -154,12 +154,14 @@ class Receiver:
             for rec, frame in zip(records, frames, strict=True):
                 # `_admit` and `_keep` inlined for the telemetry streams, which are most of
                 # what arrives (a fast-path frame is never signed; HEARTBEAT and STATUSTEXT
-                # take `_keep` for what they do besides)
-                if rec.get_srcSystem() != sysid:
+                # take `_keep` for what they do besides); a record's system id and type read
+                # in place, without its methods' calls
+                if rec[SRC_SYSTEM_ITEM] != sysid:
                     stats.foreign += 1
                     continue
-                kind = rec.get_type()
-                if not admit(kind, rec):
+                kind = rec._type
+                admit = admitter(kind)
+                if admit is not None and not admit(rec):
                     stats.implausible += 1
                     continue
                 if kind in _KEPT_WITH_MORE:
