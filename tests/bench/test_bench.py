@@ -71,6 +71,18 @@ def test_bench_first_run_part_flies_the_paper_mission_on_an_empty_cache(tmp_path
     assert "lockstep paper, first run" in proc.stdout
 
 
+def test_receive_bench_replays_a_flights_telemetry_tick_by_tick() -> None:
+    proc = python_module("gcs.bench.receive", "--sizes", "3", "--runs", "1", "--seconds", "2")
+    assert proc.returncode == 0, proc.stderr
+    row = proc.stdout.splitlines()[-1].strip("| ").split(" | ")
+    vehicles, datagrams, frames = int(row[0]), int(row[1]), float(row[2])
+    # 2 s at 50 Hz: about 100 ticks a vehicle, each ATTITUDE, ATTITUDE_QUATERNION,
+    # LOCAL_POSITION_NED, HIGHRES_IMU and the acknowledgement, some the slower streams
+    assert vehicles == 3 and 250 <= datagrams <= 310 and 5.0 <= frames <= 7.0
+    assert float(row[3]) > 0
+    _one_line_error(python_module("gcs.bench.receive", "--sizes", "1"), "--sizes")
+
+
 def test_tlog_reader_agrees_with_pymavlink(tmp_path: Path) -> None:
     """Frames written by the recorder's tlog writer, read back: the same ids, senders and
     payloads as pymavlink's parser sees, and the setpoint rate counted per target."""
