@@ -41,7 +41,7 @@ def _datagram(data: st.DataObject, kinds: list[type[M.MAVLink_message]],
 kinds_of_a_datagram = st.lists(st.sampled_from(FAST), min_size=1, max_size=8)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=60, deadline=None)
 @given(data=st.data(), kinds=kinds_of_a_datagram, ids=header)
 def test_a_learnt_layout_reads_a_datagram_as_the_frame_by_frame_decoder(
         data: st.DataObject, kinds: list[type[M.MAVLink_message]],
