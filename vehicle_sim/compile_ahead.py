@@ -29,7 +29,6 @@ import sys
 import time
 from collections.abc import Sequence
 
-from mavwire.jit_cache import load_numba_numpy
 from mavwire.lifetime import die_with_parent
 from vehicle_sim.errors import UsageError
 from vehicle_sim.fleet_frames import hot_frames
@@ -66,7 +65,7 @@ def free_port_range(count: int) -> int:
 def compile_kernels(counts: Sequence[int] = COUNTS) -> float:
     """Compile (or load) every kernel a start of ``counts`` vehicles loads, into the on-disk
     cache; wall s taken. On a cold cache the telemetry's compile in a helper process
-    (module docstring). What it loads is `Simulation._warm_up`'s, in two parts."""
+    (module docstring): `Simulation._warm_up`'s two parts, each count's first."""
     start = time.monotonic()
     with contextlib.ExitStack() as opened:
         helper = telemetry_helper(counts) if telemetry_cache_cold() else None
@@ -76,17 +75,15 @@ def compile_kernels(counts: Sequence[int] = COUNTS) -> float:
         for count in counts:
             sims.append(_opened(count, warm_up=False))
             opened.callback(sims[-1].close)
-        load_numba_numpy()
         for sim in sims:  # every count's physics first, the helper's part meanwhile
-            sim.physics.warm_up()
-            sim.telemetry.schedule.warm_up()  # here: the helper has the larger part
+            sim.warm_up_physics()
         if helper is not None:
             # the helper's kernels, once on disk, load here instead of compiling again
             with contextlib.suppress(subprocess.TimeoutExpired):
                 helper.wait(HELPER_TIMEOUT_S)
             _reap(helper)
         for sim in sims:
-            sim.telemetry.warm_up(schedule=False)
+            sim.warm_up_telemetry()
     return time.monotonic() - start
 
 
@@ -96,8 +93,7 @@ def compile_telemetry(counts: Sequence[int]) -> None:
     for count in counts:
         sim = _opened(count, warm_up=False)
         try:
-            load_numba_numpy()
-            sim.telemetry.warm_up(schedule=False)
+            sim.warm_up_telemetry()
         finally:
             sim.close()
 

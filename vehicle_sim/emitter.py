@@ -63,11 +63,9 @@ class TelemetryEmitter:
     def lockstep(self) -> bool:
         return self.grants is not None
 
-    def warm_up(self, schedule: bool = True) -> None:
-        """Load the compiled telemetry code (the streams' schedule unless not ``schedule``,
-        conversions, framing) now; nothing is sent."""
-        if schedule:
-            self.schedule.warm_up()
+    def warm_up(self) -> None:
+        """Load the compiled telemetry code (conversions, framing; the streams' schedule is
+        the simulation's to load) now; nothing is sent."""
         n = len(self.links)
         snap = self.snapshot(0)
         _ = snap.euler, snap.target_quaternion, snap.geodetic

@@ -159,11 +159,20 @@ class Simulation:
 
     def _warm_up(self) -> None:
         """Load the compiled physics and telemetry code before the clock starts (a load
-        after it would put vehicle time behind by the load time, then catch up in a burst).
-        `vehicle_sim.compile_ahead.compile_kernels` loads the same in two parts: keep the two
-        in step."""
+        after it would put vehicle time behind by the load time, then catch up in a burst)."""
+        self.warm_up_physics()
+        self.warm_up_telemetry()
+
+    def warm_up_physics(self) -> None:
+        """`_warm_up`'s first part: the physics and the streams' schedule (on a cold cache
+        `vehicle_sim.compile_ahead` compiles the second part in a helper meanwhile)."""
         load_numba_numpy()  # without scipy.linalg: a third of a second a start
         self.physics.warm_up()
+        self.telemetry.schedule.warm_up()
+
+    def warm_up_telemetry(self) -> None:
+        """`_warm_up`'s second part: the telemetry's conversions and framing."""
+        load_numba_numpy()
         self.telemetry.warm_up()
 
     def _autopilot_for(self, link: OnboardLink) -> Autopilot:

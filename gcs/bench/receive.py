@@ -25,7 +25,7 @@ from pathlib import Path
 from gcs.bench.chain import grid_mission
 from gcs.bench.flights import formation_run, write_mission
 from gcs.link.network import STATION_SYSID, Network
-from gcs.record.tlog import TlogWriter
+from gcs.record.tlog import TlogWriter, tlog_raw
 from gcs.sitl.processes import free_port_range
 from gcs.station.intake import Intake
 
@@ -33,27 +33,26 @@ SYSTEM_TIME_ID = 2
 ATTITUDE_ID = 30
 
 
-def vehicle_datagrams(tlog: Path) -> dict[int, list[bytes]]:
+def vehicle_datagrams(tlog: Path) -> tuple[dict[int, list[bytes]], float]:
     """Per vehicle, its telemetry datagrams of the flight's ticks: its frames in the tlog's
-    order (8-byte stamps before each MAVLink 2 frame, `gcs.record.tlog`), cut after each
-    SYSTEM_TIME, those of one tick (one ATTITUDE: the start's and the landing's longer grants
-    hold several)."""
-    data = tlog.read_bytes()
+    order (`gcs.record.tlog.tlog_raw`), cut after each SYSTEM_TIME, those of one tick (one
+    ATTITUDE: the start's and the landing's longer grants hold several); and the mean number
+    of frames a datagram."""
     pending: dict[int, list[bytes]] = defaultdict(list)
     out: dict[int, list[bytes]] = defaultdict(list)
-    k = 0
-    while k + 8 + 12 <= len(data) and data[k + 8] == 0xFD:
-        f = k + 8
-        end = f + 12 + data[f + 1] + (13 if data[f + 2] & 1 else 0)
-        sysid = data[f + 5]
-        if sysid != STATION_SYSID:
-            pending[sysid].append(data[f:end])
-            if data[f + 7] == SYSTEM_TIME_ID and not data[f + 8] and not data[f + 9]:
-                frames = pending.pop(sysid)
-                if sum(frame[7] == ATTITUDE_ID and not frame[8] for frame in frames) == 1:
-                    out[sysid].append(b"".join(frames))
-        k = end
-    return dict(sorted(out.items()))
+    kept = 0
+    for _, frame in tlog_raw(tlog):
+        sysid = frame[5]
+        if sysid == STATION_SYSID:
+            continue
+        pending[sysid].append(frame)
+        if frame[7] == SYSTEM_TIME_ID and not frame[8] and not frame[9]:
+            frames = pending.pop(sysid)
+            if sum(f[7] == ATTITUDE_ID and not f[8] for f in frames) == 1:
+                out[sysid].append(b"".join(frames))
+                kept += len(frames)
+    count = sum(len(v) for v in out.values())
+    return dict(sorted(out.items())), kept / count if count else 0.0
 
 
 def replay_us(datagrams: dict[int, list[bytes]]) -> float:
@@ -84,8 +83,8 @@ def replay_us(datagrams: dict[int, list[bytes]]) -> float:
     return total / 1e3 / (ticks * len(sysids))
 
 
-def flown(n: int, seconds: float, work: Path) -> dict[int, list[bytes]]:
-    """The telemetry datagrams of a lockstep flight of the grid of ``n``."""
+def flown(n: int, seconds: float, work: Path) -> tuple[dict[int, list[bytes]], float]:
+    """The telemetry datagrams of a lockstep flight of the grid of ``n`` (`vehicle_datagrams`)."""
     mission = write_mission(grid_mission(n, seconds, "lockstep"), work / f"grid{n}.yaml")
     formation_run(mission, work / f"grid{n}")
     return vehicle_datagrams(work / f"grid{n}" / "telemetry.tlog")
@@ -109,21 +108,12 @@ def main(argv: list[str] | None = None) -> int:
     print("| ---: | ---: | ---: | ---: | ---: |")
     with tempfile.TemporaryDirectory(prefix="formation-bench-receive-") as tmp:
         for n in sizes:
-            datagrams = flown(n, args.seconds, Path(tmp))
+            datagrams, frames = flown(n, args.seconds, Path(tmp))
             runs = [replay_us(datagrams) for _ in range(args.runs)]
             count = sum(len(v) for v in datagrams.values())
-            frames = sum(_frames(d) for v in datagrams.values() for d in v) / count
             print(f"| {n} | {count} | {frames:.1f} | {statistics.median(runs):.1f} | "
                   f"{min(runs):.1f}-{max(runs):.1f} |")
     return 0
-
-
-def _frames(datagram: bytes) -> int:
-    k = count = 0
-    while k + 12 <= len(datagram):
-        k += 12 + datagram[k + 1] + (13 if datagram[k + 2] & 1 else 0)
-        count += 1
-    return count
 
 
 if __name__ == "__main__":

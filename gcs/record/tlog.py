@@ -26,7 +26,7 @@ from pathlib import Path
 
 from gcs.record.files import RecordFile
 
-__all__ = ["TlogWriter", "lockstep_time_ms", "tlog_frames"]
+__all__ = ["TlogWriter", "lockstep_time_ms", "tlog_frames", "tlog_raw"]
 
 #: Wall time between flushes of the tlog, s (frames arrive at hundreds per second).
 _TLOG_FLUSH_PERIOD = 0.5
@@ -185,10 +185,9 @@ class TlogWriter:
             self.file.close()
 
 
-def tlog_frames(path: Path) -> Iterator[tuple[float, int, int, bytes]]:
-    """(unix time s, sysid, message id, payload) of each MAVLink 2 frame of a tlog (8-byte
-    big-endian microseconds, then the frame); a few struct reads a frame, so the tlog of a
-    200-vehicle run is read in seconds (pymavlink's parser takes minutes)."""
+def tlog_raw(path: Path) -> Iterator[tuple[float, bytes]]:
+    """(unix time s, the whole frame) of each MAVLink 2 frame of a tlog (8-byte big-endian
+    microseconds, then the frame), in the file's order."""
     data = path.read_bytes()
     k, end = 0, len(data)
     while k + 8 + 12 <= end:
@@ -196,8 +195,13 @@ def tlog_frames(path: Path) -> Iterator[tuple[float, int, int, bytes]]:
         f = k + 8
         if data[f] != 0xFD:  # not MAVLink 2 (none are written): stop rather than misread
             return
-        length, incompat = data[f + 1], data[f + 2]
-        sysid = data[f + 5]
-        msgid = data[f + 7] | data[f + 8] << 8 | data[f + 9] << 16
-        yield stamp, sysid, msgid, data[f + 10 : f + 10 + length]
-        k = f + 10 + length + 2 + (13 if incompat & 1 else 0)
+        k = f + 12 + data[f + 1] + (13 if data[f + 2] & 1 else 0)
+        yield stamp, data[f:k]
+
+
+def tlog_frames(path: Path) -> Iterator[tuple[float, int, int, bytes]]:
+    """(unix time s, sysid, message id, payload) of each MAVLink 2 frame of a tlog
+    (`tlog_raw`); a few struct reads a frame, so the tlog of a 200-vehicle run is read in
+    seconds (pymavlink's parser takes minutes)."""
+    for stamp, frame in tlog_raw(path):
+        yield stamp, frame[5], frame[7] | frame[8] << 8 | frame[9] << 16, frame[10:10 + frame[1]]

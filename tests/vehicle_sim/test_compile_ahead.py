@@ -65,12 +65,10 @@ print("cold after", telemetry_cache_cold())
 """
 
 LOADS_WHAT_THE_HELPER_CACHED = """
-from mavwire.jit_cache import load_numba_numpy
 from vehicle_sim.compile_ahead import _opened
 from vehicle_sim.fleet_frames import hot_frames
 sim = _opened(3, warm_up=False)
-load_numba_numpy()
-sim.telemetry.warm_up(schedule=False)
+sim.warm_up_telemetry()
 sim.close()
 print("hits", sum(hot_frames.stats.cache_hits.values()),
       "misses", sum(hot_frames.stats.cache_misses.values()))
