@@ -100,7 +100,7 @@ def test_the_readme_test_command_is_one_line_and_what_ci_runs() -> None:
     block = section.split("```", 1)[0].strip().splitlines()
     assert len(block) == 1, block
     command = block[0]
-    assert 'pip install --no-compile -e ".[test,docs]"' in command
+    assert 'uv pip install --compile-bytecode -e ".[test,docs]"' in command
     # every test in one of the two halves: the lockstep one, then the serial one after it
     assert command.endswith('&& python -m pytest -q -n 3 -m "not serial" '
                             '&& python -m pytest -q -n 3 -m serial')
