@@ -22,14 +22,13 @@ from __future__ import annotations
 
 import contextlib
 import os
-import random
-import socket
 import subprocess
 import sys
 import time
 from collections.abc import Sequence
 
 from mavwire.lifetime import die_with_parent
+from mavwire.ports import free_port_range
 from vehicle_sim.errors import UsageError
 from vehicle_sim.fleet_frames import hot_frames
 from vehicle_sim.server import Simulation
@@ -45,21 +44,6 @@ HELPER_CODE = ("import gc, os, sys; gc.disable(); "
                "compile_telemetry({counts}); sys.stdout.flush(); os._exit(0)")
 """The helper's program: the collector off and no interpreter teardown (as `python -m
 vehicle_sim`: 0.3-0.4 s of its exit, which this process would wait for)."""
-
-
-def free_port_range(count: int) -> int:
-    """A base port with ``count`` free consecutive UDP ports on loopback above it."""
-    rng = random.Random()
-    while True:
-        base = rng.randrange(20000, 30000)
-        with contextlib.ExitStack() as stack:
-            try:
-                for port in range(base, base + count):
-                    sock = stack.enter_context(socket.socket(socket.AF_INET, socket.SOCK_DGRAM))
-                    sock.bind(("127.0.0.1", port))
-            except OSError:
-                continue
-        return base
 
 
 def compile_kernels(counts: Sequence[int] = COUNTS) -> float:

@@ -23,7 +23,7 @@ def test_compile_ahead_exits_after_caching() -> None:
 
 START_AND_REPORT = """
 import sys
-from vehicle_sim.compile_ahead import free_port_range
+from mavwire.ports import free_port_range
 from vehicle_sim.server import Simulation
 from vehicle_sim.sensors import SensorConfig
 from vehicle_sim.sim_config import SimConfig

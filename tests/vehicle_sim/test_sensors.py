@@ -101,7 +101,7 @@ def test_the_physics_flies_the_error_the_reports_carry(tmp_path: Path) -> None:
     """The simulator hands its attitude loops the sensor model's own error array, updated in
     place at each report (Gauss-Markov part and bias), so what is flown is what is
     reported; with attitude_flown false, or no attitude error, the loops see the truth."""
-    from vehicle_sim.compile_ahead import free_port_range
+    from mavwire.ports import free_port_range
     from vehicle_sim.server import Simulation
     from vehicle_sim.sim_config import SimConfig
     from vehicle_sim.world import WorldConfig
