@@ -88,14 +88,14 @@ TABLES = FrameTables(BLOCK_IDS)
 
 
 @numba.njit(cache=_CACHE)
-def _crc_step(crc: int, byte: int) -> int:
+def _crc_step(crc: int | np.int64, byte: int | np.int64) -> int | np.int64:
     tmp = (byte ^ (crc & 0xFF)) & 0xFF
     tmp = (tmp ^ (tmp << 4)) & 0xFF
     return ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
 
 
 @numba.njit(cache=_CACHE)
-def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, layout: np.ndarray,
+def _frame(buf: np.ndarray, pos: int | np.int64, values: np.ndarray, m: int, layout: np.ndarray,
            header: np.ndarray, seq: int, sysid: int, compid: int, payload: np.ndarray,
            f4: np.ndarray, u4: np.ndarray, f8: np.ndarray, u8: np.ndarray) -> int:
     """Write message ``m``'s frame of ``values`` at ``buf[pos:]`` (``FrameTables.layout`` and
@@ -135,9 +135,11 @@ def _frame(buf: np.ndarray, pos: int, values: np.ndarray, m: int, layout: np.nda
     buf[pos + 9] = (ident >> 16) & 0xFF
     for b in range(plen):
         buf[pos + 10 + b] = payload[b]
-    crc = 0xFFFF
+    # int64 throughout, never a literal: numba compiles a call with a constant argument
+    # (Literal[int]) or a uint8 one as a specialization of its own
+    crc: int | np.int64 = np.int64(0xFFFF)
     for b in range(pos + 1, pos + 10 + plen):
-        crc = _crc_step(crc, buf[b])
+        crc = _crc_step(crc, np.int64(buf[b]))
     crc = _crc_step(crc, header[m, 3])
     buf[pos + 10 + plen] = crc & 0xFF
     buf[pos + 11 + plen] = crc >> 8
@@ -191,7 +193,8 @@ def hot_frames(
     geo = np.empty(3)
     local_p = np.empty(3)
     local_v = np.empty(3)
-    pos = 0
+    # not a literal 0: `_frame` is then compiled once (its crc likewise)
+    pos: int | np.int64 = np.int64(0)
     for i in range(n):
         seq = seq0[i]
         if due[i]:

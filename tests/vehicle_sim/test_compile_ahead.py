@@ -59,9 +59,11 @@ def test_a_start_loads_the_compiled_code_without_scipy_linalg_which_still_import
 COLD_THEN_HELPED = """
 import sys
 from vehicle_sim.compile_ahead import compile_telemetry, telemetry_cache_cold
+from vehicle_sim.fleet_frames import _crc_step, _frame
 print("cold before", telemetry_cache_cold())
 compile_telemetry((3,))
 print("cold after", telemetry_cache_cold())
+print("framing's helpers compiled", len(_frame.signatures), len(_crc_step.signatures))
 """
 
 LOADS_WHAT_THE_HELPER_CACHED = """
@@ -83,8 +85,13 @@ def test_a_cold_cache_gets_the_telemetry_compiled_by_a_helper_that_a_start_then_
     helped = subprocess.run([sys.executable, "-c", COLD_THEN_HELPED], capture_output=True,
                             text=True, timeout=300, env=env)
     assert helped.returncode == 0, helped.stderr
-    assert helped.stdout.splitlines() == ["cold before True", "cold after False"]
+    # each of the framing's helpers compiled once: a call with a constant argument
+    # (Literal[int]) or another integer type would be a specialization of its own, compiled
+    # apart (four more, 0.6 s of the 5 s of this compile)
+    assert helped.stdout.splitlines() == ["cold before True", "cold after False",
+                                          "framing's helpers compiled 1 1"]
     loaded = subprocess.run([sys.executable, "-c", LOADS_WHAT_THE_HELPER_CACHED],
                             capture_output=True, text=True, timeout=300, env=env)
     assert loaded.returncode == 0, loaded.stderr
     assert loaded.stdout.split() == ["hits", "1", "misses", "0"]
+
