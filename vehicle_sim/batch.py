@@ -253,23 +253,43 @@ class BatchPhysics:
         for j in range(k, k + steps):
             self.step(j)
 
-    def warm_up(self) -> None:
+    def warm_up(self, both_forms: bool = False) -> None:
         """Load the compiled kernel and setpoint update (compile them, the first time on a
         machine) now, with zero steps, rather than at the first step: a realtime clock that
-        has started would fall a few hundred ms behind while they load."""
+        has started would fall a few hundred ms behind while they load.
+
+        The kernel's form this fleet flies (`full_step`); with ``both_forms`` the other too,
+        which a fleet switched to PX4's loop in flight (SIM_ATT_MODE) would then load: a
+        real-time clock cannot wait for its compile, and a compile ahead caches both."""
         self.setpoints.warm_up()
+        if _kernel() is not None:
+            full = self.full_step()
+            self.warm_up_form(full)
+            if both_forms:
+                self.warm_up_form(not full)
+            _modes()(self.flies_setpoints, self.holds, self.use_pid, self.fleet.external_force)
+
+    def warm_up_form(self, full: bool) -> None:
+        """Load (the first time, compile) the compiled step in one form alone, the full one
+        or the plain one (`full_step`), with zero steps."""
         advance = _kernel()
         if advance is not None:
             command = self.command
-            self._advance_compiled(advance, 0, 0, False, False, holding=False)
+            self._advance_compiled(advance, 0, 0, False, False, holding=False, full=full)
             self.command = command
-            _modes()(self.flies_setpoints, self.holds, self.use_pid, self.fleet.external_force)
+
+    def full_step(self) -> bool:
+        """Whether the compiled step takes its full form: the world's effects (rotors,
+        aerodynamics) or a PX4 loop in the fleet. Without either it is given None for them and
+        runs its plain form, compiled without their code (`kernel.advance`)."""
+        return self.fleet.world_on or bool(self.use_px4.any())
 
     def _advance_compiled(self, advance: Callable[..., None], k: int, steps: int,
-                          any_flies: bool, all_flies: bool, holding: bool) -> None:
+                          any_flies: bool, all_flies: bool, holding: bool,
+                          full: bool | None = None) -> None:
         """``steps`` compiled steps from ``k``; ``any_flies``/``all_flies``: some/every vehicle
         flies the stream; ``holding``: some vehicle holds (the caller cuts the batch at the
-        hold controller's runs)."""
+        hold controller's runs); ``full``: the kernel's form (None: `full_step`)."""
         fleet = self.fleet
         sp = self.setpoints
         p = self.params
@@ -307,6 +327,9 @@ class BatchPhysics:
             gains, limit, integral, last_rates = self.px4_attitude.kernel_arrays(fleet)
         else:
             gains, limit, integral, last_rates = _NO_PX4
+        full = self.full_step() if full is None else full
+        world = fleet.world if full else None
+        px4_gains = gains if full else None
         # The kernel works on the fleet's own state arrays, in place: it is the compiled form
         # of Fleet.step, AttitudeSetpoints.reference, ComputedTorque.torque and
         # Px4Attitude.torque.
@@ -315,8 +338,8 @@ class BatchPhysics:
             eta, eta_dot, active, *src, sp.lead_order, MAX_EXTRAPOLATION,
             np.ascontiguousarray(self.kp, dtype=float), np.ascontiguousarray(self.kd, dtype=float),
             self._inertia, self._max_torque, p.mass, p.gravity, p.max_thrust, k, steps, self.dt,
-            fleet.rotors, fleet.world, fleet.modes, fleet.aero_force, seen, error is not None,
-            p.drag / p.mass, self.use_px4, px4_on, gains, self.px4_attitude.yaw_weight, limit,
+            fleet.rotors, world, fleet.modes, fleet.aero_force, seen, error is not None,
+            p.drag / p.mass, self.use_px4, px4_on, px4_gains, self.px4_attitude.yaw_weight, limit,
             integral, last_rates,
         )
         if not (holding or any_flies):

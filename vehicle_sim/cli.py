@@ -337,7 +337,7 @@ def _run_when_told(fd: int, prog: str) -> int:
     except OSError as e:
         print(f"vehicle_sim: --args-fd {fd}: {e.strerror}", file=sys.stderr)
         return EXIT_USAGE
-    compile_kernels(counts=(3,))
+    compile_kernels(counts=(3,), both_forms=False)  # a fleet with world or PX4: at its start
     with pipe:
         line = pipe.readline()
     if not line:

@@ -81,9 +81,9 @@ def advance(
     sp_count: np.ndarray, sp_thrust: np.ndarray, lead_order: int, max_extrapolation: float,
     kp: np.ndarray, kd: np.ndarray, inertia: np.ndarray, max_torque: np.ndarray,
     mass: float, g: float, max_thrust: float, k0: int, steps: int, dt: float,
-    rotors: np.ndarray, world: np.ndarray, modes: np.ndarray, aero: np.ndarray,
+    rotors: np.ndarray, world: np.ndarray | None, modes: np.ndarray, aero: np.ndarray,
     seen: np.ndarray, on_estimate: bool, drag_m: float, px4: np.ndarray, px4_on: bool,
-    px4_gains: np.ndarray, yaw_weight: float, integral_limit: np.ndarray,
+    px4_gains: np.ndarray | None, yaw_weight: float, integral_limit: np.ndarray,
     px4_integral: np.ndarray, px4_last_rates: np.ndarray,
 ) -> None:
     """Advance every vehicle from step k0 to k0 + steps (in place).
@@ -100,6 +100,12 @@ def advance(
     (their integrators ``px4_integral`` and ``px4_last_rates`` (n, 3) updated in place, as
     `Px4Attitude.torque` updates them for the fleet), and fly those marked ``px4`` (n,), on the
     held setpoint and ``px4_gains`` (n, 5, 3) (`px4_kernel`).
+
+    ``world`` None: no world's effects, ``px4_gains`` None: no PX4 loop, whatever the flags
+    say. numba drops the code under an ``is not None`` test of an argument that is None
+    before it types anything, so this form (`BatchPhysics` takes it for a fleet with neither)
+    compiles without `world_effects` and `px4_torque`: 2.7 s less of a first start's compile.
+    Its arithmetic is that of the full form with both switched off.
     """
     n = state.shape[0]
     tau = np.zeros(3)
@@ -110,7 +116,9 @@ def advance(
     tmp = np.zeros(13)
     wind = np.zeros(3)
     tau_px4 = np.zeros(3)
-    world_on = world[W_AERO] != 0.0 or world[W_MOTORS] != 0.0
+    world_on = False
+    if world is not None:
+        world_on = world[W_AERO] != 0.0 or world[W_MOTORS] != 0.0
     for k in range(k0, k0 + steps):
         t = k * dt
         for i in range(n):
@@ -121,10 +129,11 @@ def advance(
             if on_estimate:  # q exp(error): what the vehicle's estimator says
                 qw, qx, qy, qz = qmul(qw, qx, qy, qz, seen[i, 0], seen[i, 1], seen[i, 2],
                                       seen[i, 3])
-            if px4_on:
-                px4_torque(qw, qx, qy, qz, s, sp_eta[i], sp_eta_dot[i], px4_gains[i],
-                           yaw_weight, integral_limit, inertia, px4_integral[i],
-                           px4_last_rates[i], landed[i], dt, tau_px4)
+            if px4_gains is not None:  # noqa: SIM102 (alone, a test numba prunes: docstring)
+                if px4_on:
+                    px4_torque(qw, qx, qy, qz, s, sp_eta[i], sp_eta_dot[i], px4_gains[i],
+                               yaw_weight, integral_limit, inertia, px4_integral[i],
+                               px4_last_rates[i], landed[i], dt, tau_px4)
             if active[i]:
                 # -- reference (AttitudeSetpoints.reference) --
                 sx = min(max(t - sp_time[i], 0.0), max_extrapolation)
@@ -183,10 +192,11 @@ def advance(
                     applied_torque[i, ax] = 0.0
                 continue  # sitting unpowered on the ground: nothing moves
             fwx = fwy = fwz = 0.0
-            if world_on:
-                fe = aero[i]
-                f = world_effects(s, f, tau, rotors[i], t, world, modes, wind, fe)
-                fwx, fwy, fwz = fe[0] / mass, fe[1] / mass, fe[2] / mass
+            if world is not None:  # noqa: SIM102 (alone, a test numba prunes: docstring)
+                if world_on:
+                    fe = aero[i]
+                    f = world_effects(s, f, tau, rotors[i], t, world, modes, wind, fe)
+                    fwx, fwy, fwz = fe[0] / mass, fe[1] / mass, fe[2] / mass
             x0, y0 = s[0], s[1]
             _derivative(s, k1, f, tau, mass, g, inertia, fwx, fwy, fwz, drag_m)
             for j in range(13):

@@ -159,15 +159,17 @@ class Simulation:
 
     def _warm_up(self) -> None:
         """Load the compiled physics and telemetry code before the clock starts (a load
-        after it would put vehicle time behind by the load time, then catch up in a burst)."""
-        self.warm_up_physics()
+        after it would put vehicle time behind by the load time, then catch up in a burst);
+        in real time both forms of the physics' kernel (`BatchPhysics.warm_up`)."""
+        self.warm_up_physics(both_forms=not self.lockstep)
         self.warm_up_telemetry()
 
-    def warm_up_physics(self) -> None:
+    def warm_up_physics(self, both_forms: bool = False) -> None:
         """`_warm_up`'s first part: the physics and the streams' schedule (on a cold cache
-        `vehicle_sim.compile_ahead` compiles the second part in a helper meanwhile)."""
+        `vehicle_sim.compile_ahead` compiles the second part in a helper meanwhile);
+        ``both_forms``: the physics' kernel in both its forms (`BatchPhysics.warm_up`)."""
         load_numba_numpy()  # without scipy.linalg: a third of a second a start
-        self.physics.warm_up()
+        self.physics.warm_up(both_forms)
         self.telemetry.schedule.warm_up()
 
     def warm_up_telemetry(self) -> None:

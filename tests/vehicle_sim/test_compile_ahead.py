@@ -95,3 +95,27 @@ def test_a_cold_cache_gets_the_telemetry_compiled_by_a_helper_that_a_start_then_
     assert loaded.returncode == 0, loaded.stderr
     assert loaded.stdout.split() == ["hits", "1", "misses", "0"]
 
+
+FORMS = """
+from vehicle_sim.compile_ahead import _opened
+from vehicle_sim.kernel import advance
+from vehicle_sim.px4_kernel import px4_torque
+from vehicle_sim.world_kernel import world_effects
+sim = _opened(3, warm_up=False)
+for both in (False, True):
+    sim.warm_up_physics(both_forms=both)
+    print(len(advance.signatures), len(world_effects.signatures), len(px4_torque.signatures))
+sim.close()
+"""
+
+
+def test_a_fleet_without_world_or_px4_compiles_neither_and_a_compile_ahead_both(
+        tmp_path: Path) -> None:
+    # on a cold cache, a lockstep start of the paper's kind of fleet compiles the physics'
+    # plain form alone; both forms (what `--compile` caches) add the full one with the
+    # world's effects and PX4's torque
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba")}
+    done = subprocess.run([sys.executable, "-c", FORMS], capture_output=True, text=True,
+                          timeout=300, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["1 0 0", "2 1 1"]

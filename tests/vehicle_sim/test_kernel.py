@@ -149,6 +149,38 @@ def test_telemetry_geodesy_equals_the_origins_conversion() -> None:
         assert snap.geodetic == expected
 
 
+def test_the_plain_form_flies_the_full_forms_flight_to_the_bit() -> None:
+    """A fleet without the world's effects or a PX4 loop flies the kernel's plain form
+    (None for them: compiled without their code); forced into the full form instead, with its
+    flags off, the same 3 s give the same state, bit for bit. The world's effects, or one
+    vehicle on PX4's loop, take the full form."""
+    from vehicle_sim.kernel import advance
+    from vehicle_sim.world import WorldConfig
+
+    plain, full = _make(4), _make(4)
+    assert not plain.full_step()
+    full.full_step = lambda: True  # type: ignore[method-assign]
+    for sample in range(150):
+        t = sample * 0.02
+        for b in (plain, full):
+            for i in range(4):
+                q, rates, thrust = _stream(t, i)
+                b.setpoints.update(i, t, q, rates, thrust)
+            b.step_many(sample * 10, 10)
+    assert not plain.fleet.landed[:3].any()  # they flew
+    for a, b in ((plain.fleet._state, full.fleet._state),
+                 (plain.fleet.specific_force, full.fleet.specific_force),
+                 (plain.fleet.thrust, full.fleet.thrust), (plain.fleet.torque, full.fleet.torque),
+                 (plain.command.eta, full.command.eta)):
+        assert np.array_equal(a, b)
+    world_types = {str(sig[31]) for sig in advance.signatures}  # the world argument's types
+    assert "none" in world_types and any("array" in w for w in world_types), world_types
+    windy, px4 = _make(2), _make(2)
+    windy.apply_world(WorldConfig(wind=(1.0, 0.0, 0.0), aerodynamics=True))
+    px4.use_px4[1] = True
+    assert windy.full_step() and px4.full_step()
+
+
 def test_kernel_matches_the_numpy_step_in_wind_with_drag_and_motors() -> None:
     """The world model (turbulent wind, rotor and frame drag, rotor lag and saturation) flies
     the same in both paths."""
